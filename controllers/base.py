@@ -1,0 +1,121 @@
+"""The controller interface: what every control law in this package provides.
+
+A controller is a discrete-time system with an explicit sample period. Once per sample instant the
+testbed calls :meth:`Controller.update` with the time, the measured joint position and the reference
+(x_d, x_d', x_d''); the returned joint torque command is held (zero-order hold) until the next sample.
+Nothing here knows about MuJoCo: a law can be driven by a few lines of numpy plant just as well.
+
+Units: time in s, positions in rad, velocities in rad/s, accelerations in rad/s^2, torques in N m.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import fields
+from types import MappingProxyType
+from typing import Any, ClassVar
+
+
+class GainError(ValueError):
+    """A gain that is unknown, of the wrong type, or outside its valid range.
+
+    ``name`` is the gain's key (as written in a scenario file); ``expected`` says what was expected.
+    """
+
+    def __init__(self, name: str, expected: str):
+        super().__init__(f"{name}: {expected}")
+        self.name = name
+        self.expected = expected
+
+
+def check_finite(name: str, value: Any) -> float:
+    """Return ``value`` as a float, or raise :class:`GainError` if it is not a finite real number."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise GainError(name, f"expected a number, got {type(value).__name__}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise GainError(name, f"expected a finite number, got {value}")
+    return value
+
+
+def gains_from_mapping(cls: type, values: Mapping[str, Any], defaults: Mapping[str, Any] | None = None):
+    """Build the frozen gains dataclass ``cls`` from a mapping, rejecting unknown keys.
+
+    Numbers are checked finite; booleans must be booleans. The dataclass's ``__post_init__`` checks ranges.
+    """
+    import difflib
+
+    names = [f.name for f in fields(cls)]
+    kwargs: dict[str, Any] = dict(defaults or {})
+    for key, value in values.items():
+        if key not in names:
+            near = difflib.get_close_matches(key, names, n=1, cutoff=0.5)
+            hint = f" (did you mean '{near[0]}'?)" if near else ""
+            raise GainError(key, f"unknown gain{hint}; valid gains: {', '.join(names)}")
+        kwargs[key] = value
+    for f in fields(cls):
+        if f.name not in kwargs:
+            continue
+        v = kwargs[f.name]
+        if f.type in ("bool", bool):
+            if not isinstance(v, bool):
+                raise GainError(f.name, f"expected true or false, got {v!r}")
+        elif f.type in ("float", float):
+            kwargs[f.name] = check_finite(f.name, v)
+        elif f.type in ("float | None", "None | float"):
+            if v is not None:
+                kwargs[f.name] = check_finite(f.name, v)
+    return cls(**kwargs)
+
+
+class Controller:
+    """Base class of the joint controllers.
+
+    Subclasses set ``name``, ``signal_names`` (the fixed, ordered names of the internal signals they
+    expose for logging) and ``needs_velocity`` (True for full-state laws that use the measured velocity),
+    and implement :meth:`reset` and :meth:`update`.
+
+    ``update(t, y, xd, xd_dot, xd_ddot, y_dot)``:
+      t: sample time in s; y: measured position in rad; xd, xd_dot, xd_ddot: reference in rad, rad/s,
+      rad/s^2; y_dot: measured velocity in rad/s. Position-only laws (the observer-based ones) never use
+      ``y_dot`` to compute the torque; they may use it to log signals defined on the true state (e.g. s).
+      Returns the joint torque command in N m.
+    """
+
+    name: ClassVar[str] = "controller"
+    signal_names: ClassVar[tuple[str, ...]] = ()
+    needs_velocity: ClassVar[bool] = False
+
+    def __init__(self) -> None:
+        self._signals: dict[str, float] = {k: 0.0 for k in self.signal_names}
+        self._view = MappingProxyType(self._signals)
+
+    @property
+    def signals(self) -> Mapping[str, float]:
+        """A read-only view of the internal signals after the last update (names: ``signal_names``)."""
+        return self._view
+
+    def reset(self, t0: float, y0: float, y_dot0: float = 0.0) -> None:  # pragma: no cover - interface
+        """Reset the internal state for a run starting at time ``t0`` s from position ``y0`` rad."""
+        raise NotImplementedError
+
+    def update(self, t: float, y: float, xd: float, xd_dot: float, xd_ddot: float,
+               y_dot: float = 0.0) -> float:  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def warnings(self) -> list[str]:
+        """Conditions of the paper that this controller's gains break (empty when none)."""
+        return []
+
+
+def sat(z: float) -> float:
+    """The saturation function: z clipped to [-1, 1]."""
+    return -1.0 if z < -1.0 else (1.0 if z > 1.0 else z)
+
+
+def sat_layer(s: float, eps: float) -> float:
+    """sat(s/eps), with eps = 0 meaning sign(s) (pure switching, sign(0) = 0)."""
+    if eps > 0.0:
+        return sat(s / eps)
+    return 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)

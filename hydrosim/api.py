@@ -1,0 +1,81 @@
+"""The Python API that scenario scripts and the command line share.
+
+    import hydrosim
+    sc = hydrosim.load("scenarios/elbow_step.toml", overrides={"joints.elbow.gains.kp": 4e4})
+    result = hydrosim.run_scenario(sc, controllers={"base": "hold"}, out="runs/mine")
+    result.trace.col("elbow", "error"), result.metrics["joints"]["elbow"]["rms_error"]
+
+``controllers`` maps a joint to a controller name (swapped in the scenario, so it is validated and
+recorded in scenario.toml) or to a controller object (any object with the
+:class:`controllers.base.Controller` interface, used as is).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from .outputs import run_metrics, write_run
+from .scenario import Scenario, load
+from .simulation import Simulation
+from .trace import Trace
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """What a run gives back: the scenario as run, its trace, its metrics and where it was written."""
+
+    scenario: Scenario
+    trace: Trace
+    metrics: dict
+    run_dir: Path | None
+
+
+def run_scenario(scenario: Scenario | str | Path, *, overrides: Mapping[str, Any] | None = None,
+                 controllers: Mapping[str, Any] | None = None, out: str | Path | None = None,
+                 record: bool = True, live: Any = None) -> RunResult:
+    """Run a scenario (a Scenario or a path) and optionally write its outputs to ``out``.
+
+    ``live``: stream the trace to a Rerun viewer in chunks while the run goes on: ``"spawn"`` (a local
+    viewer), a gRPC address (``"host:port"``), or any object with ``send(rows)``.
+    """
+    names = {j: c for j, c in (controllers or {}).items() if isinstance(c, str)}
+    objects = {j: c for j, c in (controllers or {}).items() if not isinstance(c, str)}
+    if isinstance(scenario, Scenario):
+        if overrides or names:
+            scenario = scenario.replace(overrides, names)
+    else:
+        scenario = load(scenario, overrides, names)
+    for joint in objects:
+        scenario.joint(joint)  # KeyError for an unknown joint
+    sim = Simulation(scenario, objects)
+    sink = _LiveSink(None if live == "spawn" else live) if isinstance(live, str) else live
+    try:
+        trace = sim.run(on_chunk=sink.send if sink is not None else None)
+    finally:
+        if isinstance(sink, _LiveSink):
+            sink.close()
+    metrics = run_metrics(scenario, trace, sim.wall_time_s)
+    run_dir = write_run(out, scenario, trace, metrics, record=record) if out is not None else None
+    return RunResult(scenario, trace, metrics, run_dir)
+
+
+class _LiveSink:
+    """Opens a :class:`~hydrosim.recording.LiveViewer` on the first chunk (it needs the trace's columns)."""
+
+    def __init__(self, address: str | None):
+        self.address = address
+        self.viewer = None
+
+    def send(self, rows: Trace) -> None:
+        if self.viewer is None:
+            from .recording import LiveViewer
+
+            self.viewer = LiveViewer(rows, address=self.address)
+        self.viewer.send(rows)
+
+    def close(self) -> None:
+        if self.viewer is not None:
+            self.viewer.close()

@@ -1,0 +1,141 @@
+"""The ``hydrosim`` command line: run, view, list.
+
+Exit status: 0 success; 1 a run that diverged or failed (its outputs are written, marked with their
+status); 2 bad input (one line ``error: ...`` on stderr, nothing written); 130 interrupted by Ctrl-C
+(the outputs up to that sample are written, marked partial).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from .errors import InputError
+
+SCENARIOS_DIR = Path(__file__).resolve().parents[1] / "scenarios"
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2, no usage dump
+        self.exit(2, f"error: {self.prog}: {message}\n")
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="hydrosim", description="A MuJoCo testbed for robust control of hydraulic robot arms.")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    run = sub.add_parser("run", help="run a scenario file and write its outputs")
+    run.add_argument("scenario", help="scenario TOML file")
+    run.add_argument("--out", help="output directory (default runs/<name>/)")
+    run.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE",
+                     help="override a scenario value, e.g. joints.elbow.gains.kp=40 (repeatable)")
+    run.add_argument("--controller", dest="swaps", action="append", default=[], metavar="JOINT=NAME",
+                     help="swap a joint's controller, e.g. elbow=pid (its gains become that controller's defaults)")
+    run.add_argument("--no-record", action="store_true", help="do not write recording.rrd")
+    run.add_argument("--live", nargs="?", const="spawn", metavar="ADDRESS",
+                     help="also stream the run to a Rerun viewer: spawned, or at a gRPC address")
+
+    view = sub.add_parser("view", help="open the Rerun viewer on a run directory or an .rrd file")
+    view.add_argument("path")
+
+    sub.add_parser("list", help="list joints, controllers, actuators, signal kinds and bundled scenarios")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        args = _parser().parse_args(argv)
+    except SystemExit as exc:  # --help, or a usage error already printed as one line
+        return int(exc.code or 0)
+    try:
+        if args.command == "run":
+            return _run(args)
+        if args.command == "view":
+            return _view(args)
+        return _list()
+    except InputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+def _run(args) -> int:
+    from .api import run_scenario
+    from .scenario import load, parse_controller_swap, parse_override
+
+    overrides = dict(parse_override(s) for s in args.overrides)
+    swaps = dict(parse_controller_swap(s) for s in args.swaps)
+    scenario = load(args.scenario, overrides, swaps)
+    out = Path(args.out) if args.out else Path("runs") / scenario.name
+    if out.exists() and not out.is_dir():
+        raise InputError("--out", str(out), "expected a directory path, but a file is there")
+    result = run_scenario(scenario, out=out, record=not args.no_record, live=args.live)
+    _print_metrics(result.metrics)
+    for w in result.metrics.get("warnings", []):
+        print(f"warning: {w}", file=sys.stderr)
+    print(f"outputs: {out}/")
+    if not args.no_record:
+        print(f"open the recording: hydrosim view {out}")
+    status = result.trace.status
+    if status == "partial":
+        print(f"interrupted: {result.trace.message}", file=sys.stderr)
+        return 130
+    if status != "complete":
+        print(f"error: {result.trace.message}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _print_metrics(metrics: dict) -> None:
+    rows = [("joint", "controller", "rms_err rad", "max_err rad", "ss_err rad", "overshoot %", "settle s",
+             "u_rms N m", "u_peak N m")]
+
+    def f(v, fmt):
+        return "-" if v is None else format(v, fmt)
+
+    for joint, m in metrics["joints"].items():
+        rows.append((joint, m["controller"], f(m.get("rms_error"), ".3e"), f(m.get("max_abs_error"), ".3e"),
+                     f(m.get("steady_state_error"), ".2e"), f(m.get("overshoot_pct"), ".2f"),
+                     f(m.get("settling_time_s"), ".3f"), f(m.get("u_rms"), ".4g"), f(m.get("u_peak"), ".4g")))
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    print(f"{metrics['scenario']}: {metrics['status']}, {metrics['duration']:.4g} s simulated "
+          f"in {metrics['wall_time_s']:.3g} s")
+    for r in rows:
+        print("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)))
+
+
+def _view(args) -> int:
+    path = Path(args.path)
+    rrd = path / "recording.rrd" if path.is_dir() else path
+    if not rrd.is_file():
+        raise InputError(str(path), "", "expected a run directory with recording.rrd, or an .rrd file")
+    exe = Path(sys.executable).with_name("rerun")
+    cmd = [str(exe) if exe.exists() else "rerun", str(rrd)]
+    if os.environ.get("HYDROSIM_VIEW_DRY_RUN"):
+        print(" ".join(cmd))
+        return 0
+    return subprocess.call(cmd)
+
+
+def _list() -> int:
+    import controllers
+
+    from .actuators import ACTUATORS
+    from .plants import PLANTS
+    from .signals import KINDS
+
+    for name, plant in PLANTS.items():
+        params = ", ".join(f"{k} = {v}" for k, v in plant.params.items())
+        print(f"plant {name}: joints {', '.join(plant.joints)}; parameters {params}")
+    print(f"controllers: {', '.join(controllers.REGISTRY)} (or package.module:Class)")
+    print(f"actuators: {', '.join(ACTUATORS)}")
+    print(f"signal kinds: {', '.join(KINDS)}")
+    bundled = sorted(p.relative_to(SCENARIOS_DIR).as_posix() for p in SCENARIOS_DIR.rglob("*.toml"))
+    print(f"bundled scenarios ({SCENARIOS_DIR}): {', '.join(bundled)}")
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,363 @@
+"""Scenario files: TOML read with the standard library, validated into an immutable :class:`Scenario`.
+
+A scenario file (all SI: s, rad, N m)::
+
+    name = "elbow_step"          # run name (letters, digits, _ - .)
+    duration = 3.0               # s, > 0
+    physics_dt = 0.001           # s, > 0 (MuJoCo's timestep)
+    seed = 0                     # integer >= 0: every random draw of the run derives from it
+    integrator = "implicitfast"  # euler | rk4 | implicit | implicitfast (default implicitfast)
+
+    [plant]
+    model = "arm"                # arm | mass_damper; parameters: see hydrosim.plants
+
+    [default]                    # joints the file does not name: controller, control_dt, gains
+    controller = "pid"
+
+    [joints.elbow]
+    controller = "pid"           # a registry name or "package.module:Class"
+    control_dt = 0.001           # s, an integer multiple of physics_dt (default physics_dt)
+    initial = { q = 0.0, qd = 0.0 }   # rad, rad/s (default: the model's home keyframe)
+    [joints.elbow.gains]         # the controller's gains (names as in the controller's Gains)
+    [joints.elbow.reference]     # a signal (hydrosim.signals); default: constant initial angle
+    [joints.elbow.disturbance]   # a signal, torque in N m added at the joint; default none
+    [joints.elbow.actuator]      # kind = "torque" | "cylinder" (hydrosim.actuators)
+    [joints.elbow.sensor]        # noise_sd (rad, >= 0), quantization (rad, >= 0)
+
+Overrides (``--set key.path=value``) are applied to the document before validation; values are
+parsed as TOML values, and a value that is not valid TOML is taken as a string. Every problem raises
+:class:`~hydrosim.errors.InputError` naming the file, the key path and what was expected.
+
+The loaded :class:`Scenario` keeps its resolved document (overrides applied, defaults filled in) as a
+TOML string, written next to every run as ``scenario.toml``; re-loading that file gives the same run.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import re
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+
+import tomli_w
+
+import controllers as controller_pkg
+from controllers.base import GainError, gains_from_mapping
+
+from .actuators import ACTUATORS, Actuator
+from .errors import InputError
+from .plants import PLANTS, PlantModel
+from .signals import Constant, Signal, parse_signal, signal_to_dict
+from .validate import boolean, check_choice, check_keys, check_number, number, string, table
+
+INTEGRATORS = ("euler", "rk4", "implicit", "implicitfast")
+TOP_KEYS = ("name", "description", "duration", "physics_dt", "seed", "integrator", "plant", "default", "joints")
+JOINT_KEYS = ("controller", "control_dt", "initial", "gains", "reference", "disturbance", "actuator", "sensor")
+DEFAULT_KEYS = ("controller", "control_dt", "gains")
+#: relative tolerance when checking that a control period is a whole multiple of the physics step
+_MULTIPLE_RTOL = 1e-9
+
+
+@dataclass(frozen=True)
+class SensorSpec:
+    """Position sensor of a joint: additive Gaussian noise (sd in rad), then quantization (step in rad)."""
+
+    noise_sd: float = 0.0
+    quantization: float = 0.0
+
+
+@dataclass(frozen=True)
+class JointSpec:
+    """One joint's part of a scenario (immutable)."""
+
+    name: str
+    controller: str
+    controller_cls: type
+    gains: Any  # the controller's frozen Gains dataclass
+    control_dt: float  # s
+    steps_per_sample: int  # control_dt / physics_dt
+    reference: Signal
+    disturbance: Signal
+    actuator: Actuator
+    sensor: SensorSpec
+    initial_q: float  # rad
+    initial_qd: float  # rad/s
+    named: bool  # True if the file names this joint (else it is held by the default controller)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated, immutable scenario. ``document`` is the resolved TOML text."""
+
+    name: str
+    duration: float
+    physics_dt: float
+    seed: int
+    integrator: str
+    plant: PlantModel
+    plant_params: MappingProxyType
+    joints: tuple[JointSpec, ...]
+    source: str
+    document: str = field(repr=False)
+
+    def joint(self, name: str) -> JointSpec:
+        for j in self.joints:
+            if j.name == name:
+                return j
+        raise KeyError(name)
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return tuple(j.name for j in self.joints)
+
+    def data(self) -> dict:
+        """The resolved document as a (fresh, mutable) dict."""
+        return tomllib.loads(self.document)
+
+    def replace(self, overrides: Mapping[str, Any] | None = None,
+                controllers: Mapping[str, str] | None = None) -> Scenario:
+        """A new Scenario with ``key.path -> value`` overrides and ``joint -> controller`` swaps applied."""
+        doc = self.data()
+        apply_controller_swaps(doc, controllers or {}, self.source, self.plant.joints)
+        for key, value in (overrides or {}).items():
+            set_path(doc, key, value, self.source)
+        return from_dict(doc, self.source)
+
+
+def load(path: str | Path, overrides: Mapping[str, Any] | None = None,
+         controllers: Mapping[str, str] | None = None) -> Scenario:
+    """Read, override and validate a scenario file."""
+    source = str(path)
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError(source, "", "file not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(source, "", f"cannot read the file ({exc.__class__.__name__})") from None
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(source, "", f"malformed TOML: {exc}") from None
+    apply_controller_swaps(doc, controllers or {}, source, _plant_joints(doc, source))
+    for key, value in (overrides or {}).items():
+        set_path(doc, key, value, source)
+    return from_dict(doc, source)
+
+
+def parse_override(text: str, source: str = "--set") -> tuple[str, Any]:
+    """Split ``key.path=value``; the value is read as a TOML value, else kept as a string."""
+    key, sep, raw = text.partition("=")
+    key = key.strip()
+    if not sep or not key or not re.fullmatch(r"[A-Za-z0-9_\-]+(\.[A-Za-z0-9_\-]+)*", key):
+        raise InputError(source, text, "expected KEY.PATH=VALUE (e.g. joints.elbow.gains.kp=40)")
+    raw = raw.strip()
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw
+    return key, value
+
+
+def parse_controller_swap(text: str, source: str = "--controller") -> tuple[str, str]:
+    joint, sep, name = text.partition("=")
+    if not sep or not joint.strip() or not name.strip():
+        raise InputError(source, text, "expected JOINT=CONTROLLER (e.g. elbow=pid)")
+    return joint.strip(), name.strip()
+
+
+def set_path(doc: dict, key: str, value: Any, source: str) -> None:
+    """Set ``doc[a][b][c] = value`` for key ``a.b.c``, creating tables on the way."""
+    parts = key.split(".")
+    node = doc
+    for i, part in enumerate(parts[:-1]):
+        child = node.get(part)
+        if child is None:
+            child = node[part] = {}
+        elif not isinstance(child, dict):
+            raise InputError(source, ".".join(parts[: i + 1]), f"cannot set {key}: this key is not a table")
+        node = child
+    node[parts[-1]] = value
+
+
+def apply_controller_swaps(doc: dict, swaps: Mapping[str, str], source: str, joints) -> None:
+    """``joint -> controller``: replace the joint's controller; its gains reset to that controller's defaults."""
+    for joint, name in swaps.items():
+        check_choice(joint, joints, f"joints.{joint}", source, "joint")
+        jt = doc.setdefault("joints", {}).setdefault(joint, {})
+        if not isinstance(jt, dict):
+            raise InputError(source, f"joints.{joint}", "expected a table")
+        if jt.get("controller") != name:
+            jt.pop("gains", None)
+        jt["controller"] = name
+
+
+def _plant_joints(doc, source) -> tuple[str, ...]:
+    plant = doc.get("plant")
+    if isinstance(plant, dict) and plant.get("model") in PLANTS:
+        return PLANTS[plant["model"]].joints
+    return tuple(j for p in PLANTS.values() for j in p.joints)
+
+
+def controller_class(name: str, keypath: str, source: str) -> type:
+    try:
+        return controller_pkg.resolve(name)
+    except KeyError:
+        choices = list(controller_pkg.REGISTRY)
+        check_choice(name, choices, keypath, source, "controller")
+        raise  # pragma: no cover - check_choice raised
+    except (ImportError, AttributeError, ValueError) as exc:
+        raise InputError(source, keypath, f"cannot load controller '{name}': {exc}") from None
+
+
+def build_gains(cls: type, values: Mapping[str, Any], keypath: str, source: str):
+    try:
+        if hasattr(cls.Gains, "from_mapping"):
+            return cls.Gains.from_mapping(values)
+        return gains_from_mapping(cls.Gains, values)
+    except GainError as exc:
+        raise InputError(source, f"{keypath}.{exc.name}", exc.expected) from None
+    except (TypeError, ValueError) as exc:
+        raise InputError(source, keypath, f"invalid gains: {exc}") from None
+
+
+def _keyframe_qpos(plant: PlantModel) -> dict[str, float]:
+    """Initial joint angles of the plant's home keyframe (zero where there is none), rad."""
+    if plant.keyframe is None or not plant.xml.is_file():
+        return {}
+    import mujoco
+
+    model = mujoco.MjModel.from_xml_path(str(plant.xml))
+    key = model.key(plant.keyframe)
+    return {j: float(key.qpos[model.jnt_qposadr[model.joint(j).id]]) for j in plant.joints}
+
+
+def _model_tendons(plant: PlantModel) -> tuple[str, ...]:
+    return tuple(d.cylinder_tendon for d in plant.defaults.values() if d.cylinder_tendon)
+
+
+def from_dict(doc: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
+    """Validate a scenario document (a dict as read from TOML) into a :class:`Scenario`."""
+    doc = copy.deepcopy(dict(doc))
+    check_keys(doc, TOP_KEYS, "", source)
+    name = string(doc, "name", "", source)
+    if not re.fullmatch(r"[A-Za-z0-9_.\-]+", name):
+        raise InputError(source, "name", f"expected letters, digits, '_', '-' or '.', got {name!r}")
+    duration = number(doc, "duration", "", source, exclusive_minimum=0.0)
+    physics_dt = number(doc, "physics_dt", "", source, exclusive_minimum=0.0, maximum=0.1)
+    seed = number(doc, "seed", "", source, 0, minimum=0, integer=True)
+    integrator = string(doc, "integrator", "", source, "implicitfast", choices=INTEGRATORS)
+    if duration / physics_dt > 5e7:
+        raise InputError(source, "duration", f"expected at most 5e7 physics steps, got {duration / physics_dt:.3g}")
+
+    plant_table = table(doc, "plant", "", source)
+    model_name = string(plant_table, "model", "plant", source, choices=tuple(PLANTS))
+    plant = PLANTS[model_name]
+    check_keys(plant_table, ("model", *plant.params), "plant", source)
+    params: dict[str, Any] = {}
+    for key, default in plant.params.items():
+        if isinstance(default, bool):
+            params[key] = boolean(plant_table, key, "plant", source, default)
+        elif key == "J":
+            params[key] = number(plant_table, key, "plant", source, default, exclusive_minimum=0.0)
+        else:
+            params[key] = number(plant_table, key, "plant", source, default, minimum=0.0)
+    if not plant.xml.is_file():
+        raise InputError(source, "plant.model", f"model file of '{model_name}' not found: {plant.xml}")
+
+    default_table = table(doc, "default", "", source, {})
+    check_keys(default_table, DEFAULT_KEYS, "default", source)
+    joints_table = table(doc, "joints", "", source, {})
+    for jname in joints_table:
+        check_choice(jname, plant.joints, f"joints.{jname}", source, f"joint of model '{model_name}'")
+    home = _keyframe_qpos(plant)
+    tendons = _model_tendons(plant)
+
+    joint_specs = []
+    resolved_joints: dict[str, Any] = {}
+    for jname in plant.joints:
+        path = f"joints.{jname}"
+        named = jname in joints_table
+        jt = table(joints_table, jname, "joints", source, {})
+        check_keys(jt, JOINT_KEYS, path, source)
+        jdef = plant.defaults[jname]
+        fallback = default_table if not named else {}
+        ctrl_name = string(jt, "controller", path, source, fallback.get("controller", jdef.controller))
+        ctrl_cls = controller_class(ctrl_name, f"{path}.controller", source)
+        if "gains" in jt:
+            gains_values = table(jt, "gains", path, source)
+            gains_path = f"{path}.gains"
+        elif "gains" in fallback:
+            gains_values = table(fallback, "gains", "default", source)
+            gains_path = "default.gains"
+        else:
+            gains_values = dict(jdef.gains) if ctrl_name == jdef.controller else {}
+            gains_path = f"{path}.gains"
+        gains = build_gains(ctrl_cls, gains_values, gains_path, source)
+
+        if "control_dt" in jt:
+            control_dt = number(jt, "control_dt", path, source, exclusive_minimum=0.0)
+            dt_path = f"{path}.control_dt"
+        elif "control_dt" in fallback:
+            control_dt = number(fallback, "control_dt", "default", source, exclusive_minimum=0.0)
+            dt_path = "default.control_dt"
+        else:
+            control_dt, dt_path = physics_dt, f"{path}.control_dt"
+        ratio = control_dt / physics_dt
+        steps = round(ratio)
+        if steps < 1 or abs(ratio - steps) > _MULTIPLE_RTOL * max(1.0, ratio):
+            raise InputError(source, dt_path, f"expected a whole multiple of physics_dt = {physics_dt:g} s, "
+                                              f"got {control_dt:g} s ({ratio:.6g} steps)")
+
+        init = table(jt, "initial", path, source, {})
+        check_keys(init, ("q", "qd"), f"{path}.initial", source)
+        q0 = number(init, "q", f"{path}.initial", source, home.get(jname, 0.0))
+        qd0 = number(init, "qd", f"{path}.initial", source, 0.0)
+
+        reference = (parse_signal(jt["reference"], f"{path}.reference", source)
+                     if "reference" in jt else Constant(q0))
+        disturbance = (parse_signal(jt["disturbance"], f"{path}.disturbance", source)
+                       if "disturbance" in jt else Constant(0.0))
+
+        act_table = table(jt, "actuator", path, source, dict(jdef.actuator))
+        kind = string(act_table, "kind", f"{path}.actuator", source, choices=tuple(ACTUATORS))
+        actuator = ACTUATORS[kind].parse(jname, act_table, f"{path}.actuator", source,
+                                         tendons=tendons, default_tendon=jdef.cylinder_tendon)
+
+        sensor_table = table(jt, "sensor", path, source, {})
+        check_keys(sensor_table, ("noise_sd", "quantization"), f"{path}.sensor", source)
+        sensor = SensorSpec(number(sensor_table, "noise_sd", f"{path}.sensor", source, 0.0, minimum=0.0),
+                            number(sensor_table, "quantization", f"{path}.sensor", source, 0.0, minimum=0.0))
+
+        joint_specs.append(JointSpec(jname, ctrl_name, ctrl_cls, gains, control_dt, steps, reference,
+                                     disturbance, actuator, sensor, q0, qd0, named))
+        resolved_joints[jname] = {
+            "controller": ctrl_name,
+            "control_dt": control_dt,
+            "initial": {"q": q0, "qd": qd0},
+            "gains": _plain(gains_values),
+            "reference": signal_to_dict(reference),
+            "disturbance": signal_to_dict(disturbance),
+            "actuator": actuator.to_dict(),
+            "sensor": {"noise_sd": sensor.noise_sd, "quantization": sensor.quantization},
+        }
+
+    resolved = {"name": name}
+    if "description" in doc:
+        resolved["description"] = string(doc, "description", "", source)
+    resolved.update({"duration": duration, "physics_dt": physics_dt, "seed": seed, "integrator": integrator,
+                     "plant": {"model": model_name, **params}, "joints": resolved_joints})
+    return Scenario(name, duration, physics_dt, int(seed), integrator, plant, MappingProxyType(params),
+                    tuple(joint_specs), source, tomli_w.dumps(resolved))
+
+
+def _plain(values: Mapping[str, Any]) -> dict:
+    return {k: v for k, v in values.items() if not (isinstance(v, float) and math.isnan(v))}
+
+
+def check_value(value, keypath, source, **bounds):  # re-export for the CLI's flag checks
+    return check_number(value, keypath, source, **bounds)

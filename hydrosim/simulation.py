@@ -1,0 +1,309 @@
+"""The Simulation: a compiled MuJoCo model, its actuators and per-joint controllers, run into a Trace.
+
+How a run works (dm_control's explicit control step, Drake's explicit sample times):
+
+- Every model is compiled first; only then is the run's control callback installed with
+  ``mujoco.set_mjcb_control`` (compiling fails while a Python callback is installed), and it is removed
+  when the run ends, also when it fails (:func:`control_callback`).
+- Each joint's controller has its own period ``control_dt``, an integer multiple of the physics step.
+  The trace has one row per *base* sample (the greatest common divisor of the periods). At each base
+  sample the driver arms a flag and calls ``mj_step``; the callback's first call in that step (MuJoCo's
+  forward pass at the sample instant, state x(t_k)) consumes the flag, measures the joints whose
+  controller is due, updates those controllers exactly once, and stores their commands. Later calls of
+  the callback (the remaining steps of the period, and RK4's three extra stage evaluations) only apply
+  the held commands through the actuators (zero-order hold). So a stateful controller updates exactly once
+  per period whatever the integrator.
+- Disturbance torques (N m) are added at the joint through ``qfrc_applied``, held over each physics step
+  (the callback picks the value of the step that contains the stage time).
+- The row for sample k holds the state at t_k, the measurement, the reference, the command, the
+  controller's signals after its update, and ``applied``: the joint torque MuJoCo's actuator produced
+  in the physics step that starts at t_k (``qfrc_actuator`` after that step; for RK4, its last stage).
+- After every row the state is checked: a non-finite state or a MuJoCo instability warning stops the
+  run as "diverged"; a controller that raises or returns a non-finite torque stops it as "failed".
+  Either way the trace up to that sample is returned with its status and message.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import time
+from collections.abc import Callable, Mapping
+from functools import reduce
+
+import mujoco
+import numpy as np
+
+from controllers.base import Controller
+
+from .errors import RunError
+from .scenario import Scenario
+from .trace import GeomSpec, Trace
+
+_INTEGRATORS = {
+    "euler": mujoco.mjtIntegrator.mjINT_EULER,
+    "rk4": mujoco.mjtIntegrator.mjINT_RK4,
+    "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
+    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+}
+_GEOM_TYPES = {
+    int(mujoco.mjtGeom.mjGEOM_PLANE): "plane",
+    int(mujoco.mjtGeom.mjGEOM_SPHERE): "sphere",
+    int(mujoco.mjtGeom.mjGEOM_CAPSULE): "capsule",
+    int(mujoco.mjtGeom.mjGEOM_ELLIPSOID): "ellipsoid",
+    int(mujoco.mjtGeom.mjGEOM_CYLINDER): "cylinder",
+    int(mujoco.mjtGeom.mjGEOM_BOX): "box",
+}
+_UNSTABLE_WARNINGS = np.array([int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
+                                                 mujoco.mjtWarning.mjWARN_BADCTRL, mujoco.mjtWarning.mjWARN_BADQACC)])
+BASE_SIGNALS = ("q", "qd", "ref", "ref_d", "ref_dd", "error", "y", "u", "applied", "disturbance")
+
+
+@contextlib.contextmanager
+def control_callback(fn: Callable):
+    """Install ``fn`` as MuJoCo's (process-global) control callback for the ``with`` block only."""
+    if mujoco.get_mjcb_control() is not None:
+        raise RuntimeError("a MuJoCo control callback is already installed (is another run active?)")
+    mujoco.set_mjcb_control(fn)
+    try:
+        yield
+    finally:
+        mujoco.set_mjcb_control(None)
+
+
+def build_model(scenario: Scenario) -> mujoco.MjModel:
+    """Compile the scenario's plant with its actuators, physics step and integrator."""
+    spec = scenario.plant.build_spec(dict(scenario.plant_params))
+    spec.option.timestep = scenario.physics_dt
+    spec.option.integrator = _INTEGRATORS[scenario.integrator]
+    for joint in scenario.joints:
+        joint.actuator.add_to_spec(spec)
+    return spec.compile()
+
+
+def model_geometry(model: mujoco.MjModel) -> tuple[GeomSpec, ...]:
+    """The model's visual geoms (planes, primitives) in their bodies' frames."""
+    out = []
+    for g in range(model.ngeom):
+        kind = _GEOM_TYPES.get(int(model.geom_type[g]))
+        if kind is None:
+            continue
+        mat = model.geom_matid[g]
+        rgba = model.mat_rgba[mat] if mat >= 0 else model.geom_rgba[g]
+        body = model.body(model.geom_bodyid[g]).name or "world"
+        out.append(GeomSpec(model.geom(g).name or f"geom{g}", body, kind,
+                            tuple(float(x) for x in model.geom_size[g]), tuple(float(x) for x in model.geom_pos[g]),
+                            tuple(float(x) for x in model.geom_quat[g]), tuple(float(x) for x in rgba)))
+    return tuple(out)
+
+
+class Simulation:
+    """One run of a scenario. ``controllers`` may replace a joint's controller by an object."""
+
+    def __init__(self, scenario: Scenario, controllers: Mapping[str, Controller] | None = None):
+        self.scenario = scenario
+        self.model = build_model(scenario)
+        self.data = mujoco.MjData(self.model)
+        self.controllers: dict[str, Controller] = {}
+        for j in scenario.joints:
+            given = (controllers or {}).get(j.name)
+            self.controllers[j.name] = given if given is not None else j.controller_cls(j.gains, j.control_dt)
+        self.controller_names = {
+            j.name: (j.controller if (controllers or {}).get(j.name) is None
+                     else getattr(self.controllers[j.name], "name", type(self.controllers[j.name]).__name__))
+            for j in scenario.joints
+        }
+        for j in scenario.joints:
+            j.actuator.bind(self.model, self.data)
+        self._dof = {j.name: int(self.model.jnt_dofadr[self.model.joint(j.name).id]) for j in scenario.joints}
+        self._qadr = {j.name: int(self.model.jnt_qposadr[self.model.joint(j.name).id]) for j in scenario.joints}
+        self.wall_time_s = 0.0
+
+    def warnings(self) -> list[str]:
+        """Conditions of the paper the joints' gains break, as ``"<joint>: <warning>"``."""
+        return [f"{j}: {w}" for j, c in self.controllers.items() for w in c.warnings()]
+
+    def _reset(self) -> None:
+        m, d, sc = self.model, self.data, self.scenario
+        mujoco.mj_resetData(m, d)
+        if sc.plant.keyframe is not None:
+            mujoco.mj_resetDataKeyframe(m, d, m.key(sc.plant.keyframe).id)
+        for j in sc.joints:
+            d.qpos[self._qadr[j.name]] = j.initial_q
+            d.qvel[self._dof[j.name]] = j.initial_qd
+        d.time = 0.0
+        mujoco.mj_forward(m, d)
+        for j in sc.joints:
+            self.controllers[j.name].reset(0.0, j.initial_q, j.initial_qd)
+
+    def run(self, on_chunk: Callable[[Trace], None] | None = None, chunk_s: float = 0.5) -> Trace:
+        """Run the scenario to its end (or its first failure) and return the Trace.
+
+        ``on_chunk`` (optional) receives the rows of each ``chunk_s`` seconds of simulated time once they
+        are complete (e.g. to stream them live); it runs between steps, never inside the step loop.
+        """
+        sc, m, d = self.scenario, self.model, self.data
+        self._reset()
+        dt = sc.physics_dt
+        joints = sc.joints
+        nj = len(joints)
+        base = reduce(math.gcd, (j.steps_per_sample for j in joints))
+        n_rows = max(1, int(round(sc.duration / (base * dt))))
+        n_steps = n_rows * base
+        t = np.arange(n_rows) * (base * dt)
+        t_steps = np.arange(n_steps) * dt
+
+        refs = [j.reference.value(t) for j in joints]
+        dist_steps = [None if j.disturbance.kind == "constant" else j.disturbance.value(t_steps)[0] for j in joints]
+        dist_const = [j.disturbance.value(0.0)[0] if dist_steps[i] is None else 0.0 for i, j in enumerate(joints)]
+        every = [j.steps_per_sample // base for j in joints]
+        rngs = [np.random.default_rng([sc.seed, i]) for i in range(nj)]
+        noise = [rngs[i].normal(0.0, j.sensor.noise_sd, n_rows // every[i] + 1) if j.sensor.noise_sd > 0 else None
+                 for i, j in enumerate(joints)]
+
+        ctrls = [self.controllers[j.name] for j in joints]
+        sig_names = [tuple(c.signal_names) for c in ctrls]
+        cols = {f"{j.name}/{s}": np.zeros(n_rows) for j in joints for s in BASE_SIGNALS}
+        sig_cols = [[np.zeros(n_rows) for _ in names] for names in sig_names]
+        for i, j in enumerate(joints):
+            for s, arr in zip(sig_names[i], sig_cols[i], strict=True):
+                cols[f"{j.name}/{s}"] = arr
+        q_col = [cols[f"{j.name}/q"] for j in joints]
+        qd_col = [cols[f"{j.name}/qd"] for j in joints]
+        y_col = [cols[f"{j.name}/y"] for j in joints]
+        u_col = [cols[f"{j.name}/u"] for j in joints]
+        applied_col = [cols[f"{j.name}/applied"] for j in joints]
+        bodies = list(range(1, m.nbody))
+        body_pos = np.zeros((n_rows, len(bodies), 3))
+        body_quat = np.zeros((n_rows, len(bodies), 4))
+
+        qadr = [self._qadr[j.name] for j in joints]
+        dofs = [self._dof[j.name] for j in joints]
+        acts = [j.actuator for j in joints]
+        per_step_acts = [i for i in range(nj) if acts[i].per_step]
+        quant = [j.sensor.quantization for j in joints]
+        held = [0.0] * nj
+        state = {"row": -1, "failure": None}
+        for i in range(nj):
+            if dist_steps[i] is None:
+                d.qfrc_applied[dofs[i]] = dist_const[i]
+
+        def sample(k: int) -> None:
+            for i in range(nj):
+                q, qd = float(d.qpos[qadr[i]]), float(d.qvel[dofs[i]])
+                q_col[i][k], qd_col[i][k] = q, qd
+                if k % every[i]:
+                    y_col[i][k] = y_col[i][k - 1]
+                    u_col[i][k] = held[i]
+                    for arr in sig_cols[i]:
+                        arr[k] = arr[k - 1]
+                    continue
+                y = q
+                if noise[i] is not None:
+                    y += noise[i][k // every[i]]
+                if quant[i] > 0:
+                    y = quant[i] * round(y / quant[i])
+                y_col[i][k] = y
+                x, xd, xdd = refs[i][0][k], refs[i][1][k], refs[i][2][k]
+                try:
+                    u = float(ctrls[i].update(float(t[k]), y, float(x), float(xd), float(xdd), qd))
+                except Exception as exc:  # a user's controller may raise anything
+                    raise RunError("failed", joints[i].name, float(t[k]),
+                                   f"controller {self.controller_names[joints[i].name]} raised "
+                                   f"{type(exc).__name__}: {exc}") from exc
+                if not math.isfinite(u):
+                    raise RunError("failed", joints[i].name, float(t[k]), f"controller returned a torque of {u}")
+                held[i] = u
+                u_col[i][k] = u
+                sigs = ctrls[i].signals
+                for name, arr in zip(sig_names[i], sig_cols[i], strict=True):
+                    arr[k] = sigs[name]
+                acts[i].apply(m, d, u)
+            body_pos[k] = d.xpos[1:]
+            body_quat[k] = d.xquat[1:]
+
+        def callback(model, data) -> None:
+            k = state["row"]
+            if k >= 0:
+                state["row"] = -1
+                try:
+                    sample(k)
+                except RunError as exc:
+                    state["failure"] = exc
+                    raise
+            for i in per_step_acts:
+                acts[i].apply(model, data, held[i])
+            for i in range(nj):
+                arr = dist_steps[i]
+                if arr is not None:
+                    s = min(int(data.time / dt + 1e-6), n_steps - 1)
+                    data.qfrc_applied[dofs[i]] = arr[s]
+
+        warning_counts = d.warning.number  # a live view of MuJoCo's warning counters
+        done = 0
+        status, message = "complete", ""
+        next_chunk = max(1, int(round(chunk_s / (base * dt))))
+        chunk_start = 0
+        t0 = time.perf_counter()
+        try:
+            with control_callback(callback):
+                for k in range(n_rows):
+                    state["row"] = k
+                    try:
+                        mujoco.mj_step(m, d, 1)
+                    except Exception:
+                        if state["failure"] is not None:
+                            raise state["failure"] from None
+                        raise
+                    for i in range(nj):
+                        applied_col[i][k] = d.qfrc_actuator[dofs[i]]
+                    if base > 1:
+                        mujoco.mj_step(m, d, base - 1)
+                    done = k + 1
+                    if warning_counts[_UNSTABLE_WARNINGS].any() or not np.isfinite(d.qvel).all():
+                        bad = [w for w in _UNSTABLE_WARNINGS if warning_counts[w] > 0]
+                        worst = max(range(nj), key=lambda i: abs(d.qvel[dofs[i]]) if np.isfinite(d.qvel[dofs[i]])
+                                    else math.inf)
+                        cause = (f"MuJoCo warning {mujoco.mjtWarning(bad[0]).name}" if bad
+                                 else "state is not finite")
+                        raise RunError("diverged", joints[worst].name, float(d.time), cause)
+                    if on_chunk is not None and done - chunk_start >= next_chunk:
+                        on_chunk(self._trace(t, cols, body_pos, body_quat, done, "partial", "").rows(chunk_start,
+                                                                                                        done))
+                        chunk_start = done
+        except RunError as exc:
+            status, message = exc.status, str(exc)
+            # the failing sample's row is incomplete: keep the rows before it
+            done = min(done, int(np.searchsorted(t, exc.time - 1e-12)))
+        except KeyboardInterrupt:
+            status, message = "partial", f"interrupted at t = {done * base * dt:.6g} s"
+        finally:
+            self.wall_time_s = time.perf_counter() - t0
+        trace = self._trace(t, cols, body_pos, body_quat, done, status, message)
+        if on_chunk is not None and done > chunk_start:
+            on_chunk(trace.rows(chunk_start, done))
+        return trace
+
+    def _trace(self, t, cols, body_pos, body_quat, n, status, message) -> Trace:
+        sc, m = self.scenario, self.model
+        out = {}
+        for j in sc.joints:
+            ref = cols[f"{j.name}/ref"]
+            x, xd, xdd = j.reference.value(t[:n])
+            cols[f"{j.name}/ref"][:n], cols[f"{j.name}/ref_d"][:n], cols[f"{j.name}/ref_dd"][:n] = x, xd, xdd
+            cols[f"{j.name}/error"][:n] = cols[f"{j.name}/q"][:n] - ref[:n]
+            cols[f"{j.name}/disturbance"][:n] = j.disturbance.value(t[:n])[0]
+        for name, arr in cols.items():
+            out[name] = arr[:n].copy()
+        return Trace(
+            scenario=sc.name, t=t[:n].copy(), columns=out, joints=sc.joint_names,
+            controllers=dict(self.controller_names),
+            body_names=tuple(m.body(b).name for b in range(1, m.nbody)),
+            body_pos=body_pos[:n].copy(), body_quat=body_quat[:n].copy(), geometry=model_geometry(m),
+            status=status, message=message, warnings=tuple(self.warnings()),
+        )
+
+
+def run(scenario: Scenario, controllers: Mapping[str, Controller] | None = None, **kwargs) -> Trace:
+    """Build a :class:`Simulation` for ``scenario`` and run it."""
+    return Simulation(scenario, controllers).run(**kwargs)

@@ -1,0 +1,116 @@
+"""Small helpers that check values read from a scenario file and name the key path when they fail."""
+
+from __future__ import annotations
+
+import difflib
+import math
+from collections.abc import Iterable, Mapping
+from typing import Any
+
+from .errors import InputError
+
+_MISSING = object()
+
+
+def join(path: str, key: str) -> str:
+    """The key path ``path.key`` (or ``key`` at the top level)."""
+    return f"{path}.{key}" if path else key
+
+
+def check_keys(table: Mapping[str, Any], allowed: Iterable[str], path: str, source: str) -> None:
+    """Reject any key of ``table`` not in ``allowed``, suggesting the nearest valid name."""
+    allowed = list(allowed)
+    for key in table:
+        if key not in allowed:
+            near = difflib.get_close_matches(key, allowed, n=1, cutoff=0.5)
+            hint = f" (did you mean '{near[0]}'?)" if near else ""
+            raise InputError(source, join(path, key), f"unknown key{hint}; expected one of: {', '.join(allowed)}")
+
+
+def table(parent: Mapping[str, Any], key: str, path: str, source: str, default=_MISSING) -> dict:
+    """``parent[key]`` as a table (dict); missing gives ``default`` (or an error if none is given)."""
+    if key not in parent:
+        if default is _MISSING:
+            raise InputError(source, join(path, key), "missing table")
+        return dict(default)
+    value = parent[key]
+    if not isinstance(value, Mapping):
+        raise InputError(source, join(path, key), f"expected a table, got {_describe(value)}")
+    return dict(value)
+
+
+def number(parent: Mapping[str, Any], key: str, path: str, source: str, default=_MISSING, *,
+           minimum: float | None = None, exclusive_minimum: float | None = None,
+           maximum: float | None = None, integer: bool = False) -> float:
+    """``parent[key]`` as a finite number, checked against the given bounds."""
+    if key not in parent:
+        if default is _MISSING:
+            raise InputError(source, join(path, key), "missing value")
+        return default
+    return check_number(parent[key], join(path, key), source, minimum=minimum,
+                        exclusive_minimum=exclusive_minimum, maximum=maximum, integer=integer)
+
+
+def check_number(value: Any, keypath: str, source: str, *, minimum=None, exclusive_minimum=None,
+                 maximum=None, integer=False):
+    """``value`` as a finite float (or int when ``integer``), checked against the bounds."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise InputError(source, keypath, f"expected a number, got {_describe(value)}")
+    if integer and not (isinstance(value, int) or float(value).is_integer()):
+        raise InputError(source, keypath, f"expected a whole number, got {value}")
+    if not math.isfinite(value):
+        raise InputError(source, keypath, f"expected a finite number, got {value}")
+    if exclusive_minimum is not None and not value > exclusive_minimum:
+        raise InputError(source, keypath, f"expected a number > {exclusive_minimum}, got {value}")
+    if minimum is not None and value < minimum:
+        raise InputError(source, keypath, f"expected a number >= {minimum}, got {value}")
+    if maximum is not None and value > maximum:
+        raise InputError(source, keypath, f"expected a number <= {maximum}, got {value}")
+    return int(value) if integer else float(value)
+
+
+def string(parent: Mapping[str, Any], key: str, path: str, source: str, default=_MISSING,
+           choices: Iterable[str] | None = None) -> str:
+    """``parent[key]`` as a non-empty string, optionally one of ``choices``."""
+    if key not in parent:
+        if default is _MISSING:
+            raise InputError(source, join(path, key), "missing value")
+        return default
+    value = parent[key]
+    if not isinstance(value, str) or not value:
+        raise InputError(source, join(path, key), f"expected a non-empty string, got {_describe(value)}")
+    if choices is not None:
+        check_choice(value, choices, join(path, key), source)
+    return value
+
+
+def boolean(parent: Mapping[str, Any], key: str, path: str, source: str, default=_MISSING) -> bool:
+    if key not in parent:
+        if default is _MISSING:
+            raise InputError(source, join(path, key), "missing value")
+        return default
+    value = parent[key]
+    if not isinstance(value, bool):
+        raise InputError(source, join(path, key), f"expected true or false, got {_describe(value)}")
+    return value
+
+
+def check_choice(value: str, choices: Iterable[str], keypath: str, source: str, what: str = "value") -> str:
+    choices = list(choices)
+    if value not in choices:
+        near = difflib.get_close_matches(value, choices, n=1, cutoff=0.5)
+        hint = f" (did you mean '{near[0]}'?)" if near else ""
+        raise InputError(source, keypath, f"unknown {what} '{value}'{hint}; expected one of: {', '.join(choices)}")
+    return value
+
+
+def _describe(value: Any) -> str:
+    if isinstance(value, bool):
+        return f"boolean {str(value).lower()}"
+    if isinstance(value, str):
+        return f"string {value!r}"
+    if isinstance(value, Mapping):
+        return "a table"
+    if isinstance(value, list):
+        return "an array"
+    return f"{type(value).__name__} {value!r}"

@@ -1,0 +1,76 @@
+"""Actuators: ideal torque and MuJoCo's native cylinder on the cylinder tendons."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+from tests_support import ELBOW_STEP, ConstantTorque
+
+import hydrosim
+from hydrosim.actuators import CylinderActuator, tendon_jacobian_index
+from hydrosim.errors import InputError
+from hydrosim.simulation import Simulation
+
+
+def test_moment_arm_index_matches_finite_difference_of_tendon_length():
+    sc = hydrosim.load(ELBOW_STEP, {"joints.elbow.actuator": {"kind": "cylinder", "timeconst": 0.0}})
+    sim = Simulation(sc)
+    m, d = sim.model, sim.data
+    act = sc.joint("elbow").actuator
+    tendon = m.tendon("elbow_cyl").id
+    for q in (-0.8, 0.0, 0.6, 1.1):
+        d.qpos[:] = 0.0
+        d.qpos[m.jnt_qposadr[m.joint("elbow").id]] = q
+        mujoco.mj_forward(m, d)
+        h = 1e-6
+        lengths = []
+        for dq in (-h, h):
+            d2 = mujoco.MjData(m)
+            d2.qpos[:] = d.qpos
+            d2.qpos[m.jnt_qposadr[m.joint("elbow").id]] += dq
+            mujoco.mj_forward(m, d2)
+            lengths.append(d2.ten_length[tendon])
+        assert act.moment_arm(d) == pytest.approx((lengths[1] - lengths[0]) / (2 * h), rel=1e-6)
+    # yaw does not change the cylinder's length: its Jacobian entry (structurally present) is zero
+    k = tendon_jacobian_index(m, tendon, int(m.jnt_dofadr[m.joint("base").id]))
+    assert abs(d.ten_J[k]) < 1e-12
+
+
+@pytest.mark.parametrize("joint, u", [("elbow", 2500.0), ("elbow", -1800.0), ("shoulder", 9000.0)])
+def test_unfiltered_cylinder_applies_the_commanded_torque(joint, u):
+    over = {"duration": 0.3, f"joints.{joint}.actuator": {"kind": "cylinder", "timeconst": 0.0}}
+    trace = Simulation(hydrosim.load(ELBOW_STEP, over), {joint: ConstantTorque(u)}).run()
+    # the pressure is recomputed from the current moment arm every step: torque = r(q) * A * p = u
+    np.testing.assert_allclose(trace.col(joint, "applied"), u, rtol=1e-9)
+
+
+def test_cylinder_filter_and_pressure_limit():
+    area, tau, plim = 3.12e-3, 0.02, 50e5
+    over = {"duration": 0.4, "physics_dt": 1e-4, "joints.elbow.control_dt": 1e-4,
+            "joints.elbow.actuator": {"kind": "cylinder", "timeconst": tau, "pressure_limit": plim}}
+    u = 2000.0
+    trace = Simulation(hydrosim.load(ELBOW_STEP, over), {"elbow": ConstantTorque(u)}).run()
+    applied = trace.col("elbow", "applied")
+    # first-order lag of the pressure: after 5 time constants the torque is within 1 % of u ...
+    assert abs(applied[trace.t > 5 * tau][0] / u - 1) < 0.01
+    # ... and about 63 % of it after one time constant (the moment arm changes little meanwhile)
+    assert applied[np.searchsorted(trace.t, tau)] / u == pytest.approx(1 - np.exp(-1), abs=0.02)
+    # a torque beyond the pressure limit is capped at r(q) * A * p_max
+    big = 50_000.0
+    trace = Simulation(hydrosim.load(ELBOW_STEP, over), {"elbow": ConstantTorque(big)}).run()
+    sim = Simulation(hydrosim.load(ELBOW_STEP, over))
+    r0 = sim.scenario.joint("elbow").actuator
+    assert isinstance(r0, CylinderActuator)
+    cap = trace.col("elbow", "applied")[-1]
+    assert 0.1 * area * plim < cap < 0.3 * area * plim  # moment arm between 0.1 and 0.3 m
+    assert cap < big
+
+
+def test_cylinder_needs_a_cylinder_tendon():
+    with pytest.raises(InputError, match="joints.base.actuator.kind: a cylinder needs a cylinder tendon"):
+        hydrosim.load(ELBOW_STEP, {"joints.base.actuator": {"kind": "cylinder"}})
+    with pytest.raises(InputError, match="joints.elbow.actuator.area"):
+        hydrosim.load(ELBOW_STEP, {"joints.elbow.actuator": {"kind": "cylinder", "area": 0.0}})
+    with pytest.raises(InputError, match="joints.elbow.actuator.tendon"):
+        hydrosim.load(ELBOW_STEP, {"joints.elbow.actuator": {"kind": "cylinder", "tendon": "nope"}})

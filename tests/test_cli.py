@@ -1,0 +1,138 @@
+"""The command line: exit statuses, one-line errors, nothing written on bad input, outputs on success."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from hydrosim.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+ELBOW_STEP = str(ROOT / "scenarios" / "elbow_step.toml")
+GOOD = """
+name = "t"
+duration = 0.05
+physics_dt = 0.001
+seed = 0
+[plant]
+model = "arm"
+[joints.elbow]
+controller = "pid"
+control_dt = 0.002
+gains = { kp = 6.0e4, kd = 6.0e3 }
+reference = { kind = "step", amplitude = 0.1, time = 0.0 }
+"""
+
+BAD = {
+    "malformed": ("name = \n", "", "malformed TOML"),
+    "unknown key": (GOOD.replace("duration", "durration"), "durration", "did you mean 'duration'"),
+    "wrong type": (GOOD.replace("duration = 0.05", 'duration = "3"'), "duration", "expected a number"),
+    "out of range": (GOOD.replace("duration = 0.05", "duration = -1"), "duration", "> 0"),
+    "nan": (GOOD.replace("duration = 0.05", "duration = nan"), "duration", "finite"),
+    "inf": (GOOD.replace("kp = 6.0e4", "kp = inf"), "joints.elbow.gains.kp", "finite"),
+    "unknown joint": (GOOD.replace("[joints.elbow]", "[joints.wrist]"), "joints.wrist", "unknown joint"),
+    "unknown controller": (GOOD.replace('controller = "pid"', 'controller = "pdi"'), "joints.elbow.controller",
+                           "did you mean 'pid'"),
+    "unknown actuator": (GOOD + 'actuator = { kind = "valve" }\n', "joints.elbow.actuator.kind",
+                         "unknown value 'valve'"),
+    "unknown signal kind": (GOOD.replace('kind = "step"', 'kind = "steep"'), "joints.elbow.reference.kind",
+                            "did you mean 'step'"),
+    "non-positive step": (GOOD.replace("physics_dt = 0.001", "physics_dt = 0.0"), "physics_dt", "> 0"),
+    "period not a multiple": (GOOD.replace("control_dt = 0.002", "control_dt = 0.0025"),
+                              "joints.elbow.control_dt", "whole multiple of physics_dt"),
+    "invalid gain": (GOOD.replace("kp = 6.0e4", "kp = -1.0"), "joints.elbow.gains.kp", ">= 0"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_scenario_exits_2_with_one_line_and_writes_nothing(case, tmp_path, capsys):
+    text, key, expected = BAD[case]
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    out = tmp_path / "out"
+    assert main(["run", str(path), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("error: ") and str(path) in lines[0] and key in lines[0] and expected in lines[0]
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("argv, expected", [
+    (["--set", "joints.elbow.gains.kp"], "KEY.PATH=VALUE"),
+    (["--set", "joints.elbow.gains.kq=3"], "joints.elbow.gains.kq: unknown gain"),
+    (["--controller", "elbow"], "JOINT=CONTROLLER"),
+    (["--controller", "wrist=pid"], "unknown joint 'wrist'"),
+    (["--controller", "elbow=nosuch.module:Law"], "cannot load controller"),
+    (["--bogus"], "unrecognized arguments"),
+])
+def test_bad_flags_exit_2(argv, expected, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["run", ELBOW_STEP, "--out", str(out), *argv]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: ") and expected in err[0]
+    assert not out.exists()
+
+
+def test_missing_file_exits_2(tmp_path, capsys):
+    assert main(["run", str(tmp_path / "nope.toml")]) == 2
+    assert "nope.toml: file not found" in capsys.readouterr().err
+
+
+def test_real_process_bad_input_has_no_traceback(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text(GOOD.replace("seed = 0", "seed = -3"))
+    proc = subprocess.run([sys.executable, "-m", "hydrosim.cli", "run", str(path), "--out", str(tmp_path / "o")],
+                          capture_output=True, text=True, cwd=tmp_path)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().count("\n") == 0 and "Traceback" not in proc.stderr
+    assert "seed" in proc.stderr and ">= 0" in proc.stderr
+
+
+def test_run_writes_outputs_and_applies_overrides(tmp_path, capsys):
+    out = tmp_path / "run"
+    argv = ["run", ELBOW_STEP, "--out", str(out), "--set", "duration=0.3", "--set", "joints.elbow.gains.kp=40000",
+            "--controller", "base=hold"]
+    assert main(argv) == 0
+    printed = capsys.readouterr().out
+    assert "elbow" in printed and f"hydrosim view {out}" in printed
+    doc = json.loads((out / "metrics.json").read_text())
+    assert doc["duration"] == pytest.approx(0.3)
+    assert doc["joints"]["base"]["controller"] == "hold"
+    resolved = (out / "scenario.toml").read_text()
+    assert "kp = 40000" in resolved
+
+
+def test_no_record_skips_the_recording(tmp_path):
+    out = tmp_path / "run"
+    assert main(["run", ELBOW_STEP, "--out", str(out), "--set", "duration=0.1", "--no-record"]) == 0
+    assert not (out / "recording.rrd").exists() and (out / "trace.parquet").exists()
+
+
+def test_failed_run_exits_1_with_outputs_marked(tmp_path, capsys):
+    out = tmp_path / "run"
+    argv = ["run", ELBOW_STEP, "--out", str(out), "--set", "duration=0.5",
+            "--controller", "elbow=tests_support:RaisingController"]
+    assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert "failed at t = 0.3 s (joint elbow)" in err
+    assert json.loads((out / "metrics.json").read_text())["status"] == "failed"
+
+
+def test_list_and_view(tmp_path, capsys, monkeypatch):
+    assert main(["list"]) == 0
+    listed = capsys.readouterr().out
+    for word in ("base, shoulder, elbow", "pid", "hold", "torque", "cylinder", "smooth_step", "elbow_step.toml",
+                 "three_joint_demo.toml"):
+        assert word in listed
+    out = tmp_path / "run"
+    assert main(["run", ELBOW_STEP, "--out", str(out), "--set", "duration=0.05"]) == 0
+    capsys.readouterr()
+    monkeypatch.setenv("HYDROSIM_VIEW_DRY_RUN", "1")
+    assert main(["view", str(out)]) == 0
+    assert capsys.readouterr().out.strip().endswith(str(out / "recording.rrd"))
+    assert main(["view", str(tmp_path / "nothing")]) == 2

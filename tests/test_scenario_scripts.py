@@ -1,0 +1,61 @@
+"""The bundled scenarios and scenario scripts, run headless end to end."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import hydrosim
+
+ROOT = Path(__file__).resolve().parents[1]
+BUNDLED = sorted((ROOT / "scenarios").rglob("*.toml"))
+
+
+@pytest.mark.parametrize("path", BUNDLED, ids=lambda p: p.stem)
+def test_bundled_scenarios_load(path):
+    sc = hydrosim.load(path)
+    assert sc.duration > 0 and sc.joints
+
+
+def test_three_joint_demo_moves_every_joint_with_its_own_controller():
+    result = hydrosim.run_scenario(ROOT / "scenarios" / "three_joint_demo.toml")
+    tr = result.trace
+    assert tr.status == "complete"
+    assert tr.controllers == {"base": "pid", "shoulder": "pid", "elbow": "hold"}
+    for joint in ("base", "shoulder", "elbow"):
+        assert np.ptp(tr.col(joint, "q")) > 0.2, joint  # every joint travels more than 0.2 rad
+    # base tracks its 0.4 rad sine within 0.05 rad, the shoulder ends within 5 mrad of its 0.3 rad raise
+    assert result.metrics["joints"]["base"]["max_abs_error"] < 0.05
+    assert abs(tr.col("shoulder", "error")[-1]) < 5e-3
+
+
+def test_gain_study_script_runs_headless(tmp_path):
+    proc = subprocess.run([sys.executable, str(ROOT / "scenarios" / "elbow_gain_study.py"), "--out",
+                           str(tmp_path), "--no-record"], capture_output=True, text=True, cwd=tmp_path,
+                          env={"PATH": "/usr/bin:/bin", "HOME": str(tmp_path)}, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    metrics = {case: json.loads((tmp_path / case / "metrics.json").read_text())["joints"]["elbow"]
+               for case in ("soft", "nominal", "stiff")}
+    # stiffer PD gains settle faster with less overshoot
+    assert metrics["stiff"]["settling_time_s"] < metrics["nominal"]["settling_time_s"] < \
+        metrics["soft"]["settling_time_s"]
+    assert metrics["stiff"]["overshoot_pct"] < metrics["nominal"]["overshoot_pct"] < metrics["soft"]["overshoot_pct"]
+    assert "nominal" in proc.stdout
+
+
+def test_api_takes_controller_names_and_objects():
+    from tests_support import ConstantTorque
+
+    result = hydrosim.run_scenario(ROOT / "scenarios" / "elbow_step.toml", overrides={"duration": 0.2},
+                                   controllers={"base": "hold", "elbow": ConstantTorque(100.0)})
+    assert result.trace.controllers["base"] == "hold"
+    assert result.trace.controllers["elbow"] == "constant_torque"
+    np.testing.assert_array_equal(result.trace.col("elbow", "u"), 100.0)
+    assert result.run_dir is None
+    with pytest.raises(KeyError):
+        hydrosim.run_scenario(ROOT / "scenarios" / "elbow_step.toml", controllers={"wrist": ConstantTorque()})
