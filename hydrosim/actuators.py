@@ -63,6 +63,12 @@ class Actuator:
     def to_dict(self) -> dict[str, Any]:
         return {"kind": self.kind, **{k: v for k, v in self.params.items() if v is not None}}
 
+    def __eq__(self, other) -> bool:
+        return type(other) is type(self) and (other.joint, other.params) == (self.joint, self.params)
+
+    def __hash__(self) -> int:
+        return hash((type(self), self.joint, tuple(sorted(self.params.items()))))
+
 
 class TorqueActuator(Actuator):
     kind = "torque"

@@ -104,6 +104,8 @@ class Scenario:
     joints: tuple[JointSpec, ...]
     source: str
     document: str = field(repr=False)
+    #: the document as given (overrides applied, defaults not filled in): what :meth:`replace` starts from
+    origin: str = field(repr=False, default="")
 
     def joint(self, name: str) -> JointSpec:
         for j in self.joints:
@@ -121,8 +123,12 @@ class Scenario:
 
     def replace(self, overrides: Mapping[str, Any] | None = None,
                 controllers: Mapping[str, str] | None = None) -> Scenario:
-        """A new Scenario with ``key.path -> value`` overrides and ``joint -> controller`` swaps applied."""
-        doc = self.data()
+        """A new Scenario with ``key.path -> value`` overrides and ``joint -> controller`` swaps applied.
+
+        They apply to the document as it was given (not to the resolved one), so ``replace`` is the same as
+        loading the file with these overrides added: defaults that depend on other values follow them.
+        """
+        doc = tomllib.loads(self.origin) if self.origin else self.data()
         apply_controller_swaps(doc, controllers or {}, self.source, self.plant.joints)
         for key, value in (overrides or {}).items():
             set_path(doc, key, value, self.source)
@@ -210,8 +216,8 @@ def controller_class(name: str, keypath: str, source: str) -> type:
         choices = list(controller_pkg.REGISTRY)
         check_choice(name, choices, keypath, source, "controller")
         raise  # pragma: no cover - check_choice raised
-    except (ImportError, AttributeError, ValueError) as exc:
-        raise InputError(source, keypath, f"cannot load controller '{name}': {exc}") from None
+    except Exception as exc:  # a user's module may fail to import in any way
+        raise InputError(source, keypath, f"cannot load controller '{name}': {type(exc).__name__}: {exc}") from None
 
 
 def build_gains(cls: type, values: Mapping[str, Any], keypath: str, source: str):
@@ -271,9 +277,16 @@ def from_dict(doc: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
 
     default_table = table(doc, "default", "", source, {})
     check_keys(default_table, DEFAULT_KEYS, "default", source)
+    if "controller" in default_table:
+        default_cls = controller_class(string(default_table, "controller", "default", source),
+                                       "default.controller", source)
+        if "gains" in default_table:
+            build_gains(default_cls, table(default_table, "gains", "default", source), "default.gains", source)
+    if "control_dt" in default_table:
+        number(default_table, "control_dt", "default", source, exclusive_minimum=0.0)
     joints_table = table(doc, "joints", "", source, {})
     for jname in joints_table:
-        check_choice(jname, plant.joints, f"joints.{jname}", source, f"joint of model '{model_name}'")
+        check_choice(jname, plant.joints, f"joints.{jname}", source, "joint")
     home = _keyframe_qpos(plant)
     tendons = _model_tendons(plant)
 
@@ -352,7 +365,14 @@ def from_dict(doc: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
     resolved.update({"duration": duration, "physics_dt": physics_dt, "seed": seed, "integrator": integrator,
                      "plant": {"model": model_name, **params}, "joints": resolved_joints})
     return Scenario(name, duration, physics_dt, int(seed), integrator, plant, MappingProxyType(params),
-                    tuple(joint_specs), source, tomli_w.dumps(resolved))
+                    tuple(joint_specs), source, tomli_w.dumps(resolved), _dumps_origin(doc))
+
+
+def _dumps_origin(doc: Mapping[str, Any]) -> str:
+    try:
+        return tomli_w.dumps(doc)
+    except (TypeError, ValueError):  # e.g. a TOML date given where it is not valid: keep the resolved one
+        return ""
 
 
 def _plain(values: Mapping[str, Any]) -> dict:

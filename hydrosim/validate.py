@@ -56,10 +56,10 @@ def check_number(value: Any, keypath: str, source: str, *, minimum=None, exclusi
     """``value`` as a finite float (or int when ``integer``), checked against the bounds."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise InputError(source, keypath, f"expected a number, got {_describe(value)}")
-    if integer and not (isinstance(value, int) or float(value).is_integer()):
-        raise InputError(source, keypath, f"expected a whole number, got {value}")
     if not math.isfinite(value):
         raise InputError(source, keypath, f"expected a finite number, got {value}")
+    if integer and not (isinstance(value, int) or float(value).is_integer()):
+        raise InputError(source, keypath, f"expected a whole number, got {value}")
     if exclusive_minimum is not None and not value > exclusive_minimum:
         raise InputError(source, keypath, f"expected a number > {exclusive_minimum}, got {value}")
     if minimum is not None and value < minimum:

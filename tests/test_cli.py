@@ -5,9 +5,11 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
+from tests_support import rerun_cli, rerun_server
 
 from hydrosim.cli import main
 
@@ -136,3 +138,28 @@ def test_list_and_view(tmp_path, capsys, monkeypatch):
     assert main(["view", str(out)]) == 0
     assert capsys.readouterr().out.strip().endswith(str(out / "recording.rrd"))
     assert main(["view", str(tmp_path / "nothing")]) == 2
+
+
+@pytest.mark.skipif(rerun_cli() is None, reason="no rerun CLI")
+def test_live_streams_the_run_to_a_viewer_address(tmp_path, capsys):
+    import warnings
+
+    import numpy as np
+    import pyarrow.compute as pc
+    from rerun.chunk import RrdReader
+
+    from hydrosim.outputs import read_parquet
+
+    received = tmp_path / "received.rrd"
+    out = tmp_path / "run"
+    with rerun_server(received) as address:
+        assert main(["run", ELBOW_STEP, "--out", str(out), "--set", "duration=1.2", "--live", address]) == 0
+        time.sleep(0.5)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # a streamed file has no footer
+        reader = RrdReader(received)
+        batches = [ch.to_record_batch() for ch in reader.stream().filter(
+            content="/joints/elbow/q", components="Scalars:scalars", is_static=False)]
+    q = np.concatenate([pc.list_flatten(b.column("Scalars:scalars")).to_numpy() for b in batches])
+    assert len(batches) == 3  # three chunks of at most 0.5 s of samples
+    np.testing.assert_array_equal(np.sort(q), np.sort(read_parquet(out / "trace.parquet")["elbow/q"]))

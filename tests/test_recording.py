@@ -5,8 +5,6 @@ from __future__ import annotations
 import dataclasses
 import os
 import shutil
-import signal
-import socket
 import subprocess
 import sys
 import time
@@ -21,6 +19,7 @@ import pytest
 import rerun as rr
 import rerun.blueprint as rrb
 from rerun.chunk import RrdReader
+from tests_support import rerun_server
 
 from hydrosim import recording
 from hydrosim.recording import LiveViewer, blueprint, log_trace, sim_time_ns, write_recording
@@ -414,36 +413,12 @@ def test_live_viewer_chunks_through_a_file_stream(tmp_path, trace):
     lv.close()  # idempotent
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _wait_for_port(port: int, proc: subprocess.Popen, timeout: float = 15.0) -> None:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if proc.poll() is not None:
-            pytest.fail(f"rerun server exited: {proc.stderr.read()}")
-        with socket.socket() as s:
-            if s.connect_ex(("127.0.0.1", port)) == 0:
-                return
-        time.sleep(0.05)
-    pytest.fail("rerun server did not listen")
-
-
 @pytest.mark.skipif(not RERUN_CLI.exists() and shutil.which("rerun") is None, reason="no rerun CLI")
 def test_live_viewer_to_a_real_grpc_server(tmp_path, trace):
     """`rerun --save` on a loopback port: a gRPC proxy that streams what it receives to a file."""
-    port = _free_port()
     out = tmp_path / "received.rrd"
-    cli = str(RERUN_CLI) if RERUN_CLI.exists() else shutil.which("rerun")
-    proc = subprocess.Popen(
-        [cli, "--save", str(out), "--bind", "127.0.0.1", "--port", str(port)],
-        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True,
-    )
-    try:
-        _wait_for_port(port, proc)
+    with rerun_server(out) as address:
+        port = address.rsplit(":", 1)[1]
         lv = LiveViewer(trace.rows(0, 0), address=f"127.0.0.1:{port}")
         other = LiveViewer(trace.rows(0, 0), address=f"rerun+http://127.0.0.1:{port}/proxy")
         other.close()
@@ -467,10 +442,3 @@ def test_live_viewer_to_a_real_grpc_server(tmp_path, trace):
             time.sleep(0.1)
         assert q is not None and len(q) == len(trace)
         np.testing.assert_array_equal(np.sort(q), np.sort(trace.col("elbow", "q")))
-    finally:
-        os.killpg(proc.pid, signal.SIGTERM)
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()

@@ -2,6 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -50,3 +58,48 @@ class ConstantTorque(Controller):
 
     def update(self, t, y, xd, xd_dot, xd_ddot, y_dot=0.0):
         return self.u
+
+
+RERUN_CLI = Path(sys.executable).with_name("rerun")
+
+
+def rerun_cli() -> str | None:
+    """The rerun command next to this Python, or on PATH (None if neither)."""
+    return str(RERUN_CLI) if RERUN_CLI.exists() else shutil.which("rerun")
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@contextlib.contextmanager
+def rerun_server(out: Path, timeout: float = 15.0):
+    """``rerun --save OUT`` listening on a loopback port: a gRPC proxy that writes what it receives to OUT.
+
+    Yields ``"127.0.0.1:<port>"``. The server runs in its own session (the ``rerun`` wrapper starts the
+    real binary as a child) and the whole group is stopped afterwards.
+    """
+    port = free_port()
+    proc = subprocess.Popen([rerun_cli(), "--save", str(out), "--bind", "127.0.0.1", "--port", str(port)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        deadline = time.monotonic() + timeout
+        while True:
+            if proc.poll() is not None:
+                raise RuntimeError(f"rerun server exited: {proc.stderr.read()}")
+            with socket.socket() as s:
+                if s.connect_ex(("127.0.0.1", port)) == 0:
+                    break
+            if time.monotonic() > deadline:
+                raise RuntimeError("rerun server did not listen")
+            time.sleep(0.05)
+        yield f"127.0.0.1:{port}"
+    finally:
+        os.killpg(proc.pid, signal.SIGTERM)
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
