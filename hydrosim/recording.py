@@ -139,11 +139,14 @@ def _geom_archetype(g: GeomSpec):
         # Rerun's capsule runs from its origin to (0, 0, length): shift the centred MuJoCo capsule down
         # its own axis by the half-length.
         base = pos - _rotate(quat, [0.0, 0.0, size[1]])
-        return rr.Capsules3D(lengths=[2.0 * size[1]], radii=[size[0]], translations=[base], **common)
+        return rr.Capsules3D(
+            lengths=[2.0 * size[1]], radii=[size[0]], translations=[base], fill_mode=solid, **common
+        )
     if g.type == "plane":
         # A flat box; MuJoCo's size 0 means an infinite plane.
         hx = size[0] if size[0] > 0 else _PLANE_HALF_SIZE
         hy = size[1] if size[1] > 0 else _PLANE_HALF_SIZE
+        common["colors"] = [np.asarray(_PLANE_RGBA, dtype=np.float32)]
         return rr.Boxes3D(half_sizes=[[hx, hy, 0.0]], centers=[pos], fill_mode=solid, **common)
     return None
 
@@ -170,8 +173,18 @@ def _log_geometry(rec: rr.RecordingStream, trace: Trace, prefix: str) -> None:
 
 
 # --------------------------------------------------------------------------------------------- log
+# tab10: neighbouring signals of a view (q/ref, u/applied/disturbance) and overlaid runs get distinct colours
+_PALETTE = ((31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189), (140, 86, 75),
+            (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207))
+_PLANE_RGBA = (0.22, 0.24, 0.27, 1.0)  # a dark floor, so that the arm stands out
+
+
+def _series_color(signal_index: int, run_index: int) -> tuple[int, int, int]:
+    return _PALETTE[(signal_index + 3 * run_index) % len(_PALETTE)]
+
+
 def log_trace(
-    rec: rr.RecordingStream, trace: Trace, prefix: str = "", *, static_geometry: bool = True
+    rec: rr.RecordingStream, trace: Trace, prefix: str = "", *, static_geometry: bool = True, run_index: int = 0
 ) -> None:
     """Log ``trace`` into the stream ``rec`` under ``/<prefix>`` (at the root when prefix is empty).
 
@@ -184,10 +197,13 @@ def log_trace(
     n = len(trace)
     label = entity_root(prefix).lstrip("/").replace("\\", "")
     times = _time_column(trace.t) if n else None
+    position: dict[str, int] = {}
     for name, col in trace.columns.items():
         joint, signal = _split_column(name)
         path = joint_entity(joint, signal, prefix)
-        rec.log(path, rr.SeriesLines(names=f"{label}: {signal}" if label else signal), static=True)
+        index = position[joint] = position.get(joint, -1) + 1
+        rec.log(path, rr.SeriesLines(names=f"{label}: {signal}" if label else signal,
+                                     colors=[_series_color(index, run_index)]), static=True)
         if n:
             values = np.asarray(col, dtype=np.float64)
             rec.send_columns(path, indexes=[times], columns=rr.Scalars.columns(scalars=values))
@@ -305,8 +321,8 @@ def write_recording(
     try:
         rec = rr.RecordingStream(application_id, recording_id=recording_id)
         rec.save(tmp, default_blueprint=bp)
-        for prefix, tr in mapping.items():
-            log_trace(rec, tr, prefix)
+        for run_index, (prefix, tr) in enumerate(mapping.items()):
+            log_trace(rec, tr, prefix, run_index=run_index)
         rec.disconnect()  # flushes and writes the footer
         rec = None
         with open(tmp, "rb") as fh:
