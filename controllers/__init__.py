@@ -12,10 +12,17 @@ import importlib
 from .base import Controller, GainError
 from .hold import Hold
 from .pid import PID
+from .smc import PDSMC, PDSMCSPO, SMC, SMCSPO
+from .spo import SPOController
 
 REGISTRY: dict[str, type[Controller]] = {
     "hold": Hold,
     "pid": PID,
+    "spo": SPOController,
+    "smc": SMC,
+    "pdsmc": PDSMC,
+    "smcspo": SMCSPO,
+    "pdsmcspo": PDSMCSPO,
 }
 
 

@@ -38,6 +38,17 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--live", nargs="?", const="spawn", metavar="ADDRESS",
                      help="also stream the run to a Rerun viewer: spawned, or at a gRPC address")
 
+    cmp = sub.add_parser("compare", help="run a scenario once per controller on one joint, overlaid in one recording")
+    cmp.add_argument("scenario", help="scenario TOML file")
+    cmp.add_argument("--joint", required=True, help="the joint whose controller changes")
+    cmp.add_argument("--controllers", required=True, help="comma-separated controller names, e.g. smcspo,pdsmcspo")
+    cmp.add_argument("--matched", action="store_true",
+                     help="also run the matched SMC equivalent of each PD law (K'/kd, kp/kd, eps_c/kd)")
+    cmp.add_argument("--out", help="output directory (default runs/<name>_compare/)")
+    cmp.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE",
+                     help="override a scenario value for every run (repeatable)")
+    cmp.add_argument("--no-record", action="store_true", help="do not write recording.rrd")
+
     view = sub.add_parser("view", help="open the Rerun viewer on a run directory or an .rrd file")
     view.add_argument("path")
 
@@ -53,6 +64,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "run":
             return _run(args)
+        if args.command == "compare":
+            return _compare(args)
         if args.command == "view":
             return _view(args)
         return _list()
@@ -86,6 +99,29 @@ def _run(args) -> int:
         print(f"error: {result.trace.message}", file=sys.stderr)
         return 1
     return 0
+
+
+def _compare(args) -> int:
+    from .compare import compare, metrics_table
+    from .scenario import load, parse_override
+
+    overrides = dict(parse_override(s) for s in args.overrides)
+    scenario = load(args.scenario, overrides)
+    names = [n.strip() for n in args.controllers.split(",") if n.strip()]
+    out = Path(args.out) if args.out else Path("runs") / f"{scenario.name}_compare"
+    results = compare(scenario, args.joint, names, matched=args.matched, out=out, record=not args.no_record)
+    rows = metrics_table(results, args.joint)
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    print(f"{scenario.name}: joint {args.joint}")
+    for r in rows:
+        print("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)))
+    for label, r in results.items():
+        for w in r.metrics.get("warnings", []):
+            print(f"warning: {label}: {w}", file=sys.stderr)
+    print(f"outputs: {out}/")
+    if not args.no_record:
+        print(f"open the recording: hydrosim view {out}")
+    return 0 if all(r.trace.status == "complete" for r in results.values()) else 1
 
 
 def _print_metrics(metrics: dict) -> None:

@@ -32,6 +32,7 @@ def run_metrics(scenario: Scenario, trace: Trace, wall_time_s: float) -> dict:
             step = j.reference.step_info()
             entry.update(joint_metrics(trace.t, trace.col(j.name, "q"), trace.col(j.name, "ref"),
                                        trace.col(j.name, "u"), step=step))
+            entry.update(observer_metrics(trace, j.name, j.nominal_plant))
         joints[j.name] = entry
     doc = {
         "scenario": scenario.name,
@@ -46,6 +47,38 @@ def run_metrics(scenario: Scenario, trace: Trace, wall_time_s: float) -> dict:
     if trace.message:
         doc["message"] = trace.message
     return _finite(doc)
+
+
+def true_perturbation(trace: Trace, joint: str, J: float, B: float) -> np.ndarray:
+    """The lumped perturbation torque an observer of nominal plant (J, B) estimates, N m.
+
+    D_true = J*th'' + B*th' - u: everything in the nominal model's torque balance that the commanded
+    torque u does not explain (external disturbance, gravity, coupling, model mismatch, actuator
+    dynamics and limits). th'' is MuJoCo's acceleration in the step that starts at each sample.
+    """
+    return J * trace.col(joint, "qdd") + B * trace.col(joint, "qd") - trace.col(joint, "u")
+
+
+def observer_metrics(trace: Trace, joint: str, nominal: tuple[float, float] | None) -> dict:
+    """Perturbation-estimate and boundary-layer metrics of a joint whose law has an observer.
+
+    ``perturbation``: {"estimate": the signal used (``D_hat`` or ``obs_D_hat``), "D_true_rms" and
+    "D_hat_rms_error" (RMS of D_hat - D_true, see :func:`true_perturbation`), N m}. ``ctrl_in_layer`` /
+    ``obs_in_layer``: the fraction of samples inside the controller's / observer's boundary layer.
+    """
+    signals = set(trace.signals(joint))
+    out: dict = {}
+    for name in ("ctrl_in_layer", "obs_in_layer"):
+        if name in signals:
+            out[f"{name}_fraction"] = float(np.mean(trace.col(joint, name)))
+    estimate = next((s for s in ("D_hat", "obs_D_hat") if s in signals), None)
+    if estimate is not None and nominal is not None:
+        d_true = true_perturbation(trace, joint, *nominal)
+        err = trace.col(joint, estimate) - d_true
+        out["perturbation"] = {"estimate": estimate, "J": nominal[0], "B": nominal[1],
+                               "D_true_rms": float(np.sqrt(np.mean(d_true**2))),
+                               "D_hat_rms_error": float(np.sqrt(np.mean(err**2)))}
+    return out
 
 
 def _finite(obj):

@@ -19,6 +19,9 @@ A scenario file (all SI: s, rad, N m)::
     control_dt = 0.001           # s, an integer multiple of physics_dt (default physics_dt)
     initial = { q = 0.0, qd = 0.0 }   # rad, rad/s (default: the model's home keyframe)
     [joints.elbow.gains]         # the controller's gains (names as in the controller's Gains)
+    [joints.elbow.gains_for.pdsmcspo]  # the gains this joint uses when it is swapped to another controller
+    [joints.elbow.observer]      # optional: a sliding perturbation observer (``spo`` gains) watching the
+                                 # joint whatever its controller; its signals are logged as obs_<signal>
     [joints.elbow.reference]     # a signal (hydrosim.signals); default: constant initial angle
     [joints.elbow.disturbance]   # a signal, torque in N m added at the joint; default none
     [joints.elbow.actuator]      # kind = "torque" | "cylinder" (hydrosim.actuators)
@@ -57,7 +60,8 @@ from .validate import boolean, check_choice, check_keys, check_number, number, s
 
 INTEGRATORS = ("euler", "rk4", "implicit", "implicitfast")
 TOP_KEYS = ("name", "description", "duration", "physics_dt", "seed", "integrator", "plant", "default", "joints")
-JOINT_KEYS = ("controller", "control_dt", "initial", "gains", "reference", "disturbance", "actuator", "sensor")
+JOINT_KEYS = ("controller", "control_dt", "initial", "gains", "gains_for", "observer", "reference", "disturbance",
+              "actuator", "sensor")
 DEFAULT_KEYS = ("controller", "control_dt", "gains")
 #: relative tolerance when checking that a control period is a whole multiple of the physics step
 _MULTIPLE_RTOL = 1e-9
@@ -88,6 +92,16 @@ class JointSpec:
     initial_q: float  # rad
     initial_qd: float  # rad/s
     named: bool  # True if the file names this joint (else it is held by the default controller)
+    observer_gains: Any = None  # SPOGains of an observer attached to the joint, or None
+    gains_for: MappingProxyType = field(default_factory=lambda: MappingProxyType({}))  # controller -> gains
+
+    @property
+    def nominal_plant(self) -> tuple[float, float] | None:
+        """(J, B) the joint's model-based law or observer assumes (kg m^2, N m s/rad), if any."""
+        for g in (self.gains, self.observer_gains):
+            if g is not None and hasattr(g, "J") and hasattr(g, "B"):
+                return float(g.J), float(g.B)
+        return None
 
 
 @dataclass(frozen=True)
@@ -191,14 +205,29 @@ def set_path(doc: dict, key: str, value: Any, source: str) -> None:
 
 
 def apply_controller_swaps(doc: dict, swaps: Mapping[str, str], source: str, joints) -> None:
-    """``joint -> controller``: replace the joint's controller; its gains reset to that controller's defaults."""
+    """``joint -> controller``: replace the joint's controller.
+
+    Its gains become the joint's ``gains_for.<controller>`` table if the file has one, else that
+    controller's defaults. The gains of the controller swapped out are kept under ``gains_for``.
+    """
     for joint, name in swaps.items():
         check_choice(joint, joints, f"joints.{joint}", source, "joint")
         jt = doc.setdefault("joints", {}).setdefault(joint, {})
         if not isinstance(jt, dict):
             raise InputError(source, f"joints.{joint}", "expected a table")
-        if jt.get("controller") != name:
-            jt.pop("gains", None)
+        old = jt.get("controller")
+        if old == name:
+            continue
+        gains_for = jt.get("gains_for", {})
+        if not isinstance(gains_for, dict):
+            raise InputError(source, f"joints.{joint}.gains_for", "expected a table of controller gains")
+        if isinstance(old, str) and "gains" in jt and old not in gains_for:
+            gains_for[old] = jt["gains"]
+        jt.pop("gains", None)
+        if name in gains_for:
+            jt["gains"] = gains_for[name]
+        if gains_for:
+            jt["gains_for"] = gains_for
         jt["controller"] = name
 
 
@@ -311,6 +340,16 @@ def from_dict(doc: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
             gains_values = dict(jdef.gains) if ctrl_name == jdef.controller else {}
             gains_path = f"{path}.gains"
         gains = build_gains(ctrl_cls, gains_values, gains_path, source)
+        gains_for_table = table(jt, "gains_for", path, source, {})
+        gains_for = {}
+        for other in gains_for_table:
+            other_cls = controller_class(other, f"{path}.gains_for.{other}", source)
+            gains_for[other] = _plain(table(gains_for_table, other, f"{path}.gains_for", source))
+            build_gains(other_cls, gains_for[other], f"{path}.gains_for.{other}", source)
+        observer_gains = None
+        if "observer" in jt:
+            observer_values = table(jt, "observer", path, source)
+            observer_gains = build_gains(controller_pkg.REGISTRY["spo"], observer_values, f"{path}.observer", source)
 
         if "control_dt" in jt:
             control_dt = number(jt, "control_dt", path, source, exclusive_minimum=0.0)
@@ -347,7 +386,8 @@ def from_dict(doc: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
                             number(sensor_table, "quantization", f"{path}.sensor", source, 0.0, minimum=0.0))
 
         joint_specs.append(JointSpec(jname, ctrl_name, ctrl_cls, gains, control_dt, steps, reference,
-                                     disturbance, actuator, sensor, q0, qd0, named))
+                                     disturbance, actuator, sensor, q0, qd0, named, observer_gains,
+                                     MappingProxyType(gains_for)))
         resolved_joints[jname] = {
             "controller": ctrl_name,
             "control_dt": control_dt,
@@ -358,6 +398,10 @@ def from_dict(doc: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
             "actuator": actuator.to_dict(),
             "sensor": {"noise_sd": sensor.noise_sd, "quantization": sensor.quantization},
         }
+        if gains_for:
+            resolved_joints[jname]["gains_for"] = gains_for
+        if observer_gains is not None:
+            resolved_joints[jname]["observer"] = _plain(observer_values)
 
     resolved = {"name": name}
     if "description" in doc:

@@ -16,8 +16,11 @@ How a run works (dm_control's explicit control step, Drake's explicit sample tim
 - Disturbance torques (N m) are added at the joint through ``qfrc_applied``, held over each physics step
   (the callback picks the value of the step that contains the stage time).
 - The row for sample k holds the state at t_k, the measurement, the reference, the command, the
-  controller's signals after its update, and ``applied``: the joint torque MuJoCo's actuator produced
-  in the physics step that starts at t_k (``qfrc_actuator`` after that step; for RK4, its last stage).
+  controller's signals after its update, and ``applied`` and ``qdd``: the joint torque MuJoCo's
+  actuator produced and the joint acceleration in the physics step that starts at t_k
+  (``qfrc_actuator`` and ``qacc`` after that step; for RK4, its last stage).
+- A joint may also carry an observer (``[joints.<joint>.observer]``: the ``spo`` law), told the
+  joint's commanded torque at each sample; its signals are logged as ``obs_<signal>``.
 - After every row the state is checked: a non-finite state or a MuJoCo instability warning stops the
   run as "diverged"; a controller that raises or returns a non-finite torque stops it as "failed".
   Either way the trace up to that sample is returned with its status and message.
@@ -34,6 +37,7 @@ from functools import reduce
 import mujoco
 import numpy as np
 
+import controllers as controllers_pkg
 from controllers.base import Controller
 
 from .errors import RunError
@@ -56,7 +60,8 @@ _GEOM_TYPES = {
 }
 _UNSTABLE_WARNINGS = np.array([int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
                                                  mujoco.mjtWarning.mjWARN_BADCTRL, mujoco.mjtWarning.mjWARN_BADQACC)])
-BASE_SIGNALS = ("q", "qd", "ref", "ref_d", "ref_dd", "error", "y", "u", "applied", "disturbance")
+BASE_SIGNALS = ("q", "qd", "qdd", "ref", "ref_d", "ref_dd", "error", "y", "u", "applied", "disturbance")
+OBSERVER_PREFIX = "obs_"
 
 
 @contextlib.contextmanager
@@ -108,6 +113,10 @@ class Simulation:
         for j in scenario.joints:
             given = (controllers or {}).get(j.name)
             self.controllers[j.name] = given if given is not None else j.controller_cls(j.gains, j.control_dt)
+        self.observers: dict[str, Controller] = {}
+        for j in scenario.joints:
+            if j.observer_gains is not None:
+                self.observers[j.name] = controllers_pkg.REGISTRY["spo"](j.observer_gains, j.control_dt)
         self.controller_names = {
             j.name: (j.controller if (controllers or {}).get(j.name) is None
                      else getattr(self.controllers[j.name], "name", type(self.controllers[j.name]).__name__))
@@ -135,6 +144,8 @@ class Simulation:
         mujoco.mj_forward(m, d)
         for j in sc.joints:
             self.controllers[j.name].reset(0.0, j.initial_q, j.initial_qd)
+            if j.name in self.observers:
+                self.observers[j.name].reset(0.0, j.initial_q, j.initial_qd)
 
     def run(self, on_chunk: Callable[[Trace], None] | None = None, chunk_s: float = 0.5) -> Trace:
         """Run the scenario to its end (or its first failure) and return the Trace.
@@ -162,17 +173,23 @@ class Simulation:
                  for i, j in enumerate(joints)]
 
         ctrls = [self.controllers[j.name] for j in joints]
+        observers = [self.observers.get(j.name) for j in joints]
         sig_names = [tuple(c.signal_names) for c in ctrls]
+        obs_names = [tuple(o.signal_names) if o is not None else () for o in observers]
         cols = {f"{j.name}/{s}": np.zeros(n_rows) for j in joints for s in BASE_SIGNALS}
         sig_cols = [[np.zeros(n_rows) for _ in names] for names in sig_names]
+        obs_cols = [[np.zeros(n_rows) for _ in names] for names in obs_names]
         for i, j in enumerate(joints):
             for s, arr in zip(sig_names[i], sig_cols[i], strict=True):
                 cols[f"{j.name}/{s}"] = arr
+            for s, arr in zip(obs_names[i], obs_cols[i], strict=True):
+                cols[f"{j.name}/{OBSERVER_PREFIX}{s}"] = arr
         q_col = [cols[f"{j.name}/q"] for j in joints]
         qd_col = [cols[f"{j.name}/qd"] for j in joints]
         y_col = [cols[f"{j.name}/y"] for j in joints]
         u_col = [cols[f"{j.name}/u"] for j in joints]
         applied_col = [cols[f"{j.name}/applied"] for j in joints]
+        qdd_col = [cols[f"{j.name}/qdd"] for j in joints]
         bodies = list(range(1, m.nbody))
         body_pos = np.zeros((n_rows, len(bodies), 3))
         body_quat = np.zeros((n_rows, len(bodies), 4))
@@ -197,6 +214,8 @@ class Simulation:
                     u_col[i][k] = held[i]
                     for arr in sig_cols[i]:
                         arr[k] = arr[k - 1]
+                    for arr in obs_cols[i]:
+                        arr[k] = arr[k - 1]
                     continue
                 y = q
                 if noise[i] is not None:
@@ -218,6 +237,12 @@ class Simulation:
                 sigs = ctrls[i].signals
                 for name, arr in zip(sig_names[i], sig_cols[i], strict=True):
                     arr[k] = sigs[name]
+                obs = observers[i]
+                if obs is not None:
+                    obs.observe(u)
+                    obs.update(float(t[k]), y, float(x), float(xd), float(xdd), qd)
+                    for name, arr in zip(obs_names[i], obs_cols[i], strict=True):
+                        arr[k] = obs.signals[name]
                 acts[i].apply(m, d, u)
             body_pos[k] = d.xpos[1:]
             body_quat[k] = d.xquat[1:]
@@ -257,6 +282,7 @@ class Simulation:
                         raise
                     for i in range(nj):
                         applied_col[i][k] = d.qfrc_actuator[dofs[i]]
+                        qdd_col[i][k] = d.qacc[dofs[i]]
                     if base > 1:
                         mujoco.mj_step(m, d, base - 1)
                     done = k + 1

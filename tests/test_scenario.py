@@ -135,10 +135,11 @@ def test_three_joint_demo_details():
     assert isinstance(shoulder.actuator, CylinderActuator)
     assert shoulder.actuator.params == {"tendon": "shoulder_cyl", "area": 7.85e-3, "timeconst": 0.005,
                                         "pressure_limit": 210e5}
-    assert elbow.controller == "hold" and elbow.gains == HoldGains()
-    # initial angle given, no reference: the reference holds the initial angle
-    assert elbow.initial_q == 0.5 and elbow.initial_qd == 0.0
-    assert elbow.reference == Constant(0.5)
+    assert elbow.controller == "pdsmcspo" and elbow.gains.kd == 0.5 and elbow.gains.K == 20.0
+    assert elbow.gains.k1 == 60.0 and elbow.gains.k2 == 1200.0 and elbow.gains.J == 303.0
+    assert elbow.reference == Sine(0.4, 1.0)
+    # no initial angle given: the home keyframe's
+    assert elbow.initial_q == 0.0 and elbow.initial_qd == 0.0
 
 
 def test_unnamed_joints_get_the_plant_defaults():

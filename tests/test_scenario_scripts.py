@@ -26,11 +26,13 @@ def test_three_joint_demo_moves_every_joint_with_its_own_controller():
     result = hydrosim.run_scenario(ROOT / "scenarios" / "three_joint_demo.toml")
     tr = result.trace
     assert tr.status == "complete"
-    assert tr.controllers == {"base": "pid", "shoulder": "pid", "elbow": "hold"}
+    assert tr.controllers == {"base": "pid", "shoulder": "pid", "elbow": "pdsmcspo"}
     for joint in ("base", "shoulder", "elbow"):
         assert np.ptp(tr.col(joint, "q")) > 0.2, joint  # every joint travels more than 0.2 rad
-    # base tracks its 0.4 rad sine within 0.05 rad, the shoulder ends within 5 mrad of its 0.3 rad raise
+    # base tracks its 0.4 rad sine within 0.05 rad, the elbow its 0.4 rad sine within 30 mrad, the
+    # shoulder ends within 5 mrad of its 0.3 rad raise
     assert result.metrics["joints"]["base"]["max_abs_error"] < 0.05
+    assert result.metrics["joints"]["elbow"]["max_abs_error"] < 0.03
     assert abs(tr.col("shoulder", "error")[-1]) < 5e-3
 
 

@@ -1,0 +1,218 @@
+"""The paper's sliding-mode laws: SMC, PDSMC (full state) and SMCSPO, PDSMCSPO (position only, with SPO).
+
+Conventions (paper_corrections.md): error e = x - x_d (Eq. 17), so a step of +1 starts with e = -1; plant
+J*th'' + B*th' = u + D (Eq. 3); J, B are the *nominal* values the law assumes (gains ``J``, ``B``);
+sat(z) clips to [-1, 1] and eps_c = 0 means sign() (sign(0) = 0). Torques in N m.
+
+The PD surface is a rescaled SMC surface: s_PD = kd*e' + kp*e = kd*(e' + (kp/kd)*e), and every PD law
+divides by kd, so PDSMC(K', kp, kd, eps_c) is exactly SMC(K'/kd, kp/kd, eps_c/kd) and PDSMCSPO likewise
+SMCSPO (``Gains.matched()``). Both PD and SMC laws are implemented by one core with (kp, kd), the SMC laws
+being kd = 1, kp = c, K' = K.
+
+Signals (floats, after each update; the values at the sample, i.e. those used for that torque):
+``s`` is the paper's raw sliding surface s = kd*e' + kp*e on the TRUE state (Eq. 28; Eq. 17 form
+e' + c*e for the SMC laws), **not** divided by kd; ``s_over_kd`` = s/kd is the SMC-equivalent surface
+that comparisons across the laws should use. For the observer laws ``s`` uses the y_dot the testbed
+passes (the true velocity) and is only logged, never used for the torque; ``s_hat`` (Eq. 36, raw) and
+``s_hat_over_kd`` are the estimated surface the law uses. ``ctrl_in_layer`` = 1.0 if |s_hat| <= eps_c
+(|s| for the full-state laws); ``a_sw`` = -(K'/kd)*sat(s/eps_c) (rad/s^2), the switching part of the
+commanded acceleration (+-K'/kd outside the layer and always with eps_c = 0). Observer laws also log
+psi_hat (rad/s^2), D_hat = J*psi_hat (N m), x1_hat, x2_hat, x3_hat, x1_err = x1_hat - y,
+obs_in_layer (1.0 if |x1_err| <= eps0) and ubar (Eq. 6, alpha3*ubar in rad/s^2).
+"""
+
+from __future__ import annotations
+
+from .base import Controller, sat_layer
+from .design import PDSMCGains, PDSMCSPOGains, SMCGains, SMCSPOGains
+from .spo import SPO
+
+
+class _FullStateSliding(Controller):
+    """u = J*(-(K'/kd)*sat(s/eps_c) + xd'' - (kp/kd)*e') + B*x', s = kd*e' + kp*e (needs x')."""
+
+    needs_velocity = True
+    signal_names = ("s", "s_over_kd", "ctrl_in_layer", "a_sw")
+
+    def __init__(self, gains, dt: float):
+        super().__init__()
+        self.gains = gains
+        self.dt = float(dt)
+        self._kp, self._kd = self._surface(gains)
+        self._c = self._kp / self._kd
+        self._k_sw = gains.K / self._kd
+
+    @staticmethod
+    def _surface(gains) -> tuple[float, float]:  # pragma: no cover - overridden
+        raise NotImplementedError
+
+    def reset(self, t0: float, y0: float, y_dot0: float = 0.0) -> None:
+        for k in self._signals:
+            self._signals[k] = 0.0
+
+    def update(self, t, y, xd, xd_dot, xd_ddot, y_dot=0.0):
+        g = self.gains
+        e = y - xd
+        e_dot = y_dot - xd_dot
+        s = self._kd * e_dot + self._kp * e
+        a_sw = -self._k_sw * sat_layer(s, g.eps_c)
+        u = g.J * (a_sw + xd_ddot - self._c * e_dot) + g.B * y_dot
+        sig = self._signals
+        sig["s"] = s
+        sig["s_over_kd"] = s / self._kd
+        sig["ctrl_in_layer"] = 1.0 if abs(s) <= g.eps_c else 0.0
+        sig["a_sw"] = a_sw
+        return u
+
+    def warnings(self) -> list[str]:
+        return self.gains.warnings()
+
+
+class SMC(_FullStateSliding):
+    """Conventional SMC with full state feedback (the kd = 1, kp = c case of Eq. 35 corrected).
+
+    s = e' + c*e (Eq. 17 on the true state); s' = -K*sat(s/eps_c) (Eq. 21, with the Eq. 22 layer written
+    s/eps_c) gives u = J*(-K*sat(s/eps_c) + xd'' - c*e') + B*x'. The paper prints no separate SMC law; this
+    is Table 2's SMC column. Departures: as for :class:`PDSMC` (sign of psi, B*x' term, s/eps_c in the layer).
+    """
+
+    name = "smc"
+    Gains = SMCGains
+
+    @staticmethod
+    def _surface(gains):
+        return gains.c, 1.0
+
+
+class PDSMC(_FullStateSliding):
+    """PD sliding mode control with full state feedback (Eqs. 28-35 corrected).
+
+    s = kd*e' + kp*e (Eq. 28); s' = kd*{(u - B*x' + psi)/J - xd''} + kp*e' (Eq. 33 with +psi, as Eq. 29);
+    imposing s' = -K'*sat(s/eps_c) gives Eq. 35 with K' in place of the printed K:
+    u = J*(-(K'/kd)*sat(s/eps_c) + xd'' - (kp/kd)*e') + B*x'.
+    Departures from the printed text: Eqs. 33-35 print K and -psi; the consistent form (Eq. 29) has K'
+    and +psi. Eq. 22's layer eps_c/s is s/eps_c. Exactly SMC(K'/kd, kp/kd, eps_c/kd).
+    """
+
+    name = "pdsmc"
+    Gains = PDSMCGains
+
+    @staticmethod
+    def _surface(gains):
+        return gains.kp, gains.kd
+
+
+class _ObserverSliding(Controller):
+    """One control step of paper_corrections.md ("One control step"), position measurement only."""
+
+    needs_velocity = False
+    signal_names = ("s", "s_hat", "s_over_kd", "s_hat_over_kd", "psi_hat", "D_hat", "x1_hat", "x2_hat",
+                    "x3_hat", "x1_err", "obs_in_layer", "ctrl_in_layer", "ubar", "a_sw")
+
+    def __init__(self, gains, dt: float):
+        super().__init__()
+        self.gains = gains
+        self.dt = float(dt)
+        self.observer = SPO(gains.observer(), dt)
+        self._kp, self._kd = self._surface(gains)
+        self._c = self._kp / self._kd
+        self._k_sw = gains.K / self._kd
+        # (k2 + (kp/kd)*k1) and k1^2/eps0, the coefficients of sigma (Eqs. 24/40 corrected)
+        self._g_out = gains.k2 + self._c * gains.k1
+        self._g_in = self._g_out - (gains.k1 * gains.k1 / gains.eps0 if gains.eps0 > 0 else 0.0)
+        self.reset(0.0, 0.0)
+
+    @staticmethod
+    def _surface(gains) -> tuple[float, float]:  # pragma: no cover - overridden
+        raise NotImplementedError
+
+    def reset(self, t0: float, y0: float, y_dot0: float = 0.0) -> None:
+        """Observer at x1_hat = y0, x2_hat = y_dot0 (the known initial velocity), psi_hat = 0."""
+        self.observer.reset(y0, y_dot0)
+        for k in self._signals:
+            self._signals[k] = 0.0
+
+    def update(self, t, y, xd, xd_dot, xd_ddot, y_dot=0.0):
+        g, obs = self.gains, self.observer
+        kp, kd, c = self._kp, self._kd, self._c
+        # 1-2: innovation and estimated surface (Eq. 36; Eq. 17 for kd = 1)
+        inn = obs.innovation(y)
+        x1_hat, x2_hat = obs.x1_hat, obs.x2_hat
+        s_hat = kd * (inn.x1_hat_dot - xd_dot) + kp * (x1_hat - xd)
+        # 3: a = alpha3*ubar (Eq. 40 corrected; Eq. 24 for kd = 1)
+        a_sw = -self._k_sw * sat_layer(s_hat, g.eps_c)
+        a = (a_sw + (self._g_in if inn.inside else self._g_out) * inn.sigma
+             - c * (x2_hat - xd_dot) - inn.psi_hat + xd_ddot)
+        # 4: ubar and the torque (Eq. 60 corrected)
+        ubar = a / g.alpha3
+        u = g.J * a + g.B * x2_hat
+        sig = self._signals
+        s = kd * (y_dot - xd_dot) + kp * (y - xd)
+        sig["s"] = s
+        sig["s_hat"] = s_hat
+        sig["s_over_kd"] = s / kd
+        sig["s_hat_over_kd"] = s_hat / kd
+        sig["psi_hat"] = inn.psi_hat
+        sig["D_hat"] = g.J * inn.psi_hat
+        sig["x1_hat"], sig["x2_hat"], sig["x3_hat"] = x1_hat, x2_hat, obs.x3_hat
+        sig["x1_err"] = inn.x1_err
+        sig["obs_in_layer"] = 1.0 if inn.inside else 0.0
+        sig["ctrl_in_layer"] = 1.0 if abs(s_hat) <= g.eps_c else 0.0
+        sig["ubar"] = ubar
+        sig["a_sw"] = a_sw
+        # 5: observer update with the sample's values
+        obs.advance(inn, ubar)
+        return u
+
+    def warnings(self) -> list[str]:
+        return self.gains.warnings()
+
+
+class SMCSPO(_ObserverSliding):
+    """SMC with sliding perturbation observer (Eqs. 17-27, 60-62 corrected), position measurement only.
+
+    s_hat = (x1_hat' - xd') + c*(x1_hat - xd) with x1_hat' = x2_hat - k1*sat(x1_err/eps0) (Eqs. 17, 19);
+    alpha3*ubar = -K*sat(s_hat/eps_c) + (k2 + c*k1 - [|x1_err| <= eps0]*k1^2/eps0)*sat(x1_err/eps0)
+    - c*(x2_hat - xd') - psi_hat + xd'' (Eq. 24; Eqs. 61-62 are its two branches); u = J*alpha3*ubar
+    + B*x2_hat (Eq. 60). Then the SPO update (see :mod:`controllers.spo`).
+
+    Departures from the printed text and why (paper_corrections.md):
+    Eqs. 23-24, 61-62: the k1 term is k1^2/eps0^2 times x1_err (printed k1^2/eps0), i.e. k1^2/eps0 times
+    sigma, and only inside the observer layer (outside, sigma is constant and its derivative vanishes);
+    Eq. 19: s_err uses d/dt(x1_err), so s_hat is built from x1_hat' = x2_hat - k1*sigma;
+    Eq. 22: s/eps_c inside the layer (printed eps_c/s); Eq. 60: B*x2_hat (printed D*x2_hat);
+    Eq. 61: c*(x2_hat - xd') (printed x2). The reaching condition Eq. 26 (K > k1^2/eps0) is reported
+    by :meth:`warnings`, never enforced; Table 4 breaks it.
+    """
+
+    name = "smcspo"
+    Gains = SMCSPOGains
+
+    @staticmethod
+    def _surface(gains):
+        return gains.c, 1.0
+
+
+class PDSMCSPO(_ObserverSliding):
+    """PD sliding mode control with sliding perturbation observer (Eqs. 36-43, 60, 63-64 corrected).
+
+    s_hat = kd*(x1_hat' - xd') + kp*(x1_hat - xd) (Eq. 36, raw, not divided by kd);
+    alpha3*ubar = -(K'/kd)*sat(s_hat/eps_c) + (k2 + (kp/kd)*k1 - [|x1_err| <= eps0]*k1^2/eps0)*sigma
+    - (kp/kd)*(x2_hat - xd') - psi_hat + xd'' (Eq. 40; Eqs. 63-64 are its two branches);
+    u = J*alpha3*ubar + B*x2_hat (Eq. 60). Then the SPO update.
+
+    Departures: as for :class:`SMCSPO` (k1^2/eps0^2 in Eqs. 39-40, 63-64; s/eps_c; B*x2_hat), with K' the
+    switching gain (gain ``K``). Exactly SMCSPO(K'/kd, kp/kd, eps_c/kd) with the same observer
+    (``PDSMCSPOGains.matched()``). The reaching condition Eq. 42 (K' > kd*k1^2/eps0) is reported by
+    :meth:`warnings`; Table 4 breaks it.
+    """
+
+    name = "pdsmcspo"
+    Gains = PDSMCSPOGains
+
+    @staticmethod
+    def _surface(gains):
+        return gains.kp, gains.kd
+
+
+__all__ = ["PDSMC", "PDSMCSPO", "SMC", "SMCSPO"]

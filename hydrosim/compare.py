@@ -1,0 +1,100 @@
+"""Run one scenario once per controller on one joint, and overlay the runs in one recording.
+
+Each controller gets the joint's gains for it: the joint's ``gains`` if it is the scenario's
+controller, else its ``gains_for.<controller>`` table, else that controller's defaults (design rules
+may fill in the rest, e.g. from ``lam``). With ``matched``, each PD law (``pdsmc``, ``pdsmcspo``) is
+also run as its matched conventional equivalent: SMC(K'/kd, kp/kd, eps_c/kd) (paper_corrections.md),
+labelled ``<smc law>_matched``. Every run keeps its own scenario, trace and metrics.
+
+The output directory (written whole or not at all) holds ``compare.json`` (the metrics by label),
+``recording.rrd`` (one recording: each run under ``/<label>/...``, the same entity paths as a single
+run), and a folder per label with ``scenario.toml``, ``metrics.json`` and ``trace.parquet``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shutil
+import tempfile
+from pathlib import Path
+
+from .api import RunResult, run_scenario
+from .errors import InputError
+from .outputs import _replace_dir, write_run
+from .scenario import Scenario
+from .validate import check_choice
+
+MATCHED = {"pdsmc": "smc", "pdsmcspo": "smcspo"}
+
+
+def matched_gains(gains) -> dict:
+    """The explicit gains table of the matched conventional equivalent of a PD design."""
+    values = dataclasses.asdict(gains.matched())
+    values.pop("lam", None)  # every gain is explicit: nothing left for a design rule
+    return {k: v for k, v in values.items() if v is not None}
+
+
+def compare_scenarios(scenario: Scenario, joint: str, controllers: list[str], matched: bool = False
+                      ) -> dict[str, Scenario]:
+    """label -> the scenario of each run."""
+    check_choice(joint, scenario.joint_names, "--joint", scenario.source, "joint")
+    if not controllers:
+        raise InputError("--controllers", "", "expected at least one controller name")
+    runs: dict[str, Scenario] = {}
+    for name in controllers:
+        sc = scenario.replace(controllers={joint: name})
+        runs[name] = sc
+        if matched and name in MATCHED:
+            conventional = MATCHED[name]
+            label = f"{conventional}_matched"
+            swapped = sc.replace(controllers={joint: conventional})
+            runs[label] = swapped.replace(
+                overrides={f"joints.{joint}.gains": matched_gains(sc.joint(joint).gains)})
+    return runs
+
+
+def compare(scenario: Scenario, joint: str, controllers: list[str], *, matched: bool = False,
+            out: str | Path | None = None, record: bool = True) -> dict[str, RunResult]:
+    """Run every controller (and matched equivalent) and write the comparison to ``out``."""
+    from .recording import write_recording
+
+    results = {label: run_scenario(sc) for label, sc in compare_scenarios(scenario, joint, controllers,
+                                                                          matched).items()}
+    if out is not None:
+        out = Path(out)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
+        tmp.chmod(0o755)
+        try:
+            doc = {"scenario": scenario.name, "joint": joint, "runs": {}}
+            for label, r in results.items():
+                write_run(tmp / label, r.scenario, r.trace, r.metrics, record=False)
+                doc["runs"][label] = r.metrics
+            if record:
+                doc["recording_id"] = write_recording(tmp / "recording.rrd",
+                                                      {label: r.trace for label, r in results.items()})
+            (tmp / "compare.json").write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+            _replace_dir(tmp, out)
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
+    return results
+
+
+def metrics_table(results: dict[str, RunResult], joint: str) -> list[tuple[str, ...]]:
+    """Rows (metric, value per label) of the joint's metrics side by side, as strings."""
+    labels = list(results)
+    keys = ["rms_error", "max_abs_error", "iae", "steady_state_error", "overshoot_pct", "rise_time_s",
+            "settling_time_s", "u_rms", "u_peak", "u_total_variation_per_s", "ctrl_in_layer_fraction"]
+    rows = [("metric", *labels)]
+    for key in keys:
+        values = [results[label].metrics["joints"][joint].get(key) for label in labels]
+        if all(v is None for v in values) and key == "ctrl_in_layer_fraction":
+            continue
+        rows.append((key, *("-" if v is None else f"{v:.4g}" for v in values)))
+    pert = [results[label].metrics["joints"][joint].get("perturbation") for label in labels]
+    if any(p is not None for p in pert):
+        rows.append(("D_hat_rms_error", *("-" if p is None else f"{p['D_hat_rms_error']:.4g}" for p in pert)))
+    rows.append(("status", *(results[label].trace.status for label in labels)))
+    return rows

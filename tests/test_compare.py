@@ -1,0 +1,83 @@
+"""hydrosim compare: one run per controller, matched equivalents, one overlaid recording."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from rerun.chunk import RrdReader
+from tests_support import ROOT
+
+import hydrosim
+from hydrosim.cli import main
+from hydrosim.compare import compare, compare_scenarios, matched_gains
+from hydrosim.errors import InputError
+
+STEP = ROOT / "scenarios" / "paper_spo_step.toml"
+TABLE2 = ROOT / "scenarios" / "paper_smc_vs_pdsmc.toml"
+
+
+def test_matched_gains_of_table4_pd_design():
+    sc = hydrosim.load(STEP, controllers={"link": "pdsmcspo"})
+    g = matched_gains(sc.joint("link").gains)
+    # SMC(K'/kd, kp/kd, eps_c/kd) with the same observer
+    assert g["K"] == 60.0 and g["c"] == 30.0 and g["eps_c"] == 2.0
+    assert g["k1"] == 90.0 and g["k2"] == 2700.0 and g["alpha3"] == pytest.approx(np.sqrt(10.0))
+
+
+@pytest.mark.parametrize("path, pd, conventional", [(STEP, "pdsmcspo", "smcspo"), (TABLE2, "pdsmc", "smc")])
+def test_pd_law_and_its_matched_equivalent_give_the_same_torques_through_mujoco(path, pd, conventional):
+    runs = compare_scenarios(hydrosim.load(path, {"duration": 0.6}), "link", [pd], matched=True)
+    assert list(runs) == [pd, f"{conventional}_matched"]
+    a, b = (hydrosim.run(sc) for sc in runs.values())
+    assert np.max(np.abs(a.col("link", "u") - b.col("link", "u"))) <= 1e-9
+    np.testing.assert_allclose(a.col("link", "s") / runs[pd].joint("link").gains.kd, b.col("link", "s"),
+                               atol=1e-9)
+
+
+def test_table4_gains_are_not_matched():
+    # Table 4 gives both laws K/eps_c = 30 and eps_c = 1: outside the boundary layer the PD law switches
+    # with K'/kd = 60 against SMCSPO's 30, so the two step responses differ
+    runs = compare_scenarios(hydrosim.load(STEP, {"duration": 0.6}), "link", ["smcspo", "pdsmcspo"])
+    a, b = (hydrosim.run(sc) for sc in runs.values())
+    assert np.max(np.abs(a.col("link", "u") - b.col("link", "u"))) > 1.0
+
+
+def test_compare_writes_one_overlaid_recording(tmp_path):
+    out = tmp_path / "cmp"
+    results = compare(hydrosim.load(STEP, {"duration": 0.3}), "link", ["smcspo", "pdsmcspo"], matched=True, out=out)
+    doc = json.loads((out / "compare.json").read_text())
+    assert list(doc["runs"]) == ["smcspo", "pdsmcspo", "smcspo_matched"]
+    for label in doc["runs"]:
+        assert (out / label / "trace.parquet").is_file() and (out / label / "scenario.toml").is_file()
+    reader = RrdReader(out / "recording.rrd")
+    assert reader.recordings()[0].recording_id == doc["recording_id"]
+    for label, r in results.items():
+        values = []
+        for chunk in reader.stream().filter(content=f"/{label}/joints/link/q"):
+            batch = chunk.to_record_batch()
+            if "Scalars:scalars" in batch.schema.names:
+                values += [v[0] for v in batch.column("Scalars:scalars").to_pylist()]
+        np.testing.assert_array_equal(np.array(values), r.trace.col("link", "q"))
+
+
+def test_compare_bad_input():
+    sc = hydrosim.load(STEP)
+    with pytest.raises(InputError, match="unknown joint 'elbow'"):
+        compare_scenarios(sc, "elbow", ["smcspo"])
+    with pytest.raises(InputError, match="unknown controller 'smcpso'"):
+        compare_scenarios(sc, "link", ["smcpso"])
+
+
+def test_cli_compare_prints_side_by_side(tmp_path, capsys):
+    out = tmp_path / "cmp"
+    argv = ["compare", str(STEP), "--joint", "link", "--controllers", "smcspo,pdsmcspo", "--matched", "--out",
+            str(out), "--set", "duration=0.3", "--no-record"]
+    assert main(argv) == 0
+    captured = capsys.readouterr()
+    header = next(line for line in captured.out.splitlines() if line.startswith("metric"))
+    assert header.split() == ["metric", "smcspo", "pdsmcspo", "smcspo_matched"]
+    assert "Eq. 26 reaching condition violated" in captured.err
+    assert not (out / "recording.rrd").exists()
+    assert main(["compare", str(STEP), "--joint", "link", "--controllers", "nope"]) == 2
