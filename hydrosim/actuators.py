@@ -10,6 +10,8 @@ Kinds:
 
 - ``torque``: an ideal joint motor, applied torque = clip(u, -limit, limit). Key ``limit`` (N m, > 0,
   optional: no limit).
+- ``servo_motor``: an electric servo motor: torque ``limit`` (N m, optional) and an optional first-order
+  current loop ``time_constant`` (s, default 0 = ideal).
 - ``cylinder``: MuJoCo's native ``cylinder`` actuator on the joint's cylinder tendon. Its control is a
   pressure p (Pa) and it applies the force F = area * p_f along the tendon, p_f being p through MuJoCo's
   first-order filter (``timeconst``). The torque command becomes p = u / (r(q) * area) with r(q) the
@@ -21,6 +23,7 @@ Kinds:
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import Any, ClassVar
 
@@ -33,13 +36,42 @@ class Actuator:
 
     kind: ClassVar[str] = ""
     keys: ClassVar[tuple[str, ...]] = ("kind",)
-    #: True when :meth:`apply` must run at every physics step (state-dependent mapping), not only
-    #: when the held command changes.
+    #: True when :meth:`apply` must run at every call of the control callback (a state-dependent
+    #: mapping such as the moment arm), not only when the held command changes.
     per_step: ClassVar[bool] = False
+    #: names of the signals the actuator logs per sample (trace columns ``<joint>/<name>``)
+    signal_names: tuple[str, ...] = ()
 
     def __init__(self, joint: str, params: Mapping[str, Any]):
         self.joint = joint
         self.params = dict(params)
+
+    def fresh(self) -> Actuator:
+        """A new, unbound instance with the same parameters (one per run: it may hold state)."""
+        return type(self)(self.joint, self.params)
+
+    @property
+    def stateful(self) -> bool:
+        """True for an actuator with its own dynamics: the run then calls :meth:`begin_step` at the start
+        of every physics step (inside the control callback, state x(t_k)) and :meth:`advance` after it."""
+        return False
+
+    def reset(self, model, data) -> None:
+        """Called once at the start of a run, after the initial state is set (mj_forward done)."""
+
+    def begin_step(self, model, data) -> None:
+        """Start of a physics step (stateful actuators): read the state and set the held force."""
+
+    def advance(self, dt: float) -> None:
+        """Advance the actuator's own state over the physics step just taken (stateful actuators)."""
+
+    def signal(self, index: int) -> float:
+        """The value of ``signal_names[index]`` at the current sample."""
+        raise IndexError(index)
+
+    def events(self) -> dict[str, int]:
+        """Event counters of the run so far (e.g. saturation, cavitation, end-stop hits)."""
+        return {}
 
     @classmethod
     def parse(cls, joint: str, table: Mapping[str, Any], path: str, source: str, **context) -> Actuator:
@@ -100,6 +132,58 @@ class TorqueActuator(Actuator):
         data.ctrl[self._id] = u
 
 
+class ServoMotorActuator(Actuator):
+    """``servo_motor``: an electric servo motor on a joint (the arm's base).
+
+    The commanded torque is clipped to ``limit`` (N m, optional) and, with ``time_constant`` T > 0 (s), passes
+    a first-order current loop: tau' = (u - tau)/T, discretised exactly over each physics step (the motor
+    torque is held over the step). T = 0 is an ideal torque source (then the same as ``torque``).
+    """
+
+    kind = "servo_motor"
+    keys = ("kind", "limit", "time_constant")
+
+    @classmethod
+    def validate(cls, table, path, source, **context):
+        return {"limit": number(table, "limit", path, source, None, exclusive_minimum=0.0),
+                "time_constant": number(table, "time_constant", path, source, 0.0, minimum=0.0)}
+
+    def add_to_spec(self, spec) -> None:
+        import mujoco
+
+        act = spec.add_actuator()
+        act.name = f"{self.joint}_motor"
+        act.trntype = mujoco.mjtTrn.mjTRN_JOINT
+        act.target = self.joint
+        act.set_to_motor()
+
+    def bind(self, model, data) -> None:
+        self._id = model.actuator(f"{self.joint}_motor").id
+        self._data = data
+        self._limit = self.params["limit"]
+
+    @property
+    def stateful(self) -> bool:
+        return self.params["time_constant"] > 0
+
+    def reset(self, model, data) -> None:
+        self._cmd = 0.0
+        self._tau = 0.0
+        data.ctrl[self._id] = 0.0
+
+    def apply(self, model, data, u: float) -> None:
+        lim = self._limit
+        self._cmd = u if lim is None else max(-lim, min(lim, u))
+        if not self.stateful:
+            data.ctrl[self._id] = self._cmd
+
+    def begin_step(self, model, data) -> None:
+        data.ctrl[self._id] = self._tau
+
+    def advance(self, dt: float) -> None:
+        self._tau += -math.expm1(-dt / self.params["time_constant"]) * (self._cmd - self._tau)
+
+
 class CylinderActuator(Actuator):
     kind = "cylinder"
     keys = ("kind", "area", "timeconst", "pressure_limit", "tendon")
@@ -158,4 +242,6 @@ def tendon_jacobian_index(model, tendon: int, dof: int) -> int:
     return row + cols.index(dof)
 
 
-ACTUATORS: dict[str, type[Actuator]] = {cls.kind: cls for cls in (TorqueActuator, CylinderActuator)}
+ACTUATORS: dict[str, type[Actuator]] = {
+    cls.kind: cls for cls in (TorqueActuator, ServoMotorActuator, CylinderActuator)
+}

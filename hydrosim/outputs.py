@@ -33,6 +33,8 @@ def run_metrics(scenario: Scenario, trace: Trace, wall_time_s: float) -> dict:
             entry.update(joint_metrics(trace.t, trace.col(j.name, "q"), trace.col(j.name, "ref"),
                                        trace.col(j.name, "u"), step=step))
             entry.update(observer_metrics(trace, j.name, j.nominal_plant))
+        if j.name in trace.events:
+            entry["actuator_events"] = dict(trace.events[j.name])
         joints[j.name] = entry
     doc = {
         "scenario": scenario.name,

@@ -122,8 +122,10 @@ class Simulation:
                      else getattr(self.controllers[j.name], "name", type(self.controllers[j.name]).__name__))
             for j in scenario.joints
         }
-        for j in scenario.joints:
-            j.actuator.bind(self.model, self.data)
+        # the scenario's actuators are immutable data: each run binds fresh instances (they may hold state)
+        self.actuators = {j.name: j.actuator.fresh() for j in scenario.joints}
+        for a in self.actuators.values():
+            a.bind(self.model, self.data)
         self._dof = {j.name: int(self.model.jnt_dofadr[self.model.joint(j.name).id]) for j in scenario.joints}
         self._qadr = {j.name: int(self.model.jnt_qposadr[self.model.joint(j.name).id]) for j in scenario.joints}
         self.wall_time_s = 0.0
@@ -196,11 +198,19 @@ class Simulation:
 
         qadr = [self._qadr[j.name] for j in joints]
         dofs = [self._dof[j.name] for j in joints]
-        acts = [j.actuator for j in joints]
+        acts = [self.actuators[j.name] for j in joints]
         per_step_acts = [i for i in range(nj) if acts[i].per_step]
+        stateful_acts = [i for i in range(nj) if acts[i].stateful]
+        act_names = [tuple(a.signal_names) for a in acts]
+        act_cols = [[np.zeros(n_rows) for _ in names] for names in act_names]
+        for i, j in enumerate(joints):
+            for name, arr in zip(act_names[i], act_cols[i], strict=True):
+                cols[f"{j.name}/{name}"] = arr
+        for a in acts:
+            a.reset(m, d)
         quant = [j.sensor.quantization for j in joints]
         held = [0.0] * nj
-        state = {"row": -1, "failure": None}
+        state = {"row": -1, "failure": None, "new_step": False}
         for i in range(nj):
             if dist_steps[i] is None:
                 d.qfrc_applied[dofs[i]] = dist_const[i]
@@ -248,6 +258,11 @@ class Simulation:
             body_quat[k] = d.xquat[1:]
 
         def callback(model, data) -> None:
+            if state["new_step"]:
+                # the first call of a physics step: the state at its start (stateful actuators read it)
+                state["new_step"] = False
+                for i in stateful_acts:
+                    acts[i].begin_step(model, data)
             k = state["row"]
             if k >= 0:
                 state["row"] = -1
@@ -274,6 +289,7 @@ class Simulation:
             with control_callback(callback):
                 for k in range(n_rows):
                     state["row"] = k
+                    state["new_step"] = True
                     try:
                         mujoco.mj_step(m, d, 1)
                     except Exception:
@@ -283,7 +299,18 @@ class Simulation:
                     for i in range(nj):
                         applied_col[i][k] = d.qfrc_actuator[dofs[i]]
                         qdd_col[i][k] = d.qacc[dofs[i]]
-                    if base > 1:
+                        for name_i, arr in enumerate(act_cols[i]):
+                            arr[k] = acts[i].signal(name_i)
+                    if stateful_acts:
+                        # actuator state advanced over each physics step (force held over the step)
+                        for i in stateful_acts:
+                            acts[i].advance(dt)
+                        for _ in range(base - 1):
+                            state["new_step"] = True
+                            mujoco.mj_step(m, d, 1)
+                            for i in stateful_acts:
+                                acts[i].advance(dt)
+                    elif base > 1:
                         mujoco.mj_step(m, d, base - 1)
                     done = k + 1
                     if warning_counts[_UNSTABLE_WARNINGS].any() or not np.isfinite(d.qvel).all():
@@ -327,6 +354,7 @@ class Simulation:
             body_names=tuple(m.body(b).name for b in range(1, m.nbody)),
             body_pos=body_pos[:n].copy(), body_quat=body_quat[:n].copy(), geometry=model_geometry(m),
             status=status, message=message, warnings=tuple(self.warnings()),
+            events={name: a.events() for name, a in self.actuators.items() if a.events()},
         )
 
 

@@ -61,6 +61,7 @@ class Trace:
     status: str = "complete"
     message: str = ""
     warnings: tuple[str, ...] = ()
+    events: dict = field(default_factory=dict)  # joint -> actuator event counters (e.g. end-stop hits)
 
     def __post_init__(self):
         if self.status not in STATUSES:
@@ -97,4 +98,5 @@ class Trace:
             status=self.status,
             message=self.message,
             warnings=self.warnings,
+            events=self.events,
         )

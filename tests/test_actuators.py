@@ -17,7 +17,7 @@ def test_moment_arm_index_matches_finite_difference_of_tendon_length():
     sc = hydrosim.load(ELBOW_STEP, {"joints.elbow.actuator": {"kind": "cylinder", "timeconst": 0.0}})
     sim = Simulation(sc)
     m, d = sim.model, sim.data
-    act = sc.joint("elbow").actuator
+    act = sim.actuators["elbow"]
     tendon = m.tendon("elbow_cyl").id
     for q in (-0.8, 0.0, 0.6, 1.1):
         d.qpos[:] = 0.0
@@ -74,3 +74,16 @@ def test_cylinder_needs_a_cylinder_tendon():
         hydrosim.load(ELBOW_STEP, {"joints.elbow.actuator": {"kind": "cylinder", "area": 0.0}})
     with pytest.raises(InputError, match="joints.elbow.actuator.tendon"):
         hydrosim.load(ELBOW_STEP, {"joints.elbow.actuator": {"kind": "cylinder", "tendon": "nope"}})
+
+
+def test_servo_motor_first_order_current_loop_and_limit():
+    # base joint, a constant command of 900 N m limited to 600 N m through a 20 ms current loop:
+    # applied torque = 600 (1 - exp(-t_k/T)) at the step starting at t_k (exact discretisation, held per step)
+    T, lim = 0.02, 600.0
+    over = {"duration": 0.2, "joints.base.actuator": {"kind": "servo_motor", "limit": lim, "time_constant": T}}
+    trace = Simulation(hydrosim.load(ELBOW_STEP, over), {"base": ConstantTorque(900.0)}).run()
+    np.testing.assert_allclose(trace.col("base", "applied"), lim * (1 - np.exp(-trace.t / T)), rtol=1e-9, atol=1e-9)
+    # without a time constant it is an ideal limited torque source
+    over["joints.base.actuator"] = {"kind": "servo_motor", "limit": lim}
+    trace = Simulation(hydrosim.load(ELBOW_STEP, over), {"base": ConstantTorque(900.0)}).run()
+    np.testing.assert_array_equal(trace.col("base", "applied"), lim)
