@@ -242,6 +242,142 @@ def tendon_jacobian_index(model, tendon: int, dof: int) -> int:
     return row + cols.index(dof)
 
 
+class ServoValveActuator(Actuator):
+    """``servo_valve``: a valve-controlled double-acting cylinder on the joint's cylinder tendon.
+
+    The physics is :mod:`hydrosim.hydraulics` (spool, four metering edges, chamber pressures with entrained
+    air, leakage and bleed, friction, push-only end stops), advanced once per physics step with the piston
+    position y = L - L_retracted and velocity v of the tendon at the start of the step; its force acts along
+    the tendon, so MuJoCo applies the moment arm. The joint's and tendon's own MuJoCo limits are switched off:
+    the cylinder's end stops are the limits.
+
+    The controller's command is an equivalent torque u (N m); the spool command is
+    x_cmd = x0 + u/g, clamped to the spool range, where g = r*dF/dx_v (N m per unit spool: the blocked-torque
+    gain, pressures settled, piston held) and x0 (the spool offset that holds zero force) come from
+    linearising the cylinder at the run's initial piston position (zero load). Both are logged (``g``,
+    ``x0``). The run starts from the static equilibrium that holds the initial load (gravity).
+
+    Keys: every :class:`~hydrosim.hydraulics.ValveCylinderParams` field (SI units in their names and
+    docstrings, e.g. ``supply_pressure`` Pa, ``bore_area`` m^2, ``spool_frequency`` Hz), defaults the
+    elbow's or the shoulder's set (``size = "elbow" | "shoulder"``, default: the joint's); ``tendon``.
+    """
+
+    kind = "servo_valve"
+    signal_names = ("spool", "spool_cmd", "p1", "p2", "Q_A", "Q_B", "piston_pos", "piston_vel", "force",
+                    "moment_arm", "torque", "g", "x0")
+
+    @classmethod
+    def parse(cls, joint, table, path, source, **context):
+        return cls(joint, cls.validate(table, path, source, **context))
+
+    @classmethod
+    def validate(cls, table, path, source, *, tendons=(), default_tendon=None, **context):
+        from .hydraulics import ValveCylinderParams
+
+        tendon = string(table, "tendon", path, source, default_tendon or "")
+        if not tendon or tendon not in tendons:
+            have = ", ".join(tendons) or "none"
+            raise InputError(source, f"{path}.tendon" if "tendon" in table else f"{path}.kind",
+                             f"a servo valve needs a cylinder tendon on this joint; tendons in the model: {have}")
+        size = string(table, "size", path, source, "shoulder" if tendon.startswith("shoulder") else "elbow",
+                      choices=("elbow", "shoulder"))
+        values = {k: v for k, v in table.items() if k not in ("kind", "tendon", "size")}
+        base = ValveCylinderParams.shoulder() if size == "shoulder" else ValveCylinderParams.elbow()
+        try:
+            params = ValveCylinderParams.from_mapping(values, base=base)
+        except ValueError as exc:
+            key, _, expected = str(exc).partition(": ")
+            raise InputError(source, f"{path}.{key}", expected or str(exc)) from None
+        return {"tendon": tendon, "size": size, "values": values, "hydraulics": params}
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"kind": self.kind, "tendon": self.params["tendon"], "size": self.params["size"],
+                **self.params["values"]}
+
+    def __hash__(self) -> int:
+        return hash((type(self), self.joint, self.params["tendon"], self.params["hydraulics"]))
+
+    def add_to_spec(self, spec) -> None:
+        import mujoco
+
+        act = spec.add_actuator()
+        act.name = f"{self.joint}_valve"
+        act.trntype = mujoco.mjtTrn.mjTRN_TENDON
+        act.target = self.params["tendon"]
+        act.set_to_motor()  # force along the tendon = ctrl (N), computed by the hydraulics
+        spec.joint(self.joint).limited = mujoco.mjtLimited.mjLIMITED_FALSE
+        for tendon in spec.tendons:
+            if tendon.name == self.params["tendon"]:
+                tendon.limited = mujoco.mjtLimited.mjLIMITED_FALSE
+
+    @property
+    def stateful(self) -> bool:
+        return True
+
+    def bind(self, model, data) -> None:
+        from .hydraulics import ValveCylinder
+
+        h = self.params["hydraulics"]
+        self._id = model.actuator(f"{self.joint}_valve").id
+        t = model.tendon(self.params["tendon"]).id
+        self._tendon = t
+        self._jac = tendon_jacobian_index(model, t, int(model.jnt_dofadr[model.joint(self.joint).id]))
+        self._retracted = float(model.tendon_range[t][0])
+        stroke = float(model.tendon_range[t][1] - model.tendon_range[t][0])
+        if abs(stroke - h.stroke) > 1e-6:
+            raise ValueError(f"{self.joint}: the model's stroke {stroke:.4f} m differs from the valve's "
+                             f"{h.stroke:.4f} m")
+        self._dt = float(model.opt.timestep)
+        self._cyl = ValveCylinder(h)
+        self._dof = int(model.jnt_dofadr[model.joint(self.joint).id])
+
+    def reset(self, model, data) -> None:
+        from .hydraulics import linearise
+
+        h = self.params["hydraulics"]
+        y = float(data.ten_length[self._tendon]) - self._retracted
+        v = float(data.ten_velocity[self._tendon])
+        r = float(data.ten_J[self._jac])
+        lin = linearise(h, y)
+        self.g = r * lin.force_gain
+        self.x0 = lin.x0
+        # start from the static equilibrium that holds the load on this joint (gravity, at rest)
+        load = float(data.qfrc_bias[self._dof]) / r if r != 0 else 0.0
+        self._cyl.reset(y, v, load_force=load)
+        self._y, self._v, self._r = y, v, r
+        self._x_cmd = self._cyl.state[0]
+        self._force = self._cyl.force(y, v)
+        data.ctrl[self._id] = self._force
+
+    def apply(self, model, data, u: float) -> None:
+        lim = self.params["hydraulics"].spool_limit
+        self._x_cmd = max(-lim, min(lim, self.x0 + u / self.g))
+
+    def begin_step(self, model, data) -> None:
+        y = float(data.ten_length[self._tendon]) - self._retracted
+        v = float(data.ten_velocity[self._tendon])
+        self._y, self._v, self._r = y, v, float(data.ten_J[self._jac])
+        self._cyl.step(self._dt, y, v, self._x_cmd)
+        self._force = self._cyl.force(y, v)
+        data.ctrl[self._id] = self._force
+
+    def signal(self, index: int) -> float:
+        c = self._cyl
+        x_v, _, p1, p2 = c.state
+        name = self.signal_names[index]
+        if name == "Q_A" or name == "Q_B":
+            q = c.flows()
+            return q[0] if name == "Q_A" else q[1]
+        return {"spool": x_v, "spool_cmd": self._x_cmd, "p1": p1, "p2": p2, "piston_pos": self._y,
+                "piston_vel": self._v, "force": self._force, "moment_arm": self._r,
+                "torque": self._r * self._force, "g": self.g, "x0": self.x0}[name]
+
+    def events(self) -> dict[str, int]:
+        c = self._cyl.counts
+        return {"spool_saturated_steps": c.saturated_steps, "cavitation_steps": c.cavitation_steps,
+                "end_stop_hits": c.stop_hits}
+
+
 ACTUATORS: dict[str, type[Actuator]] = {
-    cls.kind: cls for cls in (TorqueActuator, ServoMotorActuator, CylinderActuator)
+    cls.kind: cls for cls in (TorqueActuator, ServoMotorActuator, CylinderActuator, ServoValveActuator)
 }

@@ -49,6 +49,14 @@ def _parser() -> argparse.ArgumentParser:
                      help="override a scenario value for every run (repeatable)")
     cmp.add_argument("--no-record", action="store_true", help="do not write recording.rrd")
 
+    ident = sub.add_parser("identify", help="identify J and B of a joint from its frequency response")
+    ident.add_argument("--joint", default="elbow", help="the joint to excite (default elbow)")
+    ident.add_argument("--method", default="tsp", help="tsp (time-stretched pulse, the paper's) or chirp")
+    ident.add_argument("--scenario", help="scenario file to identify in (default: the arm, elbow on its default actuator)")
+    ident.add_argument("--band", help="fit band in Hz, LOW,HIGH (default 0.1,3)")
+    ident.add_argument("--amplitude", type=float, help="excitation peak torque, N m")
+    ident.add_argument("--out", help="output directory (default runs/identify_<joint>_<method>/)")
+
     view = sub.add_parser("view", help="open the Rerun viewer on a run directory or an .rrd file")
     view.add_argument("path")
 
@@ -66,6 +74,8 @@ def main(argv: list[str] | None = None) -> int:
             return _run(args)
         if args.command == "compare":
             return _compare(args)
+        if args.command == "identify":
+            return _identify(args)
         if args.command == "view":
             return _view(args)
         return _list()
@@ -122,6 +132,22 @@ def _compare(args) -> int:
     if not args.no_record:
         print(f"open the recording: hydrosim view {out}")
     return 0 if all(r.trace.status == "complete" for r in results.values()) else 1
+
+
+def _identify(args) -> int:
+    from .identify import identify
+
+    out = Path(args.out) if args.out else Path("runs") / f"identify_{args.joint}_{args.method}"
+    kwargs = {"band_hz": args.band} if args.band else {}
+    if args.amplitude is not None:
+        kwargs["amplitude"] = args.amplitude
+    doc = identify(args.scenario, joint=args.joint, method=args.method, out=out, **kwargs)
+    lo, hi = doc["band_hz"]
+    print(f"identified {args.joint} ({doc['method']}, {lo:g}-{hi:g} Hz): J = {doc['J']:.4g} kg m^2, "
+          f"B = {doc['B']:.5g} N m s/rad, K = {doc['K']:.4g} N m/rad, tau = J/B = {doc['tau_s'] * 1e3:.3g} ms, "
+          f"residual {doc['residual'] * 100:.2g} %")
+    print(f"outputs: {out}/ (identify.json, bode.png)")
+    return 0
 
 
 def _print_metrics(metrics: dict) -> None:

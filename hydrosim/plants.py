@@ -6,7 +6,8 @@
   ``link``. Parameters ``J`` (kg m^2, > 0, default 1) and ``B`` (N m s/rad, >= 0, default 0).
 
 Each joint has defaults that apply where a scenario is silent: the controller of a joint the file does
-not name (a PID holding the joint's initial angle, gains sized for the joint's load) and its actuator.
+not name (a PID holding the joint's initial angle, gains sized for the joint's load) and its actuator:
+on the arm, ``servo_motor`` on the base and ``servo_valve`` on the shoulder and the elbow.
 """
 
 from __future__ import annotations
@@ -65,12 +66,18 @@ PLANTS: dict[str, PlantModel] = {
         name="arm",
         xml=MODELS_DIR / "arm" / "scene.xml",
         joints=("base", "shoulder", "elbow"),
+        # The base is an electric servo motor; shoulder and elbow are valve-controlled cylinders, whose
+        # equivalent-torque command behaves like a flow (speed) source: th' ~ (g/B) x. The held joints' PI
+        # gains put the hold loop near 10 rad/s against each joint's linearised B (elbow 15,356, shoulder
+        # 246,350 N m s/rad at mid-stroke).
         defaults=_frozen({
-            "base": JointDefaults(gains=_frozen({"kp": 2.0e4, "ki": 2.0e4, "kd": 4.0e3, "tf": 0.005})),
-            "shoulder": JointDefaults(gains=_frozen({"kp": 3.0e5, "ki": 3.0e5, "kd": 3.0e4, "tf": 0.005}),
-                                      cylinder_tendon="shoulder_cyl"),
-            "elbow": JointDefaults(gains=_frozen({"kp": 6.0e4, "ki": 6.0e4, "kd": 6.0e3, "tf": 0.005}),
-                                   cylinder_tendon="elbow_cyl"),
+            "base": JointDefaults(gains=_frozen({"kp": 2.0e4, "ki": 2.0e4, "kd": 4.0e3, "tf": 0.005}),
+                                  actuator=_frozen({"kind": "servo_motor", "limit": 2.0e4,
+                                                    "time_constant": 0.005})),
+            "shoulder": JointDefaults(gains=_frozen({"kp": 2.5e6, "ki": 5.0e6}),
+                                      actuator=_frozen({"kind": "servo_valve"}), cylinder_tendon="shoulder_cyl"),
+            "elbow": JointDefaults(gains=_frozen({"kp": 1.5e5, "ki": 3.0e5}),
+                                   actuator=_frozen({"kind": "servo_valve"}), cylinder_tendon="elbow_cyl"),
         }),
         params=_frozen({"gravity": True}),
         keyframe="home",

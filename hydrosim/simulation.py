@@ -258,11 +258,6 @@ class Simulation:
             body_quat[k] = d.xquat[1:]
 
         def callback(model, data) -> None:
-            if state["new_step"]:
-                # the first call of a physics step: the state at its start (stateful actuators read it)
-                state["new_step"] = False
-                for i in stateful_acts:
-                    acts[i].begin_step(model, data)
             k = state["row"]
             if k >= 0:
                 state["row"] = -1
@@ -271,6 +266,12 @@ class Simulation:
                 except RunError as exc:
                     state["failure"] = exc
                     raise
+            if state["new_step"]:
+                # the first call of a physics step (after the sample's commands): stateful actuators read
+                # the state at the start of the step and set the force they hold over it
+                state["new_step"] = False
+                for i in stateful_acts:
+                    acts[i].begin_step(model, data)
             for i in per_step_acts:
                 acts[i].apply(model, data, held[i])
             for i in range(nj):

@@ -155,7 +155,8 @@ def test_unnamed_joints_get_the_plant_defaults():
         assert j.initial_q == home[name] and j.initial_qd == 0.0
         assert j.reference == Constant(home[name])
         assert j.disturbance == Constant(0.0)
-        assert j.actuator.to_dict() == dict(jdef.actuator)
+        resolved = j.actuator.to_dict()
+        assert all(resolved[k] == v for k, v in jdef.actuator.items())
         assert j.sensor == sc.SensorSpec()
 
 
@@ -608,7 +609,7 @@ JOINT_CASES = [
      "is not a controller class"),
     ("[joints.elbow]\ncontroller = 3", "joints.elbow.controller", "expected a non-empty string, got int 3"),
     ("[joints.elbow]\nactuator = { kind = 'valve' }", "joints.elbow.actuator.kind",
-     "unknown value 'valve'; expected one of: torque, cylinder"),
+     "unknown value 'valve' (did you mean 'servo_valve'?); expected one of: torque, servo_motor, cylinder, servo_valve"),
     ("[joints.elbow]\nactuator = { kind = 'torque', limit = 0 }", "joints.elbow.actuator.limit",
      "expected a number > 0.0, got 0"),
     ("[joints.elbow]\nactuator = { kind = 'torque', limmit = 5 }", "joints.elbow.actuator.limmit",
