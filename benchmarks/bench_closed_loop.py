@@ -2,7 +2,8 @@
 
     python benchmarks/bench_closed_loop.py [--repeats 7] [--scenario scenarios/three_joint_demo.toml]
 
-For each scenario: physics steps per second of the full closed loop (controllers in MuJoCo's control
+For each scenario (default: the three-joint demo on ideal actuators, and the hydraulic elbow with both
+valve-controlled cylinders): physics steps per second of the full closed loop (controllers in MuJoCo's control
 callback, actuators, trace rows; no recording, no files), and of bare ``mj_step`` on the same compiled
 model and physics step with the controls left constant and no callback. The two are interleaved, run
 ``--repeats`` times, and the medians and their ratio are printed (the machine is shared and noisy:
@@ -25,7 +26,7 @@ sys.path.insert(0, str(ROOT))
 import hydrosim  # noqa: E402
 from hydrosim.simulation import Simulation, build_model  # noqa: E402
 
-DEFAULT = ["scenarios/three_joint_demo.toml"]
+DEFAULT = ["scenarios/three_joint_demo.toml", "scenarios/elbow_hydraulic_sine.toml"]
 
 
 def bare_steps_per_s(scenario, n_steps: int) -> float:

@@ -346,29 +346,33 @@ class ServoValveActuator(Actuator):
         self._cyl.reset(y, v, load_force=load)
         self._y, self._v, self._r = y, v, r
         self._x_cmd = self._cyl.state[0]
+        self._state, self._flows = self._cyl.state, self._cyl.flows()
         self._force = self._cyl.force(y, v)
         data.ctrl[self._id] = self._force
 
     def apply(self, model, data, u: float) -> None:
-        lim = self.params["hydraulics"].spool_limit
-        self._x_cmd = max(-lim, min(lim, self.x0 + u / self.g))
+        # the cylinder clamps the command to the spool range (and counts the saturated steps)
+        self._x_cmd = self.x0 + u / self.g
 
     def begin_step(self, model, data) -> None:
         y = float(data.ten_length[self._tendon]) - self._retracted
         v = float(data.ten_velocity[self._tendon])
         self._y, self._v, self._r = y, v, float(data.ten_J[self._jac])
+        self._state = self._cyl.state  # at the start of the step: what the logged row shows
+        self._flows = self._cyl.flows()
         self._cyl.step(self._dt, y, v, self._x_cmd)
         self._force = self._cyl.force(y, v)
         data.ctrl[self._id] = self._force
 
     def signal(self, index: int) -> float:
-        c = self._cyl
-        x_v, _, p1, p2 = c.state
+        """Signals at the start of the current physics step (the sample instant): the hydraulic state
+        and flows, the held force and torque (N, N m), piston position/velocity (m, m/s)."""
+        x_v, _, p1, p2 = self._state
         name = self.signal_names[index]
         if name == "Q_A" or name == "Q_B":
-            q = c.flows()
-            return q[0] if name == "Q_A" else q[1]
-        return {"spool": x_v, "spool_cmd": self._x_cmd, "p1": p1, "p2": p2, "piston_pos": self._y,
+            return self._flows[0] if name == "Q_A" else self._flows[1]
+        lim = self.params["hydraulics"].spool_limit
+        return {"spool": x_v, "spool_cmd": max(-lim, min(lim, self._x_cmd)), "p1": p1, "p2": p2, "piston_pos": self._y,
                 "piston_vel": self._v, "force": self._force, "moment_arm": self._r,
                 "torque": self._r * self._force, "g": self.g, "x0": self.x0}[name]
 

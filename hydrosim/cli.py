@@ -52,7 +52,7 @@ def _parser() -> argparse.ArgumentParser:
     ident = sub.add_parser("identify", help="identify J and B of a joint from its frequency response")
     ident.add_argument("--joint", default="elbow", help="the joint to excite (default elbow)")
     ident.add_argument("--method", default="tsp", help="tsp (time-stretched pulse, the paper's) or chirp")
-    ident.add_argument("--scenario", help="scenario file to identify in (default: the arm, elbow on its default actuator)")
+    ident.add_argument("--scenario", help="scenario file (default: the arm, elbow on its default actuator)")
     ident.add_argument("--band", help="fit band in Hz, LOW,HIGH (default 0.1,3)")
     ident.add_argument("--amplitude", type=float, help="excitation peak torque, N m")
     ident.add_argument("--out", help="output directory (default runs/identify_<joint>_<method>/)")

@@ -114,15 +114,18 @@ from .scenario import Scenario, from_dict, load
 from .validate import check_choice, check_number
 
 #: The actuator of the elbow in the default scenario (switch to {"kind": "servo_valve"} once it exists).
-DEFAULT_ACTUATOR: dict[str, Any] = {"kind": "torque"}
+DEFAULT_ACTUATOR: dict[str, Any] = {"kind": "servo_valve"}
 
 METHODS = ("tsp", "chirp")
 DEFAULT_BAND_HZ = (0.1, 3.0)
 #: default loop gains: N m/rad, N m s/rad
 DEFAULT_KP = 15_000.0
 DEFAULT_KD = 3_000.0
-#: default excitation peak per method, N m (equivalent torque)
-DEFAULT_AMPLITUDE = {"tsp": 6_000.0, "chirp": 3_000.0}
+#: default excitation peak per method, N m (equivalent torque): 0.15 of the spool range of the elbow valve
+#: (g = 45,920 N m per unit spool). Coulomb friction makes the identified values depend on the amplitude
+#: (a describing function): on the default elbow J = 351/332/325 kg m^2 and B = 16,710/15,914/15,619 N m s/rad
+#: at 4,000/6,900/10,000 N m (TSP); smaller excitations move less oil against the same friction.
+DEFAULT_AMPLITUDE = {"tsp": 6_900.0, "chirp": 6_900.0}
 DEFAULT_PERIODS = 4
 JSON_NAME = "identify.json"
 PLOT_NAME = "bode.png"

@@ -1,7 +1,9 @@
 """The plant models a scenario can name in ``[plant] model = ...``, their parameters and joint defaults.
 
 - ``arm``: the three-link hydraulic manipulator (``models/arm/scene.xml``): joints ``base`` (yaw),
-  ``shoulder`` and ``elbow`` (pitch). Parameter: ``gravity`` (bool, default true).
+  ``shoulder`` and ``elbow`` (pitch). Parameters: ``gravity`` (bool, default true); ``lock`` (an array of
+  joint names, default none): those joints are removed, their bodies welded at the joint's initial
+  angle 0 (e.g. ``lock = ["base", "shoulder"]`` leaves the elbow alone on a fixed boom).
 - ``mass_damper``: the paper's one-DOF plant J*th'' + B*th' = u + D (``models/mass_damper/``), joint
   ``link``. Parameters ``J`` (kg m^2, > 0, default 1) and ``B`` (N m s/rad, >= 0, default 0).
 
@@ -52,9 +54,19 @@ class PlantModel:
             j = float(params["J"])
             spec.body("rotor").inertia = [j / 2, j / 2, j]
             spec.joint("link").damping = [float(params["B"]), 0.0, 0.0]
-        elif self.name == "arm" and not params["gravity"]:
-            spec.option.gravity = [0.0, 0.0, 0.0]
+        elif self.name == "arm":
+            if not params["gravity"]:
+                spec.option.gravity = [0.0, 0.0, 0.0]
+            if params["lock"]:
+                for name in params["lock"]:
+                    spec.delete(spec.joint(name))
+                for key in list(spec.keys):  # keyframes hold every joint's qpos
+                    spec.delete(key)
         return spec
+
+    def free_joints(self, params: dict[str, Any]) -> tuple[str, ...]:
+        """The joints left after ``lock``."""
+        return tuple(j for j in self.joints if j not in params.get("lock", ()))
 
 
 def _frozen(d):
@@ -79,7 +91,7 @@ PLANTS: dict[str, PlantModel] = {
             "elbow": JointDefaults(gains=_frozen({"kp": 1.5e5, "ki": 3.0e5}),
                                    actuator=_frozen({"kind": "servo_valve"}), cylinder_tendon="elbow_cyl"),
         }),
-        params=_frozen({"gravity": True}),
+        params=_frozen({"gravity": True, "lock": ()}),
         keyframe="home",
     ),
     "mass_damper": PlantModel(

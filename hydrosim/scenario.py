@@ -295,7 +295,9 @@ def from_dict(doc: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
     check_keys(plant_table, ("model", *plant.params), "plant", source)
     params: dict[str, Any] = {}
     for key, default in plant.params.items():
-        if isinstance(default, bool):
+        if key == "lock":
+            params[key] = _locked_joints(plant_table, plant, source)
+        elif isinstance(default, bool):
             params[key] = boolean(plant_table, key, "plant", source, default)
         elif key == "J":
             params[key] = number(plant_table, key, "plant", source, default, exclusive_minimum=0.0)
@@ -316,12 +318,16 @@ def from_dict(doc: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
     joints_table = table(doc, "joints", "", source, {})
     for jname in joints_table:
         check_choice(jname, plant.joints, f"joints.{jname}", source, "joint")
+        if jname in params.get("lock", ()):
+            raise InputError(source, f"joints.{jname}", f"joint '{jname}' is locked by plant.lock")
     home = _keyframe_qpos(plant)
     tendons = _model_tendons(plant)
 
     joint_specs = []
     resolved_joints: dict[str, Any] = {}
     for jname in plant.joints:
+        if jname in params.get("lock", ()):
+            continue
         path = f"joints.{jname}"
         named = jname in joints_table
         jt = table(joints_table, jname, "joints", source, {})
@@ -376,6 +382,8 @@ def from_dict(doc: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
                        if "disturbance" in jt else Constant(0.0))
 
         act_table = table(jt, "actuator", path, source, dict(jdef.actuator))
+        if "kind" not in act_table:  # parameters of the joint's default actuator
+            act_table = {**jdef.actuator, **act_table}
         kind = string(act_table, "kind", f"{path}.actuator", source, choices=tuple(ACTUATORS))
         actuator = ACTUATORS[kind].parse(jname, act_table, f"{path}.actuator", source,
                                          tendons=tendons, default_tendon=jdef.cylinder_tendon)
@@ -407,7 +415,9 @@ def from_dict(doc: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
     if "description" in doc:
         resolved["description"] = string(doc, "description", "", source)
     resolved.update({"duration": duration, "physics_dt": physics_dt, "seed": seed, "integrator": integrator,
-                     "plant": {"model": model_name, **params}, "joints": resolved_joints})
+                     "plant": {"model": model_name, **{k: list(v) if isinstance(v, tuple) else v
+                                                      for k, v in params.items()}},
+                     "joints": resolved_joints})
     return Scenario(name, duration, physics_dt, int(seed), integrator, plant, MappingProxyType(params),
                     tuple(joint_specs), source, tomli_w.dumps(resolved), _dumps_origin(doc))
 
@@ -417,6 +427,17 @@ def _dumps_origin(doc: Mapping[str, Any]) -> str:
         return tomli_w.dumps(doc)
     except (TypeError, ValueError):  # e.g. a TOML date given where it is not valid: keep the resolved one
         return ""
+
+
+def _locked_joints(plant_table, plant: PlantModel, source: str) -> tuple[str, ...]:
+    value = plant_table.get("lock", [])
+    if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+        raise InputError(source, "plant.lock", "expected an array of joint names")
+    for name in value:
+        check_choice(name, plant.joints, "plant.lock", source, "joint")
+    if len(set(value)) == len(plant.joints):
+        raise InputError(source, "plant.lock", "expected at least one joint left free")
+    return tuple(dict.fromkeys(value))
 
 
 def _plain(values: Mapping[str, Any]) -> dict:

@@ -137,7 +137,7 @@ class Simulation:
     def _reset(self) -> None:
         m, d, sc = self.model, self.data, self.scenario
         mujoco.mj_resetData(m, d)
-        if sc.plant.keyframe is not None:
+        if sc.plant.keyframe is not None and m.nkey > 0:
             mujoco.mj_resetDataKeyframe(m, d, m.key(sc.plant.keyframe).id)
         for j in sc.joints:
             d.qpos[self._qadr[j.name]] = j.initial_q

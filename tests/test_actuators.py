@@ -87,3 +87,55 @@ def test_servo_motor_first_order_current_loop_and_limit():
     over["joints.base.actuator"] = {"kind": "servo_motor", "limit": lim}
     trace = Simulation(hydrosim.load(ELBOW_STEP, over), {"base": ConstantTorque(900.0)}).run()
     np.testing.assert_array_equal(trace.col("base", "applied"), lim)
+
+
+class SpoolProfile(ConstantTorque):
+    """Commands the equivalent torque that gives the spool command ``cmd(t)`` through the valve's x0 and g."""
+
+    def __init__(self, actuator, cmd):
+        super().__init__()
+        self.actuator, self.cmd = actuator, cmd
+
+    def update(self, t, y, xd, xd_dot, xd_ddot, y_dot=0.0):
+        return (self.cmd(t) - self.actuator.x0) * self.actuator.g
+
+
+@pytest.mark.parametrize("case", ["extend", "retract"])
+def test_servo_valve_in_mujoco_matches_a_radau_reference(case):
+    # The elbow alone (base and shoulder locked, link three hanging at 0) on the valve-controlled cylinder,
+    # driven open loop into an end stop and reversed until a chamber cavitates, for 3 s at the default
+    # 1 ms physics step: the testbed (MuJoCo + the sub-stepped hydraulics, coupled once per step) against
+    # scipy's Radau on the continuous equations (tests/test_hydraulics.py builds that reference).
+    from test_hydraulics import SCENARIOS, T_END, Y_MID, _command, _reference
+
+    from hydrosim.hydraulics import linearise
+
+    sc = hydrosim.from_dict({
+        "name": "valve_radau", "duration": T_END + 1e-3, "physics_dt": 1e-3, "seed": 0,
+        "plant": {"model": "arm", "lock": ["base", "shoulder"]},
+        "joints": {"elbow": {"controller": "hold", "initial": {"q": 0.0}, "actuator": {"kind": "servo_valve"}}}})
+    sim = Simulation(sc)
+    valve = sim.actuators["elbow"]
+    holder = {}
+
+    def cmd(t):
+        return holder["cmd"](t)
+
+    sim.controllers["elbow"] = SpoolProfile(valve, cmd)
+    # the actuator linearises at the run's initial piston position (mid-stroke, zero load): the same x0
+    x0 = linearise(valve.params["hydraulics"], Y_MID).x0
+    spec, holder["cmd"] = _command(SCENARIOS[case], x0)
+    trace = sim.run()
+    assert trace.status == "complete"
+    events = trace.events["elbow"]
+    assert events["end_stop_hits"] >= 1 and events["cavitation_steps"] > 0
+
+    ts = trace.t
+    eq_p1, eq_p2 = trace.col("elbow", "p1")[0], trace.col("elbow", "p2")[0]
+    ref = _reference(spec, [0.0, 0.0, x0, 0.0, eq_p1, eq_p2], ts)
+    angle_err = np.max(np.abs(trace.col("elbow", "q") - ref[:, 0]))
+    p_err = max(np.max(np.abs(trace.col("elbow", "p1") - ref[:, 4])),
+                np.max(np.abs(trace.col("elbow", "p2") - ref[:, 5])))
+    print(f"{case}: angle error {angle_err * 1e3:.3f} mrad, pressure error {p_err / 1e5:.3f} bar")
+    assert angle_err <= 2e-3
+    assert p_err <= 5e5

@@ -133,7 +133,7 @@ def test_mass_damper_recovers_table_1(mass_damper, method):
     # Measured (1 ms, implicitfast): TSP J = 302.99 (-0.005 %), B = 15,373 (+0.12 %); chirp J = 302.99
     # (-0.005 %), B = 15,373 (+0.12 %); residual 1e-3. What is left is MuJoCo's implicit damping
     # (+J*w^2*h/2 in Im(1/G)), not the method.
-    doc = identify(mass_damper, joint="link", method=method)
+    doc = identify(mass_damper, joint="link", method=method, amplitude={"tsp": 6000.0, "chirp": 3000.0}[method])
     assert doc["J"] == pytest.approx(J_PAPER, rel=0.01)
     assert doc["B"] == pytest.approx(B_PAPER, rel=0.01)
     assert abs(doc["K"]) < 0.01 * J_PAPER * (2 * np.pi * 0.1) ** 2
@@ -266,3 +266,15 @@ def test_bad_input(kwargs, source, tmp_path):
 def test_joint_not_in_plant(mass_damper):
     with pytest.raises(InputError, match="--joint.*elbow.*link"):
         identify(mass_damper)  # the mass-damper's joint is "link"
+
+
+@pytest.mark.parametrize("method", ["tsp", "chirp"])
+def test_default_hydraulic_elbow_recovers_table_1(method):
+    # The default: the arm's elbow on the valve-controlled cylinder (servo_valve), base and shoulder held,
+    # excitation 0.15 of the spool range. Measured: TSP J = 331.8, B = 15,914; chirp J = 327.8, B = 15,728
+    # (the identified J absorbs the 200 Hz spool lag, about B*2*z_v/w_v = +17 kg m^2, and Coulomb friction).
+    doc = identify(method=method)
+    assert doc["actuator"]["kind"] == "servo_valve"
+    assert doc["J"] == pytest.approx(303.0, rel=0.15)
+    assert doc["B"] == pytest.approx(15_355.0, rel=0.10)
+    assert doc["residual"] < 0.05

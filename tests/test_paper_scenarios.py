@@ -111,3 +111,52 @@ def test_invalid_gains_exit_2_naming_the_gain(gain, value, expected, tmp_path, c
     assert rc == 2 and len(err) == 1
     assert f"joints.link.gains.{expected}" in err[0]
     assert not out.exists()
+
+
+@pytest.mark.parametrize("controller", ["smcspo", "pdsmcspo"])
+def test_hydraulic_elbow_tracks_the_sine(controller):
+    # elbow_hydraulic_sine.toml: servo_valve elbow and shoulder, 0.5 rad sine at 1 rad/s, boom moving.
+    # Measured (lam = 30, plant-aware observer): 0.47 mrad RMS, 1.43 mrad max for both laws (they stay
+    # inside their boundary layer, where Table 4's two laws are the same). Bounds: 1 mrad RMS, 3 mrad max.
+    result = hydrosim.run_scenario(SC / "elbow_hydraulic_sine.toml", controllers={"elbow": controller})
+    m = result.metrics["joints"]["elbow"]
+    assert result.trace.status == "complete"
+    assert m["rms_error"] < 1e-3 and m["max_abs_error"] < 3e-3
+    # the observer's D_hat follows what the nominal model (Table 1) does not explain: gravity, the boom,
+    # the valve and the oil; its error is a small part of that perturbation
+    pert = m["perturbation"]
+    assert pert["D_true_rms"] > 1000.0 and pert["D_hat_rms_error"] < 0.2 * pert["D_true_rms"]
+    assert m["actuator_events"] == {"spool_saturated_steps": 0, "cavitation_steps": 0, "end_stop_hits": 0}
+    for signal in ("spool", "p1", "p2", "Q_A", "Q_B", "piston_pos", "piston_vel", "force", "moment_arm",
+                   "torque", "g", "x0"):
+        assert f"elbow/{signal}" in result.trace.columns
+
+
+def test_saturation_and_end_stop_are_counted_not_raised():
+    # a step beyond the elbow's stroke (the stop is at 1.146 rad) with a stiff P loop: the spool saturates
+    # and the piston hits its end stop; the run completes and metrics.json counts both
+    over = {"duration": 2.0, "joints.elbow.actuator": {"kind": "servo_valve"},
+            "joints.elbow.gains": {"kp": 5.0e5},
+            "joints.elbow.reference": {"kind": "step", "amplitude": 1.3, "time": 0.1}}
+    result = hydrosim.run_scenario(SC / "elbow_step.toml", overrides=over)
+    ev = result.metrics["joints"]["elbow"]["actuator_events"]
+    assert result.trace.status == "complete"
+    assert ev["spool_saturated_steps"] > 0 and ev["end_stop_hits"] >= 1
+    q = result.trace.col("elbow", "q")
+    # the stop holds the joint at the end of the stroke (1.1458 rad): measured 1.1476 rad at the end
+    # (the piston 2 mm into the stop's ramp), 1.1645 rad at the impact
+    assert abs(q[-1] - 1.1458) < 5e-3 and q.max() < 1.1458 + 0.03
+
+
+@pytest.mark.parametrize("key, value, expected", [
+    ("bulk_modulus", -1.0, "bulk_modulus"), ("supply_pressure", 1e5, "supply_pressure"),
+    ("bore_area", 0.0, "bore_area"), ("spool_frequency", float("nan"), "spool_frequency"),
+    ("bulk_modulu", 1e9, "did you mean 'bulk_modulus'"),
+])
+def test_invalid_valve_parameter_exits_2(key, value, expected, tmp_path, capsys):
+    out = tmp_path / "run"
+    rc = main(["run", str(SC / "elbow_hydraulic_sine.toml"), "--out", str(out),
+               "--set", f"joints.elbow.actuator.{key}={value}"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "joints.elbow.actuator." in err[0] and expected in err[0], err
+    assert not out.exists()

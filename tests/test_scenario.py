@@ -111,7 +111,7 @@ def test_elbow_step_details():
     s = sc.load(ELBOW_STEP)
     assert s.name == "elbow_step" and s.duration == 3.0 and s.physics_dt == 0.001 and s.seed == 0
     assert s.integrator == "implicitfast"
-    assert dict(s.plant_params) == {"gravity": True}
+    assert dict(s.plant_params) == {"gravity": True, "lock": ()}
     elbow = s.joint("elbow")
     assert elbow.controller_cls is PID
     assert elbow.gains == PIDGains(kp=6.0e4, ki=6.0e4, kd=6.0e3, tf=0.005, u_max=17700.0)
@@ -286,7 +286,7 @@ def test_resolved_document_round_trips(tmp_path, case):
 def test_resolved_document_is_complete():
     doc = tomllib.loads(sc.load(ELBOW_STEP).document)
     assert set(doc["joints"]) == {"base", "shoulder", "elbow"}
-    assert doc["integrator"] == "implicitfast" and doc["plant"] == {"model": "arm", "gravity": True}
+    assert doc["integrator"] == "implicitfast" and doc["plant"] == {"model": "arm", "gravity": True, "lock": []}
     base = doc["joints"]["base"]
     assert base["gains"] == dict(PLANTS["arm"].defaults["base"].gains)
     assert base["reference"] == {"kind": "constant", "value": 0.0}
@@ -609,7 +609,8 @@ JOINT_CASES = [
      "is not a controller class"),
     ("[joints.elbow]\ncontroller = 3", "joints.elbow.controller", "expected a non-empty string, got int 3"),
     ("[joints.elbow]\nactuator = { kind = 'valve' }", "joints.elbow.actuator.kind",
-     "unknown value 'valve' (did you mean 'servo_valve'?); expected one of: torque, servo_motor, cylinder, servo_valve"),
+     "unknown value 'valve' (did you mean 'servo_valve'?); "
+     "expected one of: torque, servo_motor, cylinder, servo_valve"),
     ("[joints.elbow]\nactuator = { kind = 'torque', limit = 0 }", "joints.elbow.actuator.limit",
      "expected a number > 0.0, got 0"),
     ("[joints.elbow]\nactuator = { kind = 'torque', limmit = 5 }", "joints.elbow.actuator.limmit",
@@ -715,3 +716,16 @@ def test_user_module_that_fails_to_import_is_an_input_error(tmp_path, monkeypatc
 def test_non_finite_seed_says_finite():
     with pytest.raises(InputError, match="seed: expected a finite number"):
         sc.load(ELBOW_STEP, {"seed": float("nan")})
+
+
+def test_plant_lock_removes_joints():
+    s = sc.load(ELBOW_STEP, {"plant.lock": ["base", "shoulder"]})
+    assert s.joint_names == ("elbow",)
+    with pytest.raises(InputError, match="plant.lock: unknown joint 'wrist'"):
+        sc.load(ELBOW_STEP, {"plant.lock": ["wrist"]})
+    with pytest.raises(InputError, match="plant.lock: expected at least one joint left free"):
+        sc.load(ELBOW_STEP, {"plant.lock": ["base", "shoulder", "elbow"]})
+    with pytest.raises(InputError, match="joints.elbow: joint 'elbow' is locked"):
+        sc.load(ELBOW_STEP, {"plant.lock": ["elbow"]})
+    with pytest.raises(InputError, match="plant.lock: expected an array of joint names"):
+        sc.load(ELBOW_STEP, {"plant.lock": "base"})
