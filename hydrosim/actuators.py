@@ -65,9 +65,9 @@ class Actuator:
     def advance(self, dt: float) -> None:
         """Advance the actuator's own state over the physics step just taken (stateful actuators)."""
 
-    def signal(self, index: int) -> float:
-        """The value of ``signal_names[index]`` at the current sample."""
-        raise IndexError(index)
+    def sample_values(self) -> tuple[float, ...]:
+        """The values of ``signal_names`` at the current sample, in that order."""
+        return ()
 
     def events(self) -> dict[str, int]:
         """Event counters of the run so far (e.g. saturation, cavitation, end-stop hits)."""
@@ -114,11 +114,7 @@ class TorqueActuator(Actuator):
     def add_to_spec(self, spec) -> None:
         import mujoco
 
-        act = spec.add_actuator()
-        act.name = f"{self.joint}_torque"
-        act.trntype = mujoco.mjtTrn.mjTRN_JOINT
-        act.target = self.joint
-        act.set_to_motor()
+        act = _add_motor(spec, f"{self.joint}_torque", self.joint, tendon=False)
         limit = self.params["limit"]
         if limit is not None:
             act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
@@ -149,13 +145,7 @@ class ServoMotorActuator(Actuator):
                 "time_constant": number(table, "time_constant", path, source, 0.0, minimum=0.0)}
 
     def add_to_spec(self, spec) -> None:
-        import mujoco
-
-        act = spec.add_actuator()
-        act.name = f"{self.joint}_motor"
-        act.trntype = mujoco.mjtTrn.mjTRN_JOINT
-        act.target = self.joint
-        act.set_to_motor()
+        _add_motor(spec, f"{self.joint}_motor", self.joint, tendon=False)
 
     def bind(self, model, data) -> None:
         self._id = model.actuator(f"{self.joint}_motor").id
@@ -191,11 +181,7 @@ class CylinderActuator(Actuator):
 
     @classmethod
     def validate(cls, table, path, source, *, tendons=(), default_tendon=None, **context):
-        tendon = string(table, "tendon", path, source, default_tendon or "")
-        if not tendon or tendon not in tendons:
-            have = ", ".join(tendons) or "none"
-            raise InputError(source, f"{path}.tendon" if "tendon" in table else f"{path}.kind",
-                             f"a cylinder needs a cylinder tendon on this joint; tendons in the model: {have}")
+        tendon = _cylinder_tendon(table, path, source, tendons, default_tendon, "a cylinder")
         return {
             "tendon": tendon,
             "area": number(table, "area", path, source, 3.12e-3, exclusive_minimum=0.0),
@@ -231,6 +217,28 @@ class CylinderActuator(Actuator):
     def apply(self, model, data, u: float) -> None:
         r = data.ten_J[self._jac]
         data.ctrl[self._id] = u / (r * self._area) if r != 0.0 else 0.0
+
+
+def _add_motor(spec, name: str, target: str, *, tendon: bool):
+    """A MuJoCo motor actuator (force or torque = ctrl) on a joint or a tendon."""
+    import mujoco
+
+    act = spec.add_actuator()
+    act.name = name
+    act.trntype = mujoco.mjtTrn.mjTRN_TENDON if tendon else mujoco.mjtTrn.mjTRN_JOINT
+    act.target = target
+    act.set_to_motor()
+    return act
+
+
+def _cylinder_tendon(table, path: str, source: str, tendons, default_tendon, what: str) -> str:
+    """The cylinder tendon an actuator acts on (``tendon`` key or the joint's), checked against the model."""
+    tendon = string(table, "tendon", path, source, default_tendon or "")
+    if not tendon or tendon not in tendons:
+        have = ", ".join(tendons) or "none"
+        raise InputError(source, f"{path}.tendon" if "tendon" in table else f"{path}.kind",
+                         f"{what} needs a cylinder tendon on this joint; tendons in the model: {have}")
+    return tendon
 
 
 def tendon_jacobian_index(model, tendon: int, dof: int) -> int:
@@ -274,11 +282,7 @@ class ServoValveActuator(Actuator):
     def validate(cls, table, path, source, *, tendons=(), default_tendon=None, **context):
         from .hydraulics import ValveCylinderParams
 
-        tendon = string(table, "tendon", path, source, default_tendon or "")
-        if not tendon or tendon not in tendons:
-            have = ", ".join(tendons) or "none"
-            raise InputError(source, f"{path}.tendon" if "tendon" in table else f"{path}.kind",
-                             f"a servo valve needs a cylinder tendon on this joint; tendons in the model: {have}")
+        tendon = _cylinder_tendon(table, path, source, tendons, default_tendon, "a servo valve")
         size = string(table, "size", path, source, "shoulder" if tendon.startswith("shoulder") else "elbow",
                       choices=("elbow", "shoulder"))
         values = {k: v for k, v in table.items() if k not in ("kind", "tendon", "size")}
@@ -300,11 +304,8 @@ class ServoValveActuator(Actuator):
     def add_to_spec(self, spec) -> None:
         import mujoco
 
-        act = spec.add_actuator()
-        act.name = f"{self.joint}_valve"
-        act.trntype = mujoco.mjtTrn.mjTRN_TENDON
-        act.target = self.params["tendon"]
-        act.set_to_motor()  # force along the tendon = ctrl (N), computed by the hydraulics
+        # force along the tendon = ctrl (N), computed by the hydraulics
+        _add_motor(spec, f"{self.joint}_valve", self.params["tendon"], tendon=True)
         spec.joint(self.joint).limited = mujoco.mjtLimited.mjLIMITED_FALSE
         for tendon in spec.tendons:
             if tendon.name == self.params["tendon"]:
@@ -364,17 +365,14 @@ class ServoValveActuator(Actuator):
         self._force = self._cyl.force(y, v)
         data.ctrl[self._id] = self._force
 
-    def signal(self, index: int) -> float:
-        """Signals at the start of the current physics step (the sample instant): the hydraulic state
-        and flows, the held force and torque (N, N m), piston position/velocity (m, m/s)."""
+    def sample_values(self) -> tuple[float, ...]:
+        """Signals at the start of the current physics step (the sample instant), in ``signal_names``
+        order: the hydraulic state and flows, the held force and torque (N, N m), piston position and
+        velocity (m, m/s), the linearisation's g and x0."""
         x_v, _, p1, p2 = self._state
-        name = self.signal_names[index]
-        if name == "Q_A" or name == "Q_B":
-            return self._flows[0] if name == "Q_A" else self._flows[1]
         lim = self.params["hydraulics"].spool_limit
-        return {"spool": x_v, "spool_cmd": max(-lim, min(lim, self._x_cmd)), "p1": p1, "p2": p2, "piston_pos": self._y,
-                "piston_vel": self._v, "force": self._force, "moment_arm": self._r,
-                "torque": self._r * self._force, "g": self.g, "x0": self.x0}[name]
+        return (x_v, max(-lim, min(lim, self._x_cmd)), p1, p2, self._flows[0], self._flows[1], self._y,
+                self._v, self._force, self._r, self._r * self._force, self.g, self.x0)
 
     def events(self) -> dict[str, int]:
         c = self._cyl.counts

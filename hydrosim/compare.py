@@ -14,14 +14,11 @@ run), and a folder per label with ``scenario.toml``, ``metrics.json`` and ``trac
 from __future__ import annotations
 
 import dataclasses
-import json
-import shutil
-import tempfile
 from pathlib import Path
 
 from .api import RunResult, run_scenario
 from .errors import InputError
-from .outputs import _replace_dir, write_run
+from .outputs import atomic_directory, write_json, write_run_files
 from .scenario import Scenario
 from .validate import check_choice
 
@@ -62,23 +59,16 @@ def compare(scenario: Scenario, joint: str, controllers: list[str], *, matched: 
     results = {label: run_scenario(sc) for label, sc in compare_scenarios(scenario, joint, controllers,
                                                                           matched).items()}
     if out is not None:
-        out = Path(out)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
-        tmp.chmod(0o755)
-        try:
+        with atomic_directory(out) as tmp:
             doc = {"scenario": scenario.name, "joint": joint, "runs": {}}
             for label, r in results.items():
-                write_run(tmp / label, r.scenario, r.trace, r.metrics, record=False)
+                (tmp / label).mkdir()
+                write_run_files(tmp / label, r.scenario, r.trace, r.metrics, record=False)
                 doc["runs"][label] = r.metrics
             if record:
                 doc["recording_id"] = write_recording(tmp / "recording.rrd",
                                                       {label: r.trace for label, r in results.items()})
-            (tmp / "compare.json").write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n", encoding="utf-8")
-            _replace_dir(tmp, out)
-        except BaseException:
-            shutil.rmtree(tmp, ignore_errors=True)
-            raise
+            write_json(tmp / "compare.json", doc)
     return results
 
 

@@ -95,11 +95,7 @@ most of them. The residual is the RMS over the band of |G_fit - G_meas|/|G_meas|
 
 from __future__ import annotations
 
-import json
 import math
-import os
-import shutil
-import tempfile
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -458,32 +454,15 @@ def identify(scenario: Scenario | str | Path | None = None, joint: str = "elbow"
 
 def write_outputs(out: str | Path, doc: dict) -> Path:
     """Write identify.json and bode.png into the directory ``out``, atomically (replaced whole)."""
-    from .outputs import _replace_dir
+    from .outputs import atomic_directory, write_json
 
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise InputError("--out", str(out), "expected a directory path, but a file is there")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
-    os.chmod(tmp, 0o755)
-    try:
-        (tmp / JSON_NAME).write_text(json.dumps(_finite(doc), indent=2, allow_nan=False) + "\n", encoding="utf-8")
+    with atomic_directory(out) as tmp:
+        write_json(tmp / JSON_NAME, doc)
         bode_plot(doc, tmp / PLOT_NAME)
-        _replace_dir(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return out
-
-
-def _finite(obj):
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, list):
-        return [_finite(v) for v in obj]
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
 
 
 def bode_plot(doc: dict, path: str | Path) -> None:

@@ -7,6 +7,7 @@ aside first and deleted only once the new one is in place).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -83,15 +84,18 @@ def observer_metrics(trace: Trace, joint: str, nominal: tuple[float, float] | No
     return out
 
 
-def _finite(obj):
-    """Replace non-finite floats by None so that the JSON is standard."""
+def finite_json(obj):
+    """``obj`` with non-finite floats replaced by None, so that the JSON is standard."""
     if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
+        return {k: finite_json(v) for k, v in obj.items()}
     if isinstance(obj, list):
-        return [_finite(v) for v in obj]
+        return [finite_json(v) for v in obj]
     if isinstance(obj, float) and not math.isfinite(obj):
         return None
     return obj
+
+
+_finite = finite_json
 
 
 def trace_table(trace: Trace) -> pa.Table:
@@ -114,25 +118,42 @@ def read_parquet(path: str | Path) -> dict[str, np.ndarray]:
     return {name: table.column(name).to_numpy() for name in table.column_names}
 
 
-def write_run(run_dir: str | Path, scenario: Scenario, trace: Trace, metrics: dict, *, record: bool = True) -> Path:
-    """Write scenario.toml, metrics.json, trace.parquet (and recording.rrd) into ``run_dir`` atomically."""
-    from .recording import write_recording
-
-    run_dir = Path(run_dir)
-    run_dir.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{run_dir.name}.", suffix=".tmp", dir=run_dir.parent))
-    os.chmod(tmp, 0o755)  # mkdtemp makes it private; a run directory is an ordinary one
+@contextlib.contextmanager
+def atomic_directory(target: str | Path):
+    """Yield a fresh temporary directory beside ``target``; on success it replaces ``target`` whole, on
+    any exception it is removed and ``target`` is left as it was."""
+    target = Path(target)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent))
+    os.chmod(tmp, 0o755)  # mkdtemp makes it private; an output directory is an ordinary one
     try:
-        (tmp / "scenario.toml").write_text(scenario.document, encoding="utf-8")
-        write_parquet(trace, tmp / "trace.parquet")
-        if record:
-            metrics = dict(metrics, recording_id=write_recording(tmp / "recording.rrd", trace))
-        (tmp / "metrics.json").write_text(json.dumps(metrics, indent=2, allow_nan=False) + "\n", encoding="utf-8")
-        _replace_dir(tmp, run_dir)
+        yield tmp
+        _replace_dir(tmp, target)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    return run_dir
+
+
+def write_json(path: str | Path, doc: dict) -> None:
+    Path(path).write_text(json.dumps(finite_json(doc), indent=2, allow_nan=False) + "\n", encoding="utf-8")
+
+
+def write_run_files(directory: Path, scenario: Scenario, trace: Trace, metrics: dict, *, record: bool) -> None:
+    """scenario.toml, trace.parquet, (recording.rrd) and metrics.json into an existing ``directory``."""
+    from .recording import write_recording
+
+    (directory / "scenario.toml").write_text(scenario.document, encoding="utf-8")
+    write_parquet(trace, directory / "trace.parquet")
+    if record:
+        metrics = dict(metrics, recording_id=write_recording(directory / "recording.rrd", trace))
+    write_json(directory / "metrics.json", metrics)
+
+
+def write_run(run_dir: str | Path, scenario: Scenario, trace: Trace, metrics: dict, *, record: bool = True) -> Path:
+    """Write scenario.toml, metrics.json, trace.parquet (and recording.rrd) into ``run_dir`` atomically."""
+    with atomic_directory(run_dir) as tmp:
+        write_run_files(tmp, scenario, trace, metrics, record=record)
+    return Path(run_dir)
 
 
 def _replace_dir(new: Path, target: Path) -> None:

@@ -176,86 +176,83 @@ class Simulation:
 
         ctrls = [self.controllers[j.name] for j in joints]
         observers = [self.observers.get(j.name) for j in joints]
-        sig_names = [tuple(c.signal_names) for c in ctrls]
-        obs_names = [tuple(o.signal_names) if o is not None else () for o in observers]
-        cols = {f"{j.name}/{s}": np.zeros(n_rows) for j in joints for s in BASE_SIGNALS}
-        sig_cols = [[np.zeros(n_rows) for _ in names] for names in sig_names]
-        obs_cols = [[np.zeros(n_rows) for _ in names] for names in obs_names]
-        for i, j in enumerate(joints):
-            for s, arr in zip(sig_names[i], sig_cols[i], strict=True):
-                cols[f"{j.name}/{s}"] = arr
-            for s, arr in zip(obs_names[i], obs_cols[i], strict=True):
-                cols[f"{j.name}/{OBSERVER_PREFIX}{s}"] = arr
-        q_col = [cols[f"{j.name}/q"] for j in joints]
-        qd_col = [cols[f"{j.name}/qd"] for j in joints]
-        y_col = [cols[f"{j.name}/y"] for j in joints]
-        u_col = [cols[f"{j.name}/u"] for j in joints]
-        applied_col = [cols[f"{j.name}/applied"] for j in joints]
-        qdd_col = [cols[f"{j.name}/qdd"] for j in joints]
-        bodies = list(range(1, m.nbody))
-        body_pos = np.zeros((n_rows, len(bodies), 3))
-        body_quat = np.zeros((n_rows, len(bodies), 4))
+        acts = [self.actuators[j.name] for j in joints]
+        for a in acts:
+            a.reset(m, d)
+        # Per joint, the row values are appended to flat Python lists (cheap in the loop) and turned into
+        # numpy columns at the end: "lane" k holds q, qd, y, u, then the controller's and the observer's
+        # signals in their declared order; "phys" holds applied, qdd and the actuator's signals.
+        lane_names = [("q", "qd", "y", "u") + tuple(c.signal_names)
+                      + tuple(OBSERVER_PREFIX + n for n in (o.signal_names if o is not None else ()))
+                      for c, o in zip(ctrls, observers, strict=True)]
+        phys_names = [("applied", "qdd") + tuple(a.signal_names) for a in acts]
+        lanes = [[] for _ in joints]
+        phys = [[] for _ in joints]
+        last = [None] * nj  # the last sample's (y, u, signals...) of each joint, for the hold between samples
+        n_sig = [len(c.signal_names) for c in ctrls]
+        body_pos = np.zeros((n_rows, m.nbody - 1, 3))
+        body_quat = np.zeros((n_rows, m.nbody - 1, 4))
+        xpos, xquat = d.xpos, d.xquat
+        qpos, qvel = d.qpos, d.qvel
 
         qadr = [self._qadr[j.name] for j in joints]
         dofs = [self._dof[j.name] for j in joints]
-        acts = [self.actuators[j.name] for j in joints]
-        per_step_acts = [i for i in range(nj) if acts[i].per_step]
-        stateful_acts = [i for i in range(nj) if acts[i].stateful]
-        act_names = [tuple(a.signal_names) for a in acts]
-        act_cols = [[np.zeros(n_rows) for _ in names] for names in act_names]
-        for i, j in enumerate(joints):
-            for name, arr in zip(act_names[i], act_cols[i], strict=True):
-                cols[f"{j.name}/{name}"] = arr
-        for a in acts:
-            a.reset(m, d)
+        dof_index = np.array(dofs)
+        per_step_acts = [(i, acts[i]) for i in range(nj) if acts[i].per_step]
+        stateful_acts = [acts[i] for i in range(nj) if acts[i].stateful]
         quant = [j.sensor.quantization for j in joints]
+        tl = t.tolist()
+        ref_lists = [(r[0].tolist(), r[1].tolist(), r[2].tolist()) for r in refs]
+        noise_lists = [n.tolist() if n is not None else None for n in noise]
         held = [0.0] * nj
         state = {"row": -1, "failure": None, "new_step": False}
+        varying = [(dofs[i], dist_steps[i]) for i in range(nj) if dist_steps[i] is not None]
         for i in range(nj):
             if dist_steps[i] is None:
                 d.qfrc_applied[dofs[i]] = dist_const[i]
+        names = [self.controller_names[j.name] for j in joints]
 
         def sample(k: int) -> None:
+            tk = tl[k]
             for i in range(nj):
-                q, qd = float(d.qpos[qadr[i]]), float(d.qvel[dofs[i]])
-                q_col[i][k], qd_col[i][k] = q, qd
+                q, qd = qpos[qadr[i]], qvel[dofs[i]]
                 if k % every[i]:
-                    y_col[i][k] = y_col[i][k - 1]
-                    u_col[i][k] = held[i]
-                    for arr in sig_cols[i]:
-                        arr[k] = arr[k - 1]
-                    for arr in obs_cols[i]:
-                        arr[k] = arr[k - 1]
+                    lanes[i].append(q)
+                    lanes[i].append(qd)
+                    lanes[i].extend(last[i])
                     continue
                 y = q
-                if noise[i] is not None:
-                    y += noise[i][k // every[i]]
+                if noise_lists[i] is not None:
+                    y += noise_lists[i][k // every[i]]
                 if quant[i] > 0:
                     y = quant[i] * round(y / quant[i])
-                y_col[i][k] = y
-                x, xd, xdd = refs[i][0][k], refs[i][1][k], refs[i][2][k]
+                rx, rxd, rxdd = ref_lists[i]
+                x, xd, xdd = rx[k], rxd[k], rxdd[k]
+                ctrl = ctrls[i]
                 try:
-                    u = float(ctrls[i].update(float(t[k]), y, float(x), float(xd), float(xdd), qd))
+                    u = float(ctrl.update(tk, float(y), x, xd, xdd, float(qd)))
                 except Exception as exc:  # a user's controller may raise anything
-                    raise RunError("failed", joints[i].name, float(t[k]),
-                                   f"controller {self.controller_names[joints[i].name]} raised "
-                                   f"{type(exc).__name__}: {exc}") from exc
+                    raise RunError("failed", joints[i].name, tk,
+                                   f"controller {names[i]} raised {type(exc).__name__}: {exc}") from exc
                 if not math.isfinite(u):
-                    raise RunError("failed", joints[i].name, float(t[k]), f"controller returned a torque of {u}")
+                    raise RunError("failed", joints[i].name, tk, f"controller returned a torque of {u}")
                 held[i] = u
-                u_col[i][k] = u
-                sigs = ctrls[i].signals
-                for name, arr in zip(sig_names[i], sig_cols[i], strict=True):
-                    arr[k] = sigs[name]
+                values = tuple(ctrl.signals.values())
+                if len(values) != n_sig[i]:
+                    raise RunError("failed", joints[i].name, tk, f"controller {names[i]} changed its signal names")
+                row = (y, u) + values
                 obs = observers[i]
                 if obs is not None:
                     obs.observe(u)
-                    obs.update(float(t[k]), y, float(x), float(xd), float(xdd), qd)
-                    for name, arr in zip(obs_names[i], obs_cols[i], strict=True):
-                        arr[k] = obs.signals[name]
+                    obs.update(tk, float(y), x, xd, xdd, float(qd))
+                    row += tuple(obs.signals.values())
+                last[i] = row
+                lanes[i].append(q)
+                lanes[i].append(qd)
+                lanes[i].extend(row)
                 acts[i].apply(m, d, u)
-            body_pos[k] = d.xpos[1:]
-            body_quat[k] = d.xquat[1:]
+            body_pos[k] = xpos[1:]
+            body_quat[k] = xquat[1:]
 
         def callback(model, data) -> None:
             k = state["row"]
@@ -270,21 +267,23 @@ class Simulation:
                 # the first call of a physics step (after the sample's commands): stateful actuators read
                 # the state at the start of the step and set the force they hold over it
                 state["new_step"] = False
-                for i in stateful_acts:
-                    acts[i].begin_step(model, data)
-            for i in per_step_acts:
-                acts[i].apply(model, data, held[i])
-            for i in range(nj):
-                arr = dist_steps[i]
-                if arr is not None:
-                    s = min(int(data.time / dt + 1e-6), n_steps - 1)
-                    data.qfrc_applied[dofs[i]] = arr[s]
+                for a in stateful_acts:
+                    a.begin_step(model, data)
+            for i, a in per_step_acts:
+                a.apply(model, data, held[i])
+            if varying:
+                s = min(int(data.time / dt + 1e-6), n_steps - 1)
+                for dof, arr in varying:
+                    data.qfrc_applied[dof] = arr[s]
 
-        warning_counts = d.warning.number  # a live view of MuJoCo's warning counters
+        warnings = d.warning.number  # a live view of MuJoCo's warning counters
+        w_pos, w_vel, w_ctrl, w_acc = (int(w) for w in _UNSTABLE_WARNINGS)
+        qfrc_actuator, qacc = d.qfrc_actuator, d.qacc
         done = 0
         status, message = "complete", ""
         next_chunk = max(1, int(round(chunk_s / (base * dt))))
         chunk_start = 0
+        step = mujoco.mj_step
         t0 = time.perf_counter()
         try:
             with control_callback(callback):
@@ -292,38 +291,40 @@ class Simulation:
                     state["row"] = k
                     state["new_step"] = True
                     try:
-                        mujoco.mj_step(m, d, 1)
+                        step(m, d, 1)
                     except Exception:
                         if state["failure"] is not None:
                             raise state["failure"] from None
                         raise
+                    applied = qfrc_actuator[dof_index].tolist()
+                    acc = qacc[dof_index].tolist()
                     for i in range(nj):
-                        applied_col[i][k] = d.qfrc_actuator[dofs[i]]
-                        qdd_col[i][k] = d.qacc[dofs[i]]
-                        for name_i, arr in enumerate(act_cols[i]):
-                            arr[k] = acts[i].signal(name_i)
+                        p = phys[i]
+                        p.append(applied[i])
+                        p.append(acc[i])
+                        p.extend(acts[i].sample_values())
                     if stateful_acts:
                         # actuator state advanced over each physics step (force held over the step)
-                        for i in stateful_acts:
-                            acts[i].advance(dt)
+                        for a in stateful_acts:
+                            a.advance(dt)
                         for _ in range(base - 1):
                             state["new_step"] = True
-                            mujoco.mj_step(m, d, 1)
-                            for i in stateful_acts:
-                                acts[i].advance(dt)
+                            step(m, d, 1)
+                            for a in stateful_acts:
+                                a.advance(dt)
                     elif base > 1:
-                        mujoco.mj_step(m, d, base - 1)
+                        step(m, d, base - 1)
                     done = k + 1
-                    if warning_counts[_UNSTABLE_WARNINGS].any() or not np.isfinite(d.qvel).all():
-                        bad = [w for w in _UNSTABLE_WARNINGS if warning_counts[w] > 0]
+                    # MuJoCo resets a state that became non-finite or huge, and counts a warning
+                    if warnings[w_pos] or warnings[w_vel] or warnings[w_ctrl] or warnings[w_acc]:
+                        bad = [w for w in _UNSTABLE_WARNINGS if warnings[w] > 0]
                         worst = max(range(nj), key=lambda i: abs(d.qvel[dofs[i]]) if np.isfinite(d.qvel[dofs[i]])
                                     else math.inf)
-                        cause = (f"MuJoCo warning {mujoco.mjtWarning(bad[0]).name}" if bad
-                                 else "state is not finite")
-                        raise RunError("diverged", joints[worst].name, float(d.time), cause)
+                        raise RunError("diverged", joints[worst].name, float(d.time),
+                                       f"MuJoCo warning {mujoco.mjtWarning(bad[0]).name}")
                     if on_chunk is not None and done - chunk_start >= next_chunk:
-                        on_chunk(self._trace(t, cols, body_pos, body_quat, done, "partial", "").rows(chunk_start,
-                                                                                                        done))
+                        on_chunk(self._trace(t, refs, lanes, lane_names, phys, phys_names, body_pos, body_quat,
+                                             chunk_start, done, "partial", ""))
                         chunk_start = done
         except RunError as exc:
             status, message = exc.status, str(exc)
@@ -333,28 +334,37 @@ class Simulation:
             status, message = "partial", f"interrupted at t = {done * base * dt:.6g} s"
         finally:
             self.wall_time_s = time.perf_counter() - t0
-        trace = self._trace(t, cols, body_pos, body_quat, done, status, message)
+        trace = self._trace(t, refs, lanes, lane_names, phys, phys_names, body_pos, body_quat, 0, done, status,
+                            message)
         if on_chunk is not None and done > chunk_start:
             on_chunk(trace.rows(chunk_start, done))
         return trace
 
-    def _trace(self, t, cols, body_pos, body_quat, n, status, message) -> Trace:
+    def _trace(self, t, refs, lanes, lane_names, phys, phys_names, body_pos, body_quat, start, stop, status,
+               message) -> Trace:
+        """The rows [start, stop) as a Trace, columns in the order of BASE_SIGNALS then each joint's own."""
         sc, m = self.scenario, self.model
         out = {}
-        for j in sc.joints:
-            ref = cols[f"{j.name}/ref"]
-            x, xd, xdd = j.reference.value(t[:n])
-            cols[f"{j.name}/ref"][:n], cols[f"{j.name}/ref_d"][:n], cols[f"{j.name}/ref_dd"][:n] = x, xd, xdd
-            cols[f"{j.name}/error"][:n] = cols[f"{j.name}/q"][:n] - ref[:n]
-            cols[f"{j.name}/disturbance"][:n] = j.disturbance.value(t[:n])[0]
-        for name, arr in cols.items():
-            out[name] = arr[:n].copy()
+        for i, j in enumerate(sc.joints):
+            width, pwidth = len(lane_names[i]), len(phys_names[i])
+            lane = np.array(lanes[i][start * width: stop * width], dtype=float).reshape(-1, width)
+            ph = np.array(phys[i][start * pwidth: stop * pwidth], dtype=float).reshape(-1, pwidth)
+            given = {name: lane[:, c] for c, name in enumerate(lane_names[i])}
+            given.update({name: ph[:, c] for c, name in enumerate(phys_names[i])})
+            x, xd, xdd = (r[start:stop] for r in refs[i])
+            given.update(ref=x, ref_d=xd, ref_dd=xdd, error=given["q"] - x,
+                         disturbance=j.disturbance.value(t[start:stop])[0])
+            for name in BASE_SIGNALS:
+                out[f"{j.name}/{name}"] = np.ascontiguousarray(given.pop(name))
+            own = [n for n in lane_names[i][4:]] + [n for n in phys_names[i][2:]]
+            for name in own:
+                out[f"{j.name}/{name}"] = np.ascontiguousarray(given[name])
         return Trace(
-            scenario=sc.name, t=t[:n].copy(), columns=out, joints=sc.joint_names,
+            scenario=sc.name, t=t[start:stop].copy(), columns=out, joints=sc.joint_names,
             controllers=dict(self.controller_names),
             body_names=tuple(m.body(b).name for b in range(1, m.nbody)),
-            body_pos=body_pos[:n].copy(), body_quat=body_quat[:n].copy(), geometry=model_geometry(m),
-            status=status, message=message, warnings=tuple(self.warnings()),
+            body_pos=body_pos[start:stop].copy(), body_quat=body_quat[start:stop].copy(),
+            geometry=model_geometry(m), status=status, message=message, warnings=tuple(self.warnings()),
             events={name: a.events() for name, a in self.actuators.items() if a.events()},
         )
 
