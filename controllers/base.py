@@ -109,6 +109,46 @@ class Controller:
         return []
 
 
+class ArraySignals(Mapping):
+    """A read-only mapping name -> float over a float64 array that a law's kernel writes in place."""
+
+    __slots__ = ("_names", "_index", "_array")
+
+    def __init__(self, names: tuple[str, ...], array):
+        self._names = names
+        self._index = {n: i for i, n in enumerate(names)}
+        self._array = array
+
+    def __getitem__(self, name: str) -> float:
+        return float(self._array[self._index[name]])
+
+    def __iter__(self):
+        return iter(self._names)
+
+    def __len__(self) -> int:
+        return len(self._names)
+
+    def values(self):
+        return tuple(self._array.tolist())
+
+
+class KernelController(Controller):
+    """A controller whose law is a function of :mod:`controllers.kernels` on arrays: ``_p`` (parameters),
+    ``_x`` (state) and ``_sig`` (signals, in ``signal_names`` order). ``kernel`` is the law identifier the
+    testbed's fast path dispatches on."""
+
+    kernel: ClassVar[int] = -1
+
+    def __init__(self) -> None:
+        import numpy as np
+
+        super().__init__()
+        self._sig = np.zeros(len(self.signal_names))
+        self._view = ArraySignals(tuple(self.signal_names), self._sig)
+        self._p = np.zeros(0)
+        self._x = np.zeros(0)
+
+
 def sat(z: float) -> float:
     """The saturation function: z clipped to [-1, 1]."""
     return -1.0 if z < -1.0 else (1.0 if z > 1.0 else z)

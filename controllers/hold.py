@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .base import Controller
+from . import kernels
+from .base import KernelController
 
 
 @dataclass(frozen=True)
@@ -12,12 +13,13 @@ class HoldGains:
     """``hold`` takes no gains."""
 
 
-class Hold(Controller):
+class Hold(KernelController):
     """u = 0 N m at every sample."""
 
     name = "hold"
     Gains = HoldGains
     signal_names = ()
+    kernel = kernels.HOLD
 
     def __init__(self, gains: HoldGains | None = None, dt: float = 0.0):
         super().__init__()

@@ -18,7 +18,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .base import Controller, GainError
+from . import kernels
+from .base import GainError, KernelController
 
 
 @dataclass(frozen=True)
@@ -40,49 +41,27 @@ class PIDGains:
             raise GainError("u_max", f"expected > 0, got {self.u_max}")
 
 
-class PID(Controller):
-    """PID joint controller (see the module docstring for the law)."""
+class PID(KernelController):
+    """PID joint controller (see the module docstring for the law; :func:`controllers.kernels.pid_law`)."""
 
     name = "pid"
     Gains = PIDGains
     signal_names = ("p_term", "i_term", "d_term", "saturated")
+    kernel = kernels.PID
 
     def __init__(self, gains: PIDGains, dt: float):
         super().__init__()
         self.gains = gains
         self.dt = float(dt)
         self.needs_velocity = gains.velocity_feedback
+        self._p = kernels.array((gains.kp, gains.ki, gains.kd, gains.tf, gains.u_max,
+                                 1.0 if gains.velocity_feedback else 0.0, self.dt))
+        self._x = kernels.array((0.0, 0.0, 0.0, 0.0))
         self.reset(0.0, 0.0)
 
     def reset(self, t0: float, y0: float, y_dot0: float = 0.0) -> None:
-        self._integral = 0.0
-        self._d = 0.0
-        self._e_prev: float | None = None
-        for k in self._signals:
-            self._signals[k] = 0.0
+        self._x[:] = 0.0
+        self._sig[:] = 0.0
 
     def update(self, t, y, xd, xd_dot, xd_ddot, y_dot=0.0):
-        g, ts = self.gains, self.dt
-        e = xd - y
-        p = g.kp * e
-        if g.velocity_feedback:
-            d = g.kd * (xd_dot - y_dot)
-        else:
-            de = 0.0 if self._e_prev is None else e - self._e_prev
-            d = (g.tf * self._d + g.kd * de) / (g.tf + ts)
-        self._d = d
-        self._e_prev = e
-        integral = self._integral + ts * e
-        u = p + g.ki * integral + d
-        saturated = False
-        if g.u_max is not None and abs(u) > g.u_max:
-            saturated = True
-            # Conditional integration: keep the integrator if this sample's error would wind it further.
-            if e * u > 0:
-                integral = self._integral
-                u = p + g.ki * integral + d
-            u = max(-g.u_max, min(g.u_max, u))
-        self._integral = integral
-        s = self._signals
-        s["p_term"], s["i_term"], s["d_term"], s["saturated"] = p, g.ki * integral, d, float(saturated)
-        return u
+        return kernels.pid_law(self._p, self._x, self._sig, y, xd, xd_dot, y_dot)

@@ -23,46 +23,36 @@ obs_in_layer (1.0 if |x1_err| <= eps0) and ubar (Eq. 6, alpha3*ubar in rad/s^2).
 
 from __future__ import annotations
 
-from .base import Controller, sat_layer
+from . import kernels
+from .base import KernelController
 from .design import PDSMCGains, PDSMCSPOGains, SMCGains, SMCSPOGains
 from .spo import SPO
 
 
-class _FullStateSliding(Controller):
-    """u = J*(-(K'/kd)*sat(s/eps_c) + xd'' - (kp/kd)*e') + B*x', s = kd*e' + kp*e (needs x')."""
+class _FullStateSliding(KernelController):
+    """u = J*(-(K'/kd)*sat(s/eps_c) + xd'' - (kp/kd)*e') + B*x', s = kd*e' + kp*e (needs x');
+    :func:`controllers.kernels.full_state_law`."""
 
     needs_velocity = True
     signal_names = ("s", "s_over_kd", "ctrl_in_layer", "a_sw")
+    kernel = kernels.FULL_STATE
 
     def __init__(self, gains, dt: float):
         super().__init__()
         self.gains = gains
         self.dt = float(dt)
-        self._kp, self._kd = self._surface(gains)
-        self._c = self._kp / self._kd
-        self._k_sw = gains.K / self._kd
+        kp, kd = self._surface(gains)
+        self._p = kernels.array((gains.J, gains.B, kp, kd, kp / kd, gains.K / kd, gains.eps_c))
 
     @staticmethod
     def _surface(gains) -> tuple[float, float]:  # pragma: no cover - overridden
         raise NotImplementedError
 
     def reset(self, t0: float, y0: float, y_dot0: float = 0.0) -> None:
-        for k in self._signals:
-            self._signals[k] = 0.0
+        self._sig[:] = 0.0
 
     def update(self, t, y, xd, xd_dot, xd_ddot, y_dot=0.0):
-        g = self.gains
-        e = y - xd
-        e_dot = y_dot - xd_dot
-        s = self._kd * e_dot + self._kp * e
-        a_sw = -self._k_sw * sat_layer(s, g.eps_c)
-        u = g.J * (a_sw + xd_ddot - self._c * e_dot) + g.B * y_dot
-        sig = self._signals
-        sig["s"] = s
-        sig["s_over_kd"] = s / self._kd
-        sig["ctrl_in_layer"] = 1.0 if abs(s) <= g.eps_c else 0.0
-        sig["a_sw"] = a_sw
-        return u
+        return kernels.full_state_law(self._p, self._sig, y, xd, xd_dot, xd_ddot, y_dot)
 
     def warnings(self) -> list[str]:
         return self.gains.warnings()
@@ -102,24 +92,28 @@ class PDSMC(_FullStateSliding):
         return gains.kp, gains.kd
 
 
-class _ObserverSliding(Controller):
-    """One control step of paper_corrections.md ("One control step"), position measurement only."""
+class _ObserverSliding(KernelController):
+    """One control step of paper_corrections.md ("One control step"), position measurement only;
+    :func:`controllers.kernels.observer_law` (steps 1-5)."""
 
     needs_velocity = False
     signal_names = ("s", "s_hat", "s_over_kd", "s_hat_over_kd", "psi_hat", "D_hat", "x1_hat", "x2_hat",
                     "x3_hat", "x1_err", "obs_in_layer", "ctrl_in_layer", "ubar", "a_sw")
+    kernel = kernels.OBSERVER
 
     def __init__(self, gains, dt: float):
         super().__init__()
         self.gains = gains
         self.dt = float(dt)
         self.observer = SPO(gains.observer(), dt)
-        self._kp, self._kd = self._surface(gains)
-        self._c = self._kp / self._kd
-        self._k_sw = gains.K / self._kd
+        self._x = self.observer._x  # one state: the observer's
+        kp, kd = self._surface(gains)
+        c = kp / kd
         # (k2 + (kp/kd)*k1) and k1^2/eps0, the coefficients of sigma (Eqs. 24/40 corrected)
-        self._g_out = gains.k2 + self._c * gains.k1
-        self._g_in = self._g_out - (gains.k1 * gains.k1 / gains.eps0 if gains.eps0 > 0 else 0.0)
+        g_out = gains.k2 + c * gains.k1
+        g_in = g_out - (gains.k1 * gains.k1 / gains.eps0 if gains.eps0 > 0 else 0.0)
+        self._p = kernels.array((gains.J, gains.B, kp, kd, c, gains.K / kd, gains.eps_c, gains.k1, gains.k2,
+                                 gains.alpha3, gains.eps0, g_out, g_in, self.dt))
         self.reset(0.0, 0.0)
 
     @staticmethod
@@ -129,40 +123,10 @@ class _ObserverSliding(Controller):
     def reset(self, t0: float, y0: float, y_dot0: float = 0.0) -> None:
         """Observer at x1_hat = y0, x2_hat = y_dot0 (the known initial velocity), psi_hat = 0."""
         self.observer.reset(y0, y_dot0)
-        for k in self._signals:
-            self._signals[k] = 0.0
+        self._sig[:] = 0.0
 
     def update(self, t, y, xd, xd_dot, xd_ddot, y_dot=0.0):
-        g, obs = self.gains, self.observer
-        kp, kd, c = self._kp, self._kd, self._c
-        # 1-2: innovation and estimated surface (Eq. 36; Eq. 17 for kd = 1)
-        inn = obs.innovation(y)
-        x1_hat, x2_hat = obs.x1_hat, obs.x2_hat
-        s_hat = kd * (inn.x1_hat_dot - xd_dot) + kp * (x1_hat - xd)
-        # 3: a = alpha3*ubar (Eq. 40 corrected; Eq. 24 for kd = 1)
-        a_sw = -self._k_sw * sat_layer(s_hat, g.eps_c)
-        a = (a_sw + (self._g_in if inn.inside else self._g_out) * inn.sigma
-             - c * (x2_hat - xd_dot) - inn.psi_hat + xd_ddot)
-        # 4: ubar and the torque (Eq. 60 corrected)
-        ubar = a / g.alpha3
-        u = g.J * a + g.B * x2_hat
-        sig = self._signals
-        s = kd * (y_dot - xd_dot) + kp * (y - xd)
-        sig["s"] = s
-        sig["s_hat"] = s_hat
-        sig["s_over_kd"] = s / kd
-        sig["s_hat_over_kd"] = s_hat / kd
-        sig["psi_hat"] = inn.psi_hat
-        sig["D_hat"] = g.J * inn.psi_hat
-        sig["x1_hat"], sig["x2_hat"], sig["x3_hat"] = x1_hat, x2_hat, obs.x3_hat
-        sig["x1_err"] = inn.x1_err
-        sig["obs_in_layer"] = 1.0 if inn.inside else 0.0
-        sig["ctrl_in_layer"] = 1.0 if abs(s_hat) <= g.eps_c else 0.0
-        sig["ubar"] = ubar
-        sig["a_sw"] = a_sw
-        # 5: observer update with the sample's values
-        obs.advance(inn, ubar)
-        return u
+        return kernels.observer_law(self._p, self._x, self._sig, y, xd, xd_dot, xd_ddot, y_dot)
 
     def warnings(self) -> list[str]:
         return self.gains.warnings()

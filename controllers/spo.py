@@ -34,7 +34,10 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from .base import Controller, sat_layer
+import numpy as np
+
+from . import kernels
+from .base import KernelController
 from .design import SPOGains
 
 
@@ -77,70 +80,67 @@ class SPO:
             raise ValueError(f"dt: expected a sample period > 0 s, got {dt}")
         self.gains = gains
         self.dt = dt
+        self._x = np.zeros(3)  # x1_hat, x2_hat, x3_hat (advanced in place by kernels.spo_advance)
         self.reset(0.0)
 
     def reset(self, y0: float, y_dot0: float = 0.0) -> None:
         """Start at x1_hat = y0, x2_hat = y_dot0 (the known initial velocity, 0 by default), psi_hat = 0."""
-        self._x1 = float(y0)
-        self._x2 = float(y_dot0)
-        self._x3 = self.gains.alpha3 * self._x2  # psi_hat = alpha3*(alpha3*x2_hat - x3_hat) = 0
+        self._x[0] = float(y0)
+        self._x[1] = float(y_dot0)
+        self._x[2] = self.gains.alpha3 * self._x[1]  # psi_hat = alpha3*(alpha3*x2_hat - x3_hat) = 0
 
     # -- conversions (Eq. 60 corrected: u = J*alpha3*ubar + B*x2_hat) ------------------------------
     def ubar_from_torque(self, u: float) -> float:
         """ubar = (u - B*x2_hat)/(J*alpha3) for a joint torque u (N m), at the current estimate."""
         g = self.gains
-        return (u - g.B * self._x2) / (g.J * g.alpha3)
+        return (u - g.B * self.x2_hat) / (g.J * g.alpha3)
 
     def torque_from_ubar(self, ubar: float) -> float:
         """u = J*alpha3*ubar + B*x2_hat (N m), Eq. 60 corrected."""
         g = self.gains
-        return g.J * g.alpha3 * ubar + g.B * self._x2
+        return g.J * g.alpha3 * ubar + g.B * self.x2_hat
 
-    # -- the observer --------------------------------------------------------------------------------
+    # -- the observer (kernels.spo_innovation / spo_advance) ----------------------------------------
     @property
     def psi_hat(self) -> float:
         a3 = self.gains.alpha3
-        return a3 * (a3 * self._x2 - self._x3)
+        return a3 * (a3 * self.x2_hat - self.x3_hat)
 
     @property
     def x1_hat(self) -> float:
-        return self._x1
+        return float(self._x[0])
 
     @property
     def x2_hat(self) -> float:
-        return self._x2
+        return float(self._x[1])
 
     @property
     def x3_hat(self) -> float:
-        return self._x3
+        return float(self._x[2])
 
     @property
     def estimates(self) -> SPOEstimates:
         psi_hat = self.psi_hat
-        return SPOEstimates(self._x1, self._x2, self._x3, psi_hat, self.gains.J * psi_hat)
+        return SPOEstimates(self.x1_hat, self.x2_hat, self.x3_hat, psi_hat, self.gains.J * psi_hat)
 
     def innovation(self, y: float) -> Innovation:
         """Step 1 of the control step: x1_err, sigma, inside, psi_hat, x1_hat_dot (no state change)."""
         g = self.gains
-        x1_err = self._x1 - y
-        sigma = sat_layer(x1_err, g.eps0)
-        return Innovation(x1_err, sigma, abs(x1_err) <= g.eps0, self.psi_hat, self._x2 - g.k1 * sigma)
+        x1_err, sigma, inside, psi_hat, x1_hat_dot = kernels.spo_innovation(
+            self.x1_hat, self.x2_hat, self.x3_hat, float(y), g.k1, g.alpha3, g.eps0)
+        return Innovation(x1_err, sigma, inside != 0.0, psi_hat, x1_hat_dot)
 
     def advance(self, inn: Innovation, ubar: float) -> None:
         """Step 5: one forward-Euler step of Eqs. 11-12 (corrected) over dt with the sample's values."""
-        g, ts = self.gains, self.dt
-        a3 = g.alpha3
-        x2 = self._x2
-        self._x1 += ts * inn.x1_hat_dot
-        self._x2 = x2 + ts * (-g.k2 * inn.sigma + a3 * ubar + inn.psi_hat)
-        self._x3 += ts * a3 * a3 * (a3 * x2 + ubar - self._x3)
+        g = self.gains
+        kernels.spo_advance(self._x, self.dt, g.k2, g.alpha3, inn.x1_hat_dot, inn.sigma, inn.psi_hat, float(ubar))
 
     def step(self, y: float, ubar: float) -> None:
         """Observe y (rad) with the normalised control ubar held over the coming period."""
         self.advance(self.innovation(y), ubar)
 
 
-class SPOController(Controller):
+class SPOController(KernelController):
     """``spo``: the sliding perturbation observer on a joint, as a controller that outputs zero torque.
 
     It estimates x1_hat, x2_hat, psi_hat (rad/s^2) and D_hat = J*psi_hat (N m) from the position only.
@@ -163,12 +163,15 @@ class SPOController(Controller):
     Gains = SPOGains
     signal_names = ("psi_hat", "D_hat", "x1_hat", "x2_hat", "x3_hat", "x1_err", "obs_in_layer", "ubar")
     needs_velocity = False
+    kernel = kernels.SPO
 
     def __init__(self, gains: SPOGains, dt: float):
         super().__init__()
         self.gains = gains
         self.dt = float(dt)
         self.observer = SPO(gains, dt)
+        self._x = self.observer._x  # one state: the observer's
+        self._p = kernels.array((gains.J, gains.B, gains.k1, gains.k2, gains.alpha3, gains.eps0, self.dt))
         self._torque: float | None = None
         self.reset(0.0, 0.0)
 
@@ -179,22 +182,12 @@ class SPOController(Controller):
     def reset(self, t0: float, y0: float, y_dot0: float = 0.0) -> None:
         self.observer.reset(y0, y_dot0)
         self._torque = None
-        for k in self._signals:
-            self._signals[k] = 0.0
+        self._sig[:] = 0.0
 
     def update(self, t, y, xd, xd_dot, xd_ddot, y_dot=0.0):
-        obs = self.observer
-        inn = obs.innovation(y)
-        ubar = 0.0 if self._torque is None else obs.ubar_from_torque(self._torque)
-        sig = self._signals
-        sig["psi_hat"] = inn.psi_hat
-        sig["D_hat"] = self.gains.J * inn.psi_hat
-        sig["x1_hat"], sig["x2_hat"], sig["x3_hat"] = obs.x1_hat, obs.x2_hat, obs.x3_hat
-        sig["x1_err"] = inn.x1_err
-        sig["obs_in_layer"] = 1.0 if inn.inside else 0.0
-        sig["ubar"] = ubar
-        obs.advance(inn, ubar)
-        return 0.0
+        told = self._torque is not None
+        return kernels.spo_observe(self._p, self._x, self._sig, float(y), self._torque if told else 0.0,
+                                   1.0 if told else 0.0)
 
     def warnings(self) -> list[str]:
         return self.gains.warnings()

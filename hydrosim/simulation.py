@@ -38,7 +38,7 @@ import mujoco
 import numpy as np
 
 import controllers as controllers_pkg
-from controllers.base import Controller
+from controllers.base import Controller, KernelController
 
 from .errors import RunError
 from .scenario import Scenario
@@ -149,11 +149,30 @@ class Simulation:
             if j.name in self.observers:
                 self.observers[j.name].reset(0.0, j.initial_q, j.initial_qd)
 
-    def run(self, on_chunk: Callable[[Trace], None] | None = None, chunk_s: float = 0.5) -> Trace:
+    def fast_path_available(self) -> bool:
+        """True when the run can use the compiled sample loop (:mod:`hydrosim.fastloop`)."""
+        from .actuators import ServoMotorActuator, TorqueActuator
+        from .fastloop import AVAILABLE
+
+        if not AVAILABLE or self.observers:
+            return False
+        for j in self.scenario.joints:
+            c, a = self.controllers[j.name], self.actuators[j.name]
+            if not (isinstance(c, KernelController) and type(c).kernel >= 0
+                    and type(c).__module__.startswith("controllers.")):
+                return False
+            if not (type(a) is TorqueActuator or (type(a) is ServoMotorActuator and not a.stateful)):
+                return False
+        return True
+
+    def run(self, on_chunk: Callable[[Trace], None] | None = None, chunk_s: float = 0.5,
+            fast: bool | None = None) -> Trace:
         """Run the scenario to its end (or its first failure) and return the Trace.
 
         ``on_chunk`` (optional) receives the rows of each ``chunk_s`` seconds of simulated time once they
         are complete (e.g. to stream them live); it runs between steps, never inside the step loop.
+        ``fast``: use the compiled sample loop (None: whenever it applies, see :meth:`fast_path_available`;
+        False: always the plain Python path). Both give the same trace.
         """
         sc, m, d = self.scenario, self.model, self.data
         self._reset()
@@ -211,6 +230,8 @@ class Simulation:
             if dist_steps[i] is None:
                 d.qfrc_applied[dofs[i]] = dist_const[i]
         names = [self.controller_names[j.name] for j in joints]
+        use_fast = self.fast_path_available() if fast is None else (fast and self.fast_path_available())
+        self.used_fast_path = use_fast
 
         def sample(k: int) -> None:
             tk = tl[k]
@@ -254,6 +275,15 @@ class Simulation:
             body_pos[k] = xpos[1:]
             body_quat[k] = xquat[1:]
 
+        phys_block = None
+        if use_fast:
+            # applied and qdd of every joint per row, gathered by two np.take calls; phys[i] are views
+            phys_block = np.zeros((n_rows, 2, nj))
+            for i in range(nj):
+                phys[i] = phys_block[:, :, i]
+            sample = self._fast_sample(joints, acts, ctrls, lanes, lane_names, refs, noise, every, quant, qadr,
+                                       dofs, n_rows, body_pos, body_quat, held, tl, names)
+
         def callback(model, data) -> None:
             k = state["row"]
             if k >= 0:
@@ -296,13 +326,17 @@ class Simulation:
                         if state["failure"] is not None:
                             raise state["failure"] from None
                         raise
-                    applied = qfrc_actuator[dof_index].tolist()
-                    acc = qacc[dof_index].tolist()
-                    for i in range(nj):
-                        p = phys[i]
-                        p.append(applied[i])
-                        p.append(acc[i])
-                        p.extend(acts[i].sample_values())
+                    if use_fast:  # ideal actuators: no signals of their own
+                        np.take(qfrc_actuator, dof_index, out=phys_block[k, 0])
+                        np.take(qacc, dof_index, out=phys_block[k, 1])
+                    else:
+                        applied = qfrc_actuator[dof_index].tolist()
+                        acc = qacc[dof_index].tolist()
+                        for i in range(nj):
+                            p = phys[i]
+                            p.append(applied[i])
+                            p.append(acc[i])
+                            p.extend(acts[i].sample_values())
                     if stateful_acts:
                         # actuator state advanced over each physics step (force held over the step)
                         for a in stateful_acts:
@@ -334,11 +368,62 @@ class Simulation:
             status, message = "partial", f"interrupted at t = {done * base * dt:.6g} s"
         finally:
             self.wall_time_s = time.perf_counter() - t0
+        if use_fast:
+            sample.finish()
         trace = self._trace(t, refs, lanes, lane_names, phys, phys_names, body_pos, body_quat, 0, done, status,
                             message)
         if on_chunk is not None and done > chunk_start:
             on_chunk(trace.rows(chunk_start, done))
         return trace
+
+    def _fast_sample(self, joints, acts, ctrls, lanes, lane_names, refs, noise, every, quant, qadr, dofs, n_rows,
+                     body_pos, body_quat, held, tl, names):
+        """The compiled sample function of the fast path; fills ``lanes`` with preallocated arrays."""
+        from .actuators import ServoMotorActuator
+        from .fastloop import sample_all
+
+        d = self.data
+        nj = len(joints)
+        width = max(len(n) for n in lane_names)
+        nsig = [len(c.signal_names) for c in ctrls]
+        rows = np.zeros((nj, n_rows, width))
+        for i in range(nj):
+            lanes[i] = rows[i]  # views: the trace is read from them
+        ispec = np.array([(type(c).kernel, qadr[i], dofs[i], every[i], acts[i]._id, nsig[i])
+                          for i, c in enumerate(ctrls)], dtype=np.int64)
+        fspec = np.array([(quant[i], acts[i].params["limit"] if isinstance(acts[i], ServoMotorActuator)
+                           and acts[i].params["limit"] is not None else math.inf) for i in range(nj)])
+        refs3 = np.ascontiguousarray(np.array([[r[0], r[1], r[2]] for r in refs], dtype=float))
+        n_noise = max(n_rows // e + 1 for e in every)
+        noise2 = np.zeros((nj, n_noise))
+        for i in range(nj):
+            if noise[i] is not None:
+                noise2[i, : len(noise[i])] = noise[i]
+        width_p = max(1, max(c._p.size for c in ctrls))
+        width_x = max(1, max(c._x.size for c in ctrls))
+        width_s = max(1, max(nsig))
+        P, X, SIG = np.zeros((nj, width_p)), np.zeros((nj, width_x)), np.zeros((nj, width_s))
+        for i, c in enumerate(ctrls):
+            P[i, : c._p.size], X[i, : c._x.size], SIG[i, : nsig[i]] = c._p, c._x, c._sig
+        held_arr = np.zeros(nj)
+        qpos, qvel, ctrl, xpos, xquat = d.qpos, d.qvel, d.ctrl, d.xpos, d.xquat
+
+        def fast_sample(k: int) -> None:
+            bad = sample_all(k, tl[k], qpos, qvel, ctrl, ispec, fspec, refs3, noise2, P, X, SIG, rows, held_arr,
+                             xpos, xquat, body_pos, body_quat)
+            if bad:
+                i = bad - 1
+                raise RunError("failed", joints[i].name, tl[k], f"controller {names[i]} returned a non-finite torque")
+
+        def finish() -> None:
+            # hand the laws' final state and signals back to the controller objects
+            for i, c in enumerate(ctrls):
+                c._x[:] = X[i, : c._x.size]
+                c._sig[:] = SIG[i, : nsig[i]]
+            held[:] = held_arr.tolist()
+
+        fast_sample.finish = finish
+        return fast_sample
 
     def _trace(self, t, refs, lanes, lane_names, phys, phys_names, body_pos, body_quat, start, stop, status,
                message) -> Trace:
@@ -347,8 +432,14 @@ class Simulation:
         out = {}
         for i, j in enumerate(sc.joints):
             width, pwidth = len(lane_names[i]), len(phys_names[i])
-            lane = np.array(lanes[i][start * width: stop * width], dtype=float).reshape(-1, width)
-            ph = np.array(phys[i][start * pwidth: stop * pwidth], dtype=float).reshape(-1, pwidth)
+            if isinstance(lanes[i], np.ndarray):  # the fast path's preallocated rows
+                lane = lanes[i][start:stop, :width]
+            else:
+                lane = np.array(lanes[i][start * width: stop * width], dtype=float).reshape(-1, width)
+            if isinstance(phys[i], np.ndarray):
+                ph = phys[i][start:stop]
+            else:
+                ph = np.array(phys[i][start * pwidth: stop * pwidth], dtype=float).reshape(-1, pwidth)
             given = {name: lane[:, c] for c, name in enumerate(lane_names[i])}
             given.update({name: ph[:, c] for c, name in enumerate(phys_names[i])})
             x, xd, xdd = (r[start:stop] for r in refs[i])

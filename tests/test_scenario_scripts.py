@@ -13,7 +13,7 @@ import pytest
 import hydrosim
 
 ROOT = Path(__file__).resolve().parents[1]
-BUNDLED = sorted((ROOT / "scenarios").rglob("*.toml"))
+BUNDLED = sorted(p for p in (ROOT / "scenarios").rglob("*.toml") if "sweeps" not in p.parts)  # sweep files apart
 
 
 @pytest.mark.parametrize("path", BUNDLED, ids=lambda p: p.stem)

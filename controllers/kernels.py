@@ -1,0 +1,204 @@
+"""The numerical cores of the control laws: plain functions on floats and float64 arrays.
+
+This is the one implementation of each law. The controller classes (:mod:`controllers.pid`,
+:mod:`controllers.smc`, :mod:`controllers.spo`) hold their gains and state in small arrays and call these
+functions; the testbed's fast path (``hydrosim.fastloop``) calls the same functions from one compiled
+sample loop. When numba is installed (the ``fast`` extra) they are compiled with ``numba.njit``; without it,
+or with the environment variable ``HYDROSIM_NO_JIT=1``, they run as the Python functions below. Both give
+the same numbers (IEEE arithmetic in the same order, no fastmath; a test compares them).
+
+Array layouts (indices are the module constants below):
+
+- PID: p = [kp, ki, kd, tf, u_max (inf: none), velocity_feedback (0/1), dt]; x = [integral, d, e_prev,
+  has_prev]; sig = [p_term, i_term, d_term, saturated]. See :mod:`controllers.pid` for the law.
+- full-state sliding (SMC, PDSMC): p = [J, B, kp, kd, c = kp/kd, K/kd, eps_c]; sig = [s, s_over_kd,
+  ctrl_in_layer, a_sw].
+- observer sliding (SMCSPO, PDSMCSPO): p = [J, B, kp, kd, c, K/kd, eps_c, k1, k2, alpha3, eps0,
+  g_out = k2 + c*k1, g_in = g_out - k1^2/eps0, dt]; x = [x1_hat, x2_hat, x3_hat]; sig = the 14 signals of
+  :class:`controllers.smc.SMCSPO` in order.
+- SPO alone: p = [J, B, k1, k2, alpha3, eps0, dt]; x = [x1_hat, x2_hat, x3_hat]; sig = the 8 signals of
+  :class:`controllers.spo.SPOController`.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+try:  # numba is optional: the laws are the same Python functions either way
+    if os.environ.get("HYDROSIM_NO_JIT"):
+        raise ImportError("HYDROSIM_NO_JIT is set")
+    import numba
+
+    def jit(fn):
+        return numba.njit(cache=True)(fn)
+
+    JIT = True
+except ImportError:  # pragma: no cover - exercised with HYDROSIM_NO_JIT=1
+    def jit(fn):
+        return fn
+
+    JIT = False
+
+# law identifiers of the fast path
+HOLD, PID, FULL_STATE, OBSERVER, SPO = 0, 1, 2, 3, 4
+
+# observer-sliding parameter indices
+J_, B_, KP, KD, C, KSW, EPSC, K1, K2, A3, EPS0, GOUT, GIN, DT = range(14)
+
+
+def _sat_layer(s, eps):
+    """sat(s/eps), with eps = 0 meaning sign(s) (sign(0) = 0)."""
+    if eps > 0.0:
+        z = s / eps
+        return -1.0 if z < -1.0 else (1.0 if z > 1.0 else z)
+    return 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
+
+
+sat_layer = jit(_sat_layer)
+
+
+def _pid_law(p, x, sig, y, xd, xd_dot, y_dot):
+    kp, ki, kd, tf, u_max, vel_fb, ts = p[0], p[1], p[2], p[3], p[4], p[5], p[6]
+    e = xd - y
+    pt = kp * e
+    if vel_fb != 0.0:
+        d = kd * (xd_dot - y_dot)
+    else:
+        de = e - x[2] if x[3] != 0.0 else 0.0
+        d = (tf * x[1] + kd * de) / (tf + ts)
+    x[1] = d
+    x[2] = e
+    x[3] = 1.0
+    integral = x[0] + ts * e
+    u = pt + ki * integral + d
+    saturated = 0.0
+    if abs(u) > u_max:
+        saturated = 1.0
+        if e * u > 0:  # conditional integration: keep the integrator when e would wind it further
+            integral = x[0]
+            u = pt + ki * integral + d
+        u = max(-u_max, min(u_max, u))
+    x[0] = integral
+    sig[0] = pt
+    sig[1] = ki * integral
+    sig[2] = d
+    sig[3] = saturated
+    return u
+
+
+pid_law = jit(_pid_law)
+
+
+def _full_state_law(p, sig, y, xd, xd_dot, xd_ddot, y_dot):
+    j, b, kp, kd, c, k_sw, eps_c = p[0], p[1], p[2], p[3], p[4], p[5], p[6]
+    e = y - xd
+    e_dot = y_dot - xd_dot
+    s = kd * e_dot + kp * e
+    a_sw = -k_sw * sat_layer(s, eps_c)
+    u = j * (a_sw + xd_ddot - c * e_dot) + b * y_dot
+    sig[0] = s
+    sig[1] = s / kd
+    sig[2] = 1.0 if abs(s) <= eps_c else 0.0
+    sig[3] = a_sw
+    return u
+
+
+full_state_law = jit(_full_state_law)
+
+
+def _spo_innovation(x1, x2, x3, y, k1, alpha3, eps0):
+    """(x1_err, sigma, inside, psi_hat, x1_hat_dot) of the observer state at measurement y (Eqs. 11-13)."""
+    x1_err = x1 - y
+    sigma = sat_layer(x1_err, eps0)
+    inside = 1.0 if abs(x1_err) <= eps0 else 0.0
+    psi_hat = alpha3 * (alpha3 * x2 - x3)
+    return x1_err, sigma, inside, psi_hat, x2 - k1 * sigma
+
+
+spo_innovation = jit(_spo_innovation)
+
+
+def _spo_advance(x, ts, k2, alpha3, x1_hat_dot, sigma, psi_hat, ubar):
+    """One forward-Euler step of Eqs. 11-12 (corrected) with the sample's values, in place on x."""
+    x2 = x[1]
+    x[0] += ts * x1_hat_dot
+    x[1] = x2 + ts * (-k2 * sigma + alpha3 * ubar + psi_hat)
+    x[2] += ts * alpha3 * alpha3 * (alpha3 * x2 + ubar - x[2])
+
+
+spo_advance = jit(_spo_advance)
+
+
+def _observer_law(p, x, sig, y, xd, xd_dot, xd_ddot, y_dot):
+    kp, kd, c, alpha3 = p[KP], p[KD], p[C], p[A3]
+    x1_hat, x2_hat = x[0], x[1]
+    x1_err, sigma, inside, psi_hat, x1_hat_dot = spo_innovation(x1_hat, x2_hat, x[2], y, p[K1], alpha3, p[EPS0])
+    s_hat = kd * (x1_hat_dot - xd_dot) + kp * (x1_hat - xd)
+    a_sw = -p[KSW] * sat_layer(s_hat, p[EPSC])
+    a = (a_sw + (p[GIN] if inside != 0.0 else p[GOUT]) * sigma - c * (x2_hat - xd_dot) - psi_hat + xd_ddot)
+    ubar = a / alpha3
+    u = p[J_] * a + p[B_] * x2_hat
+    s = kd * (y_dot - xd_dot) + kp * (y - xd)
+    sig[0] = s
+    sig[1] = s_hat
+    sig[2] = s / kd
+    sig[3] = s_hat / kd
+    sig[4] = psi_hat
+    sig[5] = p[J_] * psi_hat
+    sig[6] = x1_hat
+    sig[7] = x2_hat
+    sig[8] = x[2]
+    sig[9] = x1_err
+    sig[10] = inside
+    sig[11] = 1.0 if abs(s_hat) <= p[EPSC] else 0.0
+    sig[12] = ubar
+    sig[13] = a_sw
+    spo_advance(x, p[DT], p[K2], alpha3, x1_hat_dot, sigma, psi_hat, ubar)
+    return u
+
+
+observer_law = jit(_observer_law)
+
+
+def _spo_observe(p, x, sig, y, torque, told):
+    """The SPO alone: observe y with the torque held from this sample on (``told`` = 0: unknown, ubar = 0)."""
+    j, b, k1, k2, alpha3, eps0, ts = p[0], p[1], p[2], p[3], p[4], p[5], p[6]
+    x1_err, sigma, inside, psi_hat, x1_hat_dot = spo_innovation(x[0], x[1], x[2], y, k1, alpha3, eps0)
+    ubar = (torque - b * x[1]) / (j * alpha3) if told != 0.0 else 0.0
+    sig[0] = psi_hat
+    sig[1] = j * psi_hat
+    sig[2] = x[0]
+    sig[3] = x[1]
+    sig[4] = x[2]
+    sig[5] = x1_err
+    sig[6] = inside
+    sig[7] = ubar
+    spo_advance(x, ts, k2, alpha3, x1_hat_dot, sigma, psi_hat, ubar)
+    return 0.0
+
+
+spo_observe = jit(_spo_observe)
+
+
+def law_update(law, p, x, sig, y, xd, xd_dot, xd_ddot, y_dot):
+    """Dispatch on the law identifier (the fast path's inner call)."""
+    if law == PID:
+        return pid_law(p, x, sig, y, xd, xd_dot, y_dot)
+    if law == FULL_STATE:
+        return full_state_law(p, sig, y, xd, xd_dot, xd_ddot, y_dot)
+    if law == OBSERVER:
+        return observer_law(p, x, sig, y, xd, xd_dot, xd_ddot, y_dot)
+    if law == SPO:
+        return spo_observe(p, x, sig, y, 0.0, 0.0)
+    return 0.0
+
+
+law_update = jit(law_update)
+
+
+def array(values) -> np.ndarray:
+    """A float64 parameter/state array (inf stands for 'no limit')."""
+    return np.array([math.inf if v is None else float(v) for v in values], dtype=np.float64)
