@@ -37,9 +37,12 @@ Equations (state x_v, x_v' (1/s), p1, p2 (Pa))
 
 Integration (:meth:`ValveCylinder.step`)
 ---------------------------------------
-The step ``dt`` is cut into n = ceil(dt / h) equal sub-steps, h <= ``max_substep`` (default 0.25 ms) and
+The step ``dt`` is cut into n = ceil(dt / h) equal sub-steps, h <= ``max_substep`` (default 0.5 ms) and
 h <= 2 / lambda_max, lambda_max a bound of the stiff pressure eigenvalue (E / V0 times the largest total
-conductance of a chamber: 5,500 1/s for the elbow, so the bound is 0.36 ms and does not bind at 0.25 ms).
+conductance of a chamber: 5,500 1/s for the elbow, so the bound is 0.36 ms: 3 sub-steps per 1 ms step).
+Against the Radau reference of tests/test_actuators.py (end stop, cavitation, 1 ms physics step) 3
+sub-steps give 1.33/1.70 mrad and 0.95/2.81 bar, 4 sub-steps (0.25 ms) 1.30/1.67 mrad and 0.69/2.80 bar:
+the error is the mechanical coupling's, so the default takes the cheaper one.
 Per sub-step:
 
 - spool: exact (2x2 matrix exponential of the spool ODE for the held, clamped command);
@@ -70,15 +73,28 @@ Coupling to the host's mechanics (semi-implicit Euler: v_{n+1} = v_n + dt a_n, y
   step, dominated by the stop impacts; below 0.1 mrad in free motion). The hydraulic sub-step hardly
   matters (0.05 ms gives the same errors).
 
-Cost: about 10-13 us per 1 ms step (4 sub-steps), about 20 us while a chamber cavitates (the Psi
-step), plain Python floats; 6-8 us at 0.5 ms, 4-5 us at 0.1 ms.
+Implementation and cost
+-----------------------
+The whole of a step (spool, pressures, the Psi branch, the bookkeeping and counters, the valve flows and
+the force to apply) is one function on floats, :func:`_step_core`, written in the subset numba compiles.
+With numba installed (optional, ``pip install hydrosim[fast]``) :class:`ValveCylinder` runs
+``numba.njit`` of that same function (compiled on the first instance of a process: about 2.5 s the
+first time, then loaded from the cache in __pycache__, about 0.5 s with the numba import), otherwise
+(or with the environment variable HYDROSIM_NO_JIT=1, or ``ValveCylinder(..., jit=False)``) it runs it
+as Python. Both paths give the same numbers (bit-identical on x86-64 Linux; tests/test_hydraulics.py
+checks them against each other). One step() + force() at the default 1 ms (3 sub-steps): about 1 us
+compiled (1.5 us while a chamber cavitates), 8-10 us as Python (15-20 us cavitating).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import difflib
+import functools
 import math
+import os
+import time
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any, NamedTuple
@@ -106,6 +122,7 @@ __all__ = [
     "pressure_rates",
     "spool_transition",
     "compressibility_potential",
+    "jit_kernel",
     "LPM",
     "BAR",
 ]
@@ -196,8 +213,9 @@ class ValveCylinderParams:
     """Penetration over which the stop damping ramps from 0 to D, m (0: full damping at contact)."""
     cavitation_pressure: float = 0.5e5
     """Chamber pressure below which the chamber counts as cavitating, Pa ABSOLUTE (0.5 bar)."""
-    max_substep: float = 0.25e-3
-    """Largest hydraulic sub-step of :meth:`ValveCylinder.step`, s."""
+    max_substep: float = 0.5e-3
+    """Largest hydraulic sub-step of :meth:`ValveCylinder.step`, s (the stability bound 2/lambda_max
+    may make it smaller)."""
 
     def __post_init__(self):
         self.validate()
@@ -380,9 +398,14 @@ def edge_openings(x_v: float, underlap: float, leak: float, limit: float = 1.0) 
 
 def valve_flows(params: ValveCylinderParams, x_v: float, p1: float, p2: float) -> tuple[float, float]:
     """Valve flows (Q_A, Q_B) into chambers A and B, m^3/s (leakages not included)."""
-    kv, pcr = params.valve_coefficient, params.transition_pressure
-    ps, pt = params.supply_pressure, params.tank_pressure
-    o_pa, o_at, o_pb, o_bt = edge_openings(x_v, params.underlap, params.leakage_opening, params.spool_limit)
+    return _valve_flows(params.valve_coefficient, params.transition_pressure, params.supply_pressure,
+                        params.tank_pressure, params.underlap, params.leakage_opening, params.spool_limit,
+                        x_v, p1, p2)
+
+
+def _valve_flows(kv: float, pcr: float, ps: float, pt: float, underlap: float, leak: float, limit: float,
+                 x_v: float, p1: float, p2: float) -> tuple[float, float]:
+    o_pa, o_at, o_pb, o_bt = edge_openings(x_v, underlap, leak, limit)
     qa = orifice_flow(kv, o_pa, ps - p1, pcr) - orifice_flow(kv, o_at, p1 - pt, pcr)
     qb = orifice_flow(kv, o_pb, ps - p2, pcr) - orifice_flow(kv, o_bt, p2 - pt, pcr)
     return qa, qb
@@ -623,6 +646,193 @@ def _lambda_bound(p: ValveCylinderParams) -> float:
     g = p.valve_coefficient * o_sum / math.sqrt(p.transition_pressure)
     v0 = min(p.dead_volume_a, p.dead_volume_b)
     return p.bulk_modulus / v0 * (g + p.cross_leakage + p.external_leakage)
+
+
+# ================================================================================================
+# The step kernel: the whole of ValveCylinder.step (and the force it applies) on floats
+# ================================================================================================
+#
+# Plain Python on floats, tuples and an indexable state, written in the subset numba compiles. The
+# plain path runs these functions as they are; the fast path compiles THE SAME functions with numba
+# (optional: ``pip install hydrosim[fast]``; HYDROSIM_NO_JIT=1 forces the plain path). The callees are
+# registered with ``numba.extending.register_jitable`` (which leaves them plain Python functions) and
+# the entry point is ``numba.njit(_step_entry)``, compiled on the first ValveCylinder and cached next
+# to this file (__pycache__).
+
+# slots of the per-cylinder state vector (a list of floats on the plain path, a float64 array when jitted)
+_S_X, _S_W, _S_P1, _S_P2 = 0, 1, 2, 3       # hydraulic state x_v, x_v' (1/s), p1, p2 (Pa gauge)
+_S_FH = 4                                   # A1 p1 - A2 p2 at the start of the last step (held by force())
+_S_YPRED, _S_HAS_PRED = 5, 6                # piston position the last step predicted; 1.0 if there is one
+_S_CONTACT = 7                              # 1.0 while in end-stop contact (at the last step)
+_S_Y, _S_V, _S_XCMD = 8, 9, 10              # y, v, x_cmd of the last step (or the reset)
+_S_STEPS, _S_SAT, _S_CAV, _S_HITS = 11, 12, 13, 14  # EventCounts, as floats
+_S_QA, _S_QB = 15, 16                       # valve flows at the current state
+_S_N, _S_H, _S_F11, _S_F12, _S_F21, _S_F22 = 17, 18, 19, 20, 21, 22  # plan: sub-steps, h, spool exp(A h)
+_S_FORCE = 23                               # force(y, v) at the y, v of the last step
+_S_DIVERGED, _S_DP1, _S_DP2 = 24, 25, 26    # 1.0 (and the non-finite p1, p2) when the last step diverged
+_S_SIZE = 27
+
+# slots of the constants after the 18 _Consts fields (a tuple on the plain path, in the jitted path's array)
+_C_AMP, _C_INV_VST, _C_FC, _C_INV_VCO, _C_FV = 0, 1, 2, 3, 4   # friction (_friction_consts)
+_C_STROKE, _C_K, _C_D, _C_DELTA = 5, 6, 7, 8                    # end stops (_stop)
+_C_PFLOOR, _C_SLOW, _C_PCAV, _C_TOL, _C_PCR = 9, 10, 11, 12, 13
+_C_SIZE = 14
+_N_CONSTS = len(_Consts._fields)
+
+
+def _step_core(s, k: _Consts, c, dt: float, y: float, v: float, x_cmd: float
+               ) -> tuple[float, float, float, float, float, float, float]:
+    """One :meth:`ValveCylinder.step` on the state vector ``s`` (slots _S_*).
+
+    ``k`` the chamber constants, ``c`` the other constants (slots _C_*); the plan (n, h, spool transition)
+    is in ``s``; x_cmd is not NaN (checked by the caller). Returns (force(y, v), x_v, x_v', p1, p2, Q_A,
+    Q_B) after the step (the outputs the host reads, without indexing ``s``). On a non-finite result the
+    state is left as it was (but y_pred and the saturation counter, as before the check),
+    s[_S_DIVERGED] = 1 and the force returned is nan.
+    """
+    n = int(s[_S_N])
+    h = s[_S_H]
+    f11, f12, f21, f22 = s[_S_F11], s[_S_F12], s[_S_F21], s[_S_F22]
+    lim = k.lim
+    if x_cmd > lim:
+        u = lim
+        s[_S_SAT] += 1.0
+    elif x_cmd < -lim:
+        u = -lim
+        s[_S_SAT] += 1.0
+    else:
+        u = x_cmd
+    hh = 0.5 * h
+    x, w, p1, p2 = s[_S_X], s[_S_W], s[_S_P1], s[_S_P2]
+    pfloor = c[_C_PFLOOR]
+    pa, e, c1, c2, slow = k.pa, k.e, k.c1, k.c2, c[_C_SLOW]
+    # displacement bookkeeping: the previous step assumed the piston ends at y_pred; the mechanics
+    # moved it to y. Feeding the difference back as flow makes the oil column see the displacement
+    # the mechanics made (otherwise it lags one step: y_{n+1} = y_n + dt v_{n+1} in MuJoCo's Euler).
+    vf = v
+    if s[_S_HAS_PRED] != 0.0:
+        miss = y - s[_S_YPRED]
+        tol = c[_C_TOL]
+        if -tol <= miss <= tol:
+            vf = v + miss / dt
+    s[_S_YPRED] = y + v * dt
+    s[_S_HAS_PRED] = 1.0
+    ym = y + v * hh
+    dy = v * h
+    for _ in range(n):
+        dx = x - u
+        xn = u + f11 * dx + f12 * w
+        w = f21 * dx + f22 * w
+        f1, f2, j11, j12, j21, j22, _b1, _b2, d1, d2 = _rates(k, 0.5 * (x + xn), p1, p2, ym, vf)
+        x = xn
+        if j11 > 0.0:
+            j11 = 0.0
+        if j22 > 0.0:
+            j22 = 0.0
+        a11 = 1.0 - hh * j11
+        a22 = 1.0 - hh * j22
+        a12 = hh * j12
+        a21 = hh * j21
+        det = h / (a11 * a22 - a12 * a21)
+        q1 = p1 + (a22 * f1 + a12 * f2) * det
+        q2 = p2 + (a11 * f2 + a21 * f1) * det
+        # near vacuum (or collapsing towards it): the same step in Psi = int dp/beta
+        # (Psi' = f/beta = net flow/V; its implicit part is d, the conductance term of the Jacobian)
+        sa = p1 + pa
+        if sa < slow or q1 + pa < 0.5 * sa:
+            beta = e * sa * (sa + c1) / (sa * sa + c2)
+            q1 = _psi_invert(compressibility_potential(sa, e, c1) + h * (f1 / beta) / (1.0 - hh * d1),
+                             sa, e, c1, c2) - pa
+        sa = p2 + pa
+        if sa < slow or q2 + pa < 0.5 * sa:
+            beta = e * sa * (sa + c1) / (sa * sa + c2)
+            q2 = _psi_invert(compressibility_potential(sa, e, c1) + h * (f2 / beta) / (1.0 - hh * d2),
+                             sa, e, c1, c2) - pa
+        p1 = q1 if q1 > pfloor else pfloor
+        p2 = q2 if q2 > pfloor else pfloor
+        ym += dy
+    if not (math.isfinite(p1) and math.isfinite(p2)):
+        s[_S_DIVERGED] = 1.0
+        s[_S_DP1] = p1
+        s[_S_DP2] = p2
+        return math.nan, s[_S_X], s[_S_W], s[_S_P1], s[_S_P2], s[_S_QA], s[_S_QB]
+    # the hydraulic force held over this physics step: the pressures at its start (see force())
+    fh = k.a1 * s[_S_P1] - k.a2 * s[_S_P2]
+    s[_S_FH] = fh
+    s[_S_X] = x
+    s[_S_W] = w
+    s[_S_P1] = p1
+    s[_S_P2] = p2
+    s[_S_Y] = y
+    s[_S_V] = v
+    s[_S_XCMD] = x_cmd
+    s[_S_STEPS] += 1.0
+    pc = c[_C_PCAV]
+    if p1 < pc or p2 < pc:
+        s[_S_CAV] += 1.0
+    contact = y < 0.0 or y > c[_C_STROKE]
+    if contact and s[_S_CONTACT] == 0.0:
+        s[_S_HITS] += 1.0
+    s[_S_CONTACT] = 1.0 if contact else 0.0
+    # outputs: the valve flows at the new state, the force to apply over this step
+    qa, qb = _valve_flows(k.kv, c[_C_PCR], k.ps, k.pt, k.u, k.el, lim, x, p1, p2)
+    s[_S_QA] = qa
+    s[_S_QB] = qb
+    f = (fh - _friction(v, c[_C_AMP], c[_C_INV_VST], c[_C_FC], c[_C_INV_VCO], c[_C_FV])
+         + _stop(y, v, c[_C_STROKE], c[_C_K], c[_C_D], c[_C_DELTA]))
+    s[_S_FORCE] = f
+    return f, x, w, p1, p2, qa, qb
+
+
+def _step_entry(s, c, dt: float, y: float, v: float, x_cmd: float
+                ) -> tuple[float, float, float, float, float, float, float]:
+    """The jitted entry: ``c`` is the _Consts fields followed by the _C_* constants (one float64 array)."""
+    k = _Consts(c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8], c[9], c[10], c[11], c[12], c[13], c[14],
+                c[15], c[16], c[17])
+    return _step_core(s, k, c[_N_CONSTS:], dt, y, v, x_cmd)
+
+
+#: the functions the kernel calls (compiled by numba as they are)
+_KERNEL_CALLEES = (edge_openings, orifice_flow, _valve_flows, _friction, _stop, _net_flows, _rates,
+                   compressibility_potential, _psi_invert, _step_core)
+_SIG = "UniTuple(float64, 7)(float64[::1], float64[::1], float64, float64, float64, float64)"
+_jit_kernel: Any = None          # the compiled _step_entry, once built
+_jit_error: str | None = None    # why the jitted path is unavailable (None: not tried yet or available)
+#: seconds spent making the jitted kernel in this process (import numba, compile or load the cache)
+jit_setup_seconds: float = 0.0
+
+
+def _jit_disabled_by_env() -> bool:
+    """HYDROSIM_NO_JIT set to anything non-empty (as for controllers/kernels.py): the plain path."""
+    return bool(os.environ.get("HYDROSIM_NO_JIT"))
+
+
+def jit_kernel():
+    """The numba-compiled step kernel, built on first use (None if numba is missing or failed)."""
+    global _jit_kernel, _jit_error, jit_setup_seconds
+    if _jit_kernel is not None or _jit_error is not None:
+        return _jit_kernel
+    t0 = time.perf_counter()
+    try:
+        import numba
+        from numba.extending import register_jitable
+    except Exception as exc:  # noqa: BLE001 - numba is optional: any import failure means the plain path
+        _jit_error = f"numba not importable: {exc}"
+        return None
+    try:
+        for f in _KERNEL_CALLEES:
+            register_jitable(f)
+        try:
+            kernel = numba.njit(_SIG, cache=True)(_step_entry)
+        except RuntimeError:  # no writable cache location
+            kernel = numba.njit(_SIG)(_step_entry)
+    except Exception as exc:  # noqa: BLE001 - fall back to the plain path, but say so
+        _jit_error = f"numba could not compile the valve-cylinder kernel: {exc}"
+        warnings.warn(f"{_jit_error}; using the plain Python path", RuntimeWarning, stacklevel=3)
+        return None
+    _jit_kernel = kernel
+    jit_setup_seconds = time.perf_counter() - t0
+    return kernel
 
 
 # ================================================================================================
@@ -884,6 +1094,17 @@ class EventCounts:
     """Transitions into end-stop contact (y outside [0, stroke] at a step, not at the previous one)."""
 
 
+def _state_slot(index: int, doc: str) -> property:
+    def get(self) -> float:
+        return self._out[1 + index]
+
+    def set(self, value: float) -> None:
+        self._s[index] = float(value)
+        self._refresh_flows()
+
+    return property(get, set, doc=doc)
+
+
 class ValveCylinder:
     """The valve-cylinder state (x_v, x_v' (1/s), p1, p2 (Pa gauge)), its discrete integration and outputs.
 
@@ -891,10 +1112,20 @@ class ValveCylinder:
     Per physics step of the host (MuJoCo): ``step(dt, y, v, x_cmd)`` then apply ``force(y, v)``, with the
     y, v of the start of that physics step. Event counters are in :attr:`counts`. See the module docstring
     for the equations, the scheme and the coupling.
+
+    ``jit``: run :meth:`step` through the numba-compiled kernel (True; RuntimeError if numba is missing),
+    the plain Python one (False) or the compiled one when numba imports and HYDROSIM_NO_JIT is not set
+    (None, the default). Both run the same functions (:func:`_step_core`) and agree to rounding;
+    :attr:`jit` tells which one this instance uses.
     """
 
+    x_v = _state_slot(_S_X, "Spool position (normalised).")
+    x_v_dot = _state_slot(_S_W, "Spool velocity, 1/s.")
+    p1 = _state_slot(_S_P1, "Bore-side pressure, Pa gauge.")
+    p2 = _state_slot(_S_P2, "Rod-side pressure, Pa gauge.")
+
     def __init__(self, params: ValveCylinderParams | None = None, y: float | None = None,
-                 load_force: float = 0.0):
+                 load_force: float = 0.0, *, jit: bool | None = None):
         p = params if params is not None else ValveCylinderParams()
         self.params = p
         self._k = _consts(p)
@@ -905,19 +1136,47 @@ class ValveCylinder:
         self._wv, self._zv = p.spool_omega, p.spool_damping
         #: the hydraulic sub-step bound, s: min(max_substep, 2/lambda_max)
         self.max_substep = min(p.max_substep, 2.0 / _lambda_bound(p))
-        self._plans: dict[float, tuple] = {}
-        self._pfloor = -p.atmospheric_pressure + _P_ABS_FLOOR
+        pfloor = -p.atmospheric_pressure + _P_ABS_FLOOR
         # below this absolute pressure (2 sqrt(a pa E), 2.2 bar for the defaults, where beta is 0.8 E) the
         # pressure step is taken in Psi; 0 without air (never)
-        self._slow = 2.0 * math.sqrt(self._k.c2)
+        slow = 2.0 * math.sqrt(self._k.c2)
         self._pcav = p.cavitation_pressure - p.atmospheric_pressure
-        #: largest |y - y_predicted| (m) fed back as displacement; larger jumps re-synchronise silently
-        self.sync_tolerance = 1e-3
-        self.x_v = self.x_v_dot = self.p1 = self.p2 = 0.0
-        self.counts = EventCounts()
+        consts = [0.0] * _C_SIZE
+        consts[_C_AMP:_C_FV + 1] = self._fric
+        consts[_C_STROKE:_C_DELTA + 1] = self._stop
+        consts[_C_PFLOOR], consts[_C_SLOW], consts[_C_PCAV] = pfloor, slow, self._pcav
+        consts[_C_TOL], consts[_C_PCR] = 1e-3, p.transition_pressure
+        kernel = None
+        if jit or (jit is None and not _jit_disabled_by_env()):
+            kernel = jit_kernel()
+            if kernel is None and jit:
+                raise RuntimeError(f"jit=True: {_jit_error}")
+        #: True if :meth:`step` runs the numba-compiled kernel, False on the plain Python path
+        self.jit = kernel is not None
+        if kernel is not None:
+            self._s = np.zeros(_S_SIZE)
+            self._c = np.array(list(self._k) + consts, dtype=np.float64)
+            self._tol_slot = _N_CONSTS + _C_TOL
+            self._run = functools.partial(kernel, self._s, self._c)
+        else:
+            self._s = [0.0] * _S_SIZE
+            self._c = consts
+            self._tol_slot = _C_TOL
+            self._run = functools.partial(_step_core, self._s, self._k, self._c)
+        self._dt = None  # the step the plan in self._s is for
+        self._fcache = (None, None, None)  # (y, v, force(y, v)) of the last step
         self.reset(0.5 * p.stroke if y is None else y, load_force=load_force)
 
     # -- state -----------------------------------------------------------------------------------
+    @property
+    def sync_tolerance(self) -> float:
+        """Largest |y - y_predicted| (m) fed back as displacement; larger jumps re-synchronise silently."""
+        return float(self._c[self._tol_slot])
+
+    @sync_tolerance.setter
+    def sync_tolerance(self, value: float) -> None:
+        self._c[self._tol_slot] = float(value)
+
     def reset(self, y: float, v: float = 0.0, x_v: float | None = None, load_force: float = 0.0) -> Equilibrium:
         """Reset to the steady state at piston position y (m) and velocity v (m/s); zero the counters.
 
@@ -932,125 +1191,83 @@ class ValveCylinder:
         else:
             p1, p2 = _steady_pressures(p, self._k, float(x_v), v, y)
             eq = Equilibrium(float(x_v), p1, p2)
-        self.x_v, self.x_v_dot, self.p1, self.p2 = eq.x0, 0.0, eq.p1, eq.p2
-        self.counts = EventCounts()
-        self._y, self._v, self._x_cmd = float(y), float(v), eq.x0
-        self._in_contact = not (0.0 <= y <= p.stroke)
-        self._y_pred = None
-        self._fh = self._a1 * eq.p1 - self._a2 * eq.p2
+        s = self._s
+        s[_S_X], s[_S_W], s[_S_P1], s[_S_P2] = eq.x0, 0.0, eq.p1, eq.p2
+        s[_S_STEPS] = s[_S_SAT] = s[_S_CAV] = s[_S_HITS] = 0.0
+        s[_S_Y], s[_S_V], s[_S_XCMD] = float(y), float(v), eq.x0
+        s[_S_CONTACT] = 0.0 if 0.0 <= y <= p.stroke else 1.0
+        s[_S_HAS_PRED] = s[_S_DIVERGED] = 0.0
+        s[_S_FH] = self._a1 * eq.p1 - self._a2 * eq.p2
+        self._refresh_flows()
         return eq
+
+    def _refresh_flows(self) -> None:
+        """After the state was set from outside the kernel: the valve flows, the outputs, no cached force."""
+        s = self._s
+        x, w, p1, p2 = float(s[_S_X]), float(s[_S_W]), float(s[_S_P1]), float(s[_S_P2])
+        qa, qb = valve_flows(self.params, x, p1, p2)
+        s[_S_QA], s[_S_QB] = qa, qb
+        self._out = (math.nan, x, w, p1, p2, qa, qb)
+        self._fcache = (None, None, None)
 
     @property
     def state(self) -> tuple[float, float, float, float]:
         """(x_v, x_v', p1, p2)."""
-        return self.x_v, self.x_v_dot, self.p1, self.p2
+        return self._out[1:5]
 
     def set_state(self, x_v: float, x_v_dot: float, p1: float, p2: float) -> None:
         """Set the hydraulic state (normalised, 1/s, Pa gauge, Pa gauge); the held force follows it."""
-        self.x_v, self.x_v_dot, self.p1, self.p2 = float(x_v), float(x_v_dot), float(p1), float(p2)
-        self._fh = self._a1 * self.p1 - self._a2 * self.p2
-        self._y_pred = None
+        s = self._s
+        s[_S_X], s[_S_W], s[_S_P1], s[_S_P2] = float(x_v), float(x_v_dot), float(p1), float(p2)
+        s[_S_FH] = self._a1 * float(p1) - self._a2 * float(p2)
+        s[_S_HAS_PRED] = 0.0
+        self._refresh_flows()
 
-    def _plan(self, dt: float):
+    @property
+    def counts(self) -> EventCounts:
+        """The event counters (a snapshot: read it again after further steps)."""
+        s = self._s
+        return EventCounts(int(s[_S_STEPS]), int(s[_S_SAT]), int(s[_S_CAV]), int(s[_S_HITS]))
+
+    @counts.setter
+    def counts(self, value: EventCounts) -> None:
+        s = self._s
+        s[_S_STEPS], s[_S_SAT] = float(value.steps), float(value.saturated_steps)
+        s[_S_CAV], s[_S_HITS] = float(value.cavitation_steps), float(value.stop_hits)
+
+    def _set_plan(self, dt: float) -> None:
+        if not (dt > 0.0 and math.isfinite(dt)):
+            raise ValueError(f"dt: expected a finite number > 0 s, got {dt!r}")
         n = max(1, math.ceil(dt / self.max_substep - 1e-9))
         h = dt / n
-        plan = (n, h, spool_transition(self._wv, self._zv, h))
-        if len(self._plans) > 16:
-            self._plans.clear()
-        self._plans[dt] = plan
-        return plan
+        s = self._s
+        s[_S_N], s[_S_H] = float(n), h
+        s[_S_F11], s[_S_F12], s[_S_F21], s[_S_F22] = spool_transition(self._wv, self._zv, h)
+        self._dt = dt
 
     def step(self, dt: float, y: float, v: float, x_cmd: float) -> None:
         """Advance the hydraulic state over dt (s) with y (m), v (m/s) at the start of the step.
 
         The piston moves as y + v*tau inside the step; the command x_cmd (normalised) is clamped to
-        +-spool_limit and held. Updates the event counters.
+        +-spool_limit and held. Updates the event counters. The work is :func:`_step_core` (compiled by
+        numba when :attr:`jit`), which also evaluates :meth:`force` at this y, v and the valve flows.
         """
-        plan = self._plans.get(dt)
-        if plan is None:
-            if not (dt > 0.0 and math.isfinite(dt)):
-                raise ValueError(f"dt: expected a finite number > 0 s, got {dt!r}")
-            plan = self._plan(dt)
-        n, h, (f11, f12, f21, f22) = plan
-        lim = self._lim
-        counts = self.counts
-        if x_cmd > lim:
-            u = lim
-            counts.saturated_steps += 1
-        elif x_cmd < -lim:
-            u = -lim
-            counts.saturated_steps += 1
-        elif x_cmd == x_cmd:
-            u = x_cmd
-        else:
+        if dt != self._dt:
+            self._set_plan(dt)
+        if x_cmd != x_cmd:
             raise ValueError(f"x_cmd: expected a number, got {x_cmd!r}")
-        k = self._k
-        hh = 0.5 * h
-        x, w, p1, p2 = self.x_v, self.x_v_dot, self.p1, self.p2
-        pfloor = self._pfloor
-        pa, e, c1, c2, slow = k.pa, k.e, k.c1, k.c2, self._slow
-        psi = compressibility_potential
-        # displacement bookkeeping: the previous step assumed the piston ends at y_pred; the mechanics
-        # moved it to y. Feeding the difference back as flow makes the oil column see the displacement
-        # the mechanics made (otherwise it lags one step: y_{n+1} = y_n + dt v_{n+1} in MuJoCo's Euler).
-        vf = v
-        yp = self._y_pred
-        if yp is not None:
-            miss = y - yp
-            tol = self.sync_tolerance
-            if -tol <= miss <= tol:
-                vf = v + miss / dt
-        self._y_pred = y + v * dt
-        ym = y + v * hh
-        dy = v * h
-        for _ in range(n):
-            dx = x - u
-            xn = u + f11 * dx + f12 * w
-            w = f21 * dx + f22 * w
-            f1, f2, j11, j12, j21, j22, _, _, d1, d2 = _rates(k, 0.5 * (x + xn), p1, p2, ym, vf)
-            x = xn
-            if j11 > 0.0:
-                j11 = 0.0
-            if j22 > 0.0:
-                j22 = 0.0
-            a11 = 1.0 - hh * j11
-            a22 = 1.0 - hh * j22
-            a12 = hh * j12
-            a21 = hh * j21
-            det = h / (a11 * a22 - a12 * a21)
-            q1 = p1 + (a22 * f1 + a12 * f2) * det
-            q2 = p2 + (a11 * f2 + a21 * f1) * det
-            # near vacuum (or collapsing towards it): the same step in Psi = int dp/beta
-            # (Psi' = f/beta = net flow/V; its implicit part is d, the conductance term of the Jacobian)
-            s = p1 + pa
-            if s < slow or q1 + pa < 0.5 * s:
-                beta = e * s * (s + c1) / (s * s + c2)
-                q1 = _psi_invert(psi(s, e, c1) + h * (f1 / beta) / (1.0 - hh * d1), s, e, c1, c2) - pa
-            s = p2 + pa
-            if s < slow or q2 + pa < 0.5 * s:
-                beta = e * s * (s + c1) / (s * s + c2)
-                q2 = _psi_invert(psi(s, e, c1) + h * (f2 / beta) / (1.0 - hh * d2), s, e, c1, c2) - pa
-            p1 = q1 if q1 > pfloor else pfloor
-            p2 = q2 if q2 > pfloor else pfloor
-            ym += dy
-        if not (math.isfinite(p1) and math.isfinite(p2)):
-            raise ArithmeticError(f"hydraulic state diverged (p1 = {p1!r}, p2 = {p2!r})")
-        # the hydraulic force held over this physics step: the pressures at its start (see force())
-        self._fh = self._a1 * self.p1 - self._a2 * self.p2
-        self.x_v, self.x_v_dot, self.p1, self.p2 = x, w, p1, p2
-        self._y, self._v, self._x_cmd = y, v, x_cmd
-        counts.steps += 1
-        pc = self._pcav
-        if p1 < pc or p2 < pc:
-            counts.cavitation_steps += 1
-        contact = y < 0.0 or y > self._stop[0]
-        if contact and not self._in_contact:
-            counts.stop_hits += 1
-        self._in_contact = contact
+        out = self._run(dt, y, v, x_cmd)
+        f = out[0]
+        if f != f and self._s[_S_DIVERGED]:
+            s = self._s
+            s[_S_DIVERGED] = 0.0
+            raise ArithmeticError(f"hydraulic state diverged (p1 = {float(s[_S_DP1])!r}, p2 = {float(s[_S_DP2])!r})")
+        self._out = out
+        self._fcache = (y, v, f)
 
     def resync(self) -> None:
         """Forget the predicted piston position (call after moving the piston outside the dynamics)."""
-        self._y_pred = None
+        self._s[_S_HAS_PRED] = 0.0
 
     # -- outputs ---------------------------------------------------------------------------------
     def force(self, y: float, v: float) -> float:
@@ -1061,17 +1278,21 @@ class ValveCylinder:
         the host's semi-implicit Euler this is the consistent sampling: the oil column acts as a spring
         on y_n (no artificial damping; end-of-step pressures would add about k_h*dt, +5 % on the hydraulic
         damping of the elbow at 1 ms). A spool command reaches the force one physics step later.
+        (:meth:`step` already evaluated it at its own y, v: that value is returned for those.)
         """
-        return self._fh - _friction(v, *self._fric) + _stop(y, v, *self._stop)
+        fy, fv, f = self._fcache
+        if y == fy and v == fv:
+            return f
+        return float(self._s[_S_FH]) - _friction(v, *self._fric) + _stop(y, v, *self._stop)
 
     @property
     def held_hydraulic_force(self) -> float:
         """A1 p1 - A2 p2 at the start of the last step (what :meth:`force` applies), N."""
-        return self._fh
+        return float(self._s[_S_FH])
 
     def flows(self) -> tuple[float, float]:
         """Valve flows (Q_A, Q_B) into the chambers at the current spool and pressures, m^3/s."""
-        return valve_flows(self.params, self.x_v, self.p1, self.p2)
+        return self._out[5:]
 
     def signals(self) -> dict[str, float | bool]:
         """Signals after the last :meth:`step` (friction and stop at its y, v).
@@ -1081,23 +1302,25 @@ class ValveCylinder:
         :meth:`force` returns), all N; cavitating (a chamber below ``cavitation_pressure`` absolute),
         spool_saturated (|x_cmd| > spool_limit).
         """
-        y, v = self._y, self._v
+        x_v, x_v_dot, p1, p2 = self.state
+        s = self._s
+        y, v, x_cmd, fh = float(s[_S_Y]), float(s[_S_V]), float(s[_S_XCMD]), float(s[_S_FH])
         qa, qb = self.flows()
         ff = _friction(v, *self._fric)
         fs = _stop(y, v, *self._stop)
         pc = self._pcav
         return {
-            "x_v": self.x_v,
-            "x_v_dot": self.x_v_dot,
-            "x_cmd": self._x_cmd,
-            "p1": self.p1,
-            "p2": self.p2,
+            "x_v": x_v,
+            "x_v_dot": x_v_dot,
+            "x_cmd": x_cmd,
+            "p1": p1,
+            "p2": p2,
             "Q_A": qa,
             "Q_B": qb,
             "friction_force": ff,
             "stop_force": fs,
-            "hydraulic_force": self._a1 * self.p1 - self._a2 * self.p2,
-            "applied_force": self._fh - ff + fs,
-            "cavitating": self.p1 < pc or self.p2 < pc,
-            "spool_saturated": abs(self._x_cmd) > self._lim,
+            "hydraulic_force": self._a1 * p1 - self._a2 * p2,
+            "applied_force": fh - ff + fs,
+            "cavitating": p1 < pc or p2 < pc,
+            "spool_saturated": abs(x_cmd) > self._lim,
         }

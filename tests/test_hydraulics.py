@@ -43,6 +43,19 @@ def geometry(theta: float) -> tuple[float, float]:
 Y_MID, R_MID = geometry(0.0)
 
 
+@pytest.fixture(params=["jit", "plain"])
+def kernel_path(request, monkeypatch):
+    """Run a test with ValveCylinder on the numba-compiled kernel and on the plain Python one."""
+    if request.param == "jit":
+        if hy.jit_kernel() is None:
+            pytest.skip(f"numba kernel unavailable: {hy._jit_error}")
+        monkeypatch.delenv("HYDROSIM_NO_JIT", raising=False)
+    else:
+        monkeypatch.setenv("HYDROSIM_NO_JIT", "1")
+    assert ValveCylinder(P).jit == (request.param == "jit")
+    yield request.param
+
+
 # ---------------------------------------------------------------------------------------------------
 # parameters
 # ---------------------------------------------------------------------------------------------------
@@ -223,7 +236,7 @@ def test_spool_transition_is_the_matrix_exponential():
         assert np.allclose(np.array(phi).reshape(2, 2), ref, rtol=1e-9, atol=1e-12)
 
 
-def test_step_integrates_the_public_rhs():
+def test_step_integrates_the_public_rhs(kernel_path):
     """One implementation: a tiny step moves the state along hydraulic_rhs."""
     c = ValveCylinder(P, Y_MID)
     c.set_state(0.3, 50.0, 120 * BAR, 60 * BAR)
@@ -241,7 +254,7 @@ def test_step_integrates_the_public_rhs():
 # ---------------------------------------------------------------------------------------------------
 
 
-def test_static_equilibrium_holds():
+def test_static_equilibrium_holds(kernel_path):
     c = ValveCylinder(P)
     eq = c.reset(Y_MID)
     assert c.force(Y_MID, 0.0) == pytest.approx(0.0, abs=1e-6)
@@ -260,7 +273,7 @@ def test_static_equilibrium_holds():
         c.reset(0.1, load_force=1e6)
 
 
-def test_reset_with_given_spool_and_steady_velocity():
+def test_reset_with_given_spool_and_steady_velocity(kernel_path):
     c = ValveCylinder(P)
     eq = c.reset(Y_MID, x_v=0.1)
     assert eq.x0 == 0.1 and c.x_v == 0.1
@@ -270,7 +283,7 @@ def test_reset_with_given_spool_and_steady_velocity():
     assert c.force(Y_MID, 0.1) == pytest.approx(5e3, rel=1e-6)
 
 
-def test_event_counters_and_signals():
+def test_event_counters_and_signals(kernel_path):
     c = ValveCylinder(P, Y_MID)
     c.step(1e-3, Y_MID, 0.0, 1.5)
     c.step(1e-3, Y_MID, 0.0, -3.0)
@@ -291,7 +304,7 @@ def test_event_counters_and_signals():
         c.step(1e-3, 0.1, 0.0, float("nan"))
 
 
-def test_force_timing_and_displacement_bookkeeping():
+def test_force_timing_and_displacement_bookkeeping(kernel_path):
     c = ValveCylinder(P, Y_MID)
     eq = c.reset(Y_MID)
     before = P.bore_area * c.p1 - P.rod_side_area * c.p2
@@ -409,6 +422,108 @@ def test_discrete_scheme_matches_radau_reference(scenario):
           f"{pressure_err / BAR:.3f} bar at dt = {dt * 1e3:g} ms; {cyl.counts}")
     assert angle_err <= 2e-3
     assert pressure_err <= 5 * BAR
+
+
+# ---------------------------------------------------------------------------------------------------
+# one implementation: the numba-compiled step kernel against the plain Python one
+# ---------------------------------------------------------------------------------------------------
+
+
+def _drive(cyl, kind, seed=0):
+    """Rows of everything the class reports along a command profile (the same for any kernel path)."""
+    rows = []
+
+    def record(y, v):
+        s, c = cyl.signals(), cyl.counts
+        rows.append((c.steps, c.saturated_steps, c.cavitation_steps, c.stop_hits, *cyl.state, *cyl.flows(),
+                     cyl.force(y, v), cyl.force(y + 1e-4, -v), cyl.held_hydraulic_force, s["friction_force"],
+                     s["stop_force"], s["hydraulic_force"], s["applied_force"], float(s["cavitating"]),
+                     float(s["spool_saturated"])))
+
+    if kind in SCENARIOS:  # the Radau scenarios on the 1-DOF elbow: stop impacts, cavitation, saturation
+        dt, n = 1e-3, int(round(T_END / 1e-3))
+        _, cmd = _command(SCENARIOS[kind], cyl.reset(Y_MID).x0)
+        th = om = 0.0
+        for i in range(n):
+            y, r = geometry(th)
+            v = r * om
+            cyl.step(dt, y, v, cmd(i * dt))
+            record(y, v)
+            om += dt * (r * cyl.force(y, v) - MGL * math.sin(th)) / J
+            th += dt * om
+        return np.array(rows)
+    # a random walk of the piston (into both stops, with jumps beyond sync_tolerance), noisy saturating
+    # commands, changing dt, set_state / resync / reset, and a few absurd inputs
+    p = cyl.params
+    rng = np.random.default_rng(seed)
+    y, v = 0.5 * p.stroke, 0.0
+    for i in range(3000):
+        dt = (1e-3, 5e-4, 2e-3)[(i // 400) % 3]
+        if i % 797 == 300:
+            cyl.set_state(0.2, 10.0, 50 * BAR, 40 * BAR)
+        if i % 1111 == 600:
+            cyl.resync()
+        if i == 1500:
+            cyl.reset(0.3 * p.stroke, v=0.05, load_force=5e3)
+            y, v = 0.3 * p.stroke, 0.05
+        v = min(1.5, max(-1.5, v + rng.normal(0.0, 0.05)))
+        y += v * dt + (0.01 if i % 733 == 7 else 0.0)
+        if not -4e-3 < y < p.stroke + 4e-3:
+            y, v = min(p.stroke + 4e-3, max(-4e-3, y)), -0.5 * v
+        cyl.step(dt, y, v, 1.4 * math.sin(0.011 * i) + rng.normal(0.0, 0.2))
+        record(y, v)
+    for y, v in ((0.2, 1e300), (float("nan"), 0.0), (0.2, float("inf"))):
+        cyl.reset(0.2)
+        cyl.step(1e-3, y, v, 0.1)
+        record(0.2, 0.0)
+    return np.array(rows)
+
+
+@pytest.mark.parametrize("kind", [*sorted(SCENARIOS), "random_elbow", "random_shoulder"])
+def test_jitted_kernel_agrees_with_the_plain_one(kind):
+    """The compiled kernel is numba.njit of the same functions: same states, outputs and counters.
+
+    Asserted: counters equal, every reported value within 1e-12 of its column's scale (on x86-64 Linux
+    with numba 0.68 they are bit-identical: the printed difference is 0).
+    """
+    if hy.jit_kernel() is None:
+        pytest.skip(f"numba kernel unavailable: {hy._jit_error}")
+    params = ValveCylinderParams.shoulder() if kind == "random_shoulder" else P
+    fast, plain = ValveCylinder(params, jit=True), ValveCylinder(params, jit=False)
+    assert fast.jit and not plain.jit
+    a, b = _drive(fast, kind), _drive(plain, kind)
+    # the counters (the first four columns) after every step
+    assert np.array_equal(a[:, :4], b[:, :4]) and fast.counts == plain.counts
+    # the profile does reach the stops and cavitation, and saturates the spool
+    assert a[:, 2].max() > 0 and a[:, 3].max() >= 1 and (a[:, 1].max() > 0) == (kind != "extend")
+    scale = np.nanmax(np.abs(b), axis=0)
+    scale[~(scale > 0)] = 1.0
+    diff = np.where(np.isnan(a) & np.isnan(b), 0.0, np.abs(a - b)) / scale
+    assert np.array_equal(np.isnan(a), np.isnan(b))
+    print(f"{kind}: {len(a)} steps, largest jit-vs-plain difference {np.max(diff):.3g} of the column scale, "
+          f"bit-identical: {np.array_equal(a, b, equal_nan=True)}; {fast.counts}")
+    assert np.max(diff) <= 1e-12
+
+
+def test_kernel_selection(monkeypatch):
+    # the kernel's Python functions stay plain Python functions (register_jitable returns them unchanged)
+    for f in hy._KERNEL_CALLEES + (hy._step_entry,):
+        assert type(f).__name__ == "function"
+    kernel = hy.jit_kernel()
+    if kernel is not None:
+        assert kernel.py_func is hy._step_entry
+        monkeypatch.delenv("HYDROSIM_NO_JIT", raising=False)
+        assert ValveCylinder(P).jit
+        monkeypatch.setenv("HYDROSIM_NO_JIT", "1")
+        assert not ValveCylinder(P).jit
+        assert ValveCylinder(P, jit=True).jit  # explicit beats the environment
+    # numba missing: the default falls back to the plain path, an explicit request fails
+    monkeypatch.setattr(hy, "_jit_kernel", None)
+    monkeypatch.setattr(hy, "_jit_error", "numba not importable: (test)")
+    monkeypatch.delenv("HYDROSIM_NO_JIT", raising=False)
+    assert not ValveCylinder(P).jit
+    with pytest.raises(RuntimeError, match="jit=True: numba not importable"):
+        ValveCylinder(P, jit=True)
 
 
 # ---------------------------------------------------------------------------------------------------
