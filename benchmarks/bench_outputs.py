@@ -3,11 +3,10 @@
     python benchmarks/bench_outputs.py [--repeats 5]
 
 For each scenario, interleaved ``--repeats`` times: (a) the simulation alone (``Simulation.run``), (b) the
-same run through ``hydrosim.run_scenario`` writing trace.parquet, metrics.json and recording.rrd, and
-(c) the whole command line, ``hydrosim run SCENARIO`` against ``hydrosim run SCENARIO --no-record`` with the
-parquet also skipped (``HYDROSIM_BENCH_NO_OUTPUTS``: no, the CLI always writes parquet, so (c) compares
-``hydrosim run`` with the simulation-only process ``python -c 'run(load(...))'``). Medians and the ratios
-(b - a)/a and (c)/(c0) - 1 are printed.
+same run through ``hydrosim.run_scenario`` writing trace.parquet, metrics.json and recording.rrd, and (c) the
+whole command line ``hydrosim run SCENARIO`` against (c0) a process that only loads and simulates
+(``python -c 'run(load(...))'``: the difference includes importing Rerun and pyarrow). Medians and the
+ratios (b - a)/a and c/c0 - 1 are printed.
 """
 
 from __future__ import annotations
@@ -42,7 +41,8 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     exe = str(Path(sys.executable).with_name("hydrosim"))
     print(f"{args.repeats} interleaved repeats; medians (s)")
-    print(f"{'scenario':22s} {'sim':>7s} {'sim+outputs':>12s} {'added':>7s} {'cli sim':>8s} {'cli run':>8s} {'added':>7s}")
+    print(f"{'scenario':22s} {'sim':>7s} {'sim+outputs':>12s} {'added':>7s} {'cli sim':>8s} {'cli run':>8s} "
+          f"{'added':>7s}")
     for path in args.scenario or DEFAULT:
         sc = hydrosim.load(ROOT / path)
         hydrosim.run_scenario(sc, out=tempfile.mkdtemp() + "/warm")  # imports, JIT caches
@@ -55,11 +55,13 @@ def main(argv=None) -> int:
             t0 = time.perf_counter()
             hydrosim.run_scenario(sc, out=out)
             full.append(time.perf_counter() - t0)
-            cli0.append(_process([sys.executable, "-c", f"import hydrosim; hydrosim.run(hydrosim.load({str(ROOT / path)!r}))"]))
+            code = f"import hydrosim; hydrosim.run(hydrosim.load({str(ROOT / path)!r}))"
+            cli0.append(_process([sys.executable, "-c", code]))
             cli.append(_process([exe, "run", str(ROOT / path), "--out", str(Path(tempfile.mkdtemp()) / "run")]))
         a, b = statistics.median(sim), statistics.median(full)
         c0, c = statistics.median(cli0), statistics.median(cli)
-        print(f"{sc.name:22s} {a:7.3f} {b:12.3f} {100 * (b - a) / a:6.0f}% {c0:8.2f} {c:8.2f} {100 * (c - c0) / c0:6.0f}%")
+        print(f"{sc.name:22s} {a:7.3f} {b:12.3f} {100 * (b - a) / a:6.0f}% {c0:8.2f} {c:8.2f} "
+              f"{100 * (c - c0) / c0:6.0f}%")
     return 0
 
 
