@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from .interrupts import deferred_signals
 from .outputs import run_metrics, write_run
 from .scenario import Scenario, load
 from .simulation import Simulation
@@ -31,6 +32,7 @@ class RunResult:
     trace: Trace
     metrics: dict
     run_dir: Path | None
+    interrupt: BaseException | None = None  # the Ctrl-C / SIGTERM that stopped the run, if any
 
 
 def run_scenario(scenario: Scenario | str | Path, *, overrides: Mapping[str, Any] | None = None,
@@ -58,8 +60,9 @@ def run_scenario(scenario: Scenario | str | Path, *, overrides: Mapping[str, Any
         if isinstance(sink, _LiveSink):
             sink.close()
     metrics = run_metrics(scenario, trace, sim.wall_time_s)
-    run_dir = write_run(out, scenario, trace, metrics, record=record) if out is not None else None
-    return RunResult(scenario, trace, metrics, run_dir)
+    with deferred_signals():  # a run directory is finished before a pending Ctrl-C/SIGTERM is acted on
+        run_dir = write_run(out, scenario, trace, metrics, record=record) if out is not None else None
+    return RunResult(scenario, trace, metrics, run_dir, sim.interrupt)
 
 
 class _LiveSink:

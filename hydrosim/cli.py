@@ -1,19 +1,21 @@
 """The ``hydrosim`` command line: run, view, list.
 
 Exit status: 0 success; 1 a run that diverged or failed (its outputs are written, marked with their
-status); 2 bad input (one line ``error: ...`` on stderr, nothing written); 130 interrupted by Ctrl-C
-(the outputs up to that sample are written, marked partial).
+status); 2 bad input (one line ``error: ...`` on stderr, nothing written); 130 / 143 interrupted by Ctrl-C
+(SIGINT) / SIGTERM (the outputs up to that sample are written, marked partial).
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
 
 from .errors import InputError
+from .interrupts import Interrupted, stop_on_signals
 
 SCENARIOS_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 
@@ -82,6 +84,10 @@ def main(argv: list[str] | None = None) -> int:
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt as exc:  # outside a run's loop: nothing half-written (outputs are atomic)
+        signum = exc.signum if isinstance(exc, Interrupted) else signal.SIGINT
+        print(f"interrupted ({signal.Signals(signum).name})", file=sys.stderr)
+        return 128 + signum
 
 
 def _run(args) -> int:
@@ -94,7 +100,8 @@ def _run(args) -> int:
     out = Path(args.out) if args.out else Path("runs") / scenario.name
     if out.exists() and not out.is_dir():
         raise InputError("--out", str(out), "expected a directory path, but a file is there")
-    result = run_scenario(scenario, out=out, record=not args.no_record, live=args.live)
+    with stop_on_signals():
+        result = run_scenario(scenario, out=out, record=not args.no_record, live=args.live)
     _print_metrics(result.metrics)
     for w in result.metrics.get("warnings", []):
         print(f"warning: {w}", file=sys.stderr)
@@ -103,8 +110,8 @@ def _run(args) -> int:
         print(f"open the recording: hydrosim view {out}")
     status = result.trace.status
     if status == "partial":
-        print(f"interrupted: {result.trace.message}", file=sys.stderr)
-        return 130
+        print(f"interrupted: {result.trace.message}; outputs up to that sample written", file=sys.stderr)
+        return 128 + getattr(result.interrupt, "signum", signal.SIGINT)
     if status != "complete":
         print(f"error: {result.trace.message}", file=sys.stderr)
         return 1

@@ -129,6 +129,7 @@ class Simulation:
         self._dof = {j.name: int(self.model.jnt_dofadr[self.model.joint(j.name).id]) for j in scenario.joints}
         self._qadr = {j.name: int(self.model.jnt_qposadr[self.model.joint(j.name).id]) for j in scenario.joints}
         self.wall_time_s = 0.0
+        self.interrupt: BaseException | None = None  # the KeyboardInterrupt that stopped the last run
 
     def warnings(self) -> list[str]:
         """Conditions of the paper the joints' gains break, as ``"<joint>: <warning>"``."""
@@ -364,8 +365,11 @@ class Simulation:
             status, message = exc.status, str(exc)
             # the failing sample's row is incomplete: keep the rows before it
             done = min(done, int(np.searchsorted(t, exc.time - 1e-12)))
-        except KeyboardInterrupt:
-            status, message = "partial", f"interrupted at t = {done * base * dt:.6g} s"
+        except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM through hydrosim.interrupts
+            from .interrupts import signal_name
+
+            status, message = "partial", f"interrupted by {signal_name(exc)} at t = {done * base * dt:.6g} s"
+            self.interrupt = exc
         finally:
             self.wall_time_s = time.perf_counter() - t0
         if use_fast:
