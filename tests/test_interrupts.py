@@ -9,9 +9,9 @@ import sys
 import time
 
 import pytest
+from tests_support import ROOT, rerun_cli
 
 from hydrosim.outputs import read_parquet
-from tests_support import ROOT, rerun_cli
 
 
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
