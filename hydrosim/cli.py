@@ -59,6 +59,10 @@ def _parser() -> argparse.ArgumentParser:
     ident.add_argument("--amplitude", type=float, help="excitation peak torque, N m")
     ident.add_argument("--out", help="output directory (default runs/identify_<joint>_<method>/)")
 
+    rep = sub.add_parser("report", help="reproduce the paper's results and audit every claim (report.md, claims.json)")
+    rep.add_argument("--out", help="output directory (default runs/report/)")
+    rep.add_argument("--quick", action="store_true", help="fewer frequencies and shorter runs (under a minute)")
+
     view = sub.add_parser("view", help="open the Rerun viewer on a run directory or an .rrd file")
     view.add_argument("path")
 
@@ -78,6 +82,10 @@ def main(argv: list[str] | None = None) -> int:
             return _compare(args)
         if args.command == "identify":
             return _identify(args)
+        if args.command == "report":
+            from .report import main_report
+
+            return main_report(args)
         if args.command == "view":
             return _view(args)
         return _list()
