@@ -14,7 +14,12 @@ class InputError(Exception):
         self.source = source
         self.key = key
         self.expected = expected
-        super().__init__(": ".join(part for part in (source, key, expected) if part))
+        super().__init__(one_line(": ".join(part for part in (source, key, expected) if part)))
+
+
+def one_line(text: str) -> str:
+    """``text`` with control characters (newlines from a hostile key or value) shown as escapes."""
+    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in str(text))
 
 
 class RunError(Exception):

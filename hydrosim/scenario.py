@@ -233,7 +233,7 @@ def apply_controller_swaps(doc: dict, swaps: Mapping[str, str], source: str, joi
 
 def _plant_joints(doc, source) -> tuple[str, ...]:
     plant = doc.get("plant")
-    if isinstance(plant, dict) and plant.get("model") in PLANTS:
+    if isinstance(plant, dict) and isinstance(plant.get("model"), str) and plant["model"] in PLANTS:
         return PLANTS[plant["model"]].joints
     return tuple(j for p in PLANTS.values() for j in p.joints)
 
