@@ -63,6 +63,10 @@ def _parser() -> argparse.ArgumentParser:
     rep.add_argument("--out", help="output directory (default runs/report/)")
     rep.add_argument("--quick", action="store_true", help="fewer frequencies and shorter runs (under a minute)")
 
+    from .sweep import configure_parser
+
+    configure_parser(sub.add_parser("sweep", help="parameter sweeps and Monte Carlo studies on all cores or Dask"))
+
     view = sub.add_parser("view", help="open the Rerun viewer on a run directory or an .rrd file")
     view.add_argument("path")
 
@@ -86,6 +90,10 @@ def main(argv: list[str] | None = None) -> int:
             from .report import main_report
 
             return main_report(args)
+        if args.command == "sweep":
+            from .sweep import run_sweep_cli
+
+            return run_sweep_cli(args)
         if args.command == "view":
             return _view(args)
         return _list()
@@ -209,8 +217,9 @@ def _list() -> int:
     print(f"controllers: {', '.join(controllers.REGISTRY)} (or package.module:Class)")
     print(f"actuators: {', '.join(ACTUATORS)}")
     print(f"signal kinds: {', '.join(KINDS)}")
-    bundled = sorted(p.relative_to(SCENARIOS_DIR).as_posix() for p in SCENARIOS_DIR.rglob("*.toml"))
-    print(f"bundled scenarios ({SCENARIOS_DIR}): {', '.join(bundled)}")
+    files = sorted(p.relative_to(SCENARIOS_DIR).as_posix() for p in SCENARIOS_DIR.rglob("*.toml"))
+    print(f"bundled scenarios ({SCENARIOS_DIR}): {', '.join(f for f in files if not f.startswith('sweeps/'))}")
+    print(f"bundled sweeps: {', '.join(f for f in files if f.startswith('sweeps/'))}")
     return 0
 
 
