@@ -26,6 +26,7 @@ A scenario file (all SI: s, rad, N m)::
     [joints.elbow.disturbance]   # a signal, torque in N m added at the joint; default none
     [joints.elbow.actuator]      # kind = "torque" | "cylinder" (hydrosim.actuators)
     [joints.elbow.sensor]        # noise_sd (rad, >= 0), quantization (rad, >= 0)
+    [[joints.elbow.faults]]      # faults injected in time windows: see hydrosim.faults
 
 Overrides (``--set key.path=value``) are applied to the document before validation; values are
 parsed as TOML values, and a value that is not valid TOML is taken as a string. Every problem raises
@@ -54,14 +55,15 @@ from controllers.base import GainError, gains_from_mapping
 
 from .actuators import ACTUATORS, Actuator
 from .errors import InputError
+from .faults import parse_faults
 from .plants import PLANTS, PlantModel
 from .signals import Constant, Signal, parse_signal, signal_to_dict
-from .validate import boolean, check_choice, check_keys, check_number, number, string, table
+from .validate import boolean, check_choice, check_keys, check_number, number, read_toml, string, table
 
 INTEGRATORS = ("euler", "rk4", "implicit", "implicitfast")
 TOP_KEYS = ("name", "description", "duration", "physics_dt", "seed", "integrator", "plant", "default", "joints")
 JOINT_KEYS = ("controller", "control_dt", "initial", "gains", "gains_for", "observer", "reference", "disturbance",
-              "actuator", "sensor")
+              "actuator", "sensor", "faults")
 DEFAULT_KEYS = ("controller", "control_dt", "gains")
 #: relative tolerance when checking that a control period is a whole multiple of the physics step
 _MULTIPLE_RTOL = 1e-9
@@ -94,6 +96,7 @@ class JointSpec:
     named: bool  # True if the file names this joint (else it is held by the default controller)
     observer_gains: Any = None  # SPOGains of an observer attached to the joint, or None
     gains_for: MappingProxyType = field(default_factory=lambda: MappingProxyType({}))  # controller -> gains
+    faults: tuple = ()  # hydrosim.faults.FaultSpec, in the file's order
 
     @property
     def nominal_plant(self) -> tuple[float, float] | None:
@@ -153,16 +156,7 @@ def load(path: str | Path, overrides: Mapping[str, Any] | None = None,
          controllers: Mapping[str, str] | None = None) -> Scenario:
     """Read, override and validate a scenario file."""
     source = str(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(source, "", "file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(source, "", f"cannot read the file ({exc.__class__.__name__})") from None
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(source, "", f"malformed TOML: {exc}") from None
+    doc = read_toml(path)
     apply_controller_swaps(doc, controllers or {}, source, _plant_joints(doc, source))
     for key, value in (overrides or {}).items():
         set_path(doc, key, value, source)
@@ -393,9 +387,13 @@ def from_dict(doc: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
         sensor = SensorSpec(number(sensor_table, "noise_sd", f"{path}.sensor", source, 0.0, minimum=0.0),
                             number(sensor_table, "quantization", f"{path}.sensor", source, 0.0, minimum=0.0))
 
+        faults = (parse_faults(jt["faults"], f"{path}.faults", source, joint=jname, actuator_kind=kind,
+                               controller_cls=ctrl_cls, plant=model_name,
+                               hydraulics=actuator.params.get("hydraulics")) if "faults" in jt else ())
+
         joint_specs.append(JointSpec(jname, ctrl_name, ctrl_cls, gains, control_dt, steps, reference,
                                      disturbance, actuator, sensor, q0, qd0, named, observer_gains,
-                                     MappingProxyType(gains_for)))
+                                     MappingProxyType(gains_for), faults))
         resolved_joints[jname] = {
             "controller": ctrl_name,
             "control_dt": control_dt,
@@ -408,6 +406,8 @@ def from_dict(doc: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
         }
         if gains_for:
             resolved_joints[jname]["gains_for"] = gains_for
+        if faults:
+            resolved_joints[jname]["faults"] = [f.to_dict() for f in faults]
         if observer_gains is not None:
             resolved_joints[jname]["observer"] = _plain(observer_values)
 

@@ -130,7 +130,7 @@ import tomli_w
 
 from .errors import InputError
 from .metrics import METRIC_KEYS
-from .validate import check_choice, check_keys
+from .validate import check_choice, check_keys, describe, read_toml
 
 TOP_KEYS = ("name", "description", "scenario", "joint", "controllers", "matched", "metrics", "seed", "samples",
             "reseed", "overrides", "grid", "mc")
@@ -292,16 +292,8 @@ def load_sweep(path: str | Path) -> SweepSpec:
     from .scenario import controller_class, from_dict
 
     src = str(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(src, "", "file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(src, "", f"cannot read the file ({exc.__class__.__name__})") from None
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(src, "", f"malformed TOML: {exc}") from None
+    doc = read_toml(path)
+    text = Path(path).read_text(encoding="utf-8")  # kept in the spec (readable: read_toml succeeded)
     check_keys(doc, TOP_KEYS, "", src)
     for key in ("name", "scenario", "joint", "controllers"):
         if key not in doc:
@@ -546,16 +538,7 @@ def _distribution(spec, where: str, src: str) -> Distribution:
     return Distribution(name, a, b)
 
 
-def _describe(value) -> str:
-    if isinstance(value, bool):
-        return f"boolean {str(value).lower()}"
-    if isinstance(value, str):
-        return f"string {value!r}"
-    if isinstance(value, dict):
-        return "a table"
-    if isinstance(value, list):
-        return "an array" if value else "an empty array"
-    return f"{type(value).__name__} {value!r}"
+_describe = describe
 
 
 def set_key_path(doc: dict, key: str, value: Any, source: str) -> None:

@@ -4,12 +4,29 @@ from __future__ import annotations
 
 import difflib
 import math
+import tomllib
 from collections.abc import Iterable, Mapping
+from pathlib import Path
 from typing import Any
 
 from .errors import InputError
 
 _MISSING = object()
+
+
+def read_toml(path: str | Path) -> dict:
+    """A TOML file as a dict; an unreadable or malformed file is an :class:`InputError` naming it."""
+    source = str(path)
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError(source, "", "file not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(source, "", f"cannot read the file ({exc.__class__.__name__})") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(source, "", f"malformed TOML: {exc}") from None
 
 
 def join(path: str, key: str) -> str:
@@ -104,7 +121,8 @@ def check_choice(value: str, choices: Iterable[str], keypath: str, source: str, 
     return value
 
 
-def _describe(value: Any) -> str:
+def describe(value: Any) -> str:
+    """A short description of a value for an error message ("string 'x'", "an empty array", ...)."""
     if isinstance(value, bool):
         return f"boolean {str(value).lower()}"
     if isinstance(value, str):
@@ -112,5 +130,8 @@ def _describe(value: Any) -> str:
     if isinstance(value, Mapping):
         return "a table"
     if isinstance(value, list):
-        return "an array"
+        return "an array" if value else "an empty array"
     return f"{type(value).__name__} {value!r}"
+
+
+_describe = describe
