@@ -331,11 +331,34 @@ class ServoValveActuator(Actuator):
         self._dt = float(model.opt.timestep)
         self._cyl = ValveCylinder(h)
         self._dof = int(model.jnt_dofadr[model.joint(self.joint).id])
+        self._spool_cap = None  # fault hooks (hydrosim.faults): |x_cmd| cap, held spool position
+        self._stuck = None
+
+    # -- fault hooks (hydrosim.faults) ------------------------------------------------------------
+    def set_hydraulics(self, params) -> None:
+        """Swap the valve-cylinder parameters mid-run (state kept); g and x0 stay the nominal ones."""
+        self._cyl.set_params(params)
+
+    def limit_spool(self, fraction: float | None) -> None:
+        """Limit |x_cmd| to ``fraction`` of the spool range (None: no extra limit)."""
+        self._spool_cap = None if fraction is None else fraction * self.params["hydraulics"].spool_limit
+
+    def stick_spool(self, on: bool) -> None:
+        """Hold the spool at its current position (on) or release it (off)."""
+        if on:
+            x, _, p1, p2 = self._cyl.state
+            self._cyl.set_state(x, 0.0, p1, p2)
+            self._stuck = x
+        else:
+            self._stuck = None
 
     def reset(self, model, data) -> None:
         from .hydraulics import linearise
 
         h = self.params["hydraulics"]
+        self._spool_cap = self._stuck = None
+        if self._cyl.params is not h:  # a fault changed them in an earlier run
+            self._cyl.set_params(h)
         y = float(data.ten_length[self._tendon]) - self._retracted
         v = float(data.ten_velocity[self._tendon])
         r = float(data.ten_J[self._jac])
@@ -353,7 +376,11 @@ class ServoValveActuator(Actuator):
 
     def apply(self, model, data, u: float) -> None:
         # the cylinder clamps the command to the spool range (and counts the saturated steps)
-        self._x_cmd = self.x0 + u / self.g
+        x_cmd = self.x0 + u / self.g
+        cap = self._spool_cap
+        if cap is not None:
+            x_cmd = max(-cap, min(cap, x_cmd))
+        self._x_cmd = x_cmd
 
     def begin_step(self, model, data) -> None:
         y = float(data.ten_length[self._tendon]) - self._retracted
@@ -361,7 +388,7 @@ class ServoValveActuator(Actuator):
         self._y, self._v, self._r = y, v, float(data.ten_J[self._jac])
         self._state = self._cyl.state  # at the start of the step: what the logged row shows
         self._flows = self._cyl.flows()
-        self._cyl.step(self._dt, y, v, self._x_cmd)
+        self._cyl.step(self._dt, y, v, self._x_cmd if self._stuck is None else self._stuck)
         self._force = self._cyl.force(y, v)
         data.ctrl[self._id] = self._force
 

@@ -1127,25 +1127,7 @@ class ValveCylinder:
     def __init__(self, params: ValveCylinderParams | None = None, y: float | None = None,
                  load_force: float = 0.0, *, jit: bool | None = None):
         p = params if params is not None else ValveCylinderParams()
-        self.params = p
-        self._k = _consts(p)
-        self._fric = _friction_consts(p)
-        self._stop = (p.stroke, p.stop_stiffness, p.stop_damping, p.stop_transition)
-        self._a1, self._a2 = p.bore_area, p.rod_side_area
-        self._lim = p.spool_limit
-        self._wv, self._zv = p.spool_omega, p.spool_damping
-        #: the hydraulic sub-step bound, s: min(max_substep, 2/lambda_max)
-        self.max_substep = min(p.max_substep, 2.0 / _lambda_bound(p))
-        pfloor = -p.atmospheric_pressure + _P_ABS_FLOOR
-        # below this absolute pressure (2 sqrt(a pa E), 2.2 bar for the defaults, where beta is 0.8 E) the
-        # pressure step is taken in Psi; 0 without air (never)
-        slow = 2.0 * math.sqrt(self._k.c2)
-        self._pcav = p.cavitation_pressure - p.atmospheric_pressure
-        consts = [0.0] * _C_SIZE
-        consts[_C_AMP:_C_FV + 1] = self._fric
-        consts[_C_STROKE:_C_DELTA + 1] = self._stop
-        consts[_C_PFLOOR], consts[_C_SLOW], consts[_C_PCAV] = pfloor, slow, self._pcav
-        consts[_C_TOL], consts[_C_PCR] = 1e-3, p.transition_pressure
+        consts = self._compile_params(p)
         kernel = None
         if jit or (jit is None and not _jit_disabled_by_env()):
             kernel = jit_kernel()
@@ -1166,6 +1148,44 @@ class ValveCylinder:
         self._dt = None  # the step the plan in self._s is for
         self._fcache = (None, None, None)  # (y, v, force(y, v)) of the last step
         self.reset(0.5 * p.stroke if y is None else y, load_force=load_force)
+
+    def _compile_params(self, p: ValveCylinderParams, tolerance: float = 1e-3) -> list[float]:
+        """Set the derived constants of ``p`` on the instance; return the _C_* constants (a list)."""
+        self.params = p
+        self._k = _consts(p)
+        self._fric = _friction_consts(p)
+        self._stop = (p.stroke, p.stop_stiffness, p.stop_damping, p.stop_transition)
+        self._a1, self._a2 = p.bore_area, p.rod_side_area
+        self._lim = p.spool_limit
+        self._wv, self._zv = p.spool_omega, p.spool_damping
+        #: the hydraulic sub-step bound, s: min(max_substep, 2/lambda_max)
+        self.max_substep = min(p.max_substep, 2.0 / _lambda_bound(p))
+        pfloor = -p.atmospheric_pressure + _P_ABS_FLOOR
+        # below this absolute pressure (2 sqrt(a pa E), 2.2 bar for the defaults, where beta is 0.8 E) the
+        # pressure step is taken in Psi; 0 without air (never)
+        slow = 2.0 * math.sqrt(self._k.c2)
+        self._pcav = p.cavitation_pressure - p.atmospheric_pressure
+        consts = [0.0] * _C_SIZE
+        consts[_C_AMP:_C_FV + 1] = self._fric
+        consts[_C_STROKE:_C_DELTA + 1] = self._stop
+        consts[_C_PFLOOR], consts[_C_SLOW], consts[_C_PCAV] = pfloor, slow, self._pcav
+        consts[_C_TOL], consts[_C_PCR] = tolerance, p.transition_pressure
+        return consts
+
+    def set_params(self, params: ValveCylinderParams) -> None:
+        """Swap the parameters mid-run (e.g. a fault: supply drop, leakage, friction), keeping the state.
+
+        The constants are rebuilt in place (the compiled kernel is unchanged); the sub-step plan is redone
+        at the next :meth:`step`. The state (spool, pressures, counters) is kept as it is.
+        """
+        consts = self._compile_params(params, self.sync_tolerance)
+        if self.jit:
+            self._c[:] = np.array(list(self._k) + consts, dtype=np.float64)
+        else:
+            self._c[:] = consts
+            self._run = functools.partial(_step_core, self._s, self._k, self._c)
+        self._dt = None
+        self._fcache = (None, None, None)
 
     # -- state -----------------------------------------------------------------------------------
     @property

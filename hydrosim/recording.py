@@ -246,11 +246,17 @@ def _joint_signals(traces: Iterable[Trace]) -> dict[str, list[str]]:
     return out
 
 
+def _is_fault_signal(name: str) -> bool:
+    """The columns of injected faults (hydrosim.faults): ``fault_<i>_<kind>`` and ``faults_active``."""
+    return name == "faults_active" or name.startswith("fault_")
+
+
 def blueprint(trace: Trace | Mapping[str, Trace], prefixes: Sequence[str] = ("",)) -> rrb.Blueprint:
     """The default layout: the 3D arm (first prefix) beside one tab per joint of time-series views.
 
     Per joint, stacked: "angle" (q, ref), "error", "torque" (u, applied, disturbance) and "controller"
-    (the joint's other, controller-specific signals; left out when there are none). With several
+    (the joint's other, controller-specific signals; left out when there are none), then "faults" (the
+    injected faults' columns, hydrosim.faults; left out when there are none). With several
     prefixes each view overlays the same signals of every prefix. ``trace`` may be a Mapping prefix ->
     Trace (as given to :func:`write_recording`); its keys are then the prefixes, and the signals of
     every trace are taken into account.
@@ -273,10 +279,14 @@ def blueprint(trace: Trace | Mapping[str, Trace], prefixes: Sequence[str] = ("",
             if present:
                 contents = [f"+ {joint_entity(joint, s, p)}" for p in prefixes for s in present]
                 views.append(rrb.TimeSeriesView(name=f"{joint} {view}", origin="/", contents=contents))
-        extra = [s for s in sigs if s not in _STANDARD]
+        faults = [s for s in sigs if _is_fault_signal(s)]
+        extra = [s for s in sigs if s not in _STANDARD and not _is_fault_signal(s)]
         if extra:
             contents = [f"+ {joint_entity(joint, s, p)}" for p in prefixes for s in extra]
             views.append(rrb.TimeSeriesView(name=f"{joint} controller", origin="/", contents=contents))
+        if faults:
+            contents = [f"+ {joint_entity(joint, s, p)}" for p in prefixes for s in faults]
+            views.append(rrb.TimeSeriesView(name=f"{joint} faults", origin="/", contents=contents))
         if views:
             tabs.append(rrb.Vertical(*views, name=joint))
 

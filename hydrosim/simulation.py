@@ -21,6 +21,10 @@ How a run works (dm_control's explicit control step, Drake's explicit sample tim
   (``qfrc_actuator`` and ``qacc`` after that step; for RK4, its last stage).
 - A joint may also carry an observer (``[joints.<joint>.observer]``: the ``spo`` law), told the
   joint's commanded torque at each sample; its signals are logged as ``obs_<signal>``.
+- A joint may carry faults (``[[joints.<joint>.faults]]``, :mod:`hydrosim.faults`): sensor faults
+  transform the measurement at each of its samples, actuator and plant faults are switched on and off at
+  their window edges before the row's physics step; their values are logged as ``fault_<i>_<kind>`` and
+  ``faults_active``. A run with faults always takes the plain Python path.
 - After every row the state is checked: a non-finite state or a MuJoCo instability warning stops the
   run as "diverged"; a controller that raises or returns a non-finite torque stops it as "failed".
   Either way the trace up to that sample is returned with its status and message.
@@ -41,6 +45,7 @@ import controllers as controllers_pkg
 from controllers.base import Controller, KernelController
 
 from .errors import RunError
+from .faults import JointFaults, column_names
 from .scenario import Scenario
 from .trace import GeomSpec, Trace
 
@@ -128,6 +133,12 @@ class Simulation:
             a.bind(self.model, self.data)
         self._dof = {j.name: int(self.model.jnt_dofadr[self.model.joint(j.name).id]) for j in scenario.joints}
         self._qadr = {j.name: int(self.model.jnt_qposadr[self.model.joint(j.name).id]) for j in scenario.joints}
+        # fault runtimes (hydrosim.faults) of the joints that have faults
+        self.faults: dict[str, JointFaults] = {
+            j.name: JointFaults(j.faults, seed=scenario.seed, joint_index=i, model=self.model,
+                                actuator=self.actuators[j.name], controller=self.controllers[j.name],
+                                dof=self._dof[j.name])
+            for i, j in enumerate(scenario.joints) if j.faults}
         self.wall_time_s = 0.0
         self.interrupt: BaseException | None = None  # the KeyboardInterrupt that stopped the last run
 
@@ -155,7 +166,7 @@ class Simulation:
         from .actuators import ServoMotorActuator, TorqueActuator
         from .fastloop import AVAILABLE
 
-        if not AVAILABLE or self.observers:
+        if not AVAILABLE or self.observers or any(j.faults for j in self.scenario.joints):
             return False
         for j in self.scenario.joints:
             c, a = self.controllers[j.name], self.actuators[j.name]
@@ -176,6 +187,8 @@ class Simulation:
         False: always the plain Python path). Both give the same trace.
         """
         sc, m, d = self.scenario, self.model, self.data
+        for f in self.faults.values():
+            f.reset()  # revert what an earlier run left switched on
         self._reset()
         dt = sc.physics_dt
         joints = sc.joints
@@ -204,7 +217,10 @@ class Simulation:
         # signals in their declared order; "phys" holds applied, qdd and the actuator's signals.
         lane_names = [("q", "qd", "y", "u") + tuple(c.signal_names)
                       + tuple(OBSERVER_PREFIX + n for n in (o.signal_names if o is not None else ()))
-                      for c, o in zip(ctrls, observers, strict=True)]
+                      + column_names(j.faults)
+                      for c, o, j in zip(ctrls, observers, joints, strict=True)]
+        fault_rt = [self.faults.get(j.name) for j in joints]
+        fault_list = [f for f in fault_rt if f is not None]
         phys_names = [("applied", "qdd") + tuple(a.signal_names) for a in acts]
         lanes = [[] for _ in joints]
         phys = [[] for _ in joints]
@@ -248,6 +264,9 @@ class Simulation:
                     y += noise_lists[i][k // every[i]]
                 if quant[i] > 0:
                     y = quant[i] * round(y / quant[i])
+                fr = fault_rt[i]
+                if fr is not None:
+                    y = fr.measure(tk, y)
                 rx, rxd, rxdd = ref_lists[i]
                 x, xd, xdd = rx[k], rxd[k], rxdd[k]
                 ctrl = ctrls[i]
@@ -258,7 +277,8 @@ class Simulation:
                                    f"controller {names[i]} raised {type(exc).__name__}: {exc}") from exc
                 if not math.isfinite(u):
                     raise RunError("failed", joints[i].name, tk, f"controller returned a torque of {u}")
-                held[i] = u
+                ua = u if fr is None else fr.command(u)
+                held[i] = ua
                 values = tuple(ctrl.signals.values())
                 if len(values) != n_sig[i]:
                     raise RunError("failed", joints[i].name, tk, f"controller {names[i]} changed its signal names")
@@ -268,11 +288,13 @@ class Simulation:
                     obs.observe(u)
                     obs.update(tk, float(y), x, xd, xdd, float(qd))
                     row += tuple(obs.signals.values())
+                if fr is not None:
+                    row += fr.values(tk)
                 last[i] = row
                 lanes[i].append(q)
                 lanes[i].append(qd)
                 lanes[i].extend(row)
-                acts[i].apply(m, d, u)
+                acts[i].apply(m, d, ua)
             body_pos[k] = xpos[1:]
             body_quat[k] = xquat[1:]
 
@@ -321,6 +343,8 @@ class Simulation:
                 for k in range(n_rows):
                     state["row"] = k
                     state["new_step"] = True
+                    for f in fault_list:  # actuator and plant faults switch at their window edges
+                        f.edges(tl[k])
                     try:
                         step(m, d, 1)
                     except Exception:
