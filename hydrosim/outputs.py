@@ -36,6 +36,8 @@ def run_metrics(scenario: Scenario, trace: Trace, wall_time_s: float) -> dict:
             entry.update(observer_metrics(trace, j.name, j.nominal_plant))
         if j.name in trace.events:
             entry["actuator_events"] = dict(trace.events[j.name])
+        if getattr(j, "faults", ()):
+            entry["faults"] = [fault_summary(f, i, trace, j.name) for i, f in enumerate(j.faults)]
         joints[j.name] = entry
     doc = {
         "scenario": scenario.name,
@@ -50,6 +52,18 @@ def run_metrics(scenario: Scenario, trace: Trace, wall_time_s: float) -> dict:
     if trace.message:
         doc["message"] = trace.message
     return _finite(doc)
+
+
+def fault_summary(fault, index: int, trace: Trace, joint: str) -> dict:
+    """A fault of the scenario and the time it was active in the run (s), from its trace column."""
+    out = fault.to_dict()
+    col = trace.columns.get(f"{joint}/fault_{index}_{fault.kind}")
+    if col is not None and len(trace) >= 2:
+        dt = float(trace.t[1] - trace.t[0])
+        active = np.nonzero(col != 0.0)[0]
+        out["active_s"] = float(len(active) * dt)
+        out["first_active_t"] = float(trace.t[active[0]]) if len(active) else None
+    return out
 
 
 def true_perturbation(trace: Trace, joint: str, J: float, B: float) -> np.ndarray:

@@ -107,3 +107,14 @@ def test_partial_run_outputs_are_complete_and_marked(tmp_path):
     assert doc["status"] == "failed" and "elbow" in doc["message"]
     cols = read_parquet(tmp_path / "failed" / "trace.parquet")
     assert len(cols["t"]) == len(result.trace) == 300
+
+
+def test_metrics_summarise_each_fault_and_its_active_time():
+    from tests_support import ROOT
+
+    result = hydrosim.run_scenario(ROOT / "scenarios" / "faults" / "sensor_faults.toml")
+    faults = result.metrics["joints"]["elbow"]["faults"]
+    assert [f["kind"] for f in faults] == ["sensor_bias", "sensor_dropout", "sensor_delay"]
+    for f in faults:  # active exactly over its window [start, end)
+        assert f["first_active_t"] == pytest.approx(f["start"])
+        assert f["active_s"] == pytest.approx(f["end"] - f["start"], abs=1.5e-3)
