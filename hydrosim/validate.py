@@ -23,6 +23,8 @@ def read_toml(path: str | Path) -> dict:
         raise InputError(source, "", "file not found") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(source, "", f"cannot read the file ({exc.__class__.__name__})") from None
+    except ValueError:  # e.g. a NUL byte in the path
+        raise InputError(source, "", "not a valid file path") from None
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
