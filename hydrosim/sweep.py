@@ -362,7 +362,8 @@ def load_sweep(path: str | Path) -> SweepSpec:
     try:
         scen_text = Path(scen_src).read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError, ValueError) as exc:  # ValueError: a NUL byte in the path
-        raise InputError(src, "scenario", f"cannot read the base scenario {scen_src!r} ({type(exc).__name__})") from None
+        raise InputError(src, "scenario",
+                         f"cannot read the base scenario {scen_src!r} ({type(exc).__name__})") from None
     try:
         raw = tomllib.loads(scen_text)
     except tomllib.TOMLDecodeError as exc:
