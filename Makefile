@@ -15,7 +15,7 @@ $(STAMP): pyproject.toml
 setup: $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/hydrosim run scenarios/three_joint_demo.toml
+	$(BIN)/hydrosim run scenarios/three_joint_demo.toml --force
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

@@ -37,6 +37,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--controller", dest="swaps", action="append", default=[], metavar="JOINT=NAME",
                      help="swap a joint's controller, e.g. elbow=pid (its gains become that controller's defaults)")
     run.add_argument("--no-record", action="store_true", help="do not write recording.rrd")
+    run.add_argument("--force", action="store_true",
+                     help="replace an existing output directory (it is swapped whole once the new one is complete)")
     run.add_argument("--live", nargs="?", const="spawn", metavar="ADDRESS",
                      help="also stream the run to a Rerun viewer: spawned, or at a gRPC address")
 
@@ -50,6 +52,7 @@ def _parser() -> argparse.ArgumentParser:
     cmp.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE",
                      help="override a scenario value for every run (repeatable)")
     cmp.add_argument("--no-record", action="store_true", help="do not write recording.rrd")
+    cmp.add_argument("--force", action="store_true", help="replace an existing output directory")
 
     ident = sub.add_parser("identify", help="identify J and B of a joint from its frequency response")
     ident.add_argument("--joint", default="elbow", help="the joint to excite (default elbow)")
@@ -106,6 +109,15 @@ def main(argv: list[str] | None = None) -> int:
         return 128 + signum
 
 
+def _check_out(out: Path, force: bool) -> None:
+    """An output directory is never half-overwritten: refuse an existing one unless --force (then the new
+    directory replaces it whole once complete)."""
+    if out.exists() and not out.is_dir():
+        raise InputError("--out", str(out), "expected a directory path, but a file is there")
+    if out.exists() and any(out.iterdir()) and not force:
+        raise InputError("--out", str(out), "the directory exists; choose another --out or pass --force to replace it")
+
+
 def _run(args) -> int:
     from .api import run_scenario
     from .scenario import load, parse_controller_swap, parse_override
@@ -114,8 +126,7 @@ def _run(args) -> int:
     swaps = dict(parse_controller_swap(s) for s in args.swaps)
     scenario = load(args.scenario, overrides, swaps)
     out = Path(args.out) if args.out else Path("runs") / scenario.name
-    if out.exists() and not out.is_dir():
-        raise InputError("--out", str(out), "expected a directory path, but a file is there")
+    _check_out(out, args.force)
     with stop_on_signals():
         result = run_scenario(scenario, out=out, record=not args.no_record, live=args.live)
     _print_metrics(result.metrics)
@@ -142,6 +153,7 @@ def _compare(args) -> int:
     scenario = load(args.scenario, overrides)
     names = [n.strip() for n in args.controllers.split(",") if n.strip()]
     out = Path(args.out) if args.out else Path("runs") / f"{scenario.name}_compare"
+    _check_out(out, args.force)
     results = compare(scenario, args.joint, names, matched=args.matched, out=out, record=not args.no_record)
     rows = metrics_table(results, args.joint)
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]

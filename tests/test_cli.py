@@ -163,3 +163,17 @@ def test_live_streams_the_run_to_a_viewer_address(tmp_path, capsys):
     q = np.concatenate([pc.list_flatten(b.column("Scalars:scalars")).to_numpy() for b in batches])
     assert len(batches) == 3  # three chunks of at most 0.5 s of samples
     np.testing.assert_array_equal(np.sort(q), np.sort(read_parquet(out / "trace.parquet")["elbow/q"]))
+
+
+def test_existing_output_directory_is_refused_unless_forced(tmp_path, capsys):
+    out = tmp_path / "run"
+    argv = ["run", ELBOW_STEP, "--out", str(out), "--set", "duration=0.05", "--no-record"]
+    assert main(argv) == 0
+    before = (out / "trace.parquet").read_bytes()
+    capsys.readouterr()
+    assert main([*argv[:-1], "--set", "duration=0.1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--force" in err[0] and str(out) in err[0]
+    assert (out / "trace.parquet").read_bytes() == before  # untouched
+    assert main([*argv, "--force", "--set", "duration=0.1"]) == 0
+    assert json.loads((out / "metrics.json").read_text())["duration"] == pytest.approx(0.1)
