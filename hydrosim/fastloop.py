@@ -19,15 +19,21 @@ from controllers.kernels import jit, law_update
 
 
 def _sample_all(k, tk, qpos, qvel, ctrl, ispec, fspec, refs, noise, P, X, SIG, lanes, held,
-                xpos, xquat, body_pos, body_quat):
+                xpos, xquat, body_pos, body_quat, qfrc_actuator, qacc, phys, record_prev):
     """Sample k at time tk for every joint: measure, update the due laws, command the actuators, log.
 
     ispec[i] = (law, qpos address, dof, every, ctrl index, number of signals); fspec[i] = (quantization
     step, torque limit or inf); refs[i] = (x_d, x_d', x_d'') per row; noise[i, sample]; P, X, SIG: the
     laws' parameter/state/signal rows; lanes[i, k] = (q, qd, y, u, signals...). Returns 0, or 1 + the
-    index of a joint whose law returned a non-finite torque.
+    index of a joint whose law returned a non-finite torque. With ``record_prev`` (one physics step per
+    row), ``phys[k - 1]`` gets the previous step's applied torque and acceleration of every joint: at the
+    control callback of a step MuJoCo still holds the previous step's qfrc_actuator and qacc.
     """
     nj = ispec.shape[0]
+    if record_prev and k > 0:
+        for i in range(nj):
+            phys[k - 1, 0, i] = qfrc_actuator[ispec[i, 2]]
+            phys[k - 1, 1, i] = qacc[ispec[i, 2]]
     for i in range(nj):
         law, qa, dof, every, cid, nsig = ispec[i, 0], ispec[i, 1], ispec[i, 2], ispec[i, 3], ispec[i, 4], ispec[i, 5]
         q = qpos[qa]

@@ -305,7 +305,7 @@ class Simulation:
             for i in range(nj):
                 phys[i] = phys_block[:, :, i]
             sample = self._fast_sample(joints, acts, ctrls, lanes, lane_names, refs, noise, every, quant, qadr,
-                                       dofs, n_rows, body_pos, body_quat, held, tl, names)
+                                       dofs, n_rows, body_pos, body_quat, held, tl, names, phys_block, base == 1)
 
         def callback(model, data) -> None:
             k = state["row"]
@@ -332,6 +332,7 @@ class Simulation:
         warnings = d.warning.number  # a live view of MuJoCo's warning counters
         w_pos, w_vel, w_ctrl, w_acc = (int(w) for w in _UNSTABLE_WARNINGS)
         qfrc_actuator, qacc = d.qfrc_actuator, d.qacc
+        take_applied, take_qdd = qfrc_actuator.take, qacc.take
         done = 0
         status, message = "complete", ""
         next_chunk = max(1, int(round(chunk_s / (base * dt))))
@@ -352,8 +353,9 @@ class Simulation:
                             raise state["failure"] from None
                         raise
                     if use_fast:  # ideal actuators: no signals of their own
-                        np.take(qfrc_actuator, dof_index, out=phys_block[k, 0])
-                        np.take(qacc, dof_index, out=phys_block[k, 1])
+                        if base > 1:  # else the compiled sample of the next row records this one
+                            take_applied(dof_index, out=phys_block[k, 0])
+                            take_qdd(dof_index, out=phys_block[k, 1])
                     else:
                         applied = qfrc_actuator[dof_index].tolist()
                         acc = qacc[dof_index].tolist()
@@ -398,6 +400,9 @@ class Simulation:
             self.wall_time_s = time.perf_counter() - t0
         if use_fast:
             sample.finish()
+            if base == 1 and done > 0:  # the last row: no next sample recorded it
+                take_applied(dof_index, out=phys_block[done - 1, 0])
+                take_qdd(dof_index, out=phys_block[done - 1, 1])
         trace = self._trace(t, refs, lanes, lane_names, phys, phys_names, body_pos, body_quat, 0, done, status,
                             message)
         if on_chunk is not None and done > chunk_start:
@@ -405,7 +410,7 @@ class Simulation:
         return trace
 
     def _fast_sample(self, joints, acts, ctrls, lanes, lane_names, refs, noise, every, quant, qadr, dofs, n_rows,
-                     body_pos, body_quat, held, tl, names):
+                     body_pos, body_quat, held, tl, names, phys_block, record_prev):
         """The compiled sample function of the fast path; fills ``lanes`` with preallocated arrays."""
         from .actuators import ServoMotorActuator
         from .fastloop import sample_all
@@ -435,10 +440,12 @@ class Simulation:
             P[i, : c._p.size], X[i, : c._x.size], SIG[i, : nsig[i]] = c._p, c._x, c._sig
         held_arr = np.zeros(nj)
         qpos, qvel, ctrl, xpos, xquat = d.qpos, d.qvel, d.ctrl, d.xpos, d.xquat
+        qfrc_actuator, qacc = d.qfrc_actuator, d.qacc
+        prev = 1 if record_prev else 0
 
         def fast_sample(k: int) -> None:
             bad = sample_all(k, tl[k], qpos, qvel, ctrl, ispec, fspec, refs3, noise2, P, X, SIG, rows, held_arr,
-                             xpos, xquat, body_pos, body_quat)
+                             xpos, xquat, body_pos, body_quat, qfrc_actuator, qacc, phys_block, prev)
             if bad:
                 i = bad - 1
                 raise RunError("failed", joints[i].name, tl[k], f"controller {names[i]} returned a non-finite torque")
