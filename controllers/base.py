@@ -148,14 +148,3 @@ class KernelController(Controller):
         self._p = np.zeros(0)
         self._x = np.zeros(0)
 
-
-def sat(z: float) -> float:
-    """The saturation function: z clipped to [-1, 1]."""
-    return -1.0 if z < -1.0 else (1.0 if z > 1.0 else z)
-
-
-def sat_layer(s: float, eps: float) -> float:
-    """sat(s/eps), with eps = 0 meaning sign(s) (pure switching, sign(0) = 0)."""
-    if eps > 0.0:
-        return sat(s / eps)
-    return 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)

@@ -415,8 +415,17 @@ class PDSMCGains(_Gains):
                         lam=self.lam, psi_max=self.psi_max)
 
 
+class _ObserverLawGains(_Gains):
+    """What the gains of the observer laws (SMCSPO, PDSMCSPO) share: their observer part."""
+
+    def observer(self) -> SPOGains:
+        """The observer part as :class:`SPOGains`."""
+        return SPOGains(k1=self.k1, k2=self.k2, alpha3=self.alpha3, eps0=self.eps0, J=self.J, B=self.B,
+                        lam=self.lam, design=self.design, psi_max=self.psi_max)
+
+
 @dataclass(frozen=True)
-class SMCSPOGains(_Gains):
+class SMCSPOGains(_ObserverLawGains):
     """Gains of SMCSPO (Eqs. 17, 24, 60-62 corrected): SMC surface (K, c, eps_c) plus the observer
     (k1, k2, alpha3, eps0) and the nominal plant (J, B). ``design`` names the observer rule used."""
 
@@ -456,14 +465,9 @@ class SMCSPOGains(_Gains):
         obs = _derive_observer(lam, d, given)
         return dict(K=d["K"] if "K" in given else switching_gain(lam, d["eps_c"]), c=lam, **obs)
 
-    def observer(self) -> SPOGains:
-        """The observer part as :class:`SPOGains`."""
-        return SPOGains(k1=self.k1, k2=self.k2, alpha3=self.alpha3, eps0=self.eps0, J=self.J, B=self.B,
-                        lam=self.lam, design=self.design, psi_max=self.psi_max)
-
 
 @dataclass(frozen=True)
-class PDSMCSPOGains(_Gains):
+class PDSMCSPOGains(_ObserverLawGains):
     """Gains of PDSMCSPO (Eqs. 36, 40, 60, 63-64 corrected): PD surface (K', kp, kd, eps_c; K' named
     ``K``) plus the observer (k1, k2, alpha3, eps0) and the nominal plant (J, B)."""
 
@@ -513,11 +517,6 @@ class PDSMCSPOGains(_Gains):
         return SMCSPOGains(K=self.K / kd, c=self.kp / kd, k1=self.k1, k2=self.k2, alpha3=self.alpha3,
                            eps0=self.eps0, eps_c=self.eps_c / kd, J=self.J, B=self.B, lam=self.lam,
                            design=self.design, psi_max=self.psi_max)
-
-    def observer(self) -> SPOGains:
-        """The observer part as :class:`SPOGains`."""
-        return SPOGains(k1=self.k1, k2=self.k2, alpha3=self.alpha3, eps0=self.eps0, J=self.J, B=self.B,
-                        lam=self.lam, design=self.design, psi_max=self.psi_max)
 
 
 __all__ = [

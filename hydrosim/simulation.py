@@ -114,6 +114,7 @@ class Simulation:
         self.scenario = scenario
         self.model = build_model(scenario)
         self.data = mujoco.MjData(self.model)
+        self.geometry = model_geometry(self.model)  # static: computed once, shared by every trace chunk
         self.controllers: dict[str, Controller] = {}
         for j in scenario.joints:
             given = (controllers or {}).get(j.name)
@@ -490,7 +491,7 @@ class Simulation:
             controllers=dict(self.controller_names),
             body_names=tuple(m.body(b).name for b in range(1, m.nbody)),
             body_pos=body_pos[start:stop].copy(), body_quat=body_quat[start:stop].copy(),
-            geometry=model_geometry(m), status=status, message=message, warnings=tuple(self.warnings()),
+            geometry=self.geometry, status=status, message=message, warnings=tuple(self.warnings()),
             events={name: a.events() for name, a in self.actuators.items() if a.events()},
         )
 

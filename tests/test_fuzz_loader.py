@@ -12,7 +12,7 @@ import tomllib
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from tests_support import ROOT
+from tests_support import ROOT, key_paths
 
 import hydrosim
 from hydrosim.errors import InputError
@@ -32,14 +32,7 @@ values = st.recursive(scalars, lambda inner: st.one_of(st.lists(inner, max_size=
                       max_leaves=6)
 
 
-def _paths(node, prefix=()):
-    if isinstance(node, dict):
-        for k, v in node.items():
-            yield prefix + (k,)
-            yield from _paths(v, prefix + (k,))
-
-
-ALL_PATHS = sorted({p for doc in DOCS for p in _paths(doc)})
+ALL_PATHS = sorted({p for doc in DOCS for p in key_paths(doc)})
 
 
 def _check(doc) -> None:

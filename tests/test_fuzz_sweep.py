@@ -12,7 +12,7 @@ import tomllib
 import tomli_w
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from tests_support import ROOT
+from tests_support import ROOT, key_paths
 
 from hydrosim.errors import InputError
 from hydrosim.sweep import load_sweep
@@ -29,14 +29,7 @@ values = st.recursive(scalars, lambda inner: st.one_of(st.lists(inner, max_size=
                       max_leaves=5)
 
 
-def _paths(node, prefix=()):
-    if isinstance(node, dict):
-        for k, v in node.items():
-            yield prefix + (k,)
-            yield from _paths(v, prefix + (k,))
-
-
-PATHS = sorted({(i, p) for i, doc in enumerate(DOCS) for p in _paths(doc)})
+PATHS = sorted({(i, p) for i, doc in enumerate(DOCS) for p in key_paths(doc)})
 
 
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture,

@@ -15,8 +15,8 @@ import pytest
 from scipy.linalg import expm
 
 from controllers import REGISTRY
-from controllers.base import sat_layer
 from controllers.design import PDSMCGains, PDSMCSPOGains, SMCGains, SMCSPOGains
+from controllers.kernels import sat_layer
 from controllers.smc import PDSMC, PDSMCSPO, SMC, SMCSPO
 
 DT = 1e-3

@@ -103,3 +103,11 @@ def rerun_server(out: Path, timeout: float = 15.0):
         except subprocess.TimeoutExpired:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
+
+
+def key_paths(node, prefix=()):
+    """Every key path (a tuple of keys) of a nested dict, tables included."""
+    if isinstance(node, dict):
+        for k, v in node.items():
+            yield prefix + (k,)
+            yield from key_paths(v, prefix + (k,))
