@@ -1,17 +1,27 @@
-"""What writing the outputs adds to a run, measured side by side in one run (not a test).
+"""What writing the outputs (trace.parquet, recording.rrd) adds to a run, measured side by side (not a test).
 
-    python benchmarks/bench_outputs.py [--repeats 5]
+    python benchmarks/bench_outputs.py [--repeats 9] [--scenario PATH ...]
 
-For each scenario, interleaved ``--repeats`` times: (a) the simulation alone (``Simulation.run``), (b) the
-same run through ``hydrosim.run_scenario`` writing trace.parquet, metrics.json and recording.rrd, and (c) the
-whole command line ``hydrosim run SCENARIO`` against (c0) a process that only loads and simulates
-(``python -c 'run(load(...))'``: the difference includes importing Rerun and pyarrow). Medians and the
-ratios (b - a)/a and c/c0 - 1 are printed.
+Per scenario, interleaved ``--repeats`` times, medians of wall times:
+
+In one warm process (imports and JIT caches done), ``hydrosim.run_scenario``:
+- ``bare``: no output directory (the simulation and the metrics);
+- ``helper``: ``out=DIR``, the default: rows streamed to the writer's helper process during the run
+  (:mod:`hydrosim.writer`);
+- ``inline``: ``out=DIR`` with ``HYDROSIM_WRITER=inline``: everything written after the run, in-process.
+
+The whole command line, a fresh process each time (what a user waits for):
+- ``cli bare``: ``hydrosim run`` with the output writer replaced by one that writes nothing;
+- ``cli``: ``hydrosim run SCENARIO --out DIR`` as shipped;
+- ``cli inline``: the same with ``HYDROSIM_WRITER=inline``.
+
+"added" is (x - bare) / bare. Target (issue 6): at most 10 %.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import subprocess
 import sys
@@ -23,45 +33,95 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import hydrosim  # noqa: E402
-from hydrosim.simulation import Simulation  # noqa: E402
+from hydrosim import writer  # noqa: E402
 
 DEFAULT = ["scenarios/three_joint_demo.toml", "scenarios/elbow_hydraulic_sine.toml", "benchmarks/spo_torque.toml"]
 
+# `hydrosim run` exactly, but with a RunWriter that writes nothing: the command line's own cost
+_NULL_CLI = """
+import sys
+from pathlib import Path
+import hydrosim.api
 
-def _process(args: list[str]) -> float:
+class NullWriter:
+    streaming = False
+    def __init__(self, run_dir, *, record=True):
+        self.run_dir = Path(run_dir)
+    def send(self, rows):
+        pass
+    def finish(self, scenario, trace, metrics):
+        return self.run_dir
+    def abort(self):
+        pass
+
+hydrosim.api.RunWriter = NullWriter
+from hydrosim.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def _timed(fn) -> float:
     t0 = time.perf_counter()
-    subprocess.run(args, check=True, capture_output=True)
+    fn()
     return time.perf_counter() - t0
+
+
+def _process(args: list[str], env: dict | None = None) -> float:
+    t0 = time.perf_counter()
+    subprocess.run(args, check=True, capture_output=True, env=env)
+    return time.perf_counter() - t0
+
+
+def _inline_run(sc, out) -> None:
+    os.environ[writer.ENV] = "inline"
+    try:
+        hydrosim.run_scenario(sc, out=out)
+    finally:
+        del os.environ[writer.ENV]
+
+
+def _measure(sc, path: str, repeats: int, cli: bool, exe: str, inline_env: dict) -> str:
+    """One scenario's line of the table."""
+    for warm in (lambda: hydrosim.run_scenario(sc, out=tempfile.mkdtemp() + "/warm"),
+                 lambda: _inline_run(sc, tempfile.mkdtemp() + "/warm")):
+        warm()  # imports, JIT caches, the helper's first run
+    times: dict[str, list[float]] = {k: [] for k in ("bare", "helper", "inline", "cli0", "cli", "clii")}
+    run = ["run", str(ROOT / path), "--out"]
+    for _ in range(repeats):
+        times["bare"].append(_timed(lambda: hydrosim.run_scenario(sc)))
+        times["helper"].append(_timed(lambda: hydrosim.run_scenario(sc, out=tempfile.mkdtemp() + "/run")))
+        times["inline"].append(_timed(lambda: _inline_run(sc, tempfile.mkdtemp() + "/run")))
+        if cli:
+            times["cli0"].append(_process([sys.executable, "-c", _NULL_CLI, *run, tempfile.mkdtemp() + "/r"]))
+            times["cli"].append(_process([exe, *run, tempfile.mkdtemp() + "/r"]))
+            times["clii"].append(_process([exe, *run, tempfile.mkdtemp() + "/r"], env=inline_env))
+    med = {k: statistics.median(v) for k, v in times.items() if v}
+
+    def cell(key: str, base: str) -> str:
+        return f"{med[key]:6.3f} {100 * (med[key] - med[base]) / med[base]:+5.0f}%"
+
+    line = f"{sc.name:22s} {med['bare']:6.3f} {cell('helper', 'bare')} {cell('inline', 'bare')}"
+    if cli:
+        line += f" {med['cli0']:9.3f} {cell('cli', 'cli0')} {cell('clii', 'cli0')}"
+    return line
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--repeats", type=int, default=9)
     p.add_argument("--scenario", action="append")
+    p.add_argument("--no-cli", action="store_true", help="only the in-process measures")
     args = p.parse_args(argv)
     exe = str(Path(sys.executable).with_name("hydrosim"))
-    print(f"{args.repeats} interleaved repeats; medians (s)")
-    print(f"{'scenario':22s} {'sim':>7s} {'sim+outputs':>12s} {'added':>7s} {'cli sim':>8s} {'cli run':>8s} "
-          f"{'added':>7s}")
+    inline_env = dict(os.environ, **{writer.ENV: "inline"})
+    writer.prestart()
+    print(f"{args.repeats} interleaved repeats; medians (s); added = (x - bare) / bare")
+    head = f"{'scenario':22s} {'bare':>6s} {'helper':>13s} {'inline':>13s}"
+    if not args.no_cli:
+        head += f" {'cli bare':>9s} {'cli':>13s} {'cli inline':>13s}"
+    print(head)
     for path in args.scenario or DEFAULT:
-        sc = hydrosim.load(ROOT / path)
-        hydrosim.run_scenario(sc, out=tempfile.mkdtemp() + "/warm")  # imports, JIT caches
-        sim, full, cli0, cli = [], [], [], []
-        for _ in range(args.repeats):
-            t0 = time.perf_counter()
-            Simulation(sc).run()
-            sim.append(time.perf_counter() - t0)
-            out = Path(tempfile.mkdtemp()) / "run"
-            t0 = time.perf_counter()
-            hydrosim.run_scenario(sc, out=out)
-            full.append(time.perf_counter() - t0)
-            code = f"import hydrosim; hydrosim.run(hydrosim.load({str(ROOT / path)!r}))"
-            cli0.append(_process([sys.executable, "-c", code]))
-            cli.append(_process([exe, "run", str(ROOT / path), "--out", str(Path(tempfile.mkdtemp()) / "run")]))
-        a, b = statistics.median(sim), statistics.median(full)
-        c0, c = statistics.median(cli0), statistics.median(cli)
-        print(f"{sc.name:22s} {a:7.3f} {b:12.3f} {100 * (b - a) / a:6.0f}% {c0:8.2f} {c:8.2f} "
-              f"{100 * (c - c0) / c0:6.0f}%")
+        print(_measure(hydrosim.load(ROOT / path), path, args.repeats, not args.no_cli, exe, inline_env), flush=True)
     return 0
 
 

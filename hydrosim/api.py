@@ -18,10 +18,11 @@ from pathlib import Path
 from typing import Any
 
 from .interrupts import deferred_signals
-from .outputs import run_metrics, write_run
+from .outputs import run_metrics
 from .scenario import Scenario, load
 from .simulation import Simulation
 from .trace import Trace
+from .writer import RunWriter
 
 
 @dataclass(frozen=True)
@@ -54,15 +55,37 @@ def run_scenario(scenario: Scenario | str | Path, *, overrides: Mapping[str, Any
         scenario.joint(joint)  # KeyError for an unknown joint
     sim = Simulation(scenario, objects)
     sink = _LiveSink(None if live == "spawn" else live) if isinstance(live, str) else live
+    # with an output directory, the recording is streamed to a helper process during the run
+    writer = RunWriter(out, record=record) if out is not None else None
+    receivers = [r.send for r in (writer, sink) if r is not None and getattr(r, "streaming", True)]
     try:
-        trace = sim.run(on_chunk=sink.send if sink is not None else None)
-    finally:
-        if isinstance(sink, _LiveSink):
-            sink.close()
-    metrics = run_metrics(scenario, trace, sim.wall_time_s)
+        try:
+            trace = sim.run(on_chunk=_fan_out(receivers))
+        finally:
+            if isinstance(sink, _LiveSink):
+                sink.close()
+        metrics = run_metrics(scenario, trace, sim.wall_time_s)
+    except BaseException:
+        if writer is not None:
+            writer.abort()
+        raise
     with deferred_signals():  # a run directory is finished before a pending Ctrl-C/SIGTERM is acted on
-        run_dir = write_run(out, scenario, trace, metrics, record=record) if out is not None else None
+        run_dir = writer.finish(scenario, trace, metrics) if writer is not None else None
     return RunResult(scenario, trace, metrics, run_dir, sim.interrupt)
+
+
+def _fan_out(receivers: list) -> Any:
+    """One ``on_chunk`` callback for several receivers (None for none)."""
+    if not receivers:
+        return None
+    if len(receivers) == 1:
+        return receivers[0]
+
+    def send(rows: Trace) -> None:
+        for r in receivers:
+            r(rows)
+
+    return send
 
 
 class _LiveSink:

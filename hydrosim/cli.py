@@ -122,6 +122,10 @@ def _check_out(out: Path, force: bool) -> None:
 
 
 def _run(args) -> int:
+    if not args.no_record:
+        from .writer import prestart
+
+        prestart()  # the recording's helper process imports Rerun while this one loads MuJoCo
     from .api import run_scenario
     from .scenario import load, parse_controller_swap, parse_override
 

@@ -16,10 +16,9 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-import pyarrow as pa
-import pyarrow.parquet as pq
 
 from .metrics import joint_metrics
+from .parquet import read_parquet, trace_table, write_parquet  # noqa: F401  (re-exported)
 from .scenario import Scenario
 from .trace import Trace
 
@@ -110,26 +109,6 @@ def finite_json(obj):
 
 
 _finite = finite_json
-
-
-def trace_table(trace: Trace) -> pa.Table:
-    """The trace as an Arrow table: column ``t`` (s) then ``<joint>/<signal>``."""
-    arrays = {"t": pa.array(trace.t, pa.float64())}
-    for name, col in trace.columns.items():
-        arrays[name] = pa.array(np.asarray(col, dtype=np.float64), pa.float64())
-    meta = {b"scenario": trace.scenario.encode(), b"status": trace.status.encode(),
-            b"controllers": json.dumps(trace.controllers).encode()}
-    return pa.table(arrays).replace_schema_metadata(meta)
-
-
-def write_parquet(trace: Trace, path: str | Path) -> None:
-    pq.write_table(trace_table(trace), str(path))
-
-
-def read_parquet(path: str | Path) -> dict[str, np.ndarray]:
-    """A trace.parquet read back as ``{column: numpy array}``."""
-    table = pq.read_table(str(path))
-    return {name: table.column(name).to_numpy() for name in table.column_names}
 
 
 @contextlib.contextmanager

@@ -31,6 +31,7 @@ from pathlib import Path
 from uuid import uuid4
 
 import numpy as np
+import pyarrow as pa
 import rerun as rr
 import rerun.blueprint as rrb
 
@@ -183,8 +184,41 @@ def _series_color(signal_index: int, run_index: int) -> tuple[int, int, int]:
     return _PALETTE[(signal_index + 3 * run_index) % len(_PALETTE)]
 
 
+class _ArrowBatch:
+    """A prebuilt Arrow array with its descriptor: Rerun's public ``ComponentBatchLike`` interface.
+
+    Logging through it skips the archetype constructors and their per-call conversions, which cost
+    ~0.3 ms per entity (more than the data itself for a few thousand rows); the arrays built here have
+    exactly the Arrow types the archetypes produce (checked in tests/test_recording.py).
+    """
+
+    __slots__ = ("_descriptor", "_array")
+
+    def __init__(self, descriptor: rr.ComponentDescriptor, array: pa.Array) -> None:
+        self._descriptor = descriptor
+        self._array = array
+
+    def component_descriptor(self) -> rr.ComponentDescriptor:
+        return self._descriptor
+
+    def as_arrow_array(self) -> pa.Array:
+        return self._array
+
+
+_SCALARS = rr.Scalars.descriptor_scalars()
+_SERIES_NAMES = rr.SeriesLines.descriptor_names()
+_SERIES_COLORS = rr.SeriesLines.descriptor_colors()
+
+
+def _rgba_u32(rgb: tuple[int, int, int]) -> int:
+    """Rerun's packed colour: 0xRRGGBBAA, opaque."""
+    r, g, b = rgb
+    return (r << 24) | (g << 16) | (b << 8) | 0xFF
+
+
 def log_trace(
-    rec: rr.RecordingStream, trace: Trace, prefix: str = "", *, static_geometry: bool = True, run_index: int = 0
+    rec: rr.RecordingStream, trace: Trace, prefix: str = "", *, static_geometry: bool = True, run_index: int = 0,
+    series_lines: bool = True,
 ) -> None:
     """Log ``trace`` into the stream ``rec`` under ``/<prefix>`` (at the root when prefix is empty).
 
@@ -192,21 +226,26 @@ def log_trace(
     static ``rr.SeriesLines`` naming it (the signal, or ``"<prefix>: <signal>"`` with a prefix); every
     moving body's pose as a batched ``rr.Transform3D``; and, when ``static_geometry``, the model's static
     geoms under their bodies. Calling it again with later rows of the same run appends to the timeline
-    (pass ``static_geometry=False`` after the first chunk).
+    (pass ``static_geometry=False`` and ``series_lines=False`` after the first chunk).
     """
     n = len(trace)
     label = entity_root(prefix).lstrip("/").replace("\\", "")
     times = _time_column(trace.t) if n else None
+    offsets = np.arange(n + 1, dtype=np.int32)  # one scalar per row, shared by every column
     position: dict[str, int] = {}
     for name, col in trace.columns.items():
         joint, signal = _split_column(name)
         path = joint_entity(joint, signal, prefix)
         index = position[joint] = position.get(joint, -1) + 1
-        rec.log(path, rr.SeriesLines(names=f"{label}: {signal}" if label else signal,
-                                     colors=[_series_color(index, run_index)]), static=True)
+        if series_lines:
+            series = f"{label}: {signal}" if label else signal
+            rec.log(path, [_ArrowBatch(_SERIES_NAMES, pa.array([series], pa.utf8())),
+                           _ArrowBatch(_SERIES_COLORS, pa.array([_rgba_u32(_series_color(index, run_index))],
+                                                                 pa.uint32()))], static=True)
         if n:
-            values = np.asarray(col, dtype=np.float64)
-            rec.send_columns(path, indexes=[times], columns=rr.Scalars.columns(scalars=values))
+            values = pa.array(np.asarray(col, dtype=np.float64), pa.float64())
+            rec.send_columns(path, indexes=[times],
+                             columns=[rr.ComponentColumn(_SCALARS, _ArrowBatch(_SCALARS, values), offsets=offsets)])
 
     if static_geometry and (trace.geometry or trace.body_names):
         _log_geometry(rec, trace, prefix)
@@ -317,6 +356,8 @@ def write_recording(
     A Mapping is prefix -> Trace, all overlaid in the one recording. The default blueprint is stored in
     the file. The file is written to a temporary file in the same directory, finalised, then moved onto
     ``path`` with ``os.replace``; on any error the temporary file is removed and ``path`` is untouched.
+    (The rename makes it safe against a crash of the process; there is no fsync, which cost ~9 ms a file,
+    so a power cut may leave an empty file: a run can be repeated exactly from its scenario.toml.)
     """
     mapping = _as_mapping(traces)
     path = Path(path)
@@ -335,8 +376,6 @@ def write_recording(
             log_trace(rec, tr, prefix, run_index=run_index)
         rec.disconnect()  # flushes and writes the footer
         rec = None
-        with open(tmp, "rb") as fh:
-            os.fsync(fh.fileno())
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)  # mkstemp made it 0600
@@ -400,7 +439,8 @@ class LiveViewer:
         """Log a chunk of rows (static geometry only with the first chunk)."""
         if self._closed:
             raise RuntimeError("LiveViewer is closed")
-        log_trace(self._rec, rows, self.prefix, static_geometry=not self._static_sent)
+        first = not self._static_sent
+        log_trace(self._rec, rows, self.prefix, static_geometry=first, series_lines=first)
         self._static_sent = True
 
     def close(self) -> None:

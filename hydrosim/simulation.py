@@ -338,6 +338,7 @@ class Simulation:
         status, message = "complete", ""
         next_chunk = max(1, int(round(chunk_s / (base * dt))))
         chunk_start = 0
+        converted = []  # per chunk, the rows' arrays per joint (see _blocks)
         step = mujoco.mj_step
         t0 = time.perf_counter()
         try:
@@ -385,7 +386,12 @@ class Simulation:
                         raise RunError("diverged", joints[worst].name, float(d.time),
                                        f"MuJoCo warning {mujoco.mjtWarning(bad[0]).name}")
                     if on_chunk is not None and done - chunk_start >= next_chunk:
-                        on_chunk(self._trace(t, refs, lanes, lane_names, phys, phys_names, body_pos, body_quat,
+                        if use_fast and base == 1:  # the row's applied/qdd, else recorded by the next sample
+                            take_applied(dof_index, out=phys_block[k, 0])
+                            take_qdd(dof_index, out=phys_block[k, 1])
+                        blocks = self._blocks(lanes, lane_names, phys, phys_names, chunk_start, done)
+                        converted.append(blocks)
+                        on_chunk(self._trace(t, refs, blocks, lane_names, phys_names, body_pos, body_quat,
                                              chunk_start, done, "partial", ""))
                         chunk_start = done
         except RunError as exc:
@@ -404,7 +410,11 @@ class Simulation:
             if base == 1 and done > 0:  # the last row: no next sample recorded it
                 take_applied(dof_index, out=phys_block[done - 1, 0])
                 take_qdd(dof_index, out=phys_block[done - 1, 1])
-        trace = self._trace(t, refs, lanes, lane_names, phys, phys_names, body_pos, body_quat, 0, done, status,
+        blocks = self._blocks(lanes, lane_names, phys, phys_names, chunk_start, max(done, chunk_start))
+        if converted:  # the rows already converted for the chunks are not converted again
+            blocks = [tuple(np.concatenate([c[i][side] for c in converted] + [blocks[i][side]])[:done]
+                            for side in (0, 1)) for i in range(nj)]
+        trace = self._trace(t, refs, blocks, lane_names, phys_names, body_pos, body_quat, 0, done, status,
                             message)
         if on_chunk is not None and done > chunk_start:
             on_chunk(trace.rows(chunk_start, done))
@@ -461,14 +471,13 @@ class Simulation:
         fast_sample.finish = finish
         return fast_sample
 
-    def _trace(self, t, refs, lanes, lane_names, phys, phys_names, body_pos, body_quat, start, stop, status,
-               message) -> Trace:
-        """The rows [start, stop) as a Trace, columns in the order of BASE_SIGNALS then each joint's own."""
-        sc, m = self.scenario, self.model
-        out = {}
-        for i, j in enumerate(sc.joints):
+    @staticmethod
+    def _blocks(lanes, lane_names, phys, phys_names, start, stop) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Per joint, the rows [start, stop) of its lane and phys values as 2D arrays (rows x signals)."""
+        out = []
+        for i in range(len(lanes)):
             width, pwidth = len(lane_names[i]), len(phys_names[i])
-            if isinstance(lanes[i], np.ndarray):  # the fast path's preallocated rows
+            if isinstance(lanes[i], np.ndarray):  # the fast path's preallocated rows (views)
                 lane = lanes[i][start:stop, :width]
             else:
                 lane = np.array(lanes[i][start * width: stop * width], dtype=float).reshape(-1, width)
@@ -476,6 +485,17 @@ class Simulation:
                 ph = phys[i][start:stop]
             else:
                 ph = np.array(phys[i][start * pwidth: stop * pwidth], dtype=float).reshape(-1, pwidth)
+            out.append((lane, ph))
+        return out
+
+    def _trace(self, t, refs, blocks, lane_names, phys_names, body_pos, body_quat, start, stop, status,
+               message) -> Trace:
+        """The rows [start, stop) as a Trace, from their :meth:`_blocks`; columns in the order of
+        BASE_SIGNALS then each joint's own."""
+        sc, m = self.scenario, self.model
+        out = {}
+        for i, j in enumerate(sc.joints):
+            lane, ph = blocks[i]
             given = {name: lane[:, c] for c, name in enumerate(lane_names[i])}
             given.update({name: ph[:, c] for c, name in enumerate(phys_names[i])})
             x, xd, xdd = (r[start:stop] for r in refs[i])

@@ -442,3 +442,41 @@ def test_live_viewer_to_a_real_grpc_server(tmp_path, trace):
             time.sleep(0.1)
         assert q is not None and len(q) == len(trace)
         np.testing.assert_array_equal(np.sort(q), np.sort(trace.col("elbow", "q")))
+
+
+def test_prebuilt_batches_equal_the_archetypes(tmp_path, trace):
+    """log_trace builds the Scalars and SeriesLines arrays itself (cheaper): the file holds exactly what
+    rr.Scalars.columns and rr.SeriesLines would have logged, with the same Arrow types."""
+    from tests_support import recording_content
+
+    ours = tmp_path / "ours.rrd"
+    rec = rr.RecordingStream("hydrosim")
+    rec.save(ours)
+    log_trace(rec, trace, static_geometry=False)
+    rec.disconnect()
+    theirs = tmp_path / "theirs.rrd"
+    rec = rr.RecordingStream("hydrosim")
+    rec.save(theirs)
+    times = rr.TimeColumn("sim_time", duration=sim_time_ns(trace.t).astype("timedelta64[ns]"))
+    position: dict[str, int] = {}
+    for name, col in trace.columns.items():
+        joint, signal = name.split("/")
+        index = position[joint] = position.get(joint, -1) + 1
+        path = recording.joint_entity(joint, signal)
+        rec.log(path, rr.SeriesLines(names=signal, colors=[recording._series_color(index, 0)]), static=True)
+        rec.send_columns(path, indexes=[times], columns=rr.Scalars.columns(scalars=col))
+    rec.disconnect()
+    a, b = recording_content(ours), recording_content(theirs)
+    joints = {k: v for k, v in a.items() if k[0].startswith("/joints/")}
+    assert joints == {k: v for k, v in b.items() if k[0].startswith("/joints/")}
+    assert len(joints) == 3 * len(trace.columns)  # per column: its scalars, name and colour
+
+    def types(path):
+        out = {}
+        for ch in _reader(path).stream():
+            if ch.entity_path.startswith("/joints/"):
+                for f in ch.to_record_batch().schema:
+                    out[(ch.entity_path, f.name)] = str(f.type)
+        return out
+
+    assert types(ours) == types(theirs)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -205,3 +206,24 @@ def test_trace_has_poses_of_moving_bodies():
     assert trace.body_pos.shape == (len(trace), 3, 3)
     np.testing.assert_allclose(np.linalg.norm(trace.body_quat, axis=2), 1.0, atol=1e-9)
     assert {g.body for g in trace.geometry} >= {"turret", "boom", "link3"}
+
+
+@pytest.mark.parametrize("fast", [True, False])
+def test_chunks_are_exactly_the_final_traces_rows(fast):
+    """Streamed rows (live viewer, the output writer) equal the final trace bit for bit, on both paths:
+    the compiled path records a row's applied torque at the next sample, so a chunk ending at that row
+    must record it itself."""
+    from hydrosim import fastloop
+    from hydrosim.writer import sent_rows_match
+
+    if fast and not fastloop.AVAILABLE:
+        pytest.skip("numba is not installed")
+    root = Path(__file__).resolve().parents[1]
+    sc = hydrosim.load(root / "benchmarks" / "spo_torque.toml", {"duration": 1.2})  # one control rate
+    sim = Simulation(sc)
+    chunks = []
+    trace = sim.run(on_chunk=chunks.append, chunk_s=0.25, fast=fast)
+    assert sim.used_fast_path is fast
+    assert [len(c) for c in chunks] == [250, 250, 250, 250, 200]
+    assert sent_rows_match(chunks, trace)
+    assert np.all(np.concatenate([c.col("elbow", "applied") for c in chunks])[1:] != 0.0)

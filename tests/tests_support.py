@@ -111,3 +111,34 @@ def key_paths(node, prefix=()):
         for k, v in node.items():
             yield prefix + (k,)
             yield from key_paths(v, prefix + (k,))
+
+
+def recording_content(path) -> dict:
+    """A .rrd's data whatever its chunking: ``(entity, component) -> sorted [(sim_time ns, value)]`` for
+    temporal data and ``(entity, component, "static") -> value`` (the last logged) for static data.
+    The recording's properties (its start time) are left out; so are row ids."""
+    import warnings
+
+    import pyarrow as pa
+    from rerun.chunk import RrdReader
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        reader = RrdReader(path)
+    temporal: dict = {}
+    static: dict = {}
+    for ch in reader.stream():
+        if ch.entity_path.startswith("/__properties"):
+            continue
+        batch = ch.to_record_batch()
+        names = [n for n in batch.schema.names if n != "rerun.controls.RowId" and n != "sim_time"]
+        if ch.is_static:
+            for n in names:
+                static[(ch.entity_path, n, "static")] = batch.column(n).to_pylist()[-1]
+            continue
+        times = batch.column("sim_time").cast(pa.int64()).to_pylist()
+        for n in names:
+            temporal.setdefault((ch.entity_path, n), []).extend(zip(times, batch.column(n).to_pylist(), strict=True))
+    for rows in temporal.values():
+        rows.sort(key=lambda r: r[0])
+    return {**temporal, **static}
