@@ -1,6 +1,6 @@
 """Sweep throughput on 1 against 2 process-pool workers, measured side by side in one run (not a test).
 
-    python benchmarks/bench_sweep.py [--repeats 5] [--draws 12] [--duration 3.0]
+    python benchmarks/bench_sweep.py [--repeats 5] [--draws 40] [--duration 3.0]
 
 The sweep: the paper's unit-plant sine scenario (scenarios/paper_spo_sine.toml) shortened to
 ``--duration`` s, ``--draws`` Monte Carlo draws of the plant's J and B, SMCSPO and PDSMCSPO: 2 x draws
@@ -11,9 +11,13 @@ result, including the pool's start; median and best of the repeats) and end to e
 :func:`hydrosim.sweep.run_sweep` call: reading and validating the sweep file, executing, writing
 results.parquet; median), then the 2-worker / 1-worker ratios.
 
+The default, 80 cases of 3 s (about 10 s on one worker), is small beside the bundled sweeps (800 cases);
+with fewer cases the pool's start weighs more (``--draws 12``: 24 cases, ~3 s).
+
 Alongside, interleaved, the hardware's own scaling ("bare"): the same cases split into 1 or 2 slices,
-each run in a loop by one process of the same pool (no per-case futures, results or files). The sweep's
-efficiency is its ratio over the bare ratio: what the sweep machinery loses, apart from the machine.
+each run in a loop by one process of the same pool, started beforehand (no per-case futures, results or
+files). The sweep's efficiency is its ratio over the bare ratio: what the sweep machinery loses, apart
+from the machine.
 
 The machine may be shared. So that a ratio can be read, each run also measures from /proc the CPU time
 of its worker processes (``cpu/case``: constant when the cases do not slow each other down) and the CPU
@@ -73,6 +77,11 @@ def process_cpu_s(pid: int) -> float:
     return (int(parts[11]) + int(parts[12])) / TICK  # utime + stime
 
 
+def _busy(seconds: float) -> int:
+    time.sleep(seconds)
+    return 1
+
+
 def run_slice(payloads) -> int:
     """Run cases one after the other in this process (the bare measurement)."""
     for p in payloads:
@@ -83,7 +92,7 @@ def run_slice(payloads) -> int:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--repeats", type=int, default=5)
-    p.add_argument("--draws", type=int, default=12)
+    p.add_argument("--draws", type=int, default=40)
     p.add_argument("--duration", type=float, default=3.0, help="simulated s per case")
     args = p.parse_args(argv)
     n = 2 * args.draws
@@ -114,6 +123,8 @@ def main(argv=None) -> int:
 
         def bare_once(workers: int) -> float:
             with process_pool(workers) as ex:
+                # every worker started before the clock starts (a busy task each makes the pool start them all)
+                assert sum(f.result() for f in [ex.submit(_busy, 0.3) for _ in range(workers)]) == workers
                 t0 = time.perf_counter()
                 futures = [ex.submit(run_slice, payloads[i::workers]) for i in range(workers)]
                 assert sum(f.result() for f in futures) == n

@@ -811,9 +811,10 @@ def default_workers() -> int:
 
 def process_pool(workers: int) -> ProcessPoolExecutor:
     """The default executor: ``workers`` processes forked from a forkserver that has hydrosim and MuJoCo
-    imported (cheap to start, no threads inherited), each ignoring SIGINT (the parent handles Ctrl-C)."""
+    imported and the compiled kernels loaded (:mod:`hydrosim.warmup`: cheap to start and warm, no threads
+    inherited), each ignoring SIGINT (the parent handles Ctrl-C)."""
     ctx = multiprocessing.get_context("forkserver")
-    ctx.set_forkserver_preload(["hydrosim.sweep"])
+    ctx.set_forkserver_preload(["hydrosim.sweep", "hydrosim.warmup"])
     return ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init)
 
 

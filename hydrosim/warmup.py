@@ -1,0 +1,38 @@
+"""Warm-up of a process that forks simulation workers (the sweep's forkserver, :func:`hydrosim.sweep.process_pool`).
+
+A fresh process pays ~0.45 s on its first compiled call: numba builds its compiler context and loads the
+kernels from their on-disk cache. Importing this module does that once, by a few samples of the unit plant
+under SMCSPO on the fast path (nothing is written), so that every worker forked afterwards starts warm;
+without numba it does nothing. ``warm()`` may also be called directly.
+"""
+
+from __future__ import annotations
+
+from .fastloop import AVAILABLE
+from .scenario import from_dict
+from .simulation import Simulation
+
+_SCENARIO = {
+    "name": "warmup",
+    "duration": 0.005,
+    "physics_dt": 0.001,
+    "plant": {"model": "mass_damper", "J": 1.0, "B": 0.0},
+    "joints": {"link": {"controller": "smcspo", "control_dt": 0.001,
+                        "gains": {"lam": 30.0, "eps0": 1.0, "eps_c": 1.0, "J": 1.0, "B": 0.0},
+                        "reference": {"kind": "sine", "amplitude": 1.0, "omega": 1.0}}},
+}
+
+
+def warm() -> bool:
+    """Run the warm-up; whether the fast path ran (False without numba)."""
+    if not AVAILABLE:
+        return False
+    sim = Simulation(from_dict(_SCENARIO))
+    sim.run()
+    return sim.used_fast_path
+
+
+try:
+    warm()
+except Exception:  # noqa: BLE001 - a warm-up is an optimisation: a failure here must not break the pool
+    pass
