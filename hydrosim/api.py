@@ -22,7 +22,7 @@ from .outputs import run_metrics
 from .scenario import Scenario, load
 from .simulation import Simulation
 from .trace import Trace
-from .writer import RunWriter
+from .writer import RunWriter, prestart
 
 
 @dataclass(frozen=True)
@@ -44,6 +44,8 @@ def run_scenario(scenario: Scenario | str | Path, *, overrides: Mapping[str, Any
     ``live``: stream the trace to a Rerun viewer in chunks while the run goes on: ``"spawn"`` (a local
     viewer), a gRPC address (``"host:port"``), or any object with ``send(rows)``.
     """
+    if out is not None and record:
+        prestart()  # the output writer's helper imports Rerun while the scenario loads and the model compiles
     names = {j: c for j, c in (controllers or {}).items() if isinstance(c, str)}
     objects = {j: c for j, c in (controllers or {}).items() if not isinstance(c, str)}
     if isinstance(scenario, Scenario):

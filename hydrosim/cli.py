@@ -119,6 +119,13 @@ def _check_out(out: Path, force: bool) -> None:
         raise InputError("--out", str(out), "expected a directory path, but a file is there")
     if out.exists() and any(out.iterdir()) and not force:
         raise InputError("--out", str(out), "the directory exists; choose another --out or pass --force to replace it")
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError("--out", str(out), f"expected a writable place, but {exc.strerror.lower()}: "
+                         f"{exc.filename}") from None
+    if not os.access(out.parent, os.W_OK | os.X_OK):
+        raise InputError("--out", str(out), f"expected a writable place, but {out.parent} is not writable")
 
 
 def _run(args) -> int:

@@ -165,6 +165,16 @@ def test_live_streams_the_run_to_a_viewer_address(tmp_path, capsys):
     np.testing.assert_array_equal(np.sort(q), np.sort(read_parquet(out / "trace.parquet")["elbow/q"]))
 
 
+def test_an_output_directory_that_cannot_be_made_exits_2_with_one_line(tmp_path, capsys):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a directory")
+    out = blocker / "run"
+    assert main(["run", ELBOW_STEP, "--out", str(out), "--set", "duration=0.05"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: --out: ") and str(out) in err[0] and "writable" in err[0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file"]
+
+
 def test_existing_output_directory_is_refused_unless_forced(tmp_path, capsys):
     out = tmp_path / "run"
     argv = ["run", ELBOW_STEP, "--out", str(out), "--set", "duration=0.05", "--no-record"]

@@ -330,3 +330,24 @@ def test_concurrent_threads_get_distinct_writers(tmp_path, monkeypatch):
     for t in threads:
         t.join()
     assert got.count(True) <= 1
+
+
+def test_a_live_sink_and_the_writer_both_get_every_row(tmp_path, monkeypatch):
+    _inline(monkeypatch, False)
+
+    class Sink:
+        def __init__(self):
+            self.rows = []
+
+        def send(self, rows):
+            self.rows.append(rows)
+
+    sink = Sink()
+    sc = hydrosim.load(ELBOW_STEP, {"duration": 1.2})
+    result = hydrosim.run_scenario(sc, out=tmp_path / "run", live=sink)
+    assert len(sink.rows) == 3 and sent_rows_match(sink.rows, result.trace)
+    assert sum(len(r) for r in sink.rows) == len(result.trace)
+    np.testing.assert_array_equal(read_parquet(tmp_path / "run" / "trace.parquet")["elbow/q"],
+                                  result.trace.col("elbow", "q"))
+    content = recording_content(tmp_path / "run" / "recording.rrd")
+    assert [v[0] for _, v in content[("/joints/elbow/q", "Scalars:scalars")]] == result.trace.col("elbow", "q").tolist()
