@@ -80,6 +80,19 @@ def _inline_run(sc, out) -> None:
         del os.environ[writer.ENV]
 
 
+_FINISH: list[tuple[float, dict]] = []  # per helper run: (time in RunWriter.finish, the helper's timings)
+
+
+def _timed_finish(real):
+    def finish(self, *args):
+        t0 = time.perf_counter()
+        out = real(self, *args)
+        _FINISH.append((time.perf_counter() - t0, dict(self.helper_timings)))
+        return out
+
+    return finish
+
+
 def _measure(sc, path: str, repeats: int, cli: bool, exe: str, inline_env: dict) -> str:
     """One scenario's line of the table."""
     for warm in (lambda: hydrosim.run_scenario(sc, out=tempfile.mkdtemp() + "/warm"),
@@ -87,9 +100,12 @@ def _measure(sc, path: str, repeats: int, cli: bool, exe: str, inline_env: dict)
         warm()  # imports, JIT caches, the helper's first run
     times: dict[str, list[float]] = {k: [] for k in ("bare", "helper", "inline", "cli0", "cli", "clii")}
     run = ["run", str(ROOT / path), "--out"]
+    finish: list[tuple[float, dict]] = []
     for _ in range(repeats):
         times["bare"].append(_timed(lambda: hydrosim.run_scenario(sc)))
+        _FINISH.clear()
         times["helper"].append(_timed(lambda: hydrosim.run_scenario(sc, out=tempfile.mkdtemp() + "/run")))
+        finish.extend(_FINISH)
         times["inline"].append(_timed(lambda: _inline_run(sc, tempfile.mkdtemp() + "/run")))
         if cli:
             times["cli0"].append(_process([sys.executable, "-c", _NULL_CLI, *run, tempfile.mkdtemp() + "/r"]))
@@ -103,6 +119,12 @@ def _measure(sc, path: str, repeats: int, cli: bool, exe: str, inline_env: dict)
     line = f"{sc.name:22s} {med['bare']:6.3f} {cell('helper', 'bare')} {cell('inline', 'bare')}"
     if cli:
         line += f" {med['cli0']:9.3f} {cell('cli', 'cli0')} {cell('clii', 'cli0')}"
+    waits = [f for f, _ in finish]
+    closes = [h.get("close_log_s", 0.0) + h.get("close_files_s", 0.0) for _, h in finish if h]
+    if waits:
+        line += (f"\n{'':22s} helper runs: {1e3 * statistics.median(waits):.1f} ms in finish (the helper's close: "
+                 f"{1e3 * statistics.median(closes) if closes else float('nan'):.1f} ms), the rest of the added time "
+                 f"during the run (handing the chunks over, and sharing the machine with the helper)")
     return line
 
 
@@ -114,6 +136,7 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     exe = str(Path(sys.executable).with_name("hydrosim"))
     inline_env = dict(os.environ, **{writer.ENV: "inline"})
+    writer.RunWriter.finish = _timed_finish(writer.RunWriter.finish)
     writer.prestart()
     print(f"{args.repeats} interleaved repeats; medians (s); added = (x - bare) / bare")
     head = f"{'scenario':22s} {'bare':>6s} {'helper':>13s} {'inline':>13s}"

@@ -22,9 +22,12 @@ table): a run's trace is held three times meanwhile.
 
 The helper is one Python process per parent process, started on first use (or early by
 :func:`prestart`, as ``hydrosim run`` does, so that importing Rerun overlaps the parent's own imports)
-and reused by later runs. It runs in its own session (a Ctrl-C in the terminal does not reach it),
-ignores SIGINT, exits when its stdin closes, and loads only numpy, pyarrow and Rerun (not MuJoCo).
-Messages are pickles over its stdin and stdout.
+and reused by later runs: :data:`RUNS_PER_HELPER` of them, because Rerun 0.41 never frees a recording
+stream (rerun-io/rerun#2116; each leaves 4 threads and ~5 MB, and a process slows down as they pile up).
+Its successor is started :data:`SUCCESSOR_AHEAD` runs before, so that it has imported Rerun when needed.
+A helper runs in its own session (a Ctrl-C in the terminal does not reach it), ignores SIGINT, exits
+when its stdin closes, and loads only numpy, pyarrow and Rerun (not MuJoCo). Messages are pickles over
+its stdin and stdout.
 """
 
 from __future__ import annotations
@@ -45,10 +48,15 @@ import numpy as np
 
 from .trace import Trace
 
-__all__ = ["BATCH_VALUES", "RunWriter", "prestart", "sent_rows_match", "serve"]
+__all__ = ["BATCH_VALUES", "RUNS_PER_HELPER", "RunWriter", "prestart", "sent_rows_match", "serve"]
 
 ENV = "HYDROSIM_WRITER"
 BATCH_VALUES = 100_000  # the helper logs once this many values (rows x columns) are waiting
+# Rerun 0.41 never frees a RecordingStream (rerun-io/rerun#2116): each recording leaves 4 threads and ~5 MB
+# behind, and the process slows down as they pile up; so a helper writes this many runs, then is replaced
+# by a successor started SUCCESSOR_AHEAD runs before (so that it has imported Rerun by then).
+RUNS_PER_HELPER = 16
+SUCCESSOR_AHEAD = 4
 _PROTOCOL = pickle.HIGHEST_PROTOCOL
 
 
@@ -81,12 +89,13 @@ class _Helper:
         env = dict(os.environ)
         env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
         self.proc = subprocess.Popen(
-            [sys.executable, "-c", "from hydrosim.writer import serve; serve()"],
+            [sys.executable, "-c", "from hydrosim.writer import helper_main; helper_main()"],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=env,
             start_new_session=True, close_fds=True,
         )
         self.pid = os.getpid()  # a forked child must not use its parent's pipes
         self.busy = False
+        self.runs = 0  # runs given to it; at RUNS_PER_HELPER it exits after the run
         _widen_pipe(self.proc.stdin)
 
     def alive(self) -> bool:
@@ -119,12 +128,20 @@ class _Helper:
 
 
 _lock = threading.Lock()
-_helper: _Helper | None = None
+_helper: _Helper | None = None  # the helper runs are given to
+_next: _Helper | None = None  # its successor, started during its last run
+
+
+def _new() -> _Helper | None:
+    try:
+        return _Helper()
+    except OSError:
+        return None
 
 
 def _start() -> _Helper | None:
     """The shared helper (started if need be), or None when turned off or it cannot start."""
-    global _helper
+    global _helper, _next
     if inline():
         return None
     with _lock:
@@ -132,10 +149,10 @@ def _start() -> _Helper | None:
             _helper.close()
             _helper = None
         if _helper is None:
-            try:
-                _helper = _Helper()
-            except OSError:
-                return None
+            if _next is not None and _next.alive():
+                _helper, _next = _next, None
+            else:
+                _helper = _new()
         return _helper
 
 
@@ -144,27 +161,40 @@ def prestart() -> None:
     _start()
 
 
-def _acquire() -> _Helper | None:
-    """The helper for one run, or None (off, failing, or busy with another run in this process)."""
+def _acquire() -> tuple[_Helper | None, bool]:
+    """The helper for one run, or None (off, failing, or busy with another run in this process); and
+    whether this is the helper's last run (its successor is started a few runs before)."""
+    global _next
     helper = _start()
     with _lock:
         if helper is None or helper.busy:
-            return None
+            return None, False
         helper.busy = True
-        return helper
+        helper.runs += 1
+        last = helper.runs >= RUNS_PER_HELPER
+        if helper.runs >= RUNS_PER_HELPER - SUCCESSOR_AHEAD and (_next is None or not _next.alive()):
+            _next = _new()  # it imports Rerun while the last runs go on
+        return helper, last
 
 
-def _release(helper: _Helper) -> None:
+def _release(helper: _Helper, *, retire: bool = False) -> None:
+    """The run is done with ``helper``; ``retire``: this was its last run (it exits by itself)."""
+    global _helper
     with _lock:
         helper.busy = False
+        if retire and _helper is helper:
+            _helper = None
+    if retire:
+        helper.close()
 
 
 @atexit.register
 def _shutdown() -> None:
-    global _helper
-    if _helper is not None:
-        _helper.close()
-        _helper = None
+    global _helper, _next
+    for h in (_helper, _next):
+        if h is not None:
+            h.close()
+    _helper = _next = None
 
 
 def _snapshot(rows: Trace) -> Trace:
@@ -219,12 +249,12 @@ class RunWriter:
         self._stack = contextlib.ExitStack()
         self.tmp = self._stack.enter_context(atomic_directory(self.run_dir))
         self._sent: list[Trace] = []
-        self._helper = _acquire() if record else None
+        self._helper, self._last = _acquire() if record else (None, False)  # _last: the helper exits after it
         self.fallback_reason: str | None = None  # why the files were written in this process, if they were
         self.rewritten = False  # whether the streamed rows differed from the final trace
         self.helper_timings: dict = {}  # the helper's own: logs, log_s, close_log_s, close_files_s (s)
         if self._helper is not None:
-            self._call(("open", str(self.tmp), "hydrosim"))
+            self._call(("open", str(self.tmp), "hydrosim", self._last))
 
     @property
     def streaming(self) -> bool:
@@ -242,7 +272,7 @@ class RunWriter:
         self.fallback_reason = reason
         helper, self._helper = self._helper, None
         if helper is not None:
-            _release(helper)
+            _release(helper, retire=self._last)
 
     def send(self, rows: Trace) -> None:
         """Stream a chunk of rows (the next rows of the run) to the helper."""
@@ -275,8 +305,8 @@ class RunWriter:
                 else:
                     if reply[0] == "ok":
                         recording_id, self.helper_timings = reply[1], reply[2]
-                        _release(self._helper)
-                        self._helper = None
+                        helper, self._helper = self._helper, None
+                        _release(helper, retire=self._last)
                     else:
                         self._drop(f"the helper process failed: {reply[1]}")
             if recording_id is None:
@@ -438,10 +468,23 @@ class _Job:
         return ("ok", self.recording_id, self.timings)
 
 
+def helper_main() -> None:
+    """The helper process: :func:`serve` on its stdin and stdout, then exit at once. (A normal interpreter
+    exit races with Rerun's threads, which stay alive, and the blocked reader thread: it sometimes ended in
+    SIGABRT; every file is closed and every answer flushed by then.)"""
+    code = 1
+    try:
+        serve()
+        code = 0
+    finally:
+        os._exit(code)
+
+
 def serve(stdin=None, stdout=None) -> None:
     """The helper's loop: read messages from ``stdin`` until it closes, answer on ``stdout``.
 
-    Messages: ``("open", directory, application_id)`` starts a run's files; ``("rows", Trace)`` adds
+    Messages: ``("open", directory, application_id, last)`` starts a run's files (``last``: exit once
+    it is closed or aborted); ``("rows", Trace)`` adds
     rows (logged in batches of :data:`BATCH_VALUES`); ``("close", header, full)`` writes trace.parquet
     and finishes recording.rrd (from the rows received with the status of ``header``, or from the
     Trace ``full`` unless it is None) and answers ``("ok", recording_id)`` or ``("error", message)``
@@ -477,6 +520,7 @@ def serve(stdin=None, stdout=None) -> None:
         stdout.flush()
 
     job: _Job | None = None
+    last = False
     nothing = object()
     pending = nothing
     while True:
@@ -491,6 +535,7 @@ def serve(stdin=None, stdout=None) -> None:
             if job is not None:
                 job.discard()
             job = _Job(message[1], message[2])
+            last = bool(message[3]) if len(message) > 3 else False
         elif kind == "rows":
             chunks = [message[1]]
             while True:  # everything already waiting is taken in one go
@@ -508,8 +553,12 @@ def serve(stdin=None, stdout=None) -> None:
         elif kind == "close":
             answer(job.close(message[1], message[2]) if job is not None else ("error", "no run open"))
             job = None
+            if last:
+                return
         elif kind == "abort":
             if job is not None:
                 job.discard()
                 job = None
             answer(("aborted",))
+            if last:
+                return

@@ -351,3 +351,26 @@ def test_a_live_sink_and_the_writer_both_get_every_row(tmp_path, monkeypatch):
                                   result.trace.col("elbow", "q"))
     content = recording_content(tmp_path / "run" / "recording.rrd")
     assert [v[0] for _, v in content[("/joints/elbow/q", "Scalars:scalars")]] == result.trace.col("elbow", "q").tolist()
+
+
+def test_a_helper_is_replaced_after_its_last_run(tmp_path, monkeypatch):
+    # Rerun never frees a recording stream (4 threads and ~5 MB each): a helper serves RUNS_PER_HELPER runs
+    _inline(monkeypatch, False)
+    monkeypatch.setattr(writer, "RUNS_PER_HELPER", 2)
+    monkeypatch.setattr(writer, "SUCCESSOR_AHEAD", 1)
+    writer._shutdown()  # a fresh helper, so that its runs are counted from here
+    sc = hydrosim.load(ELBOW_STEP, {"duration": 0.6})
+    used = []
+    for i in range(5):
+        w = RunWriter(tmp_path / f"r{i}")
+        assert w.streaming
+        used.append(w._helper.proc)
+        trace = Simulation(sc).run(on_chunk=w.send)
+        w.finish(sc, trace, run_metrics(sc, trace, 0.1))
+        assert w.fallback_reason is None
+        assert len(recording_content(tmp_path / f"r{i}" / "recording.rrd")[("/joints/elbow/q", "Scalars:scalars")]) \
+            == len(trace)
+    pids = [p.pid for p in used]
+    assert pids[0] == pids[1] != pids[2] == pids[3] != pids[4]
+    for proc in (used[0], used[2]):
+        assert proc.wait(timeout=30) == 0  # a retired helper exits by itself
