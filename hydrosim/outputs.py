@@ -132,12 +132,13 @@ def write_json(path: str | Path, doc: dict) -> None:
 
 
 def write_run_files(directory: Path, scenario: Scenario, trace: Trace, metrics: dict, *, record: bool) -> None:
-    """scenario.toml, trace.parquet, (recording.rrd) and metrics.json into an existing ``directory``."""
-    from .recording import write_recording
-
+    """scenario.toml, trace.parquet, (recording.rrd) and metrics.json into an existing ``directory``, all in
+    this process after the run (:class:`hydrosim.writer.RunWriter` streams the recording instead)."""
     (directory / "scenario.toml").write_text(scenario.document, encoding="utf-8")
     write_parquet(trace, directory / "trace.parquet")
     if record:
+        from .recording import write_recording  # imports Rerun (~0.45 s): only when recording
+
         metrics = dict(metrics, recording_id=write_recording(directory / "recording.rrd", trace))
     write_json(directory / "metrics.json", metrics)
 

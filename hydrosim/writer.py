@@ -296,8 +296,8 @@ class RunWriter:
                     self.rewritten = not sent_rows_match(self._sent, trace)
                     # the header carries the final status; with rows that differ, the final trace itself
                     self._call(("close", trace.rows(0, 0), trace if self.rewritten else None))
-            (self.tmp / "scenario.toml").write_text(scenario.document, encoding="utf-8")
             if self._helper is not None:
+                (self.tmp / "scenario.toml").write_text(scenario.document, encoding="utf-8")  # meanwhile
                 try:
                     reply = self._helper.receive()
                 except _HelperError as exc:
@@ -309,18 +309,13 @@ class RunWriter:
                         _release(helper, retire=self._last)
                     else:
                         self._drop(f"the helper process failed: {reply[1]}")
-            if recording_id is None:
+            if recording_id is None:  # no helper, or it failed: everything here, the plain way
                 if self.fallback_reason is not None:
                     warnings.warn(f"outputs written in-process: {self.fallback_reason}", RuntimeWarning,
                                   stacklevel=2)
-                outputs.write_parquet(trace, self.tmp / "trace.parquet")
-                if self.record:
-                    from .recording import write_recording
-
-                    recording_id = write_recording(self.tmp / "recording.rrd", trace)
-            if recording_id is not None:
-                metrics = dict(metrics, recording_id=recording_id)
-            outputs.write_json(self.tmp / "metrics.json", metrics)
+                outputs.write_run_files(self.tmp, scenario, trace, metrics, record=self.record)
+            else:
+                outputs.write_json(self.tmp / "metrics.json", dict(metrics, recording_id=recording_id))
         except BaseException:
             self.abort()
             raise
