@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import atexit
 import contextlib
+import dataclasses
 import os
 import pickle
 import select
@@ -199,12 +200,8 @@ def _shutdown() -> None:
 
 def _snapshot(rows: Trace) -> Trace:
     """``rows`` with its own copies of every array (the run's buffers may change later)."""
-    return Trace(
-        scenario=rows.scenario, t=np.array(rows.t), columns={k: np.array(v) for k, v in rows.columns.items()},
-        joints=rows.joints, controllers=dict(rows.controllers), body_names=rows.body_names,
-        body_pos=np.array(rows.body_pos), body_quat=np.array(rows.body_quat), geometry=rows.geometry,
-        status=rows.status, message=rows.message, warnings=rows.warnings, events=rows.events,
-    )
+    return dataclasses.replace(rows, t=np.array(rows.t), columns={k: np.array(v) for k, v in rows.columns.items()},
+                               body_pos=np.array(rows.body_pos), body_quat=np.array(rows.body_quat))
 
 
 def _bits_equal(a: np.ndarray, b: np.ndarray) -> bool:
@@ -336,17 +333,13 @@ class RunWriter:
 
 # ------------------------------------------------------------------------------------ helper side
 def _concat(chunks: list[Trace], header: Trace | None = None) -> Trace:
-    """The chunks as one Trace (status, message and controllers from ``header`` when given)."""
-    meta = header if header is not None else chunks[0]
+    """The chunks as one Trace (its other fields, e.g. the final status, from ``header`` when given)."""
     if len(chunks) == 1 and header is None:
         return chunks[0]
-    return Trace(
-        scenario=meta.scenario, t=_joined(chunks, lambda c: c.t),
+    return dataclasses.replace(
+        header if header is not None else chunks[0], t=_joined(chunks, lambda c: c.t),
         columns={k: _joined(chunks, lambda c, k=k: c.columns[k]) for k in chunks[0].columns},
-        joints=meta.joints, controllers=meta.controllers, body_names=meta.body_names,
         body_pos=_joined(chunks, lambda c: c.body_pos), body_quat=_joined(chunks, lambda c: c.body_quat),
-        geometry=meta.geometry, status=meta.status, message=meta.message, warnings=meta.warnings,
-        events=meta.events,
     )
 
 
