@@ -16,6 +16,11 @@ from dataclasses import fields
 from types import MappingProxyType
 from typing import Any, ClassVar
 
+import numpy as np
+
+from .kernels import EMPTY
+from .layout import Layout
+
 
 class GainError(ValueError):
     """A gain that is unknown, of the wrong type, or outside its valid range.
@@ -74,13 +79,17 @@ class Controller:
 
     Subclasses set ``name``, ``signal_names`` (the fixed, ordered names of the internal signals they
     expose for logging) and ``needs_velocity`` (True for full-state laws that use the measured velocity),
-    and implement :meth:`reset` and :meth:`update`.
+    and implement :meth:`reset` and :meth:`update`. A controller is built as ``cls(gains, dt)``; ``dt`` is
+    its sample period in s and must equal the joint's ``control_dt`` (the testbed checks it).
 
     ``update(t, y, xd, xd_dot, xd_ddot, y_dot)``:
       t: sample time in s; y: measured position in rad; xd, xd_dot, xd_ddot: reference in rad, rad/s,
       rad/s^2; y_dot: measured velocity in rad/s. Position-only laws (the observer-based ones) never use
       ``y_dot`` to compute the torque; they may use it to log signals defined on the true state (e.g. s).
       Returns the joint torque command in N m.
+
+    Signals: inside ``update`` a law calls :meth:`publish` with the values of its ``signal_names``; the
+    testbed logs them as trace columns ``<joint>/<signal>`` at every sample.
     """
 
     name: ClassVar[str] = "controller"
@@ -95,6 +104,14 @@ class Controller:
     def signals(self) -> Mapping[str, float]:
         """A read-only view of the internal signals after the last update (names: ``signal_names``)."""
         return self._view
+
+    def publish(self, **values: float) -> None:
+        """Set internal signals for logging (names from ``signal_names``; KeyError for any other name)."""
+        for key, value in values.items():
+            if key not in self._signals:
+                raise KeyError(f"{type(self).__name__}.publish: {key!r} is not one of signal_names "
+                               f"{tuple(self.signal_names)}")
+            self._signals[key] = float(value)
 
     def reset(self, t0: float, y0: float, y_dot0: float = 0.0) -> None:  # pragma: no cover - interface
         """Reset the internal state for a run starting at time ``t0`` s from position ``y0`` rad."""
@@ -131,20 +148,33 @@ class ArraySignals(Mapping):
     def values(self):
         return tuple(self._array.tolist())
 
+    def index(self, name: str) -> int:
+        try:
+            return self._index[name]
+        except KeyError:
+            raise KeyError(f"{name!r} is not one of the signal names {self._names}") from None
+
 
 class KernelController(Controller):
-    """A controller whose law is a function of :mod:`controllers.kernels` on arrays: ``_p`` (parameters),
-    ``_x`` (state) and ``_sig`` (signals, in ``signal_names`` order). ``kernel`` is the law identifier the
-    testbed's fast path dispatches on."""
+    """A controller whose law is a function of :mod:`controllers.kernels` on three float64 vectors, each laid
+    out by a :class:`~controllers.layout.Layout` of that module: :attr:`params` (``params_layout``),
+    :attr:`state` (``state_layout``) and :attr:`signal_values` (in ``signal_names`` order). ``kernel``
+    names the law in :data:`controllers.kernels.LAWS`. The testbed's compiled pipeline runs the same law
+    on copies of these vectors and hands the final state and signals back at the end of a run."""
 
-    kernel: ClassVar[int] = -1
+    kernel: ClassVar[str] = ""
+    params_layout: ClassVar[Layout] = EMPTY
+    state_layout: ClassVar[Layout] = EMPTY
 
     def __init__(self) -> None:
-        import numpy as np
-
         super().__init__()
-        self._sig = np.zeros(len(self.signal_names))
-        self._view = ArraySignals(tuple(self.signal_names), self._sig)
-        self._p = np.zeros(0)
-        self._x = np.zeros(0)
+        #: the law's signals, in ``signal_names`` order (written by the kernel)
+        self.signal_values = np.zeros(len(self.signal_names))
+        self._view = ArraySignals(tuple(self.signal_names), self.signal_values)
+        #: the law's parameters (``params_layout``) and state (``state_layout``)
+        self.params = self.params_layout.zeros()
+        self.state = self.state_layout.zeros()
 
+    def publish(self, **values: float) -> None:
+        for key, value in values.items():
+            self.signal_values[self._view.index(key)] = float(value)

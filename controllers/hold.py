@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from . import kernels
 from .base import KernelController
 
 
@@ -19,7 +18,7 @@ class Hold(KernelController):
     name = "hold"
     Gains = HoldGains
     signal_names = ()
-    kernel = kernels.HOLD
+    kernel = "hold"
 
     def __init__(self, gains: HoldGains | None = None, dt: float = 0.0):
         super().__init__()

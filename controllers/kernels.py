@@ -2,51 +2,56 @@
 
 This is the one implementation of each law. The controller classes (:mod:`controllers.pid`,
 :mod:`controllers.smc`, :mod:`controllers.spo`) hold their gains and state in small arrays and call these
-functions; the testbed's fast path (``hydrosim.fastloop``) calls the same functions from one compiled
-sample loop. When numba is installed (the ``fast`` extra) they are compiled with ``numba.njit``; without it,
-or with the environment variable ``HYDROSIM_NO_JIT=1``, they run as the Python functions below. Both give
-the same numbers (IEEE arithmetic in the same order, no fastmath; a test compares them).
+functions; the testbed's sample pipeline (:mod:`hydrosim.pipeline`) calls the same functions from its one
+compiled loop. They are compiled by :func:`controllers.jit.jit` (numba) when it is on, else they run as
+the Python functions below; both give the same numbers.
 
-Array layouts (indices are the module constants below):
-
-- PID: p = [kp, ki, kd, tf, u_max (inf: none), velocity_feedback (0/1), dt]; x = [integral, d, e_prev,
-  has_prev]; sig = [p_term, i_term, d_term, saturated]. See :mod:`controllers.pid` for the law.
-- full-state sliding (SMC, PDSMC): p = [J, B, kp, kd, c = kp/kd, K/kd, eps_c]; sig = [s, s_over_kd,
-  ctrl_in_layer, a_sw].
-- observer sliding (SMCSPO, PDSMCSPO): p = [J, B, kp, kd, c, K/kd, eps_c, k1, k2, alpha3, eps0,
-  g_out = k2 + c*k1, g_in = g_out - k1^2/eps0, dt]; x = [x1_hat, x2_hat, x3_hat]; sig = the 14 signals of
-  :class:`controllers.smc.SMCSPO` in order.
-- SPO alone: p = [J, B, k1, k2, alpha3, eps0, dt]; x = [x1_hat, x2_hat, x3_hat]; sig = the 8 signals of
-  :class:`controllers.spo.SPOController`.
+Every vector is laid out by a :class:`~controllers.layout.Layout` defined here, once: the parameter
+vector (``*_PARAMS``), the state (``*_STATE``) and the signals (``*_SIGNALS``, the controller's
+``signal_names``). The classes pack their vectors with these layouts; the kernels index them with the
+constants unpacked from the same layouts. ``LAWS`` maps a law's name to the identifier the pipeline
+dispatches on (:func:`law_update`); an identifier outside ``LAWS`` raises, it never commands 0.
 """
 
 from __future__ import annotations
 
 import math
-import os
 
 import numpy as np
 
-try:  # numba is optional: the laws are the same Python functions either way
-    if os.environ.get("HYDROSIM_NO_JIT"):
-        raise ImportError("HYDROSIM_NO_JIT is set")
-    import numba
+from .jit import JIT, jit
+from .layout import Layout
 
-    def jit(fn):
-        return numba.njit(cache=True)(fn)
+__all__ = ["JIT", "LAWS", "law_update", "jit"]
 
-    JIT = True
-except ImportError:  # pragma: no cover - exercised with HYDROSIM_NO_JIT=1
-    def jit(fn):
-        return fn
-
-    JIT = False
-
-# law identifiers of the fast path
+# law identifiers of the pipeline (hydrosim.pipeline dispatches on them)
 HOLD, PID, FULL_STATE, OBSERVER, SPO = 0, 1, 2, 3, 4
+LAWS = {"hold": HOLD, "pid": PID, "full_state": FULL_STATE, "observer": OBSERVER, "spo": SPO}
 
-# observer-sliding parameter indices
-J_, B_, KP, KD, C, KSW, EPSC, K1, K2, A3, EPS0, GOUT, GIN, DT = range(14)
+EMPTY = Layout("empty", ())
+
+PID_PARAMS = Layout("pid.params", ("kp", "ki", "kd", "tf", "u_max", "velocity_feedback", "dt"))
+PID_STATE = Layout("pid.state", ("integral", "d", "e_prev", "has_prev"))
+PID_SIGNALS = Layout("pid.signals", ("p_term", "i_term", "d_term", "saturated"))
+P_KP, P_KI, P_KD, P_TF, P_UMAX, P_VFB, P_TS = PID_PARAMS.indices
+X_INT, X_D, X_EPREV, X_HASPREV = PID_STATE.indices
+
+FULL_STATE_PARAMS = Layout("full_state.params", ("J", "B", "kp", "kd", "c", "K_over_kd", "eps_c"))
+FULL_STATE_SIGNALS = Layout("full_state.signals", ("s", "s_over_kd", "ctrl_in_layer", "a_sw"))
+F_J, F_B, F_KP, F_KD, F_C, F_KSW, F_EPSC = FULL_STATE_PARAMS.indices
+
+OBSERVER_PARAMS = Layout("observer.params", ("J", "B", "kp", "kd", "c", "K_over_kd", "eps_c", "k1", "k2", "alpha3",
+                                             "eps0", "g_out", "g_in", "dt"))
+SPO_STATE = Layout("spo.state", ("x1_hat", "x2_hat", "x3_hat"))
+OBSERVER_SIGNALS = Layout("observer.signals", ("s", "s_hat", "s_over_kd", "s_hat_over_kd", "psi_hat", "D_hat",
+                                               "x1_hat", "x2_hat", "x3_hat", "x1_err", "obs_in_layer",
+                                               "ctrl_in_layer", "ubar", "a_sw"))
+J_, B_, KP, KD, C, KSW, EPSC, K1, K2, A3, EPS0, GOUT, GIN, DT = OBSERVER_PARAMS.indices
+
+SPO_PARAMS = Layout("spo.params", ("J", "B", "k1", "k2", "alpha3", "eps0", "dt"))
+SPO_SIGNALS = Layout("spo.signals", ("psi_hat", "D_hat", "x1_hat", "x2_hat", "x3_hat", "x1_err", "obs_in_layer",
+                                     "ubar"))
+S_J, S_B, S_K1, S_K2, S_A3, S_EPS0, S_TS = SPO_PARAMS.indices
 
 
 def _sat_layer(s, eps):
@@ -61,27 +66,27 @@ sat_layer = jit(_sat_layer)
 
 
 def _pid_law(p, x, sig, y, xd, xd_dot, y_dot):
-    kp, ki, kd, tf, u_max, vel_fb, ts = p[0], p[1], p[2], p[3], p[4], p[5], p[6]
+    kp, ki, kd, tf, u_max, vel_fb, ts = p[P_KP], p[P_KI], p[P_KD], p[P_TF], p[P_UMAX], p[P_VFB], p[P_TS]
     e = xd - y
     pt = kp * e
     if vel_fb != 0.0:
         d = kd * (xd_dot - y_dot)
     else:
-        de = e - x[2] if x[3] != 0.0 else 0.0
-        d = (tf * x[1] + kd * de) / (tf + ts)
-    x[1] = d
-    x[2] = e
-    x[3] = 1.0
-    integral = x[0] + ts * e
+        de = e - x[X_EPREV] if x[X_HASPREV] != 0.0 else 0.0
+        d = (tf * x[X_D] + kd * de) / (tf + ts)
+    x[X_D] = d
+    x[X_EPREV] = e
+    x[X_HASPREV] = 1.0
+    integral = x[X_INT] + ts * e
     u = pt + ki * integral + d
     saturated = 0.0
     if abs(u) > u_max:
         saturated = 1.0
         if e * u > 0:  # conditional integration: keep the integrator when e would wind it further
-            integral = x[0]
+            integral = x[X_INT]
             u = pt + ki * integral + d
         u = max(-u_max, min(u_max, u))
-    x[0] = integral
+    x[X_INT] = integral
     sig[0] = pt
     sig[1] = ki * integral
     sig[2] = d
@@ -93,7 +98,7 @@ pid_law = jit(_pid_law)
 
 
 def _full_state_law(p, sig, y, xd, xd_dot, xd_ddot, y_dot):
-    j, b, kp, kd, c, k_sw, eps_c = p[0], p[1], p[2], p[3], p[4], p[5], p[6]
+    j, b, kp, kd, c, k_sw, eps_c = p[F_J], p[F_B], p[F_KP], p[F_KD], p[F_C], p[F_KSW], p[F_EPSC]
     e = y - xd
     e_dot = y_dot - xd_dot
     s = kd * e_dot + kp * e
@@ -165,7 +170,7 @@ observer_law = jit(_observer_law)
 
 def _spo_observe(p, x, sig, y, torque, told):
     """The SPO alone: observe y with the torque held from this sample on (``told`` = 0: unknown, ubar = 0)."""
-    j, b, k1, k2, alpha3, eps0, ts = p[0], p[1], p[2], p[3], p[4], p[5], p[6]
+    j, b, k1, k2, alpha3, eps0, ts = p[S_J], p[S_B], p[S_K1], p[S_K2], p[S_A3], p[S_EPS0], p[S_TS]
     x1_err, sigma, inside, psi_hat, x1_hat_dot = spo_innovation(x[0], x[1], x[2], y, k1, alpha3, eps0)
     ubar = (torque - b * x[1]) / (j * alpha3) if told != 0.0 else 0.0
     sig[0] = psi_hat
@@ -183,8 +188,8 @@ def _spo_observe(p, x, sig, y, torque, told):
 spo_observe = jit(_spo_observe)
 
 
-def law_update(law, p, x, sig, y, xd, xd_dot, xd_ddot, y_dot):
-    """Dispatch on the law identifier (the fast path's inner call)."""
+def _law_update(law, p, x, sig, y, xd, xd_dot, xd_ddot, y_dot):
+    """Dispatch on the law identifier (the pipeline's inner call); an unknown identifier raises."""
     if law == PID:
         return pid_law(p, x, sig, y, xd, xd_dot, y_dot)
     if law == FULL_STATE:
@@ -193,12 +198,14 @@ def law_update(law, p, x, sig, y, xd, xd_dot, xd_ddot, y_dot):
         return observer_law(p, x, sig, y, xd, xd_dot, xd_ddot, y_dot)
     if law == SPO:
         return spo_observe(p, x, sig, y, 0.0, 0.0)
-    return 0.0
+    if law == HOLD:
+        return 0.0
+    raise ValueError("unknown law identifier")
 
 
-law_update = jit(law_update)
+law_update = jit(_law_update)
 
 
 def array(values) -> np.ndarray:
-    """A float64 parameter/state array (inf stands for 'no limit')."""
+    """A float64 vector of ``values`` (None stands for inf: 'no limit')."""
     return np.array([math.inf if v is None else float(v) for v in values], dtype=np.float64)

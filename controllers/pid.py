@@ -46,22 +46,23 @@ class PID(KernelController):
 
     name = "pid"
     Gains = PIDGains
-    signal_names = ("p_term", "i_term", "d_term", "saturated")
-    kernel = kernels.PID
+    signal_names = kernels.PID_SIGNALS.names
+    kernel = "pid"
+    params_layout = kernels.PID_PARAMS
+    state_layout = kernels.PID_STATE
 
     def __init__(self, gains: PIDGains, dt: float):
         super().__init__()
         self.gains = gains
         self.dt = float(dt)
         self.needs_velocity = gains.velocity_feedback
-        self._p = kernels.array((gains.kp, gains.ki, gains.kd, gains.tf, gains.u_max,
-                                 1.0 if gains.velocity_feedback else 0.0, self.dt))
-        self._x = kernels.array((0.0, 0.0, 0.0, 0.0))
+        self.params = self.params_layout.pack(kp=gains.kp, ki=gains.ki, kd=gains.kd, tf=gains.tf, u_max=gains.u_max,
+                                              velocity_feedback=1.0 if gains.velocity_feedback else 0.0, dt=self.dt)
         self.reset(0.0, 0.0)
 
     def reset(self, t0: float, y0: float, y_dot0: float = 0.0) -> None:
-        self._x[:] = 0.0
-        self._sig[:] = 0.0
+        self.state[:] = 0.0
+        self.signal_values[:] = 0.0
 
     def update(self, t, y, xd, xd_dot, xd_ddot, y_dot=0.0):
-        return kernels.pid_law(self._p, self._x, self._sig, y, xd, xd_dot, y_dot)
+        return kernels.pid_law(self.params, self.state, self.signal_values, y, xd, xd_dot, y_dot)

@@ -34,25 +34,27 @@ class _FullStateSliding(KernelController):
     :func:`controllers.kernels.full_state_law`."""
 
     needs_velocity = True
-    signal_names = ("s", "s_over_kd", "ctrl_in_layer", "a_sw")
-    kernel = kernels.FULL_STATE
+    signal_names = kernels.FULL_STATE_SIGNALS.names
+    kernel = "full_state"
+    params_layout = kernels.FULL_STATE_PARAMS
 
     def __init__(self, gains, dt: float):
         super().__init__()
         self.gains = gains
         self.dt = float(dt)
         kp, kd = self._surface(gains)
-        self._p = kernels.array((gains.J, gains.B, kp, kd, kp / kd, gains.K / kd, gains.eps_c))
+        self.params = self.params_layout.pack(J=gains.J, B=gains.B, kp=kp, kd=kd, c=kp / kd, K_over_kd=gains.K / kd,
+                                              eps_c=gains.eps_c)
 
     @staticmethod
     def _surface(gains) -> tuple[float, float]:  # pragma: no cover - overridden
         raise NotImplementedError
 
     def reset(self, t0: float, y0: float, y_dot0: float = 0.0) -> None:
-        self._sig[:] = 0.0
+        self.signal_values[:] = 0.0
 
     def update(self, t, y, xd, xd_dot, xd_ddot, y_dot=0.0):
-        return kernels.full_state_law(self._p, self._sig, y, xd, xd_dot, xd_ddot, y_dot)
+        return kernels.full_state_law(self.params, self.signal_values, y, xd, xd_dot, xd_ddot, y_dot)
 
     def warnings(self) -> list[str]:
         return self.gains.warnings()
@@ -97,23 +99,25 @@ class _ObserverSliding(KernelController):
     :func:`controllers.kernels.observer_law` (steps 1-5)."""
 
     needs_velocity = False
-    signal_names = ("s", "s_hat", "s_over_kd", "s_hat_over_kd", "psi_hat", "D_hat", "x1_hat", "x2_hat",
-                    "x3_hat", "x1_err", "obs_in_layer", "ctrl_in_layer", "ubar", "a_sw")
-    kernel = kernels.OBSERVER
+    signal_names = kernels.OBSERVER_SIGNALS.names
+    kernel = "observer"
+    params_layout = kernels.OBSERVER_PARAMS
+    state_layout = kernels.SPO_STATE
 
     def __init__(self, gains, dt: float):
         super().__init__()
         self.gains = gains
         self.dt = float(dt)
         self.observer = SPO(gains.observer(), dt)
-        self._x = self.observer._x  # one state: the observer's
+        self.state = self.observer.state  # one state: the observer's
         kp, kd = self._surface(gains)
         c = kp / kd
         # (k2 + (kp/kd)*k1) and k1^2/eps0, the coefficients of sigma (Eqs. 24/40 corrected)
         g_out = gains.k2 + c * gains.k1
         g_in = g_out - (gains.k1 * gains.k1 / gains.eps0 if gains.eps0 > 0 else 0.0)
-        self._p = kernels.array((gains.J, gains.B, kp, kd, c, gains.K / kd, gains.eps_c, gains.k1, gains.k2,
-                                 gains.alpha3, gains.eps0, g_out, g_in, self.dt))
+        self.params = self.params_layout.pack(J=gains.J, B=gains.B, kp=kp, kd=kd, c=c, K_over_kd=gains.K / kd,
+                                              eps_c=gains.eps_c, k1=gains.k1, k2=gains.k2, alpha3=gains.alpha3,
+                                              eps0=gains.eps0, g_out=g_out, g_in=g_in, dt=self.dt)
         self.reset(0.0, 0.0)
 
     @staticmethod
@@ -123,10 +127,10 @@ class _ObserverSliding(KernelController):
     def reset(self, t0: float, y0: float, y_dot0: float = 0.0) -> None:
         """Observer at x1_hat = y0, x2_hat = y_dot0 (the known initial velocity), psi_hat = 0."""
         self.observer.reset(y0, y_dot0)
-        self._sig[:] = 0.0
+        self.signal_values[:] = 0.0
 
     def update(self, t, y, xd, xd_dot, xd_ddot, y_dot=0.0):
-        return kernels.observer_law(self._p, self._x, self._sig, y, xd, xd_dot, xd_ddot, y_dot)
+        return kernels.observer_law(self.params, self.state, self.signal_values, y, xd, xd_dot, xd_ddot, y_dot)
 
     def warnings(self) -> list[str]:
         return self.gains.warnings()

@@ -80,14 +80,15 @@ class SPO:
             raise ValueError(f"dt: expected a sample period > 0 s, got {dt}")
         self.gains = gains
         self.dt = dt
-        self._x = np.zeros(3)  # x1_hat, x2_hat, x3_hat (advanced in place by kernels.spo_advance)
+        #: x1_hat, x2_hat, x3_hat (kernels.SPO_STATE; advanced in place by kernels.spo_advance)
+        self.state = kernels.SPO_STATE.zeros()
         self.reset(0.0)
 
     def reset(self, y0: float, y_dot0: float = 0.0) -> None:
         """Start at x1_hat = y0, x2_hat = y_dot0 (the known initial velocity, 0 by default), psi_hat = 0."""
-        self._x[0] = float(y0)
-        self._x[1] = float(y_dot0)
-        self._x[2] = self.gains.alpha3 * self._x[1]  # psi_hat = alpha3*(alpha3*x2_hat - x3_hat) = 0
+        self.state[0] = float(y0)
+        self.state[1] = float(y_dot0)
+        self.state[2] = self.gains.alpha3 * self.state[1]  # psi_hat = alpha3*(alpha3*x2_hat - x3_hat) = 0
 
     # -- conversions (Eq. 60 corrected: u = J*alpha3*ubar + B*x2_hat) ------------------------------
     def ubar_from_torque(self, u: float) -> float:
@@ -108,15 +109,15 @@ class SPO:
 
     @property
     def x1_hat(self) -> float:
-        return float(self._x[0])
+        return float(self.state[0])
 
     @property
     def x2_hat(self) -> float:
-        return float(self._x[1])
+        return float(self.state[1])
 
     @property
     def x3_hat(self) -> float:
-        return float(self._x[2])
+        return float(self.state[2])
 
     @property
     def estimates(self) -> SPOEstimates:
@@ -133,7 +134,7 @@ class SPO:
     def advance(self, inn: Innovation, ubar: float) -> None:
         """Step 5: one forward-Euler step of Eqs. 11-12 (corrected) over dt with the sample's values."""
         g = self.gains
-        kernels.spo_advance(self._x, self.dt, g.k2, g.alpha3, inn.x1_hat_dot, inn.sigma, inn.psi_hat, float(ubar))
+        kernels.spo_advance(self.state, self.dt, g.k2, g.alpha3, inn.x1_hat_dot, inn.sigma, inn.psi_hat, float(ubar))
 
     def step(self, y: float, ubar: float) -> None:
         """Observe y (rad) with the normalised control ubar held over the coming period."""
@@ -161,17 +162,20 @@ class SPOController(KernelController):
 
     name = "spo"
     Gains = SPOGains
-    signal_names = ("psi_hat", "D_hat", "x1_hat", "x2_hat", "x3_hat", "x1_err", "obs_in_layer", "ubar")
+    signal_names = kernels.SPO_SIGNALS.names
     needs_velocity = False
-    kernel = kernels.SPO
+    kernel = "spo"
+    params_layout = kernels.SPO_PARAMS
+    state_layout = kernels.SPO_STATE
 
     def __init__(self, gains: SPOGains, dt: float):
         super().__init__()
         self.gains = gains
         self.dt = float(dt)
         self.observer = SPO(gains, dt)
-        self._x = self.observer._x  # one state: the observer's
-        self._p = kernels.array((gains.J, gains.B, gains.k1, gains.k2, gains.alpha3, gains.eps0, self.dt))
+        self.state = self.observer.state  # one state: the observer's
+        self.params = self.params_layout.pack(J=gains.J, B=gains.B, k1=gains.k1, k2=gains.k2, alpha3=gains.alpha3,
+                                              eps0=gains.eps0, dt=self.dt)
         self._torque: float | None = None
         self.reset(0.0, 0.0)
 
@@ -182,11 +186,11 @@ class SPOController(KernelController):
     def reset(self, t0: float, y0: float, y_dot0: float = 0.0) -> None:
         self.observer.reset(y0, y_dot0)
         self._torque = None
-        self._sig[:] = 0.0
+        self.signal_values[:] = 0.0
 
     def update(self, t, y, xd, xd_dot, xd_ddot, y_dot=0.0):
         told = self._torque is not None
-        return kernels.spo_observe(self._p, self._x, self._sig, float(y), self._torque if told else 0.0,
+        return kernels.spo_observe(self.params, self.state, self.signal_values, float(y), self._torque if told else 0.0,
                                    1.0 if told else 0.0)
 
     def warnings(self) -> list[str]:

@@ -32,13 +32,18 @@ from .validate import check_keys, number, string
 
 
 class Actuator:
-    """Interface of an actuator on one joint (see the module docstring)."""
+    """Interface of an actuator on one joint (see the module docstring).
+
+    The actuator's per-step work (clipping, the current loop, the moment-arm mapping, the valve-cylinder
+    step) is code of the sample pipeline (:mod:`hydrosim.pipeline`, one compiled implementation); an
+    actuator object is its data: it validates its table, adds itself to the MjSpec, resolves its ids in the
+    compiled model (:meth:`bind`), sets its initial state (:meth:`reset`) and declares, by name, what the
+    pipeline needs (:meth:`declare`: slots of :data:`hydrosim.pipeline.JOINT_SPEC` and
+    :data:`hydrosim.pipeline.JOINT_STATE`).
+    """
 
     kind: ClassVar[str] = ""
     keys: ClassVar[tuple[str, ...]] = ("kind",)
-    #: True when :meth:`apply` must run at every call of the control callback (a state-dependent
-    #: mapping such as the moment arm), not only when the held command changes.
-    per_step: ClassVar[bool] = False
     #: names of the signals the actuator logs per sample (trace columns ``<joint>/<name>``)
     signal_names: tuple[str, ...] = ()
 
@@ -50,24 +55,12 @@ class Actuator:
         """A new, unbound instance with the same parameters (one per run: it may hold state)."""
         return type(self)(self.joint, self.params)
 
-    @property
-    def stateful(self) -> bool:
-        """True for an actuator with its own dynamics: the run then calls :meth:`begin_step` at the start
-        of every physics step (inside the control callback, state x(t_k)) and :meth:`advance` after it."""
-        return False
-
     def reset(self, model, data) -> None:
         """Called once at the start of a run, after the initial state is set (mj_forward done)."""
 
-    def begin_step(self, model, data) -> None:
-        """Start of a physics step (stateful actuators): read the state and set the held force."""
-
-    def advance(self, dt: float) -> None:
-        """Advance the actuator's own state over the physics step just taken (stateful actuators)."""
-
-    def sample_values(self) -> tuple[float, ...]:
-        """The values of ``signal_names`` at the current sample, in that order."""
-        return ()
+    def declare(self) -> tuple[dict[str, float], dict[str, float]]:
+        """(spec, state): the pipeline slots this actuator sets, by name (after :meth:`reset`)."""
+        return {}, {}
 
     def events(self) -> dict[str, int]:
         """Event counters of the run so far (e.g. saturation, cavitation, end-stop hits)."""
@@ -88,10 +81,6 @@ class Actuator:
     def bind(self, model, data) -> None:
         """Resolve ids in the compiled model."""
 
-    def apply(self, model, data, u: float) -> None:
-        """Apply the torque command ``u`` (N m): write MuJoCo controls. Runs inside the control callback."""
-        raise NotImplementedError
-
     def to_dict(self) -> dict[str, Any]:
         return {"kind": self.kind, **{k: v for k, v in self.params.items() if v is not None}}
 
@@ -103,6 +92,8 @@ class Actuator:
 
 
 class TorqueActuator(Actuator):
+    """``torque``: ctrl = u on a MuJoCo motor; MuJoCo's ctrlrange implements the optional limit."""
+
     kind = "torque"
     keys = ("kind", "limit")
 
@@ -123,9 +114,10 @@ class TorqueActuator(Actuator):
     def bind(self, model, data) -> None:
         self._id = model.actuator(f"{self.joint}_torque").id
 
-    def apply(self, model, data, u: float) -> None:
-        # MuJoCo clamps ctrl to ctrlrange, which implements the optional limit.
-        data.ctrl[self._id] = u
+    def declare(self):
+        from .pipeline import ACT_TORQUE
+
+        return {"actuator": ACT_TORQUE, "ctrl": self._id, "limit": math.inf}, {}
 
 
 class ServoMotorActuator(Actuator):
@@ -133,7 +125,7 @@ class ServoMotorActuator(Actuator):
 
     The commanded torque is clipped to ``limit`` (N m, optional) and, with ``time_constant`` T > 0 (s), passes
     a first-order current loop: tau' = (u - tau)/T, discretised exactly over each physics step (the motor
-    torque is held over the step). T = 0 is an ideal torque source (then the same as ``torque``).
+    torque is held over the step: tau += (1 - exp(-dt/T)) (u - tau)). T = 0 is an ideal torque source.
     """
 
     kind = "servo_motor"
@@ -149,35 +141,25 @@ class ServoMotorActuator(Actuator):
 
     def bind(self, model, data) -> None:
         self._id = model.actuator(f"{self.joint}_motor").id
-        self._data = data
-        self._limit = self.params["limit"]
-
-    @property
-    def stateful(self) -> bool:
-        return self.params["time_constant"] > 0
+        self._dt = float(model.opt.timestep)
 
     def reset(self, model, data) -> None:
-        self._cmd = 0.0
-        self._tau = 0.0
         data.ctrl[self._id] = 0.0
 
-    def apply(self, model, data, u: float) -> None:
-        lim = self._limit
-        self._cmd = u if lim is None else max(-lim, min(lim, u))
-        if not self.stateful:
-            data.ctrl[self._id] = self._cmd
+    def declare(self):
+        from .pipeline import ACT_SERVO
 
-    def begin_step(self, model, data) -> None:
-        data.ctrl[self._id] = self._tau
-
-    def advance(self, dt: float) -> None:
-        self._tau += -math.expm1(-dt / self.params["time_constant"]) * (self._cmd - self._tau)
+        lim, tc = self.params["limit"], self.params["time_constant"]
+        return ({"actuator": ACT_SERVO, "ctrl": self._id, "limit": math.inf if lim is None else lim,
+                 "current_loop": 1.0 if tc > 0 else 0.0, "current_gain": -math.expm1(-self._dt / tc) if tc > 0
+                 else 0.0}, {"cmd": 0.0, "tau": 0.0})
 
 
 class CylinderActuator(Actuator):
+    """``cylinder``: MuJoCo's cylinder on the joint's tendon, pressure command p = u / (r(q) A) per step."""
+
     kind = "cylinder"
     keys = ("kind", "area", "timeconst", "pressure_limit", "tendon")
-    per_step = True
 
     @classmethod
     def validate(cls, table, path, source, *, tendons=(), default_tendon=None, **context):
@@ -207,16 +189,17 @@ class CylinderActuator(Actuator):
         self._id = model.actuator(f"{self.joint}_cylinder").id
         self._tendon = model.tendon(self.params["tendon"]).id
         self._dof = model.jnt_dofadr[model.joint(self.joint).id]
-        self._area = self.params["area"]
         self._jac = tendon_jacobian_index(model, self._tendon, self._dof)
 
     def moment_arm(self, data) -> float:
         """The tendon's moment arm dL/dq about the joint, m (from MuJoCo's tendon Jacobian)."""
         return float(data.ten_J[self._jac])
 
-    def apply(self, model, data, u: float) -> None:
-        r = data.ten_J[self._jac]
-        data.ctrl[self._id] = u / (r * self._area) if r != 0.0 else 0.0
+    def declare(self):
+        from .pipeline import ACT_CYLINDER
+
+        return {"actuator": ACT_CYLINDER, "ctrl": self._id, "jac": self._jac, "area": self.params["area"],
+                "limit": math.inf}, {}
 
 
 def _add_motor(spec, name: str, target: str, *, tendon: bool):
@@ -311,10 +294,6 @@ class ServoValveActuator(Actuator):
             if tendon.name == self.params["tendon"]:
                 tendon.limited = mujoco.mjtLimited.mjLIMITED_FALSE
 
-    @property
-    def stateful(self) -> bool:
-        return True
-
     def bind(self, model, data) -> None:
         from .hydraulics import ValveCylinder
 
@@ -322,43 +301,38 @@ class ServoValveActuator(Actuator):
         self._id = model.actuator(f"{self.joint}_valve").id
         t = model.tendon(self.params["tendon"]).id
         self._tendon = t
-        self._jac = tendon_jacobian_index(model, t, int(model.jnt_dofadr[model.joint(self.joint).id]))
+        self._dof = int(model.jnt_dofadr[model.joint(self.joint).id])
+        self._jac = tendon_jacobian_index(model, t, self._dof)
         self._retracted = float(model.tendon_range[t][0])
         stroke = float(model.tendon_range[t][1] - model.tendon_range[t][0])
         if abs(stroke - h.stroke) > 1e-6:
             raise ValueError(f"{self.joint}: the model's stroke {stroke:.4f} m differs from the valve's "
                              f"{h.stroke:.4f} m")
         self._dt = float(model.opt.timestep)
-        self._cyl = ValveCylinder(h)
-        self._dof = int(model.jnt_dofadr[model.joint(self.joint).id])
-        self._spool_cap = None  # fault hooks (hydrosim.faults): |x_cmd| cap, held spool position
-        self._stuck = None
+        #: the valve-cylinder (its storage is stepped in place by the sample pipeline)
+        self.cylinder = ValveCylinder(h)
 
-    # -- fault hooks (hydrosim.faults) ------------------------------------------------------------
+    # -- fault hooks (hydrosim.faults), between samples ---------------------------------------------
     def set_hydraulics(self, params) -> None:
         """Swap the valve-cylinder parameters mid-run (state kept); g and x0 stay the nominal ones."""
-        self._cyl.set_params(params)
+        self.cylinder.set_params(params)
 
-    def limit_spool(self, fraction: float | None) -> None:
-        """Limit |x_cmd| to ``fraction`` of the spool range (None: no extra limit)."""
-        self._spool_cap = None if fraction is None else fraction * self.params["hydraulics"].spool_limit
+    def spool_cap(self, fraction: float | None) -> float:
+        """The |x_cmd| cap for ``fraction`` of the spool range (inf: no extra limit)."""
+        return math.inf if fraction is None else fraction * self.params["hydraulics"].spool_limit
 
-    def stick_spool(self, on: bool) -> None:
-        """Hold the spool at its current position (on) or release it (off)."""
-        if on:
-            x, _, p1, p2 = self._cyl.state
-            self._cyl.set_state(x, 0.0, p1, p2)
-            self._stuck = x
-        else:
-            self._stuck = None
+    def stick_spool(self) -> float:
+        """Hold the spool where it is (velocity zeroed); returns the held position."""
+        x, _, p1, p2 = self.cylinder.state
+        self.cylinder.set_state(x, 0.0, p1, p2)
+        return x
 
     def reset(self, model, data) -> None:
         from .hydraulics import linearise
 
         h = self.params["hydraulics"]
-        self._spool_cap = self._stuck = None
-        if self._cyl.params is not h:  # a fault changed them in an earlier run
-            self._cyl.set_params(h)
+        if self.cylinder.params is not h:  # a fault changed them in an earlier run
+            self.cylinder.set_params(h)
         y = float(data.ten_length[self._tendon]) - self._retracted
         v = float(data.ten_velocity[self._tendon])
         r = float(data.ten_J[self._jac])
@@ -367,42 +341,25 @@ class ServoValveActuator(Actuator):
         self.x0 = lin.x0
         # start from the static equilibrium that holds the load on this joint (gravity, at rest)
         load = float(data.qfrc_bias[self._dof]) / r if r != 0 else 0.0
-        self._cyl.reset(y, v, load_force=load)
-        self._y, self._v, self._r = y, v, r
-        self._x_cmd = self._cyl.state[0]
-        self._state, self._flows = self._cyl.state, self._cyl.flows()
-        self._force = self._cyl.force(y, v)
-        data.ctrl[self._id] = self._force
+        self.cylinder.reset(y, v, load_force=load)
+        self.cylinder.plan(self._dt)
+        self._initial = (y, v, r, self.cylinder.force(y, v))
+        data.ctrl[self._id] = self._initial[3]
 
-    def apply(self, model, data, u: float) -> None:
-        # the cylinder clamps the command to the spool range (and counts the saturated steps)
-        x_cmd = self.x0 + u / self.g
-        cap = self._spool_cap
-        if cap is not None:
-            x_cmd = max(-cap, min(cap, x_cmd))
-        self._x_cmd = x_cmd
+    def declare(self):
+        from .pipeline import ACT_VALVE
 
-    def begin_step(self, model, data) -> None:
-        y = float(data.ten_length[self._tendon]) - self._retracted
-        v = float(data.ten_velocity[self._tendon])
-        self._y, self._v, self._r = y, v, float(data.ten_J[self._jac])
-        self._state = self._cyl.state  # at the start of the step: what the logged row shows
-        self._flows = self._cyl.flows()
-        self._cyl.step(self._dt, y, v, self._x_cmd if self._stuck is None else self._stuck)
-        self._force = self._cyl.force(y, v)
-        data.ctrl[self._id] = self._force
-
-    def sample_values(self) -> tuple[float, ...]:
-        """Signals at the start of the current physics step (the sample instant), in ``signal_names``
-        order: the hydraulic state and flows, the held force and torque (N, N m), piston position and
-        velocity (m, m/s), the linearisation's g and x0."""
-        x_v, _, p1, p2 = self._state
-        lim = self.params["hydraulics"].spool_limit
-        return (x_v, max(-lim, min(lim, self._x_cmd)), p1, p2, self._flows[0], self._flows[1], self._y,
-                self._v, self._force, self._r, self._r * self._force, self.g, self.x0)
+        y, v, r, force = self._initial
+        x_v, _, p1, p2 = self.cylinder.state
+        qa, qb = self.cylinder.flows()
+        return ({"actuator": ACT_VALVE, "ctrl": self._id, "jac": self._jac, "tendon": self._tendon,
+                 "retracted": self._retracted, "g": self.g, "x0": self.x0,
+                 "spool_limit": self.params["hydraulics"].spool_limit, "limit": math.inf},
+                {"x_cmd": x_v, "cap": math.inf, "stuck": 0.0, "stuck_x": 0.0, "rec_x": x_v, "rec_p1": p1,
+                 "rec_p2": p2, "rec_qa": qa, "rec_qb": qb, "rec_y": y, "rec_v": v, "rec_r": r, "force": force})
 
     def events(self) -> dict[str, int]:
-        c = self._cyl.counts
+        c = self.cylinder.counts
         return {"spool_saturated_steps": c.saturated_steps, "cavitation_steps": c.cavitation_steps,
                 "end_stop_hits": c.stop_hits}
 

@@ -40,7 +40,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections import deque
 from dataclasses import dataclass
 from typing import Any
 
@@ -56,9 +55,13 @@ PLANT_KINDS = ("payload", "friction", "nominal_mismatch")
 KINDS = SENSOR_KINDS + ACTUATOR_KINDS + PLANT_KINDS
 VALVE_ONLY = ("spool_saturation", "supply_drop", "leakage", "valve_stick")
 NO_VALUE = ("sensor_stuck", "valve_stick", "nominal_mismatch")
-#: the fast-path law ids whose parameter array starts with the nominal J, B (controllers.kernels)
-_JB_KERNELS = (2, 3, 4)
 PAYLOAD_BODY = "link3"
+
+
+def has_nominal_plant(controller_cls: type) -> bool:
+    """True for a law whose parameters include the nominal J and B (a nominal_mismatch fault applies)."""
+    layout = getattr(controller_cls, "params_layout", None)
+    return layout is not None and "J" in layout and "B" in layout
 
 
 @dataclass(frozen=True)
@@ -122,7 +125,7 @@ def parse_faults(value: Any, path: str, source: str, *, joint: str, actuator_kin
                                                   f"'{joint}' (it has '{actuator_kind}')")
         if kind == "payload" and (plant != "arm" or joint != "elbow"):
             raise InputError(source, f"{p}.kind", "a payload fault needs the arm plant and joint elbow")
-        if kind == "nominal_mismatch" and getattr(controller_cls, "kernel", -1) not in _JB_KERNELS:
+        if kind == "nominal_mismatch" and not has_nominal_plant(controller_cls):
             raise InputError(source, f"{p}.kind", f"a nominal_mismatch fault needs a law with a nominal J and B "
                                                   f"(smc, pdsmc, smcspo, pdsmcspo, spo); joint '{joint}' has "
                                                   f"{getattr(controller_cls, 'name', controller_cls.__name__)}")
@@ -164,25 +167,51 @@ def column_names(faults: tuple[FaultSpec, ...]) -> tuple[str, ...]:
     return tuple(f"fault_{i}_{f.kind}" for i, f in enumerate(faults)) + ("faults_active",)
 
 
-class JointFaults:
-    """The runtime of one joint's faults in one run (see the module docstring).
+def pipeline_rows(faults: tuple[FaultSpec, ...], *, seed: int, joint_index: int, n_samples: int):
+    """The pipeline's vectors for one joint's faults: (spec rows, state rows, ring size, draws).
 
-    The simulation calls :meth:`reset` before the run's reset, :meth:`edges` before each row's physics
-    step (actuator and plant faults are switched on/off there), :meth:`measure` on the measurement at each
-    of the joint's samples, :meth:`command` on the controller's torque, and :meth:`values` for the row.
+    ``spec``: one :data:`~hydrosim.pipeline.FAULT_SPEC` row per fault (edge-switched kinds get the code
+    ``F_EDGE``: the pipeline only logs them); ``draws[f]``: the seeded random draws of a noise or dropout
+    fault, one per sample of the joint (a fault uses one draw per active sample, in order), from
+    ``default_rng([seed, joint_index, 1000 + f])``; ``ring``: the history length of each delay fault.
+    """
+    from .pipeline import F_EDGE, FAULT_CODES, FAULT_SPEC, FAULT_STATE
+
+    spec = np.zeros((len(faults), len(FAULT_SPEC)))
+    draws = np.zeros((len(faults), n_samples))
+    rings = []
+    for f, fault in enumerate(faults):
+        ring = int(fault.value) + 1 if fault.kind == "sensor_delay" else 0
+        rings.append(ring)
+        spec[f] = FAULT_SPEC.pack(code=FAULT_CODES.get(fault.kind, F_EDGE), start=fault.start, end=fault.end,
+                                  value=fault.value, log_value=fault.log_value, ring=0.0, ring_size=ring)
+        rng = np.random.default_rng([seed, joint_index, 1000 + f])
+        if fault.kind == "sensor_noise":
+            draws[f] = rng.normal(0.0, fault.value, n_samples)
+        elif fault.kind == "sensor_dropout":
+            draws[f] = rng.random(n_samples)
+    return spec, np.zeros((len(faults), len(FAULT_STATE))), rings, draws
+
+
+class JointFaults:
+    """The edge-switched faults of one joint in one run (see the module docstring).
+
+    The simulation calls :meth:`reset` before the run's reset (reverting the plant), :meth:`bind` with the
+    pipeline's vectors of this joint once they are built, and :meth:`edges` before each row at which a
+    fault window opens or closes (:meth:`edge_times`).
     """
 
-    def __init__(self, faults: tuple[FaultSpec, ...], *, seed: int, joint_index: int, model, actuator,
-                 controller, dof: int):
+    def __init__(self, faults: tuple[FaultSpec, ...], *, model, actuator, controller, dof: int):
         self.faults = faults
-        self.seed, self.joint_index = seed, joint_index
-        self.model, self.actuator, self.controller, self.dof = model, actuator, controller, dof
+        self.model, self.actuator, self.dof = model, actuator, dof
         self.valve = getattr(actuator, "kind", "") == "servo_valve"
-        self._torque_limits = [f for f in faults if f.kind == "torque_limit"]
+        self._jb = None
         if any(f.kind == "nominal_mismatch" for f in faults):
-            if not (hasattr(controller, "_p") and getattr(type(controller), "kernel", -1) in _JB_KERNELS):
-                raise ValueError("a nominal_mismatch fault needs a kernel controller with a nominal J and B")
-            self._jb = (float(controller._p[0]), float(controller._p[1]))
+            layout = getattr(controller, "params_layout", None)
+            if not has_nominal_plant(type(controller)):
+                raise ValueError("a nominal_mismatch fault needs a law with a nominal J and B")
+            self._jb = (layout.index("J"), layout.index("B"), float(controller.params[layout.index("J")]),
+                        float(controller.params[layout.index("B")]))
         self._body = -1
         if any(f.kind == "payload" for f in faults):
             import mujoco
@@ -190,29 +219,43 @@ class JointFaults:
             self._body = int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, PAYLOAD_BODY))
             self._mass0 = float(model.body_mass[self._body])
         self._frictionloss0 = float(model.dof_frictionloss[dof])
+        self._state = self._params = None
         self.reset()
 
+    def edge_times(self) -> tuple[float, ...]:
+        """The times at which an edge-switched fault turns on or off."""
+        from .pipeline import FAULT_CODES
+
+        out = set()
+        for f in self.faults:
+            if f.kind not in FAULT_CODES:
+                out.add(f.start)
+                if math.isfinite(f.end):
+                    out.add(f.end)
+        return tuple(sorted(out))
+
+    def bind(self, joint_state, law_params) -> None:
+        """This run's pipeline vectors of the joint: its JOINT_STATE row and its law's parameter row."""
+        self._state, self._params = joint_state, law_params
+
     def reset(self) -> None:
-        """Revert every fault and restart the random streams and the sensor stages' memory."""
-        self._rngs = [np.random.default_rng([self.seed, self.joint_index, 1000 + i]) for i in range(len(self.faults))]
-        self._stage = [None] * len(self.faults)  # per sensor fault: held value / previous output / history
-        for i, f in enumerate(self.faults):
-            if f.kind == "sensor_delay":
-                self._stage[i] = deque(maxlen=int(f.value) + 1)
+        """Revert every fault (the plant's and the valve's parameters)."""
         self._on = tuple(False for _ in self.faults)
         self._apply(self._on, force=True)
 
-    # -- per row -----------------------------------------------------------------------------------
     def edges(self, t: float) -> None:
         on = tuple(f.active(t) for f in self.faults)
         if on != self._on:
             self._apply(on)
 
     def _apply(self, on: tuple[bool, ...], force: bool = False) -> None:
+        from .pipeline import S_CAP, S_STUCK, S_STUCKX
+
         was, self._on = self._on, on
         changed = [i for i in range(len(on)) if force or on[i] != was[i]]
         kinds = {self.faults[i].kind for i in changed}
         active = [f for f, a in zip(self.faults, on, strict=True) if a]
+        st = self._state
         if self.valve and kinds & {"supply_drop", "leakage", "friction"}:
             h = self.actuator.params["hydraulics"]
             changes: dict[str, float] = {}
@@ -226,13 +269,16 @@ class JointFaults:
                     for key in ("coulomb_friction", "breakaway_friction", "viscous_friction"):
                         changes[key] = changes.get(key, getattr(h, key)) * f.value
             self.actuator.set_hydraulics(dataclasses.replace(h, **changes) if changes else h)
-        if self.valve and "spool_saturation" in kinds:
+        if self.valve and "spool_saturation" in kinds and st is not None:
             caps = [f.value for f in active if f.kind == "spool_saturation"]
-            self.actuator.limit_spool(min(caps) if caps else None)
-        if self.valve and "valve_stick" in kinds:
+            st[S_CAP] = self.actuator.spool_cap(min(caps) if caps else None)
+        if self.valve and "valve_stick" in kinds and st is not None:
             stick = any(f.kind == "valve_stick" for f in active)
-            if stick != (self.actuator._stuck is not None):
-                self.actuator.stick_spool(stick)
+            if stick and st[S_STUCK] == 0.0:
+                st[S_STUCKX] = self.actuator.stick_spool()
+                st[S_STUCK] = 1.0
+            elif not stick:
+                st[S_STUCK] = 0.0
         if not self.valve and "friction" in kinds:
             self.model.dof_frictionloss[self.dof] = self._frictionloss0 + sum(
                 f.value for f in active if f.kind == "friction")
@@ -241,53 +287,9 @@ class JointFaults:
 
             self.model.body_mass[self._body] = self._mass0 + sum(f.value for f in active if f.kind == "payload")
             mujoco.mj_setConst(self.model, mujoco.MjData(self.model))
-        if "nominal_mismatch" in kinds:
+        if "nominal_mismatch" in kinds and self._params is not None:
             jf = math.prod(f.J_factor for f in active if f.kind == "nominal_mismatch")
             bf = math.prod(f.B_factor for f in active if f.kind == "nominal_mismatch")
-            self.controller._p[0] = self._jb[0] * jf
-            self.controller._p[1] = self._jb[1] * bf
-
-    def measure(self, t: float, y: float) -> float:
-        """The measurement after the sensor faults (in order)."""
-        for i, f in enumerate(self.faults):
-            kind = f.kind
-            if kind not in SENSOR_KINDS:
-                continue
-            on = f.active(t)
-            if kind == "sensor_delay":
-                hist = self._stage[i]
-                hist.append(y)
-                if on:
-                    y = hist[0]
-                continue
-            if not on:
-                if kind in ("sensor_stuck", "sensor_dropout"):
-                    self._stage[i] = None if kind == "sensor_stuck" else y
-                continue
-            if kind == "sensor_bias":
-                y = y + f.value
-            elif kind == "sensor_noise":
-                y = y + float(self._rngs[i].normal(0.0, f.value))
-            elif kind == "sensor_quantization":
-                y = f.value * round(y / f.value)
-            elif kind == "sensor_stuck":
-                if self._stage[i] is None:
-                    self._stage[i] = y
-                y = self._stage[i]
-            elif kind == "sensor_dropout":
-                drop = float(self._rngs[i].random()) < f.value
-                if drop and self._stage[i] is not None:
-                    y = self._stage[i]
-                self._stage[i] = y
-        return y
-
-    def command(self, u: float) -> float:
-        """The torque command after an active torque limit."""
-        for f in self._torque_limits:
-            if self._on[self.faults.index(f)]:
-                u = max(-f.value, min(f.value, u))
-        return u
-
-    def values(self, t: float) -> tuple[float, ...]:
-        vals = tuple(f.log_value if f.active(t) else 0.0 for f in self.faults)
-        return vals + (float(sum(1 for f in self.faults if f.active(t))),)
+            ij, ib, j0, b0 = self._jb
+            self._params[ij] = j0 * jf
+            self._params[ib] = b0 * bf

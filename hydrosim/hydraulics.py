@@ -807,23 +807,31 @@ def _jit_disabled_by_env() -> bool:
     return bool(os.environ.get("HYDROSIM_NO_JIT"))
 
 
+def step_function():
+    """The valve-cylinder step the sample pipeline calls: the compiled kernel, or :func:`_step_entry` as Python."""
+    kernel = jit_kernel()
+    return kernel if kernel is not None else _step_entry
+
+
 def jit_kernel():
     """The numba-compiled step kernel, built on first use (None if numba is missing or failed)."""
     global _jit_kernel, _jit_error, jit_setup_seconds
     if _jit_kernel is not None or _jit_error is not None:
         return _jit_kernel
     t0 = time.perf_counter()
+    from controllers import jit as project_jit  # sets numba's cache directory (no stale compiled code)
+
+    if not project_jit.JIT:
+        _jit_error = "numba not importable (or HYDROSIM_NO_JIT is set)"
+        return None
     try:
         import numba
         from numba.extending import register_jitable
-    except Exception as exc:  # noqa: BLE001 - numba is optional: any import failure means the plain path
-        _jit_error = f"numba not importable: {exc}"
-        return None
-    try:
+
         for f in _KERNEL_CALLEES:
             register_jitable(f)
         try:
-            kernel = numba.njit(_SIG, cache=True)(_step_entry)
+            kernel = numba.njit(_SIG, cache=project_jit.CACHE_DIR is not None)(_step_entry)
         except RuntimeError:  # no writable cache location
             kernel = numba.njit(_SIG)(_step_entry)
     except Exception as exc:  # noqa: BLE001 - fall back to the plain path, but say so
@@ -1096,7 +1104,7 @@ class EventCounts:
 
 def _state_slot(index: int, doc: str) -> property:
     def get(self) -> float:
-        return self._out[1 + index]
+        return float(self._s[index])
 
     def set(self, value: float) -> None:
         self._s[index] = float(value)
@@ -1135,16 +1143,12 @@ class ValveCylinder:
                 raise RuntimeError(f"jit=True: {_jit_error}")
         #: True if :meth:`step` runs the numba-compiled kernel, False on the plain Python path
         self.jit = kernel is not None
-        if kernel is not None:
-            self._s = np.zeros(_S_SIZE)
-            self._c = np.array(list(self._k) + consts, dtype=np.float64)
-            self._tol_slot = _N_CONSTS + _C_TOL
-            self._run = functools.partial(kernel, self._s, self._c)
-        else:
-            self._s = [0.0] * _S_SIZE
-            self._c = consts
-            self._tol_slot = _C_TOL
-            self._run = functools.partial(_step_core, self._s, self._k, self._c)
+        # the state and constants live in two float64 vectors (slots _S_*; the _Consts fields then the _C_*
+        # constants) that the compiled sample pipeline steps in place (:attr:`storage`)
+        self._s = np.zeros(_S_SIZE)
+        self._c = np.array(list(self._k) + consts, dtype=np.float64)
+        self._tol_slot = _N_CONSTS + _C_TOL
+        self._run = functools.partial(kernel if kernel is not None else _step_entry, self._s, self._c)
         self._dt = None  # the step the plan in self._s is for
         self._fcache = (None, None, None)  # (y, v, force(y, v)) of the last step
         self.reset(0.5 * p.stroke if y is None else y, load_force=load_force)
@@ -1179,15 +1183,34 @@ class ValveCylinder:
         at the next :meth:`step`. The state (spool, pressures, counters) is kept as it is.
         """
         consts = self._compile_params(params, self.sync_tolerance)
-        if self.jit:
-            self._c[:] = np.array(list(self._k) + consts, dtype=np.float64)
-        else:
-            self._c[:] = consts
-            self._run = functools.partial(_step_core, self._s, self._k, self._c)
+        self._c[:] = np.array(list(self._k) + consts, dtype=np.float64)
         self._dt = None
         self._fcache = (None, None, None)
 
     # -- state -----------------------------------------------------------------------------------
+    @property
+    def storage(self) -> tuple[np.ndarray, np.ndarray]:
+        """(state, constants): the two float64 vectors one step works on in place (see :func:`step_entry`).
+
+        The sample pipeline (:mod:`hydrosim.pipeline`) steps the cylinder through them; :meth:`plan` must
+        have been called for the physics step first. Changing the parameters (:meth:`set_params`) rewrites
+        the constants in place, so a holder of these vectors sees the change."""
+        return self._s, self._c
+
+    def use_storage(self, state: np.ndarray, consts: np.ndarray) -> None:
+        """Move the state and constants into the given float64 vectors (e.g. rows of the pipeline's arrays);
+        from then on this cylinder and their holder share them."""
+        state[:] = self._s
+        consts[:] = self._c
+        self._s, self._c = state, consts
+        kernel = self._run.func
+        self._run = functools.partial(kernel, self._s, self._c)
+
+    def plan(self, dt: float) -> None:
+        """Prepare the sub-step plan for physics steps of ``dt`` s (done by :meth:`step` when dt changes)."""
+        if dt != self._dt:
+            self._set_plan(dt)
+
     @property
     def sync_tolerance(self) -> float:
         """Largest |y - y_predicted| (m) fed back as displacement; larger jumps re-synchronise silently."""
@@ -1227,13 +1250,13 @@ class ValveCylinder:
         x, w, p1, p2 = float(s[_S_X]), float(s[_S_W]), float(s[_S_P1]), float(s[_S_P2])
         qa, qb = valve_flows(self.params, x, p1, p2)
         s[_S_QA], s[_S_QB] = qa, qb
-        self._out = (math.nan, x, w, p1, p2, qa, qb)
         self._fcache = (None, None, None)
 
     @property
     def state(self) -> tuple[float, float, float, float]:
         """(x_v, x_v', p1, p2)."""
-        return self._out[1:5]
+        s = self._s
+        return float(s[_S_X]), float(s[_S_W]), float(s[_S_P1]), float(s[_S_P2])
 
     def set_state(self, x_v: float, x_v_dot: float, p1: float, p2: float) -> None:
         """Set the hydraulic state (normalised, 1/s, Pa gauge, Pa gauge); the held force follows it."""
@@ -1282,7 +1305,6 @@ class ValveCylinder:
             s = self._s
             s[_S_DIVERGED] = 0.0
             raise ArithmeticError(f"hydraulic state diverged (p1 = {float(s[_S_DP1])!r}, p2 = {float(s[_S_DP2])!r})")
-        self._out = out
         self._fcache = (y, v, f)
 
     def resync(self) -> None:
@@ -1312,7 +1334,7 @@ class ValveCylinder:
 
     def flows(self) -> tuple[float, float]:
         """Valve flows (Q_A, Q_B) into the chambers at the current spool and pressures, m^3/s."""
-        return self._out[5:]
+        return float(self._s[_S_QA]), float(self._s[_S_QB])
 
     def signals(self) -> dict[str, float | bool]:
         """Signals after the last :meth:`step` (friction and stop at its y, v).

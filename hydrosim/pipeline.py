@@ -1,0 +1,423 @@
+"""The sample pipeline: one compiled loop that runs every row of a simulation, whatever its components.
+
+One implementation of each per-sample and per-step piece: sensors (noise, quantization, sensor faults),
+the laws (:func:`controllers.kernels.law_update`), an attached observer, the torque-limit fault, every
+actuator (torque, servo motor with its current loop, MuJoCo's cylinder with the moment arm, the
+valve-cylinder with its sub-steps), disturbances, the physics step itself (MuJoCo's C functions
+``mj_step1``/``mj_step2``, called through ctypes) and the trace rows. It is compiled by numba when it is
+there (:mod:`controllers.jit`); with ``HYDROSIM_NO_JIT=1`` the same functions run as Python.
+
+How a row works (dm_control's explicit control step; the row of sample k holds the state at t_k):
+
+1. ``mj_step1`` computes the position- and velocity-dependent quantities at x(t_k) (body poses, the
+   tendons' lengths, velocities and Jacobian).
+2. :func:`begin_row`: q, qd and the body poses are logged; each joint whose controller is due measures
+   (noise, quantization, sensor faults, in that order); a joint not due holds its last sample's values.
+   If a due joint's law is Python code (a user's controller object, or a command from outside), the loop
+   returns to its caller, which computes the command and resumes the row.
+3. :func:`finish_row`: the compiled laws run, the torque-limit fault clips, the observer is told the
+   command, the actuators take it. Then every physics step of the row: the per-step actuators (current
+   loop, moment arm, valve-cylinder), the disturbance held over the step, ``mj_step2`` (or ``mj_step``
+   for RK4), and after the row's first step its ``applied`` torque, ``qdd`` and actuator signals.
+4. MuJoCo's instability warnings stop the run (status "diverged").
+
+The caller (:class:`hydrosim.simulation.Simulation`) builds the arrays, switches actuator and plant faults
+at their window edges between rows (rare events, in Python), and calls :func:`advance` over segments of
+rows. All vectors are laid out by the :class:`~controllers.layout.Layout` objects below (``JOINT_SPEC``,
+``JOINT_STATE``, ``FAULT_SPEC``, ``FAULT_STATE``).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import sys
+from pathlib import Path
+
+import mujoco
+
+from controllers import kernels
+from controllers.jit import JIT, jit, jitable
+from controllers.kernels import law_update, spo_observe
+from controllers.layout import Layout
+
+from . import hydraulics
+
+# -- MuJoCo's C functions ---------------------------------------------------------------------------
+
+
+def _mujoco_library() -> str:
+    here = Path(mujoco.__file__).parent
+    names = {"linux": "libmujoco.so*", "darwin": "libmujoco*.dylib", "win32": "mujoco*.dll"}
+    pattern = names.get(sys.platform, "libmujoco.so*")
+    found = sorted(here.glob(pattern))
+    if not found:
+        raise ImportError(f"MuJoCo's shared library ({pattern}) not found in {here}")
+    return str(found[0])
+
+
+def _mujoco_functions():
+    """mj_step1, mj_step2, mj_step of the MuJoCo library the bindings use (the same process-wide copy).
+
+    Compiled: external symbols of that library (so the compiled loop is cached like any other code);
+    as Python: ctypes functions. Both take the addresses of an mjModel and an mjData as integers."""
+    path = _mujoco_library()
+    names = ("mj_step1", "mj_step2", "mj_step")
+    if JIT:
+        import llvmlite.binding
+        from numba import types
+
+        llvmlite.binding.load_library_permanently(path)
+        return tuple(types.ExternalFunction(n, types.void(types.intp, types.intp)) for n in names)
+    lib = ctypes.CDLL(path)
+    out = []
+    for name in names:
+        fn = getattr(lib, name)
+        fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
+        fn.restype = None
+        out.append(fn)
+    return tuple(out)
+
+
+mj_step1, mj_step2, mj_step = _mujoco_functions()
+valve_step = hydraulics.step_function()
+
+# -- layouts ------------------------------------------------------------------------------------------
+ACT_TORQUE, ACT_SERVO, ACT_CYLINDER, ACT_VALVE = 0, 1, 2, 3
+LAW_PYTHON = -1  # the law is Python code: the loop returns to its caller at the joint's samples
+
+#: per joint, fixed for the run (ids are stored as floats)
+JOINT_SPEC = Layout("joint.spec", (
+    "law", "qadr", "dof", "every", "observer", "actuator", "ctrl", "jac", "tendon", "quantization", "noise",
+    "limit", "current_loop", "current_gain", "area", "retracted", "g", "x0", "spool_limit", "varying_disturbance",
+    "n_signals", "n_observer", "lane_observer", "lane_faults", "n_faults", "first_fault", "width", "n_phys"))
+(J_LAW, J_QADR, J_DOF, J_EVERY, J_OBS, J_ACT, J_CTRL, J_JAC, J_TENDON, J_QUANT, J_NOISE, J_LIMIT, J_LOOP, J_GAIN,
+ J_AREA, J_RETRACTED, J_G, J_X0, J_SPOOL, J_VARY, J_NSIG, J_NOBS, J_LOBS, J_LFAULT, J_NFAULT, J_FAULT0, J_WIDTH,
+ J_NPHYS) = JOINT_SPEC.indices
+
+#: per joint, changing during the run
+JOINT_STATE = Layout("joint.state", (
+    "y", "u_ext", "held", "cmd", "tau", "x_cmd", "cap", "stuck", "stuck_x", "rec_x", "rec_p1", "rec_p2", "rec_qa",
+    "rec_qb", "rec_y", "rec_v", "rec_r", "force"))
+(S_Y, S_UEXT, S_HELD, S_CMD, S_TAU, S_XCMD, S_CAP, S_STUCK, S_STUCKX, S_RX, S_RP1, S_RP2, S_RQA, S_RQB, S_RY, S_RV,
+ S_RR, S_FORCE) = JOINT_STATE.indices
+
+#: the valve's signals logged per row, in this order (trace columns <joint>/<name>)
+VALVE_SIGNALS = ("spool", "spool_cmd", "p1", "p2", "Q_A", "Q_B", "piston_pos", "piston_vel", "force", "moment_arm",
+                 "torque", "g", "x0")
+
+# fault kinds handled per sample (sensor faults and the torque limit); the others switch at window edges
+F_NOISE, F_QUANT, F_BIAS, F_STUCK, F_DROPOUT, F_DELAY, F_TORQUE_LIMIT, F_EDGE = 0, 1, 2, 3, 4, 5, 6, 7
+FAULT_CODES = {"sensor_noise": F_NOISE, "sensor_quantization": F_QUANT, "sensor_bias": F_BIAS,
+               "sensor_stuck": F_STUCK, "sensor_dropout": F_DROPOUT, "sensor_delay": F_DELAY,
+               "torque_limit": F_TORQUE_LIMIT}
+FAULT_SPEC = Layout("fault.spec", ("code", "start", "end", "value", "log_value", "ring", "ring_size"))
+F_CODE, F_START, F_END, F_VALUE, F_LOG, F_RING, F_RSIZE = FAULT_SPEC.indices
+FAULT_STATE = Layout("fault.state", ("stage", "has_stage", "count", "write", "draw"))
+FS_STAGE, FS_HAS, FS_COUNT, FS_WRITE, FS_DRAW = FAULT_STATE.indices
+
+# what advance() returns (code, row, joint)
+DONE, NEED_PYTHON, NON_FINITE, DIVERGED, VALVE_DIVERGED = 0, 1, 2, 3, 4
+
+UNSTABLE_WARNINGS = tuple(int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
+                                           mujoco.mjtWarning.mjWARN_BADCTRL, mujoco.mjtWarning.mjWARN_BADQACC))
+_W0, _W1, _W2, _W3 = UNSTABLE_WARNINGS
+
+
+# -- the pieces -------------------------------------------------------------------------------------
+@jitable
+def sensor_faults(t, y, first, n, FS, FST, RING, DRAW):
+    """The measurement after the joint's sensor faults (in the file's order), at a sample at time t."""
+    for f in range(first, first + n):
+        code = FS[f, F_CODE]
+        if code >= F_TORQUE_LIMIT:
+            continue
+        on = FS[f, F_START] <= t < FS[f, F_END]
+        if code == F_DELAY:  # y[k] = input[k - n]: a ring of the last n + 1 inputs
+            base = int(FS[f, F_RING])
+            size = int(FS[f, F_RSIZE])
+            w = int(FST[f, FS_WRITE])
+            RING[base + w] = y
+            w = (w + 1) % size
+            FST[f, FS_WRITE] = w
+            count = FST[f, FS_COUNT] + 1.0
+            if count > size:
+                count = float(size)
+            FST[f, FS_COUNT] = count
+            if on:
+                y = RING[base] if count < size else RING[base + w]
+            continue
+        if not on:
+            if code == F_STUCK:
+                FST[f, FS_HAS] = 0.0
+            elif code == F_DROPOUT:
+                FST[f, FS_STAGE] = y
+                FST[f, FS_HAS] = 1.0
+            continue
+        if code == F_BIAS:
+            y = y + FS[f, F_VALUE]
+        elif code == F_NOISE:
+            d = int(FST[f, FS_DRAW])
+            y = y + DRAW[f, d]
+            FST[f, FS_DRAW] = d + 1
+        elif code == F_QUANT:
+            q = FS[f, F_VALUE]
+            y = q * round(y / q)
+        elif code == F_STUCK:
+            if FST[f, FS_HAS] == 0.0:
+                FST[f, FS_STAGE] = y
+                FST[f, FS_HAS] = 1.0
+            y = FST[f, FS_STAGE]
+        elif code == F_DROPOUT:
+            d = int(FST[f, FS_DRAW])
+            drop = DRAW[f, d] < FS[f, F_VALUE]
+            FST[f, FS_DRAW] = d + 1
+            if drop and FST[f, FS_HAS] != 0.0:
+                y = FST[f, FS_STAGE]
+            FST[f, FS_STAGE] = y
+            FST[f, FS_HAS] = 1.0
+    return y
+
+
+@jitable
+def torque_limits(t, u, first, n, FS):
+    """The command after the joint's active torque-limit faults."""
+    for f in range(first, first + n):
+        if FS[f, F_CODE] == F_TORQUE_LIMIT and FS[f, F_START] <= t < FS[f, F_END]:
+            lim = FS[f, F_VALUE]
+            u = -lim if u < -lim else (lim if u > lim else u)
+    return u
+
+
+@jitable
+def command_actuator(J, S, u, ctrl):
+    """An actuator takes the held command u (N m) at a sample."""
+    kind = J[J_ACT]
+    if kind == ACT_TORQUE:
+        ctrl[int(J[J_CTRL])] = u  # MuJoCo's ctrlrange implements the optional limit
+    elif kind == ACT_SERVO:
+        lim = J[J_LIMIT]
+        cmd = -lim if u < -lim else (lim if u > lim else u)
+        S[S_CMD] = cmd
+        if J[J_LOOP] == 0.0:
+            ctrl[int(J[J_CTRL])] = cmd
+    elif kind == ACT_VALVE:  # the equivalent torque becomes a spool command about the linearisation
+        x_cmd = J[J_X0] + u / J[J_G]
+        cap = S[S_CAP]
+        if x_cmd > cap:
+            x_cmd = cap
+        elif x_cmd < -cap:
+            x_cmd = -cap
+        S[S_XCMD] = x_cmd
+
+
+@jitable
+def actuate_step(J, S, VS, VC, dt, ctrl, ten_length, ten_velocity, ten_J):
+    """An actuator's work at the start of a physics step (state x at that instant); False if it diverged."""
+    kind = J[J_ACT]
+    if kind == ACT_SERVO:
+        if J[J_LOOP] != 0.0:
+            ctrl[int(J[J_CTRL])] = S[S_TAU]
+    elif kind == ACT_CYLINDER:
+        r = ten_J[int(J[J_JAC])]
+        ctrl[int(J[J_CTRL])] = S[S_HELD] / (r * J[J_AREA]) if r != 0.0 else 0.0
+    elif kind == ACT_VALVE:
+        tendon = int(J[J_TENDON])
+        y = ten_length[tendon] - J[J_RETRACTED]
+        v = ten_velocity[tendon]
+        S[S_RY] = y
+        S[S_RV] = v
+        S[S_RR] = ten_J[int(J[J_JAC])]
+        S[S_RX] = VS[hydraulics._S_X]
+        S[S_RP1] = VS[hydraulics._S_P1]
+        S[S_RP2] = VS[hydraulics._S_P2]
+        S[S_RQA] = VS[hydraulics._S_QA]
+        S[S_RQB] = VS[hydraulics._S_QB]
+        x_cmd = S[S_STUCKX] if S[S_STUCK] != 0.0 else S[S_XCMD]
+        out = valve_step(VS, VC, dt, y, v, x_cmd)
+        force = out[0]
+        if force != force and VS[hydraulics._S_DIVERGED] != 0.0:
+            return False
+        S[S_FORCE] = force
+        ctrl[int(J[J_CTRL])] = force
+    return True
+
+
+@jitable
+def after_step(J, S):
+    """An actuator's own state over the physics step just taken (the current loop)."""
+    if J[J_ACT] == ACT_SERVO and J[J_LOOP] != 0.0:
+        S[S_TAU] += J[J_GAIN] * (S[S_CMD] - S[S_TAU])
+
+
+@jitable
+def record_phys(J, S, out, qfrc_actuator, qacc):
+    """applied, qdd and the actuator's signals of the row's first physics step."""
+    dof = int(J[J_DOF])
+    out[0] = qfrc_actuator[dof]
+    out[1] = qacc[dof]
+    if J[J_ACT] == ACT_VALVE:
+        lim = J[J_SPOOL]
+        xc = S[S_XCMD]
+        out[2] = S[S_RX]
+        out[3] = -lim if xc < -lim else (lim if xc > lim else xc)
+        out[4] = S[S_RP1]
+        out[5] = S[S_RP2]
+        out[6] = S[S_RQA]
+        out[7] = S[S_RQB]
+        out[8] = S[S_RY]
+        out[9] = S[S_RV]
+        out[10] = S[S_FORCE]
+        out[11] = S[S_RR]
+        out[12] = S[S_RR] * S[S_FORCE]
+        out[13] = J[J_G]
+        out[14] = J[J_X0]
+
+
+@jitable
+def begin_row(k, t, JS, ST, NOISE, FS, FST, RING, DRAW, LANE, BPOS, BQUAT, qpos, qvel, xpos, xquat):
+    """Log q, qd and the body poses of row k; measure the due joints. True if a due joint's law is Python."""
+    need = False
+    for i in range(JS.shape[0]):
+        J = JS[i]
+        q = qpos[int(J[J_QADR])]
+        qd = qvel[int(J[J_DOF])]
+        lane = LANE[i, k]
+        lane[0] = q
+        lane[1] = qd
+        every = int(J[J_EVERY])
+        if k % every != 0:
+            prev = LANE[i, k - 1]
+            for c in range(2, int(J[J_WIDTH])):
+                lane[c] = prev[c]
+            continue
+        y = q
+        if J[J_NOISE] != 0.0:
+            y += NOISE[i, k // every]
+        quant = J[J_QUANT]
+        if quant > 0.0:
+            y = quant * round(y / quant)
+        nf = int(J[J_NFAULT])
+        if nf > 0:
+            y = sensor_faults(t, y, int(J[J_FAULT0]), nf, FS, FST, RING, DRAW)
+        ST[i, S_Y] = y
+        if J[J_LAW] == LAW_PYTHON:
+            need = True
+    for b in range(BPOS.shape[1]):
+        for c in range(3):
+            BPOS[k, b, c] = xpos[b + 1, c]
+        for c in range(4):
+            BQUAT[k, b, c] = xquat[b + 1, c]
+    return need
+
+
+@jitable
+def sample_laws(k, t, JS, ST, P, X, SIG, PO, XO, SIGO, REF, FS, LANE, qvel, ctrl):
+    """The due joints' laws, observers, fault values and commands at row k; -1, or the joint with a
+    non-finite command."""
+    for i in range(JS.shape[0]):
+        J = JS[i]
+        if k % int(J[J_EVERY]) != 0:
+            continue
+        S = ST[i]
+        y = S[S_Y]
+        law = int(J[J_LAW])
+        lane = LANE[i, k]
+        nsig = int(J[J_NSIG])
+        if law == LAW_PYTHON:
+            u = S[S_UEXT]  # the caller wrote the command and the law's signals
+        else:
+            u = law_update(law, P[i], X[i], SIG[i], y, REF[i, 0, k], REF[i, 1, k], REF[i, 2, k],
+                           qvel[int(J[J_DOF])])
+            for c in range(nsig):
+                lane[4 + c] = SIG[i, c]
+        if not math.isfinite(u):
+            return i
+        nf = int(J[J_NFAULT])
+        first = int(J[J_FAULT0])
+        ua = torque_limits(t, u, first, nf, FS) if nf > 0 else u
+        S[S_HELD] = ua
+        lane[2] = y
+        lane[3] = u
+        if J[J_OBS] != 0.0:
+            spo_observe(PO[i], XO[i], SIGO[i], y, u, 1.0)
+            base = int(J[J_LOBS])
+            for c in range(int(J[J_NOBS])):
+                lane[base + c] = SIGO[i, c]
+        if nf > 0:
+            base = int(J[J_LFAULT])
+            active = 0.0
+            for f in range(nf):
+                if FS[first + f, F_START] <= t < FS[first + f, F_END]:
+                    lane[base + f] = FS[first + f, F_LOG]
+                    active += 1.0
+                else:
+                    lane[base + f] = 0.0
+            lane[base + nf] = active
+        command_actuator(J, S, ua, ctrl)
+    return -1
+
+
+@jit
+def advance(k, k_end, resume, m_ptr, d_ptr, rk4, base, dt, t_rows, JS, ST, P, X, SIG, PO, XO, SIGO, VS, VC, REF,
+            NOISE, DIST, FS, FST, RING, DRAW, LANE, PHYS, BPOS, BQUAT, qpos, qvel, ctrl, qfrc_applied,
+            qfrc_actuator, qacc, xpos, xquat, ten_length, ten_velocity, ten_J, warning_number, result):
+    """Run rows k .. k_end - 1; ``resume`` continues row k after the caller supplied its Python laws.
+
+    Writes (code, row, joint) into ``result`` and returns the code: DONE (row = k_end), NEED_PYTHON (row
+    k measured: the caller computes the Python laws' commands into JOINT_STATE ``u_ext`` and resumes),
+    NON_FINITE (a law's command), DIVERGED (a MuJoCo instability warning after row k), VALVE_DIVERGED.
+    """
+    nj = JS.shape[0]
+    while k < k_end:
+        t = t_rows[k]
+        if resume == 0:
+            mj_step1(m_ptr, d_ptr)
+            if begin_row(k, t, JS, ST, NOISE, FS, FST, RING, DRAW, LANE, BPOS, BQUAT, qpos, qvel, xpos, xquat):
+                result[0] = NEED_PYTHON
+                result[1] = k
+                result[2] = -1
+                return NEED_PYTHON
+        resume = 0
+        bad = sample_laws(k, t, JS, ST, P, X, SIG, PO, XO, SIGO, REF, FS, LANE, qvel, ctrl)
+        if bad >= 0:
+            result[0] = NON_FINITE
+            result[1] = k
+            result[2] = bad
+            return NON_FINITE
+        for s in range(base):
+            if s > 0:
+                mj_step1(m_ptr, d_ptr)
+            step = k * base + s
+            for i in range(nj):
+                J = JS[i]
+                if not actuate_step(J, ST[i], VS[i], VC[i], dt, ctrl, ten_length, ten_velocity, ten_J):
+                    result[0] = VALVE_DIVERGED
+                    result[1] = k
+                    result[2] = i
+                    return VALVE_DIVERGED
+                if J[J_VARY] != 0.0:
+                    qfrc_applied[int(J[J_DOF])] = DIST[i, step]
+            if rk4:
+                mj_step(m_ptr, d_ptr)
+            else:
+                mj_step2(m_ptr, d_ptr)
+            if s == 0:
+                for i in range(nj):
+                    record_phys(JS[i], ST[i], PHYS[i, k], qfrc_actuator, qacc)
+            for i in range(nj):
+                after_step(JS[i], ST[i])
+        if (warning_number[_W0] > 0 or warning_number[_W1] > 0 or warning_number[_W2] > 0
+                or warning_number[_W3] > 0):
+            result[0] = DIVERGED
+            result[1] = k
+            result[2] = -1
+            return DIVERGED
+        k += 1
+    result[0] = DONE
+    result[1] = k
+    result[2] = -1
+    return DONE
+
+
+__all__ = ["JIT", "JOINT_SPEC", "JOINT_STATE", "FAULT_SPEC", "FAULT_STATE", "advance", "kernels"]
