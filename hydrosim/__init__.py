@@ -4,7 +4,7 @@ Flow: scenario file -> :func:`load` (validated, immutable :class:`Scenario`) -> 
 -> :class:`Trace` -> outputs (metrics, parquet, Rerun recording). See README.md.
 
 The names below are imported on first use (PEP 562), so that ``import hydrosim.<module>`` of a light
-module (e.g. the output writer's helper process, :mod:`hydrosim.writer`) does not load MuJoCo.
+module (e.g. :mod:`hydrosim.parquet` or :mod:`hydrosim.recording`) does not load MuJoCo.
 """
 
 from __future__ import annotations

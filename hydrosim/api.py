@@ -18,11 +18,10 @@ from pathlib import Path
 from typing import Any
 
 from .interrupts import deferred_signals
-from .outputs import run_metrics
+from .outputs import run_metrics, write_run
 from .scenario import Scenario, load
 from .simulation import Simulation
 from .trace import Trace
-from .writer import RunWriter, prestart
 
 
 @dataclass(frozen=True)
@@ -42,10 +41,10 @@ def run_scenario(scenario: Scenario | str | Path, *, overrides: Mapping[str, Any
     """Run a scenario (a Scenario or a path) and optionally write its outputs to ``out``.
 
     ``live``: stream the trace to a Rerun viewer in chunks while the run goes on: ``"spawn"`` (a local
-    viewer), a gRPC address (``"host:port"``), or any object with ``send(rows)``.
+    viewer), a gRPC address (``"host:port"``), or any object with ``send(rows)`` (it gets every row, in order).
+    ``out``: after the run, its directory is written from the final trace, in this process, whole or not at
+    all (:func:`hydrosim.outputs.write_run`); an existing directory there is replaced.
     """
-    if out is not None and record:
-        prestart()  # the output writer's helper imports Rerun while the scenario loads and the model compiles
     names = {j: c for j, c in (controllers or {}).items() if isinstance(c, str)}
     objects = {j: c for j, c in (controllers or {}).items() if not isinstance(c, str)}
     if isinstance(scenario, Scenario):
@@ -57,37 +56,17 @@ def run_scenario(scenario: Scenario | str | Path, *, overrides: Mapping[str, Any
         scenario.joint(joint)  # KeyError for an unknown joint
     sim = Simulation(scenario, objects)
     sink = _LiveSink(None if live == "spawn" else live) if isinstance(live, str) else live
-    # with an output directory, the recording is streamed to a helper process during the run
-    writer = RunWriter(out, record=record) if out is not None else None
-    receivers = [r.send for r in (writer, sink) if r is not None and getattr(r, "streaming", True)]
     try:
-        try:
-            trace = sim.run(on_chunk=_fan_out(receivers))
-        finally:
-            if isinstance(sink, _LiveSink):
-                sink.close()
-        metrics = run_metrics(scenario, trace, sim.wall_time_s)
-    except BaseException:
-        if writer is not None:
-            writer.abort()
-        raise
-    with deferred_signals():  # a run directory is finished before a pending Ctrl-C/SIGTERM is acted on
-        run_dir = writer.finish(scenario, trace, metrics) if writer is not None else None
+        trace = sim.run(on_chunk=sink.send if sink is not None else None)
+    finally:
+        if isinstance(sink, _LiveSink):
+            sink.close()
+    metrics = run_metrics(scenario, trace, sim.wall_time_s)
+    run_dir = None
+    if out is not None:
+        with deferred_signals():  # a run directory is finished before a pending Ctrl-C/SIGTERM is acted on
+            run_dir = write_run(out, scenario, trace, metrics, record=record)
     return RunResult(scenario, trace, metrics, run_dir, sim.interrupt)
-
-
-def _fan_out(receivers: list) -> Any:
-    """One ``on_chunk`` callback for several receivers (None for none)."""
-    if not receivers:
-        return None
-    if len(receivers) == 1:
-        return receivers[0]
-
-    def send(rows: Trace) -> None:
-        for r in receivers:
-            r(rows)
-
-    return send
 
 
 class _LiveSink:

@@ -132,8 +132,8 @@ def write_json(path: str | Path, doc: dict) -> None:
 
 
 def write_run_files(directory: Path, scenario: Scenario, trace: Trace, metrics: dict, *, record: bool) -> None:
-    """scenario.toml, trace.parquet, (recording.rrd) and metrics.json into an existing ``directory``, all in
-    this process after the run (:class:`hydrosim.writer.RunWriter` streams the recording instead)."""
+    """scenario.toml, trace.parquet, (recording.rrd) and metrics.json into an existing ``directory``, in this
+    process, from the final trace (the one way a run directory is written: see :func:`write_run`)."""
     (directory / "scenario.toml").write_text(scenario.document, encoding="utf-8")
     write_parquet(trace, directory / "trace.parquet")
     if record:
@@ -144,7 +144,12 @@ def write_run_files(directory: Path, scenario: Scenario, trace: Trace, metrics: 
 
 
 def write_run(run_dir: str | Path, scenario: Scenario, trace: Trace, metrics: dict, *, record: bool = True) -> Path:
-    """Write scenario.toml, metrics.json, trace.parquet (and recording.rrd) into ``run_dir`` atomically."""
+    """Write scenario.toml, metrics.json, trace.parquet (and recording.rrd) into ``run_dir`` atomically.
+
+    Everything goes into a fresh temporary directory beside ``run_dir`` (:func:`atomic_directory`), which
+    replaces ``run_dir`` whole once complete; on any exception, including a KeyboardInterrupt while writing,
+    the temporary directory is removed and ``run_dir`` is left as it was.
+    """
     with atomic_directory(run_dir) as tmp:
         write_run_files(tmp, scenario, trace, metrics, record=record)
     return Path(run_dir)

@@ -1,17 +1,25 @@
-"""Run outputs: metrics.json, trace.parquet, recording.rrd, written whole or not at all."""
+"""Run outputs: metrics.json, trace.parquet, recording.rrd, written whole or not at all, in process, from the
+final trace (the one way a run directory is written: hydrosim.outputs.write_run)."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import subprocess
+import sys
+import threading
 
 import numpy as np
 import pytest
 from rerun.chunk import RrdReader
-from tests_support import ELBOW_STEP
+from tests_support import ELBOW_STEP, ROOT, recording_content, sent_rows_match
 
 import hydrosim
 from hydrosim import outputs
 from hydrosim.outputs import read_parquet, run_metrics, write_run
+from hydrosim.simulation import Simulation
+
+DEMO = ROOT / "scenarios" / "three_joint_demo.toml"
 
 
 @pytest.fixture(scope="module")
@@ -118,3 +126,181 @@ def test_metrics_summarise_each_fault_and_its_active_time():
     for f in faults:  # active exactly over its window [start, end)
         assert f["first_active_t"] == pytest.approx(f["start"])
         assert f["active_s"] == pytest.approx(f["end"] - f["start"], abs=1.5e-3)
+
+
+# ------------------------------------------------------------- the outputs are a function of the final trace
+def _same_outputs(a, b) -> None:
+    """Two run directories hold the same trace.parquet (bytes), scenario.toml, recording data and metrics."""
+    assert (a / "trace.parquet").read_bytes() == (b / "trace.parquet").read_bytes()
+    assert (a / "scenario.toml").read_text() == (b / "scenario.toml").read_text()
+    ra, rb = recording_content(a / "recording.rrd"), recording_content(b / "recording.rrd")
+    assert ra.keys() == rb.keys()
+    for key in ra:
+        assert ra[key] == rb[key], key
+    ma, mb = (json.loads((d / "metrics.json").read_text()) for d in (a, b))
+    for m in (ma, mb):
+        m.pop("recording_id")
+        m.pop("wall_time_s")
+    assert ma == mb
+
+
+@pytest.fixture(scope="module")
+def short_demo():
+    return hydrosim.load(DEMO, {"duration": 1.7})
+
+
+def test_run_scenario_writes_what_write_run_writes_from_the_trace(tmp_path, short_demo):
+    result = hydrosim.run_scenario(short_demo, out=tmp_path / "api")
+    assert result.run_dir == tmp_path / "api"
+    assert {p.name for p in (tmp_path / "api").iterdir()} == {"scenario.toml", "trace.parquet", "recording.rrd",
+                                                               "metrics.json"}
+    trace = Simulation(short_demo).run()
+    write_run(tmp_path / "direct", short_demo, trace, run_metrics(short_demo, trace, 0.0))
+    _same_outputs(tmp_path / "api", tmp_path / "direct")
+    cols = read_parquet(tmp_path / "api" / "trace.parquet")
+    assert len(cols["t"]) == len(trace) == 1700
+    for name, col in trace.columns.items():
+        np.testing.assert_array_equal(cols[name], col)
+    content = recording_content(tmp_path / "api" / "recording.rrd")
+    assert [v[0] for _, v in content[("/joints/elbow/q", "Scalars:scalars")]] == trace.col("elbow", "q").tolist()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["api", "direct"]  # no temporary directory left
+
+
+def test_an_empty_run_gives_complete_files(tmp_path):
+    sc = hydrosim.load(ELBOW_STEP, {"duration": 0.3})
+    full = hydrosim.run(sc)
+    empty = full.rows(0, 0)
+    write_run(tmp_path / "run", sc, empty, run_metrics(sc, empty, 0.0))
+    cols = read_parquet(tmp_path / "run" / "trace.parquet")
+    assert set(cols) == {"t", *full.columns} and len(cols["t"]) == 0
+    doc = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert doc["samples"] == 0 and doc["duration"] == 0.0
+    reader = RrdReader(tmp_path / "run" / "recording.rrd")  # readable to its footer
+    assert reader.recordings()[0].recording_id == doc["recording_id"]
+    temporal = [k for k in recording_content(tmp_path / "run" / "recording.rrd") if len(k) == 2]
+    assert not [k for k in temporal if k[0].startswith("/joints/")]  # no sample of any joint
+
+
+def test_a_final_trace_cut_back_is_what_is_written(tmp_path, short_demo):
+    # e.g. a run whose failure time falls before rows already streamed to a live sink
+    sent = []
+    trace = Simulation(short_demo).run(on_chunk=sent.append)
+    cut = dataclasses.replace(trace.rows(0, 700), status="failed", message="cut back")
+    assert sum(len(r) for r in sent) == 1700
+    write_run(tmp_path / "run", short_demo, cut, run_metrics(short_demo, cut, 0.0))
+    cols = read_parquet(tmp_path / "run" / "trace.parquet")
+    np.testing.assert_array_equal(cols["elbow/q"], trace.col("elbow", "q")[:700])
+    content = recording_content(tmp_path / "run" / "recording.rrd")
+    assert len(content[("/joints/elbow/q", "Scalars:scalars")]) == 700
+    assert json.loads((tmp_path / "run" / "metrics.json").read_text())["status"] == "failed"
+
+
+# ------------------------------------------------------------------ nothing half-written, whatever happens
+def test_an_exception_in_the_run_leaves_nothing(tmp_path, monkeypatch):
+    sc = hydrosim.load(ELBOW_STEP, {"duration": 1.2})
+
+    def boom(*args, **kwargs):
+        raise RuntimeError("metrics broke")
+
+    monkeypatch.setattr(hydrosim.api, "run_metrics", boom)
+    with pytest.raises(RuntimeError, match="metrics broke"):
+        hydrosim.run_scenario(sc, out=tmp_path / "run")
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("exc", [KeyboardInterrupt, RuntimeError])
+def test_an_interruption_while_writing_leaves_the_old_directory_and_no_temporary_files(tmp_path, monkeypatch, exc):
+    old = tmp_path / "run"
+    old.mkdir()
+    (old / "keep.txt").write_text("old run")
+    sc = hydrosim.load(ELBOW_STEP, {"duration": 0.3})
+    written = []
+    real = outputs.write_json
+
+    def interrupted(path, doc):  # metrics.json is written last: the other files are there by then
+        written.extend(sorted(p.name for p in path.parent.iterdir()))
+        real(path, doc)
+        raise exc("stop")
+
+    monkeypatch.setattr(outputs, "write_json", interrupted)
+    with pytest.raises(exc):
+        hydrosim.run_scenario(sc, out=old)
+    assert written == ["recording.rrd", "scenario.toml", "trace.parquet"]
+    assert [p.name for p in tmp_path.iterdir()] == ["run"]
+    assert [p.name for p in old.iterdir()] == ["keep.txt"]
+
+
+def test_two_run_directories_written_at_once_share_nothing(tmp_path):
+    scs = [hydrosim.load(ELBOW_STEP, {"duration": d}) for d in (0.4, 0.6)]
+    traces = [hydrosim.run(sc) for sc in scs]
+    start = threading.Barrier(2)
+    errors = []
+
+    def write(i, name):
+        try:
+            start.wait(timeout=30)
+            write_run(tmp_path / name, scs[i], traces[i], run_metrics(scs[i], traces[i], 0.0))
+        except BaseException as e:  # re-raised below
+            errors.append(e)
+
+    threads = [threading.Thread(target=write, args=(i, f"at_once{i}")) for i in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert errors == []
+    for i in range(2):  # the same files as written alone
+        write_run(tmp_path / f"alone{i}", scs[i], traces[i], run_metrics(scs[i], traces[i], 0.0))
+        _same_outputs(tmp_path / f"at_once{i}", tmp_path / f"alone{i}")
+    ids = {json.loads((tmp_path / f"at_once{i}" / "metrics.json").read_text())["recording_id"] for i in range(2)}
+    assert len(ids) == 2
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["alone0", "alone1", "at_once0", "at_once1"]
+
+
+# -------------------------------------------------------------------------------------------- a live sink
+def test_a_live_sink_gets_every_row_and_the_directory_is_written_too(tmp_path):
+    class Sink:
+        def __init__(self):
+            self.rows = []
+
+        def send(self, rows):
+            self.rows.append(rows)
+
+    sink = Sink()
+    sc = hydrosim.load(ELBOW_STEP, {"duration": 1.2})
+    result = hydrosim.run_scenario(sc, out=tmp_path / "run", live=sink)
+    assert [len(r) for r in sink.rows] == [500, 500, 200] and sent_rows_match(sink.rows, result.trace)
+    np.testing.assert_array_equal(read_parquet(tmp_path / "run" / "trace.parquet")["elbow/q"],
+                                  result.trace.col("elbow", "q"))
+    content = recording_content(tmp_path / "run" / "recording.rrd")
+    assert [v[0] for _, v in content[("/joints/elbow/q", "Scalars:scalars")]] == result.trace.col("elbow", "q").tolist()
+
+
+def test_sent_rows_match_is_exact():
+    """The check the live-sink tests rely on: bit for bit, in order, a prefix of the trace."""
+    trace = hydrosim.run(hydrosim.load(ELBOW_STEP, {"duration": 0.05}))
+    assert sent_rows_match([], trace)
+    assert sent_rows_match([trace.rows(0, 20), trace.rows(20, 35)], trace)  # a prefix
+    assert not sent_rows_match([trace.rows(0, 20), trace.rows(25, 35)], trace)  # a gap
+    assert not sent_rows_match([trace, trace.rows(0, 1)], trace)  # more rows than the trace
+    cols = dict(trace.columns)
+    cols["elbow/q"] = cols["elbow/q"].copy()
+    cols["elbow/q"][3] = np.nextafter(cols["elbow/q"][3], np.inf)  # one ulp
+    assert not sent_rows_match([dataclasses.replace(trace, columns=cols)], trace)
+    reordered = dict(reversed(list(trace.columns.items())))
+    assert not sent_rows_match([dataclasses.replace(trace, columns=reordered)], trace)
+    nan = dict(trace.columns)
+    nan["elbow/u"] = nan["elbow/u"].copy()
+    nan["elbow/u"][5] = np.nan
+    with_nan = dataclasses.replace(trace, columns=nan)
+    assert sent_rows_match([with_nan.rows(0, 10)], with_nan)  # NaN equals the same NaN
+    moved = dataclasses.replace(trace, body_pos=trace.body_pos + 1e-9)
+    assert not sent_rows_match([moved.rows(0, 10)], trace)
+
+
+def test_the_output_modules_load_no_mujoco():
+    # hydrosim's names are imported on first use: a run directory is read or written without MuJoCo
+    code = ("import sys, hydrosim, hydrosim.outputs, hydrosim.recording, hydrosim.parquet; "
+            "print('mujoco' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)
+    assert out.stdout.strip() == "False"

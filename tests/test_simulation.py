@@ -210,11 +210,12 @@ def test_trace_has_poses_of_moving_bodies():
 
 @pytest.mark.parametrize("fast", [True, False])
 def test_chunks_are_exactly_the_final_traces_rows(fast):
-    """Streamed rows (live viewer, the output writer) equal the final trace bit for bit, on both paths:
+    """Streamed rows (a live viewer or sink) equal the final trace bit for bit, on both paths:
     the compiled path records a row's applied torque at the next sample, so a chunk ending at that row
     must record it itself."""
+    from tests_support import sent_rows_match
+
     from hydrosim import fastloop
-    from hydrosim.writer import sent_rows_match
 
     if fast and not fastloop.AVAILABLE:
         pytest.skip("numba is not installed")

@@ -142,3 +142,33 @@ def recording_content(path) -> dict:
     for rows in temporal.values():
         rows.sort(key=lambda r: r[0])
     return {**temporal, **static}
+
+
+def _bits_equal(a, b) -> bool:
+    """Bit for bit (so a NaN equals the same NaN)."""
+    import numpy as np
+
+    a, b = np.ascontiguousarray(a), np.ascontiguousarray(b)
+    return a.shape == b.shape and a.dtype == b.dtype and np.array_equal(a.view(np.uint8), b.view(np.uint8))
+
+
+def sent_rows_match(sent: list, trace) -> bool:
+    """Whether the chunks ``sent`` (Traces, e.g. what a live sink received) are, in order, exactly (bit for
+    bit: every column, time and body pose) the first rows of ``trace``."""
+    import numpy as np
+
+    n = sum(len(c) for c in sent)
+    names = list(trace.columns)
+    if n > len(trace) or any(list(c.columns) != names or c.body_names != trace.body_names
+                             or c.geometry != trace.geometry for c in sent):
+        return False
+    if not sent:
+        return True
+
+    def joined(get):
+        return np.concatenate([get(c) for c in sent])
+
+    return (_bits_equal(joined(lambda c: c.t), trace.t[:n])
+            and _bits_equal(joined(lambda c: c.body_pos), trace.body_pos[:n])
+            and _bits_equal(joined(lambda c: c.body_quat), trace.body_quat[:n])
+            and all(_bits_equal(joined(lambda c, k=k: c.columns[k]), trace.columns[k][:n]) for k in names))
