@@ -129,10 +129,6 @@ def _check_out(out: Path, force: bool) -> None:
 
 
 def _run(args) -> int:
-    if not args.no_record:
-        from .writer import prestart
-
-        prestart()  # the recording's helper process imports Rerun while this one loads MuJoCo
     from .api import run_scenario
     from .scenario import load, parse_controller_swap, parse_override
 
@@ -240,7 +236,8 @@ def _list() -> int:
     for name, plant in PLANTS.items():
         params = ", ".join(f"{k} = {v}" for k, v in plant.params.items())
         print(f"plant {name}: joints {', '.join(plant.joints)}; parameters {params}")
-    print(f"controllers: {', '.join(controllers.REGISTRY)} (or package.module:Class)")
+    listed = [n if kind == "bundled" else f"{n} ({kind})" for n, kind in controllers.names().items()]
+    print(f"controllers: {', '.join(listed)} (or package.module:Class)")
     print(f"actuators: {', '.join(ACTUATORS)}")
     print(f"signal kinds: {', '.join(KINDS)}")
     files = sorted(p.relative_to(SCENARIOS_DIR).as_posix() for p in SCENARIOS_DIR.rglob("*.toml"))

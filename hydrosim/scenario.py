@@ -235,10 +235,8 @@ def _plant_joints(doc, source) -> tuple[str, ...]:
 def controller_class(name: str, keypath: str, source: str) -> type:
     try:
         return controller_pkg.resolve(name)
-    except KeyError:
-        choices = list(controller_pkg.REGISTRY)
-        check_choice(name, choices, keypath, source, "controller")
-        raise  # pragma: no cover - check_choice raised
+    except controller_pkg.UnknownController as exc:  # bundled and plugin names, the nearest one suggested
+        raise InputError(source, keypath, exc.message) from None
     except Exception as exc:  # a user's module may fail to import in any way
         raise InputError(source, keypath, f"cannot load controller '{name}': {type(exc).__name__}: {exc}") from None
 
