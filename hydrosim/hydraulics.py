@@ -1299,7 +1299,11 @@ class ValveCylinder:
             self._set_plan(dt)
         if x_cmd != x_cmd:
             raise ValueError(f"x_cmd: expected a number, got {x_cmd!r}")
-        out = self._run(dt, y, v, x_cmd)
+        if self.jit:
+            out = self._run(dt, y, v, x_cmd)
+        else:  # numpy scalars warn where floats would not: the compiled path does not either
+            with np.errstate(all="ignore"):
+                out = self._run(dt, y, v, x_cmd)
         f = out[0]
         if f != f and self._s[_S_DIVERGED]:
             s = self._s

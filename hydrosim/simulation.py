@@ -176,10 +176,13 @@ class Simulation:
         are complete (e.g. to stream them live); it runs between rows, never inside the compiled loop.
         """
         sc, m, d = self.scenario, self.model, self.data
+        if mujoco.get_mjcb_control() is not None:
+            raise RuntimeError("a MuJoCo control callback is installed: hydrosim runs its own control step "
+                               "(between mj_step1 and mj_step2) and would call it at every step; remove it first")
         for f in self.faults.values():
             f.reset()  # revert what an earlier run left switched on
         self._reset()
-        prog = _Program(self)
+        prog = Program(self)
         self.program = prog
         n_rows, t = prog.n_rows, prog.t
         edges = sorted({int(np.searchsorted(t, e, side="left")) for f in self.faults.values()
@@ -230,7 +233,7 @@ class Simulation:
             on_chunk(trace.rows(chunk_start, done))
         return trace
 
-    def _python_laws(self, prog: _Program, k: int) -> None:
+    def _python_laws(self, prog: Program, k: int) -> None:
         """Row k is measured: call the Python controllers that are due, hand their commands to the pipeline."""
         tk = float(prog.t[k])
         for i, j in prog.python_joints:
@@ -254,7 +257,7 @@ class Simulation:
             prog.ST[i, pl.S_UEXT] = u
 
 
-class _Program:
+class Program:
     """The pipeline's arrays for one run of a Simulation, and the trace read back from them."""
 
     def __init__(self, sim: Simulation):
@@ -383,6 +386,12 @@ class _Program:
         self._views = (d.qpos, d.qvel, d.ctrl, d.qfrc_applied, d.qfrc_actuator, d.qacc, d.xpos, d.xquat,
                        d.ten_length, d.ten_velocity, d.ten_J, d.warning.number)
         self._ctrls, self._observers, self._laws = ctrls, observers, laws
+
+    def law_params(self, joint: str) -> dict[str, float]:
+        """The run's parameters of a joint's compiled law, by name (a nominal_mismatch fault changes J, B)."""
+        i = self.sim.scenario.joint_names.index(joint)
+        layout = self._ctrls[i].params_layout
+        return layout.unpack(self.P[i, : len(layout)])
 
     def advance(self, k: int, k_end: int, resume: int) -> int:
         m_ptr, d_ptr = self._mujoco

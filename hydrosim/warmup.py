@@ -1,14 +1,15 @@
 """Warm-up of a process that forks simulation workers (the sweep's forkserver, :func:`hydrosim.sweep.process_pool`).
 
 A fresh process pays ~0.45 s on its first compiled call: numba builds its compiler context and loads the
-kernels from their on-disk cache. Importing this module does that once, by a few samples of the unit plant
-under SMCSPO on the fast path (nothing is written), so that every worker forked afterwards starts warm;
-without numba it does nothing. ``warm()`` may also be called directly.
+sample pipeline from its on-disk cache. Importing this module does that once, by a few samples of the unit
+plant under SMCSPO (nothing is written), so that every worker forked afterwards starts warm; without numba
+it does nothing. ``warm()`` may also be called directly.
 """
 
 from __future__ import annotations
 
-from .fastloop import AVAILABLE
+from controllers.jit import JIT
+
 from .scenario import from_dict
 from .simulation import Simulation
 
@@ -24,12 +25,12 @@ _SCENARIO = {
 
 
 def warm() -> bool:
-    """Run the warm-up; whether the fast path ran (False without numba)."""
-    if not AVAILABLE:
+    """Run the warm-up; whether the compiled pipeline ran (False without numba)."""
+    if not JIT:
         return False
     sim = Simulation(from_dict(_SCENARIO))
     sim.run()
-    return sim.used_fast_path
+    return sim.compiled
 
 
 try:

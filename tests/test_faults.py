@@ -171,8 +171,9 @@ def test_payload_reverts_between_runs():
 def test_nominal_mismatch_changes_the_laws_J_at_start():
     sim, tr = run_elbow([{"kind": "nominal_mismatch", "start": 1.0, "J_factor": 1.3, "B_factor": 0.9}],
                         controller="smcspo", duration=1.5)
-    assert sim.controllers["elbow"]._p[0] == pytest.approx(303.0 * 1.3)
-    assert sim.controllers["elbow"]._p[1] == pytest.approx(15355.0 * 0.9)
+    params = sim.program.law_params("elbow")  # the run's law parameters at its end
+    assert params["J"] == pytest.approx(303.0 * 1.3) and params["B"] == pytest.approx(15355.0 * 0.9)
+    assert sim.controllers["elbow"].gains.J == 303.0  # the controller object keeps its nominal gains
     with np.errstate(invalid="ignore", divide="ignore"):
         ratio = tr.col("elbow", "D_hat") / tr.col("elbow", "psi_hat")  # D_hat = J * psi_hat
     np.testing.assert_allclose(ratio[window(tr, 0.1, 1.0)], 303.0, rtol=1e-9)
@@ -187,15 +188,12 @@ def test_friction_on_a_torque_joint_is_frictionloss():
     sim = simulation.Simulation(sc)
     sim.run()
     assert sim.model.dof_frictionloss[0] == pytest.approx(0.7)
-    assert not sim.used_fast_path
 
 
-def test_faults_keep_the_fast_path_off_and_round_trip_the_document():
+def test_faults_round_trip_the_document():
     faults = [{"kind": "sensor_bias", "start": 0.1, "end": 0.2, "value": 0.01},
               {"kind": "sensor_delay", "start": 0.3, "value": 2}]
     sc = scenario_mod.from_dict(md_doc(faults), "md.toml")
-    sim = simulation.Simulation(sc)
-    assert not sim.fast_path_available()
     again = scenario_mod.from_dict(sc.data(), "resolved.toml")
     assert again.joint("link").faults == sc.joint("link").faults
 
@@ -331,7 +329,7 @@ def test_hydraulic_faults_switch_the_valve_params_and_revert():
                          {"kind": "friction", "start": 0.6, "end": 0.9, "value": 2.0},
                          {"kind": "supply_drop", "start": 0.7, "value": 0.5}], duration=1.0)
     base = sim.actuators["elbow"].params["hydraulics"]
-    now = sim.actuators["elbow"]._cyl.params
+    now = sim.actuators["elbow"].cylinder.params
     assert now.internal_leakage == pytest.approx(3 * base.internal_leakage) and now.bleed == pytest.approx(
         3 * base.bleed)
     assert now.supply_pressure == pytest.approx(0.5 * base.supply_pressure)

@@ -1,4 +1,4 @@
-"""The simulation loop: callback lifetime, sample instants, zero-order hold, determinism, failures."""
+"""The simulation loop: no MuJoCo callback, sample instants, zero-order hold, determinism, failures."""
 
 from __future__ import annotations
 
@@ -12,7 +12,9 @@ from tests_support import ELBOW_STEP
 
 import hydrosim
 from controllers.base import Controller
-from hydrosim.simulation import Simulation, control_callback
+from controllers.pid import PID, PIDGains
+from hydrosim.errors import InputError
+from hydrosim.simulation import Simulation
 
 
 def mass_damper(**over):
@@ -46,7 +48,7 @@ class Recorder(Controller):
 
     def update(self, t, y, xd, xd_dot, xd_ddot, y_dot=0.0):
         self.calls.append((t, y))
-        self._signals["calls"] = float(len(self.calls))
+        self.publish(calls=float(len(self.calls)))
         return self.u
 
 
@@ -62,27 +64,39 @@ class ReturnsNaN(Recorder):
         return math.nan if t >= 0.1 else 0.0
 
 
-def test_callback_installed_only_during_run():
+def test_no_mujoco_callback_is_used_and_an_installed_one_is_refused():
+    # the pipeline applies its commands between mj_step1 and mj_step2: MuJoCo's process-global control
+    # callback stays free during a run, and a run refuses to start while someone else's is installed
     sc = hydrosim.load(ELBOW_STEP, {"duration": 0.05})
     seen = []
 
     class Spy(Recorder):
         def update(self, *a, **k):
-            seen.append(mujoco.get_mjcb_control() is not None)
+            seen.append(mujoco.get_mjcb_control())
             return 0.0
 
-    sim = Simulation(sc, {"elbow": Spy()})  # compiles before any callback exists
-    assert mujoco.get_mjcb_control() is None
+    sim = Simulation(sc, {"elbow": Spy()})
     sim.run()
-    assert seen and all(seen)
-    assert mujoco.get_mjcb_control() is None
+    assert len(seen) == round(0.05 / sc.joint("elbow").control_dt) and all(cb is None for cb in seen)
+    mujoco.set_mjcb_control(lambda m, d: None)
+    try:
+        with pytest.raises(RuntimeError, match="control callback is installed"):
+            sim.run()
+    finally:
+        mujoco.set_mjcb_control(None)
+
+
+def test_a_controller_object_must_run_at_its_joints_control_period():
+    sc = mass_damper(**{"joints.link.control_dt": 2e-3})
+    with pytest.raises(InputError, match=r"controllers\.link\.dt: expected the joint's control_dt \(0.002 s\)"):
+        Simulation(sc, {"link": PID(PIDGains(kp=1.0), 1e-3)})
+    assert Simulation(sc, {"link": PID(PIDGains(kp=1.0), 2e-3)}).run().status == "complete"
 
 
 @pytest.mark.parametrize("ctrl, status, cause", [(Raises(), "failed", "ZeroDivisionError"),
                                                  (ReturnsNaN(), "failed", "nan")])
-def test_failing_controller_stops_run_and_removes_callback(ctrl, status, cause):
+def test_failing_controller_stops_run(ctrl, status, cause):
     trace = Simulation(mass_damper(), {"link": ctrl}).run()
-    assert mujoco.get_mjcb_control() is None
     assert trace.status == status
     assert "link" in trace.message and cause in trace.message
     # stops at the failing sample: the rows before it are kept, none after
@@ -97,16 +111,7 @@ def test_diverging_state_is_reported(tmp_path, monkeypatch):
     trace = Simulation(mass_damper(**{"plant.J": 1.0, "plant.B": 0.0}), {"link": Recorder(u=1e300)}).run()
     assert trace.status == "diverged"
     assert "link" in trace.message
-    assert mujoco.get_mjcb_control() is None
     assert len(trace) < 1000
-
-
-def test_refuses_a_second_callback():
-    with control_callback(lambda m, d: None):
-        with pytest.raises(RuntimeError, match="already installed"):
-            with control_callback(lambda m, d: None):
-                pass
-    assert mujoco.get_mjcb_control() is None
 
 
 @pytest.mark.parametrize("integrator", ["euler", "rk4", "implicitfast"])
@@ -208,23 +213,16 @@ def test_trace_has_poses_of_moving_bodies():
     assert {g.body for g in trace.geometry} >= {"turret", "boom", "link3"}
 
 
-@pytest.mark.parametrize("fast", [True, False])
-def test_chunks_are_exactly_the_final_traces_rows(fast):
-    """Streamed rows (a live viewer or sink) equal the final trace bit for bit, on both paths:
-    the compiled path records a row's applied torque at the next sample, so a chunk ending at that row
-    must record it itself."""
+def test_chunks_are_exactly_the_final_traces_rows():
+    """Streamed rows (a live viewer or sink) equal the final trace bit for bit: a row's applied torque
+    and acceleration are complete when its chunk is handed out."""
     from tests_support import sent_rows_match
 
-    from hydrosim import fastloop
-
-    if fast and not fastloop.AVAILABLE:
-        pytest.skip("numba is not installed")
     root = Path(__file__).resolve().parents[1]
     sc = hydrosim.load(root / "benchmarks" / "spo_torque.toml", {"duration": 1.2})  # one control rate
     sim = Simulation(sc)
     chunks = []
-    trace = sim.run(on_chunk=chunks.append, chunk_s=0.25, fast=fast)
-    assert sim.used_fast_path is fast
+    trace = sim.run(on_chunk=chunks.append, chunk_s=0.25)
     assert [len(c) for c in chunks] == [250, 250, 250, 250, 200]
     assert sent_rows_match(chunks, trace)
     assert np.all(np.concatenate([c.col("elbow", "applied") for c in chunks])[1:] != 0.0)

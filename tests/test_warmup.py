@@ -8,23 +8,23 @@ from pathlib import Path
 
 import pytest
 
-from hydrosim import fastloop
+from controllers.jit import JIT
 from hydrosim.sweep import process_pool
 
 ROOT = Path(__file__).resolve().parents[1]
-pytestmark = pytest.mark.skipif(not fastloop.AVAILABLE, reason="numba is not installed")
+pytestmark = pytest.mark.skipif(not JIT, reason="numba is not installed")
 
 
 def _loaded_signatures() -> int:
-    """How many compiled versions of the fast sample kernel this process holds."""
-    from hydrosim import fastloop as f
+    """How many compiled versions of the sample pipeline's loop this process holds."""
+    from hydrosim import pipeline
 
-    return len(f.sample_all.signatures)
+    return len(pipeline.advance.signatures)
 
 
-def test_importing_warmup_loads_the_fast_kernel():
-    code = ("from hydrosim import fastloop; n0 = len(fastloop.sample_all.signatures); import hydrosim.warmup; "
-            "print(n0, len(fastloop.sample_all.signatures), hydrosim.warmup.warm())")
+def test_importing_warmup_loads_the_pipeline():
+    code = ("from hydrosim import pipeline; n0 = len(pipeline.advance.signatures); import hydrosim.warmup; "
+            "print(n0, len(pipeline.advance.signatures), hydrosim.warmup.warm())")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)
     assert out.stdout.split() == ["0", "1", "True"]
 
