@@ -14,12 +14,81 @@ on the arm, ``servo_motor`` on the base and ``servo_valve`` on the shoulder and 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
-MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
+from .bundled import models_dir
+
+MODELS_DIR = models_dir()
+#: qpos entries of each joint type (mjtJoint): free 7 (position, quaternion), ball 4 (quaternion), slide and
+#: hinge 1
+_QPOS_SIZE = {"mjJNT_FREE": 7, "mjJNT_BALL": 4, "mjJNT_SLIDE": 1, "mjJNT_HINGE": 1}
+
+
+@dataclass(frozen=True)
+class ModelInfo:
+    """What the scenario layer reads from a model file, parsed without compiling it.
+
+    ``joints`` in the compiled model's order (depth first through the body tree, each body's joints in
+    file order, as MuJoCo numbers them); ``joint_types`` their mjtJoint names; ``tendons`` each tendon's
+    ``(low, high)`` length range in m, or None where it is not limited; ``keyframes`` each keyframe's angle
+    of every hinge and slide joint (rad or m).
+    """
+
+    joints: tuple[str, ...]
+    joint_types: tuple[str, ...]
+    tendons: MappingProxyType
+    keyframes: MappingProxyType
+
+
+def model_info(xml: Path) -> ModelInfo:
+    """The :class:`ModelInfo` of an MJCF file, cached until a model file of its folder changes."""
+    stamp = tuple((p.name, p.stat().st_mtime_ns, p.stat().st_size) for p in sorted(Path(xml).parent.glob("*.xml")))
+    return _model_info(str(xml), stamp)
+
+
+@lru_cache(maxsize=16)
+def _model_info(xml: str, stamp: tuple) -> ModelInfo:
+    del stamp  # part of the cache key only
+    import mujoco
+
+    spec = mujoco.MjSpec.from_file(xml)  # parsed (includes resolved), never compiled
+    joints = []
+
+    def walk(body):
+        joints.extend(body.joints)
+        for child in body.bodies:
+            walk(child)
+
+    walk(spec.worldbody)
+    names = tuple(j.name for j in joints)
+    types = tuple(j.type.name for j in joints)
+    degree = bool(spec.compiler.degree)
+    # qpos0 of a hinge or slide is its reference position (a hinge's in degrees if the compiler says so)
+    ref = [j.ref * (math.pi / 180 if degree and t == "mjJNT_HINGE" else 1.0)
+           for j, t in zip(joints, types, strict=True)]
+    keyframes = {}
+    for key in spec.keys:
+        qpos = list(key.qpos)
+        values, adr = {}, 0
+        for i, (name, t) in enumerate(zip(names, types, strict=True)):
+            if t in ("mjJNT_HINGE", "mjJNT_SLIDE"):
+                values[name] = float(qpos[adr]) if qpos else float(ref[i])
+            adr += _QPOS_SIZE[t]
+        if qpos and len(qpos) != adr:
+            raise ValueError(f"{xml}: keyframe {key.name!r} has {len(qpos)} qpos values, the joints need {adr}")
+        keyframes[key.name] = MappingProxyType(values)
+    tendons = {}
+    for t in spec.tendons:
+        lo, hi = (float(v) for v in t.range)
+        limited = (t.limited == mujoco.mjtLimited.mjLIMITED_TRUE
+                   or (t.limited == mujoco.mjtLimited.mjLIMITED_AUTO and spec.compiler.autolimits and lo < hi))
+        tendons[t.name] = (lo, hi) if limited else None
+    return ModelInfo(names, types, MappingProxyType(tendons), MappingProxyType(keyframes))
 
 
 @dataclass(frozen=True)
@@ -63,6 +132,17 @@ class PlantModel:
                 for key in list(spec.keys):  # keyframes hold every joint's qpos
                     spec.delete(key)
         return spec
+
+    def info(self) -> ModelInfo:
+        """Joint and tendon names, tendon ranges and keyframes of the model file (parsed, not compiled)."""
+        return model_info(self.xml)
+
+    def home(self) -> dict[str, float]:
+        """Each joint's angle in the plant's keyframe (0 where the plant has none), rad."""
+        if self.keyframe is None or not self.xml.is_file():
+            return {}
+        key = self.info().keyframes[self.keyframe]
+        return {j: key[j] for j in self.joints}
 
     def free_joints(self, params: dict[str, Any]) -> tuple[str, ...]:
         """The joints left after ``lock``."""

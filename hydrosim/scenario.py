@@ -256,17 +256,12 @@ def build_gains(cls: type, values: Mapping[str, Any], keypath: str, source: str)
 
 def _keyframe_qpos(plant: PlantModel) -> dict[str, float]:
     """Initial joint angles of the plant's home keyframe (zero where there is none), rad."""
-    if plant.keyframe is None or not plant.xml.is_file():
-        return {}
-    import mujoco
-
-    model = mujoco.MjModel.from_xml_path(str(plant.xml))
-    key = model.key(plant.keyframe)
-    return {j: float(key.qpos[model.jnt_qposadr[model.joint(j).id]]) for j in plant.joints}
+    return plant.home()
 
 
 def _model_tendons(plant: PlantModel) -> tuple[str, ...]:
-    return tuple(d.cylinder_tendon for d in plant.defaults.values() if d.cylinder_tendon)
+    """The tendons of the plant's model (file order), which a cylinder actuator can drive."""
+    return tuple(plant.info().tendons)
 
 
 def from_dict(doc: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
