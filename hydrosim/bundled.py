@@ -104,7 +104,7 @@ def resolve(arg: str | Path, kind: str = SCENARIO) -> Path:
         if stems[stem] not in close:
             close.append(stems[stem])
     hint = f"close matches: {', '.join(close[:5])}; " if close else ""
-    raise InputError(str(arg), "", f"no such file and no bundled {kind} of that name ({hint}"
+    raise InputError(str(arg), "", f"file not found, nor a bundled {kind} of that name ({hint}"
                                    f"`hydrosim list` shows them)")
 
 

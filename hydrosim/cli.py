@@ -1,5 +1,9 @@
 """The ``hydrosim`` command line: run, view, list.
 
+A scenario (``run``, ``compare``, ``identify --scenario``) or sweep (``sweep``) argument is a file, or the name
+of a bundled one (``elbow_step``, ``faults/sensor_faults`` or ``sensor_faults``; ``hydrosim list`` shows them):
+an existing file wins (see hydrosim.bundled).
+
 Exit status: 0 success; 1 a run that diverged or failed (its outputs are written, marked with their
 status); 2 bad input (one line ``error: ...`` on stderr, nothing written); 130 / 143 interrupted by Ctrl-C
 (SIGINT) / SIGTERM (the outputs up to that sample are written, marked partial).
@@ -14,10 +18,9 @@ import subprocess
 import sys
 from pathlib import Path
 
+from .bundled import SCENARIO, SWEEP, bundled, description, resolve, scenarios_dir
 from .errors import InputError
 from .interrupts import Interrupted, stop_on_signals
-
-SCENARIOS_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 
 
 class _Parser(argparse.ArgumentParser):
@@ -30,7 +33,7 @@ def _parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     run = sub.add_parser("run", help="run a scenario file and write its outputs")
-    run.add_argument("scenario", help="scenario TOML file")
+    run.add_argument("scenario", help="scenario TOML file, or a bundled scenario's name (hydrosim list)")
     run.add_argument("--out", help="output directory (default runs/<name>/)")
     run.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE",
                      help="override a scenario value, e.g. joints.elbow.gains.kp=40 (repeatable)")
@@ -43,7 +46,7 @@ def _parser() -> argparse.ArgumentParser:
                      help="also stream the run to a Rerun viewer: spawned, or at a gRPC address")
 
     cmp = sub.add_parser("compare", help="run a scenario once per controller on one joint, overlaid in one recording")
-    cmp.add_argument("scenario", help="scenario TOML file")
+    cmp.add_argument("scenario", help="scenario TOML file, or a bundled scenario's name (hydrosim list)")
     cmp.add_argument("--joint", required=True, help="the joint whose controller changes")
     cmp.add_argument("--controllers", required=True, help="comma-separated controller names, e.g. smcspo,pdsmcspo")
     cmp.add_argument("--matched", action="store_true",
@@ -83,6 +86,10 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as exc:  # --help, or a usage error already printed as one line
         return int(exc.code or 0)
     try:
+        if getattr(args, "scenario", None) is not None:  # run, compare, identify --scenario
+            args.scenario = str(resolve(args.scenario, SCENARIO))
+        if args.command == "sweep":
+            args.sweep = str(resolve(args.sweep, SWEEP))
         if args.command == "run":
             return _run(args)
         if args.command == "compare":
@@ -243,9 +250,14 @@ def _list() -> int:
     print(f"controllers: {', '.join(controllers.REGISTRY)} (or package.module:Class)")
     print(f"actuators: {', '.join(ACTUATORS)}")
     print(f"signal kinds: {', '.join(KINDS)}")
-    files = sorted(p.relative_to(SCENARIOS_DIR).as_posix() for p in SCENARIOS_DIR.rglob("*.toml"))
-    print(f"bundled scenarios ({SCENARIOS_DIR}): {', '.join(f for f in files if not f.startswith('sweeps/'))}")
-    print(f"bundled sweeps: {', '.join(f for f in files if f.startswith('sweeps/'))}")
+    root = scenarios_dir()
+    for kind, title in ((SCENARIO, "bundled scenarios (hydrosim run NAME)"),
+                        (SWEEP, "bundled sweeps (hydrosim sweep NAME)")):
+        files = bundled(kind)
+        print(f"{title}, in {root}:")
+        width = max(map(len, files), default=0)
+        for name, path in files.items():
+            print(f"  {name:<{width}}  {path.relative_to(root).as_posix()}: {description(path)}".rstrip(": "))
     return 0
 
 

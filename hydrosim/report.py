@@ -34,14 +34,14 @@ from typing import Any
 import numpy as np
 
 from .api import run_scenario
+from .bundled import scenarios_dir
 from .compare import MATCHED, compare_scenarios
 from .errors import InputError
 from .outputs import _replace_dir
 from .scenario import Scenario, load
 from .trace import Trace
 
-ROOT = Path(__file__).resolve().parents[1]
-PAPER_DIR = ROOT / "scenarios" / "paper"
+PAPER_DIR = scenarios_dir() / "paper"
 DEFAULT_OUT = Path("runs") / "report"
 
 CLAIM_IDS = (
@@ -191,8 +191,9 @@ def _finite_evidence(ev: Mapping[str, float]) -> dict[str, float]:
 
 # ---------------------------------------------------------------------------------------- the runs
 def _rel(path: Path) -> str:
+    """A bundled scenario as the repository names it (``scenarios/paper/...``), installed or not."""
     try:
-        return path.resolve().relative_to(ROOT).as_posix()
+        return "scenarios/" + path.resolve().relative_to(scenarios_dir().resolve()).as_posix()
     except ValueError:
         return str(path)
 

@@ -53,6 +53,7 @@ import tomli_w
 import controllers as controller_pkg
 from controllers.base import GainError, gains_from_mapping
 
+from . import bundled
 from .actuators import ACTUATORS, Actuator
 from .errors import InputError
 from .faults import parse_faults
@@ -154,7 +155,9 @@ class Scenario:
 
 def load(path: str | Path, overrides: Mapping[str, Any] | None = None,
          controllers: Mapping[str, str] | None = None) -> Scenario:
-    """Read, override and validate a scenario file."""
+    """Read, override and validate a scenario file (or a bundled scenario's name: hydrosim.bundled)."""
+    if not Path(path).is_file():
+        path = bundled.lookup(str(path), bundled.SCENARIO) or path
     source = str(path)
     doc = read_toml(path)
     apply_controller_swaps(doc, controllers or {}, source, _plant_joints(doc, source))

@@ -6,7 +6,8 @@ A sweep file (TOML; every key is checked, unknown ones get the nearest valid nam
 
     name = "mismatch_mc"                  # letters, digits, _ - . (default output: runs/<name>_sweep/)
     description = "..."                   # optional
-    scenario = "../paper_spo_sine.toml"   # the base scenario, relative to the sweep file
+    scenario = "../paper_spo_sine.toml"   # the base scenario, relative to the sweep file; if no such file,
+                                          # a bundled scenario's name (e.g. "paper_spo_sine")
     joint = "link"                        # the joint whose controller changes
     controllers = ["smcspo", "pdsmcspo"]  # registry names or "module:Class", each run on every case
     matched = true                        # also the matched SMC equivalent of each PD law (default false):
@@ -128,6 +129,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import tomli_w
 
+from .bundled import SCENARIO, lookup
 from .errors import InputError
 from .metrics import METRIC_KEYS
 from .validate import check_choice, check_keys, describe, read_toml
@@ -358,6 +360,8 @@ def load_sweep(path: str | Path) -> SweepSpec:
     scen_path = Path(scen_value)
     if not scen_path.is_absolute():
         scen_path = Path(path).parent / scen_path
+    if not scen_path.is_file():  # a bundled scenario's name (as on the command line: hydrosim.bundled)
+        scen_path = lookup(scen_value, SCENARIO) or scen_path
     scen_src = os.path.normpath(str(scen_path))
     try:
         scen_text = Path(scen_src).read_text(encoding="utf-8")
