@@ -24,6 +24,9 @@ import pytest
 pytestmark = pytest.mark.slow
 
 ROOT = Path(__file__).resolve().parents[1]
+#: what the build reads: built from a copy of these, so that no build/ or egg-info is left in the checkout
+#: (and no stale build/lib file could slip into the wheel)
+SOURCES = ("pyproject.toml", "README.md", "hydrosim", "controllers", "models", "scenarios")
 BUNDLED = sorted(p.relative_to(ROOT / "scenarios").with_suffix("").as_posix()
                  for p in (ROOT / "scenarios").rglob("*.toml"))
 
@@ -36,8 +39,14 @@ def _run(cmd, cwd, env, timeout=600):
 def installed(tmp_path_factory):
     base = tmp_path_factory.mktemp("install")
     assert not base.resolve().is_relative_to(ROOT)
-    wheels = base / "wheels"
-    build = _run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", wheels, ROOT], cwd=base,
+    src, wheels = base / "src", base / "wheels"
+    src.mkdir()
+    for name in SOURCES:
+        if (ROOT / name).is_dir():
+            shutil.copytree(ROOT / name, src / name, ignore=shutil.ignore_patterns("__pycache__"))
+        else:
+            shutil.copy2(ROOT / name, src / name)
+    build = _run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", wheels, src], cwd=base,
                  env={k: v for k, v in os.environ.items() if k != "PYTHONPATH"})
     assert build.returncode == 0, build.stderr[-3000:]
     (wheel,) = wheels.glob("hydrosim-*.whl")
