@@ -53,6 +53,7 @@ import tomli_w
 import controllers as controller_pkg
 from controllers.base import GainError, gains_from_mapping
 
+from . import bundled
 from .actuators import ACTUATORS, Actuator
 from .errors import InputError
 from .faults import parse_faults
@@ -154,7 +155,9 @@ class Scenario:
 
 def load(path: str | Path, overrides: Mapping[str, Any] | None = None,
          controllers: Mapping[str, str] | None = None) -> Scenario:
-    """Read, override and validate a scenario file."""
+    """Read, override and validate a scenario file (or a bundled scenario's name: hydrosim.bundled)."""
+    if not Path(path).is_file():
+        path = bundled.lookup(str(path), bundled.SCENARIO) or path
     source = str(path)
     doc = read_toml(path)
     apply_controller_swaps(doc, controllers or {}, source, _plant_joints(doc, source))
@@ -254,17 +257,12 @@ def build_gains(cls: type, values: Mapping[str, Any], keypath: str, source: str)
 
 def _keyframe_qpos(plant: PlantModel) -> dict[str, float]:
     """Initial joint angles of the plant's home keyframe (zero where there is none), rad."""
-    if plant.keyframe is None or not plant.xml.is_file():
-        return {}
-    import mujoco
-
-    model = mujoco.MjModel.from_xml_path(str(plant.xml))
-    key = model.key(plant.keyframe)
-    return {j: float(key.qpos[model.jnt_qposadr[model.joint(j).id]]) for j in plant.joints}
+    return plant.home()
 
 
 def _model_tendons(plant: PlantModel) -> tuple[str, ...]:
-    return tuple(d.cylinder_tendon for d in plant.defaults.values() if d.cylinder_tendon)
+    """The tendons of the plant's model (file order), which a cylinder actuator can drive."""
+    return tuple(plant.info().tendons)
 
 
 def from_dict(doc: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
