@@ -893,6 +893,7 @@ class Equilibrium(NamedTuple):
     """Rod-side pressure, Pa gauge."""
 
 
+@functools.lru_cache(maxsize=256)  # a pure function of hashable arguments: every run of a scenario asks the same
 def holding_equilibrium(params: ValveCylinderParams, y: float, load_force: float = 0.0, v: float = 0.0,
                         ) -> Equilibrium:
     """Spool offset x0 and pressures with p1' = p2' = 0 and A1 p1 - A2 p2 - F_f(v) = load_force.
@@ -1022,6 +1023,7 @@ class Linearisation(NamedTuple):
     """K_qb = dQ_B/dx_v (negative), m^3/s per unit spool."""
 
 
+@functools.lru_cache(maxsize=256)  # a pure function of hashable arguments (see holding_equilibrium)
 def linearise(params: ValveCylinderParams, y: float, load_force: float = 0.0, mass: float | None = None
               ) -> Linearisation:
     """Linearise at piston position y (m) holding ``load_force`` (N); ``mass`` (kg) for the hydraulic mode.

@@ -190,88 +190,91 @@ def torque_limits(t, u, first, n, FS):
 
 
 @jitable
-def command_actuator(J, S, u, ctrl):
-    """An actuator takes the held command u (N m) at a sample."""
-    kind = J[J_ACT]
+def command_actuator(i, JS, ST, u, ctrl):
+    """Joint i's actuator takes the held command u (N m) at a sample."""
+    kind = JS[i, J_ACT]
     if kind == ACT_TORQUE:
-        ctrl[int(J[J_CTRL])] = u  # MuJoCo's ctrlrange implements the optional limit
+        ctrl[int(JS[i, J_CTRL])] = u  # MuJoCo's ctrlrange implements the optional limit
     elif kind == ACT_SERVO:
-        lim = J[J_LIMIT]
+        lim = JS[i, J_LIMIT]
         cmd = -lim if u < -lim else (lim if u > lim else u)
-        S[S_CMD] = cmd
-        if J[J_LOOP] == 0.0:
-            ctrl[int(J[J_CTRL])] = cmd
+        ST[i, S_CMD] = cmd
+        if JS[i, J_LOOP] == 0.0:
+            ctrl[int(JS[i, J_CTRL])] = cmd
     elif kind == ACT_VALVE:  # the equivalent torque becomes a spool command about the linearisation
-        x_cmd = J[J_X0] + u / J[J_G]
-        cap = S[S_CAP]
+        x_cmd = JS[i, J_X0] + u / JS[i, J_G]
+        cap = ST[i, S_CAP]
         if x_cmd > cap:
             x_cmd = cap
         elif x_cmd < -cap:
             x_cmd = -cap
-        S[S_XCMD] = x_cmd
+        ST[i, S_XCMD] = x_cmd
 
 
 @jitable
-def actuate_step(J, S, VS, VC, dt, ctrl, ten_length, ten_velocity, ten_J):
-    """An actuator's work at the start of a physics step (state x at that instant); False if it diverged."""
-    kind = J[J_ACT]
+def actuate_step(i, JS, ST, VS, VC, dt, ctrl, ten_length, ten_velocity, ten_J):
+    """Joint i's actuator at the start of a physics step (state x at that instant); False if it diverged."""
+    kind = JS[i, J_ACT]
     if kind == ACT_SERVO:
-        if J[J_LOOP] != 0.0:
-            ctrl[int(J[J_CTRL])] = S[S_TAU]
+        if JS[i, J_LOOP] != 0.0:
+            ctrl[int(JS[i, J_CTRL])] = ST[i, S_TAU]
     elif kind == ACT_CYLINDER:
-        r = ten_J[int(J[J_JAC])]
-        ctrl[int(J[J_CTRL])] = S[S_HELD] / (r * J[J_AREA]) if r != 0.0 else 0.0
+        r = ten_J[int(JS[i, J_JAC])]
+        ctrl[int(JS[i, J_CTRL])] = ST[i, S_HELD] / (r * JS[i, J_AREA]) if r != 0.0 else 0.0
     elif kind == ACT_VALVE:
-        tendon = int(J[J_TENDON])
-        y = ten_length[tendon] - J[J_RETRACTED]
+        S = ST[i]
+        vs = VS[i]
+        tendon = int(JS[i, J_TENDON])
+        y = ten_length[tendon] - JS[i, J_RETRACTED]
         v = ten_velocity[tendon]
         S[S_RY] = y
         S[S_RV] = v
-        S[S_RR] = ten_J[int(J[J_JAC])]
-        S[S_RX] = VS[hydraulics._S_X]
-        S[S_RP1] = VS[hydraulics._S_P1]
-        S[S_RP2] = VS[hydraulics._S_P2]
-        S[S_RQA] = VS[hydraulics._S_QA]
-        S[S_RQB] = VS[hydraulics._S_QB]
+        S[S_RR] = ten_J[int(JS[i, J_JAC])]
+        S[S_RX] = vs[hydraulics._S_X]
+        S[S_RP1] = vs[hydraulics._S_P1]
+        S[S_RP2] = vs[hydraulics._S_P2]
+        S[S_RQA] = vs[hydraulics._S_QA]
+        S[S_RQB] = vs[hydraulics._S_QB]
         x_cmd = S[S_STUCKX] if S[S_STUCK] != 0.0 else S[S_XCMD]
-        out = valve_step(VS, VC, dt, y, v, x_cmd)
+        out = valve_step(vs, VC[i], dt, y, v, x_cmd)
         force = out[0]
-        if force != force and VS[hydraulics._S_DIVERGED] != 0.0:
+        if force != force and vs[hydraulics._S_DIVERGED] != 0.0:
             return False
         S[S_FORCE] = force
-        ctrl[int(J[J_CTRL])] = force
+        ctrl[int(JS[i, J_CTRL])] = force
     return True
 
 
 @jitable
-def after_step(J, S):
-    """An actuator's own state over the physics step just taken (the current loop)."""
-    if J[J_ACT] == ACT_SERVO and J[J_LOOP] != 0.0:
-        S[S_TAU] += J[J_GAIN] * (S[S_CMD] - S[S_TAU])
+def after_step(i, JS, ST):
+    """Joint i's actuator state over the physics step just taken (the current loop)."""
+    if JS[i, J_ACT] == ACT_SERVO and JS[i, J_LOOP] != 0.0:
+        ST[i, S_TAU] += JS[i, J_GAIN] * (ST[i, S_CMD] - ST[i, S_TAU])
 
 
 @jitable
-def record_phys(J, S, out, qfrc_actuator, qacc):
-    """applied, qdd and the actuator's signals of the row's first physics step."""
-    dof = int(J[J_DOF])
-    out[0] = qfrc_actuator[dof]
-    out[1] = qacc[dof]
-    if J[J_ACT] == ACT_VALVE:
-        lim = J[J_SPOOL]
+def record_phys(i, k, JS, ST, PHYS, qfrc_actuator, qacc):
+    """applied, qdd and the actuator's signals of joint i in the first physics step of row k."""
+    dof = int(JS[i, J_DOF])
+    PHYS[i, 0, k] = qfrc_actuator[dof]
+    PHYS[i, 1, k] = qacc[dof]
+    if JS[i, J_ACT] == ACT_VALVE:
+        S = ST[i]
+        lim = JS[i, J_SPOOL]
         xc = S[S_XCMD]
-        out[2] = S[S_RX]
-        out[3] = -lim if xc < -lim else (lim if xc > lim else xc)
-        out[4] = S[S_RP1]
-        out[5] = S[S_RP2]
-        out[6] = S[S_RQA]
-        out[7] = S[S_RQB]
-        out[8] = S[S_RY]
-        out[9] = S[S_RV]
-        out[10] = S[S_FORCE]
-        out[11] = S[S_RR]
-        out[12] = S[S_RR] * S[S_FORCE]
-        out[13] = J[J_G]
-        out[14] = J[J_X0]
+        PHYS[i, 2, k] = S[S_RX]
+        PHYS[i, 3, k] = -lim if xc < -lim else (lim if xc > lim else xc)
+        PHYS[i, 4, k] = S[S_RP1]
+        PHYS[i, 5, k] = S[S_RP2]
+        PHYS[i, 6, k] = S[S_RQA]
+        PHYS[i, 7, k] = S[S_RQB]
+        PHYS[i, 8, k] = S[S_RY]
+        PHYS[i, 9, k] = S[S_RV]
+        PHYS[i, 10, k] = S[S_FORCE]
+        PHYS[i, 11, k] = S[S_RR]
+        PHYS[i, 12, k] = S[S_RR] * S[S_FORCE]
+        PHYS[i, 13, k] = JS[i, J_G]
+        PHYS[i, 14, k] = JS[i, J_X0]
 
 
 @jitable
@@ -279,29 +282,26 @@ def begin_row(k, t, JS, ST, NOISE, FS, FST, RING, DRAW, LANE, BPOS, BQUAT, qpos,
     """Log q, qd and the body poses of row k; measure the due joints. True if a due joint's law is Python."""
     need = False
     for i in range(JS.shape[0]):
-        J = JS[i]
-        q = qpos[int(J[J_QADR])]
-        qd = qvel[int(J[J_DOF])]
-        lane = LANE[i, k]
-        lane[0] = q
-        lane[1] = qd
-        every = int(J[J_EVERY])
+        q = qpos[int(JS[i, J_QADR])]
+        qd = qvel[int(JS[i, J_DOF])]
+        LANE[i, 0, k] = q
+        LANE[i, 1, k] = qd
+        every = int(JS[i, J_EVERY])
         if k % every != 0:
-            prev = LANE[i, k - 1]
-            for c in range(2, int(J[J_WIDTH])):
-                lane[c] = prev[c]
+            for c in range(2, int(JS[i, J_WIDTH])):
+                LANE[i, c, k] = LANE[i, c, k - 1]
             continue
         y = q
-        if J[J_NOISE] != 0.0:
+        if JS[i, J_NOISE] != 0.0:
             y += NOISE[i, k // every]
-        quant = J[J_QUANT]
+        quant = JS[i, J_QUANT]
         if quant > 0.0:
             y = quant * round(y / quant)
-        nf = int(J[J_NFAULT])
+        nf = int(JS[i, J_NFAULT])
         if nf > 0:
-            y = sensor_faults(t, y, int(J[J_FAULT0]), nf, FS, FST, RING, DRAW)
+            y = sensor_faults(t, y, int(JS[i, J_FAULT0]), nf, FS, FST, RING, DRAW)
         ST[i, S_Y] = y
-        if J[J_LAW] == LAW_PYTHON:
+        if JS[i, J_LAW] == LAW_PYTHON:
             need = True
     for b in range(BPOS.shape[1]):
         for c in range(3):
@@ -316,45 +316,42 @@ def sample_laws(k, t, JS, ST, P, X, SIG, PO, XO, SIGO, REF, FS, LANE, qvel, ctrl
     """The due joints' laws, observers, fault values and commands at row k; -1, or the joint with a
     non-finite command."""
     for i in range(JS.shape[0]):
-        J = JS[i]
-        if k % int(J[J_EVERY]) != 0:
+        if k % int(JS[i, J_EVERY]) != 0:
             continue
-        S = ST[i]
-        y = S[S_Y]
-        law = int(J[J_LAW])
-        lane = LANE[i, k]
-        nsig = int(J[J_NSIG])
+        y = ST[i, S_Y]
+        law = int(JS[i, J_LAW])
+        nsig = int(JS[i, J_NSIG])
         if law == LAW_PYTHON:
-            u = S[S_UEXT]  # the caller wrote the command and the law's signals
+            u = ST[i, S_UEXT]  # the caller wrote the command and the law's signals
         else:
             u = law_update(law, P[i], X[i], SIG[i], y, REF[i, 0, k], REF[i, 1, k], REF[i, 2, k],
-                           qvel[int(J[J_DOF])])
+                           qvel[int(JS[i, J_DOF])])
             for c in range(nsig):
-                lane[4 + c] = SIG[i, c]
+                LANE[i, 4 + c, k] = SIG[i, c]
+        LANE[i, 3, k] = u
         if not math.isfinite(u):
             return i
-        nf = int(J[J_NFAULT])
-        first = int(J[J_FAULT0])
+        nf = int(JS[i, J_NFAULT])
+        first = int(JS[i, J_FAULT0])
         ua = torque_limits(t, u, first, nf, FS) if nf > 0 else u
-        S[S_HELD] = ua
-        lane[2] = y
-        lane[3] = u
-        if J[J_OBS] != 0.0:
+        ST[i, S_HELD] = ua
+        LANE[i, 2, k] = y
+        if JS[i, J_OBS] != 0.0:
             spo_observe(PO[i], XO[i], SIGO[i], y, u, 1.0)
-            base = int(J[J_LOBS])
-            for c in range(int(J[J_NOBS])):
-                lane[base + c] = SIGO[i, c]
+            base = int(JS[i, J_LOBS])
+            for c in range(int(JS[i, J_NOBS])):
+                LANE[i, base + c, k] = SIGO[i, c]
         if nf > 0:
-            base = int(J[J_LFAULT])
+            base = int(JS[i, J_LFAULT])
             active = 0.0
             for f in range(nf):
                 if FS[first + f, F_START] <= t < FS[first + f, F_END]:
-                    lane[base + f] = FS[first + f, F_LOG]
+                    LANE[i, base + f, k] = FS[first + f, F_LOG]
                     active += 1.0
                 else:
-                    lane[base + f] = 0.0
-            lane[base + nf] = active
-        command_actuator(J, S, ua, ctrl)
+                    LANE[i, base + f, k] = 0.0
+            LANE[i, base + nf, k] = active
+        command_actuator(i, JS, ST, ua, ctrl)
     return -1
 
 
@@ -390,23 +387,22 @@ def advance(k, k_end, resume, m_ptr, d_ptr, rk4, base, dt, t_rows, JS, ST, P, X,
                 mj_step1(m_ptr, d_ptr)
             step = k * base + s
             for i in range(nj):
-                J = JS[i]
-                if not actuate_step(J, ST[i], VS[i], VC[i], dt, ctrl, ten_length, ten_velocity, ten_J):
+                if not actuate_step(i, JS, ST, VS, VC, dt, ctrl, ten_length, ten_velocity, ten_J):
                     result[0] = VALVE_DIVERGED
                     result[1] = k
                     result[2] = i
                     return VALVE_DIVERGED
-                if J[J_VARY] != 0.0:
-                    qfrc_applied[int(J[J_DOF])] = DIST[i, step]
+                if JS[i, J_VARY] != 0.0:
+                    qfrc_applied[int(JS[i, J_DOF])] = DIST[i, step]
             if rk4:
                 mj_step(m_ptr, d_ptr)
             else:
                 mj_step2(m_ptr, d_ptr)
             if s == 0:
                 for i in range(nj):
-                    record_phys(JS[i], ST[i], PHYS[i, k], qfrc_actuator, qacc)
+                    record_phys(i, k, JS, ST, PHYS, qfrc_actuator, qacc)
             for i in range(nj):
-                after_step(JS[i], ST[i])
+                after_step(i, JS, ST)
         if (warning_number[_W0] > 0 or warning_number[_W1] > 0 or warning_number[_W2] > 0
                 or warning_number[_W3] > 0):
             result[0] = DIVERGED

@@ -253,7 +253,7 @@ class Simulation:
             values = tuple(ctrl.signals.values())
             if len(values) != prog.n_signals[i]:
                 raise RunError("failed", j.name, tk, f"controller {name} changed its signal names")
-            prog.LANE[i, k, 4: 4 + len(values)] = values
+            prog.LANE[i, 4: 4 + len(values), k] = values
             prog.ST[i, pl.S_UEXT] = u
 
 
@@ -346,8 +346,9 @@ class Program:
                                    + column_names(j.faults))
             self.phys_names.append(("applied", "qdd") + (pl.VALVE_SIGNALS if acts[i].kind == "servo_valve" else ()))
         width = max(len(n) for n in self.lane_names)
-        self.LANE = np.zeros((nj, n_rows, width))
-        self.PHYS = np.zeros((nj, n_rows, max(len(n) for n in self.phys_names)))
+        # column-major per joint (joint, signal, row): the trace's columns are contiguous slices
+        self.LANE = np.zeros((nj, width, n_rows))
+        self.PHYS = np.zeros((nj, max(len(n) for n in self.phys_names), n_rows))
         self.BPOS = np.zeros((n_rows, m.nbody - 1, 3))
         self.BQUAT = np.zeros((n_rows, m.nbody - 1, 4))
 
@@ -407,7 +408,7 @@ class Program:
         k, i = int(self.result[1]), int(self.result[2])
         d = sim.data
         if code == pl.NON_FINITE:
-            u = self.LANE[i, k, 3]
+            u = self.LANE[i, 3, k]
             return RunError("failed", joints[i].name, float(self.t[k]),
                             f"controller {sim.controller_names[joints[i].name]} returned a torque of {u}")
         if code == pl.VALVE_DIVERGED:
@@ -440,9 +441,9 @@ class Program:
         t = self.t
         out = {}
         for i, j in enumerate(sc.joints):
-            lane, ph = self.LANE[i, start:stop], self.PHYS[i, start:stop]
-            given = {name: lane[:, c] for c, name in enumerate(self.lane_names[i])}
-            given.update({name: ph[:, c] for c, name in enumerate(self.phys_names[i])})
+            lane, ph = self.LANE[i, :, start:stop], self.PHYS[i, :, start:stop]
+            given = {name: lane[c] for c, name in enumerate(self.lane_names[i])}
+            given.update({name: ph[c] for c, name in enumerate(self.phys_names[i])})
             x, xd, xdd = (self.REF[i, r, start:stop] for r in range(3))
             given.update(ref=x, ref_d=xd, ref_dd=xdd, error=given["q"] - x,
                          disturbance=j.disturbance.value(t[start:stop])[0])
