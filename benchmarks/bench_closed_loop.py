@@ -40,8 +40,8 @@ import hydrosim  # noqa: E402
 from controllers import kernels  # noqa: E402
 from controllers.base import Controller  # noqa: E402
 from controllers.jit import JIT, jit  # noqa: E402
-from hydrosim import pipeline  # noqa: E402
-from hydrosim.simulation import Simulation, build_model  # noqa: E402
+from hydrosim.core import pipeline  # noqa: E402
+from hydrosim.core.simulation import Simulation, build_model  # noqa: E402
 
 RATIO_SCENARIOS = {"spo_torque": "benchmarks/spo_torque.toml", "three_joint_demo": "scenarios/three_joint_demo.toml",
                    "elbow_hydraulic_sine": "scenarios/elbow_hydraulic_sine.toml"}
@@ -131,7 +131,7 @@ def cost_split(path: str, repeats: int) -> dict:
         _mujoco_only(sim.model._address, sim.data._address, n)
         mj.append((time.perf_counter() - t0) / n)
         t_h = t_l = 0.0
-        for i, j in enumerate(sc.joints):
+        for j in sc.joints:
             act = sim.actuators[j.name]
             every = j.steps_per_sample
             if act.kind == "servo_valve":

@@ -15,7 +15,7 @@ In one warm process (imports and JIT caches done), :func:`hydrosim.run_scenario`
 - ``bare``: no output directory (the simulation and the metrics);
 - ``no-rec``: ``out=DIR, record=False``;
 - ``out``: ``out=DIR``; "added" is (x - bare) / bare;
-- ``rrd``: :func:`hydrosim.recording.write_recording` of the run's trace alone, and its share of ``out``.
+- ``rrd``: :func:`hydrosim.outputs.recording.write_recording` of the run's trace alone, and its share of ``out``.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import hydrosim  # noqa: E402
-from hydrosim.recording import write_recording  # noqa: E402
+from hydrosim.outputs.recording import write_recording  # noqa: E402
 
 DEFAULT = ["scenarios/three_joint_demo.toml", "scenarios/elbow_hydraulic_sine.toml", "benchmarks/spo_torque.toml"]
 

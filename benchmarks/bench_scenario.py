@@ -2,7 +2,7 @@
 
     python benchmarks/bench_scenario.py [--calls 20] [--scenario scenarios/elbow_step.toml ...]
 
-For each scenario: one warm-up call (it parses the model file once: hydrosim.plants.model_info caches it per
+For each scenario: one warm-up call (it parses the model file once: hydrosim.core.plants.model_info caches it per
 model folder), then ``--calls`` timed calls of ``replace()`` with one override, and as many of ``load()``; the
 medians are printed in ms. The issue's target for ``replace`` is under 5 ms. Also the first, cold call
 (imports and the model parse) and a cached model_info call.
@@ -19,8 +19,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from hydrosim import plants  # noqa: E402
-from hydrosim.scenario import load  # noqa: E402
+from hydrosim.core import plants  # noqa: E402
+from hydrosim.core.scenario import load  # noqa: E402
 
 DEFAULT = ["scenarios/elbow_step.toml", "scenarios/three_joint_demo.toml"]
 

@@ -5,10 +5,10 @@
 The sweep: the paper's unit-plant sine scenario (scenarios/paper_spo_sine.toml) shortened to
 ``--duration`` s, ``--draws`` Monte Carlo draws of the plant's J and B, SMCSPO and PDSMCSPO: 2 x draws
 cases. It runs once to warm up (the forkserver, imports), then ``--repeats`` times on 1 worker and on 2
-workers, interleaved, on the default executor (:func:`hydrosim.sweep.process_pool`), without summary.md
+workers, interleaved, on the default executor (:func:`hydrosim.studies.sweep.process_pool`), without summary.md
 and plots. Per worker count it prints the cases per second over the execution (first submission to last
 result, including the pool's start; median and best of the repeats) and end to end (the whole
-:func:`hydrosim.sweep.run_sweep` call: reading and validating the sweep file, executing, writing
+:func:`hydrosim.studies.sweep.run_sweep` call: reading and validating the sweep file, executing, writing
 results.parquet; median), then the 2-worker / 1-worker ratios.
 
 The default, 80 cases of 3 s (about 10 s on one worker), is small beside the bundled sweeps (800 cases);
@@ -39,7 +39,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from hydrosim.sweep import load_sweep, process_pool, run_case, run_sweep  # noqa: E402
+from hydrosim.studies.sweep import load_sweep, process_pool, run_case, run_sweep  # noqa: E402
 
 SWEEP = """
 name = "bench_sweep"

@@ -1,7 +1,7 @@
 """The one switch between compiled and plain Python code, and where compiled code is cached.
 
 Every numerical core of the project (the laws of :mod:`controllers.kernels`, the valve-cylinder step of
-:mod:`hydrosim.hydraulics`, the sample pipeline of :mod:`hydrosim.pipeline`) is a plain Python function
+:mod:`hydrosim.core.hydraulics`, the sample pipeline of :mod:`hydrosim.core.pipeline`) is a plain Python function
 written in the subset numba compiles, decorated with :func:`jit`. With numba installed (the ``fast`` extra)
 and ``HYDROSIM_NO_JIT`` unset, :func:`jit` returns ``numba.njit`` of the function; otherwise the function
 itself. Either way the same code runs (IEEE arithmetic in the same order, no fastmath), so both give the

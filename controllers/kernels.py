@@ -2,7 +2,7 @@
 
 This is the one implementation of each law. The controller classes (:mod:`controllers.pid`,
 :mod:`controllers.smc`, :mod:`controllers.spo`) hold their gains and state in small arrays and call these
-functions; the testbed's sample pipeline (:mod:`hydrosim.pipeline`) calls the same functions from its one
+functions; the testbed's sample pipeline (:mod:`hydrosim.core.pipeline`) calls the same functions from its one
 compiled loop. They are compiled by :func:`controllers.jit.jit` (numba) when it is on, else they run as
 the Python functions below; both give the same numbers.
 
@@ -24,7 +24,7 @@ from .layout import Layout
 
 __all__ = ["JIT", "LAWS", "law_update", "jit"]
 
-# law identifiers of the pipeline (hydrosim.pipeline dispatches on them)
+# law identifiers of the pipeline (hydrosim.core.pipeline dispatches on them)
 HOLD, PID, FULL_STATE, OBSERVER, SPO = 0, 1, 2, 3, 4
 LAWS = {"hold": HOLD, "pid": PID, "full_state": FULL_STATE, "observer": OBSERVER, "spo": SPO}
 

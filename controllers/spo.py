@@ -34,8 +34,6 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-import numpy as np
-
 from . import kernels
 from .base import KernelController
 from .design import SPOGains

@@ -1,10 +1,20 @@
 """hydrosim: a MuJoCo testbed for robust control of hydraulic robot arms.
 
 Flow: scenario file -> :func:`load` (validated, immutable :class:`Scenario`) -> :class:`Simulation`
--> :class:`Trace` -> outputs (metrics, parquet, Rerun recording). See README.md.
+-> :class:`Trace` -> outputs (metrics, parquet, Rerun recording). See README.md and docs/design.md.
+
+Layers (one folder each):
+
+- :mod:`hydrosim.core`: the scenario (format, validation, plants, signals), the components (actuators, the
+  valve-cylinder's hydraulics, faults) and the simulation with its compiled sample pipeline;
+- :mod:`hydrosim.outputs`: what a run gives: the trace, its metrics, trace.parquet, the Rerun recording
+  and the run directory;
+- :mod:`hydrosim.studies`: what is built from runs: comparisons, identification, sweeps, the paper's report;
+- at the top: the Python API (:mod:`hydrosim.api`), the command line (:mod:`hydrosim.cli`), errors,
+  signal handling and the bundled data (:mod:`hydrosim.bundled`).
 
 The names below are imported on first use (PEP 562), so that ``import hydrosim.<module>`` of a light
-module (e.g. :mod:`hydrosim.parquet` or :mod:`hydrosim.recording`) does not load MuJoCo.
+module (e.g. :mod:`hydrosim.outputs.parquet` or :mod:`hydrosim.outputs.recording`) does not load MuJoCo.
 """
 
 from __future__ import annotations
@@ -16,12 +26,12 @@ _EXPORTS = {
     "RunError": ".errors",
     "RunResult": ".api",
     "run_scenario": ".api",
-    "Scenario": ".scenario",
-    "from_dict": ".scenario",
-    "load": ".scenario",
-    "Simulation": ".simulation",
-    "run": ".simulation",
-    "Trace": ".trace",
+    "Scenario": ".core.scenario",
+    "from_dict": ".core.scenario",
+    "load": ".core.scenario",
+    "Simulation": ".core.simulation",
+    "run": ".core.simulation",
+    "Trace": ".outputs.trace",
 }
 
 __all__ = sorted(_EXPORTS)

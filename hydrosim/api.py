@@ -17,11 +17,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .interrupts import deferred_signals
-from .outputs import run_metrics, write_run
-from .scenario import Scenario, load
-from .simulation import Simulation
-from .trace import Trace
+from hydrosim.core.scenario import Scenario, load
+from hydrosim.core.simulation import Simulation
+from hydrosim.interrupts import deferred_signals
+from hydrosim.outputs.rundir import run_metrics, write_run
+from hydrosim.outputs.trace import Trace
 
 
 @dataclass(frozen=True)
@@ -43,7 +43,7 @@ def run_scenario(scenario: Scenario | str | Path, *, overrides: Mapping[str, Any
     ``live``: stream the trace to a Rerun viewer in chunks while the run goes on: ``"spawn"`` (a local
     viewer), a gRPC address (``"host:port"``), or any object with ``send(rows)`` (it gets every row, in order).
     ``out``: after the run, its directory is written from the final trace, in this process, whole or not at
-    all (:func:`hydrosim.outputs.write_run`); an existing directory there is replaced.
+    all (:func:`hydrosim.outputs.rundir.write_run`); an existing directory there is replaced.
     """
     names = {j: c for j, c in (controllers or {}).items() if isinstance(c, str)}
     objects = {j: c for j, c in (controllers or {}).items() if not isinstance(c, str)}
@@ -70,7 +70,7 @@ def run_scenario(scenario: Scenario | str | Path, *, overrides: Mapping[str, Any
 
 
 class _LiveSink:
-    """Opens a :class:`~hydrosim.recording.LiveViewer` on the first chunk (it needs the trace's columns)."""
+    """Opens a :class:`~hydrosim.outputs.recording.LiveViewer` on the first chunk (it needs the trace's columns)."""
 
     def __init__(self, address: str | None):
         self.address = address
@@ -78,7 +78,7 @@ class _LiveSink:
 
     def send(self, rows: Trace) -> None:
         if self.viewer is None:
-            from .recording import LiveViewer
+            from hydrosim.outputs.recording import LiveViewer
 
             self.viewer = LiveViewer(rows, address=self.address)
         self.viewer.send(rows)

@@ -22,7 +22,7 @@ import importlib.resources
 from functools import cache
 from pathlib import Path
 
-from .errors import InputError
+from hydrosim.errors import InputError
 
 SCENARIO = "scenario"
 SWEEP = "sweep"

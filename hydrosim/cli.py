@@ -18,9 +18,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-from .bundled import SCENARIO, SWEEP, bundled, description, resolve, scenarios_dir
-from .errors import InputError
-from .interrupts import Interrupted, stop_on_signals
+from hydrosim.bundled import SCENARIO, SWEEP, bundled, description, resolve, scenarios_dir
+from hydrosim.errors import InputError
+from hydrosim.interrupts import Interrupted, stop_on_signals
 
 
 class _Parser(argparse.ArgumentParser):
@@ -69,7 +69,7 @@ def _parser() -> argparse.ArgumentParser:
     rep.add_argument("--out", help="output directory (default runs/report/)")
     rep.add_argument("--quick", action="store_true", help="fewer frequencies and shorter runs (under a minute)")
 
-    from .sweep import configure_parser
+    from hydrosim.studies.sweep import configure_parser
 
     configure_parser(sub.add_parser("sweep", help="parameter sweeps and Monte Carlo studies on all cores or Dask"))
 
@@ -97,11 +97,11 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "identify":
             return _identify(args)
         if args.command == "report":
-            from .report import main_report
+            from hydrosim.studies.report import main_report
 
             return main_report(args)
         if args.command == "sweep":
-            from .sweep import run_sweep_cli
+            from hydrosim.studies.sweep import run_sweep_cli
 
             return run_sweep_cli(args)
         if args.command == "view":
@@ -136,8 +136,8 @@ def _check_out(out: Path, force: bool) -> None:
 
 
 def _run(args) -> int:
-    from .api import run_scenario
-    from .scenario import load, parse_controller_swap, parse_override
+    from hydrosim.api import run_scenario
+    from hydrosim.core.scenario import load, parse_controller_swap, parse_override
 
     overrides = dict(parse_override(s) for s in args.overrides)
     swaps = dict(parse_controller_swap(s) for s in args.swaps)
@@ -163,8 +163,8 @@ def _run(args) -> int:
 
 
 def _compare(args) -> int:
-    from .compare import compare, metrics_table
-    from .scenario import load, parse_override
+    from hydrosim.core.scenario import load, parse_override
+    from hydrosim.studies.compare import compare, metrics_table
 
     overrides = dict(parse_override(s) for s in args.overrides)
     scenario = load(args.scenario, overrides)
@@ -187,7 +187,7 @@ def _compare(args) -> int:
 
 
 def _identify(args) -> int:
-    from .identify import identify
+    from hydrosim.studies.identify import identify
 
     out = Path(args.out) if args.out else Path("runs") / f"identify_{args.joint}_{args.method}"
     kwargs = {"band_hz": args.band} if args.band else {}
@@ -235,10 +235,9 @@ def _view(args) -> int:
 
 def _list() -> int:
     import controllers
-
-    from .actuators import ACTUATORS
-    from .plants import PLANTS
-    from .signals import KINDS
+    from hydrosim.core.actuators import ACTUATORS
+    from hydrosim.core.plants import PLANTS
+    from hydrosim.core.signals import KINDS
 
     for name, plant in PLANTS.items():
         params = ", ".join(f"{k} = {v}" for k, v in plant.params.items())

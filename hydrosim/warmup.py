@@ -1,4 +1,5 @@
-"""Warm-up of a process that forks simulation workers (the sweep's forkserver, :func:`hydrosim.sweep.process_pool`).
+"""Warm-up of a process that forks simulation workers (the sweep's forkserver,
+:func:`hydrosim.studies.sweep.process_pool`).
 
 A fresh process pays ~0.45 s on its first compiled call: numba builds its compiler context and loads the
 sample pipeline from its on-disk cache. Importing this module does that once, by a few samples of the unit
@@ -9,9 +10,8 @@ it does nothing. ``warm()`` may also be called directly.
 from __future__ import annotations
 
 from controllers.jit import JIT
-
-from .scenario import from_dict
-from .simulation import Simulation
+from hydrosim.core.scenario import from_dict
+from hydrosim.core.simulation import Simulation
 
 _SCENARIO = {
     "name": "warmup",

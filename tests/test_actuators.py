@@ -8,9 +8,9 @@ import pytest
 from tests_support import ELBOW_STEP, ConstantTorque
 
 import hydrosim
-from hydrosim.actuators import CylinderActuator, tendon_jacobian_index
+from hydrosim.core.actuators import CylinderActuator, tendon_jacobian_index
+from hydrosim.core.simulation import Simulation
 from hydrosim.errors import InputError
-from hydrosim.simulation import Simulation
 
 
 def test_moment_arm_index_matches_finite_difference_of_tendon_length():
@@ -108,7 +108,7 @@ def test_servo_valve_in_mujoco_matches_a_radau_reference(case):
     # scipy's Radau on the continuous equations (tests/test_hydraulics.py builds that reference).
     from test_hydraulics import SCENARIOS, T_END, Y_MID, _command, _reference
 
-    from hydrosim.hydraulics import linearise
+    from hydrosim.core.hydraulics import linearise
 
     sc = hydrosim.from_dict({
         "name": "valve_radau", "duration": T_END + 1e-3, "physics_dt": 1e-3, "seed": 0,

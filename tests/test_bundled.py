@@ -1,4 +1,4 @@
-"""Shipped data (hydrosim.bundled) and the scenario layer's reading of model files (hydrosim.plants.model_info).
+"""Shipped data (hydrosim.bundled) and the scenario layer's reading of model files (hydrosim.core.plants.model_info).
 
 Checked here: bundled names resolve to the right files (a file on disk wins, an unknown name lists the close
 matches); the joints, tendons and keyframes read from the parsed MjSpec equal what the compiled model says; and
@@ -16,11 +16,12 @@ import numpy as np
 import pytest
 
 import hydrosim
-from hydrosim import bundled, plants
+from hydrosim import bundled
 from hydrosim.cli import main
+from hydrosim.core import plants
+from hydrosim.core.plants import PLANTS, model_info
 from hydrosim.errors import InputError
-from hydrosim.plants import PLANTS, model_info
-from hydrosim.sweep import load_sweep
+from hydrosim.studies.sweep import load_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO_NAMES = sorted(bundled.bundled())

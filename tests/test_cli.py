@@ -148,7 +148,7 @@ def test_live_streams_the_run_to_a_viewer_address(tmp_path, capsys):
     import pyarrow.compute as pc
     from rerun.chunk import RrdReader
 
-    from hydrosim.outputs import read_parquet
+    from hydrosim.outputs.rundir import read_parquet
 
     received = tmp_path / "received.rrd"
     out = tmp_path / "run"

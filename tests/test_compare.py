@@ -11,8 +11,8 @@ from tests_support import ROOT
 
 import hydrosim
 from hydrosim.cli import main
-from hydrosim.compare import compare, compare_scenarios, matched_gains
 from hydrosim.errors import InputError
+from hydrosim.studies.compare import compare, compare_scenarios, matched_gains
 
 STEP = ROOT / "scenarios" / "paper_spo_step.toml"
 TABLE2 = ROOT / "scenarios" / "paper_smc_vs_pdsmc.toml"

@@ -10,7 +10,7 @@ import pytest
 from tests_support import ROOT
 
 import hydrosim
-from hydrosim.outputs import read_parquet
+from hydrosim.outputs.rundir import read_parquet
 
 NOISY = {"duration": 1.0, "joints.elbow.sensor.noise_sd": 2e-3, "joints.elbow.sensor.quantization": 1e-4,
          "joints.base.sensor.noise_sd": 1e-3}

@@ -1,4 +1,4 @@
-"""Fault injection (hydrosim.faults): each kind against an independent expectation, the loader's checks,
+"""Fault injection (hydrosim.core.faults): each kind against an independent expectation, the loader's checks,
 the shipped scenarios/faults/ files with SMCSPO and PDSMCSPO, the guarded error bounds, determinism."""
 
 from __future__ import annotations
@@ -10,10 +10,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from hydrosim import scenario as scenario_mod
-from hydrosim import simulation
+from hydrosim.core import scenario as scenario_mod
+from hydrosim.core import simulation
 from hydrosim.errors import InputError
-from hydrosim.outputs import run_metrics
+from hydrosim.outputs.rundir import run_metrics
 
 ROOT = Path(__file__).resolve().parents[1]
 FAULTS_DIR = ROOT / "scenarios" / "faults"
@@ -304,7 +304,7 @@ def test_sensor_faults_runs_are_bit_identical():
 def test_valve_cylinder_set_params_matches_a_fresh_cylinder(jit):
     import dataclasses
 
-    from hydrosim.hydraulics import ValveCylinder, ValveCylinderParams
+    from hydrosim.core.hydraulics import ValveCylinder, ValveCylinderParams
 
     base = ValveCylinderParams.elbow()
     changed = dataclasses.replace(base, supply_pressure=0.8 * base.supply_pressure, bleed=3 * base.bleed,
@@ -342,7 +342,7 @@ def test_hydraulic_faults_switch_the_valve_params_and_revert():
 def test_recording_blueprint_has_a_faults_view():
     import rerun.blueprint as rrb
 
-    from hydrosim.recording import blueprint
+    from hydrosim.outputs.recording import blueprint
 
     tr = run_md([{"kind": "sensor_bias", "start": 0.3, "value": 0.01}])
 

@@ -15,8 +15,8 @@ from hypothesis import strategies as st
 from tests_support import ROOT, key_paths
 
 import hydrosim
+from hydrosim.core.scenario import from_dict, set_path
 from hydrosim.errors import InputError
-from hydrosim.scenario import from_dict, set_path
 
 SOURCES = [ROOT / "scenarios" / n for n in ("elbow_step.toml", "three_joint_demo.toml", "paper_spo_sine.toml",
                                              "elbow_hydraulic_sine.toml", "paper_smc_vs_pdsmc.toml")]
@@ -71,7 +71,7 @@ def test_any_top_level_document(doc):
 @settings(max_examples=200, deadline=None)
 @given(key=st.text(min_size=1, max_size=30), raw=st.text(max_size=30))
 def test_any_override_on_the_command_line(key, raw):
-    from hydrosim.scenario import parse_override
+    from hydrosim.core.scenario import parse_override
 
     try:
         k, v = parse_override(f"{key}={raw}")

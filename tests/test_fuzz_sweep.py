@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from tests_support import ROOT, key_paths
 
 from hydrosim.errors import InputError
-from hydrosim.sweep import load_sweep
+from hydrosim.studies.sweep import load_sweep
 
 SWEEPS = [ROOT / "scenarios" / "sweeps" / n for n in ("lambda_grid.toml", "mismatch_mc.toml")]
 DOCS = [tomllib.loads(p.read_text()) for p in SWEEPS]

@@ -1,4 +1,4 @@
-"""The valve-controlled cylinder (hydrosim.hydraulics): parameters, physics pieces, scheme, linearisation."""
+"""The valve-controlled cylinder (hydrosim.core.hydraulics): parameters, physics pieces, scheme, linearisation."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 from scipy.optimize import fsolve
 
-from hydrosim import hydraulics as hy
-from hydrosim.hydraulics import (
+from hydrosim.core import hydraulics as hy
+from hydrosim.core.hydraulics import (
     BAR,
     ValveCylinder,
     ValveCylinderParams,

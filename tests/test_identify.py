@@ -1,4 +1,4 @@
-"""System identification (hydrosim.identify): excitation, FRF fit, and J, B recovered through MuJoCo."""
+"""System identification (hydrosim.studies.identify): excitation, FRF fit, and J, B recovered through MuJoCo."""
 
 from __future__ import annotations
 
@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 
 import hydrosim
+from hydrosim.core.simulation import build_model
 from hydrosim.errors import InputError
-from hydrosim.identify import (
+from hydrosim.studies.identify import (
     DEFAULT_KD,
     DEFAULT_KP,
     ExcitationController,
@@ -23,7 +24,6 @@ from hydrosim.identify import (
     model_frf,
     tsp,
 )
-from hydrosim.simulation import build_model
 
 J_PAPER, B_PAPER = 303.0, 15_355.0
 

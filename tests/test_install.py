@@ -78,7 +78,7 @@ def test_wheel_carries_every_model_and_bundled_scenario(installed):
 
 
 def test_the_wheels_copy_is_what_runs(installed):
-    code = ("import hydrosim, hydrosim.bundled as b, hydrosim.plants as p; print(hydrosim.__file__); "
+    code = ("import hydrosim, hydrosim.bundled as b, hydrosim.core.plants as p; print(hydrosim.__file__); "
             "print(b.models_dir()); print(b.scenarios_dir()); print(p.PLANTS['arm'].xml)")
     proc = _run([installed["py"], "-I", "-c", code], installed["work"], installed["env"])
     assert proc.returncode == 0, proc.stderr

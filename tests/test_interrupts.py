@@ -11,7 +11,7 @@ import time
 import pytest
 from tests_support import ROOT, rerun_cli
 
-from hydrosim.outputs import read_parquet
+from hydrosim.outputs.rundir import read_parquet
 
 
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])

@@ -1,4 +1,4 @@
-"""Tests of hydrosim.metrics: each metric against a hand-computed or analytic case."""
+"""Tests of hydrosim.outputs.metrics: each metric against a hand-computed or analytic case."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hydrosim.metrics import (
+from hydrosim.outputs.metrics import (
     METRIC_KEYS,
     STEP_METRIC_KEYS,
     joint_metrics,

@@ -1,5 +1,5 @@
 """Run outputs: metrics.json, trace.parquet, recording.rrd, written whole or not at all, in process, from the
-final trace (the one way a run directory is written: hydrosim.outputs.write_run)."""
+final trace (the one way a run directory is written: hydrosim.outputs.rundir.write_run)."""
 
 from __future__ import annotations
 
@@ -15,9 +15,9 @@ from rerun.chunk import RrdReader
 from tests_support import ELBOW_STEP, ROOT, recording_content, sent_rows_match
 
 import hydrosim
-from hydrosim import outputs
-from hydrosim.outputs import read_parquet, run_metrics, write_run
-from hydrosim.simulation import Simulation
+from hydrosim.core.simulation import Simulation
+from hydrosim.outputs import rundir
+from hydrosim.outputs.rundir import read_parquet, run_metrics, write_run
 
 DEMO = ROOT / "scenarios" / "three_joint_demo.toml"
 
@@ -99,7 +99,7 @@ def test_failed_write_leaves_previous_run_untouched(tmp_path, monkeypatch):
     def broken(*args, **kwargs):
         raise OSError("disk full")
 
-    monkeypatch.setattr(outputs, "write_parquet", broken)
+    monkeypatch.setattr(rundir, "write_parquet", broken)
     with pytest.raises(OSError):
         write_run(out, sc, trace, run_metrics(sc, trace, 0.0), record=False)
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
@@ -215,14 +215,14 @@ def test_an_interruption_while_writing_leaves_the_old_directory_and_no_temporary
     (old / "keep.txt").write_text("old run")
     sc = hydrosim.load(ELBOW_STEP, {"duration": 0.3})
     written = []
-    real = outputs.write_json
+    real = rundir.write_json
 
     def interrupted(path, doc):  # metrics.json is written last: the other files are there by then
         written.extend(sorted(p.name for p in path.parent.iterdir()))
         real(path, doc)
         raise exc("stop")
 
-    monkeypatch.setattr(outputs, "write_json", interrupted)
+    monkeypatch.setattr(rundir, "write_json", interrupted)
     with pytest.raises(exc):
         hydrosim.run_scenario(sc, out=old)
     assert written == ["recording.rrd", "scenario.toml", "trace.parquet"]
@@ -300,7 +300,7 @@ def test_sent_rows_match_is_exact():
 
 def test_the_output_modules_load_no_mujoco():
     # hydrosim's names are imported on first use: a run directory is read or written without MuJoCo
-    code = ("import sys, hydrosim, hydrosim.outputs, hydrosim.recording, hydrosim.parquet; "
+    code = ("import sys, hydrosim, hydrosim.outputs.rundir, hydrosim.outputs.recording, hydrosim.outputs.parquet; "
             "print('mujoco' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)
     assert out.stdout.strip() == "False"

@@ -1,4 +1,4 @@
-"""The sample pipeline (hydrosim.pipeline): compiled and plain Python give the same traces, every component
+"""The sample pipeline (hydrosim.core.pipeline): compiled and plain Python give the same traces, every component
 is exercised, compiled code never goes stale, an unknown law is an error."""
 
 from __future__ import annotations
@@ -18,10 +18,10 @@ import controllers
 import hydrosim
 from controllers import kernels
 from controllers.jit import JIT
-from hydrosim import faults, signals
-from hydrosim.actuators import ACTUATORS
-from hydrosim.scenario import INTEGRATORS
-from hydrosim.simulation import Simulation
+from hydrosim.core import faults, signals
+from hydrosim.core.actuators import ACTUATORS
+from hydrosim.core.scenario import INTEGRATORS
+from hydrosim.core.simulation import Simulation
 
 ROOT = Path(__file__).resolve().parents[1]
 SC = ROOT / "scenarios"
@@ -152,7 +152,7 @@ def test_an_unknown_law_identifier_is_an_error():
 
 
 def test_a_subclass_that_overrides_update_runs_as_python():
-    from hydrosim.simulation import compiled_law
+    from hydrosim.core.simulation import compiled_law
 
     class MyPID(controllers.PID):
         def update(self, t, y, xd, xd_dot, xd_ddot, y_dot=0.0):
@@ -178,13 +178,13 @@ def test_an_edited_kernel_takes_effect_on_the_next_run(tmp_path):
     env.pop("HYDROSIM_NO_JIT", None)
     code = textwrap.dedent("""
         import hydrosim
-        from hydrosim import pipeline
+        from hydrosim.core import pipeline
         sc = hydrosim.from_dict({"name": "h", "duration": 0.01, "physics_dt": 1e-3, "plant": {"model": "mass_damper"},
                                  "joints": {"link": {"controller": "hold"}}})
         tr = hydrosim.run(sc)
-        assert hydrosim.__file__.startswith(%r), hydrosim.__file__
+        assert hydrosim.__file__.startswith(ROOT_OF_COPY), hydrosim.__file__
         print(pipeline.JIT, tr.col("link", "u").max())
-    """ % str(tmp_path))
+    """).replace("ROOT_OF_COPY", repr(str(tmp_path)))
 
     def run():
         out = subprocess.run([sys.executable, "-c", code], env=env, cwd=tmp_path, capture_output=True, text=True,
@@ -197,6 +197,7 @@ def test_an_edited_kernel_takes_effect_on_the_next_run(tmp_path):
     kernels_py = tmp_path / "controllers" / "kernels.py"
     src = kernels_py.read_text()
     assert "    if law == HOLD:\n        return 0.0\n" in src
-    kernels_py.write_text(src.replace("    if law == HOLD:\n        return 0.0\n", "    if law == HOLD:\n        return 7.5\n"))
+    edited = src.replace("    if law == HOLD:\n        return 0.0\n", "    if law == HOLD:\n        return 7.5\n")
+    kernels_py.write_text(edited)
     assert run() == ["True", "7.5"]
     assert len(list((tmp_path / "cache").glob("numba-*"))) == 2  # one per version of the sources

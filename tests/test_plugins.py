@@ -18,9 +18,9 @@ import pytest
 import controllers
 import hydrosim
 from hydrosim.cli import main
+from hydrosim.core.scenario import from_dict
 from hydrosim.errors import InputError
-from hydrosim.outputs import read_parquet
-from hydrosim.scenario import from_dict
+from hydrosim.outputs.rundir import read_parquet
 
 LAWS = '''
 from dataclasses import dataclass
@@ -214,7 +214,7 @@ def test_import_controllers_reads_no_entry_points():
         calls = []
         real = metadata.entry_points
         metadata.entry_points = lambda **kw: calls.append(kw.get("group")) or real(**kw)
-        import controllers, hydrosim.scenario
+        import controllers, hydrosim.core.scenario
         controllers.resolve("pid")
         print(calls.count("hydrosim.controllers"))
     """)

@@ -1,4 +1,4 @@
-"""Tests of hydrosim.recording: write .rrd files from synthetic Traces and read them back."""
+"""Tests of hydrosim.outputs.recording: write .rrd files from synthetic Traces and read them back."""
 
 from __future__ import annotations
 
@@ -21,9 +21,9 @@ import rerun.blueprint as rrb
 from rerun.chunk import RrdReader
 from tests_support import rerun_server
 
-from hydrosim import recording
-from hydrosim.recording import LiveViewer, blueprint, log_trace, sim_time_ns, write_recording
-from hydrosim.trace import GeomSpec, Trace
+from hydrosim.outputs.recording import LiveViewer, blueprint, log_trace, sim_time_ns, write_recording
+from hydrosim.outputs import recording
+from hydrosim.outputs.trace import GeomSpec, Trace
 
 RERUN_CLI = Path(sys.executable).with_name("rerun")
 SIGNALS = ("q", "qd", "ref", "ref_d", "ref_dd", "error", "u", "applied", "disturbance", "y")

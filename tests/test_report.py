@@ -13,7 +13,7 @@ import pytest
 from tests_support import rerun_cli
 
 from hydrosim.errors import InputError
-from hydrosim.report import CLAIM_IDS, VERDICTS, eq48, generate
+from hydrosim.studies.report import CLAIM_IDS, VERDICTS, eq48, generate
 
 QUICK_BUDGET_S = 60.0  # the requirement for `hydrosim report --quick` on this 2-core machine
 PNG = b"\x89PNG\r\n\x1a\n"

@@ -1,4 +1,4 @@
-"""Tests of the scenario loader (hydrosim.scenario): bundled files, defaults, overrides, the resolved
+"""Tests of the scenario loader (hydrosim.core.scenario): bundled files, defaults, overrides, the resolved
 document's round trip, and one InputError per kind of bad input (file, key path and what was expected).
 
 Only loading is exercised (no simulation runs).
@@ -18,11 +18,11 @@ import pytest
 
 from controllers.hold import HoldGains
 from controllers.pid import PID, PIDGains
-from hydrosim import scenario as sc
-from hydrosim.actuators import CylinderActuator, TorqueActuator
+from hydrosim.core import scenario as sc
+from hydrosim.core.actuators import CylinderActuator, TorqueActuator
+from hydrosim.core.plants import PLANTS
+from hydrosim.core.signals import Constant, Sine, SmoothStep, Step, parse_signal
 from hydrosim.errors import InputError
-from hydrosim.plants import PLANTS
-from hydrosim.signals import Constant, Sine, SmoothStep, Step, parse_signal
 
 ROOT = Path(__file__).resolve().parents[1]
 ELBOW_STEP = ROOT / "scenarios" / "elbow_step.toml"

@@ -1,4 +1,4 @@
-"""Tests of hydrosim.signals: values against closed forms, analytic derivatives against finite differences,
+"""Tests of hydrosim.core.signals: values against closed forms, analytic derivatives against finite differences,
 step_info, the scenario-table parser's errors, and the table round trip.
 
 Finite differences: central, step H = 1e-5 s. For the signals below |x'''| <= ~1e3, so the truncation
@@ -17,8 +17,7 @@ import tomli_w
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hydrosim.errors import InputError
-from hydrosim.signals import (
+from hydrosim.core.signals import (
     KINDS,
     ZERO,
     Chirp,
@@ -31,6 +30,7 @@ from hydrosim.signals import (
     parse_signal,
     signal_to_dict,
 )
+from hydrosim.errors import InputError
 
 H = 1e-5
 FD_TOL = 1e-6

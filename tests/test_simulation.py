@@ -13,8 +13,8 @@ from tests_support import ELBOW_STEP
 import hydrosim
 from controllers.base import Controller
 from controllers.pid import PID, PIDGains
+from hydrosim.core.simulation import Simulation
 from hydrosim.errors import InputError
-from hydrosim.simulation import Simulation
 
 
 def mass_damper(**over):

@@ -21,7 +21,7 @@ from tests_support import NoGains
 
 from controllers.base import Controller
 from hydrosim.errors import InputError
-from hydrosim.sweep import (
+from hydrosim.studies.sweep import (
     SweepInterrupted,
     build_case_scenario,
     load_sweep,
@@ -278,7 +278,7 @@ def test_a_signal_keeps_the_finished_cases_and_exits_128_plus_it(signum, group, 
     path = write(tmp_path / "long.toml", SMALL.replace('"duration" = 0.3', '"duration" = 3.0')
                  .replace("samples = 3", "samples = 10"))  # 40 cases of about 0.1 s
     out = tmp_path / "out"
-    code = "import sys; from hydrosim.sweep import main; sys.exit(main(sys.argv[1:]))"
+    code = "import sys; from hydrosim.studies.sweep import main; sys.exit(main(sys.argv[1:]))"
     proc = subprocess.Popen([sys.executable, "-c", code, str(path), "--workers", "2", "--out", str(out)],
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)

@@ -1,4 +1,4 @@
-"""Tests of hydrosim.validate: each checker's accept/reject boundary and the one-line message format."""
+"""Tests of hydrosim.core.validate: each checker's accept/reject boundary and the one-line message format."""
 
 from __future__ import annotations
 
@@ -6,8 +6,7 @@ import math
 
 import pytest
 
-from hydrosim.errors import InputError
-from hydrosim.validate import (
+from hydrosim.core.validate import (
     boolean,
     check_choice,
     check_keys,
@@ -17,6 +16,7 @@ from hydrosim.validate import (
     string,
     table,
 )
+from hydrosim.errors import InputError
 
 SRC = "runs/case.toml"
 

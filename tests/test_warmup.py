@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from controllers.jit import JIT
-from hydrosim.sweep import process_pool
+from hydrosim.studies.sweep import process_pool
 
 ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.skipif(not JIT, reason="numba is not installed")
@@ -17,13 +17,13 @@ pytestmark = pytest.mark.skipif(not JIT, reason="numba is not installed")
 
 def _loaded_signatures() -> int:
     """How many compiled versions of the sample pipeline's loop this process holds."""
-    from hydrosim import pipeline
+    from hydrosim.core import pipeline
 
     return len(pipeline.advance.signatures)
 
 
 def test_importing_warmup_loads_the_pipeline():
-    code = ("from hydrosim import pipeline; n0 = len(pipeline.advance.signatures); import hydrosim.warmup; "
+    code = ("from hydrosim.core import pipeline; n0 = len(pipeline.advance.signatures); import hydrosim.warmup; "
             "print(n0, len(pipeline.advance.signatures), hydrosim.warmup.warm())")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)
     assert out.stdout.split() == ["0", "1", "True"]

@@ -17,10 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .metrics import joint_metrics
-from .parquet import read_parquet, trace_table, write_parquet  # noqa: F401  (re-exported)
-from .scenario import Scenario
-from .trace import Trace
+from hydrosim.core.scenario import Scenario
+from hydrosim.outputs.metrics import joint_metrics
+from hydrosim.outputs.parquet import read_parquet, trace_table, write_parquet  # noqa: F401  (re-exported)
+from hydrosim.outputs.trace import Trace
 
 
 def run_metrics(scenario: Scenario, trace: Trace, wall_time_s: float) -> dict:
@@ -137,7 +137,7 @@ def write_run_files(directory: Path, scenario: Scenario, trace: Trace, metrics: 
     (directory / "scenario.toml").write_text(scenario.document, encoding="utf-8")
     write_parquet(trace, directory / "trace.parquet")
     if record:
-        from .recording import write_recording  # imports Rerun (~0.45 s): only when recording
+        from hydrosim.outputs.recording import write_recording  # imports Rerun (~0.45 s): only when recording
 
         metrics = dict(metrics, recording_id=write_recording(directory / "recording.rrd", trace))
     write_json(directory / "metrics.json", metrics)

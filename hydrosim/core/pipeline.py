@@ -21,7 +21,7 @@ How a row works (dm_control's explicit control step; the row of sample k holds t
    for RK4), and after the row's first step its ``applied`` torque, ``qdd`` and actuator signals.
 4. MuJoCo's instability warnings stop the run (status "diverged").
 
-The caller (:class:`hydrosim.simulation.Simulation`) builds the arrays, switches actuator and plant faults
+The caller (:class:`hydrosim.core.simulation.Simulation`) builds the arrays, switches actuator and plant faults
 at their window edges between rows (rare events, in Python), and calls :func:`advance` over segments of
 rows. All vectors are laid out by the :class:`~controllers.layout.Layout` objects below (``JOINT_SPEC``,
 ``JOINT_STATE``, ``FAULT_SPEC``, ``FAULT_STATE``).
@@ -40,8 +40,7 @@ from controllers import kernels
 from controllers.jit import JIT, jit, jitable
 from controllers.kernels import law_update, spo_observe
 from controllers.layout import Layout
-
-from . import hydraulics
+from hydrosim.core import hydraulics
 
 # -- MuJoCo's C functions ---------------------------------------------------------------------------
 

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .trace import Trace
+from hydrosim.outputs.trace import Trace
 
 __all__ = ["read_parquet", "trace_table", "write_parquet"]
 

@@ -27,19 +27,19 @@ import math
 from collections.abc import Mapping
 from typing import Any, ClassVar
 
-from .errors import InputError
-from .validate import check_keys, number, string
+from hydrosim.core.validate import check_keys, number, string
+from hydrosim.errors import InputError
 
 
 class Actuator:
     """Interface of an actuator on one joint (see the module docstring).
 
     The actuator's per-step work (clipping, the current loop, the moment-arm mapping, the valve-cylinder
-    step) is code of the sample pipeline (:mod:`hydrosim.pipeline`, one compiled implementation); an
+    step) is code of the sample pipeline (:mod:`hydrosim.core.pipeline`, one compiled implementation); an
     actuator object is its data: it validates its table, adds itself to the MjSpec, resolves its ids in the
     compiled model (:meth:`bind`), sets its initial state (:meth:`reset`) and declares, by name, what the
-    pipeline needs (:meth:`declare`: slots of :data:`hydrosim.pipeline.JOINT_SPEC` and
-    :data:`hydrosim.pipeline.JOINT_STATE`).
+    pipeline needs (:meth:`declare`: slots of :data:`hydrosim.core.pipeline.JOINT_SPEC` and
+    :data:`hydrosim.core.pipeline.JOINT_STATE`).
     """
 
     kind: ClassVar[str] = ""
@@ -115,7 +115,7 @@ class TorqueActuator(Actuator):
         self._id = model.actuator(f"{self.joint}_torque").id
 
     def declare(self):
-        from .pipeline import ACT_TORQUE
+        from hydrosim.core.pipeline import ACT_TORQUE
 
         return {"actuator": ACT_TORQUE, "ctrl": self._id, "limit": math.inf}, {}
 
@@ -147,7 +147,7 @@ class ServoMotorActuator(Actuator):
         data.ctrl[self._id] = 0.0
 
     def declare(self):
-        from .pipeline import ACT_SERVO
+        from hydrosim.core.pipeline import ACT_SERVO
 
         lim, tc = self.params["limit"], self.params["time_constant"]
         return ({"actuator": ACT_SERVO, "ctrl": self._id, "limit": math.inf if lim is None else lim,
@@ -196,7 +196,7 @@ class CylinderActuator(Actuator):
         return float(data.ten_J[self._jac])
 
     def declare(self):
-        from .pipeline import ACT_CYLINDER
+        from hydrosim.core.pipeline import ACT_CYLINDER
 
         return {"actuator": ACT_CYLINDER, "ctrl": self._id, "jac": self._jac, "area": self.params["area"],
                 "limit": math.inf}, {}
@@ -236,7 +236,7 @@ def tendon_jacobian_index(model, tendon: int, dof: int) -> int:
 class ServoValveActuator(Actuator):
     """``servo_valve``: a valve-controlled double-acting cylinder on the joint's cylinder tendon.
 
-    The physics is :mod:`hydrosim.hydraulics` (spool, four metering edges, chamber pressures with entrained
+    The physics is :mod:`hydrosim.core.hydraulics` (spool, four metering edges, chamber pressures with entrained
     air, leakage and bleed, friction, push-only end stops), advanced once per physics step with the piston
     position y = L - L_retracted and velocity v of the tendon at the start of the step; its force acts along
     the tendon, so MuJoCo applies the moment arm. The joint's and tendon's own MuJoCo limits are switched off:
@@ -248,7 +248,7 @@ class ServoValveActuator(Actuator):
     linearising the cylinder at the run's initial piston position (zero load). Both are logged (``g``,
     ``x0``). The run starts from the static equilibrium that holds the initial load (gravity).
 
-    Keys: every :class:`~hydrosim.hydraulics.ValveCylinderParams` field (SI units in their names and
+    Keys: every :class:`~hydrosim.core.hydraulics.ValveCylinderParams` field (SI units in their names and
     docstrings, e.g. ``supply_pressure`` Pa, ``bore_area`` m^2, ``spool_frequency`` Hz), defaults the
     elbow's or the shoulder's set (``size = "elbow" | "shoulder"``, default: the joint's); ``tendon``.
     """
@@ -263,7 +263,7 @@ class ServoValveActuator(Actuator):
 
     @classmethod
     def validate(cls, table, path, source, *, tendons=(), default_tendon=None, **context):
-        from .hydraulics import ValveCylinderParams
+        from hydrosim.core.hydraulics import ValveCylinderParams
 
         tendon = _cylinder_tendon(table, path, source, tendons, default_tendon, "a servo valve")
         size = string(table, "size", path, source, "shoulder" if tendon.startswith("shoulder") else "elbow",
@@ -295,7 +295,7 @@ class ServoValveActuator(Actuator):
                 tendon.limited = mujoco.mjtLimited.mjLIMITED_FALSE
 
     def bind(self, model, data) -> None:
-        from .hydraulics import ValveCylinder
+        from hydrosim.core.hydraulics import ValveCylinder
 
         h = self.params["hydraulics"]
         self._id = model.actuator(f"{self.joint}_valve").id
@@ -312,7 +312,7 @@ class ServoValveActuator(Actuator):
         #: the valve-cylinder (its storage is stepped in place by the sample pipeline)
         self.cylinder = ValveCylinder(h)
 
-    # -- fault hooks (hydrosim.faults), between samples ---------------------------------------------
+    # -- fault hooks (hydrosim.core.faults), between samples ---------------------------------------------
     def set_hydraulics(self, params) -> None:
         """Swap the valve-cylinder parameters mid-run (state kept); g and x0 stay the nominal ones."""
         self.cylinder.set_params(params)
@@ -328,7 +328,7 @@ class ServoValveActuator(Actuator):
         return x
 
     def reset(self, model, data) -> None:
-        from .hydraulics import linearise
+        from hydrosim.core.hydraulics import linearise
 
         h = self.params["hydraulics"]
         if self.cylinder.params is not h:  # a fault changed them in an earlier run
@@ -347,7 +347,7 @@ class ServoValveActuator(Actuator):
         data.ctrl[self._id] = self._initial[3]
 
     def declare(self):
-        from .pipeline import ACT_VALVE
+        from hydrosim.core.pipeline import ACT_VALVE
 
         y, v, r, force = self._initial
         x_v, _, p1, p2 = self.cylinder.state

@@ -1194,7 +1194,7 @@ class ValveCylinder:
     def storage(self) -> tuple[np.ndarray, np.ndarray]:
         """(state, constants): the two float64 vectors one step works on in place (see :func:`step_entry`).
 
-        The sample pipeline (:mod:`hydrosim.pipeline`) steps the cylinder through them; :meth:`plan` must
+        The sample pipeline (:mod:`hydrosim.core.pipeline`) steps the cylinder through them; :meth:`plan` must
         have been called for the physics step first. Changing the parameters (:meth:`set_params`) rewrites
         the constants in place, so a holder of these vectors sees the change."""
         return self._s, self._c
@@ -1249,7 +1249,7 @@ class ValveCylinder:
     def _refresh_flows(self) -> None:
         """After the state was set from outside the kernel: the valve flows, the outputs, no cached force."""
         s = self._s
-        x, w, p1, p2 = float(s[_S_X]), float(s[_S_W]), float(s[_S_P1]), float(s[_S_P2])
+        x, p1, p2 = float(s[_S_X]), float(s[_S_P1]), float(s[_S_P2])
         qa, qb = valve_flows(self.params, x, p1, p2)
         s[_S_QA], s[_S_QB] = qa, qb
         self._fcache = (None, None, None)

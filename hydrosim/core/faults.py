@@ -45,8 +45,8 @@ from typing import Any
 
 import numpy as np
 
-from .errors import InputError
-from .validate import check_choice, check_keys, number, string
+from hydrosim.core.validate import check_choice, check_keys, number, string
+from hydrosim.errors import InputError
 
 SENSOR_KINDS = ("sensor_noise", "sensor_quantization", "sensor_bias", "sensor_stuck", "sensor_dropout",
                 "sensor_delay")
@@ -170,12 +170,12 @@ def column_names(faults: tuple[FaultSpec, ...]) -> tuple[str, ...]:
 def pipeline_rows(faults: tuple[FaultSpec, ...], *, seed: int, joint_index: int, n_samples: int):
     """The pipeline's vectors for one joint's faults: (spec rows, state rows, ring size, draws).
 
-    ``spec``: one :data:`~hydrosim.pipeline.FAULT_SPEC` row per fault (edge-switched kinds get the code
+    ``spec``: one :data:`~hydrosim.core.pipeline.FAULT_SPEC` row per fault (edge-switched kinds get the code
     ``F_EDGE``: the pipeline only logs them); ``draws[f]``: the seeded random draws of a noise or dropout
     fault, one per sample of the joint (a fault uses one draw per active sample, in order), from
     ``default_rng([seed, joint_index, 1000 + f])``; ``ring``: the history length of each delay fault.
     """
-    from .pipeline import F_EDGE, FAULT_CODES, FAULT_SPEC, FAULT_STATE
+    from hydrosim.core.pipeline import F_EDGE, FAULT_CODES, FAULT_SPEC, FAULT_STATE
 
     spec = np.zeros((len(faults), len(FAULT_SPEC)))
     draws = np.zeros((len(faults), n_samples))
@@ -224,7 +224,7 @@ class JointFaults:
 
     def edge_times(self) -> tuple[float, ...]:
         """The times at which an edge-switched fault turns on or off."""
-        from .pipeline import FAULT_CODES
+        from hydrosim.core.pipeline import FAULT_CODES
 
         out = set()
         for f in self.faults:
@@ -249,7 +249,7 @@ class JointFaults:
             self._apply(on)
 
     def _apply(self, on: tuple[bool, ...], force: bool = False) -> None:
-        from .pipeline import S_CAP, S_STUCK, S_STUCKX
+        from hydrosim.core.pipeline import S_CAP, S_STUCK, S_STUCKX
 
         was, self._on = self._on, on
         changed = [i for i in range(len(on)) if force or on[i] != was[i]]

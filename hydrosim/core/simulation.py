@@ -6,7 +6,7 @@ How a run works (dm_control's explicit control step, Drake's explicit sample tim
   The trace has one row per *base* sample (the greatest common divisor of the periods); a joint's
   controller updates at its own samples and its command is held in between (zero-order hold), exactly
   once per period whatever the integrator.
-- Every row runs through the one sample pipeline (:mod:`hydrosim.pipeline`): sensors and sensor faults,
+- Every row runs through the one sample pipeline (:mod:`hydrosim.core.pipeline`): sensors and sensor faults,
   the bundled laws, an attached observer, the actuators, disturbances and the physics steps, compiled
   when numba is there. A controller object that is not a bundled law (a user's class) is called from
   Python at its samples, with the same measurement and the same actuators around it.
@@ -16,7 +16,7 @@ How a run works (dm_control's explicit control step, Drake's explicit sample tim
   actuator produced and the joint acceleration in the physics step that starts at t_k.
 - A joint may also carry an observer (``[joints.<joint>.observer]``: the ``spo`` law), told the
   joint's commanded torque at each sample; its signals are logged as ``obs_<signal>``.
-- A joint may carry faults (``[[joints.<joint>.faults]]``, :mod:`hydrosim.faults`): sensor faults and the
+- A joint may carry faults (``[[joints.<joint>.faults]]``, :mod:`hydrosim.core.faults`): sensor faults and the
   torque limit act in the pipeline at each sample; actuator and plant faults are switched on and off at
   their window edges, between rows. Their values are logged as ``fault_<i>_<kind>`` and ``faults_active``.
 - After every row the state is checked: a MuJoCo instability warning (a non-finite or huge state) or a
@@ -37,12 +37,11 @@ import numpy as np
 import controllers as controllers_pkg
 from controllers import kernels
 from controllers.base import Controller, KernelController
-
-from . import pipeline as pl
-from .errors import InputError, RunError
-from .faults import JointFaults, column_names, pipeline_rows
-from .scenario import Scenario
-from .trace import GeomSpec, Trace
+from hydrosim.core import pipeline as pl
+from hydrosim.core.faults import JointFaults, column_names, pipeline_rows
+from hydrosim.core.scenario import Scenario
+from hydrosim.errors import InputError, RunError
+from hydrosim.outputs.trace import GeomSpec, Trace
 
 _INTEGRATORS = {
     "euler": mujoco.mjtIntegrator.mjINT_EULER,
@@ -175,7 +174,7 @@ class Simulation:
         ``on_chunk`` (optional) receives the rows of each ``chunk_s`` seconds of simulated time once they
         are complete (e.g. to stream them live); it runs between rows, never inside the compiled loop.
         """
-        sc, m, d = self.scenario, self.model, self.data
+        sc = self.scenario
         if mujoco.get_mjcb_control() is not None:
             raise RuntimeError("a MuJoCo control callback is installed: hydrosim runs its own control step "
                                "(between mj_step1 and mj_step2) and would call it at every step; remove it first")
@@ -219,7 +218,7 @@ class Simulation:
             # the failing sample's row is incomplete: keep the rows before it
             done = min(k, int(np.searchsorted(t, exc.time - 1e-12)))
         except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM through hydrosim.interrupts
-            from .interrupts import signal_name
+            from hydrosim.interrupts import signal_name
 
             done = k
             status = "partial"
@@ -412,7 +411,7 @@ class Program:
             return RunError("failed", joints[i].name, float(self.t[k]),
                             f"controller {sim.controller_names[joints[i].name]} returned a torque of {u}")
         if code == pl.VALVE_DIVERGED:
-            from hydrosim.hydraulics import _S_DP1, _S_DP2
+            from hydrosim.core.hydraulics import _S_DP1, _S_DP2
 
             return RunError("diverged", joints[i].name, float(self.t[k]),
                             f"hydraulic state diverged (p1 = {self.VS[i, _S_DP1]!r}, p2 = {self.VS[i, _S_DP2]!r})")
@@ -421,7 +420,8 @@ class Program:
         dofs = [sim._dof[j.name] for j in joints]
         worst = max(range(len(joints)),
                     key=lambda i: abs(d.qvel[dofs[i]]) if np.isfinite(d.qvel[dofs[i]]) else math.inf)
-        return RunError("diverged", joints[worst].name, float(d.time), f"MuJoCo warning {mujoco.mjtWarning(bad[0]).name}")
+        return RunError("diverged", joints[worst].name, float(d.time),
+                        f"MuJoCo warning {mujoco.mjtWarning(bad[0]).name}")
 
     def finish(self) -> None:
         """Hand the laws' and observers' final state and signals back to their objects."""

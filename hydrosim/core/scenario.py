@@ -9,7 +9,7 @@ A scenario file (all SI: s, rad, N m)::
     integrator = "implicitfast"  # euler | rk4 | implicit | implicitfast (default implicitfast)
 
     [plant]
-    model = "arm"                # arm | mass_damper; parameters: see hydrosim.plants
+    model = "arm"                # arm | mass_damper; parameters: see hydrosim.core.plants
 
     [default]                    # joints the file does not name: controller, control_dt, gains
     controller = "pid"
@@ -22,11 +22,11 @@ A scenario file (all SI: s, rad, N m)::
     [joints.elbow.gains_for.pdsmcspo]  # the gains this joint uses when it is swapped to another controller
     [joints.elbow.observer]      # optional: a sliding perturbation observer (``spo`` gains) watching the
                                  # joint whatever its controller; its signals are logged as obs_<signal>
-    [joints.elbow.reference]     # a signal (hydrosim.signals); default: constant initial angle
+    [joints.elbow.reference]     # a signal (hydrosim.core.signals); default: constant initial angle
     [joints.elbow.disturbance]   # a signal, torque in N m added at the joint; default none
-    [joints.elbow.actuator]      # kind = "torque" | "cylinder" (hydrosim.actuators)
+    [joints.elbow.actuator]      # kind = "torque" | "cylinder" (hydrosim.core.actuators)
     [joints.elbow.sensor]        # noise_sd (rad, >= 0), quantization (rad, >= 0)
-    [[joints.elbow.faults]]      # faults injected in time windows: see hydrosim.faults
+    [[joints.elbow.faults]]      # faults injected in time windows: see hydrosim.core.faults
 
 Overrides (``--set key.path=value``) are applied to the document before validation; values are
 parsed as TOML values, and a value that is not valid TOML is taken as a string. Every problem raises
@@ -52,14 +52,13 @@ import tomli_w
 
 import controllers as controller_pkg
 from controllers.base import GainError, gains_from_mapping
-
-from . import bundled
-from .actuators import ACTUATORS, Actuator
-from .errors import InputError
-from .faults import parse_faults
-from .plants import PLANTS, PlantModel
-from .signals import Constant, Signal, parse_signal, signal_to_dict
-from .validate import boolean, check_choice, check_keys, check_number, number, read_toml, string, table
+from hydrosim import bundled
+from hydrosim.core.actuators import ACTUATORS, Actuator
+from hydrosim.core.faults import parse_faults
+from hydrosim.core.plants import PLANTS, PlantModel
+from hydrosim.core.signals import Constant, Signal, parse_signal, signal_to_dict
+from hydrosim.core.validate import boolean, check_choice, check_keys, check_number, number, read_toml, string, table
+from hydrosim.errors import InputError
 
 INTEGRATORS = ("euler", "rk4", "implicit", "implicitfast")
 TOP_KEYS = ("name", "description", "duration", "physics_dt", "seed", "integrator", "plant", "default", "joints")
@@ -97,7 +96,7 @@ class JointSpec:
     named: bool  # True if the file names this joint (else it is held by the default controller)
     observer_gains: Any = None  # SPOGains of an observer attached to the joint, or None
     gains_for: MappingProxyType = field(default_factory=lambda: MappingProxyType({}))  # controller -> gains
-    faults: tuple = ()  # hydrosim.faults.FaultSpec, in the file's order
+    faults: tuple = ()  # hydrosim.core.faults.FaultSpec, in the file's order
 
     @property
     def nominal_plant(self) -> tuple[float, float] | None:

@@ -14,7 +14,7 @@
 - ``recordings/``: the Rerun recording of every run, overlaid per scenario (``<label>`` prefixes).
 
 Every PD-versus-conventional comparison runs the conventional law twice: with the paper's gains and with
-the matched gains of the PD design (:func:`hydrosim.compare.compare_scenarios` with ``matched=True``,
+the matched gains of the PD design (:func:`hydrosim.studies.compare.compare_scenarios` with ``matched=True``,
 label ``<law>_matched``). Everything is deterministic: the same numbers every run.
 """
 
@@ -33,13 +33,13 @@ from typing import Any
 
 import numpy as np
 
-from .api import run_scenario
-from .bundled import scenarios_dir
-from .compare import MATCHED, compare_scenarios
-from .errors import InputError
-from .outputs import _replace_dir
-from .scenario import Scenario, load
-from .trace import Trace
+from hydrosim.api import run_scenario
+from hydrosim.bundled import scenarios_dir
+from hydrosim.core.scenario import Scenario, load
+from hydrosim.errors import InputError
+from hydrosim.outputs.rundir import _replace_dir
+from hydrosim.outputs.trace import Trace
+from hydrosim.studies.compare import MATCHED, compare_scenarios
 
 PAPER_DIR = scenarios_dir() / "paper"
 DEFAULT_OUT = Path("runs") / "report"
@@ -240,7 +240,7 @@ class _Runner:
 
     def record(self, group: str, traces: Mapping[str, Trace]) -> None:
         if self.record_runs and traces:
-            from .recording import write_recording
+            from hydrosim.outputs.recording import write_recording
 
             write_recording(self.rec_dir / f"{group}.rrd", dict(traces))
 
@@ -1356,7 +1356,7 @@ def _rules(plan: Plan) -> str:
     return f"""\
 - **Two gain sets.** Every PD-versus-conventional comparison runs three laws: the conventional law with the
   paper's gains, the PD law with the paper's gains, and the conventional law with the *matched* gains of the PD
-  design, SMC(K'/kd, kp/kd, eps_c/kd) (`hydrosim.compare.compare_scenarios(..., matched=True)`, label
+  design, SMC(K'/kd, kp/kd, eps_c/kd) (`hydrosim.studies.compare.compare_scenarios(..., matched=True)`, label
   `*_matched`), which gives exactly the PD law's torques. A claim that holds with the paper's gains but not
   against the matched law is `holds_only_unmatched`: the PD law's advantage is then a different effective
   gain (switching gain, boundary layer width, peak torque), which the note names. `holds` needs both;
@@ -1395,7 +1395,7 @@ def _rules(plan: Plan) -> str:
   PD-better claim must hold in both figures' scenarios (Fig. 14 unit plant, Fig. 16 hydraulic elbow); the lam
   claim for both laws in both the hydraulic elbow and the unit-plant sine.
 - Every number comes from a run through the testbed (scenario file -> `Scenario.replace` -> `run_scenario`
-  -> trace); the verdicts are computed from them by `hydrosim/report.py`; runs are deterministic."""
+  -> trace); the verdicts are computed from them by `hydrosim/studies/report.py`; runs are deterministic."""
 
 
 def _md_table(rows: Sequence[Sequence[str]]) -> str:
@@ -1411,7 +1411,7 @@ def _markdown(claims: Mapping[str, Claim], plan: Plan, wall: float, runs: int, s
     out = [f"# The paper's claims, tested in hydrosim ({mode} report)", "",
            "*PDSMCSPO* (sliding mode control with a PD sliding surface and a sliding perturbation observer) against "
            "SMCSPO, SMC and PDSMC: each claim of the paper run through the testbed and judged by the rules below. "
-           f"Regenerate with `{cmd}` (or `python -c \"from hydrosim.report import generate; "
+           f"Regenerate with `{cmd}` (or `python -c \"from hydrosim.studies.report import generate; "
            f"generate('docs/report')\"`); scenarios in `scenarios/paper/`, the corrected laws of "
            "`paper_corrections.md` in `controllers/`.", "", "## Summary", ""]
     rows = [("claim", "the paper says", "verdict", "key numbers")]

@@ -21,7 +21,7 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
-from .bundled import models_dir
+from hydrosim.bundled import models_dir
 
 MODELS_DIR = models_dir()
 #: qpos entries of each joint type (mjtJoint): free 7 (position, quaternion), ball 4 (quaternion), slide and

@@ -32,8 +32,8 @@ from typing import Any
 
 import numpy as np
 
-from .errors import InputError
-from .validate import check_keys, join, number, string
+from hydrosim.core.validate import check_keys, join, number, string
+from hydrosim.errors import InputError
 
 
 class Signal:

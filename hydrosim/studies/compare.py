@@ -16,11 +16,11 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-from .api import RunResult, run_scenario
-from .errors import InputError
-from .outputs import atomic_directory, write_json, write_run_files
-from .scenario import Scenario
-from .validate import check_choice
+from hydrosim.api import RunResult, run_scenario
+from hydrosim.core.scenario import Scenario
+from hydrosim.core.validate import check_choice
+from hydrosim.errors import InputError
+from hydrosim.outputs.rundir import atomic_directory, write_json, write_run_files
 
 MATCHED = {"pdsmc": "smc", "pdsmcspo": "smcspo"}
 
@@ -54,7 +54,7 @@ def compare_scenarios(scenario: Scenario, joint: str, controllers: list[str], ma
 def compare(scenario: Scenario, joint: str, controllers: list[str], *, matched: bool = False,
             out: str | Path | None = None, record: bool = True) -> dict[str, RunResult]:
     """Run every controller (and matched equivalent) and write the comparison to ``out``."""
-    from .recording import write_recording
+    from hydrosim.outputs.recording import write_recording
 
     results = {label: run_scenario(sc) for label, sc in compare_scenarios(scenario, joint, controllers,
                                                                           matched).items()}

@@ -1,6 +1,6 @@
 """Rerun output: a Trace as a Rerun recording (.rrd file or live viewer).
 
-Everything here is a pure function of a :class:`~hydrosim.trace.Trace` and is never called inside the
+Everything here is a pure function of a :class:`~hydrosim.outputs.trace.Trace` and is never called inside the
 simulation step loop. All temporal data is logged in batches with ``send_columns`` (one call per
 entity per trace or chunk), never per sample.
 
@@ -35,7 +35,7 @@ import pyarrow as pa
 import rerun as rr
 import rerun.blueprint as rrb
 
-from hydrosim.trace import GeomSpec, Trace
+from hydrosim.outputs.trace import GeomSpec, Trace
 
 __all__ = [
     "TIMELINE",
@@ -56,7 +56,7 @@ _VIEWS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("error", ("error",)),
     ("torque", ("u", "applied", "disturbance")),
 )
-# The standard columns of a Trace (see hydrosim.trace); everything else is a controller internal.
+# The standard columns of a Trace (see hydrosim.outputs.trace); everything else is a controller internal.
 _STANDARD = frozenset({"q", "qd", "ref", "ref_d", "ref_dd", "error", "u", "applied", "disturbance", "y"})
 _PLANE_HALF_SIZE = 2.0  # m, drawn half-size of an infinite MuJoCo plane (size 0)
 
@@ -286,7 +286,7 @@ def _joint_signals(traces: Iterable[Trace]) -> dict[str, list[str]]:
 
 
 def _is_fault_signal(name: str) -> bool:
-    """The columns of injected faults (hydrosim.faults): ``fault_<i>_<kind>`` and ``faults_active``."""
+    """The columns of injected faults (hydrosim.core.faults): ``fault_<i>_<kind>`` and ``faults_active``."""
     return name == "faults_active" or name.startswith("fault_")
 
 
@@ -295,7 +295,7 @@ def blueprint(trace: Trace | Mapping[str, Trace], prefixes: Sequence[str] = ("",
 
     Per joint, stacked: "angle" (q, ref), "error", "torque" (u, applied, disturbance) and "controller"
     (the joint's other, controller-specific signals; left out when there are none), then "faults" (the
-    injected faults' columns, hydrosim.faults; left out when there are none). With several
+    injected faults' columns, hydrosim.core.faults; left out when there are none). With several
     prefixes each view overlays the same signals of every prefix. ``trace`` may be a Mapping prefix ->
     Trace (as given to :func:`write_recording`); its keys are then the prefixes, and the signals of
     every trace are taken into account.

@@ -104,10 +104,9 @@ from typing import Any
 import numpy as np
 
 from controllers.base import Controller
-
-from .errors import InputError, RunError
-from .scenario import Scenario, from_dict, load
-from .validate import check_choice, check_number
+from hydrosim.core.scenario import Scenario, from_dict, load
+from hydrosim.core.validate import check_choice, check_number
+from hydrosim.errors import InputError, RunError
 
 #: The actuator of the elbow in the default scenario (switch to {"kind": "servo_valve"} once it exists).
 DEFAULT_ACTUATOR: dict[str, Any] = {"kind": "servo_valve"}
@@ -290,7 +289,7 @@ def default_scenario(actuator: dict[str, Any] | None = None) -> Scenario:
     default PIDs, physics_dt 1 ms; the elbow's actuator is ``actuator`` (default :data:`DEFAULT_ACTUATOR`)."""
     doc = {
         "name": "identify_elbow",
-        "description": "identification of the elbow around the hanging position (hydrosim.identify)",
+        "description": "identification of the elbow around the hanging position (hydrosim.studies.identify)",
         "duration": 1.0,  # set by identify()
         "physics_dt": 1e-3,
         "plant": {"model": "arm"},
@@ -334,7 +333,7 @@ def identify(scenario: Scenario | str | Path | None = None, joint: str = "elbow"
     Raises :class:`InputError` (source: the command-line flag) on bad options, :class:`RunError` if
     the simulation diverged or failed.
     """
-    from .api import run_scenario
+    from hydrosim.api import run_scenario
 
     check_choice(method, METHODS, "", "--method", "method")
     if scenario is None:
@@ -454,7 +453,7 @@ def identify(scenario: Scenario | str | Path | None = None, joint: str = "elbow"
 
 def write_outputs(out: str | Path, doc: dict) -> Path:
     """Write identify.json and bode.png into the directory ``out``, atomically (replaced whole)."""
-    from .outputs import atomic_directory, write_json
+    from hydrosim.outputs.rundir import atomic_directory, write_json
 
     out = Path(out)
     if out.exists() and not out.is_dir():

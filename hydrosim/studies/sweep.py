@@ -48,7 +48,7 @@ runs (its ``gains`` if it is the scenario's controller, else its ``gains_for.<co
 its defaults); ``joints.<joint>.gains_for.<controller>.*`` addresses one controller's gains only (read as
 ``joints.<joint>.gains.*`` in that controller's cases, e.g. PDSMCSPO's ``kd`` while SMCSPO is also
 swept), and does nothing for the other controllers. For a matched case the overrides and axes are
-applied to the PD law's design, which is then converted (``hydrosim.compare.matched_gains``), so the
+applied to the PD law's design, which is then converted (``hydrosim.studies.compare.matched_gains``), so the
 matched SMC always gives the PD run's torques. Plant axes (``plant.J``, ``plant.B``) change the simulated
 plant only: the laws keep their nominal ``J`` and ``B`` gains, which is how a model mismatch is studied.
 
@@ -83,7 +83,7 @@ Outputs in DIR (default ``runs/<name>_sweep/``), each written atomically (tempor
   ``t_end`` (simulated time reached, s) and every metric of the joint (metrics.json's, nested ones
   flattened as ``perturbation.D_hat_rms_error``, ``actuator_events.<event>``; float64, null where a metric
   does not apply). No wall times: the table depends only on the sweep file, so it is identical whatever
-  the number of workers and the executor. The schema metadata ``hydrosim.sweep`` holds the sweep (JSON).
+  the number of workers and the executor. The schema metadata ``hydrosim.studies.sweep`` holds the sweep (JSON).
 - ``summary.md``: per controller, median, 5th and 95th percentile of the chosen metrics over its complete
   cases and its failure count, a table per grid point with grid axes, and the failed cases.
 - ``plots/<metric>.png``: box plots over the draws per controller (grouped by grid point), the metric
@@ -129,10 +129,10 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import tomli_w
 
-from .bundled import SCENARIO, lookup
-from .errors import InputError
-from .metrics import METRIC_KEYS
-from .validate import check_choice, check_keys, describe, read_toml
+from hydrosim.bundled import SCENARIO, lookup
+from hydrosim.core.validate import check_choice, check_keys, describe, read_toml
+from hydrosim.errors import InputError
+from hydrosim.outputs.metrics import METRIC_KEYS
 
 TOP_KEYS = ("name", "description", "scenario", "joint", "controllers", "matched", "metrics", "seed", "samples",
             "reseed", "overrides", "grid", "mc")
@@ -147,7 +147,7 @@ STATUSES = ("complete", "failed", "diverged", "invalid", "error", "crashed", "lo
 MAX_CASES = 1_000_000
 CHECKPOINT_S = 30.0
 RESULTS = "results.parquet"
-META_KEY = b"hydrosim.sweep"
+META_KEY = b"hydrosim.studies.sweep"
 _KEY_RE = re.compile(r"[A-Za-z0-9_\-]+(\.[A-Za-z0-9_\-]+)*")
 
 
@@ -290,8 +290,8 @@ def case_id(base_doc, overrides, joint: str, label: str, controller: str, pd: st
 
 def load_sweep(path: str | Path) -> SweepSpec:
     """Read and validate a sweep file (raises :class:`InputError` naming the file and the key)."""
-    from .compare import MATCHED
-    from .scenario import controller_class, from_dict
+    from hydrosim.core.scenario import controller_class, from_dict
+    from hydrosim.studies.compare import MATCHED
 
     src = str(path)
     doc = read_toml(path)
@@ -578,8 +578,8 @@ def set_key_path(doc: dict, key: str, value: Any, source: str) -> None:
 
 def build_case_scenario(payload: Mapping[str, Any]):
     """The Scenario of a case: the base document, the joint's controller swapped, then the axis values."""
-    from .compare import matched_gains
-    from .scenario import apply_controller_swaps, from_dict
+    from hydrosim.core.scenario import apply_controller_swaps, from_dict
+    from hydrosim.studies.compare import matched_gains
 
     src, joint = payload["source"], payload["joint"]
 
@@ -603,7 +603,7 @@ def build_case_scenario(payload: Mapping[str, Any]):
 
 def run_case(payload: Mapping[str, Any]) -> dict:
     """Run one case; never raises for a failing case. Returns status, error, warnings and flat metrics."""
-    from .api import run_scenario
+    from hydrosim.api import run_scenario
 
     try:
         scenario = build_case_scenario(payload)
@@ -818,7 +818,7 @@ def process_pool(workers: int) -> ProcessPoolExecutor:
     imported and the compiled kernels loaded (:mod:`hydrosim.warmup`: cheap to start and warm, no threads
     inherited), each ignoring SIGINT (the parent handles Ctrl-C)."""
     ctx = multiprocessing.get_context("forkserver")
-    ctx.set_forkserver_preload(["hydrosim.sweep", "hydrosim.warmup"])
+    ctx.set_forkserver_preload(["hydrosim.studies.sweep", "hydrosim.warmup"])
     return ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init)
 
 
@@ -1279,7 +1279,7 @@ def run_sweep_cli(args) -> int:
     """The ``sweep`` subcommand: 0 done (failed cases are results), 1 some cases lost by the executor,
     128 + the signal (130 Ctrl-C, 143 SIGTERM) interrupted, the finished cases kept; InputError propagates
     (the caller prints it and exits 2)."""
-    from .interrupts import stop_on_signals
+    from hydrosim.interrupts import stop_on_signals
 
     def log(msg):
         print(msg, file=sys.stderr)
