@@ -47,8 +47,7 @@ class Spring(Controller):
 
     def update(self, t, y, xd, xd_dot, xd_ddot, y_dot=0.0):
         u = self.gains.k * (xd - y)
-        self._signals["spring_torque"] = u
-        self._signals["spring_error"] = xd - y
+        self.publish(spring_torque=u, spring_error=xd - y)
         return u
 
 

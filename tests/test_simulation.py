@@ -226,3 +226,15 @@ def test_chunks_are_exactly_the_final_traces_rows():
     assert [len(c) for c in chunks] == [250, 250, 250, 250, 200]
     assert sent_rows_match(chunks, trace)
     assert np.all(np.concatenate([c.col("elbow", "applied") for c in chunks])[1:] != 0.0)
+
+
+def test_divergence_is_reported_at_the_sample_where_it_happened():
+    # a disturbance step of 1e300 N m at t = 2 s: the state is fine until then; MuJoCo then resets its state
+    # (time included), so the time and the rows come from the pipeline: every row before t = 2 s is kept
+    sc = mass_damper(**{"duration": 3.0, "joints.link.disturbance": {"kind": "step", "amplitude": 1e300,
+                                                                      "time": 2.0}})
+    trace = Simulation(sc).run()
+    assert trace.status == "diverged"
+    assert "t = 2 s" in trace.message and "link" in trace.message
+    assert len(trace) == 2000 and trace.t[-1] == pytest.approx(1.999)
+    assert np.all(np.isfinite(trace.col("link", "q")))

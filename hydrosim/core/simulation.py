@@ -415,13 +415,18 @@ class Program:
 
             return RunError("diverged", joints[i].name, float(self.t[k]),
                             f"hydraulic state diverged (p1 = {self.VS[i, _S_DP1]!r}, p2 = {self.VS[i, _S_DP2]!r})")
-        # MuJoCo resets a state that became non-finite or huge, and counts a warning
-        bad = [w for w in pl.UNSTABLE_WARNINGS if d.warning.number[w] > 0]
-        dofs = [sim._dof[j.name] for j in joints]
-        worst = max(range(len(joints)),
-                    key=lambda i: abs(d.qvel[dofs[i]]) if np.isfinite(d.qvel[dofs[i]]) else math.inf)
-        return RunError("diverged", joints[worst].name, float(d.time),
-                        f"MuJoCo warning {mujoco.mjtWarning(bad[0]).name}")
+        # MuJoCo resets a state that became non-finite or huge (so its time and state say nothing any more)
+        # and counts a warning: the run diverged in row k, whose physics steps start at t_k. The joint is
+        # the one MuJoCo names (the warning's dof, qpos address or actuator), else the fastest at t_k.
+        w = next(w for w in pl.UNSTABLE_WARNINGS if d.warning.number[w] > 0)
+        info = int(d.warning[w].lastinfo)
+        column = {int(mujoco.mjtWarning.mjWARN_BADQPOS): pl.J_QADR,
+                  int(mujoco.mjtWarning.mjWARN_BADCTRL): pl.J_CTRL}.get(w, pl.J_DOF)
+        named = [i for i in range(len(joints)) if int(self.JS[i, column]) == info]
+        qd = self.LANE[:, 1, k]
+        worst = named[0] if named else int(np.argmax(np.where(np.isfinite(qd), np.abs(qd), np.inf)))
+        return RunError("diverged", joints[worst].name, float(self.t[k]),
+                        f"MuJoCo warning {mujoco.mjtWarning(w).name} in the physics step from this sample")
 
     def finish(self) -> None:
         """Hand the laws' and observers' final state and signals back to their objects."""
