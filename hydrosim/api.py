@@ -37,11 +37,12 @@ class RunResult:
 
 def run_scenario(scenario: Scenario | str | Path, *, overrides: Mapping[str, Any] | None = None,
                  controllers: Mapping[str, Any] | None = None, out: str | Path | None = None,
-                 record: bool = True, live: Any = None) -> RunResult:
+                 record: bool = True, live: Any = None, progress: Any = None) -> RunResult:
     """Run a scenario (a Scenario or a path) and optionally write its outputs to ``out``.
 
     ``live``: stream the trace to a Rerun viewer in chunks while the run goes on: ``"spawn"`` (a local
     viewer), a gRPC address (``"host:port"``), or any object with ``send(rows)`` (it gets every row, in order).
+    ``progress``: a callable told the simulated time reached (s) as the run goes on.
     ``out``: after the run, its directory is written from the final trace, in this process, whole or not at
     all (:func:`hydrosim.outputs.rundir.write_run`); an existing directory there is replaced.
     """
@@ -57,7 +58,7 @@ def run_scenario(scenario: Scenario | str | Path, *, overrides: Mapping[str, Any
     sim = Simulation(scenario, objects)
     sink = _LiveSink(None if live == "spawn" else live) if isinstance(live, str) else live
     try:
-        trace = sim.run(on_chunk=sink.send if sink is not None else None)
+        trace = sim.run(on_chunk=sink.send if sink is not None else None, progress=progress)
     finally:
         if isinstance(sink, _LiveSink):
             sink.close()

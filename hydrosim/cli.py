@@ -20,7 +20,14 @@ from pathlib import Path
 
 from hydrosim.bundled import SCENARIO, SWEEP, bundled, description, resolve, scenarios_dir
 from hydrosim.errors import InputError
-from hydrosim.interrupts import Interrupted, stop_on_signals
+from hydrosim.interrupts import (
+    Interrupted,
+    child_signal_defaults,
+    deferred_signals,
+    interruptible,
+    signal_name,
+    stop_on_signals,
+)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -44,6 +51,8 @@ def _parser() -> argparse.ArgumentParser:
                      help="replace an existing output directory (it is swapped whole once the new one is complete)")
     run.add_argument("--live", nargs="?", const="spawn", metavar="ADDRESS",
                      help="also stream the run to a Rerun viewer: spawned, or at a gRPC address")
+    run.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                     help="show the simulated time on stderr as the run goes (default: when stderr is a terminal)")
 
     cmp = sub.add_parser("compare", help="run a scenario once per controller on one joint, overlaid in one recording")
     cmp.add_argument("scenario", help="scenario TOML file, or a bundled scenario's name (hydrosim list)")
@@ -81,6 +90,13 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    # first thing: every thread created from here on (BLAS, numba, Rerun, pyarrow) inherits the blocked
+    # stop signals, so only hydrosim's watcher takes them (hydrosim.interrupts)
+    with stop_on_signals():
+        return _main(argv)
+
+
+def _main(argv: list[str] | None) -> int:
     try:
         args = _parser().parse_args(argv)
     except SystemExit as exc:  # --help, or a usage error already printed as one line
@@ -138,14 +154,26 @@ def _check_out(out: Path, force: bool) -> None:
 def _run(args) -> int:
     from hydrosim.api import run_scenario
     from hydrosim.core.scenario import load, parse_controller_swap, parse_override
+    from hydrosim.outputs.rundir import write_run
 
     overrides = dict(parse_override(s) for s in args.overrides)
     swaps = dict(parse_controller_swap(s) for s in args.swaps)
     scenario = load(args.scenario, overrides, swaps)
     out = Path(args.out) if args.out else Path("runs") / scenario.name
     _check_out(out, args.force)
-    with stop_on_signals():
-        result = run_scenario(scenario, out=out, record=not args.no_record, live=args.live)
+    show = sys.stderr.isatty() if args.progress is None else args.progress
+    progress = _Progress(scenario.duration, sys.stderr.isatty()) if show else None
+    late = None  # a stop signal that arrived while the outputs were written (they are complete)
+    try:
+        # from the start of the run to the last file, a signal is held, except in the simulation loop
+        with deferred_signals():
+            result = run_scenario(scenario, record=not args.no_record, live=args.live, progress=progress)
+            if progress is not None:
+                progress.close()
+                print(f"writing the outputs to {out}/", file=sys.stderr, flush=True)
+            write_run(out, result.scenario, result.trace, result.metrics, record=not args.no_record)
+    except Interrupted as exc:
+        late = exc
     _print_metrics(result.metrics)
     for w in result.metrics.get("warnings", []):
         print(f"warning: {w}", file=sys.stderr)
@@ -156,10 +184,36 @@ def _run(args) -> int:
     if status == "partial":
         print(f"interrupted: {result.trace.message}; outputs up to that sample written", file=sys.stderr)
         return 128 + getattr(result.interrupt, "signum", signal.SIGINT)
+    if late is not None:
+        print(f"interrupted ({signal_name(late)}) after the run: its outputs are complete", file=sys.stderr)
+        return 128 + late.signum
     if status != "complete":
         print(f"error: {result.trace.message}", file=sys.stderr)
         return 1
     return 0
+
+
+class _Progress:
+    """``simulated T of D s`` on stderr: overwritten in place on a terminal, a line at most every 0.5 s
+    otherwise (the first as soon as the loop has run its first rows)."""
+
+    def __init__(self, duration: float, tty: bool):
+        import time
+
+        self.duration, self.tty, self.clock, self.last = duration, tty, time.monotonic, None
+
+    def __call__(self, t: float) -> None:
+        now = self.clock()
+        if self.last is not None and now - self.last < 0.5 and t < self.duration:
+            return
+        self.last = now
+        text = f"simulated {t:.1f} of {self.duration:g} s"
+        sys.stderr.write(f"\r{text}" if self.tty else f"{text}\n")
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.tty and self.last is not None:
+            sys.stderr.write("\n")
 
 
 def _compare(args) -> int:
@@ -230,7 +284,8 @@ def _view(args) -> int:
     if os.environ.get("HYDROSIM_VIEW_DRY_RUN"):
         print(" ".join(cmd))
         return 0
-    return subprocess.call(cmd)
+    with interruptible():  # the viewer is a child with the usual signals; Ctrl-C here stops the wait
+        return subprocess.call(cmd, preexec_fn=child_signal_defaults)
 
 
 def _list() -> int:

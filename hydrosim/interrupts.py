@@ -1,17 +1,32 @@
-"""Stopping a run cleanly on Ctrl-C (SIGINT) or SIGTERM.
+"""Stopping cleanly on Ctrl-C (SIGINT), SIGTERM and SIGHUP, and never while outputs are being written.
 
-:func:`stop_on_signals` turns SIGTERM into :class:`Interrupted` (a KeyboardInterrupt, like SIGINT), which
-the simulation loop catches between samples: the run stops at that sample and returns its trace marked
-"partial". :func:`deferred_signals` blocks both signals while outputs are being written, so that a run
-directory is finished before a pending signal is acted on. The command line exits with 128 + the signal
-number (130 for SIGINT, 143 for SIGTERM).
+Three pieces:
+
+- :func:`stop_on_signals` (the command line, for the whole command): SIGINT, SIGTERM and SIGHUP are
+  blocked in every thread of the process (threads inherit the block, so the native threads of Rerun,
+  pyarrow or BLAS never receive them and the default action never kills the process half-way through
+  a write); one watcher thread takes them with ``sigwait``. A signal is then delivered to the main thread
+  as :class:`Interrupted` (a KeyboardInterrupt), or held while a :func:`deferred_signals` block runs.
+- :func:`deferred_signals`: a block during which signals are held (writing a run directory). A signal
+  that arrives meanwhile is acknowledged on stderr ("finishing the outputs first"); a second one too; at
+  the end of the outermost block the first is raised as :class:`Interrupted`.
+- :func:`interruptible`: inside a deferred block, the part that may be stopped (the simulation loop,
+  which catches :class:`Interrupted` between rows and returns its rows so far, marked "partial").
+
+Without :func:`stop_on_signals` (a library caller), :func:`deferred_signals` blocks SIGINT, SIGTERM and
+SIGHUP in the calling thread (``pthread_sigmask``) and :func:`interruptible` unblocks them. The command
+line exits with 128 + the signal's number (130 SIGINT, 143 SIGTERM, 129 SIGHUP).
 """
 
 from __future__ import annotations
 
+import _thread
 import contextlib
+import os
 import signal
 import threading
+
+SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 
 class Interrupted(KeyboardInterrupt):
@@ -30,29 +45,120 @@ def _raise(signum, frame):
     raise Interrupted(signum)
 
 
+class _Watcher:
+    """The process-wide state of :func:`stop_on_signals`: holds, the interruptible depth, pending signals."""
+
+    def __init__(self):
+        self.lock = threading.Lock()
+        self.holds = 0
+        self.open = 0
+        self.pending: list[int] = []
+        self.thread = threading.Thread(target=self._watch, name="hydrosim-signals", daemon=True)
+
+    def _watch(self) -> None:
+        while True:
+            signum = signal.sigwait(set(SIGNALS))
+            with self.lock:
+                deliver = self.holds == 0 or self.open > 0
+                if not deliver:
+                    self.pending.append(int(signum))
+            if deliver:
+                _thread.interrupt_main(signum)
+            else:
+                name = signal.Signals(signum).name
+                os.write(2, f"hydrosim: {name} received: finishing the outputs first\n".encode())
+
+
+_WATCHER: _Watcher | None = None
+
+
+def _in_main() -> bool:
+    return threading.current_thread() is threading.main_thread()
+
+
 @contextlib.contextmanager
 def stop_on_signals():
-    """SIGINT and SIGTERM raise :class:`Interrupted` in the main thread for the ``with`` block."""
-    if threading.current_thread() is not threading.main_thread():
+    """For the ``with`` block (main thread), SIGINT, SIGTERM and SIGHUP raise :class:`Interrupted` in the
+    main thread, except inside :func:`deferred_signals` (see the module docstring)."""
+    global _WATCHER
+    if not _in_main() or _WATCHER is not None:
         yield
         return
-    old = {s: signal.signal(s, _raise) for s in (signal.SIGINT, signal.SIGTERM)}
+    old_handlers = {s: signal.signal(s, _raise) for s in SIGNALS}
+    old_mask = signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
+    _WATCHER = _Watcher()
+    _WATCHER.thread.start()
     try:
         yield
     finally:
-        for s, handler in old.items():
-            signal.signal(s, handler)
+        # the watcher stays blocked in sigwait (a daemon thread); signals go back to their handlers
+        _WATCHER = None
+        for s, h in old_handlers.items():
+            signal.signal(s, h)
+        signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)
 
 
 @contextlib.contextmanager
 def deferred_signals():
-    """Block SIGINT and SIGTERM for the ``with`` block (main thread); a pending one is delivered after it."""
-    if threading.current_thread() is not threading.main_thread():
+    """Hold stop signals for the ``with`` block; the first one that arrived is raised when the outermost
+    block ends (see the module docstring)."""
+    w = _WATCHER
+    if not _in_main():
         yield
         return
-    mask = {signal.SIGINT, signal.SIGTERM}
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, mask)
+    if w is None:
+        old = signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
+        try:
+            yield
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old)  # a pending signal is delivered now
+        return
+    with w.lock:
+        w.holds += 1
+        saved_open, w.open = w.open, 0
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        with w.lock:
+            w.holds -= 1
+            w.open = saved_open
+            first = w.pending[0] if w.pending and (w.holds == 0 or w.open > 0) else None
+            if first is not None:
+                w.pending.clear()
+    if first is not None:
+        raise Interrupted(first)
+
+
+@contextlib.contextmanager
+def interruptible():
+    """Inside :func:`deferred_signals`, a block that stop signals may interrupt (a signal held before it
+    began is raised at once)."""
+    w = _WATCHER
+    if not _in_main():
+        yield
+        return
+    if w is None:
+        old = signal.pthread_sigmask(signal.SIG_UNBLOCK, SIGNALS)
+        try:
+            yield
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        return
+    with w.lock:
+        w.open += 1
+        first = w.pending.pop(0) if w.pending else None
+    try:
+        if first is not None:
+            raise Interrupted(first)
+        yield
+    finally:
+        with w.lock:
+            w.open -= 1
+
+
+def child_signal_defaults() -> None:
+    """For a child process of ours (a sweep worker): the stop signals unblocked, SIGTERM and SIGHUP at their
+    default action (the parent decides about SIGINT)."""
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, SIGNALS)
+    for s in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(s, signal.SIG_DFL)

@@ -1,38 +1,95 @@
-"""Ctrl-C and SIGTERM during a real `hydrosim run` process: partial outputs, complete files, 130 / 143."""
+"""Ctrl-C, SIGTERM and SIGHUP sent to a real `hydrosim run` process: in the loop (partial outputs), while the
+outputs are written (they are finished), twice (acknowledged). The test waits for what the process says
+it is doing (its --progress lines on stderr), never for a fixed time."""
 
 from __future__ import annotations
 
 import json
+import re
 import signal
 import subprocess
 import sys
-import time
 
 import pytest
 from tests_support import ROOT, rerun_cli
 
 from hydrosim.outputs.rundir import read_parquet
 
+SCENARIO = ROOT / "scenarios" / "elbow_hydraulic_sine.toml"
 
-@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
-def test_signal_mid_run_writes_partial_outputs(sig, code, tmp_path):
-    out = tmp_path / "run"
-    # the hydraulic elbow for 600 s of simulated time: minutes of wall time, stopped after about 3 s
-    scenario = ROOT / "scenarios" / "elbow_hydraulic_sine.toml"
-    proc = subprocess.Popen([sys.executable, "-m", "hydrosim.cli", "run", str(scenario), "--out", str(out),
-                             "--set", "duration=600.0"], cwd=tmp_path, stdout=subprocess.PIPE,
+
+def _start(tmp_path, duration: float) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "hydrosim.cli", "run", str(SCENARIO), "--out", str(tmp_path / "run"),
+                             "--set", f"duration={duration}", "--progress"], cwd=tmp_path, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
-    time.sleep(3.0)
-    proc.send_signal(sig)
-    stdout, stderr = proc.communicate(timeout=120)
-    assert proc.returncode == code, stderr
-    assert f"interrupted by {signal.Signals(sig).name}" in stderr
+
+
+def _wait_for(proc: subprocess.Popen, pattern: str, seen: list[str]) -> re.Match:
+    """Read the child's stderr line by line until one matches (the child says it got there)."""
+    rx = re.compile(pattern)
+    for line in proc.stderr:
+        seen.append(line)
+        m = rx.search(line)
+        if m:
+            return m
+    raise AssertionError(f"the child ended without printing {pattern!r}: {''.join(seen)}")
+
+
+def _finish(proc: subprocess.Popen, seen: list[str]) -> str:
+    _, rest = proc.communicate(timeout=300)
+    return "".join(seen) + rest
+
+
+def _check_files(out, status: str) -> dict:
     metrics = json.loads((out / "metrics.json").read_text())
-    assert metrics["status"] == "partial"
-    assert 0 < metrics["samples"] < 600_000
+    assert metrics["status"] == status
     cols = read_parquet(out / "trace.parquet")
     assert len(cols["t"]) == metrics["samples"]
     verify = subprocess.run([rerun_cli(), "rrd", "verify", str(out / "recording.rrd")], capture_output=True,
                             text=True)
     assert verify.returncode == 0, verify.stderr
-    assert [p.name for p in tmp_path.iterdir()] == ["run"]  # no temporary directory left behind
+    assert sorted(p.name for p in out.parent.iterdir()) == ["run"]  # no temporary directory left behind
+    return metrics
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP])
+def test_a_signal_in_the_loop_writes_partial_outputs(sig, tmp_path):
+    proc = _start(tmp_path, 600.0)  # minutes of wall time at most
+    seen: list[str] = []
+    _wait_for(proc, r"simulated ([1-9][0-9.]*|0\.[1-9]) of 600 s", seen)  # the loop has run rows
+    proc.send_signal(sig)
+    stderr = _finish(proc, seen)
+    assert proc.returncode == 128 + sig, stderr
+    assert f"interrupted by {signal.Signals(sig).name}" in stderr
+    metrics = _check_files(tmp_path / "run", "partial")
+    assert 0 < metrics["samples"] < 600_000
+
+
+@pytest.mark.slow
+def test_signals_while_the_outputs_are_written_are_held_until_they_are_complete(tmp_path):
+    proc = _start(tmp_path, 200.0)  # a long recording to write
+    seen: list[str] = []
+    _wait_for(proc, r"writing the outputs", seen)
+    proc.send_signal(signal.SIGTERM)
+    _wait_for(proc, r"SIGTERM received: finishing the outputs first", seen)
+    proc.send_signal(signal.SIGINT)  # a second, impatient one
+    _wait_for(proc, r"SIGINT received: finishing the outputs first", seen)
+    stderr = _finish(proc, seen)
+    assert proc.returncode == 128 + signal.SIGTERM, stderr
+    assert "interrupted (SIGTERM) after the run: its outputs are complete" in stderr
+    metrics = _check_files(tmp_path / "run", "complete")
+    assert metrics["samples"] == 200_000
+
+
+@pytest.mark.slow
+def test_a_second_ctrl_c_after_the_first_does_not_lose_the_run(tmp_path):
+    proc = _start(tmp_path, 600.0)
+    seen: list[str] = []
+    _wait_for(proc, r"simulated ([1-9][0-9.]*|0\.[1-9]) of 600 s", seen)
+    proc.send_signal(signal.SIGINT)
+    _wait_for(proc, r"writing the outputs", seen)
+    proc.send_signal(signal.SIGINT)
+    stderr = _finish(proc, seen)
+    assert proc.returncode == 130, stderr
+    _check_files(tmp_path / "run", "partial")

@@ -41,6 +41,7 @@ from hydrosim.core import pipeline as pl
 from hydrosim.core.faults import JointFaults, column_names, pipeline_rows
 from hydrosim.core.scenario import Scenario
 from hydrosim.errors import InputError, RunError
+from hydrosim.interrupts import deferred_signals, interruptible, signal_name
 from hydrosim.outputs.trace import GeomSpec, Trace
 
 _INTEGRATORS = {
@@ -168,16 +169,23 @@ class Simulation:
                 self.observers[j.name].reset(0.0, j.initial_q, j.initial_qd)
 
     # -- the run ---------------------------------------------------------------------------------------
-    def run(self, on_chunk: Callable[[Trace], None] | None = None, chunk_s: float = 0.5) -> Trace:
+    def run(self, on_chunk: Callable[[Trace], None] | None = None, chunk_s: float = 0.5,
+            progress: Callable[[float], None] | None = None) -> Trace:
         """Run the scenario to its end (or its first failure) and return the Trace.
 
         ``on_chunk`` (optional) receives the rows of each ``chunk_s`` seconds of simulated time once they
         are complete (e.g. to stream them live); it runs between rows, never inside the compiled loop.
+        ``progress`` (optional) is told the simulated time reached (s) after each segment of rows.
         """
-        sc = self.scenario
+        self.interrupt = None
         if mujoco.get_mjcb_control() is not None:
             raise RuntimeError("a MuJoCo control callback is installed: hydrosim runs its own control step "
                                "(between mj_step1 and mj_step2) and would call it at every step; remove it first")
+        with deferred_signals():  # only the loop itself may be interrupted (the trace is assembled whole)
+            return self._run(on_chunk, chunk_s, progress)
+
+    def _run(self, on_chunk, chunk_s, progress) -> Trace:
+        sc = self.scenario
         for f in self.faults.values():
             f.reset()  # revert what an earlier run left switched on
         self._reset()
@@ -191,35 +199,36 @@ class Simulation:
         k, resume, chunk_start = 0, 0, 0
         t0 = time.perf_counter()
         try:
-            while k < n_rows:
-                if not resume:
-                    while edges and edges[0] <= k:
-                        if edges.pop(0) == k:
-                            for f in self.faults.values():
-                                f.edges(float(t[k]))
-                stop = min(n_rows, k + _SEGMENT_ROWS, edges[0] if edges else n_rows)
-                if on_chunk is not None:
-                    stop = min(stop, chunk_start + chunk_rows)
-                code = prog.advance(k, max(stop, k + 1) if resume else stop, resume)
-                k = int(prog.result[1])
-                resume = 0
-                if code == pl.NEED_PYTHON:
-                    self._python_laws(prog, k)
-                    resume = 1
-                    continue
-                if code != pl.DONE:
-                    raise prog.failure(code)
-                if on_chunk is not None and k - chunk_start >= chunk_rows:
-                    on_chunk(prog.trace(chunk_start, k, "partial", ""))
-                    chunk_start = k
+            with interruptible():
+                while k < n_rows:
+                    if not resume:
+                        while edges and edges[0] <= k:
+                            if edges.pop(0) == k:
+                                for f in self.faults.values():
+                                    f.edges(float(t[k]))
+                    stop = min(n_rows, k + _SEGMENT_ROWS, edges[0] if edges else n_rows)
+                    if on_chunk is not None:
+                        stop = min(stop, chunk_start + chunk_rows)
+                    code = prog.advance(k, max(stop, k + 1) if resume else stop, resume)
+                    k = int(prog.result[1])
+                    resume = 0
+                    if code == pl.NEED_PYTHON:
+                        self._python_laws(prog, k)
+                        resume = 1
+                        continue
+                    if code != pl.DONE:
+                        raise prog.failure(code)
+                    if on_chunk is not None and k - chunk_start >= chunk_rows:
+                        on_chunk(prog.trace(chunk_start, k, "partial", ""))
+                        chunk_start = k
+                    if progress is not None:
+                        progress(k * prog.base * sc.physics_dt)
             done = n_rows
         except RunError as exc:
             status, message = exc.status, str(exc)
             # the failing sample's row is incomplete: keep the rows before it
             done = min(k, int(np.searchsorted(t, exc.time - 1e-12)))
-        except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM through hydrosim.interrupts
-            from hydrosim.interrupts import signal_name
-
+        except KeyboardInterrupt as exc:  # Ctrl-C, SIGTERM or SIGHUP (hydrosim.interrupts)
             done = k
             status = "partial"
             message = f"interrupted by {signal_name(exc)} at t = {done * prog.base * sc.physics_dt:.6g} s"
