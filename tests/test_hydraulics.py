@@ -24,6 +24,7 @@ from hydrosim.core.hydraulics import (
     pressure_rates,
     stop_force,
 )
+from hydrosim.core.hydraulics import kernel as hy_kernel
 
 P = ValveCylinderParams()
 
@@ -518,8 +519,9 @@ def test_kernel_selection(monkeypatch):
         assert not ValveCylinder(P).jit
         assert ValveCylinder(P, jit=True).jit  # explicit beats the environment
     # numba missing: the default falls back to the plain path, an explicit request fails
-    monkeypatch.setattr(hy, "_jit_kernel", None)
-    monkeypatch.setattr(hy, "_jit_error", "numba not importable: (test)")
+    # (patched where jit_kernel() and ValveCylinder read them: the kernel module's globals)
+    monkeypatch.setattr(hy_kernel, "_jit_kernel", None)
+    monkeypatch.setattr(hy_kernel, "_jit_error", "numba not importable: (test)")
     monkeypatch.delenv("HYDROSIM_NO_JIT", raising=False)
     assert not ValveCylinder(P).jit
     with pytest.raises(RuntimeError, match="jit=True: numba not importable"):

@@ -1,0 +1,99 @@
+"""A valve-controlled hydraulic cylinder: 4/3 servo valve, double-acting single-rod cylinder (pure math).
+
+The physics of ``reference/hydraulics.md`` (Merritt; Hopsan 4/3 valve and cylinder C; Simscape Fluids
+orifice, entrained-air bulk modulus, translational friction and hard stop). No MuJoCo here: the actuator
+wrapper passes the piston position ``y`` (m, 0 = fully retracted, ``stroke`` = fully extended) and velocity
+``v`` (m/s, positive extends) of the cylinder tendon to :meth:`ValveCylinder.step` at every physics step and
+applies :meth:`ValveCylinder.force` (N, positive extends) along the tendon.
+
+One concept per module:
+
+- :mod:`~hydrosim.core.hydraulics.params`: the parameter set :class:`ValveCylinderParams` (validation, the
+  elbow and shoulder sets) and the units :data:`LPM`, :data:`BAR`;
+- :mod:`~hydrosim.core.hydraulics.physics`: the conventions, the equations and their pure pieces (orifice,
+  bulk modulus, edge openings, flows, friction, stops, pressure rates and Jacobian, spool transition);
+- :mod:`~hydrosim.core.hydraulics.kernel`: the discrete step (integration scheme, state and constant slots
+  ``_S_*``/``_C_*``, the numba build :func:`jit_kernel`, :func:`step_function` for the sample pipeline);
+- :mod:`~hydrosim.core.hydraulics.equilibrium`: holding equilibrium, no-load speed, linearisation and the
+  hydraulic mode;
+- :mod:`~hydrosim.core.hydraulics.cylinder`: the stateful :class:`ValveCylinder`, its coupling to the host's
+  mechanics, and :class:`EventCounts`.
+
+The names below are re-exported here (``hydrosim.core.hydraulics.<name>``), as are the state slots the
+compiled sample pipeline and the simulation read. The kernel's mutable globals (``_jit_kernel``,
+``_jit_error``, ``jit_setup_seconds``) live in :mod:`~hydrosim.core.hydraulics.kernel`: reading them here
+gives their current value; to change them, set them on that module.
+"""
+
+from __future__ import annotations
+
+from hydrosim.core.hydraulics import kernel as _kernel
+from hydrosim.core.hydraulics.cylinder import EventCounts as EventCounts
+from hydrosim.core.hydraulics.cylinder import ValveCylinder
+from hydrosim.core.hydraulics.equilibrium import Equilibrium as Equilibrium
+from hydrosim.core.hydraulics.equilibrium import Linearisation, holding_equilibrium, linearise, no_load_speed
+from hydrosim.core.hydraulics.kernel import _KERNEL_CALLEES as _KERNEL_CALLEES
+from hydrosim.core.hydraulics.kernel import _S_DIVERGED as _S_DIVERGED
+from hydrosim.core.hydraulics.kernel import _S_DP1 as _S_DP1
+from hydrosim.core.hydraulics.kernel import _S_DP2 as _S_DP2
+from hydrosim.core.hydraulics.kernel import _S_P1 as _S_P1
+from hydrosim.core.hydraulics.kernel import _S_P2 as _S_P2
+from hydrosim.core.hydraulics.kernel import _S_QA as _S_QA
+from hydrosim.core.hydraulics.kernel import _S_QB as _S_QB
+from hydrosim.core.hydraulics.kernel import _S_X as _S_X
+from hydrosim.core.hydraulics.kernel import _step_core as _step_core
+from hydrosim.core.hydraulics.kernel import _step_entry as _step_entry
+from hydrosim.core.hydraulics.kernel import jit_kernel
+from hydrosim.core.hydraulics.kernel import step_function as step_function
+from hydrosim.core.hydraulics.params import BAR, LPM, ValveCylinderParams, cylinder_areas
+from hydrosim.core.hydraulics.physics import _consts as _consts
+from hydrosim.core.hydraulics.physics import (
+    bulk_modulus,
+    chamber_volumes,
+    compressibility_potential,
+    cylinder_force,
+    edge_openings,
+    friction_force,
+    hydraulic_rhs,
+    orifice_flow,
+    orifice_flow_slope,
+    pressure_rates,
+    spool_transition,
+    stop_force,
+    valve_flows,
+)
+
+__all__ = [
+    "ValveCylinderParams",
+    "ValveCylinder",
+    "Linearisation",
+    "linearise",
+    "holding_equilibrium",
+    "no_load_speed",
+    "cylinder_areas",
+    "orifice_flow",
+    "orifice_flow_slope",
+    "bulk_modulus",
+    "edge_openings",
+    "valve_flows",
+    "chamber_volumes",
+    "friction_force",
+    "stop_force",
+    "cylinder_force",
+    "hydraulic_rhs",
+    "pressure_rates",
+    "spool_transition",
+    "compressibility_potential",
+    "jit_kernel",
+    "LPM",
+    "BAR",
+]
+
+#: the kernel's globals that change at run time: read through to the kernel module (a copy here would go stale)
+_KERNEL_STATE = ("_jit_kernel", "_jit_error", "jit_setup_seconds")
+
+
+def __getattr__(name: str):
+    if name in _KERNEL_STATE:
+        return getattr(_kernel, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

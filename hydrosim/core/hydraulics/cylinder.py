@@ -1,0 +1,374 @@
+"""The stateful valve-cylinder, :class:`ValveCylinder` (state, discrete integration, outputs), and its
+:class:`EventCounts`.
+
+No MuJoCo here: the actuator wrapper passes the piston position ``y`` (m, 0 = fully retracted, ``stroke`` =
+fully extended) and velocity ``v`` (m/s, positive extends) of the cylinder tendon to :meth:`ValveCylinder.step`
+at every physics step and applies :meth:`ValveCylinder.force` (N, positive extends) along the tendon. The
+equations are in :mod:`hydrosim.core.hydraulics.physics`, the integration scheme in
+:mod:`hydrosim.core.hydraulics.kernel`.
+
+Coupling to the host's mechanics (semi-implicit Euler: v_{n+1} = v_n + dt a_n, y_{n+1} = y_n + dt v_{n+1})
+------------------------------------------------------------------------------------------------------
+- ``step`` extrapolates y + v tau inside the step. The difference between where the previous step
+  expected the piston (y_n + v_n dt) and where the mechanics put it is fed back as extra piston flow in the
+  next step (displacement bookkeeping; |difference| <= ``sync_tolerance`` = 1 mm, a larger jump
+  re-synchronises without flow). Without it the oil column would see the piston one step late.
+- ``force`` applies the hydraulic force of the pressures at the START of the step just taken (held), so
+  that the oil column acts like a spring on y_n, as the symplectic scheme expects. Checked on the
+  linearised elbow at 1 ms: hydraulic mode 66.15 rad/s, zeta 0.693 discrete vs 65.98 rad/s, 0.692
+  continuous (end-of-step pressures: zeta 0.726).
+- So the host must call ``step`` exactly once per physics step with the state at its start (MuJoCo's
+  Euler or implicitfast integrator; RK4 would evaluate the callback at intermediate stages).
+- Against a scipy Radau reference of a 1-DOF elbow link (tests/test_hydraulics.py: full-opening moves,
+  stop impacts at up to 3 rad/s, cavitation, saturated commands) the worst errors at a 1 ms physics step
+  are 1.3-1.7 mrad and 0.7-2.8 bar, 0.4-0.7 mrad and 0.6-1.9 bar at 0.5 ms (first order in the physics
+  step, dominated by the stop impacts; below 0.1 mrad in free motion). The hydraulic sub-step hardly
+  matters (0.05 ms gives the same errors).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from hydrosim.core.hydraulics import kernel as _kernel
+from hydrosim.core.hydraulics.equilibrium import Equilibrium, _steady_pressures, holding_equilibrium
+from hydrosim.core.hydraulics.kernel import (
+    _C_AMP,
+    _C_DELTA,
+    _C_FV,
+    _C_PCAV,
+    _C_PCR,
+    _C_PFLOOR,
+    _C_SIZE,
+    _C_SLOW,
+    _C_STROKE,
+    _C_TOL,
+    _N_CONSTS,
+    _P_ABS_FLOOR,
+    _S_CAV,
+    _S_CONTACT,
+    _S_DIVERGED,
+    _S_DP1,
+    _S_DP2,
+    _S_F11,
+    _S_F12,
+    _S_F21,
+    _S_F22,
+    _S_FH,
+    _S_H,
+    _S_HAS_PRED,
+    _S_HITS,
+    _S_N,
+    _S_P1,
+    _S_P2,
+    _S_QA,
+    _S_QB,
+    _S_SAT,
+    _S_SIZE,
+    _S_STEPS,
+    _S_V,
+    _S_W,
+    _S_X,
+    _S_XCMD,
+    _S_Y,
+    _jit_disabled_by_env,
+    _step_entry,
+    jit_kernel,
+)
+from hydrosim.core.hydraulics.params import ValveCylinderParams
+from hydrosim.core.hydraulics.physics import (
+    _consts,
+    _friction,
+    _friction_consts,
+    _lambda_bound,
+    _stop,
+    spool_transition,
+    valve_flows,
+)
+
+
+@dataclass
+class EventCounts:
+    """Event counters of a :class:`ValveCylinder` (steps are calls of :meth:`ValveCylinder.step`)."""
+
+    steps: int = 0
+    saturated_steps: int = 0
+    """Steps whose command |x_cmd| exceeded ``spool_limit`` (clamped)."""
+    cavitation_steps: int = 0
+    """Steps ending with a chamber below ``cavitation_pressure`` (absolute)."""
+    stop_hits: int = 0
+    """Transitions into end-stop contact (y outside [0, stroke] at a step, not at the previous one)."""
+
+
+def _state_slot(index: int, doc: str) -> property:
+    def get(self) -> float:
+        return float(self._s[index])
+
+    def set(self, value: float) -> None:
+        self._s[index] = float(value)
+        self._refresh_flows()
+
+    return property(get, set, doc=doc)
+
+
+class ValveCylinder:
+    """The valve-cylinder state (x_v, x_v' (1/s), p1, p2 (Pa gauge)), its discrete integration and outputs.
+
+    ``ValveCylinder(params, y)`` resets at piston position y (default mid-stroke) holding zero force.
+    Per physics step of the host (MuJoCo): ``step(dt, y, v, x_cmd)`` then apply ``force(y, v)``, with the
+    y, v of the start of that physics step. Event counters are in :attr:`counts`. See :mod:`.physics` for the
+    equations, :mod:`.kernel` for the scheme and this module's docstring for the coupling.
+
+    ``jit``: run :meth:`step` through the numba-compiled kernel (True; RuntimeError if numba is missing),
+    the plain Python one (False) or the compiled one when numba imports and HYDROSIM_NO_JIT is not set
+    (None, the default). Both run the same functions (:func:`_step_core`) and agree to rounding;
+    :attr:`jit` tells which one this instance uses.
+    """
+
+    x_v = _state_slot(_S_X, "Spool position (normalised).")
+    x_v_dot = _state_slot(_S_W, "Spool velocity, 1/s.")
+    p1 = _state_slot(_S_P1, "Bore-side pressure, Pa gauge.")
+    p2 = _state_slot(_S_P2, "Rod-side pressure, Pa gauge.")
+
+    def __init__(self, params: ValveCylinderParams | None = None, y: float | None = None,
+                 load_force: float = 0.0, *, jit: bool | None = None):
+        p = params if params is not None else ValveCylinderParams()
+        consts = self._compile_params(p)
+        kernel = None
+        if jit or (jit is None and not _jit_disabled_by_env()):
+            kernel = jit_kernel()
+            if kernel is None and jit:
+                raise RuntimeError(f"jit=True: {_kernel._jit_error}")
+        #: True if :meth:`step` runs the numba-compiled kernel, False on the plain Python path
+        self.jit = kernel is not None
+        # the state and constants live in two float64 vectors (slots _S_*; the _Consts fields then the _C_*
+        # constants) that the compiled sample pipeline steps in place (:attr:`storage`)
+        self._s = np.zeros(_S_SIZE)
+        self._c = np.array(list(self._k) + consts, dtype=np.float64)
+        self._tol_slot = _N_CONSTS + _C_TOL
+        self._run = functools.partial(kernel if kernel is not None else _step_entry, self._s, self._c)
+        self._dt = None  # the step the plan in self._s is for
+        self._fcache = (None, None, None)  # (y, v, force(y, v)) of the last step
+        self.reset(0.5 * p.stroke if y is None else y, load_force=load_force)
+
+    def _compile_params(self, p: ValveCylinderParams, tolerance: float = 1e-3) -> list[float]:
+        """Set the derived constants of ``p`` on the instance; return the _C_* constants (a list)."""
+        self.params = p
+        self._k = _consts(p)
+        self._fric = _friction_consts(p)
+        self._stop = (p.stroke, p.stop_stiffness, p.stop_damping, p.stop_transition)
+        self._a1, self._a2 = p.bore_area, p.rod_side_area
+        self._lim = p.spool_limit
+        self._wv, self._zv = p.spool_omega, p.spool_damping
+        #: the hydraulic sub-step bound, s: min(max_substep, 2/lambda_max)
+        self.max_substep = min(p.max_substep, 2.0 / _lambda_bound(p))
+        pfloor = -p.atmospheric_pressure + _P_ABS_FLOOR
+        # below this absolute pressure (2 sqrt(a pa E), 2.2 bar for the defaults, where beta is 0.8 E) the
+        # pressure step is taken in Psi; 0 without air (never)
+        slow = 2.0 * math.sqrt(self._k.c2)
+        self._pcav = p.cavitation_pressure - p.atmospheric_pressure
+        consts = [0.0] * _C_SIZE
+        consts[_C_AMP:_C_FV + 1] = self._fric
+        consts[_C_STROKE:_C_DELTA + 1] = self._stop
+        consts[_C_PFLOOR], consts[_C_SLOW], consts[_C_PCAV] = pfloor, slow, self._pcav
+        consts[_C_TOL], consts[_C_PCR] = tolerance, p.transition_pressure
+        return consts
+
+    def set_params(self, params: ValveCylinderParams) -> None:
+        """Swap the parameters mid-run (e.g. a fault: supply drop, leakage, friction), keeping the state.
+
+        The constants are rebuilt in place (the compiled kernel is unchanged); the sub-step plan is redone
+        at the next :meth:`step`. The state (spool, pressures, counters) is kept as it is.
+        """
+        consts = self._compile_params(params, self.sync_tolerance)
+        self._c[:] = np.array(list(self._k) + consts, dtype=np.float64)
+        self._dt = None
+        self._fcache = (None, None, None)
+
+    # -- state -----------------------------------------------------------------------------------
+    @property
+    def storage(self) -> tuple[np.ndarray, np.ndarray]:
+        """(state, constants): the two float64 vectors one step works on in place (see :func:`step_entry`).
+
+        The sample pipeline (:mod:`hydrosim.core.pipeline`) steps the cylinder through them; :meth:`plan` must
+        have been called for the physics step first. Changing the parameters (:meth:`set_params`) rewrites
+        the constants in place, so a holder of these vectors sees the change."""
+        return self._s, self._c
+
+    def use_storage(self, state: np.ndarray, consts: np.ndarray) -> None:
+        """Move the state and constants into the given float64 vectors (e.g. rows of the pipeline's arrays);
+        from then on this cylinder and their holder share them."""
+        state[:] = self._s
+        consts[:] = self._c
+        self._s, self._c = state, consts
+        kernel = self._run.func
+        self._run = functools.partial(kernel, self._s, self._c)
+
+    def plan(self, dt: float) -> None:
+        """Prepare the sub-step plan for physics steps of ``dt`` s (done by :meth:`step` when dt changes)."""
+        if dt != self._dt:
+            self._set_plan(dt)
+
+    @property
+    def sync_tolerance(self) -> float:
+        """Largest |y - y_predicted| (m) fed back as displacement; larger jumps re-synchronise silently."""
+        return float(self._c[self._tol_slot])
+
+    @sync_tolerance.setter
+    def sync_tolerance(self, value: float) -> None:
+        self._c[self._tol_slot] = float(value)
+
+    def reset(self, y: float, v: float = 0.0, x_v: float | None = None, load_force: float = 0.0) -> Equilibrium:
+        """Reset to the steady state at piston position y (m) and velocity v (m/s); zero the counters.
+
+        With ``x_v`` None the spool is put at the offset holding ``load_force`` (N; with v != 0: the steady
+        flow state delivering it) and the pressures at the matching equilibrium; with ``x_v`` given the
+        spool is put there and the pressures settle for that spool (p1' = p2' = 0, any force). x_v' = 0.
+        Returns the (x0, p1, p2) used.
+        """
+        p = self.params
+        if x_v is None:
+            eq = holding_equilibrium(p, y, load_force, v)
+        else:
+            p1, p2 = _steady_pressures(p, self._k, float(x_v), v, y)
+            eq = Equilibrium(float(x_v), p1, p2)
+        s = self._s
+        s[_S_X], s[_S_W], s[_S_P1], s[_S_P2] = eq.x0, 0.0, eq.p1, eq.p2
+        s[_S_STEPS] = s[_S_SAT] = s[_S_CAV] = s[_S_HITS] = 0.0
+        s[_S_Y], s[_S_V], s[_S_XCMD] = float(y), float(v), eq.x0
+        s[_S_CONTACT] = 0.0 if 0.0 <= y <= p.stroke else 1.0
+        s[_S_HAS_PRED] = s[_S_DIVERGED] = 0.0
+        s[_S_FH] = self._a1 * eq.p1 - self._a2 * eq.p2
+        self._refresh_flows()
+        return eq
+
+    def _refresh_flows(self) -> None:
+        """After the state was set from outside the kernel: the valve flows, the outputs, no cached force."""
+        s = self._s
+        x, p1, p2 = float(s[_S_X]), float(s[_S_P1]), float(s[_S_P2])
+        qa, qb = valve_flows(self.params, x, p1, p2)
+        s[_S_QA], s[_S_QB] = qa, qb
+        self._fcache = (None, None, None)
+
+    @property
+    def state(self) -> tuple[float, float, float, float]:
+        """(x_v, x_v', p1, p2)."""
+        s = self._s
+        return float(s[_S_X]), float(s[_S_W]), float(s[_S_P1]), float(s[_S_P2])
+
+    def set_state(self, x_v: float, x_v_dot: float, p1: float, p2: float) -> None:
+        """Set the hydraulic state (normalised, 1/s, Pa gauge, Pa gauge); the held force follows it."""
+        s = self._s
+        s[_S_X], s[_S_W], s[_S_P1], s[_S_P2] = float(x_v), float(x_v_dot), float(p1), float(p2)
+        s[_S_FH] = self._a1 * float(p1) - self._a2 * float(p2)
+        s[_S_HAS_PRED] = 0.0
+        self._refresh_flows()
+
+    @property
+    def counts(self) -> EventCounts:
+        """The event counters (a snapshot: read it again after further steps)."""
+        s = self._s
+        return EventCounts(int(s[_S_STEPS]), int(s[_S_SAT]), int(s[_S_CAV]), int(s[_S_HITS]))
+
+    @counts.setter
+    def counts(self, value: EventCounts) -> None:
+        s = self._s
+        s[_S_STEPS], s[_S_SAT] = float(value.steps), float(value.saturated_steps)
+        s[_S_CAV], s[_S_HITS] = float(value.cavitation_steps), float(value.stop_hits)
+
+    def _set_plan(self, dt: float) -> None:
+        if not (dt > 0.0 and math.isfinite(dt)):
+            raise ValueError(f"dt: expected a finite number > 0 s, got {dt!r}")
+        n = max(1, math.ceil(dt / self.max_substep - 1e-9))
+        h = dt / n
+        s = self._s
+        s[_S_N], s[_S_H] = float(n), h
+        s[_S_F11], s[_S_F12], s[_S_F21], s[_S_F22] = spool_transition(self._wv, self._zv, h)
+        self._dt = dt
+
+    def step(self, dt: float, y: float, v: float, x_cmd: float) -> None:
+        """Advance the hydraulic state over dt (s) with y (m), v (m/s) at the start of the step.
+
+        The piston moves as y + v*tau inside the step; the command x_cmd (normalised) is clamped to
+        +-spool_limit and held. Updates the event counters. The work is :func:`_step_core` (compiled by
+        numba when :attr:`jit`), which also evaluates :meth:`force` at this y, v and the valve flows.
+        """
+        if dt != self._dt:
+            self._set_plan(dt)
+        if x_cmd != x_cmd:
+            raise ValueError(f"x_cmd: expected a number, got {x_cmd!r}")
+        if self.jit:
+            out = self._run(dt, y, v, x_cmd)
+        else:  # numpy scalars warn where floats would not: the compiled path does not either
+            with np.errstate(all="ignore"):
+                out = self._run(dt, y, v, x_cmd)
+        f = out[0]
+        if f != f and self._s[_S_DIVERGED]:
+            s = self._s
+            s[_S_DIVERGED] = 0.0
+            raise ArithmeticError(f"hydraulic state diverged (p1 = {float(s[_S_DP1])!r}, p2 = {float(s[_S_DP2])!r})")
+        self._fcache = (y, v, f)
+
+    def resync(self) -> None:
+        """Forget the predicted piston position (call after moving the piston outside the dynamics)."""
+        self._s[_S_HAS_PRED] = 0.0
+
+    # -- outputs ---------------------------------------------------------------------------------
+    def force(self, y: float, v: float) -> float:
+        """Force to apply over the physics step just advanced by :meth:`step`, N (positive extends).
+
+        F = A1 p1 - A2 p2 - F_f(v) + F_stop(y, v), the hydraulic part with the pressures at the START of
+        that step (held), friction and stop at the given y (m), v (m/s) (the start of the step too). With
+        the host's semi-implicit Euler this is the consistent sampling: the oil column acts as a spring
+        on y_n (no artificial damping; end-of-step pressures would add about k_h*dt, +5 % on the hydraulic
+        damping of the elbow at 1 ms). A spool command reaches the force one physics step later.
+        (:meth:`step` already evaluated it at its own y, v: that value is returned for those.)
+        """
+        fy, fv, f = self._fcache
+        if y == fy and v == fv:
+            return f
+        return float(self._s[_S_FH]) - _friction(v, *self._fric) + _stop(y, v, *self._stop)
+
+    @property
+    def held_hydraulic_force(self) -> float:
+        """A1 p1 - A2 p2 at the start of the last step (what :meth:`force` applies), N."""
+        return float(self._s[_S_FH])
+
+    def flows(self) -> tuple[float, float]:
+        """Valve flows (Q_A, Q_B) into the chambers at the current spool and pressures, m^3/s."""
+        return float(self._s[_S_QA]), float(self._s[_S_QB])
+
+    def signals(self) -> dict[str, float | bool]:
+        """Signals after the last :meth:`step` (friction and stop at its y, v).
+
+        Keys: x_v, x_v_dot (1/s), x_cmd (as given), p1, p2 (Pa gauge), Q_A, Q_B (m^3/s, valve flows),
+        friction_force, stop_force, hydraulic_force (A1 p1 - A2 p2 now), applied_force (what
+        :meth:`force` returns), all N; cavitating (a chamber below ``cavitation_pressure`` absolute),
+        spool_saturated (|x_cmd| > spool_limit).
+        """
+        x_v, x_v_dot, p1, p2 = self.state
+        s = self._s
+        y, v, x_cmd, fh = float(s[_S_Y]), float(s[_S_V]), float(s[_S_XCMD]), float(s[_S_FH])
+        qa, qb = self.flows()
+        ff = _friction(v, *self._fric)
+        fs = _stop(y, v, *self._stop)
+        pc = self._pcav
+        return {
+            "x_v": x_v,
+            "x_v_dot": x_v_dot,
+            "x_cmd": x_cmd,
+            "p1": p1,
+            "p2": p2,
+            "Q_A": qa,
+            "Q_B": qb,
+            "friction_force": ff,
+            "stop_force": fs,
+            "hydraulic_force": self._a1 * p1 - self._a2 * p2,
+            "applied_force": fh - ff + fs,
+            "cavitating": p1 < pc or p2 < pc,
+            "spool_saturated": abs(x_cmd) > self._lim,
+        }

@@ -1,0 +1,251 @@
+"""The discrete step kernel of the valve-cylinder: the whole of :meth:`ValveCylinder.step` (and the force it
+applies) as one function on floats, :func:`_step_core`, its jitted entry :func:`_step_entry`, the slots of the
+state vector (``_S_*``) and of the constants (``_C_*``), and the numba build (:func:`jit_kernel`,
+:func:`step_function`).
+
+Integration (:meth:`ValveCylinder.step`)
+---------------------------------------
+The step ``dt`` is cut into n = ceil(dt / h) equal sub-steps, h <= ``max_substep`` (default 0.5 ms) and
+h <= 2 / lambda_max, lambda_max a bound of the stiff pressure eigenvalue (E / V0 times the largest total
+conductance of a chamber: 5,500 1/s for the elbow, so the bound is 0.36 ms: 3 sub-steps per 1 ms step).
+Against the Radau reference of tests/test_actuators.py (end stop, cavitation, 1 ms physics step) 3
+sub-steps give 1.33/1.70 mrad and 0.95/2.81 bar, 4 sub-steps (0.25 ms) 1.30/1.67 mrad and 0.69/2.80 bar:
+the error is the mechanical coupling's, so the default takes the cheaper one.
+Per sub-step:
+
+- spool: exact (2x2 matrix exponential of the spool ODE for the held, clamped command);
+- pressures: linearly implicit midpoint step (one-stage Rosenbrock, gamma = 1/2: second order, A-stable),
+  p += h (I - h/2 J)^-1 f(x_mid, y_mid, p), f the pressure rates, J their analytic 2x2 Jacobian, x_mid
+  the mean spool position over the sub-step, y_mid = y + v t_mid. Positive diagonal Jacobian entries
+  (refilling a cavitated chamber, where beta grows with p) are dropped;
+- near vacuum (absolute pressure below 2 sqrt(a pa E) = 2.2 bar, or a step that would more than halve
+  it) the same step is taken in the compressibility potential Psi(p) = int dp/beta, Psi' = net flow/V,
+  and inverted by Newton: the steep beta(p) of a cavitating chamber then costs no accuracy and the
+  pressure stays above vacuum (the absolute pressure is also floored at 1e-3 Pa, normally inactive).
+
+Implementation and cost
+-----------------------
+The whole of a step (spool, pressures, the Psi branch, the bookkeeping and counters, the valve flows and
+the force to apply) is one function on floats, :func:`_step_core`, written in the subset numba compiles.
+With numba installed (optional, ``pip install hydrosim[fast]``) :class:`ValveCylinder` runs
+``numba.njit`` of that same function (compiled on the first instance of a process: about 2.5 s the
+first time, then loaded from the cache in __pycache__, about 0.5 s with the numba import), otherwise
+(or with the environment variable HYDROSIM_NO_JIT=1, or ``ValveCylinder(..., jit=False)``) it runs it
+as Python. Both paths give the same numbers (bit-identical on x86-64 Linux; tests/test_hydraulics.py
+checks them against each other). One step() + force() at the default 1 ms (3 sub-steps): about 1 us
+compiled (1.5 us while a chamber cavitates), 8-10 us as Python (15-20 us cavitating).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+import warnings
+from typing import Any
+
+from hydrosim.core.hydraulics.physics import (
+    _Consts,
+    _friction,
+    _net_flows,
+    _psi_invert,
+    _rates,
+    _stop,
+    _valve_flows,
+    compressibility_potential,
+    edge_openings,
+    orifice_flow,
+)
+
+#: Floor of the absolute chamber pressure in the discrete scheme, Pa (a safeguard, normally inactive).
+_P_ABS_FLOOR = 1e-3
+
+# Plain Python on floats, tuples and an indexable state, written in the subset numba compiles. The
+# plain path runs these functions as they are; the fast path compiles THE SAME functions with numba
+# (optional: ``pip install hydrosim[fast]``; HYDROSIM_NO_JIT=1 forces the plain path). The callees are
+# registered with ``numba.extending.register_jitable`` (which leaves them plain Python functions) and
+# the entry point is ``numba.njit(_step_entry)``, compiled on the first ValveCylinder and cached next
+# to this file (__pycache__).
+
+# slots of the per-cylinder state vector (a list of floats on the plain path, a float64 array when jitted)
+_S_X, _S_W, _S_P1, _S_P2 = 0, 1, 2, 3       # hydraulic state x_v, x_v' (1/s), p1, p2 (Pa gauge)
+_S_FH = 4                                   # A1 p1 - A2 p2 at the start of the last step (held by force())
+_S_YPRED, _S_HAS_PRED = 5, 6                # piston position the last step predicted; 1.0 if there is one
+_S_CONTACT = 7                              # 1.0 while in end-stop contact (at the last step)
+_S_Y, _S_V, _S_XCMD = 8, 9, 10              # y, v, x_cmd of the last step (or the reset)
+_S_STEPS, _S_SAT, _S_CAV, _S_HITS = 11, 12, 13, 14  # EventCounts, as floats
+_S_QA, _S_QB = 15, 16                       # valve flows at the current state
+_S_N, _S_H, _S_F11, _S_F12, _S_F21, _S_F22 = 17, 18, 19, 20, 21, 22  # plan: sub-steps, h, spool exp(A h)
+_S_FORCE = 23                               # force(y, v) at the y, v of the last step
+_S_DIVERGED, _S_DP1, _S_DP2 = 24, 25, 26    # 1.0 (and the non-finite p1, p2) when the last step diverged
+_S_SIZE = 27
+
+# slots of the constants after the 18 _Consts fields (a tuple on the plain path, in the jitted path's array)
+_C_AMP, _C_INV_VST, _C_FC, _C_INV_VCO, _C_FV = 0, 1, 2, 3, 4   # friction (_friction_consts)
+_C_STROKE, _C_K, _C_D, _C_DELTA = 5, 6, 7, 8                    # end stops (_stop)
+_C_PFLOOR, _C_SLOW, _C_PCAV, _C_TOL, _C_PCR = 9, 10, 11, 12, 13
+_C_SIZE = 14
+_N_CONSTS = len(_Consts._fields)
+
+
+def _step_core(s, k: _Consts, c, dt: float, y: float, v: float, x_cmd: float
+               ) -> tuple[float, float, float, float, float, float, float]:
+    """One :meth:`ValveCylinder.step` on the state vector ``s`` (slots _S_*).
+
+    ``k`` the chamber constants, ``c`` the other constants (slots _C_*); the plan (n, h, spool transition)
+    is in ``s``; x_cmd is not NaN (checked by the caller). Returns (force(y, v), x_v, x_v', p1, p2, Q_A,
+    Q_B) after the step (the outputs the host reads, without indexing ``s``). On a non-finite result the
+    state is left as it was (but y_pred and the saturation counter, as before the check),
+    s[_S_DIVERGED] = 1 and the force returned is nan.
+    """
+    n = int(s[_S_N])
+    h = s[_S_H]
+    f11, f12, f21, f22 = s[_S_F11], s[_S_F12], s[_S_F21], s[_S_F22]
+    lim = k.lim
+    if x_cmd > lim:
+        u = lim
+        s[_S_SAT] += 1.0
+    elif x_cmd < -lim:
+        u = -lim
+        s[_S_SAT] += 1.0
+    else:
+        u = x_cmd
+    hh = 0.5 * h
+    x, w, p1, p2 = s[_S_X], s[_S_W], s[_S_P1], s[_S_P2]
+    pfloor = c[_C_PFLOOR]
+    pa, e, c1, c2, slow = k.pa, k.e, k.c1, k.c2, c[_C_SLOW]
+    # displacement bookkeeping: the previous step assumed the piston ends at y_pred; the mechanics
+    # moved it to y. Feeding the difference back as flow makes the oil column see the displacement
+    # the mechanics made (otherwise it lags one step: y_{n+1} = y_n + dt v_{n+1} in MuJoCo's Euler).
+    vf = v
+    if s[_S_HAS_PRED] != 0.0:
+        miss = y - s[_S_YPRED]
+        tol = c[_C_TOL]
+        if -tol <= miss <= tol:
+            vf = v + miss / dt
+    s[_S_YPRED] = y + v * dt
+    s[_S_HAS_PRED] = 1.0
+    ym = y + v * hh
+    dy = v * h
+    for _ in range(n):
+        dx = x - u
+        xn = u + f11 * dx + f12 * w
+        w = f21 * dx + f22 * w
+        f1, f2, j11, j12, j21, j22, _b1, _b2, d1, d2 = _rates(k, 0.5 * (x + xn), p1, p2, ym, vf)
+        x = xn
+        if j11 > 0.0:
+            j11 = 0.0
+        if j22 > 0.0:
+            j22 = 0.0
+        a11 = 1.0 - hh * j11
+        a22 = 1.0 - hh * j22
+        a12 = hh * j12
+        a21 = hh * j21
+        det = h / (a11 * a22 - a12 * a21)
+        q1 = p1 + (a22 * f1 + a12 * f2) * det
+        q2 = p2 + (a11 * f2 + a21 * f1) * det
+        # near vacuum (or collapsing towards it): the same step in Psi = int dp/beta
+        # (Psi' = f/beta = net flow/V; its implicit part is d, the conductance term of the Jacobian)
+        sa = p1 + pa
+        if sa < slow or q1 + pa < 0.5 * sa:
+            beta = e * sa * (sa + c1) / (sa * sa + c2)
+            q1 = _psi_invert(compressibility_potential(sa, e, c1) + h * (f1 / beta) / (1.0 - hh * d1),
+                             sa, e, c1, c2) - pa
+        sa = p2 + pa
+        if sa < slow or q2 + pa < 0.5 * sa:
+            beta = e * sa * (sa + c1) / (sa * sa + c2)
+            q2 = _psi_invert(compressibility_potential(sa, e, c1) + h * (f2 / beta) / (1.0 - hh * d2),
+                             sa, e, c1, c2) - pa
+        p1 = q1 if q1 > pfloor else pfloor
+        p2 = q2 if q2 > pfloor else pfloor
+        ym += dy
+    if not (math.isfinite(p1) and math.isfinite(p2)):
+        s[_S_DIVERGED] = 1.0
+        s[_S_DP1] = p1
+        s[_S_DP2] = p2
+        return math.nan, s[_S_X], s[_S_W], s[_S_P1], s[_S_P2], s[_S_QA], s[_S_QB]
+    # the hydraulic force held over this physics step: the pressures at its start (see force())
+    fh = k.a1 * s[_S_P1] - k.a2 * s[_S_P2]
+    s[_S_FH] = fh
+    s[_S_X] = x
+    s[_S_W] = w
+    s[_S_P1] = p1
+    s[_S_P2] = p2
+    s[_S_Y] = y
+    s[_S_V] = v
+    s[_S_XCMD] = x_cmd
+    s[_S_STEPS] += 1.0
+    pc = c[_C_PCAV]
+    if p1 < pc or p2 < pc:
+        s[_S_CAV] += 1.0
+    contact = y < 0.0 or y > c[_C_STROKE]
+    if contact and s[_S_CONTACT] == 0.0:
+        s[_S_HITS] += 1.0
+    s[_S_CONTACT] = 1.0 if contact else 0.0
+    # outputs: the valve flows at the new state, the force to apply over this step
+    qa, qb = _valve_flows(k.kv, c[_C_PCR], k.ps, k.pt, k.u, k.el, lim, x, p1, p2)
+    s[_S_QA] = qa
+    s[_S_QB] = qb
+    f = (fh - _friction(v, c[_C_AMP], c[_C_INV_VST], c[_C_FC], c[_C_INV_VCO], c[_C_FV])
+         + _stop(y, v, c[_C_STROKE], c[_C_K], c[_C_D], c[_C_DELTA]))
+    s[_S_FORCE] = f
+    return f, x, w, p1, p2, qa, qb
+
+
+def _step_entry(s, c, dt: float, y: float, v: float, x_cmd: float
+                ) -> tuple[float, float, float, float, float, float, float]:
+    """The jitted entry: ``c`` is the _Consts fields followed by the _C_* constants (one float64 array)."""
+    k = _Consts(c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8], c[9], c[10], c[11], c[12], c[13], c[14],
+                c[15], c[16], c[17])
+    return _step_core(s, k, c[_N_CONSTS:], dt, y, v, x_cmd)
+
+
+#: the functions the kernel calls (compiled by numba as they are)
+_KERNEL_CALLEES = (edge_openings, orifice_flow, _valve_flows, _friction, _stop, _net_flows, _rates,
+                   compressibility_potential, _psi_invert, _step_core)
+_SIG = "UniTuple(float64, 7)(float64[::1], float64[::1], float64, float64, float64, float64)"
+_jit_kernel: Any = None          # the compiled _step_entry, once built
+_jit_error: str | None = None    # why the jitted path is unavailable (None: not tried yet or available)
+#: seconds spent making the jitted kernel in this process (import numba, compile or load the cache)
+jit_setup_seconds: float = 0.0
+
+
+def _jit_disabled_by_env() -> bool:
+    """HYDROSIM_NO_JIT set to anything non-empty (as for controllers/kernels.py): the plain path."""
+    return bool(os.environ.get("HYDROSIM_NO_JIT"))
+
+
+def step_function():
+    """The valve-cylinder step the sample pipeline calls: the compiled kernel, or :func:`_step_entry` as Python."""
+    kernel = jit_kernel()
+    return kernel if kernel is not None else _step_entry
+
+
+def jit_kernel():
+    """The numba-compiled step kernel, built on first use (None if numba is missing or failed)."""
+    global _jit_kernel, _jit_error, jit_setup_seconds
+    if _jit_kernel is not None or _jit_error is not None:
+        return _jit_kernel
+    t0 = time.perf_counter()
+    from controllers import jit as project_jit  # sets numba's cache directory (no stale compiled code)
+
+    if not project_jit.JIT:
+        _jit_error = "numba not importable (or HYDROSIM_NO_JIT is set)"
+        return None
+    try:
+        import numba
+        from numba.extending import register_jitable
+
+        for f in _KERNEL_CALLEES:
+            register_jitable(f)
+        try:
+            kernel = numba.njit(_SIG, cache=project_jit.CACHE_DIR is not None)(_step_entry)
+        except RuntimeError:  # no writable cache location
+            kernel = numba.njit(_SIG)(_step_entry)
+    except Exception as exc:  # noqa: BLE001 - fall back to the plain path, but say so
+        _jit_error = f"numba could not compile the valve-cylinder kernel: {exc}"
+        warnings.warn(f"{_jit_error}; using the plain Python path", RuntimeWarning, stacklevel=3)
+        return None
+    _jit_kernel = kernel
+    jit_setup_seconds = time.perf_counter() - t0
+    return kernel
