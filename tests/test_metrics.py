@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 from hydrosim.outputs.metrics import (
     METRIC_KEYS,
     STEP_METRIC_KEYS,
+    db,
     joint_metrics,
     perturbation_rms_error,
     rms,
@@ -335,6 +336,16 @@ def test_rms_helper():
     assert type(rms(np.array([1.0]))) is float
     with pytest.raises(ValueError):
         rms([])
+
+
+def test_db_helper():
+    # a float for a scalar (the report's gains), an array for an array (identify's Bode plot)
+    assert db(10.0) == pytest.approx(20.0)
+    assert type(db(-0.1 + 0.0j)) is float and db(-0.1 + 0.0j) == pytest.approx(-20.0)
+    g = db(np.array([1.0, 1j * 100.0]))
+    assert isinstance(g, np.ndarray) and g == pytest.approx([0.0, 40.0])
+    with np.errstate(divide="ignore"):
+        assert db(0.0) == -math.inf
 
 
 def test_perturbation_rms_error():

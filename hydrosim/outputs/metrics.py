@@ -10,6 +10,8 @@ Everything here is a pure function of numpy arrays (no MuJoCo). Conventions:
   the time-weighted RMS of the error is ``sqrt(ise / (t[-1] - t[0]))``).
 * Every returned value is a Python ``float`` or ``None`` (never a numpy scalar, never NaN), so the
   result is JSON-serialisable as is. Inputs must be finite.
+* :func:`db` is the exception: a plain ``20 log10 |x|`` on a gain (a scalar or an array, real or complex),
+  unchecked, so a zero gain is ``-inf``.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ import math
 
 import numpy as np
 
-__all__ = ["METRIC_KEYS", "STEP_METRIC_KEYS", "joint_metrics", "perturbation_rms_error", "rms"]
+__all__ = ["METRIC_KEYS", "STEP_METRIC_KEYS", "db", "joint_metrics", "perturbation_rms_error", "rms"]
 
 STEP_METRIC_KEYS = ("steady_state_error", "overshoot_pct", "rise_time_s", "settling_time_s")
 
@@ -55,6 +57,15 @@ def rms(x) -> float:
     """Root mean square ``sqrt(mean(x**2))`` of a non-empty finite 1-D array, as a Python float."""
     a = _as_1d("x", x, 1)
     return float(np.sqrt(np.mean(a * a)))
+
+
+def db(x):
+    """``20 log10 |x|`` in dB of a gain x (real or complex): a Python float for a scalar, an array for an array.
+
+    Not checked: ``|x| = 0`` gives ``-inf`` (with numpy's divide-by-zero warning), NaN gives NaN.
+    """
+    y = 20.0 * np.log10(np.abs(x))
+    return float(y) if np.ndim(y) == 0 else y
 
 
 def perturbation_rms_error(estimate, truth) -> float:

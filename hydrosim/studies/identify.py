@@ -107,6 +107,7 @@ from controllers.base import Controller
 from hydrosim.core.scenario import Scenario, from_dict, load
 from hydrosim.core.validate import check_choice, check_number
 from hydrosim.errors import InputError, RunError
+from hydrosim.outputs.metrics import db
 
 #: The actuator of the elbow in the default scenario (switch to {"kind": "servo_valve"} once it exists).
 DEFAULT_ACTUATOR: dict[str, Any] = {"kind": "servo_valve"}
@@ -476,9 +477,6 @@ def bode_plot(doc: dict, path: str | Path) -> None:
     lo, hi = doc["band_hz"]
     fd = np.logspace(np.log10(f.min() / 1.5), np.log10(f.max() * 1.5), 400)
     Gf = model_frf(2.0 * np.pi * fd, doc["J"], doc["B"], doc["K"] or 0.0)
-
-    def db(x):
-        return 20.0 * np.log10(np.abs(x))
 
     def deg(x):
         return np.degrees(np.unwrap(np.angle(x)))

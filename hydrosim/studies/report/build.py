@@ -1,0 +1,90 @@
+"""Writing a report: :func:`generate` runs every claim, then writes claims.json, bode_points.json, the figures,
+report.md and the recordings into ``out`` atomically; :func:`main_report` is the ``hydrosim report`` command.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from hydrosim.errors import InputError
+from hydrosim.outputs.rundir import _replace_dir
+from hydrosim.studies.report.claims import AFFECT_DB, BODE_TOL_DB, CHATTER_WINDOW, CLAIM_IDS, MARGIN, SINE_WINDOW, Claim
+from hydrosim.studies.report.claims_pdsmc import _chattering, _surface_bode, _switching_gain
+from hydrosim.studies.report.claims_response import _step, _tracking
+from hydrosim.studies.report.claims_spo import _spo, _spo_laws_bode
+from hydrosim.studies.report.figures import _figures
+from hydrosim.studies.report.markdown import _markdown
+from hydrosim.studies.report.runs import Plan, _Runner
+
+DEFAULT_OUT = Path("runs") / "report"
+
+
+def generate(out: str | Path = DEFAULT_OUT, quick: bool = False, *, record: bool = True) -> dict:
+    """Run every claim's scenarios, judge them, and write the report to ``out``; return the claims.json doc.
+
+    ``quick``: fewer frequencies, shorter fits and searches (every claim still produced). ``record``: write
+    the Rerun recordings (``recordings/``). ``out`` is replaced whole or left as it was. A path that is a file
+    raises :class:`~hydrosim.errors.InputError`.
+    """
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise InputError("--out", str(out), "expected a directory path, but a file is there")
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError):
+        raise InputError("--out", str(out), "expected a directory path, but a parent is a file") from None
+    t0 = time.perf_counter()
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
+    tmp.chmod(0o755)
+    try:
+        plan = Plan.make(bool(quick))
+        runner = _Runner(tmp, plan, record)
+        figs: dict = {}
+        made: dict[str, Claim] = {}
+        for c in (_chattering(runner, figs), _switching_gain(runner, figs), *_surface_bode(runner, figs),
+                  _spo(runner, figs)):
+            made[c.id] = c
+        track, lam, sine = _tracking(runner, figs)
+        step, surface = _step(runner, figs)
+        surf_att, err_att = _spo_laws_bode(runner, figs, sine)
+        for c in (surf_att, err_att, step, surface, track, lam):
+            made[c.id] = c
+        claims = {cid: made[cid] for cid in CLAIM_IDS}
+        _figures(tmp, figs, plan)
+        doc = {"claims": {cid: c.doc() for cid, c in claims.items()},
+               "meta": {"quick": plan.quick, "margin": MARGIN, "bode_tolerance_db": BODE_TOL_DB,
+                        "affect_db": AFFECT_DB, "chatter_window_s": list(CHATTER_WINDOW),
+                        "sine_window_from_s": SINE_WINDOW, "runs": runner.runs}}
+        (tmp / "claims.json").write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+        bode = {fig: {label: {**s, "points": [{k: (float(v) if isinstance(v, float | int) else v) for k, v in p.items()}
+                                              for p in s["points"]]}
+                      for label, s in series.items()} for fig, series in runner.bode.items()}
+        (tmp / "bode_points.json").write_text(json.dumps(bode, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+        wall = time.perf_counter() - t0
+        (tmp / "report.md").write_text(_markdown(claims, plan, wall, runner.runs, runner.sim_s), encoding="utf-8")
+        _replace_dir(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return doc
+
+
+def main_report(args: Any = None, **kwargs) -> int:
+    """The ``hydrosim report [--out DIR] [--quick]`` command: ``args`` an argparse namespace (``out``,
+    ``quick``) or keyword arguments. Prints the summary, returns the exit status (0). InputError (out is a
+    file) propagates, for the command line's exit status 2."""
+    values = dict(vars(args)) if args is not None else {}
+    values.update(kwargs)
+    out = values.get("out") or DEFAULT_OUT
+    t0 = time.perf_counter()
+    doc = generate(out, quick=bool(values.get("quick", False)))
+    width = max(len(c) for c in doc["claims"])
+    for cid, c in doc["claims"].items():
+        print(f"{cid.ljust(width)}  {c['verdict']}")
+    print(f"report: {Path(out) / 'report.md'} ({time.perf_counter() - t0:.0f} s)")
+    return 0
