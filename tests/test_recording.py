@@ -21,8 +21,8 @@ import rerun.blueprint as rrb
 from rerun.chunk import RrdReader
 from tests_support import rerun_server
 
-from hydrosim.outputs.recording import LiveViewer, blueprint, log_trace, sim_time_ns, write_recording
 from hydrosim.outputs import recording
+from hydrosim.outputs.recording import LiveViewer, blueprint, log_trace, sim_time_ns, write_recording
 from hydrosim.outputs.trace import GeomSpec, Trace
 
 RERUN_CLI = Path(sys.executable).with_name("rerun")

@@ -28,8 +28,8 @@ Implementation and cost
 The whole of a step (spool, pressures, the Psi branch, the bookkeeping and counters, the valve flows and
 the force to apply) is one function on floats, :func:`_step_core`, written in the subset numba compiles.
 With numba installed (optional, ``pip install hydrosim[fast]``) :class:`ValveCylinder` runs
-``numba.njit`` of that same function (compiled on the first instance of a process: about 2.5 s the
-first time, then loaded from the cache in __pycache__, about 0.5 s with the numba import), otherwise
+``numba.njit`` of that same function (compiled once per version of the sources, then loaded from the
+cache directory of :mod:`controllers.jit`), otherwise
 (or with the environment variable HYDROSIM_NO_JIT=1, or ``ValveCylinder(..., jit=False)``) it runs it
 as Python. Both paths give the same numbers (bit-identical on x86-64 Linux; tests/test_hydraulics.py
 checks them against each other). One step() + force() at the default 1 ms (3 sub-steps): about 1 us
@@ -64,8 +64,8 @@ _P_ABS_FLOOR = 1e-3
 # plain path runs these functions as they are; the fast path compiles THE SAME functions with numba
 # (optional: ``pip install hydrosim[fast]``; HYDROSIM_NO_JIT=1 forces the plain path). The callees are
 # registered with ``numba.extending.register_jitable`` (which leaves them plain Python functions) and
-# the entry point is ``numba.njit(_step_entry)``, compiled on the first ValveCylinder and cached next
-# to this file (__pycache__).
+# the entry point is ``numba.njit(_step_entry)``, compiled on the first ValveCylinder and cached in the
+# directory of controllers.jit (named after a hash of the sources: never stale).
 
 # slots of the per-cylinder state vector (a list of floats on the plain path, a float64 array when jitted)
 _S_X, _S_W, _S_P1, _S_P2 = 0, 1, 2, 3       # hydraulic state x_v, x_v' (1/s), p1, p2 (Pa gauge)
