@@ -597,3 +597,14 @@ def test_linearisation_without_mass_and_with_load():
     assert math.isnan(lin.omega_h) and math.isnan(lin.zeta_h)
     assert P.bore_area * lin.p1 - P.rod_side_area * lin.p2 == pytest.approx(10e3, rel=1e-9)
     assert lin.x0 > linearise(P, 0.1).x0
+
+
+def test_a_parameter_error_carries_its_key_as_data():
+    from hydrosim.core.hydraulics import ParamError
+
+    with pytest.raises(ParamError) as err:
+        ValveCylinderParams.from_mapping({"bleed": -1.0})
+    assert (err.value.key, err.value.expected) == ("bleed", "expected >= 0 m^3/(s Pa), got -1.0")
+    with pytest.raises(ParamError) as err:
+        ValveCylinderParams.from_mapping({"spool_frequncy": 100.0})
+    assert err.value.key == "spool_frequncy" and "did you mean 'spool_frequency'" in err.value.expected

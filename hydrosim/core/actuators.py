@@ -263,7 +263,7 @@ class ServoValveActuator(Actuator):
 
     @classmethod
     def validate(cls, table, path, source, *, tendons=(), default_tendon=None, **context):
-        from hydrosim.core.hydraulics import ValveCylinderParams
+        from hydrosim.core.hydraulics import ParamError, ValveCylinderParams
 
         tendon = _cylinder_tendon(table, path, source, tendons, default_tendon, "a servo valve")
         size = string(table, "size", path, source, "shoulder" if tendon.startswith("shoulder") else "elbow",
@@ -272,9 +272,8 @@ class ServoValveActuator(Actuator):
         base = ValveCylinderParams.shoulder() if size == "shoulder" else ValveCylinderParams.elbow()
         try:
             params = ValveCylinderParams.from_mapping(values, base=base)
-        except ValueError as exc:
-            key, _, expected = str(exc).partition(": ")
-            raise InputError(source, f"{path}.{key}", expected or str(exc)) from None
+        except ParamError as exc:
+            raise InputError(source, f"{path}.{exc.key}", exc.expected) from None
         return {"tendon": tendon, "size": size, "values": values, "hydraulics": params}
 
     def to_dict(self) -> dict[str, Any]:

@@ -45,7 +45,7 @@ from hydrosim.core.hydraulics.kernel import _step_core as _step_core
 from hydrosim.core.hydraulics.kernel import _step_entry as _step_entry
 from hydrosim.core.hydraulics.kernel import jit_kernel
 from hydrosim.core.hydraulics.kernel import step_function as step_function
-from hydrosim.core.hydraulics.params import BAR, LPM, ValveCylinderParams, cylinder_areas
+from hydrosim.core.hydraulics.params import BAR, LPM, ParamError, ValveCylinderParams, cylinder_areas
 from hydrosim.core.hydraulics.physics import _consts as _consts
 from hydrosim.core.hydraulics.physics import (
     bulk_modulus,
@@ -64,6 +64,7 @@ from hydrosim.core.hydraulics.physics import (
 )
 
 __all__ = [
+    "ParamError",
     "ValveCylinderParams",
     "ValveCylinder",
     "Linearisation",

@@ -192,7 +192,8 @@ class ValveCylinder:
     # -- state -----------------------------------------------------------------------------------
     @property
     def storage(self) -> tuple[np.ndarray, np.ndarray]:
-        """(state, constants): the two float64 vectors one step works on in place (see :func:`~hydrosim.core.hydraulics.kernel._step_entry`).
+        """(state, constants): the two float64 vectors one step works on in place
+        (:func:`~hydrosim.core.hydraulics.kernel._step_entry`).
 
         The sample pipeline (:mod:`hydrosim.core.pipeline`) steps the cylinder through them; :meth:`plan` must
         have been called for the physics step first. Changing the parameters (:meth:`set_params`) rewrites

@@ -21,6 +21,16 @@ LPM = 1e-3 / 60.0
 BAR = 1e5
 
 
+class ParamError(ValueError):
+    """An invalid valve-cylinder parameter: ``key`` (the field's name) and what was ``expected``."""
+
+    def __init__(self, key: str, expected: str):
+        super().__init__(f"{key}: {expected}")
+        self.key = key
+        self.expected = expected
+
+
+
 def cylinder_areas(bore: float, rod: float) -> tuple[float, float]:
     """Bore area A1 and annulus (rod-side) area A2, m^2, from the bore and rod diameters (m)."""
     a1 = math.pi / 4.0 * bore * bore
@@ -112,13 +122,13 @@ class ValveCylinderParams:
         for f in fields(self):
             value = getattr(self, f.name)
             if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ValueError(f"{f.name}: expected a finite number, got {value!r}")
+                raise ParamError(f.name, f"expected a finite number, got {value!r}")
             if not math.isfinite(value):
-                raise ValueError(f"{f.name}: expected a finite number, got {value!r}")
+                raise ParamError(f.name, f"expected a finite number, got {value!r}")
 
         def need(ok: bool, name: str, what: str) -> None:
             if not ok:
-                raise ValueError(f"{name}: expected {what}, got {getattr(self, name)!r}")
+                raise ParamError(name, f"expected {what}, got {getattr(self, name)!r}")
 
         need(self.atmospheric_pressure > 0, "atmospheric_pressure", "> 0 Pa (absolute)")
         need(self.tank_pressure > -self.atmospheric_pressure, "tank_pressure",
@@ -219,25 +229,25 @@ class ValveCylinderParams:
             if key not in names and key not in extra:
                 close = difflib.get_close_matches(str(key), names + list(extra), n=1)
                 hint = f"; did you mean {close[0]!r}?" if close else ""
-                raise ValueError(f"{key}: unknown parameter{hint}")
+                raise ParamError(key, f"unknown parameter{hint}")
         kw = {k: v for k, v in values.items() if k not in extra}
         if any(k in values for k in extra):
             for k in extra:
                 if k not in values:
-                    raise ValueError(f"{k}: expected with {extra[1 - extra.index(k)]} (give both diameters)")
+                    raise ParamError(k, f"expected with {extra[1 - extra.index(k)]} (give both diameters)")
             for k in ("bore_area", "rod_side_area"):
                 if k in values:
-                    raise ValueError(f"{k}: give either the areas or bore_diameter/rod_diameter, not both")
+                    raise ParamError(k, "give either the areas or bore_diameter/rod_diameter, not both")
             for k in extra:
                 d = values[k]
                 if isinstance(d, bool) or not isinstance(d, (int, float)) or not math.isfinite(d) or d <= 0:
-                    raise ValueError(f"{k}: expected a finite number > 0 m, got {d!r}")
+                    raise ParamError(k, f"expected a finite number > 0 m, got {d!r}")
             if values["rod_diameter"] >= values["bore_diameter"]:
-                raise ValueError(f"rod_diameter: expected < bore_diameter, got {values['rod_diameter']!r}")
+                raise ParamError("rod_diameter", f"expected < bore_diameter, got {values['rod_diameter']!r}")
             kw["bore_area"], kw["rod_side_area"] = cylinder_areas(values["bore_diameter"], values["rod_diameter"])
         for k, v in kw.items():
             if isinstance(v, bool) or not isinstance(v, (int, float)):
-                raise ValueError(f"{k}: expected a finite number, got {v!r}")
+                raise ParamError(k, f"expected a finite number, got {v!r}")
         kw = {k: float(v) for k, v in kw.items()}
         return dataclasses.replace(base if base is not None else cls(), **kw)
 
