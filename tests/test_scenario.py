@@ -571,7 +571,8 @@ def test_missing_required_keys(tmp_path, drop, key, expected):
     ('model = "arms"', "plant.model", "unknown value 'arms' (did you mean 'arm'?)"),
     ('model = "arm"\ngravty = false', "plant.gravty", "unknown key (did you mean 'gravity'?)"),
     ('model = "arm"\ngravity = 1', "plant.gravity", "expected true or false, got int 1"),
-    ('model = "mass_damper"\nJ = 0', "plant.J", "expected a number > 0.0, got 0"),
+    ('model = "mass_damper"\nJ = 0', "plant.J", "expected a number >= 1e-06, got 0"),
+    ('model = "mass_damper"\nJ = 1e-300', "plant.J", "expected a number >= 1e-06, got 1e-300"),
     ('model = "mass_damper"\nB = -0.1', "plant.B", "expected a number >= 0.0, got -0.1"),
     ('model = "mass_damper"\nJ = nan', "plant.J", "expected a finite number, got nan"),
 ])
@@ -668,7 +669,7 @@ def test_joint_errors(tmp_path, lines, key, expected):
 
 def test_valid_edge_values_load(tmp_path):
     """The accepted side of the bounds checked above."""
-    text = BASE.replace("physics_dt = 0.001", "physics_dt = 0.1").replace("duration = 1.0", "duration = 0.2")
+    text = BASE.replace("physics_dt = 0.001", "physics_dt = 0.1")
     s = load_text(tmp_path, "seed = 7.0\n" + text + """
         [joints.elbow]
         control_dt = 0.30000000000000004

@@ -48,6 +48,7 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
+import numpy as np
 import tomli_w
 
 import controllers as controller_pkg
@@ -67,6 +68,15 @@ JOINT_KEYS = ("controller", "control_dt", "initial", "gains", "gains_for", "obse
 DEFAULT_KEYS = ("controller", "control_dt", "gains")
 #: relative tolerance when checking that a control period is a whole multiple of the physics step
 _MULTIPLE_RTOL = 1e-9
+#: bounds of what a run may be asked, decided at load (the reliability page, docs/reliability.md, says why):
+#: the physics steps of a run, the memory its arrays will take, angles (initial q, reference) in rad,
+#: initial velocities in rad/s, the smallest quantization step in rad, the smallest inertia J in kg m^2
+MAX_STEPS = 5e7  # (the messages say 5e7)
+MAX_RUN_BYTES = 2 << 30
+MAX_ANGLE = 1e3
+MAX_RATE = 1e4
+MIN_QUANTUM = 1e-12
+MIN_INERTIA = 1e-6
 
 
 @dataclass(frozen=True)
@@ -275,7 +285,7 @@ def from_dict(doc: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
     physics_dt = number(doc, "physics_dt", "", source, exclusive_minimum=0.0, maximum=0.1)
     seed = number(doc, "seed", "", source, 0, minimum=0, integer=True)
     integrator = string(doc, "integrator", "", source, "implicitfast", choices=INTEGRATORS)
-    if duration / physics_dt > 5e7:
+    if duration / physics_dt > MAX_STEPS:
         raise InputError(source, "duration", f"expected at most 5e7 physics steps, got {duration / physics_dt:.3g}")
 
     plant_table = table(doc, "plant", "", source)
@@ -289,7 +299,7 @@ def from_dict(doc: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
         elif isinstance(default, bool):
             params[key] = boolean(plant_table, key, "plant", source, default)
         elif key == "J":
-            params[key] = number(plant_table, key, "plant", source, default, exclusive_minimum=0.0)
+            params[key] = number(plant_table, key, "plant", source, default, minimum=MIN_INERTIA)
         else:
             params[key] = number(plant_table, key, "plant", source, default, minimum=0.0)
     if not plant.xml.is_file():
@@ -354,6 +364,8 @@ def from_dict(doc: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
             dt_path = "default.control_dt"
         else:
             control_dt, dt_path = physics_dt, f"{path}.control_dt"
+        if control_dt > duration:
+            raise InputError(source, dt_path, f"expected at most the duration ({duration:g} s), got {control_dt:g} s")
         ratio = control_dt / physics_dt
         steps = round(ratio)
         if steps < 1 or abs(ratio - steps) > _MULTIPLE_RTOL * max(1.0, ratio):
@@ -362,13 +374,15 @@ def from_dict(doc: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
 
         init = table(jt, "initial", path, source, {})
         check_keys(init, ("q", "qd"), f"{path}.initial", source)
-        q0 = number(init, "q", f"{path}.initial", source, home.get(jname, 0.0))
-        qd0 = number(init, "qd", f"{path}.initial", source, 0.0)
+        q0 = number(init, "q", f"{path}.initial", source, home.get(jname, 0.0), minimum=-MAX_ANGLE, maximum=MAX_ANGLE)
+        qd0 = number(init, "qd", f"{path}.initial", source, 0.0, minimum=-MAX_RATE, maximum=MAX_RATE)
 
         reference = (parse_signal(jt["reference"], f"{path}.reference", source)
                      if "reference" in jt else Constant(q0))
         disturbance = (parse_signal(jt["disturbance"], f"{path}.disturbance", source)
                        if "disturbance" in jt else Constant(0.0))
+        _check_signal(reference, f"{path}.reference", source, duration, physics_dt, MAX_ANGLE, "rad")
+        _check_signal(disturbance, f"{path}.disturbance", source, duration, physics_dt, math.inf, "N m")
 
         act_table = table(jt, "actuator", path, source, dict(jdef.actuator))
         if "kind" not in act_table:  # parameters of the joint's default actuator
@@ -379,8 +393,12 @@ def from_dict(doc: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
 
         sensor_table = table(jt, "sensor", path, source, {})
         check_keys(sensor_table, ("noise_sd", "quantization"), f"{path}.sensor", source)
-        sensor = SensorSpec(number(sensor_table, "noise_sd", f"{path}.sensor", source, 0.0, minimum=0.0),
+        sensor = SensorSpec(number(sensor_table, "noise_sd", f"{path}.sensor", source, 0.0, minimum=0.0,
+                                   maximum=MAX_ANGLE),
                             number(sensor_table, "quantization", f"{path}.sensor", source, 0.0, minimum=0.0))
+        if 0.0 < sensor.quantization < MIN_QUANTUM:
+            raise InputError(source, f"{path}.sensor.quantization",
+                             f"expected 0 (none) or at least {MIN_QUANTUM:g} rad, got {sensor.quantization:g}")
 
         faults = (parse_faults(jt["faults"], f"{path}.faults", source, joint=jname, actuator_kind=kind,
                                controller_cls=ctrl_cls, plant=model_name,
@@ -413,8 +431,53 @@ def from_dict(doc: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
                      "plant": {"model": model_name, **{k: list(v) if isinstance(v, tuple) else v
                                                       for k, v in params.items()}},
                      "joints": resolved_joints})
+    _check_footprint(joint_specs, duration, physics_dt, plant, source)
     return Scenario(name, duration, physics_dt, int(seed), integrator, plant, MappingProxyType(params),
                     tuple(joint_specs), source, tomli_w.dumps(resolved), _dumps_origin(doc))
+
+
+def _check_signal(sig: Signal, path: str, source: str, duration: float, dt: float, bound: float, unit: str) -> None:
+    """A signal must stay finite (value and derivatives) and within ``bound`` over the run: checked on the
+    physics-step grid, where the run evaluates it (on 2e6 evenly spaced steps of it, ends included, for
+    longer runs)."""
+    n = int(round(duration / dt)) + 1
+    t = (np.arange(n) if n <= 2_000_000 else np.unique(np.linspace(0, n - 1, 2_000_000).round())) * dt
+    with np.errstate(all="ignore"):
+        x, xd, xdd = (np.asarray(v, dtype=float) for v in sig.value(t))
+    for what, v in (("value", x), ("first derivative", xd), ("second derivative", xdd)):
+        if not np.all(np.isfinite(v)):
+            k = int(np.argmax(~np.isfinite(v)))
+            raise InputError(source, path, f"expected a finite signal, but its {what} is {v[k]} at t = {t[k]:g} s")
+    if np.max(np.abs(x)) > bound:
+        k = int(np.argmax(np.abs(x)))
+        raise InputError(source, path, f"expected values within +-{bound:g} {unit}, got {x[k]:g} at t = {t[k]:g} s")
+
+
+def run_footprint(joints, duration: float, physics_dt: float, n_bodies: int) -> tuple[int, int]:
+    """(physics steps, bytes) a run will hold in memory for its arrays (the trace, references, disturbances,
+    noise), counted from the scenario's joints (an estimate: the outputs then need about as much again)."""
+    base = math.gcd(*(j.steps_per_sample for j in joints))
+    n_rows = max(1, int(round(duration / (base * physics_dt))))
+    n_steps = n_rows * base
+    nj = len(joints)
+    lane = max(4 + len(j.controller_cls.signal_names) + (8 if j.observer_gains is not None else 0)
+               + (len(j.faults) + 1 if j.faults else 0) for j in joints)
+    phys = max(2 + (13 if j.actuator.kind == "servo_valve" else 0) for j in joints)
+    per_row = nj * (lane + phys + 3 + 2) + 7 * n_bodies
+    varying = any(j.disturbance.kind != "constant" for j in joints)
+    return n_steps, 8 * (n_rows * per_row + (n_steps * nj if varying else 0))
+
+
+def _check_footprint(joints, duration, physics_dt, plant, source) -> None:
+    if not joints:
+        return
+    steps, nbytes = run_footprint(joints, duration, physics_dt, len(plant.joints) + 1)
+    if steps > MAX_STEPS:
+        raise InputError(source, "duration", f"expected at most 5e7 physics steps, got {steps:.3g}")
+    if nbytes > MAX_RUN_BYTES:
+        raise InputError(source, "duration", f"the run would hold {nbytes / 2**30:.3g} GiB of arrays in memory "
+                                             f"(at most {MAX_RUN_BYTES / 2**30:g} GiB): shorten the duration or "
+                                             "lengthen physics_dt")
 
 
 def _dumps_origin(doc: Mapping[str, Any]) -> str:

@@ -198,7 +198,11 @@ _KEYS = {
 KINDS = tuple(_KEYS)
 
 
-def parse_signal(spec: Any, path: str, source: str) -> Signal:
+#: how deep ``sum`` signals may nest
+MAX_NESTING = 8
+
+
+def parse_signal(spec: Any, path: str, source: str, _depth: int = 0) -> Signal:
     """Build a signal from its scenario table at key path ``path`` of file ``source``."""
     if not isinstance(spec, Mapping):
         raise InputError(source, path, "expected a signal table with a 'kind'")
@@ -229,7 +233,10 @@ def parse_signal(spec: Any, path: str, source: str) -> Signal:
     terms = spec.get("terms")
     if not isinstance(terms, list) or not terms:
         raise InputError(source, join(path, "terms"), "expected a non-empty array of signal tables")
-    return Sum(tuple(parse_signal(term, f"{join(path, 'terms')}[{i}]", source) for i, term in enumerate(terms)))
+    if _depth >= MAX_NESTING:
+        raise InputError(source, join(path, "terms"), f"expected sum signals nested at most {MAX_NESTING} deep")
+    return Sum(tuple(parse_signal(term, f"{join(path, 'terms')}[{i}]", source, _depth + 1)
+                     for i, term in enumerate(terms)))
 
 
 def signal_to_dict(sig: Signal) -> dict:

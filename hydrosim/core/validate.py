@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import difflib
 import math
+import os
+import stat
 import tomllib
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -14,21 +16,49 @@ from hydrosim.errors import InputError
 _MISSING = object()
 
 
+#: the largest file a scenario or sweep may be, bytes (the bundled ones are a few kB)
+MAX_FILE_BYTES = 1 << 20
+
+
 def read_toml(path: str | Path) -> dict:
-    """A TOML file as a dict; an unreadable or malformed file is an :class:`InputError` naming it."""
+    """A TOML file as a dict; an unreadable or malformed file is an :class:`InputError` naming it.
+
+    Only a regular file of at most :data:`MAX_FILE_BYTES` is read: a FIFO, a device (``/dev/zero``) or a
+    directory is refused before a byte is read (opened without blocking, checked with ``fstat``)."""
     source = str(path)
     try:
-        text = Path(path).read_text(encoding="utf-8")
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
     except FileNotFoundError:
         raise InputError(source, "", "file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
+    except OSError as exc:
         raise InputError(source, "", f"cannot read the file ({exc.__class__.__name__})") from None
     except ValueError:  # e.g. a NUL byte in the path
         raise InputError(source, "", "not a valid file path") from None
     try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise InputError(source, "", "expected a regular file (not a directory, FIFO or device)")
+        if st.st_size > MAX_FILE_BYTES:
+            raise InputError(source, "", f"expected a file of at most {MAX_FILE_BYTES} bytes, got {st.st_size}")
+        with os.fdopen(fd, "rb", closefd=True) as f:
+            fd = -1
+            data = f.read(MAX_FILE_BYTES + 1)
+        if len(data) > MAX_FILE_BYTES:
+            raise InputError(source, "", f"expected a file of at most {MAX_FILE_BYTES} bytes")
+        text = data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise InputError(source, "", "cannot read the file (not UTF-8 text)") from None
+    except OSError as exc:
+        raise InputError(source, "", f"cannot read the file ({exc.__class__.__name__})") from None
+    finally:
+        if fd >= 0:
+            os.close(fd)
+    try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(source, "", f"malformed TOML: {exc}") from None
+    except RecursionError:
+        raise InputError(source, "", "malformed TOML: nested too deeply") from None
 
 
 def join(path: str, key: str) -> str:
