@@ -187,17 +187,31 @@ def parse_controller_swap(text: str, source: str = "--controller") -> tuple[str,
 
 
 def set_path(doc: dict, key: str, value: Any, source: str) -> None:
-    """Set ``doc[a][b][c] = value`` for key ``a.b.c``, creating tables on the way."""
+    """Set ``doc[a][b][c] = value`` for key ``a.b.c``, creating tables on the way; a 0-based integer part
+    indexes an array (``joints.link.disturbance.terms.1.amplitude``). The one key-path setter: ``--set``,
+    :meth:`Scenario.replace` and the sweeps' overrides and axes."""
     parts = key.split(".")
-    node = doc
-    for i, part in enumerate(parts[:-1]):
-        child = node.get(part)
-        if child is None:
-            child = node[part] = {}
-        elif not isinstance(child, dict):
-            raise InputError(source, ".".join(parts[: i + 1]), f"cannot set {key}: this key is not a table")
-        node = child
-    node[parts[-1]] = value
+    node: Any = doc
+    for i, part in enumerate(parts):
+        here = ".".join(parts[: i + 1])
+        last = i == len(parts) - 1
+        if isinstance(node, list):
+            if not part.isdigit() or int(part) >= len(node):
+                raise InputError(source, here, f"expected an array index 0..{len(node) - 1} in {key}")
+            if last:
+                node[int(part)] = value
+            else:
+                node = node[int(part)]
+        elif isinstance(node, dict):
+            if last:
+                node[part] = value
+            else:
+                child = node.get(part)
+                if child is None:
+                    child = node[part] = {}
+                node = child
+        else:
+            raise InputError(source, ".".join(parts[:i]), f"cannot set {key}: this key is not a table")
 
 
 def apply_controller_swaps(doc: dict, swaps: Mapping[str, str], source: str, joints) -> None:
