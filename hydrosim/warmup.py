@@ -1,5 +1,5 @@
 """Warm-up of a process that forks simulation workers (the sweep's forkserver,
-:func:`hydrosim.studies.sweep.process_pool`).
+:func:`hydrosim.studies.sweep.executors.process_pool`).
 
 A fresh process pays ~0.45 s on its first compiled call: numba builds its compiler context and loads the
 sample pipeline from its on-disk cache. Importing this module does that once, by a few samples of the unit

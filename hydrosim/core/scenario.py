@@ -138,6 +138,10 @@ class Scenario:
         """The resolved document as a (fresh, mutable) dict."""
         return tomllib.loads(self.document)
 
+    def given(self) -> dict:
+        """The document as it was given (a fresh, mutable dict): what :meth:`replace` starts from."""
+        return tomllib.loads(self.origin) if self.origin else self.data()
+
     def replace(self, overrides: Mapping[str, Any] | None = None,
                 controllers: Mapping[str, str] | None = None) -> Scenario:
         """A new Scenario with ``key.path -> value`` overrides and ``joint -> controller`` swaps applied.
@@ -145,7 +149,7 @@ class Scenario:
         They apply to the document as it was given (not to the resolved one), so ``replace`` is the same as
         loading the file with these overrides added: defaults that depend on other values follow them.
         """
-        doc = tomllib.loads(self.origin) if self.origin else self.data()
+        doc = self.given()
         apply_controller_swaps(doc, controllers or {}, self.source, self.plant.joints)
         for key, value in (overrides or {}).items():
             set_path(doc, key, value, self.source)

@@ -4,7 +4,8 @@ Each controller gets the joint's gains for it: the joint's ``gains`` if it is th
 controller, else its ``gains_for.<controller>`` table, else that controller's defaults (design rules
 may fill in the rest, e.g. from ``lam``). With ``matched``, each PD law (``pdsmc``, ``pdsmcspo``) is
 also run as its matched conventional equivalent: SMC(K'/kd, kp/kd, eps_c/kd) (paper_corrections.md),
-labelled ``<smc law>_matched``. Every run keeps its own scenario, trace and metrics.
+labelled ``<smc law>_matched``. Every run keeps its own scenario, trace and metrics. The swap (and the
+matched equivalent) is :func:`controller_scenario`, which the sweeps' cases use too.
 
 The output directory (written whole or not at all) holds ``compare.json`` (the metrics by label),
 ``recording.rrd`` (one recording: each run under ``/<label>/...``, the same entity paths as a single
@@ -13,11 +14,14 @@ run), and a folder per label with ``scenario.toml``, ``metrics.json`` and ``trac
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+from collections.abc import Iterable, Mapping
 from pathlib import Path
+from typing import Any
 
 from hydrosim.api import RunResult, run_scenario
-from hydrosim.core.scenario import Scenario
+from hydrosim.core.scenario import Scenario, apply_controller_swaps, from_dict, set_path
 from hydrosim.core.validate import check_choice
 from hydrosim.errors import InputError
 from hydrosim.outputs.rundir import atomic_directory, write_json, write_run_files
@@ -39,16 +43,41 @@ def compare_scenarios(scenario: Scenario, joint: str, controllers: list[str], ma
     if not controllers:
         raise InputError("--controllers", "", "expected at least one controller name")
     runs: dict[str, Scenario] = {}
+    doc, source, joints = scenario.given(), scenario.source, scenario.plant.joints
     for name in controllers:
-        sc = scenario.replace(controllers={joint: name})
-        runs[name] = sc
+        runs[name] = controller_scenario(doc, joint, name, source, joints)
         if matched and name in MATCHED:
-            conventional = MATCHED[name]
-            label = f"{conventional}_matched"
-            swapped = sc.replace(controllers={joint: conventional})
-            runs[label] = swapped.replace(
-                overrides={f"joints.{joint}.gains": matched_gains(sc.joint(joint).gains)})
+            runs[f"{MATCHED[name]}_matched"] = controller_scenario(doc, joint, name, source, joints, matched=True)
     return runs
+
+
+def controller_scenario(doc: Mapping[str, Any], joint: str, controller: str, source: str, joints,
+                        overrides: Mapping[str, Any] | Iterable[tuple[str, Any]] = (), *, matched: bool = False
+                        ) -> Scenario:
+    """The scenario of the document ``doc`` (as given, not changed) with ``joint`` running ``controller``: the
+    one place a controller and its gains are swapped in (:func:`compare_scenarios`, the sweeps' cases).
+
+    The joint's gains become the controller's: its own ``gains`` if it is the document's controller, else its
+    ``gains_for.<controller>`` table, else the controller's defaults (:func:`apply_controller_swaps`, which
+    keeps the gains swapped out under ``gains_for``). Then the ``overrides`` apply (key path -> value, in
+    order), a ``joints.<joint>.gains_for.<controller>.*`` key read as ``joints.<joint>.gains.*`` (this
+    controller's gains, in its own run). With ``matched``, ``controller`` is a PD law (:data:`MATCHED`) and the
+    scenario returned runs its matched conventional equivalent: that PD design (overrides included) swapped to
+    ``MATCHED[controller]`` with the explicit gains :func:`matched_gains` of the design, so that it gives the PD
+    run's torques.
+    """
+    doc = copy.deepcopy(dict(doc))
+    apply_controller_swaps(doc, {joint: controller}, source, joints)
+    own = f"joints.{joint}.gains_for.{controller}."
+    for key, value in overrides.items() if isinstance(overrides, Mapping) else overrides:
+        if key.startswith(own):  # this controller's gains, in its own run
+            key = f"joints.{joint}.gains.{key[len(own):]}"
+        set_path(doc, key, value, source)
+    design = from_dict(doc, source)
+    if not matched:
+        return design
+    swapped = design.replace(controllers={joint: MATCHED[controller]})
+    return swapped.replace(overrides={f"joints.{joint}.gains": matched_gains(design.joint(joint).gains)})
 
 
 def compare(scenario: Scenario, joint: str, controllers: list[str], *, matched: bool = False,

@@ -17,27 +17,13 @@ from hydrosim.errors import InputError
 
 def build_case_scenario(payload: Mapping[str, Any]):
     """The Scenario of a case: the base document, the joint's controller swapped, then the axis values."""
-    from hydrosim.core.scenario import apply_controller_swaps, from_dict, set_path
-    from hydrosim.studies.compare import matched_gains
+    from hydrosim.studies.compare import controller_scenario
 
-    src, joint = payload["source"], payload["joint"]
-
-    def doc_for(controller: str) -> dict:
-        doc = tomllib.loads(payload["document"])
-        apply_controller_swaps(doc, {joint: controller}, src, tuple(payload["plant_joints"]))
-        own = f"joints.{joint}.gains_for.{controller}."
-        for key, value in [*payload["overrides"].items(), *payload["values"].items()]:
-            if key.startswith(own):  # this controller's gains, in its own cases
-                key = f"joints.{joint}.gains.{key[len(own):]}"
-            set_path(doc, key, value, src)
-        return doc
-
-    if payload["pd"] is None:
-        return from_dict(doc_for(payload["controller"]), src)
-    pd = from_dict(doc_for(payload["pd"]), src)
-    doc = doc_for(payload["controller"])
-    set_path(doc, f"joints.{joint}.gains", matched_gains(pd.joint(joint).gains), src)
-    return from_dict(doc, src)
+    pd = payload["pd"]
+    return controller_scenario(tomllib.loads(payload["document"]), payload["joint"],
+                               payload["controller"] if pd is None else pd, payload["source"],
+                               tuple(payload["plant_joints"]),
+                               [*payload["overrides"].items(), *payload["values"].items()], matched=pd is not None)
 
 
 def run_case(payload: Mapping[str, Any]) -> dict:

@@ -28,9 +28,9 @@ A sweep file (TOML; every key is checked, unknown ones get the nearest valid nam
     high = 1.3
 
 Key paths are those of ``hydrosim run --set`` (``joints.link.gains.lam``, ``plant.J``,
-``joints.elbow.actuator.bulk_modulus``, ``joints.link.sensor.noise_sd``), and may also index an array
-with a 0-based integer (``joints.link.disturbance.terms.1.amplitude``). Write them quoted
-(``"plant.J" = ...``); bare dotted keys are nested TOML tables and are read the same way. In
+``joints.elbow.actuator.bulk_modulus``, ``joints.link.sensor.noise_sd``), which may index an array with a
+0-based integer (``joints.link.disturbance.terms.1.amplitude``; :func:`hydrosim.core.scenario.set_path`).
+Write them quoted (``"plant.J" = ...``); bare dotted keys are nested TOML tables and are read the same way. In
 ``[overrides]`` a quoted key path sets its value as given (a table value replaces the table), while bare
 nested tables are merged key by key. Grid values are scalars of one type (numbers, strings or booleans),
 without duplicates; Monte Carlo draws are plain floats.
@@ -47,7 +47,8 @@ its defaults); ``joints.<joint>.gains_for.<controller>.*`` addresses one control
 ``joints.<joint>.gains.*`` in that controller's cases, e.g. PDSMCSPO's ``kd`` while SMCSPO is also
 swept), and does nothing for the other controllers. For a matched case the overrides and axes are
 applied to the PD law's design, which is then converted (``hydrosim.studies.compare.matched_gains``), so the
-matched SMC always gives the PD run's torques. Plant axes (``plant.J``, ``plant.B``) change the simulated
+matched SMC always gives the PD run's torques. The rule is :func:`hydrosim.studies.compare.controller_scenario`,
+the same as ``hydrosim compare``'s. Plant axes (``plant.J``, ``plant.B``) change the simulated
 plant only: the laws keep their nominal ``J`` and ``B`` gains, which is how a model mismatch is studied.
 
 The cases a spec expands to are :mod:`hydrosim.studies.sweep.cases`; how a case becomes a scenario is
