@@ -148,6 +148,10 @@ class Scenario:
         """The resolved document as a (fresh, mutable) dict."""
         return tomllib.loads(self.document)
 
+    def given(self) -> dict:
+        """The document as it was given (a fresh, mutable dict): what :meth:`replace` starts from."""
+        return tomllib.loads(self.origin) if self.origin else self.data()
+
     def replace(self, overrides: Mapping[str, Any] | None = None,
                 controllers: Mapping[str, str] | None = None) -> Scenario:
         """A new Scenario with ``key.path -> value`` overrides and ``joint -> controller`` swaps applied.
@@ -155,7 +159,7 @@ class Scenario:
         They apply to the document as it was given (not to the resolved one), so ``replace`` is the same as
         loading the file with these overrides added: defaults that depend on other values follow them.
         """
-        doc = tomllib.loads(self.origin) if self.origin else self.data()
+        doc = self.given()
         apply_controller_swaps(doc, controllers or {}, self.source, self.plant.joints)
         for key, value in (overrides or {}).items():
             set_path(doc, key, value, self.source)
@@ -197,17 +201,31 @@ def parse_controller_swap(text: str, source: str = "--controller") -> tuple[str,
 
 
 def set_path(doc: dict, key: str, value: Any, source: str) -> None:
-    """Set ``doc[a][b][c] = value`` for key ``a.b.c``, creating tables on the way."""
+    """Set ``doc[a][b][c] = value`` for key ``a.b.c``, creating tables on the way; a 0-based integer part
+    indexes an array (``joints.link.disturbance.terms.1.amplitude``). The one key-path setter: ``--set``,
+    :meth:`Scenario.replace` and the sweeps' overrides and axes."""
     parts = key.split(".")
-    node = doc
-    for i, part in enumerate(parts[:-1]):
-        child = node.get(part)
-        if child is None:
-            child = node[part] = {}
-        elif not isinstance(child, dict):
-            raise InputError(source, ".".join(parts[: i + 1]), f"cannot set {key}: this key is not a table")
-        node = child
-    node[parts[-1]] = value
+    node: Any = doc
+    for i, part in enumerate(parts):
+        here = ".".join(parts[: i + 1])
+        last = i == len(parts) - 1
+        if isinstance(node, list):
+            if not part.isdigit() or int(part) >= len(node):
+                raise InputError(source, here, f"expected an array index 0..{len(node) - 1} in {key}")
+            if last:
+                node[int(part)] = value
+            else:
+                node = node[int(part)]
+        elif isinstance(node, dict):
+            if last:
+                node[part] = value
+            else:
+                child = node.get(part)
+                if child is None:
+                    child = node[part] = {}
+                node = child
+        else:
+            raise InputError(source, ".".join(parts[:i]), f"cannot set {key}: this key is not a table")
 
 
 def apply_controller_swaps(doc: dict, swaps: Mapping[str, str], source: str, joints) -> None:
