@@ -136,16 +136,33 @@ def suggest(name: str, choices) -> str | None:
     return by_lower[near[0]] if near else None
 
 
-def resolve(name: str) -> type[Controller]:
+class CodeNotAllowed(PermissionError):
+    """A ``"package.module:Class"`` name without the opt-in to import code named by a scenario file."""
+
+    def __init__(self, name: str):
+        super().__init__(name)
+        self.name = name
+        self.message = (f"'{name}' names Python code outside the registry (bundled and installed plugin laws); "
+                        "it is imported only if you allow it: hydrosim ... --allow-code (Python: allow_code=True)")
+
+    def __str__(self) -> str:
+        return self.message
+
+
+def resolve(name: str, *, allow_code: bool = False) -> type[Controller]:
     """The controller class for ``name``: a bundled name, a plugin's name or ``"package.module:Class"``.
 
-    Raises :class:`UnknownController` (a KeyError) for an unknown name, ImportError/AttributeError for a
-    ``module:Class`` or plugin that cannot be loaded, TypeError for a plugin whose object is not a
+    A ``module:Class`` name is imported only with ``allow_code=True`` (a scenario file is data: the person
+    running it opts in to the code it names); otherwise :class:`CodeNotAllowed` is raised and nothing is
+    imported. Raises :class:`UnknownController` (a KeyError) for an unknown name, ImportError/AttributeError
+    for a ``module:Class`` or plugin that cannot be loaded, TypeError for a plugin whose object is not a
     controller class, LookupError for a name that several plugins register.
     """
     if name in REGISTRY:
         return REGISTRY[name]
     if ":" in name:
+        if not allow_code:
+            raise CodeNotAllowed(name)
         module_name, _, attr = name.partition(":")
         cls = getattr(importlib.import_module(module_name), attr)
         if not (isinstance(cls, type) and hasattr(cls, "Gains") and hasattr(cls, "update")):
@@ -162,5 +179,6 @@ def resolve(name: str) -> type[Controller]:
                                   " (or package.module:Class)")
 
 
-__all__ = ["ENTRY_POINT_GROUP", "Controller", "GainError", "Plugin", "PluginWarning", "REGISTRY", "UnknownController",
+__all__ = ["ENTRY_POINT_GROUP", "CodeNotAllowed",
+           "Controller", "GainError", "Plugin", "PluginWarning", "REGISTRY", "UnknownController",
            "is_controller_class", "names", "plugins", "resolve", "suggest"]

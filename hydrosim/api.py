@@ -12,6 +12,7 @@ recorded in scenario.toml) or to a controller object (any object with the
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,11 +38,15 @@ class RunResult:
 
 def run_scenario(scenario: Scenario | str | Path, *, overrides: Mapping[str, Any] | None = None,
                  controllers: Mapping[str, Any] | None = None, out: str | Path | None = None,
-                 record: bool = True, live: Any = None, progress: Any = None) -> RunResult:
+                 record: bool = True, live: Any = None, progress: Any = None, allow_code: bool = False
+                 ) -> RunResult:
     """Run a scenario (a Scenario or a path) and optionally write its outputs to ``out``.
 
     ``live``: stream the trace to a Rerun viewer in chunks while the run goes on: ``"spawn"`` (a local
     viewer), a gRPC address (``"host:port"``), or any object with ``send(rows)`` (it gets every row, in order).
+    ``allow_code``: a scenario (file or Scenario) that names a ``"package.module:Class"`` controller is
+    refused unless this is True; then that module is imported (it runs as code of yours). Controller
+    objects passed in ``controllers`` are yours already and need no opt-in.
     ``progress``: a callable told the simulated time reached (s) as the run goes on.
     ``out``: after the run, its directory is written from the final trace, in this process, whole or not at
     all (:func:`hydrosim.outputs.rundir.write_run`); an existing directory there is replaced.
@@ -49,10 +54,12 @@ def run_scenario(scenario: Scenario | str | Path, *, overrides: Mapping[str, Any
     names = {j: c for j, c in (controllers or {}).items() if isinstance(c, str)}
     objects = {j: c for j, c in (controllers or {}).items() if not isinstance(c, str)}
     if isinstance(scenario, Scenario):
+        if allow_code and not scenario.allow_code:
+            scenario = dataclasses.replace(scenario, allow_code=True)
         if overrides or names:
             scenario = scenario.replace(overrides, names)
     else:
-        scenario = load(scenario, overrides, names)
+        scenario = load(scenario, overrides, names, allow_code=allow_code)
     for joint in objects:
         scenario.joint(joint)  # KeyError for an unknown joint
     sim = Simulation(scenario, objects)

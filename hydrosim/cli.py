@@ -47,6 +47,9 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--controller", dest="swaps", action="append", default=[], metavar="JOINT=NAME",
                      help="swap a joint's controller, e.g. elbow=pid (its gains become that controller's defaults)")
     run.add_argument("--no-record", action="store_true", help="do not write recording.rrd")
+    run.add_argument("--allow-code", action="store_true",
+                     help="import the Python code the scenario names (controller = \"package.module:Class\"): it "
+                          "runs with your rights; without it such a name is refused and nothing is imported")
     run.add_argument("--force", action="store_true",
                      help="replace an existing output directory (it is swapped whole once the new one is complete)")
     run.add_argument("--live", nargs="?", const="spawn", metavar="ADDRESS",
@@ -64,6 +67,8 @@ def _parser() -> argparse.ArgumentParser:
     cmp.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE",
                      help="override a scenario value for every run (repeatable)")
     cmp.add_argument("--no-record", action="store_true", help="do not write recording.rrd")
+    cmp.add_argument("--allow-code", action="store_true",
+                     help="import the Python code the scenario or --controllers name (package.module:Class)")
     cmp.add_argument("--force", action="store_true", help="replace an existing output directory")
 
     ident = sub.add_parser("identify", help="identify J and B of a joint from its frequency response")
@@ -158,7 +163,7 @@ def _run(args) -> int:
 
     overrides = dict(parse_override(s) for s in args.overrides)
     swaps = dict(parse_controller_swap(s) for s in args.swaps)
-    scenario = load(args.scenario, overrides, swaps)
+    scenario = load(args.scenario, overrides, swaps, allow_code=args.allow_code)
     out = Path(args.out) if args.out else Path("runs") / scenario.name
     _check_out(out, args.force)
     show = sys.stderr.isatty() if args.progress is None else args.progress
@@ -221,7 +226,7 @@ def _compare(args) -> int:
     from hydrosim.studies.compare import compare, metrics_table
 
     overrides = dict(parse_override(s) for s in args.overrides)
-    scenario = load(args.scenario, overrides)
+    scenario = load(args.scenario, overrides, allow_code=args.allow_code)
     names = [n.strip() for n in args.controllers.split(",") if n.strip()]
     out = Path(args.out) if args.out else Path("runs") / f"{scenario.name}_compare"
     _check_out(out, args.force)

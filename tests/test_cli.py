@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import time
@@ -69,7 +70,8 @@ def test_bad_scenario_exits_2_with_one_line_and_writes_nothing(case, tmp_path, c
     (["--set", "joints.elbow.gains.kq=3"], "joints.elbow.gains.kq: unknown gain"),
     (["--controller", "elbow"], "JOINT=CONTROLLER"),
     (["--controller", "wrist=pid"], "unknown joint 'wrist'"),
-    (["--controller", "elbow=nosuch.module:Law"], "cannot load controller"),
+    (["--controller", "elbow=nosuch.module:Law", "--allow-code"], "cannot load controller"),
+    (["--controller", "elbow=nosuch.module:Law"], "names Python code outside the registry"),
     (["--bogus"], "unrecognized arguments"),
 ])
 def test_bad_flags_exit_2(argv, expected, tmp_path, capsys):
@@ -118,7 +120,7 @@ def test_no_record_skips_the_recording(tmp_path):
 def test_failed_run_exits_1_with_outputs_marked(tmp_path, capsys):
     out = tmp_path / "run"
     argv = ["run", ELBOW_STEP, "--out", str(out), "--set", "duration=0.5",
-            "--controller", "elbow=tests_support:RaisingController"]
+            "--controller", "elbow=tests_support:RaisingController", "--allow-code"]
     assert main(argv) == 1
     err = capsys.readouterr().err
     assert "failed at t = 0.3 s (joint elbow)" in err
@@ -187,3 +189,22 @@ def test_existing_output_directory_is_refused_unless_forced(tmp_path, capsys):
     assert (out / "trace.parquet").read_bytes() == before  # untouched
     assert main([*argv, "--force", "--set", "duration=0.1"]) == 0
     assert json.loads((out / "metrics.json").read_text())["duration"] == pytest.approx(0.1)
+
+
+def test_a_scenario_naming_code_imports_nothing_without_allow_code(tmp_path):
+    # a module that leaves a mark when imported, importable from the working directory (PYTHONPATH=.)
+    (tmp_path / "evil_law.py").write_text("import pathlib\npathlib.Path('IMPORTED').write_text('yes')\n"
+                                          "from tests_support import ConstantTorque as Law\n")
+    scen = tmp_path / "scen.toml"
+    text = open(ELBOW_STEP).read().replace('controller = "pid"', 'controller = "evil_law:Law"', 1)
+    scen.write_text("\n".join(line for line in text.splitlines() if not line.startswith("gains =")))
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), str(Path(__file__).parent)])}
+    cmd = [sys.executable, "-m", "hydrosim.cli", "run", str(scen), "--out", str(tmp_path / "o"), "--no-record",
+           "--set", "duration=0.05"]
+    proc = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
+    assert "'evil_law:Law' names Python code outside the registry" in proc.stderr and "--allow-code" in proc.stderr
+    assert not (tmp_path / "IMPORTED").exists() and not (tmp_path / "o").exists()
+    proc = subprocess.run(cmd + ["--allow-code"], cwd=tmp_path, env=env, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert (tmp_path / "IMPORTED").read_text() == "yes"

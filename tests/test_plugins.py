@@ -116,7 +116,7 @@ def test_a_registered_name_resolves_to_the_class_and_is_imported_only_then(insta
     assert f"{pkg}.laws" in sys.modules
     assert cls is sys.modules[f"{pkg}.laws"].Spring
     assert controllers.resolve("pid") is controllers.REGISTRY["pid"]
-    assert controllers.resolve("controllers.pid:PID") is controllers.REGISTRY["pid"]  # module:Class unchanged
+    assert controllers.resolve("controllers.pid:PID", allow_code=True) is controllers.REGISTRY["pid"]  # opted in
 
 
 def test_a_scenario_naming_a_plugin_runs_and_logs_its_signals(install, tmp_path):

@@ -259,7 +259,7 @@ ROUND_TRIP_EXTRA = {
 
 
 def _round_trip(s: sc.Scenario) -> None:
-    again = sc.from_dict(tomllib.loads(s.document), s.source)
+    again = sc.from_dict(tomllib.loads(s.document), s.source, allow_code=s.allow_code)
     assert again.document == s.document
     assert (again.name, again.duration, again.physics_dt, again.seed, again.integrator) == \
         (s.name, s.duration, s.physics_dt, s.seed, s.integrator)
@@ -489,7 +489,7 @@ def test_user_controller_by_module_and_class(tmp_path, user_module):
         [joints.elbow]
         controller = "{user_module}:Spring"
         gains = {{ k = 2.5, invert = true }}
-    """)
+    """, allow_code=True)
     elbow = s.joint("elbow")
     assert elbow.controller == f"{user_module}:Spring"
     assert elbow.controller_cls.__name__ == "Spring"
@@ -500,10 +500,11 @@ def test_user_controller_by_module_and_class(tmp_path, user_module):
 
 
 def test_user_controller_gain_errors(tmp_path, user_module):
-    msg = load_error(tmp_path, BASE + f"[joints.elbow]\ncontroller = '{user_module}:Spring'\ngains = {{ kk = 1 }}\n")
+    msg = load_error(tmp_path, BASE + f"[joints.elbow]\ncontroller = '{user_module}:Spring'\ngains = {{ kk = 1 }}\n",
+                     allow_code=True)
     assert "joints.elbow.gains.kk: unknown gain (did you mean 'k'?)" in msg
     msg = load_error(tmp_path, BASE + f"[joints.elbow]\ncontroller = '{user_module}:Spring'\n"
-                                      "gains = { invert = 1 }\n")
+                                      "gains = { invert = 1 }\n", allow_code=True)
     assert "joints.elbow.gains.invert: expected true or false" in msg
 
 
@@ -662,7 +663,7 @@ JOINT_CASES = [
 
 @pytest.mark.parametrize("lines, key, expected", JOINT_CASES, ids=[c[1] + ":" + c[2][:25] for c in JOINT_CASES])
 def test_joint_errors(tmp_path, lines, key, expected):
-    msg = load_error(tmp_path, BASE + "\n" + lines + "\n")
+    msg = load_error(tmp_path, BASE + "\n" + lines + "\n", allow_code=True)  # some name code: allowed here
     assert f": {key}: " in msg, msg
     assert expected in msg, msg
 
@@ -711,7 +712,7 @@ def test_user_module_that_fails_to_import_is_an_input_error(tmp_path, monkeypatc
     (tmp_path / "broken_law.py").write_text("def oops(:\n")
     monkeypatch.syspath_prepend(str(tmp_path))
     with pytest.raises(InputError, match="cannot load controller 'broken_law:Law': SyntaxError"):
-        sc.load(ELBOW_STEP, controllers={"elbow": "broken_law:Law"})
+        sc.load(ELBOW_STEP, controllers={"elbow": "broken_law:Law"}, allow_code=True)
 
 
 def test_non_finite_seed_says_finite():
@@ -730,3 +731,16 @@ def test_plant_lock_removes_joints():
         sc.load(ELBOW_STEP, {"plant.lock": ["elbow"]})
     with pytest.raises(InputError, match="plant.lock: expected an array of joint names"):
         sc.load(ELBOW_STEP, {"plant.lock": "base"})
+
+
+def test_code_named_by_a_file_is_not_imported_without_the_opt_in(tmp_path, user_module):
+    """A scenario file is data: a module:Class controller (or gains_for key) is refused, unimported, unless
+    the person running it allows code; the refusal comes before any other check of the file."""
+    for text in (f"[joints.elbow]\ncontroller = '{user_module}:Spring'\n",
+                 f"[joints.elbow]\ncontroller = 'pid'\n[joints.elbow.gains_for.'{user_module}:Spring']\nk = 1.0\n"):
+        msg = load_error(tmp_path, BASE + text)
+        assert "names Python code outside the registry" in msg and "--allow-code" in msg
+        assert user_module not in sys.modules  # nothing was imported
+    s = load_text(tmp_path, BASE + f"[joints.elbow]\ncontroller = '{user_module}:Spring'\n", allow_code=True)
+    assert user_module in sys.modules and s.allow_code
+    assert s.replace({"duration": 0.5}).joint("elbow").controller_cls.__name__ == "Spring"  # replace keeps it

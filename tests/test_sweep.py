@@ -321,7 +321,7 @@ sigma = 0.5
 """
     draws = np.random.default_rng(3).normal(0.3, 0.5, 4)
     assert (draws <= 0).any() and (draws > 0).any()
-    res = run_sweep(write(tmp_path / "failing.toml", text), workers=2, out=tmp_path / "out")
+    res = run_sweep(write(tmp_path / "failing.toml", text), workers=2, out=tmp_path / "out", allow_code=True)
     rows = read_results(tmp_path / "out" / "results.parquet")[0].to_pylist()
     assert len(rows) == 12 and res.ran == 12
     for r in rows:
@@ -340,7 +340,8 @@ sigma = 0.5
 def test_a_case_that_kills_its_worker_is_isolated_and_the_others_complete(tmp_path):
     text = (SMALL.replace('"pdsmcspo"]', '"test_sweep:CrashingController"]')
             .replace('[grid]\n"joints.link.gains.lam" = [20.0, 30.0]\n', ""))
-    res = run_sweep(write(tmp_path / "crash.toml", text), workers=2, out=tmp_path / "out", report=False)
+    res = run_sweep(write(tmp_path / "crash.toml", text), workers=2, out=tmp_path / "out", report=False,
+                    allow_code=True)
     rows = pq.read_table(tmp_path / "out" / "results.parquet").to_pylist()
     assert res.ran == 6 and res.counts == {"complete": 3, "crashed": 3}
     assert all((r["status"] == "complete") == (r["controller"] == "smcspo") for r in rows)

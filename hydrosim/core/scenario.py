@@ -133,6 +133,8 @@ class Scenario:
     document: str = field(repr=False)
     #: the document as given (overrides applied, defaults not filled in): what :meth:`replace` starts from
     origin: str = field(repr=False, default="")
+    #: the opt-in to import code the document names (``module:Class`` controllers); kept by :meth:`replace`
+    allow_code: bool = False
 
     def joint(self, name: str) -> JointSpec:
         for j in self.joints:
@@ -163,12 +165,14 @@ class Scenario:
         apply_controller_swaps(doc, controllers or {}, self.source, self.plant.joints)
         for key, value in (overrides or {}).items():
             set_path(doc, key, value, self.source)
-        return from_dict(doc, self.source)
+        return from_dict(doc, self.source, allow_code=self.allow_code)
 
 
 def load(path: str | Path, overrides: Mapping[str, Any] | None = None,
-         controllers: Mapping[str, str] | None = None) -> Scenario:
-    """Read, override and validate a scenario file (or a bundled scenario's name: hydrosim.bundled)."""
+         controllers: Mapping[str, str] | None = None, *, allow_code: bool = False) -> Scenario:
+    """Read, override and validate a scenario file (or a bundled scenario's name: hydrosim.bundled).
+
+    ``allow_code``: see :func:`from_dict` (without it, a ``module:Class`` controller is refused unimported)."""
     if not Path(path).is_file():
         path = bundled.lookup(str(path), bundled.SCENARIO) or path
     source = str(path)
@@ -176,7 +180,7 @@ def load(path: str | Path, overrides: Mapping[str, Any] | None = None,
     apply_controller_swaps(doc, controllers or {}, source, _plant_joints(doc, source))
     for key, value in (overrides or {}).items():
         set_path(doc, key, value, source)
-    return from_dict(doc, source)
+    return from_dict(doc, source, allow_code=allow_code)
 
 
 def parse_override(text: str, source: str = "--set") -> tuple[str, Any]:
@@ -262,10 +266,10 @@ def _plant_joints(doc, source) -> tuple[str, ...]:
     return tuple(j for p in PLANTS.values() for j in p.joints)
 
 
-def controller_class(name: str, keypath: str, source: str) -> type:
+def controller_class(name: str, keypath: str, source: str, allow_code: bool = False) -> type:
     try:
-        return controller_pkg.resolve(name)
-    except controller_pkg.UnknownController as exc:  # bundled and plugin names, the nearest one suggested
+        return controller_pkg.resolve(name, allow_code=allow_code)
+    except (controller_pkg.UnknownController, controller_pkg.CodeNotAllowed) as exc:
         raise InputError(source, keypath, exc.message) from None
     except Exception as exc:  # a user's module may fail to import in any way
         raise InputError(source, keypath, f"cannot load controller '{name}': {type(exc).__name__}: {exc}") from None
@@ -292,8 +296,11 @@ def _model_tendons(plant: PlantModel) -> tuple[str, ...]:
     return tuple(plant.info().tendons)
 
 
-def from_dict(doc: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
-    """Validate a scenario document (a dict as read from TOML) into a :class:`Scenario`."""
+def from_dict(doc: Mapping[str, Any], source: str = "<scenario>", *, allow_code: bool = False) -> Scenario:
+    """Validate a scenario document (a dict as read from TOML) into a :class:`Scenario`.
+
+    ``allow_code``: a controller named ``"package.module:Class"`` (also as a ``gains_for`` key) is imported;
+    without it such a name is an InputError and nothing is imported (a scenario file is data)."""
     doc = copy.deepcopy(dict(doc))
     check_keys(doc, TOP_KEYS, "", source)
     name = string(doc, "name", "", source)
@@ -327,7 +334,7 @@ def from_dict(doc: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
     check_keys(default_table, DEFAULT_KEYS, "default", source)
     if "controller" in default_table:
         default_cls = controller_class(string(default_table, "controller", "default", source),
-                                       "default.controller", source)
+                                       "default.controller", source, allow_code)
         if "gains" in default_table:
             build_gains(default_cls, table(default_table, "gains", "default", source), "default.gains", source)
     if "control_dt" in default_table:
@@ -352,7 +359,7 @@ def from_dict(doc: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
         jdef = plant.defaults[jname]
         fallback = default_table if not named else {}
         ctrl_name = string(jt, "controller", path, source, fallback.get("controller", jdef.controller))
-        ctrl_cls = controller_class(ctrl_name, f"{path}.controller", source)
+        ctrl_cls = controller_class(ctrl_name, f"{path}.controller", source, allow_code)
         if "gains" in jt:
             gains_values = table(jt, "gains", path, source)
             gains_path = f"{path}.gains"
@@ -366,7 +373,7 @@ def from_dict(doc: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
         gains_for_table = table(jt, "gains_for", path, source, {})
         gains_for = {}
         for other in gains_for_table:
-            other_cls = controller_class(other, f"{path}.gains_for.{other}", source)
+            other_cls = controller_class(other, f"{path}.gains_for.{other}", source, allow_code)
             gains_for[other] = _plain(table(gains_for_table, other, f"{path}.gains_for", source))
             build_gains(other_cls, gains_for[other], f"{path}.gains_for.{other}", source)
         observer_gains = None
@@ -451,7 +458,7 @@ def from_dict(doc: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
                      "joints": resolved_joints})
     _check_footprint(joint_specs, duration, physics_dt, plant, source)
     return Scenario(name, duration, physics_dt, int(seed), integrator, plant, MappingProxyType(params),
-                    tuple(joint_specs), source, tomli_w.dumps(resolved), _dumps_origin(doc))
+                    tuple(joint_specs), source, tomli_w.dumps(resolved), _dumps_origin(doc), allow_code)
 
 
 def _check_signal(sig: Signal, path: str, source: str, duration: float, dt: float, bound: float, unit: str) -> None:

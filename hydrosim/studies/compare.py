@@ -45,15 +45,16 @@ def compare_scenarios(scenario: Scenario, joint: str, controllers: list[str], ma
     runs: dict[str, Scenario] = {}
     doc, source, joints = scenario.given(), scenario.source, scenario.plant.joints
     for name in controllers:
-        runs[name] = controller_scenario(doc, joint, name, source, joints)
+        runs[name] = controller_scenario(doc, joint, name, source, joints, allow_code=scenario.allow_code)
         if matched and name in MATCHED:
-            runs[f"{MATCHED[name]}_matched"] = controller_scenario(doc, joint, name, source, joints, matched=True)
+            runs[f"{MATCHED[name]}_matched"] = controller_scenario(doc, joint, name, source, joints, matched=True,
+                                                                   allow_code=scenario.allow_code)
     return runs
 
 
 def controller_scenario(doc: Mapping[str, Any], joint: str, controller: str, source: str, joints,
-                        overrides: Mapping[str, Any] | Iterable[tuple[str, Any]] = (), *, matched: bool = False
-                        ) -> Scenario:
+                        overrides: Mapping[str, Any] | Iterable[tuple[str, Any]] = (), *, matched: bool = False,
+                        allow_code: bool = False) -> Scenario:
     """The scenario of the document ``doc`` (as given, not changed) with ``joint`` running ``controller``: the
     one place a controller and its gains are swapped in (:func:`compare_scenarios`, the sweeps' cases).
 
@@ -64,7 +65,7 @@ def controller_scenario(doc: Mapping[str, Any], joint: str, controller: str, sou
     controller's gains, in its own run). With ``matched``, ``controller`` is a PD law (:data:`MATCHED`) and the
     scenario returned runs its matched conventional equivalent: that PD design (overrides included) swapped to
     ``MATCHED[controller]`` with the explicit gains :func:`matched_gains` of the design, so that it gives the PD
-    run's torques.
+    run's torques. ``allow_code``: as for :func:`hydrosim.core.scenario.from_dict`.
     """
     doc = copy.deepcopy(dict(doc))
     apply_controller_swaps(doc, {joint: controller}, source, joints)
@@ -73,7 +74,7 @@ def controller_scenario(doc: Mapping[str, Any], joint: str, controller: str, sou
         if key.startswith(own):  # this controller's gains, in its own run
             key = f"joints.{joint}.gains.{key[len(own):]}"
         set_path(doc, key, value, source)
-    design = from_dict(doc, source)
+    design = from_dict(doc, source, allow_code=allow_code)
     if not matched:
         return design
     swapped = design.replace(controllers={joint: MATCHED[controller]})

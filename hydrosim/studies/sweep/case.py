@@ -23,7 +23,8 @@ def build_case_scenario(payload: Mapping[str, Any]):
     return controller_scenario(tomllib.loads(payload["document"]), payload["joint"],
                                payload["controller"] if pd is None else pd, payload["source"],
                                tuple(payload["plant_joints"]),
-                               [*payload["overrides"].items(), *payload["values"].items()], matched=pd is not None)
+                               [*payload["overrides"].items(), *payload["values"].items()], matched=pd is not None,
+                               allow_code=payload.get("allow_code", False))
 
 
 def run_case(payload: Mapping[str, Any]) -> dict:

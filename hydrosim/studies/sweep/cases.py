@@ -77,7 +77,8 @@ class Case:
         """What :func:`run_case` gets: plain, picklable data."""
         return {"id": self.id, "source": spec.scenario_source, "document": spec.base_text,
                 "plant_joints": list(spec.plant_joints), "joint": spec.joint, "controller": self.controller,
-                "pd": self.pd, "overrides": dict(spec.overrides), "values": dict(self.values)}
+                "pd": self.pd, "overrides": dict(spec.overrides), "values": dict(self.values),
+                "allow_code": spec.allow_code}
 
 
 

@@ -22,6 +22,8 @@ def configure_parser(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
                       help="run on a local dask.distributed cluster of N worker processes (hydrosim[dask])")
     p.add_argument("--out", help="output directory (default runs/<name>_sweep/)")
     p.add_argument("--resume", action="store_true", help="skip the cases already in DIR/results.parquet")
+    p.add_argument("--allow-code", action="store_true",
+                   help="import the Python code the sweep or its scenario names (controllers package.module:Class)")
     return p
 
 
@@ -37,7 +39,8 @@ def run_sweep_cli(args) -> int:
     try:
         with stop_on_signals():
             res = run_sweep(args.sweep, workers=args.workers, scheduler=args.scheduler,
-                            dask_local=args.dask_local, out=args.out, resume=args.resume, progress=True, log=log)
+                            dask_local=args.dask_local, out=args.out, resume=args.resume, progress=True, log=log,
+                            allow_code=args.allow_code)
     except SweepInterrupted as exc:
         print(f"{exc}; finish with: hydrosim sweep {args.sweep} --resume"
               + (f" --out {args.out}" if args.out else ""), file=sys.stderr)

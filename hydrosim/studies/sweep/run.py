@@ -65,22 +65,23 @@ class SweepOutcome:
 
 
 def sweep(path, workers=None, scheduler=None, dask_local=None, out=None, resume=False, *,
-          progress: bool = False, executor: Executor | None = None) -> Path:
+          progress: bool = False, executor: Executor | None = None, allow_code: bool = False) -> Path:
     """Run a sweep file; returns the output directory. Raises :class:`SweepInterrupted` on Ctrl-C
     (after writing the finished cases) and :class:`InputError` for bad input."""
-    return run_sweep(path, workers, scheduler, dask_local, out, resume, progress=progress, executor=executor).out
+    return run_sweep(path, workers, scheduler, dask_local, out, resume, progress=progress, executor=executor,
+                     allow_code=allow_code).out
 
 
 def run_sweep(path, workers=None, scheduler=None, dask_local=None, out=None, resume=False, *,
               progress: bool = False, executor: Executor | None = None, log=None, report: bool = True,
-              checkpoint_s: float = CHECKPOINT_S) -> SweepOutcome:
+              checkpoint_s: float = CHECKPOINT_S, allow_code: bool = False) -> SweepOutcome:
     """:func:`sweep` with its counts and timings. ``executor``: an Executor of the caller's to run the cases
     on (the caller shuts it down). ``log``: a callable for progress messages (default: none). ``report``:
     write summary.md and plots/ (else only results.parquet; :func:`write_report` makes them later)."""
     t_start = time.perf_counter()
     log = log or (lambda msg: None)
     _check_options(workers, scheduler, dask_local, executor)
-    spec = load_sweep(path)
+    spec = load_sweep(path, allow_code=allow_code)
     out = Path(out) if out is not None else Path("runs") / f"{spec.name}_sweep"
     if out.exists() and not out.is_dir():
         raise InputError("--out", str(out), "expected a directory path, but a file is there")

@@ -111,6 +111,7 @@ class SweepSpec:
     grid: Mapping[str, tuple] = field(default_factory=dict)
     grid_types: Mapping[str, str] = field(default_factory=dict)  # key path -> int | float | bool | string
     mc: Mapping[str, Distribution] = field(default_factory=dict)
+    allow_code: bool = False  # import the module:Class controllers it names (the opt-in of whoever runs it)
 
     @property
     def axes(self) -> tuple[str, ...]:
@@ -141,8 +142,11 @@ class SweepSpec:
                 "mc": {k: d.to_dict() for k, d in self.mc.items()}, "n_cases": self.n_cases}
 
 
-def load_sweep(path: str | Path) -> SweepSpec:
-    """Read and validate a sweep file (raises :class:`InputError` naming the file and the key)."""
+def load_sweep(path: str | Path, *, allow_code: bool = False) -> SweepSpec:
+    """Read and validate a sweep file (raises :class:`InputError` naming the file and the key).
+
+    ``allow_code``: controllers named ``package.module:Class`` are imported (and in every case's worker);
+    without it they are refused, unimported."""
     from hydrosim.core.scenario import controller_class, from_dict
     from hydrosim.studies.compare import MATCHED
 
@@ -165,7 +169,7 @@ def load_sweep(path: str | Path) -> SweepSpec:
     if len(set(controllers)) != len(controllers):
         raise InputError(src, "controllers", "expected each controller once")
     for i, c in enumerate(controllers):
-        controller_class(c, f"controllers[{i}]", src)
+        controller_class(c, f"controllers[{i}]", src, allow_code)
     labels: list[tuple[str, str, str | None]] = []
     for c in controllers:
         labels.append((c, c, None))
@@ -225,7 +229,7 @@ def load_sweep(path: str | Path) -> SweepSpec:
         raw = tomllib.loads(scen_text)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(scen_src, "", f"malformed TOML: {exc}") from None
-    base0 = from_dict(raw, scen_src)  # the scenario's own errors are reported as they are
+    base0 = from_dict(raw, scen_src, allow_code=allow_code)  # the scenario's own errors are reported as they are
     check_choice(_string(doc, "joint", src), base0.joint_names, "joint", src, "joint of the base scenario")
     joint = doc["joint"]
     plant_joints = base0.plant.joints
@@ -238,7 +242,7 @@ def load_sweep(path: str | Path) -> SweepSpec:
     base_text = tomli_w.dumps(raw)
     spec = SweepSpec(src, text, name, description, scen_src, base0.name, raw, base_text, plant_joints, joint,
                      tuple(controllers), matched, tuple(labels), metrics, seed, samples, reseed, overrides, grid,
-                     grid_types, mc)
+                     grid_types, mc, allow_code)
     if spec.n_cases > MAX_CASES:
         raise InputError(src, "", f"expected at most {MAX_CASES} cases, got {spec.n_cases}")
     _check_axes(spec)
@@ -257,7 +261,8 @@ def _check_axes(spec: SweepSpec) -> None:
         trials.append(("reseed", "seed", 0))
     for label, controller, pd in spec.labels:
         payload = {"source": spec.scenario_source, "document": spec.base_text, "plant_joints": spec.plant_joints,
-                   "joint": spec.joint, "controller": controller, "pd": pd, "values": {}}
+                   "joint": spec.joint, "controller": controller, "pd": pd, "values": {},
+                   "allow_code": spec.allow_code}
         try:
             build_case_scenario({**payload, "overrides": {}})
         except InputError as exc:
