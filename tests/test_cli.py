@@ -194,7 +194,7 @@ def test_existing_output_directory_is_refused_unless_forced(tmp_path, capsys):
 def test_a_scenario_naming_code_imports_nothing_without_allow_code(tmp_path):
     # a module that leaves a mark when imported, importable from the working directory (PYTHONPATH=.)
     (tmp_path / "evil_law.py").write_text("import pathlib\npathlib.Path('IMPORTED').write_text('yes')\n"
-                                          "from tests_support import ConstantTorque as Law\n")
+                                          "from tests_support import RaisingController as Law\n")
     scen = tmp_path / "scen.toml"
     text = open(ELBOW_STEP).read().replace('controller = "pid"', 'controller = "evil_law:Law"', 1)
     scen.write_text("\n".join(line for line in text.splitlines() if not line.startswith("gains =")))
@@ -208,3 +208,16 @@ def test_a_scenario_naming_code_imports_nothing_without_allow_code(tmp_path):
     proc = subprocess.run(cmd + ["--allow-code"], cwd=tmp_path, env=env, capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     assert (tmp_path / "IMPORTED").read_text() == "yes"
+
+
+def test_a_controller_that_cannot_be_built_is_one_line(tmp_path):
+    (tmp_path / "bad_init.py").write_text("from tests_support import ConstantTorque as Law\n")  # Law(gains, dt) fails
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), str(Path(__file__).parent)])}
+    text = open(ELBOW_STEP).read().replace('controller = "pid"', 'controller = "bad_init:Law"', 1)
+    scen = tmp_path / "scen.toml"
+    scen.write_text("\n".join(line for line in text.splitlines() if not line.startswith("gains =")))
+    proc = subprocess.run([sys.executable, "-m", "hydrosim.cli", "run", str(scen), "--out", str(tmp_path / "o"),
+                           "--allow-code"], cwd=tmp_path, env=env, capture_output=True, text=True)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
+    assert "joints.elbow.controller: cannot build controller bad_init:Law: TypeError" in proc.stderr
+    assert not (tmp_path / "o").exists()

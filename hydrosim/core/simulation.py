@@ -110,6 +110,15 @@ def compiled_law(controller: Controller) -> int | None:
     return kernels.LAWS[owner.__dict__["kernel"]]
 
 
+def _build_controller(joint, source: str) -> Controller:
+    """``cls(gains, dt)`` of the joint's controller; a user's class that fails there is bad input."""
+    try:
+        return joint.controller_cls(joint.gains, joint.control_dt)
+    except Exception as exc:  # a user's class may raise anything
+        raise InputError(source, f"joints.{joint.name}.controller",
+                         f"cannot build controller {joint.controller}: {type(exc).__name__}: {exc}") from None
+
+
 class Simulation:
     """One run of a scenario. ``controllers`` may replace a joint's controller by an object."""
 
@@ -126,7 +135,7 @@ class Simulation:
         self.data = mujoco.MjData(self.model)
         self.geometry = model_geometry(self.model)  # static: computed once, shared by every trace chunk
         self.controllers: dict[str, Controller] = {
-            j.name: given[j.name] if j.name in given else j.controller_cls(j.gains, j.control_dt)
+            j.name: given[j.name] if j.name in given else _build_controller(j, scenario.source)
             for j in scenario.joints}
         self.observers: dict[str, Controller] = {
             j.name: controllers_pkg.REGISTRY["spo"](j.observer_gains, j.control_dt)
