@@ -21,6 +21,7 @@ from typing import Any
 from hydrosim.core.scenario import Scenario, load
 from hydrosim.core.simulation import Simulation
 from hydrosim.interrupts import deferred_signals
+from hydrosim.outputs.live import LiveSink
 from hydrosim.outputs.rundir import run_metrics, write_run
 from hydrosim.outputs.trace import Trace
 
@@ -43,7 +44,8 @@ def run_scenario(scenario: Scenario | str | Path, *, overrides: Mapping[str, Any
     """Run a scenario (a Scenario or a path) and optionally write its outputs to ``out``.
 
     ``live``: stream the trace to a Rerun viewer in chunks while the run goes on: ``"spawn"`` (a local
-    viewer), a gRPC address (``"host:port"``), or any object with ``send(rows)`` (it gets every row, in order).
+    viewer), a gRPC address (``"host:port"``; malformed: InputError; unreachable: a warning, the run goes
+    on, :mod:`hydrosim.outputs.live`), or any object with ``send(rows)`` (it gets every row, in order).
     ``allow_code``: a scenario (file or Scenario) that names a ``"package.module:Class"`` controller is
     refused unless this is True; then that module is imported (it runs as code of yours). Controller
     objects passed in ``controllers`` are yours already and need no opt-in.
@@ -63,11 +65,11 @@ def run_scenario(scenario: Scenario | str | Path, *, overrides: Mapping[str, Any
     for joint in objects:
         scenario.joint(joint)  # KeyError for an unknown joint
     sim = Simulation(scenario, objects)
-    sink = _LiveSink(None if live == "spawn" else live) if isinstance(live, str) else live
+    sink = LiveSink(None if live == "spawn" else live) if isinstance(live, str) else live
     try:
         trace = sim.run(on_chunk=sink.send if sink is not None else None, progress=progress)
     finally:
-        if isinstance(sink, _LiveSink):
+        if isinstance(sink, LiveSink):
             sink.close()
     metrics = run_metrics(scenario, trace, sim.wall_time_s)
     run_dir = None
@@ -75,22 +77,3 @@ def run_scenario(scenario: Scenario | str | Path, *, overrides: Mapping[str, Any
         with deferred_signals():  # a run directory is finished before a pending Ctrl-C/SIGTERM is acted on
             run_dir = write_run(out, scenario, trace, metrics, record=record)
     return RunResult(scenario, trace, metrics, run_dir, sim.interrupt)
-
-
-class _LiveSink:
-    """Opens a :class:`~hydrosim.outputs.recording.LiveViewer` on the first chunk (it needs the trace's columns)."""
-
-    def __init__(self, address: str | None):
-        self.address = address
-        self.viewer = None
-
-    def send(self, rows: Trace) -> None:
-        if self.viewer is None:
-            from hydrosim.outputs.recording import LiveViewer
-
-            self.viewer = LiveViewer(rows, address=self.address)
-        self.viewer.send(rows)
-
-    def close(self) -> None:
-        if self.viewer is not None:
-            self.viewer.close()

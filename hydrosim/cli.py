@@ -166,13 +166,19 @@ def _run(args) -> int:
     scenario = load(args.scenario, overrides, swaps, allow_code=args.allow_code)
     out = Path(args.out) if args.out else Path("runs") / scenario.name
     _check_out(out, args.force)
+    live = args.live
+    if live is not None and live != "spawn":
+        from hydrosim.outputs.live import LiveSink, parse_address
+
+        parse_address(live)  # a malformed address is bad input, before the run
+        live = LiveSink(live, warn=lambda msg: print(f"warning: {msg}", file=sys.stderr))
     show = sys.stderr.isatty() if args.progress is None else args.progress
     progress = _Progress(scenario.duration, sys.stderr.isatty()) if show else None
     late = None  # a stop signal that arrived while the outputs were written (they are complete)
     try:
         # from the start of the run to the last file, a signal is held, except in the simulation loop
         with deferred_signals():
-            result = run_scenario(scenario, record=not args.no_record, live=args.live, progress=progress)
+            result = run_scenario(scenario, record=not args.no_record, live=live, progress=progress)
             if progress is not None:
                 progress.close()
                 print(f"writing the outputs to {out}/", file=sys.stderr, flush=True)

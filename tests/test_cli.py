@@ -221,3 +221,26 @@ def test_a_controller_that_cannot_be_built_is_one_line(tmp_path):
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
     assert "joints.elbow.controller: cannot build controller bad_init:Law: TypeError" in proc.stderr
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("address", ["localhost", "host:0", "host:99999", "a b:12", "http://x:1/proxy", ":80"])
+def test_a_malformed_live_address_is_refused_before_the_run(tmp_path, capsys, address):
+    out = tmp_path / "run"
+    assert main(["run", ELBOW_STEP, "--out", str(out), "--set", "duration=0.1", "--live", address]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"--live: {address}: expected host:port" in err
+    assert not out.exists()
+
+
+def test_an_unreachable_live_viewer_is_a_warning_and_the_files_are_written(tmp_path, capsys):
+    import socket
+
+    with socket.socket() as s:  # a port where nothing listens (bound, then released)
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    out = tmp_path / "run"
+    assert main(["run", ELBOW_STEP, "--out", str(out), "--set", "duration=0.2", "--live", f"127.0.0.1:{port}"]) == 0
+    err = capsys.readouterr().err
+    assert f"warning: no Rerun viewer answers at 127.0.0.1:{port}" in err and "Traceback" not in err
+    assert json.loads((out / "metrics.json").read_text())["status"] == "complete"
+    assert (out / "recording.rrd").is_file()
