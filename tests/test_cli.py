@@ -6,11 +6,10 @@ import json
 import os
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
-from tests_support import rerun_cli, rerun_server
+from tests_support import rerun_cli, rerun_server, wait_until
 
 from hydrosim.cli import main
 
@@ -154,15 +153,24 @@ def test_live_streams_the_run_to_a_viewer_address(tmp_path, capsys):
 
     received = tmp_path / "received.rrd"
     out = tmp_path / "run"
+    def received_q():
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # a streamed file has no footer
+            try:
+                reader = RrdReader(received)
+                batches = [ch.to_record_batch() for ch in reader.stream().filter(
+                    content="/joints/elbow/q", components="Scalars:scalars", is_static=False)]
+            except Exception:  # noqa: BLE001 - not written yet
+                return [], np.zeros(0)
+        if not batches:
+            return [], np.zeros(0)
+        return batches, np.concatenate([pc.list_flatten(b.column("Scalars:scalars")).to_numpy() for b in batches])
+
     with rerun_server(received) as address:
         assert main(["run", ELBOW_STEP, "--out", str(out), "--set", "duration=1.2", "--live", address]) == 0
-        time.sleep(0.5)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # a streamed file has no footer
-        reader = RrdReader(received)
-        batches = [ch.to_record_batch() for ch in reader.stream().filter(
-            content="/joints/elbow/q", components="Scalars:scalars", is_static=False)]
-    q = np.concatenate([pc.list_flatten(b.column("Scalars:scalars")).to_numpy() for b in batches])
+        n = len(read_parquet(out / "trace.parquet")["elbow/q"])
+        wait_until(lambda: len(received_q()[1]) == n, timeout=30)  # the server has written what it received
+    batches, q = received_q()
     assert len(batches) == 3  # three chunks of at most 0.5 s of samples
     np.testing.assert_array_equal(np.sort(q), np.sort(read_parquet(out / "trace.parquet")["elbow/q"]))
 

@@ -9,6 +9,7 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -172,3 +173,14 @@ def sent_rows_match(sent: list, trace) -> bool:
             and _bits_equal(joined(lambda c: c.body_pos), trace.body_pos[:n])
             and _bits_equal(joined(lambda c: c.body_quat), trace.body_quat[:n])
             and all(_bits_equal(joined(lambda c, k=k: c.columns[k]), trace.columns[k][:n]) for k in names))
+
+
+def wait_until(condition, timeout: float, what: str = "the condition") -> None:
+    """Wait for ``condition()`` to hold: checked again whenever 20 ms pass (a file another process writes,
+    a port it opens), failing after ``timeout`` s. Never a fixed sleep standing in for the event."""
+    deadline = time.monotonic() + timeout
+    event = threading.Event()
+    while not condition():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"{what} did not happen within {timeout} s")
+        event.wait(0.02)
