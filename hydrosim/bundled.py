@@ -18,6 +18,7 @@ file: an existing file wins over a bundled name.
 from __future__ import annotations
 
 import difflib
+import os
 import importlib.resources
 from functools import cache
 from pathlib import Path
@@ -93,6 +94,12 @@ def resolve(arg: str | Path, kind: str = SCENARIO) -> Path:
     path = Path(arg)
     if path.is_file():
         return path
+    try:
+        exists = os.path.lexists(path)
+    except (OSError, ValueError):
+        exists = False
+    if exists:  # a directory, FIFO, socket or device: never read (hydrosim.core.validate.read_toml)
+        raise InputError(str(arg), "", "expected a regular file (not a directory, FIFO or device)")
     found = lookup(str(arg), kind)
     if found is not None:
         return found
