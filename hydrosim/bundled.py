@@ -18,8 +18,8 @@ file: an existing file wins over a bundled name.
 from __future__ import annotations
 
 import difflib
-import os
 import importlib.resources
+import os
 from functools import cache
 from pathlib import Path
 
