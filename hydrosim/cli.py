@@ -12,6 +12,7 @@ status); 2 bad input (one line ``error: ...`` on stderr, nothing written); 130 /
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import signal
 import subprocess
@@ -35,6 +36,10 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"error: {self.prog}: {message}\n")
 
 
+_FORCE_HELP = ("replace an existing output directory (swapped whole once the new one is complete; through a "
+               "symlink, the directory it points to)")
+
+
 def _parser() -> argparse.ArgumentParser:
     p = _Parser(prog="hydrosim", description="A MuJoCo testbed for robust control of hydraulic robot arms.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -47,8 +52,7 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--controller", dest="swaps", action="append", default=[], metavar="JOINT=NAME",
                      help="swap a joint's controller, e.g. elbow=pid (its gains become that controller's defaults)")
     run.add_argument("--no-record", action="store_true", help="do not write recording.rrd")
-    run.add_argument("--force", action="store_true",
-                     help="replace an existing output directory (it is swapped whole once the new one is complete)")
+    run.add_argument("--force", action="store_true", help=_FORCE_HELP)
     run.add_argument("--live", nargs="?", const="spawn", metavar="ADDRESS",
                      help="also stream the run to a Rerun viewer: spawned, or at a gRPC address")
     run.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
@@ -64,7 +68,7 @@ def _parser() -> argparse.ArgumentParser:
     cmp.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE",
                      help="override a scenario value for every run (repeatable)")
     cmp.add_argument("--no-record", action="store_true", help="do not write recording.rrd")
-    cmp.add_argument("--force", action="store_true", help="replace an existing output directory")
+    cmp.add_argument("--force", action="store_true", help=_FORCE_HELP)
 
     ident = sub.add_parser("identify", help="identify J and B of a joint from its frequency response")
     ident.add_argument("--joint", default="elbow", help="the joint to excite (default elbow)")
@@ -73,9 +77,11 @@ def _parser() -> argparse.ArgumentParser:
     ident.add_argument("--band", help="fit band in Hz, LOW,HIGH (default 0.1,3)")
     ident.add_argument("--amplitude", type=float, help="excitation peak torque, N m")
     ident.add_argument("--out", help="output directory (default runs/identify_<joint>_<method>/)")
+    ident.add_argument("--force", action="store_true", help=_FORCE_HELP)
 
     rep = sub.add_parser("report", help="reproduce the paper's results and audit every claim (report.md, claims.json)")
-    rep.add_argument("--out", help="output directory (default runs/report/)")
+    rep.add_argument("--out", help="output directory (default runs/report/; the committed one: docs/report)")
+    rep.add_argument("--force", action="store_true", help=_FORCE_HELP)
     rep.add_argument("--quick", action="store_true", help="fewer frequencies and shorter runs (under a minute)")
 
     from hydrosim.studies.sweep import configure_parser
@@ -89,10 +95,15 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+#: the output directories the running command holds (see _check_out), released when main returns
+_claims: contextlib.ExitStack | None = None
+
+
 def main(argv: list[str] | None = None) -> int:
+    global _claims
     # first thing: every thread created from here on (BLAS, numba, Rerun, pyarrow) inherits the blocked
     # stop signals, so only hydrosim's watcher takes them (hydrosim.interrupts)
-    with stop_on_signals():
+    with stop_on_signals(), contextlib.ExitStack() as _claims:
         return _main(argv)
 
 
@@ -136,19 +147,13 @@ def _main(argv: list[str] | None) -> int:
 
 
 def _check_out(out: Path, force: bool) -> None:
-    """An output directory is never half-overwritten: refuse an existing one unless --force (then the new
-    directory replaces it whole once complete)."""
-    if out.exists() and not out.is_dir():
-        raise InputError("--out", str(out), "expected a directory path, but a file is there")
-    if out.exists() and any(out.iterdir()) and not force:
-        raise InputError("--out", str(out), "the directory exists; choose another --out or pass --force to replace it")
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError("--out", str(out), f"expected a writable place, but {exc.strerror.lower()}: "
-                         f"{exc.filename}") from None
-    if not os.access(out.parent, os.W_OK | os.X_OK):
-        raise InputError("--out", str(out), f"expected a writable place, but {out.parent} is not writable")
+    """Claim the output directory for the rest of the command (hydrosim.outputs.rundir.claim_output: checked,
+    locked against a second writer, an existing one refused unless --force, leftovers of an interrupted run
+    removed); released when :func:`main` returns."""
+    from hydrosim.outputs.rundir import claim_output
+
+    stack = _claims if _claims is not None else contextlib.ExitStack()
+    stack.enter_context(claim_output(out, force=force))
 
 
 def _run(args) -> int:
@@ -243,7 +248,14 @@ def _compare(args) -> int:
 def _identify(args) -> int:
     from hydrosim.studies.identify import identify
 
-    out = Path(args.out) if args.out else Path("runs") / f"identify_{args.joint}_{args.method}"
+    if args.out:
+        out = Path(args.out)
+    else:
+        for option, value in (("--joint", args.joint), ("--method", args.method)):  # they name runs/<dir>
+            if not value or "/" in value or value.startswith("."):
+                raise InputError(option, value, "expected a name (no '/', not starting with '.')")
+        out = Path("runs") / f"identify_{args.joint}_{args.method}"
+    _check_out(out, args.force)
     kwargs = {"band_hz": args.band} if args.band else {}
     if args.amplitude is not None:
         kwargs["amplitude"] = args.amplitude

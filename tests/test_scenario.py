@@ -541,7 +541,7 @@ def test_unknown_top_level_key_suggests(tmp_path):
     ("seed = -1", "seed", "expected a number >= 0"),
     ("seed = 1.5", "seed", "expected a whole number, got 1.5"),
     ('integrator = "rk45"', "integrator", "unknown value 'rk45' (did you mean 'rk4'?)"),
-    ('name = "my run"', "name", "expected letters, digits, '_', '-' or '.', got 'my run'"),
+    ('name = "my run"', "name", "expected letters, digits, '_', '-' or '.' (not first), got 'my run'"),
     ("name = 3", "name", "expected a non-empty string, got int 3"),
     ("duration = 1e5", "duration", "expected at most 5e7 physics steps, got 1e+08"),
 ])

@@ -297,8 +297,8 @@ def from_dict(doc: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
     doc = copy.deepcopy(dict(doc))
     check_keys(doc, TOP_KEYS, "", source)
     name = string(doc, "name", "", source)
-    if not re.fullmatch(r"[A-Za-z0-9_.\-]+", name):
-        raise InputError(source, "name", f"expected letters, digits, '_', '-' or '.', got {name!r}")
+    if not re.fullmatch(r"[A-Za-z0-9_\-][A-Za-z0-9_.\-]*", name):  # not '.', '..' or hidden: it names runs/<name>
+        raise InputError(source, "name", f"expected letters, digits, '_', '-' or '.' (not first), got {name!r}")
     duration = number(doc, "duration", "", source, exclusive_minimum=0.0)
     physics_dt = number(doc, "physics_dt", "", source, exclusive_minimum=0.0, maximum=0.1)
     seed = number(doc, "seed", "", source, 0, minimum=0, integer=True)

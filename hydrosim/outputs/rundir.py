@@ -2,22 +2,30 @@
 
 A run directory is written whole or not at all: everything goes into a fresh temporary directory
 beside the target, which then replaces the target by renames (an older run of the same name is moved
-aside first and deleted only once the new one is in place).
+aside first and deleted once the new one is in place). Every command that writes claims its output
+directory first (:func:`claim_output`: checked, locked, leftovers cleaned); see
+docs/reliability.md, "Output directories".
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
+import fcntl
 import json
 import math
 import os
+import re
+import secrets
 import shutil
-import tempfile
+import stat
+import sys
 from pathlib import Path
 
 import numpy as np
 
 from hydrosim.core.scenario import Scenario
+from hydrosim.errors import InputError
 from hydrosim.outputs.metrics import joint_metrics
 from hydrosim.outputs.parquet import read_parquet, trace_table, write_parquet  # noqa: F401  (re-exported)
 from hydrosim.outputs.trace import Trace
@@ -111,22 +119,6 @@ def finite_json(obj):
 _finite = finite_json
 
 
-@contextlib.contextmanager
-def atomic_directory(target: str | Path):
-    """Yield a fresh temporary directory beside ``target``; on success it replaces ``target`` whole, on
-    any exception it is removed and ``target`` is left as it was."""
-    target = Path(target)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent))
-    os.chmod(tmp, 0o755)  # mkdtemp makes it private; an output directory is an ordinary one
-    try:
-        yield tmp
-        _replace_dir(tmp, target)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-
-
 def write_json(path: str | Path, doc: dict) -> None:
     Path(path).write_text(json.dumps(finite_json(doc), indent=2, allow_nan=False) + "\n", encoding="utf-8")
 
@@ -155,11 +147,273 @@ def write_run(run_dir: str | Path, scenario: Scenario, trace: Trace, metrics: di
     return Path(run_dir)
 
 
+# --------------------------------------------------------------------------------------------------
+# output directories: claimed (checked, locked, leftovers cleaned), then written whole
+
+
+#: the scratch entries of a target NAME beside it: ``.NAME.<8 of [a-z0-9_]>.tmp`` (being written) and
+#: ``.NAME.<...>.old`` (the replaced one, being deleted); also matches the names tempfile.mkdtemp gave them
+_SCRATCH = re.compile(r"[a-z0-9_]{8}\.(?:tmp|old)")
+#: no output under these (the kernel's and devices' trees)
+_SYSTEM_TREES = (Path("/proc"), Path("/sys"), Path("/dev"))
+#: the default output root of every command, relative to the working directory
+OUTPUT_ROOT = Path("runs")
+#: real target path -> the claim this process holds on it (atomic_directory reuses it)
+_HELD: dict[Path, _Claim] = {}
+
+
+class _Claim:
+    """An output directory this process holds: ``real`` (every symlink resolved) is where it is written,
+    ``shown`` how the user named it, ``tmp`` the temporary directory made for it (atomic mode)."""
+
+    def __init__(self, real: Path, shown: str, source: str):
+        self.real, self.shown, self.source = real, shown, source
+        self.tmp: Path | None = None
+        self.lock_fd: int | None = None
+
+    @property
+    def lock_path(self) -> Path:
+        return self.real.parent / f".{self.real.name}.lock"
+
+    def scratch(self, kind: str) -> Path:
+        """A fresh name ``.NAME.<8 hex>.<kind>`` beside the target (not created)."""
+        while True:
+            path = self.real.parent / f".{self.real.name}.{secrets.token_hex(4)}.{kind}"
+            if not os.path.lexists(path):
+                return path
+
+    def new_tmp(self) -> Path:
+        while True:
+            path = self.scratch("tmp")
+            try:
+                os.mkdir(path, 0o755)
+                return path
+            except FileExistsError:
+                continue
+            except OSError as exc:
+                raise _unwritable(self.source, self.shown, exc) from None
+
+    @contextlib.contextmanager
+    def atomic(self):
+        """Yield a temporary directory (the one reserved at the claim, if unused) that replaces the target
+        whole on success; on any exception it is removed and the target is left as it was."""
+        tmp, self.tmp = self.tmp, None
+        if tmp is None or not tmp.is_dir() or any(tmp.iterdir()):
+            tmp = self.new_tmp()
+        try:
+            yield tmp
+            _replace_dir(tmp, self.real)
+        except BaseException:
+            _remove(tmp)
+            raise
+
+
+def _unwritable(source: str, shown: str, exc: OSError) -> InputError:
+    where = f": {exc.filename}" if exc.filename else ""
+    return InputError(source, shown, f"expected a writable place, but {(exc.strerror or str(exc)).lower()}{where}")
+
+
+def _is_within(path: Path, tree: Path) -> bool:
+    return path == tree or path.is_relative_to(tree)
+
+
+def check_output_path(path: str | Path, source: str = "--out") -> Path:
+    """The real path (every symlink resolved) of an output directory ``path``, or :class:`InputError`
+    (``source``: ``path`` and what was expected) for a place no command writes: the root ``/``, anything
+    under /proc, /sys or /dev, a device or file that is there, the home directory, the working directory,
+    the output root ``runs/`` or a parent of any of these, a name starting with '.' (hydrosim's own lock and
+    temporary entries are hidden). Nothing is created."""
+    shown = str(path)
+    if not shown or "\0" in shown:
+        raise InputError(source, shown, "expected a directory path")
+    lexical = Path(os.path.abspath(path))
+    try:
+        real = Path(os.path.realpath(path, strict=False))
+    except OSError as exc:  # a symlink loop
+        raise _unwritable(source, shown, exc) from None
+    for p in (lexical, real):
+        if p == Path(p.anchor):
+            raise InputError(source, shown, "expected a directory of its own, not the root /")
+        for tree in _SYSTEM_TREES:
+            if _is_within(p, tree):
+                raise InputError(source, shown, f"expected a place outside {', '.join(map(str, _SYSTEM_TREES))}, "
+                                                f"but it is under {tree}")
+    try:
+        st = os.stat(real)
+    except FileNotFoundError:
+        st = None
+    except NotADirectoryError:
+        raise InputError(source, shown, "expected a writable place, but a parent is a file") from None
+    except OSError as exc:
+        raise _unwritable(source, shown, exc) from None
+    if st is not None and (stat.S_ISCHR(st.st_mode) or stat.S_ISBLK(st.st_mode)):
+        raise InputError(source, shown, "expected a directory path, but a device is there")
+    if st is not None and not stat.S_ISDIR(st.st_mode):
+        raise InputError(source, shown, "expected a directory path, but a file is there")
+    places = [(Path.cwd().resolve(), "the working directory"), ((Path.cwd() / OUTPUT_ROOT).resolve(),
+                                                                 f"the output root {OUTPUT_ROOT}/")]
+    with contextlib.suppress(RuntimeError, KeyError):  # no home directory known
+        places.append((Path.home().resolve(), "the home directory"))
+    for place, what in places:
+        if _is_within(place, real):
+            kind = what if place == real else f"a parent of {what} ({place})"
+            raise InputError(source, shown, f"expected a directory of its own, not {kind}")
+    if real.name.startswith("."):
+        raise InputError(source, shown, "expected a name that does not start with '.' (hidden names beside an "
+                                        "output are hydrosim's lock and temporary entries)")
+    return real
+
+
+def _lock(claim: _Claim) -> None:
+    """Take the advisory lock ``.NAME.lock`` beside the target (flock: released by the OS when the process
+    ends, also on a crash), or InputError if another process holds it."""
+    path = claim.lock_path
+    while True:
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC | os.O_NOFOLLOW, 0o644)
+        except OSError as exc:
+            raise _unwritable(claim.source, claim.shown, exc) from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN):
+                os.close(fd)
+                raise _unwritable(claim.source, claim.shown, exc) from None
+            try:
+                pid = os.pread(fd, 32, 0).decode("ascii", "replace").strip()
+            finally:
+                os.close(fd)
+            who = f"process {pid}" if pid.isdigit() else "process"
+            raise InputError(claim.source, claim.shown, f"expected a place no other command is writing, but hydrosim "
+                                                        f"{who} is writing there; wait for it or choose another "
+                                                        "--out") from None
+        try:  # the file may have been unlinked by its last holder between open and flock: then retry
+            same = os.stat(path, follow_symlinks=False).st_ino == os.fstat(fd).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:
+            break
+        os.close(fd)
+    os.ftruncate(fd, 0)
+    os.pwrite(fd, f"{os.getpid()}\n".encode("ascii"), 0)
+    claim.lock_fd = fd
+
+
+def _unlock(claim: _Claim) -> None:
+    if claim.lock_fd is None:
+        return
+    with contextlib.suppress(OSError):  # unlinked while held: the next writer makes a fresh one
+        if os.stat(claim.lock_path, follow_symlinks=False).st_ino == os.fstat(claim.lock_fd).st_ino:
+            os.unlink(claim.lock_path)
+    os.close(claim.lock_fd)
+    claim.lock_fd = None
+
+
+def _clean_leftovers(claim: _Claim, log) -> int:
+    """Remove ``.NAME.*.tmp`` / ``.NAME.*.old`` beside the target (the lock is held: no writer of NAME is
+    running, so they are an interrupted one's); report their number in one line."""
+    prefix = f".{claim.real.name}."
+    found = []
+    with os.scandir(claim.real.parent) as entries:
+        for e in entries:
+            if e.name.startswith(prefix) and _SCRATCH.fullmatch(e.name[len(prefix):]):
+                found.append(Path(e.path))
+    for path in found:
+        _remove(path)
+    if found:
+        n = len(found)
+        log(f"removed {n} leftover temporary director{'y' if n == 1 else 'ies'} of an interrupted earlier run "
+            f"(beside {claim.shown})")
+    return len(found)
+
+
+def _stderr(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+@contextlib.contextmanager
+def claim_output(path: str | Path, *, force: bool, resume: bool = False, in_place: bool = False,
+                 source: str = "--out", log=_stderr):
+    """Claim the output directory ``path`` for the whole of a command; yields the claim.
+
+    In order, before anything runs: the path is checked (:func:`check_output_path`), its parent made, the
+    lock ``.NAME.lock`` beside it taken (another process holding it: InputError naming the place), an
+    existing non-empty directory refused unless ``force`` (or ``resume``), the leftovers of an interrupted
+    earlier writer (``.NAME.*.tmp``, ``.NAME.*.old``) removed and reported through ``log``. A symlink is
+    followed: the directory it points to is the one written (and replaced), the link stays.
+
+    Atomic mode (default): a temporary directory ``.NAME.<hex>.tmp`` is reserved beside the target now, and
+    :func:`atomic_directory` on the same path in this process writes there and replaces the target whole on
+    success (the old one deleted then); at the end of the claim the temporary directory, if still there,
+    is removed. ``in_place`` (a sweep, which writes as it goes so that ``--resume`` continues it): the
+    target is used as it is with ``resume``, or deleted first with ``force``, and made if missing. At the
+    end the lock is released and its file removed: nothing hidden is left beside the target.
+    """
+    real = check_output_path(path, source)
+    if real in _HELD:
+        raise InputError(source, str(path), "expected a place no other command is writing, but this command is "
+                                            "already writing there")
+    claim = _Claim(real, str(path), source)
+    try:
+        real.parent.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError):
+        raise InputError(source, str(path), f"expected a writable place, but a parent is a file: {real.parent}"
+                         ) from None
+    except OSError as exc:
+        raise _unwritable(source, str(path), exc) from None
+    if not os.access(real.parent, os.W_OK | os.X_OK):
+        raise InputError(source, str(path), f"expected a writable place, but {real.parent} is not writable")
+    _lock(claim)
+    _HELD[real] = claim
+    try:
+        if real.is_dir() and any(real.iterdir()) and not (force or resume):
+            also = " (or --resume to continue it)" if in_place else ""
+            raise InputError(source, str(path), "the directory exists; choose another --out or pass --force to "
+                                                f"replace it{also}")
+        _clean_leftovers(claim, log)
+        if in_place:
+            if force and not resume and real.is_dir():
+                old = claim.scratch("old")
+                os.replace(real, old)
+                _remove(old)
+            real.mkdir(exist_ok=True)
+        else:
+            claim.tmp = claim.new_tmp()
+        yield claim
+    finally:
+        if claim.tmp is not None:
+            _remove(claim.tmp)
+        del _HELD[real]
+        _unlock(claim)
+
+
+@contextlib.contextmanager
+def atomic_directory(target: str | Path):
+    """Yield a temporary directory beside ``target``; on success it replaces ``target`` whole, on any
+    exception it is removed and ``target`` is left as it was. Under a :func:`claim_output` of ``target``
+    held by this process, that claim's; else ``target`` is claimed for the time of the write, replacing an
+    existing one (the library's behaviour: ``force``)."""
+    try:
+        claim = _HELD.get(Path(os.path.realpath(target)))
+    except OSError:
+        claim = None
+    if claim is not None:
+        with claim.atomic() as tmp:
+            yield tmp
+        return
+    with claim_output(target, force=True) as claim, claim.atomic() as tmp:
+        yield tmp
+
+
 def _replace_dir(new: Path, target: Path) -> None:
+    """Put the directory ``new`` at ``target`` (a real path, no symlink) by renames; an existing ``target``
+    is moved aside to ``.NAME.<hex>.old`` first and deleted once ``new`` is in place."""
     old = None
-    if target.exists():
-        old = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".old", dir=target.parent))
-        os.rmdir(old)
+    if os.path.lexists(target):
+        while True:
+            old = target.parent / f".{target.name}.{secrets.token_hex(4)}.old"
+            if not os.path.lexists(old):
+                break
         os.replace(target, old)
     try:
         os.replace(new, target)
@@ -168,4 +422,18 @@ def _replace_dir(new: Path, target: Path) -> None:
             os.replace(old, target)
         raise
     if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
+        _remove(old)
+
+
+def _remove(path: Path) -> None:
+    """Delete a file or a directory tree, making read-only directories of it writable on the way."""
+    def retry(func, p, _exc):
+        with contextlib.suppress(OSError):
+            os.chmod(os.path.dirname(p), 0o700)
+            func(p)
+
+    if os.path.isdir(path) and not os.path.islink(path):
+        shutil.rmtree(path, onerror=retry)
+    else:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(path)

@@ -5,14 +5,11 @@ report.md and the recordings into ``out`` atomically; :func:`main_report` is the
 from __future__ import annotations
 
 import json
-import shutil
-import tempfile
 import time
 from pathlib import Path
 from typing import Any
 
-from hydrosim.errors import InputError
-from hydrosim.outputs.rundir import _replace_dir
+from hydrosim.outputs.rundir import atomic_directory, claim_output
 from hydrosim.studies.report.claims import AFFECT_DB, BODE_TOL_DB, CHATTER_WINDOW, CLAIM_IDS, MARGIN, SINE_WINDOW, Claim
 from hydrosim.studies.report.claims_pdsmc import _chattering, _surface_bode, _switching_gain
 from hydrosim.studies.report.claims_response import _step, _tracking
@@ -28,20 +25,13 @@ def generate(out: str | Path = DEFAULT_OUT, quick: bool = False, *, record: bool
     """Run every claim's scenarios, judge them, and write the report to ``out``; return the claims.json doc.
 
     ``quick``: fewer frequencies, shorter fits and searches (every claim still produced). ``record``: write
-    the Rerun recordings (``recordings/``). ``out`` is replaced whole or left as it was. A path that is a file
-    raises :class:`~hydrosim.errors.InputError`.
+    the Rerun recordings (``recordings/``). ``out`` is replaced whole or left as it was (an existing one is
+    replaced: the command line's ``--force``). A path that is a file, or a place no output goes
+    (:func:`~hydrosim.outputs.rundir.check_output_path`), raises :class:`~hydrosim.errors.InputError`.
     """
     out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise InputError("--out", str(out), "expected a directory path, but a file is there")
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-    except (FileExistsError, NotADirectoryError):
-        raise InputError("--out", str(out), "expected a directory path, but a parent is a file") from None
     t0 = time.perf_counter()
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
-    tmp.chmod(0o755)
-    try:
+    with atomic_directory(out) as tmp:
         plan = Plan.make(bool(quick))
         runner = _Runner(tmp, plan, record)
         figs: dict = {}
@@ -67,22 +57,20 @@ def generate(out: str | Path = DEFAULT_OUT, quick: bool = False, *, record: bool
         (tmp / "bode_points.json").write_text(json.dumps(bode, indent=2, allow_nan=False) + "\n", encoding="utf-8")
         wall = time.perf_counter() - t0
         (tmp / "report.md").write_text(_markdown(claims, plan, wall, runner.runs, runner.sim_s), encoding="utf-8")
-        _replace_dir(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return doc
 
 
 def main_report(args: Any = None, **kwargs) -> int:
-    """The ``hydrosim report [--out DIR] [--quick]`` command: ``args`` an argparse namespace (``out``,
-    ``quick``) or keyword arguments. Prints the summary, returns the exit status (0). InputError (out is a
-    file) propagates, for the command line's exit status 2."""
+    """The ``hydrosim report [--out DIR] [--quick] [--force]`` command: ``args`` an argparse namespace (``out``,
+    ``quick``, ``force``) or keyword arguments. Prints the summary, returns the exit status (0). InputError
+    (out is a file, or exists without ``force``, or another command writes there) propagates, for the
+    command line's exit status 2."""
     values = dict(vars(args)) if args is not None else {}
     values.update(kwargs)
     out = values.get("out") or DEFAULT_OUT
     t0 = time.perf_counter()
-    doc = generate(out, quick=bool(values.get("quick", False)))
+    with claim_output(out, force=bool(values.get("force", False))):
+        doc = generate(out, quick=bool(values.get("quick", False)))
     width = max(len(c) for c in doc["claims"])
     for cid, c in doc["claims"].items():
         print(f"{cid.ljust(width)}  {c['verdict']}")

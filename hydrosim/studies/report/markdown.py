@@ -92,7 +92,7 @@ def _md_table(rows: Sequence[Sequence[str]]) -> str:
 
 def _markdown(claims: Mapping[str, Claim], plan: Plan, wall: float, runs: int, sim_s: float) -> str:
     mode = "quick" if plan.quick else "full"
-    cmd = "hydrosim report --quick" if plan.quick else "hydrosim report --out docs/report"
+    cmd = "hydrosim report --quick" if plan.quick else "hydrosim report --out docs/report --force"
     out = [f"# The paper's claims, tested in hydrosim ({mode} report)", "",
            "*PDSMCSPO* (sliding mode control with a PD sliding surface and a sliding perturbation observer) against "
            "SMCSPO, SMC and PDSMC: each claim of the paper run through the testbed and judged by the rules below. "

@@ -1,6 +1,6 @@
 """Parameter sweeps and Monte Carlo studies: many runs of one scenario, in parallel, into one table.
 
-    hydrosim sweep SWEEP.toml [--workers N] [--scheduler ADDRESS | --dask-local N] [--out DIR] [--resume]
+    hydrosim sweep SWEEP.toml [--workers N] [--scheduler ADDRESS | --dask-local N] [--out DIR] [--resume | --force]
 
 One concept per module:
 

@@ -1,6 +1,6 @@
 """The ``hydrosim sweep`` command line: its arguments, exit codes and messages; :func:`main` standalone.
 
-    hydrosim sweep SWEEP.toml [--workers N] [--scheduler ADDRESS | --dask-local N] [--out DIR] [--resume]
+    hydrosim sweep SWEEP.toml [--workers N] [--scheduler ADDRESS | --dask-local N] [--out DIR] [--resume | --force]
 """
 
 from __future__ import annotations
@@ -21,7 +21,11 @@ def configure_parser(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     dask.add_argument("--dask-local", type=int, metavar="N",
                       help="run on a local dask.distributed cluster of N worker processes (hydrosim[dask])")
     p.add_argument("--out", help="output directory (default runs/<name>_sweep/)")
-    p.add_argument("--resume", action="store_true", help="skip the cases already in DIR/results.parquet")
+    again = p.add_mutually_exclusive_group()  # an existing DIR needs one of them
+    again.add_argument("--resume", action="store_true", help="skip the cases already in DIR/results.parquet")
+    again.add_argument("--force", action="store_true",
+                       help="replace an existing DIR (deleted before the sweep starts; through a symlink, the "
+                            "directory it points to)")
     return p
 
 
@@ -37,7 +41,8 @@ def run_sweep_cli(args) -> int:
     try:
         with stop_on_signals():
             res = run_sweep(args.sweep, workers=args.workers, scheduler=args.scheduler,
-                            dask_local=args.dask_local, out=args.out, resume=args.resume, progress=True, log=log)
+                            dask_local=args.dask_local, out=args.out, resume=args.resume, progress=True, log=log,
+                            force=getattr(args, "force", False))
     except SweepInterrupted as exc:
         print(f"{exc}; finish with: hydrosim sweep {args.sweep} --resume"
               + (f" --out {args.out}" if args.out else ""), file=sys.stderr)

@@ -14,8 +14,9 @@ A case the executor lost otherwise (e.g. dask's KilledWorker) is recorded as ``l
 ``--resume``. Ctrl-C cancels the pending cases, keeps the finished ones in results.parquet and exits 130
 (SIGTERM: the same, 143); on the process pool the running cases finish first (its workers ignore both
 signals), on dask they are dropped. ``--resume`` skips every case of results.parquet (by id) except the
-lost ones. results.parquet is also checkpointed every 30 s; without ``--resume`` an existing one is
-replaced.
+lost ones. results.parquet is also checkpointed every 30 s. An existing output directory needs ``--resume``
+or ``--force`` (deleted before the sweep starts); a second command writing there is refused
+(:func:`hydrosim.outputs.rundir.claim_output`).
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ from typing import Any
 import pyarrow.parquet as pq
 
 from hydrosim.errors import InputError
+from hydrosim.outputs.rundir import claim_output
 from hydrosim.studies.sweep.case import run_case
 from hydrosim.studies.sweep.cases import Case
 from hydrosim.studies.sweep.executors import _check_options, _executor, default_workers, process_pool
@@ -73,17 +75,27 @@ def sweep(path, workers=None, scheduler=None, dask_local=None, out=None, resume=
 
 def run_sweep(path, workers=None, scheduler=None, dask_local=None, out=None, resume=False, *,
               progress: bool = False, executor: Executor | None = None, log=None, report: bool = True,
-              checkpoint_s: float = CHECKPOINT_S) -> SweepOutcome:
+              checkpoint_s: float = CHECKPOINT_S, force: bool = False) -> SweepOutcome:
     """:func:`sweep` with its counts and timings. ``executor``: an Executor of the caller's to run the cases
     on (the caller shuts it down). ``log``: a callable for progress messages (default: none). ``report``:
-    write summary.md and plots/ (else only results.parquet; :func:`write_report` makes them later)."""
+    write summary.md and plots/ (else only results.parquet; :func:`write_report` makes them later).
+
+    ``out`` is claimed for the whole sweep (:func:`hydrosim.outputs.rundir.claim_output`, in place): an
+    existing directory needs ``resume`` (continued) or ``force`` (deleted before the sweep starts), another
+    command writing there is refused; all :class:`InputError` before any case runs."""
     t_start = time.perf_counter()
     log = log or (lambda msg: None)
     _check_options(workers, scheduler, dask_local, executor)
     spec = load_sweep(path)
     out = Path(out) if out is not None else Path("runs") / f"{spec.name}_sweep"
-    if out.exists() and not out.is_dir():
-        raise InputError("--out", str(out), "expected a directory path, but a file is there")
+    with claim_output(out, force=force, resume=resume, in_place=True, log=log):
+        return _run_claimed(spec, out, workers, scheduler, dask_local, resume, progress=progress, executor=executor,
+                            log=log, report=report, checkpoint_s=checkpoint_s, t_start=t_start)
+
+
+def _run_claimed(spec: SweepSpec, out: Path, workers, scheduler, dask_local, resume: bool, *, progress: bool,
+                 executor: Executor | None, log, report: bool, checkpoint_s: float, t_start: float) -> SweepOutcome:
+    """The sweep into ``out``, claimed by :func:`run_sweep`."""
     cases = spec.cases()
     by_id = {c.id: c for c in cases}
     rows: dict[str, dict] = {}
@@ -91,7 +103,6 @@ def run_sweep(path, workers=None, scheduler=None, dask_local=None, out=None, res
         rows = _read_previous(out / RESULTS, by_id, log)
     todo = [c for c in cases if c.id not in rows]
     skipped = len(cases) - len(todo)
-    out.mkdir(parents=True, exist_ok=True)
     _write_text(out / "sweep.toml", spec.text)
     _write_text(out / "base_scenario.toml", spec.base_text)
 

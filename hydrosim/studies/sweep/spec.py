@@ -154,8 +154,8 @@ def load_sweep(path: str | Path) -> SweepSpec:
         if key not in doc:
             raise InputError(src, key, "missing value")
     name = _string(doc, "name", src)
-    if not re.fullmatch(r"[A-Za-z0-9_.\-]+", name):
-        raise InputError(src, "name", f"expected letters, digits, '_', '-' or '.', got {name!r}")
+    if not re.fullmatch(r"[A-Za-z0-9_\-][A-Za-z0-9_.\-]*", name):  # not '.', '..' or hidden: it names runs/<name>
+        raise InputError(src, "name", f"expected letters, digits, '_', '-' or '.' (not first), got {name!r}")
     description = _string(doc, "description", src) if "description" in doc else ""
     matched = _bool(doc, "matched", src, False)
     reseed = _bool(doc, "reseed", src, False)
