@@ -332,7 +332,10 @@ sigma = 0.5
         elif r["controller"] == "tests_support:RaisingController":
             assert r["status"] == "failed" and "deliberate failure" in r["error"] and r["t_end"] < 0.5
         else:
-            assert r["status"] == "error" and r["error"] == "ValueError: exploding constructor"
+            # a class that cannot be built is bad input of the case (as `hydrosim run` says: exit 2)
+            assert r["status"] == "invalid" and r["error"].endswith(
+                "joints.link.controller: cannot build controller test_sweep:ExplodingController: "
+                "ValueError: exploding constructor"), r
     summary = (tmp_path / "out" / "summary.md").read_text()
     assert "## Failed cases" in summary and "failures: 4 (failed" in summary
 
