@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import shutil
 import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -172,3 +174,114 @@ def sent_rows_match(sent: list, trace) -> bool:
             and _bits_equal(joined(lambda c: c.body_pos), trace.body_pos[:n])
             and _bits_equal(joined(lambda c: c.body_quat), trace.body_quat[:n])
             and all(_bits_equal(joined(lambda c, k=k: c.columns[k]), trace.columns[k][:n]) for k in names))
+
+
+class MountUnavailable(OSError):
+    """Mounting a file system is not possible here (not root, no CAP_SYS_ADMIN, no tmpfs)."""
+
+
+@contextlib.contextmanager
+def tmpfs(path, size: str | int, readonly: bool = False):
+    """A tmpfs of ``size`` (bytes, or a mount size such as ``"300k"``) mounted on the directory ``path``
+    (created if missing), read-only if ``readonly``; unmounted (lazily, if still busy) afterwards. Yields
+    the path. Raises :class:`MountUnavailable` (with the reason) when ``mount`` fails."""
+    path = Path(path)
+    path.mkdir(parents=True, exist_ok=True)
+    opts = f"size={size}" + (",ro" if readonly else "")
+    mount = shutil.which("mount")
+    if mount is None:
+        raise MountUnavailable("no mount command")
+    res = subprocess.run([mount, "-t", "tmpfs", "-o", opts, "tmpfs", str(path)], capture_output=True, text=True)
+    if res.returncode != 0:
+        raise MountUnavailable(f"mount -t tmpfs -o {opts}: {res.stderr.strip() or res.returncode}")
+    try:
+        yield path
+    finally:
+        if subprocess.run(["umount", str(path)], capture_output=True).returncode != 0:
+            subprocess.run(["umount", "-l", str(path)], capture_output=True)
+
+
+def fill_disk(directory) -> int:
+    """Fill the file system of ``directory`` with a file ``.filler`` until it refuses (ENOSPC); the bytes
+    written."""
+    n = 0
+    with open(Path(directory) / ".filler", "wb", buffering=0) as f:
+        for chunk in (1 << 16, 4096, 1):
+            while True:
+                try:
+                    n += f.write(b"\0" * chunk)
+                except OSError:
+                    break
+    return n
+
+
+def descendants(pid: int) -> list[int]:
+    """Every process under ``pid`` (children, their children, ...), from /proc."""
+    out, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        try:
+            tids = os.listdir(f"/proc/{p}/task")
+        except FileNotFoundError:
+            continue
+        for tid in tids:
+            try:
+                kids = Path(f"/proc/{p}/task/{tid}/children").read_text().split()
+            except FileNotFoundError:
+                continue
+            for k in map(int, kids):
+                if k not in out:
+                    out.append(k)
+                    todo.append(k)
+    return out
+
+
+def wait_exits(pidfds: dict[int, int], timeout: float) -> list[int]:
+    """Wait (``select`` on pidfds, ``os.pidfd_open``) until every process of ``pidfds`` (pid -> pidfd) has
+    exited or ``timeout`` s have passed; the pids still running. The pidfds are closed."""
+    import select
+
+    left = dict(pidfds)
+    deadline = time.monotonic() + timeout
+    try:
+        while left and (remaining := deadline - time.monotonic()) > 0:
+            ready, _, _ = select.select(list(left.values()), [], [], remaining)
+            for fd in ready:
+                pid = next(p for p, f in left.items() if f == fd)
+                os.close(left.pop(pid))
+        return sorted(left)
+    finally:
+        for fd in left.values():
+            os.close(fd)
+
+
+class StderrWatch:
+    """The stderr of a process (a pipe, binary, unbuffered), read without sleeping: :meth:`wait_for` reads
+    until a pattern matches (``select`` with a deadline); :meth:`drain` reads the rest in a thread."""
+
+    def __init__(self, stream):
+        self.stream, self.text = stream, ""
+
+    def wait_for(self, pattern, timeout: float) -> re.Match | None:
+        import select
+
+        deadline = time.monotonic() + timeout
+        fd = self.stream.fileno()
+        while (m := re.search(pattern, self.text)) is None:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0 or not select.select([fd], [], [], remaining)[0]:
+                return None
+            data = os.read(fd, 65536)
+            if not data:
+                return re.search(pattern, self.text)
+            self.text += data.decode(errors="replace")
+        return m
+
+    def drain(self) -> threading.Thread:
+        def read():
+            for data in iter(lambda: os.read(self.stream.fileno(), 65536), b""):
+                self.text += data.decode(errors="replace")
+
+        t = threading.Thread(target=read, daemon=True)
+        t.start()
+        return t

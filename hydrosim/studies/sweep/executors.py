@@ -10,18 +10,19 @@ from __future__ import annotations
 import contextlib
 import multiprocessing
 import os
-import signal
 from collections.abc import Iterator
 from concurrent.futures import Executor, ProcessPoolExecutor
+from multiprocessing import forkserver
 from typing import Any
 
+from hydrosim.children import child_init, child_start
 from hydrosim.errors import InputError
 
 
 def _worker_init() -> None:
-    # Ctrl-C / SIGTERM are the parent's to act on: it cancels the pending cases and lets the running ones finish.
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    # Ctrl-C is the parent's to act on (it cancels the pending cases and lets the running ones finish);
+    # SIGTERM ends a worker; a worker ends when the forkserver (and so the parent) dies.
+    child_init()
 
 
 def _check_options(workers, scheduler, dask_local, executor) -> None:
@@ -50,10 +51,25 @@ def default_workers() -> int:
 def process_pool(workers: int) -> ProcessPoolExecutor:
     """The default executor: ``workers`` processes forked from a forkserver that has hydrosim and MuJoCo
     imported and the compiled kernels loaded (:mod:`hydrosim.warmup`: cheap to start and warm, no threads
-    inherited), each ignoring SIGINT (the parent handles Ctrl-C)."""
+    inherited), each ignoring SIGINT (the parent handles Ctrl-C) and ended by SIGTERM.
+
+    The forkserver is started here (in the calling thread, which it outlives only as long as the process
+    does: it is ended when this process dies, see :mod:`hydrosim.forkserver_preload`), and so are the
+    workers (:class:`_Pool`), both inside :func:`hydrosim.children.child_start`: they import nothing from
+    the current directory."""
     ctx = multiprocessing.get_context("forkserver")
-    ctx.set_forkserver_preload(["hydrosim.studies.sweep", "hydrosim.warmup"])
-    return ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init)
+    ctx.set_forkserver_preload(["hydrosim.forkserver_preload", "hydrosim.studies.sweep", "hydrosim.warmup"])
+    with child_start():
+        forkserver.ensure_running()
+    return _Pool(max_workers=workers, mp_context=ctx, initializer=_worker_init)
+
+
+class _Pool(ProcessPoolExecutor):
+    """A process pool whose worker processes are started inside :func:`hydrosim.children.child_start`."""
+
+    def _spawn_process(self):  # every worker start goes through here (Python 3.11+)
+        with child_start():
+            super()._spawn_process()
 
 
 @contextlib.contextmanager
@@ -77,7 +93,9 @@ def _executor(workers, scheduler, dask_local, given, n_cases) -> Iterator[tuple[
                          "dask.distributed is not installed: pip install 'hydrosim[dask]'") from None
     cluster = None
     if dask_local is not None:
-        cluster = LocalCluster(n_workers=dask_local, threads_per_worker=1, processes=True, dashboard_address=None)
+        with child_start():  # the workers are spawned: nothing imported from the current directory
+            cluster = LocalCluster(n_workers=dask_local, threads_per_worker=1, processes=True, dashboard_address=None,
+                                   preload=["hydrosim.children"])
         client = Client(cluster)
         what = f"a dask LocalCluster of {dask_local} worker{'s' if dask_local > 1 else ''}"
     else:

@@ -17,14 +17,17 @@ Outputs in DIR (default ``runs/<name>_sweep/``), each written atomically (tempor
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
-from collections.abc import Mapping
+import re
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from hydrosim.errors import InputError
 from hydrosim.outputs.metrics import METRIC_KEYS
 from hydrosim.studies.sweep.cases import Case
 from hydrosim.studies.sweep.spec import SweepSpec
@@ -33,6 +36,35 @@ from hydrosim.studies.sweep.spec import SweepSpec
 STATUSES = ("complete", "failed", "diverged", "invalid", "error", "crashed", "lost")
 RESULTS = "results.parquet"
 META_KEY = b"hydrosim.studies.sweep"
+
+
+class WriteError(InputError):
+    """An output that cannot be written (a read-only directory, a full disk): the one line
+    ``<path>: cannot write (<reason>)[; <note>]``; the command line prints it as ``error: ...`` and exits 2.
+    ``path`` is the output meant (not its temporary file), ``reason`` the system's."""
+
+    def __init__(self, path, reason: str, note: str = ""):
+        self.path, self.reason, self.note = Path(path), reason, note
+        super().__init__(str(path), "", f"cannot write ({reason})" + (f"; {note}" if note else ""))
+
+
+def _reason(exc: OSError) -> str:
+    if exc.errno:  # pyarrow's strerror is "Error writing bytes to file. Detail: [errno 28] No space left ..."
+        return os.strerror(exc.errno)
+    text = str(exc)
+    m = re.search(r"\[errno (\d+)\]", text, re.IGNORECASE)
+    return os.strerror(int(m.group(1))) if m else text or type(exc).__name__
+
+
+@contextlib.contextmanager
+def writing(path) -> Iterator[None]:
+    """An OSError in the block is a :class:`WriteError` for ``path`` (or the file the error names, if it is
+    not one of our temporary files)."""
+    try:
+        yield
+    except OSError as exc:
+        named = exc.filename if isinstance(exc.filename, str) and ".tmp" not in Path(exc.filename).name else None
+        raise WriteError(named or path, _reason(exc)) from None
 
 
 def results_table(spec: SweepSpec, cases: list[Case], rows: Mapping[str, dict]) -> pa.Table:
@@ -70,14 +102,26 @@ def results_table(spec: SweepSpec, cases: list[Case], rows: Mapping[str, dict]) 
 
 
 def write_results(path: Path, spec: SweepSpec, cases: list[Case], rows: Mapping[str, dict]) -> None:
+    """Write results.parquet atomically (a temporary file, flushed to disk, then renamed over it): on any
+    failure the previous results.parquet is left as it was. Raises :class:`WriteError`."""
     table = results_table(spec, cases, rows)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with writing(path):
+        try:
+            pq.write_table(table, str(tmp))
+            _fsync(tmp)
+            os.replace(tmp, path)
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
+
+
+def _fsync(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
     try:
-        pq.write_table(table, str(tmp))
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+        os.fsync(fd)
+    finally:
+        os.close(fd)
 
 
 def read_results(path: str | Path) -> tuple[pa.Table, dict]:
@@ -89,5 +133,10 @@ def read_results(path: str | Path) -> tuple[pa.Table, dict]:
 
 def _write_text(path: Path, text: str) -> None:
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
+    with writing(path):
+        try:
+            tmp.write_text(text, encoding="utf-8")
+            os.replace(tmp, path)
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise

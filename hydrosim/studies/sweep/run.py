@@ -12,10 +12,14 @@ process that dies (a crash in native code, the OOM killer) breaks a process pool
 those are then rerun one per process, and a case whose process dies even alone is recorded as ``crashed``.
 A case the executor lost otherwise (e.g. dask's KilledWorker) is recorded as ``lost`` and rerun by
 ``--resume``. Ctrl-C cancels the pending cases, keeps the finished ones in results.parquet and exits 130
-(SIGTERM: the same, 143); on the process pool the running cases finish first (its workers ignore both
-signals), on dask they are dropped. ``--resume`` skips every case of results.parquet (by id) except the
-lost ones. results.parquet is also checkpointed every 30 s; without ``--resume`` an existing one is
-replaced.
+(SIGTERM: the same, 143); on the process pool the running cases finish first (its workers ignore SIGINT;
+SIGTERM sent to a worker ends it), on dask they are dropped. ``--resume`` skips every case of
+results.parquet (by id) except the lost ones. results.parquet is also checkpointed (atomically) after the
+first case, each time the finished cases have doubled, and at least every 30 s; without ``--resume`` an
+existing one is replaced. An output that cannot be written (a read-only directory, a full disk) stops the
+sweep with one line ``<path>: cannot write (<reason>)`` (:class:`WriteError`, an InputError: exit 2); the
+last good results.parquet is kept and ``--resume`` continues from it. The workers and the forkserver end
+when this process dies, even by SIGKILL (:mod:`hydrosim.children`).
 """
 
 from __future__ import annotations
@@ -36,7 +40,7 @@ from hydrosim.studies.sweep.case import run_case
 from hydrosim.studies.sweep.cases import Case
 from hydrosim.studies.sweep.executors import _check_options, _executor, default_workers, process_pool
 from hydrosim.studies.sweep.report import write_report
-from hydrosim.studies.sweep.results import RESULTS, STATUSES, _write_text, write_results
+from hydrosim.studies.sweep.results import RESULTS, STATUSES, WriteError, _write_text, write_results, writing
 from hydrosim.studies.sweep.spec import SweepSpec, load_sweep
 
 CHECKPOINT_S = 30.0
@@ -91,10 +95,12 @@ def run_sweep(path, workers=None, scheduler=None, dask_local=None, out=None, res
         rows = _read_previous(out / RESULTS, by_id, log)
     todo = [c for c in cases if c.id not in rows]
     skipped = len(cases) - len(todo)
-    out.mkdir(parents=True, exist_ok=True)
+    with writing(out):
+        out.mkdir(parents=True, exist_ok=True)
     _write_text(out / "sweep.toml", spec.text)
     _write_text(out / "base_scenario.toml", spec.base_text)
 
+    saver = _Checkpoints(out / RESULTS, spec, cases, rows, checkpoint_s)
     interrupted: int | None = None  # the signal that stopped the sweep
     ran = 0
     run_wall = 0.0
@@ -106,7 +112,6 @@ def run_sweep(path, workers=None, scheduler=None, dask_local=None, out=None, res
             futures: dict[Future, Case] = {}
             bar = _progress_bar(len(todo), spec.name, progress)
             failed = 0
-            last_write = time.monotonic()
             try:
                 for case in todo:
                     futures[ex.submit(run_case, case.payload(spec))] = case
@@ -117,19 +122,22 @@ def run_sweep(path, workers=None, scheduler=None, dask_local=None, out=None, res
                         rows[case.id] = row
                         ran += row["status"] != "lost"
                         failed += row["status"] != "complete"
+                    saver.maybe()  # before the progress bar shows the case
                     bar.update(1)
                     if failed:
                         bar.set_postfix(failed=failed, refresh=False)
-                    if time.monotonic() - last_write > checkpoint_s:
-                        write_results(out / RESULTS, spec, cases, rows)
-                        last_write = time.monotonic()
             except KeyboardInterrupt as exc:
                 interrupted = getattr(exc, "signum", signal.SIGINT)
                 for f in futures:
                     f.cancel()
                 ran += _collect_done(futures, rows)
-                write_results(out / RESULTS, spec, cases, rows)
                 cancel()
+                saver.write()
+            except WriteError:
+                for f in futures:
+                    f.cancel()
+                cancel()
+                raise
             finally:
                 bar.close()
                 run_wall = time.perf_counter() - t_run
@@ -140,19 +148,46 @@ def run_sweep(path, workers=None, scheduler=None, dask_local=None, out=None, res
                         and rows[c.id]["error"].startswith("BrokenProcessPool")]
             if suspects:
                 log(f"a worker process died: rerunning the {len(suspects)} cases it held, one per process")
-                write_results(out / RESULTS, spec, cases, rows)
+                saver.write()
                 t_iso = time.perf_counter()
                 interrupted = _isolate(spec, suspects, rows, min(workers or default_workers(), len(suspects)),
                                        progress)
                 ran += sum(rows[c.id]["status"] != "lost" for c in suspects)
                 run_wall += time.perf_counter() - t_iso
-    write_results(out / RESULTS, spec, cases, rows)
+    saver.write()
     counts = {s: n for s in STATUSES if (n := sum(r["status"] == s for r in rows.values()))}
     if interrupted is not None:
         raise SweepInterrupted(out, len(rows), len(cases), interrupted)
     if report:
-        write_report(out)
+        with writing(out):
+            write_report(out)
     return SweepOutcome(out, len(cases), skipped, ran, counts, time.perf_counter() - t_start, run_wall, kind)
+
+
+class _Checkpoints:
+    """Writing results.parquet as cases finish: after the first case, then each time the number of rows has
+    doubled since the last write, and at least every ``every_s`` seconds (so the writes cost O(cases) in
+    all, and the file on disk holds at least half of the finished cases, or those of ``every_s`` ago). A
+    write that fails (a full disk) leaves the last good file; :meth:`write` then raises a
+    :class:`WriteError` that says how many cases it keeps."""
+
+    def __init__(self, path: Path, spec: SweepSpec, cases: list[Case], rows: dict, every_s: float):
+        self.path, self.spec, self.cases, self.rows, self.every_s = path, spec, cases, rows, every_s
+        self.saved = len(rows) if path.exists() else 0  # --resume: those rows are in the file already
+        self.last = time.monotonic()
+
+    def maybe(self) -> None:
+        if len(self.rows) >= 2 * max(self.saved, 1) or time.monotonic() - self.last > self.every_s:
+            self.write()
+
+    def write(self) -> None:
+        try:
+            write_results(self.path, self.spec, self.cases, self.rows)
+        except WriteError as exc:
+            kept = (f"{self.path} keeps the {self.saved} cases of the last checkpoint ({len(self.rows)} done); "
+                    if self.saved else "")
+            raise WriteError(exc.path, exc.reason, f"{kept}finish with --resume where there is room") from None
+        self.saved, self.last = len(self.rows), time.monotonic()
 
 
 def _run_alone(payload: dict) -> dict:
