@@ -149,7 +149,8 @@ def test_a_read_only_output_place_is_one_line_and_exit_2(hydrosim_cmd, tmp_path)
                              env=env, capture_output=True, text=True, timeout=120)
     assert res.returncode == 2, res.stderr
     lines = res.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith(f"error: {ro / 'out'}: cannot write (Read-only file system")
+    # refused when the place is claimed, before any case runs (hydrosim.outputs.rundir.claim_output)
+    assert len(lines) == 1 and lines[0].startswith(f"error: --out: {ro / 'out'}: expected a writable place")
 
 
 def test_a_full_disk_keeps_the_last_checkpoint_and_resume_finishes_elsewhere(hydrosim_cmd, tmp_path):
