@@ -32,6 +32,8 @@ _EXPORTS = {
     "Simulation": ".core.simulation",
     "run": ".core.simulation",
     "Trace": ".outputs.trace",
+    "open": ".session",
+    "Session": ".session",
 }
 
 __all__ = sorted(_EXPORTS)

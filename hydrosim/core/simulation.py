@@ -186,69 +186,28 @@ class Simulation:
         are complete (e.g. to stream them live); it runs between rows, never inside the compiled loop.
         ``progress`` (optional) is told the simulated time reached (s) after each segment of rows.
         """
-        self.interrupt = None
+        with deferred_signals():  # only the loop itself may be interrupted (the trace is assembled whole)
+            run = self.start(on_chunk=on_chunk, chunk_s=chunk_s, progress=progress)
+            run.advance()
+            return run.finish()
+
+    def start(self, *, external: tuple[str, ...] = (), on_chunk: Callable[[Trace], None] | None = None,
+              chunk_s: float = 0.5, progress: Callable[[float], None] | None = None) -> Run:
+        """Reset and start a run, to be advanced by :meth:`Run.advance` (what :meth:`run` does in one go).
+
+        ``external``: joints whose command comes from outside (:mod:`hydrosim.session`): the run stops at
+        each of their samples, measured, until :meth:`Run.command` gives their commands.
+        """
         if mujoco.get_mjcb_control() is not None:
             raise RuntimeError("a MuJoCo control callback is installed: hydrosim runs its own control step "
                                "(between mj_step1 and mj_step2) and would call it at every step; remove it first")
-        with deferred_signals():  # only the loop itself may be interrupted (the trace is assembled whole)
-            return self._run(on_chunk, chunk_s, progress)
-
-    def _run(self, on_chunk, chunk_s, progress) -> Trace:
-        sc = self.scenario
+        self.interrupt = None
         for f in self.faults.values():
             f.reset()  # revert what an earlier run left switched on
         self._reset()
-        prog = Program(self)
+        prog = Program(self, external=tuple(external))
         self.program = prog
-        n_rows, t = prog.n_rows, prog.t
-        edges = sorted({int(np.searchsorted(t, e, side="left")) for f in self.faults.values()
-                        for e in f.edge_times()} & set(range(n_rows)))
-        chunk_rows = max(1, int(round(chunk_s / (prog.base * sc.physics_dt))))
-        status, message = "complete", ""
-        k, resume, chunk_start = 0, 0, 0
-        t0 = time.perf_counter()
-        try:
-            with interruptible():
-                while k < n_rows:
-                    if not resume:
-                        while edges and edges[0] <= k:
-                            if edges.pop(0) == k:
-                                for f in self.faults.values():
-                                    f.edges(float(t[k]))
-                    stop = min(n_rows, k + _SEGMENT_ROWS, edges[0] if edges else n_rows)
-                    if on_chunk is not None:
-                        stop = min(stop, chunk_start + chunk_rows)
-                    code = prog.advance(k, max(stop, k + 1) if resume else stop, resume)
-                    k = int(prog.result[1])
-                    resume = 0
-                    if code == pl.NEED_PYTHON:
-                        self._python_laws(prog, k)
-                        resume = 1
-                        continue
-                    if code != pl.DONE:
-                        raise prog.failure(code)
-                    if on_chunk is not None and k - chunk_start >= chunk_rows:
-                        on_chunk(prog.trace(chunk_start, k, "partial", ""))
-                        chunk_start = k
-                    if progress is not None:
-                        progress(k * prog.base * sc.physics_dt)
-            done = n_rows
-        except RunError as exc:
-            status, message = exc.status, str(exc)
-            # the failing sample's row is incomplete: keep the rows before it
-            done = min(k, int(np.searchsorted(t, exc.time - 1e-12)))
-        except KeyboardInterrupt as exc:  # Ctrl-C, SIGTERM or SIGHUP (hydrosim.interrupts)
-            done = k
-            status = "partial"
-            message = f"interrupted by {signal_name(exc)} at t = {done * prog.base * sc.physics_dt:.6g} s"
-            self.interrupt = exc
-        finally:
-            self.wall_time_s = time.perf_counter() - t0
-        prog.finish()
-        trace = prog.trace(0, done, status, message)
-        if on_chunk is not None and done > chunk_start:
-            on_chunk(trace.rows(chunk_start, done))
-        return trace
+        return Run(self, prog, on_chunk, chunk_s, progress)
 
     def _python_laws(self, prog: Program, k: int) -> None:
         """Row k is measured: call the Python controllers that are due, hand their commands to the pipeline."""
@@ -274,11 +233,122 @@ class Simulation:
             prog.ST[i, pl.S_UEXT] = u
 
 
+class Run:
+    """One run of a :class:`Simulation` in progress: the driver of the compiled pipeline.
+
+    :meth:`advance` runs rows until the end, a failure, or a sample of an external joint (then
+    :attr:`waiting` is true, the measurement is in :meth:`measurement`, and :meth:`command` hands the
+    commands in); Python controllers of the scenario are called on the way; actuator and plant faults are
+    switched at their edges. :meth:`finish` returns the Trace. Ctrl-C, SIGTERM or SIGHUP in :meth:`advance`
+    end the run as "partial".
+    """
+
+    def __init__(self, sim: Simulation, prog: Program, on_chunk, chunk_s: float, progress):
+        self.sim, self.prog = sim, prog
+        self.on_chunk, self.progress = on_chunk, progress
+        t = prog.t
+        self.edges = sorted({int(np.searchsorted(t, e, side="left")) for f in sim.faults.values()
+                             for e in f.edge_times()} & set(range(prog.n_rows)))
+        self.chunk_rows = max(1, int(round(chunk_s / (prog.base * sim.scenario.physics_dt))))
+        self.k, self.resume, self.chunk_start = 0, 0, 0
+        self.status, self.message, self.done_rows = "running", "", 0
+        self.waiting = False
+        self._t0 = time.perf_counter()
+        self._wall = 0.0
+
+    @property
+    def ended(self) -> bool:
+        return self.status != "running"
+
+    @property
+    def time(self) -> float:
+        """The time of the current sample, s."""
+        return float(self.prog.t[min(self.k, self.prog.n_rows - 1)])
+
+    def advance(self) -> None:
+        """Run until the end, a stop, or a sample where an external joint waits for its command."""
+        if self.ended or self.waiting:
+            return
+        sim, prog = self.sim, self.prog
+        sc = sim.scenario
+        n_rows, t = prog.n_rows, prog.t
+        t0 = time.perf_counter()
+        try:
+            with interruptible():
+                while self.k < n_rows:
+                    k = self.k
+                    if not self.resume:
+                        while self.edges and self.edges[0] <= k:
+                            if self.edges.pop(0) == k:
+                                for f in sim.faults.values():
+                                    f.edges(float(t[k]))
+                    stop = min(n_rows, k + _SEGMENT_ROWS, self.edges[0] if self.edges else n_rows)
+                    if self.on_chunk is not None:
+                        stop = min(stop, self.chunk_start + self.chunk_rows)
+                    code = prog.advance(k, max(stop, k + 1) if self.resume else stop, self.resume)
+                    self.k = k = int(prog.result[1])
+                    self.resume = 0
+                    if code == pl.NEED_PYTHON:
+                        sim._python_laws(prog, k)
+                        if prog.external_due(k):
+                            self.waiting = True
+                            return
+                        self.resume = 1
+                        continue
+                    if code != pl.DONE:
+                        raise prog.failure(code)
+                    if self.on_chunk is not None and k - self.chunk_start >= self.chunk_rows:
+                        self.on_chunk(prog.trace(self.chunk_start, k, "partial", ""))
+                        self.chunk_start = k
+                    if self.progress is not None:
+                        self.progress(k * prog.base * sc.physics_dt)
+            self.status, self.done_rows = "complete", n_rows
+        except RunError as exc:
+            self.status, self.message = exc.status, str(exc)
+            # the failing sample's row is incomplete: keep the rows before it
+            self.done_rows = min(self.k, int(np.searchsorted(t, exc.time - 1e-12)))
+        except KeyboardInterrupt as exc:  # Ctrl-C, SIGTERM or SIGHUP (hydrosim.interrupts)
+            self.done_rows = self.k
+            self.status = "partial"
+            self.message = f"interrupted by {signal_name(exc)} at t = {self.k * prog.base * sc.physics_dt:.6g} s"
+            sim.interrupt = exc
+        finally:
+            self._wall += time.perf_counter() - t0
+            sim.wall_time_s = self._wall
+
+    def command(self, commands: Mapping[str, float]) -> None:
+        """The external joints' commands (N m) for the current sample; then :meth:`advance` goes on."""
+        if not self.waiting:
+            raise RuntimeError("no external joint is waiting for a command")
+        self.prog.set_external(self.k, commands)
+        self.waiting = False
+        self.resume = 1
+
+    def stop(self, status: str = "partial", message: str = "stopped") -> None:
+        """End the run here (the rows before the current sample are kept)."""
+        if not self.ended:
+            self.status, self.message, self.done_rows, self.waiting = status, message, self.k, False
+
+    def finish(self) -> Trace:
+        """The trace of the run (ended, or stopped where it is)."""
+        if not self.ended:
+            self.stop()
+        prog = self.prog
+        prog.finish()
+        trace = prog.trace(0, self.done_rows, self.status, self.message)
+        if self.on_chunk is not None and self.done_rows > self.chunk_start:
+            self.on_chunk(trace.rows(self.chunk_start, self.done_rows))
+        return trace
+
+
 class Program:
     """The pipeline's arrays for one run of a Simulation, and the trace read back from them."""
 
-    def __init__(self, sim: Simulation):
+    def __init__(self, sim: Simulation, external: tuple[str, ...] = ()):
         sc, m, d = sim.scenario, sim.model, sim.data
+        for name in external:
+            sc.joint(name)  # KeyError for an unknown joint
+        self.external = tuple(j.name for j in sc.joints if j.name in external)
         self.sim = sim
         joints = sc.joints
         nj = len(joints)
@@ -314,9 +384,12 @@ class Program:
                 self.NOISE[i, : len(draws)] = draws
 
         # laws: bundled ones run compiled on copies of their vectors; others are called from Python
-        laws = [compiled_law(c) for c in ctrls]
-        self.python_joints = [(i, j) for i, j in enumerate(joints) if laws[i] is None]
-        self.n_signals = [len(c.signal_names) for c in ctrls]
+        laws = [None if j.name in self.external else compiled_law(c) for j, c in zip(joints, ctrls, strict=True)]
+        self.python_joints = [(i, j) for i, j in enumerate(joints) if laws[i] is None and j.name not in external]
+        self.external_joints = [(i, j) for i, j in enumerate(joints) if j.name in self.external]
+        own_signals = [() if j.name in self.external else tuple(c.signal_names) for j, c in zip(joints, ctrls,
+                                                                                                 strict=True)]
+        self.n_signals = [len(n) for n in own_signals]
 
         def block(vectors):
             out = np.zeros((nj, max([1] + [len(v) for v in vectors])))
@@ -358,7 +431,7 @@ class Program:
         self.lane_names, self.phys_names = [], []
         for i, j in enumerate(joints):
             obs = observers[i]
-            self.lane_names.append(("q", "qd", "y", "u") + tuple(ctrls[i].signal_names)
+            self.lane_names.append(("q", "qd", "y", "u") + own_signals[i]
                                    + tuple(OBSERVER_PREFIX + n for n in (obs.signal_names if obs else ()))
                                    + column_names(j.faults))
             self.phys_names.append(("applied", "qdd") + (pl.VALVE_SIGNALS if acts[i].kind == "servo_valve" else ()))
@@ -404,6 +477,46 @@ class Program:
         self._views = (d.qpos, d.qvel, d.ctrl, d.qfrc_applied, d.qfrc_actuator, d.qacc, d.xpos, d.xquat,
                        d.ten_length, d.ten_velocity, d.ten_J, d.warning.number)
         self._ctrls, self._observers, self._laws = ctrls, observers, laws
+
+    def external_due(self, k: int) -> bool:
+        """Whether an external joint has a sample at row k."""
+        return any(k % self.every[i] == 0 for i, _ in self.external_joints)
+
+    def due_external(self, k: int) -> list[str]:
+        """The external joints with a sample at row k."""
+        return [j.name for i, j in self.external_joints if k % self.every[i] == 0]
+
+    def set_external(self, k: int, commands: Mapping[str, float]) -> None:
+        """The commands (N m) of the external joints due at row k (checked: known joints, every due one,
+        finite numbers); nothing is changed when they are not valid."""
+        due = self.due_external(k)
+        unknown = sorted(set(commands) - {j.name for _, j in self.external_joints})
+        if unknown:
+            raise KeyError(f"not external joints: {', '.join(unknown)} (external: {', '.join(self.external)})")
+        missing = [j for j in due if j not in commands]
+        if missing:
+            raise KeyError(f"no command for the external joint(s) due at this sample: {', '.join(missing)}")
+        values = {}
+        for name in due:
+            v = commands[name]
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
+                raise TypeError(f"{name}: expected a number (N m), got {type(v).__name__}")
+            if not math.isfinite(float(v)):
+                raise ValueError(f"{name}: expected a finite command (N m), got {float(v)}")
+            values[name] = float(v)
+        index = {j.name: i for i, j in self.external_joints}
+        for name, v in values.items():
+            self.ST[index[name], pl.S_UEXT] = v
+
+    def measurement(self, k: int) -> dict[str, tuple[float, float, float, float, float]]:
+        """Per due external joint at row k: (y, y_dot, ref, ref_d, ref_dd) (rad, rad/s, rad, rad/s, rad/s^2)."""
+        d = self.sim.data
+        out = {}
+        for i, j in self.external_joints:
+            if k % self.every[i] == 0:
+                out[j.name] = (float(self.ST[i, pl.S_Y]), float(d.qvel[self.sim._dof[j.name]]),
+                               *(float(v) for v in self.REF[i, :, k]))
+        return out
 
     def law_params(self, joint: str) -> dict[str, float]:
         """The run's parameters of a joint's compiled law, by name (a nominal_mismatch fault changes J, B)."""
@@ -476,7 +589,7 @@ class Program:
                 out[f"{j.name}/{name}"] = np.ascontiguousarray(given[name])
         return Trace(
             scenario=sc.name, t=t[start:stop].copy(), columns=out, joints=sc.joint_names,
-            controllers=dict(sim.controller_names),
+            controllers={j: ("external" if j in self.external else c) for j, c in sim.controller_names.items()},
             body_names=tuple(m.body(b).name for b in range(1, m.nbody)),
             body_pos=self.BPOS[start:stop].copy(), body_quat=self.BQUAT[start:stop].copy(),
             geometry=sim.geometry, status=status, message=message, warnings=tuple(sim.warnings()),
