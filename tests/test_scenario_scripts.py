@@ -61,3 +61,13 @@ def test_api_takes_controller_names_and_objects():
     assert result.run_dir is None
     with pytest.raises(KeyError):
         hydrosim.run_scenario(ROOT / "scenarios" / "elbow_step.toml", controllers={"wrist": ConstantTorque()})
+
+
+def test_gym_policies_script_prints_the_returns_and_the_law_beats_random(tmp_path):
+    pytest.importorskip("gymnasium")
+    proc = subprocess.run([sys.executable, str(ROOT / "scenarios" / "gym_policies.py"), "--duration", "1"],
+                          capture_output=True, text=True, cwd=tmp_path, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    returns = {line.split(":")[0]: float(line.split("(")[1].split(",")[0]) for line in proc.stdout.splitlines()}
+    assert set(returns) == {"random", "smcspo"}
+    assert returns["smcspo"] > 100 * returns["random"]  # both negative: the law's error is 100x smaller

@@ -193,7 +193,7 @@ def load_sweep(path: str | Path, *, allow_code: bool = False) -> SweepSpec:
     grid, grid_types = {}, {}
     for key, values in grid_raw.items():
         grid[key], grid_types[key] = _grid_axis(values, f'grid."{key}"', src)
-    mc = {key: _distribution(spec, f'mc."{key}"', src) for key, spec in mc_raw.items()}
+    mc = {key: parse_distribution(spec, f'mc."{key}"', src) for key, spec in mc_raw.items()}
     for key in mc:
         if key in grid:
             raise InputError(src, f'mc."{key}"', f"'{key}' is also a grid axis")
@@ -372,7 +372,9 @@ def _grid_axis(values, where: str, src: str) -> tuple[tuple, str]:
     return tuple(values), kinds.pop()
 
 
-def _distribution(spec, where: str, src: str) -> Distribution:
+def parse_distribution(spec, where: str, src: str) -> Distribution:
+    """A distribution table (``{ dist = "uniform", low = ..., high = ... }``, ``normal``: ``mean``, ``sigma``;
+    ``loguniform``) validated into a :class:`Distribution` (also used by the Gymnasium environments)."""
     if not isinstance(spec, dict):
         raise InputError(src, where, f"expected a distribution table {{ dist = \"uniform\", low = ..., high = ... }}, "
                                      f"got {_describe(spec)}")
