@@ -70,4 +70,4 @@ def test_gym_policies_script_prints_the_returns_and_the_law_beats_random(tmp_pat
     assert proc.returncode == 0, proc.stderr
     returns = {line.split(":")[0]: float(line.split("(")[1].split(",")[0]) for line in proc.stdout.splitlines()}
     assert set(returns) == {"random", "smcspo"}
-    assert returns["smcspo"] > 100 * returns["random"]  # both negative: the law's error is 100x smaller
+    assert returns["random"] < 0 and returns["smcspo"] > returns["random"] / 100  # |return| 100x smaller
