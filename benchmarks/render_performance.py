@@ -65,6 +65,29 @@ def render(results: dict) -> str:
                   "MuJoCo, the valve-cylinder steps and the laws are each timed alone in a compiled loop on the",
                   "run's own inputs; the rest (sensors, actuator mapping, trace rows, building the run's arrays and",
                   "the trace) is the difference, and includes what running them together costs in caches.", ""]
+    sa = results.get("step_api")
+    if sa:
+        r, b = sa["samples_per_s"], sa["step_boundary_us"]
+        lines += ["## Driving the arm from Python (the step API, Gymnasium)", "",
+                  "`python benchmarks/bench_step_api.py --out docs/performance/step_api.json`: the hydraulic elbow "
+                  "at 1 kHz.", "",
+                  "| loop | elbow samples/s | the Python step boundary, us per sample |", "|---|---:|---:|",
+                  f"| scenario run (compiled law) | {r['scenario_run']:,} | |",
+                  f"| `Session.step` from Python | {r['session']:,} | {b['session']:.1f} |",
+                  f"| `ElbowTracking-v0` `env.step` | {r['gym_env']:,} | {b['gym_env']:.1f} |", ""]
+    sv = results.get("serve")
+    if sv:
+        lines += ["## Real-time serving over localhost", "",
+                  f"`python benchmarks/bench_serve.py --out docs/performance/serve.json`: {sv['rate_hz']} Hz, "
+                  f"{sv['duration_s']:g} s, the bundled example client.", "",
+                  "| | round trip p50 / p90 / p99 / max, us | commands missing | deadline misses |",
+                  "|---|---|---:|---:|"]
+        for k in ("without_recording", "with_recording"):
+            s_ = sv[k]
+            rt = s_["round_trip_us"]
+            lines.append(f"| {k.replace('_', ' ')} | {rt['p50']:.0f} / {rt['p90']:.0f} / {rt['p99']:.0f} / "
+                         f"{rt['max']:.0f} | {s_['missing_rate']:.1%} | {s_['deadline_miss_rate']:.1%} |")
+        lines.append("")
     return "\n".join(lines)
 
 

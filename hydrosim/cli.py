@@ -61,6 +61,10 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                      help="show the simulated time on stderr as the run goes (default: when stderr is a terminal)")
 
+    from hydrosim.serve import configure_parser as serve_parser
+
+    serve_parser(sub)
+
     cmp = sub.add_parser("compare", help="run a scenario once per controller on one joint, overlaid in one recording")
     cmp.add_argument("scenario", help="scenario TOML file, or a bundled scenario's name (hydrosim list)")
     cmp.add_argument("--joint", required=True, help="the joint whose controller changes")
@@ -138,6 +142,10 @@ def _main(argv: list[str] | None) -> int:
             return run_sweep_cli(args)
         if args.command == "view":
             return _view(args)
+        if args.command == "serve":
+            from hydrosim.serve import run_serve
+
+            return run_serve(args)
         return _list()
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
