@@ -96,7 +96,8 @@ def _wait_until(deadline: float) -> None:
 
 def serve(session, bind: tuple[str, int], *, window: float = 0.5, hello_timeout_s: float | None = None,
           on_listening: Callable[[tuple[str, int]], None] | None = None) -> ServeStats:
-    """Run ``session`` (a :class:`hydrosim.session.Session`) in real time against one UDP client (see the module docstring); returns the counts.
+    """Run ``session`` (a :class:`hydrosim.session.Session`) in real time against one UDP client (see the
+    module docstring); returns the counts.
     The session's run is left ended (or stopped by Ctrl-C); the caller closes the session."""
     stats = ServeStats()
     n = len(session.external)
