@@ -73,6 +73,7 @@ class ServeStats:
     missing: int = 0
     deadline_misses: int = 0
     malformed: int = 0
+    interrupted: int = 0  # the signal that ended the run, or 0
     round_trip_us: list = field(default_factory=list)
 
     def to_dict(self) -> dict:
@@ -100,8 +101,6 @@ def serve(session, bind: tuple[str, int], *, window: float = 0.5, hello_timeout_
     module docstring); returns the counts.
     The session's run is left ended (or stopped by Ctrl-C); the caller closes the session."""
     stats = ServeStats()
-    n = len(session.external)
-    held = [0.0] * n
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
         sock.bind(bind)
         if on_listening is not None:
@@ -126,51 +125,67 @@ def serve(session, bind: tuple[str, int], *, window: float = 0.5, hello_timeout_
         sock.setblocking(False)
         obs = session.reset()
         t0 = time.monotonic()
-        seq = 0
-        while True:
-            seq += 1
-            values = [] if obs.done else [(j.y, j.y_dot, j.ref, j.ref_d, j.ref_dd)
-                                          for j in (obs.joints[name] for name in session.external)]
-            sent = time.monotonic()
-            sock.sendto(pack_measurement(seq, obs.t, values, obs.done), client)
-            if obs.done:
-                break
-            stats.periods += 1
-            due = t0 + obs.t
-            period = session.scenario.joint(session.external[0]).control_dt
-            answer_by = due + window * period
-            got = None
-            while got is None:
-                left = answer_by - time.monotonic()
-                if left <= 0 or not select.select([sock], [], [], left)[0]:
-                    break
-                try:
-                    data, addr = sock.recvfrom(2048)
-                except BlockingIOError:
-                    continue
-                try:
-                    rseq, cmds = unpack_command(data)
-                except (ValueError, struct.error):
-                    stats.malformed += 1
-                    continue
-                if rseq == seq and len(cmds) == n and all(np.isfinite(cmds)):
-                    got = cmds
-                    stats.round_trip_us.append((time.monotonic() - sent) * 1e6)
-                elif rseq < seq:
-                    stats.late += 1  # an answer to an earlier measurement
-                else:
-                    stats.malformed += 1
-            if got is None:
-                stats.missing += 1
-            else:
-                stats.on_time += 1
-                held = got
-            obs = session.step(dict(zip(session.external, held, strict=True)))
-            if time.monotonic() > t0 + obs.t and not obs.done:
-                stats.deadline_misses += 1
-            else:
-                _wait_until(t0 + obs.t)
+        try:
+            _loop(session, sock, client, obs, t0, window, stats)
+        except KeyboardInterrupt as exc:  # Ctrl-C / SIGTERM while waiting: end here, tell the client
+            from hydrosim.interrupts import signal_name
+
+            stats.interrupted = getattr(exc, "signum", 2)
+            session.stop(f"interrupted by {signal_name(exc)}")
+            sock.sendto(pack_measurement(stats.periods + 1, 0.0, [], True), client)
+        if session.simulation is not None and session.simulation.interrupt is not None and not stats.interrupted:
+            stats.interrupted = getattr(session.simulation.interrupt, "signum", 2)  # stopped inside a step
     return stats
+
+
+def _loop(session, sock, client, obs, t0: float, window: float, stats: ServeStats) -> None:
+    """The served periods, from the first measurement to the last (flagged) one."""
+    n = len(session.external)
+    held = [0.0] * n
+    seq = 0
+    while True:
+        seq += 1
+        values = [] if obs.done else [(j.y, j.y_dot, j.ref, j.ref_d, j.ref_dd)
+                                      for j in (obs.joints[name] for name in session.external)]
+        sent = time.monotonic()
+        sock.sendto(pack_measurement(seq, obs.t, values, obs.done), client)
+        if obs.done:
+            break
+        stats.periods += 1
+        due = t0 + obs.t
+        period = session.scenario.joint(session.external[0]).control_dt
+        answer_by = due + window * period
+        got = None
+        while got is None:
+            left = answer_by - time.monotonic()
+            if left <= 0 or not select.select([sock], [], [], left)[0]:
+                break
+            try:
+                data, addr = sock.recvfrom(2048)
+            except BlockingIOError:
+                continue
+            try:
+                rseq, cmds = unpack_command(data)
+            except (ValueError, struct.error):
+                stats.malformed += 1
+                continue
+            if rseq == seq and len(cmds) == n and all(np.isfinite(cmds)):
+                got = cmds
+                stats.round_trip_us.append((time.monotonic() - sent) * 1e6)
+            elif rseq < seq:
+                stats.late += 1  # an answer to an earlier measurement
+            else:
+                stats.malformed += 1
+        if got is None:
+            stats.missing += 1
+        else:
+            stats.on_time += 1
+            held = got
+        obs = session.step(dict(zip(session.external, held, strict=True)))
+        if time.monotonic() > t0 + obs.t and not obs.done:
+            stats.deadline_misses += 1
+        else:
+            _wait_until(t0 + obs.t)
 
 
 def parse_bind(text: str) -> tuple[str, int]:
@@ -235,6 +250,9 @@ def run_serve(args) -> int:
     print(f"outputs: {out}/")
     if late is not None:
         return 128 + getattr(late, "signum", 2)
+    if stats.interrupted:
+        print(f"interrupted: {trace.message}; outputs up to that sample written", file=sys.stderr)
+        return 128 + stats.interrupted
     return 0 if trace.status == "complete" else 1
 
 

@@ -107,6 +107,11 @@ class Session:
         run.advance()
         return self._observe()
 
+    def stop(self, message: str = "stopped") -> None:
+        """End the run at the current sample (status "partial"; the rows before it are kept)."""
+        if self._run is not None:
+            self._run.stop("partial", message)
+
     def close(self) -> Trace | None:
         """End the run where it is; write the run directory when ``out`` was given. Returns the trace."""
         if self._run is None:

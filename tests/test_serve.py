@@ -45,3 +45,33 @@ def test_a_served_run_with_the_example_client(tmp_path):
     assert metrics["status"] == "complete"
     # the elbow followed its step under the client's PD: the wall time was paced to real time
     assert metrics["wall_time_s"] >= 0.9
+
+
+def test_ctrl_c_ends_a_served_run_with_its_outputs(tmp_path):
+    import signal
+    import socket
+
+    port = free_port()
+    out = tmp_path / "served"
+    server = subprocess.Popen([sys.executable, "-m", "hydrosim.cli", "serve", "elbow_step", "--external", "elbow",
+                               "--bind", f"127.0.0.1:{port}", "--out", str(out), "--set", "duration=60",
+                               "--no-record"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              text=True)
+    assert "listening on" in server.stderr.readline()
+    answered = 0
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.settimeout(30)
+        sock.sendto(pack_command(0, []), ("127.0.0.1", port))
+        while True:
+            seq, t, joints, done = unpack_measurement(sock.recvfrom(2048)[0])
+            if done:
+                break
+            sock.sendto(pack_command(seq, [0.0]), ("127.0.0.1", port))
+            answered += 1
+            if answered == 200:  # the run is going: stop it as a user would
+                server.send_signal(signal.SIGINT)
+    stdout, stderr = server.communicate(timeout=120)
+    assert server.returncode == 130, stderr
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["status"] == "partial" and 200 <= metrics["serve"]["periods"] < 30000
+    assert "Traceback" not in stderr
