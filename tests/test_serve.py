@@ -7,6 +7,7 @@ import json
 import re
 import subprocess
 import sys
+import time
 
 from tests_support import ROOT, free_port
 
@@ -30,8 +31,10 @@ def test_a_served_run_with_the_example_client(tmp_path):
     # wait for the server to say it listens (its first stderr line), then run the client
     line = server.stderr.readline()
     assert re.match(r"listening on 127\.0\.0\.1:\d+ \(UDP\)", line), line
+    started = time.monotonic()
     client = subprocess.run([sys.executable, str(ROOT / "scenarios" / "serve_client.py"), "--address",
                              f"127.0.0.1:{port}"], capture_output=True, text=True, timeout=120)
+    served_s = time.monotonic() - started
     stdout, stderr = server.communicate(timeout=120)
     assert server.returncode == 0, stderr
     assert client.returncode == 0, client.stderr
@@ -43,8 +46,8 @@ def test_a_served_run_with_the_example_client(tmp_path):
     assert s["commands_on_time"] >= 0.5 * periods  # localhost answers within half a period (mostly)
     assert int(client.stdout.split()[1]) >= s["commands_on_time"]
     assert metrics["status"] == "complete"
-    # the elbow followed its step under the client's PD: the wall time was paced to real time
-    assert metrics["wall_time_s"] >= 0.9
+    # paced to real time: 1 s of simulated time took at least that long for the client (its start included)
+    assert served_s >= 1.0
 
 
 def test_ctrl_c_ends_a_served_run_with_its_outputs(tmp_path):
