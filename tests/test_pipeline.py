@@ -53,7 +53,7 @@ def cases():
         "sensor": {"noise_sd": 1e-4, "quantization": 1e-4}, "faults": SENSOR_FAULTS}}}), {})
     out["unit_euler_pdsmc_observer"] = (hydrosim.from_dict({**UNIT, "integrator": "euler", "joints": {"link": {
         "controller": "pdsmc", "gains": {"J": 2.0, "B": 0.5, "kp": 10.0, "kd": 0.5, "K": 2.0, "eps_c": 0.2},
-        "observer": {"lam": 30.0, "J": 2.0, "B": 0.5},
+        "observer": {"lam": 30.0, "J": 2.0, "B": 0.5}, "computation_delay": 1,
         "reference": {"kind": "cosine", "amplitude": 0.2, "omega": 3.0},
         "disturbance": {"kind": "step", "amplitude": 1.0, "time": 0.5}}}}), {})
     elbow = hydrosim.load(SC / "elbow_step.toml", {
@@ -99,6 +99,8 @@ def covered(all_cases) -> dict[str, set]:
                 seen["extras"].add("quantization")
             if len({jj.control_dt for jj in sc.joints}) > 1:
                 seen["extras"].add("multirate")
+            if j.computation_delay:
+                seen["extras"].add("computation_delay")
     return seen
 
 
@@ -109,7 +111,7 @@ def test_the_cases_cover_every_registered_component():
     assert set(faults.KINDS) <= seen["faults"]
     assert set(signals.KINDS) <= seen["signals"]
     assert set(INTEGRATORS) <= seen["integrators"]
-    assert {"observer", "noise", "quantization", "multirate"} <= seen["extras"]
+    assert {"observer", "noise", "quantization", "multirate", "computation_delay"} <= seen["extras"]
 
 
 def dump(out_dir: str) -> None:

@@ -238,3 +238,16 @@ def test_divergence_is_reported_at_the_sample_where_it_happened():
     assert "t = 2 s" in trace.message and "link" in trace.message
     assert len(trace) == 2000 and trace.t[-1] == pytest.approx(1.999)
     assert np.all(np.isfinite(trace.col("link", "q")))
+
+
+def test_a_one_sample_computational_delay_applies_each_command_one_sample_late():
+    # a constant-gain law on the unit plant: with the delay, the applied torque of row k is the command of
+    # row k - 1 (0 N m first), and the run differs; without it, applied = command (torque actuator)
+    base = mass_damper(**{"joints.link.controller": "pid", "joints.link.gains": {"kp": 50.0, "kd": 5.0},
+                          "joints.link.reference": {"kind": "step", "amplitude": 0.5, "time": 0.0}})
+    plain = Simulation(base).run()
+    late = Simulation(base.replace({"joints.link.computation_delay": 1})).run()
+    np.testing.assert_array_equal(plain.col("link", "applied"), plain.col("link", "u"))
+    assert late.col("link", "applied")[0] == 0.0
+    np.testing.assert_array_equal(late.col("link", "applied")[1:], late.col("link", "u")[:-1])
+    assert not np.array_equal(plain.col("link", "q"), late.col("link", "q"))

@@ -89,17 +89,17 @@ LAW_PYTHON = -1  # the law is Python code: the loop returns to its caller at the
 JOINT_SPEC = Layout("joint.spec", (
     "law", "qadr", "dof", "every", "observer", "actuator", "ctrl", "jac", "tendon", "quantization", "noise",
     "limit", "current_loop", "current_gain", "area", "retracted", "g", "x0", "spool_limit", "varying_disturbance",
-    "n_signals", "n_observer", "lane_observer", "lane_faults", "n_faults", "first_fault", "width", "n_phys"))
+    "n_signals", "n_observer", "lane_observer", "lane_faults", "n_faults", "first_fault", "width", "n_phys", "delay"))
 (J_LAW, J_QADR, J_DOF, J_EVERY, J_OBS, J_ACT, J_CTRL, J_JAC, J_TENDON, J_QUANT, J_NOISE, J_LIMIT, J_LOOP, J_GAIN,
  J_AREA, J_RETRACTED, J_G, J_X0, J_SPOOL, J_VARY, J_NSIG, J_NOBS, J_LOBS, J_LFAULT, J_NFAULT, J_FAULT0, J_WIDTH,
- J_NPHYS) = JOINT_SPEC.indices
+ J_NPHYS, J_DELAY) = JOINT_SPEC.indices
 
 #: per joint, changing during the run
 JOINT_STATE = Layout("joint.state", (
     "y", "u_ext", "held", "cmd", "tau", "x_cmd", "cap", "stuck", "stuck_x", "rec_x", "rec_p1", "rec_p2", "rec_qa",
-    "rec_qb", "rec_y", "rec_v", "rec_r", "force"))
+    "rec_qb", "rec_y", "rec_v", "rec_r", "force", "pending"))
 (S_Y, S_UEXT, S_HELD, S_CMD, S_TAU, S_XCMD, S_CAP, S_STUCK, S_STUCKX, S_RX, S_RP1, S_RP2, S_RQA, S_RQB, S_RY, S_RV,
- S_RR, S_FORCE) = JOINT_STATE.indices
+ S_RR, S_FORCE, S_PENDING) = JOINT_STATE.indices
 
 #: the valve's signals logged per row, in this order (trace columns <joint>/<name>)
 VALVE_SIGNALS = ("spool", "spool_cmd", "p1", "p2", "Q_A", "Q_B", "piston_pos", "piston_vel", "force", "moment_arm",
@@ -333,6 +333,10 @@ def sample_laws(k, t, JS, ST, P, X, SIG, PO, XO, SIGO, REF, FS, LANE, qvel, ctrl
         nf = int(JS[i, J_NFAULT])
         first = int(JS[i, J_FAULT0])
         ua = torque_limits(t, u, first, nf, FS) if nf > 0 else u
+        if JS[i, J_DELAY] != 0.0:  # a one-sample computational delay: this sample applies the last one's
+            late = ST[i, S_PENDING]
+            ST[i, S_PENDING] = ua
+            ua = late
         ST[i, S_HELD] = ua
         LANE[i, 2, k] = y
         if JS[i, J_OBS] != 0.0:

@@ -27,6 +27,7 @@ A scenario file (all SI: s, rad, N m)::
     [joints.elbow.actuator]      # kind = "torque" | "cylinder" (hydrosim.core.actuators)
     [joints.elbow.sensor]        # noise_sd (rad, >= 0), quantization (rad, >= 0)
     [[joints.elbow.faults]]      # faults injected in time windows: see hydrosim.core.faults
+    # joints.elbow.computation_delay = 1   # the command acts one sample late (0 = none, the default)
 
 Overrides (``--set key.path=value``) are applied to the document before validation; values are
 parsed as TOML values, and a value that is not valid TOML is taken as a string. Every problem raises
@@ -64,7 +65,7 @@ from hydrosim.errors import InputError
 INTEGRATORS = ("euler", "rk4", "implicit", "implicitfast")
 TOP_KEYS = ("name", "description", "duration", "physics_dt", "seed", "integrator", "plant", "default", "joints")
 JOINT_KEYS = ("controller", "control_dt", "initial", "gains", "gains_for", "observer", "reference", "disturbance",
-              "actuator", "sensor", "faults")
+              "actuator", "sensor", "faults", "computation_delay")
 DEFAULT_KEYS = ("controller", "control_dt", "gains")
 #: relative tolerance when checking that a control period is a whole multiple of the physics step
 _MULTIPLE_RTOL = 1e-9
@@ -107,6 +108,9 @@ class JointSpec:
     observer_gains: Any = None  # SPOGains of an observer attached to the joint, or None
     gains_for: MappingProxyType = field(default_factory=lambda: MappingProxyType({}))  # controller -> gains
     faults: tuple = ()  # hydrosim.core.faults.FaultSpec, in the file's order
+    #: samples between a command's computation and its application (0, or 1: the command of sample k acts
+    #: from sample k + 1, as on a controller that computes during the period; 0 N m until then)
+    computation_delay: int = 0
 
     @property
     def nominal_plant(self) -> tuple[float, float] | None:
@@ -429,9 +433,10 @@ def from_dict(doc: Mapping[str, Any], source: str = "<scenario>", *, allow_code:
                                controller_cls=ctrl_cls, plant=model_name,
                                hydraulics=actuator.params.get("hydraulics")) if "faults" in jt else ())
 
+        delay = int(number(jt, "computation_delay", path, source, 0, minimum=0, maximum=1, integer=True))
         joint_specs.append(JointSpec(jname, ctrl_name, ctrl_cls, gains, control_dt, steps, reference,
                                      disturbance, actuator, sensor, q0, qd0, named, observer_gains,
-                                     MappingProxyType(gains_for), faults))
+                                     MappingProxyType(gains_for), faults, delay))
         resolved_joints[jname] = {
             "controller": ctrl_name,
             "control_dt": control_dt,
@@ -446,6 +451,8 @@ def from_dict(doc: Mapping[str, Any], source: str = "<scenario>", *, allow_code:
             resolved_joints[jname]["gains_for"] = gains_for
         if faults:
             resolved_joints[jname]["faults"] = [f.to_dict() for f in faults]
+        if delay:
+            resolved_joints[jname]["computation_delay"] = delay
         if observer_gains is not None:
             resolved_joints[jname]["observer"] = _plain(observer_values)
 

@@ -463,7 +463,7 @@ class Program:
                 noise=1.0 if j.sensor.noise_sd > 0 else 0.0, varying_disturbance=1.0 if varying[i] else 0.0,
                 n_signals=self.n_signals[i], n_observer=n_obs, lane_observer=4 + self.n_signals[i],
                 lane_faults=4 + self.n_signals[i] + n_obs, n_faults=len(j.faults), first_fault=first[i],
-                width=len(self.lane_names[i]), n_phys=len(self.phys_names[i]))
+                width=len(self.lane_names[i]), n_phys=len(self.phys_names[i]), delay=j.computation_delay)
             full.update(spec)
             self.JS[i] = pl.JOINT_SPEC.pack(full)
             st = {n: 0.0 for n in pl.JOINT_STATE.names}
