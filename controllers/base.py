@@ -55,8 +55,9 @@ def gains_from_mapping(cls: type, values: Mapping[str, Any], defaults: Mapping[s
     kwargs: dict[str, Any] = dict(defaults or {})
     for key, value in values.items():
         if key not in names:
-            near = difflib.get_close_matches(key, names, n=1, cutoff=0.5)
-            hint = f" (did you mean '{near[0]}'?)" if near else ""
+            by_lower = {n.lower(): n for n in names}
+            near = difflib.get_close_matches(key.lower(), list(by_lower), n=1, cutoff=0.5)
+            hint = f" (did you mean '{by_lower[near[0]]}'?)" if near else ""
             raise GainError(key, f"unknown gain{hint}; valid gains: {', '.join(names)}")
         kwargs[key] = value
     for f in fields(cls):

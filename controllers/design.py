@@ -295,7 +295,8 @@ class _Gains:
         if not K > bound:
             nums = f"{kd:g}*{k1:g}^2/{eps0:g}" if pd else f"{k1:g}^2/{eps0:g}"
             return [f"{eq} reaching condition violated: {sym} = {K:g} rad/s^2 <= {rhs_text} = {nums} = "
-                    f"{bound:g} rad/s^2 (s_hat*s_hat' <= 0 is not guaranteed while x2_hat is in error)"]
+                    f"{bound:g} rad/s^2 (s_hat*s_hat' <= 0 is not guaranteed while x2_hat is in error; a sufficient "
+                    f"condition, which the paper's Table 4 gains break too: meet it with gains.K > {bound:g})"]
         return []
 
     def warnings(self) -> list[str]:

@@ -106,10 +106,12 @@ def resolve(arg: str | Path, kind: str = SCENARIO) -> Path:
     names = list(bundled(kind))
     key = str(arg).removesuffix(".toml").replace("\\", "/")
     stems = {n.rpartition("/")[2]: n for n in names}
-    close = difflib.get_close_matches(key, names, n=4, cutoff=0.6)
-    for stem in difflib.get_close_matches(key.rpartition("/")[2], list(stems), n=4, cutoff=0.6):
-        if stems[stem] not in close:
-            close.append(stems[stem])
+    lower = {n.lower(): n for n in names}
+    close = [lower[c] for c in difflib.get_close_matches(key.lower(), list(lower), n=4, cutoff=0.6)]
+    lower_stems = {s.lower(): s for s in stems}
+    for stem in difflib.get_close_matches(key.rpartition("/")[2].lower(), list(lower_stems), n=4, cutoff=0.6):
+        if stems[lower_stems[stem]] not in close:
+            close.append(stems[lower_stems[stem]])
     hint = f"close matches: {', '.join(close[:5])}; " if close else ""
     raise InputError(str(arg), "", f"file not found, nor a bundled {kind} of that name ({hint}"
                                    f"`hydrosim list` shows them)")

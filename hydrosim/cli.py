@@ -40,9 +40,20 @@ _FORCE_HELP = ("replace an existing output directory (swapped whole once the new
                "symlink, the directory it points to)")
 
 
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("hydrosim")
+    except PackageNotFoundError:  # a checkout used without installing
+        return "(not installed)"
+
+
 def _parser() -> argparse.ArgumentParser:
     p = _Parser(prog="hydrosim", description="A MuJoCo testbed for robust control of hydraulic robot arms.")
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    p.add_argument("--version", action="version", version=f"hydrosim {_version()}")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND",
+                           title="commands (hydrosim COMMAND --help for one)")
 
     run = sub.add_parser("run", help="run a scenario file and write its outputs")
     run.add_argument("scenario", help="scenario TOML file, or a bundled scenario's name (hydrosim list)")
@@ -117,6 +128,10 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _main(argv: list[str] | None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if not argv:  # bare `hydrosim`: what it does and its commands, not just "a command is required"
+        _parser().print_help()
+        return 2
     try:
         args = _parser().parse_args(argv)
     except SystemExit as exc:  # --help, or a usage error already printed as one line
@@ -309,6 +324,9 @@ def _view(args) -> int:
     path = Path(args.path)
     rrd = path / "recording.rrd" if path.is_dir() else path
     if not rrd.is_file():
+        if path.is_dir() and (path / "metrics.json").is_file():
+            raise InputError(str(path), "", "this run has no recording.rrd: it was run with --no-record "
+                                            "(run it again without --no-record to get one)")
         raise InputError(str(path), "", "expected a run directory with recording.rrd, or an .rrd file")
     exe = Path(sys.executable).with_name("rerun")
     cmd = [str(exe) if exe.exists() else "rerun", str(rrd)]

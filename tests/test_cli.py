@@ -252,3 +252,47 @@ def test_an_unreachable_live_viewer_is_a_warning_and_the_files_are_written(tmp_p
     assert f"warning: no Rerun viewer answers at 127.0.0.1:{port}" in err and "Traceback" not in err
     assert json.loads((out / "metrics.json").read_text())["status"] == "complete"
     assert (out / "recording.rrd").is_file()
+
+
+def test_a_bare_call_prints_the_usage_and_the_commands(capsys):
+    assert main([]) == 2
+    out = capsys.readouterr().out
+    assert out.startswith("usage: hydrosim") and all(c in out for c in ("run", "compare", "sweep", "serve", "view"))
+
+
+def test_version(capsys):
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().out.startswith("hydrosim ")
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["run", ELBOW_STEP, "--controller", "elbow=PID"], "(did you mean 'pid'?)"),
+    (["compare", ELBOW_STEP, "--joint", "ELBOW", "--controllers", "pid"], "(did you mean 'elbow'?)"),
+    (["run", ELBOW_STEP, "--set", "joints.Elbow.gains.kp=1"], "(did you mean 'elbow'?)"),
+    (["run", ELBOW_STEP, "--set", 'joints.elbow.reference={kind="Sine"}'], "(did you mean 'sine'?)"),
+    (["run", "Elbow_Step"], "close matches: elbow_step"),
+    (["identify", "--band", "abc"], "--band: abc: expected two frequencies"),
+])
+def test_every_name_gets_a_suggestion_and_no_message_shows_a_python_repr(tmp_path, capsys, argv, needle):
+    assert main(argv + ["--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert needle in err and err.count("\n") == 1 and "['" not in err
+
+
+def test_view_says_why_a_run_has_no_recording(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["run", ELBOW_STEP, "--out", str(out), "--set", "duration=0.1", "--no-record"]) == 0
+    capsys.readouterr()
+    assert main(["view", str(out)]) == 2
+    assert "it was run with --no-record" in capsys.readouterr().err
+
+
+def test_durations_and_times_in_metrics_are_on_the_sample_grid(tmp_path):
+    out = tmp_path / "run"
+    assert main(["run", "three_joint_demo", "--out", str(out), "--no-record"]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["duration"] == 6.0  # 6000 samples of 1 ms, not 6.000000000000001
+    for joint in metrics["joints"].values():
+        for key, value in joint.items():
+            if key.endswith("_s") and isinstance(value, float):
+                assert value == float(f"{value:.12g}"), (key, value)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import difflib
 import math
 import os
 import stat
@@ -11,6 +10,7 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
+from controllers import suggest
 from hydrosim.errors import InputError
 
 _MISSING = object()
@@ -71,8 +71,8 @@ def check_keys(table: Mapping[str, Any], allowed: Iterable[str], path: str, sour
     allowed = list(allowed)
     for key in table:
         if key not in allowed:
-            near = difflib.get_close_matches(key, allowed, n=1, cutoff=0.5)
-            hint = f" (did you mean '{near[0]}'?)" if near else ""
+            near = suggest(str(key), allowed)
+            hint = f" (did you mean '{near}'?)" if near else ""
             raise InputError(source, join(path, key), f"unknown key{hint}; expected one of: {', '.join(allowed)}")
 
 
@@ -147,8 +147,8 @@ def boolean(parent: Mapping[str, Any], key: str, path: str, source: str, default
 def check_choice(value: str, choices: Iterable[str], keypath: str, source: str, what: str = "value") -> str:
     choices = list(choices)
     if value not in choices:
-        near = difflib.get_close_matches(value, choices, n=1, cutoff=0.5)
-        hint = f" (did you mean '{near[0]}'?)" if near else ""
+        near = suggest(str(value), choices)
+        hint = f" (did you mean '{near}'?)" if near else ""
         raise InputError(source, keypath, f"unknown {what} '{value}'{hint}; expected one of: {', '.join(choices)}")
     return value
 

@@ -49,7 +49,7 @@ def run_metrics(scenario: Scenario, trace: Trace, wall_time_s: float) -> dict:
     doc = {
         "scenario": scenario.name,
         "status": trace.status,
-        "duration": float(trace.t[-1] + (trace.t[1] - trace.t[0]) if len(trace) >= 2 else 0.0),
+        "duration": _time(len(trace) * (trace.t[1] - trace.t[0]) if len(trace) >= 2 else 0.0),
         "requested_duration": scenario.duration,
         "wall_time_s": float(wall_time_s),
         "samples": len(trace),
@@ -58,7 +58,24 @@ def run_metrics(scenario: Scenario, trace: Trace, wall_time_s: float) -> dict:
     }
     if trace.message:
         doc["message"] = trace.message
-    return _finite(doc)
+    return _finite(_times_on_grid(doc))
+
+
+def _time(x: float) -> float:
+    """A time or duration (s) as the sample grid means it: 12 significant digits, so that k*dt prints as
+    0.3, not 0.30000000000000004 (the grid's own rounding)."""
+    return float(f"{float(x):.12g}")
+
+
+def _times_on_grid(doc):
+    """``doc`` with every time and duration (keys ``duration``, ``*_s``, ``t_*``) on the sample grid."""
+    if isinstance(doc, dict):
+        return {k: (_time(v) if isinstance(v, float) and math.isfinite(v) and (k == "duration" or k.endswith("_s")
+                                                                                or k.startswith("t_"))
+                    else _times_on_grid(v)) for k, v in doc.items()}
+    if isinstance(doc, list):
+        return [_times_on_grid(v) for v in doc]
+    return doc
 
 
 def fault_summary(fault, index: int, trace: Trace, joint: str) -> dict:

@@ -306,7 +306,8 @@ def _check_band(band_hz, fs: float) -> tuple[float, float]:
     try:
         lo, hi = (float(v) for v in band_hz)
     except (TypeError, ValueError):
-        raise InputError("--band", str(band_hz), "expected two frequencies LOW,HIGH in Hz") from None
+        shown = ",".join(str(v) for v in band_hz) if isinstance(band_hz, (list, tuple)) else str(band_hz)
+        raise InputError("--band", shown, "expected two frequencies LOW,HIGH in Hz, e.g. 0.1,3") from None
     if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 < lo < hi <= fs / 20.0):
         raise InputError("--band", f"{band_hz[0]},{band_hz[1]}",
                          f"expected 0 < LOW < HIGH <= {fs / 20.0:g} Hz (a twentieth of the control rate)")
