@@ -147,11 +147,12 @@ def _loop(session, sock, client, obs, t0: float, window: float, stats: ServeStat
         seq += 1
         values = [] if obs.done else [(j.y, j.y_dot, j.ref, j.ref_d, j.ref_dd)
                                       for j in (obs.joints[name] for name in session.external)]
+        if not obs.done:
+            stats.periods += 1  # counted before it is sent: a stop right after still counts it
         sent = time.monotonic()
         sock.sendto(pack_measurement(seq, obs.t, values, obs.done), client)
         if obs.done:
             break
-        stats.periods += 1
         due = t0 + obs.t
         period = session.scenario.joint(session.external[0]).control_dt
         answer_by = due + window * period

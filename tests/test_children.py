@@ -17,6 +17,8 @@ from tests_support import MountUnavailable, StderrWatch, descendants, fill_disk,
 
 from hydrosim.children import PACKAGE_DIR, child_sys_path
 
+pytestmark = pytest.mark.slow  # make check leaves this module out; make test runs it
+
 ROOT = Path(__file__).resolve().parents[1]
 SINE = (ROOT / "scenarios" / "paper_spo_sine.toml").as_posix()
 

@@ -12,6 +12,8 @@ from tests_support import ROOT
 import hydrosim
 from hydrosim.outputs.rundir import read_parquet
 
+pytestmark = pytest.mark.slow  # make check leaves this module out; make test runs it
+
 NOISY = {"duration": 1.0, "joints.elbow.sensor.noise_sd": 2e-3, "joints.elbow.sensor.quantization": 1e-4,
          "joints.base.sensor.noise_sd": 1e-3}
 

@@ -11,6 +11,8 @@ from gymnasium.utils.env_checker import check_env  # noqa: E402
 
 import hydrosim.envs as envs  # noqa: E402
 
+pytestmark = pytest.mark.slow  # make check leaves this module out; make test runs it
+
 
 @pytest.mark.parametrize("env_id", [envs.ELBOW_TRACKING, envs.THREE_JOINT])
 def test_the_registered_environments_pass_gymnasiums_checker(env_id):

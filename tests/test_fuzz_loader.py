@@ -27,6 +27,8 @@ scalars = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=12),
     st.sampled_from([0, -1, 1e-12, 1e300, -1e300, "", "pid", "sine", "servo_valve", "arm", "nan"]),
 )
+
+pytestmark = pytest.mark.slow  # make check leaves this module out; make test runs it
 values = st.recursive(scalars, lambda inner: st.one_of(st.lists(inner, max_size=3),
                                                         st.dictionaries(st.text(max_size=8), inner, max_size=3)),
                       max_leaves=6)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import copy
 import tomllib
 
+import pytest
 import tomli_w
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -16,6 +17,8 @@ from tests_support import ROOT, key_paths
 
 from hydrosim.errors import InputError
 from hydrosim.studies.sweep import load_sweep
+
+pytestmark = pytest.mark.slow  # make check leaves this module out; make test runs it
 
 SWEEPS = [ROOT / "scenarios" / "sweeps" / n for n in ("lambda_grid.toml", "mismatch_mc.toml")]
 DOCS = [tomllib.loads(p.read_text()) for p in SWEEPS]

@@ -25,6 +25,8 @@ from hydrosim.studies.identify import (
     tsp,
 )
 
+pytestmark = pytest.mark.slow  # make check leaves this module out; make test runs it
+
 J_PAPER, B_PAPER = 303.0, 15_355.0
 
 

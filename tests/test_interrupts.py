@@ -15,6 +15,8 @@ from tests_support import ROOT, rerun_cli
 
 from hydrosim.outputs.rundir import read_parquet
 
+pytestmark = pytest.mark.slow  # make check leaves this module out; make test runs it
+
 SCENARIO = ROOT / "scenarios" / "elbow_hydraulic_sine.toml"
 
 

@@ -15,6 +15,8 @@ from tests_support import rerun_cli
 from hydrosim.errors import InputError
 from hydrosim.studies.report import CLAIM_IDS, VERDICTS, eq48, generate
 
+pytestmark = pytest.mark.slow  # make check leaves this module out; make test runs it
+
 QUICK_BUDGET_S = 60.0  # the requirement for `hydrosim report --quick` on this 2-core machine
 PNG = b"\x89PNG\r\n\x1a\n"
 FIGURES = ("fig03_spo_bode.png", "fig04_surface_bode.png", "fig05_error_bode.png", "fig06_07_chattering.png",

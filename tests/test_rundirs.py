@@ -16,6 +16,8 @@ import pytest
 
 from hydrosim.cli import main
 
+pytestmark = pytest.mark.slow  # make check leaves this module out; make test runs it
+
 ROOT = Path(__file__).resolve().parents[1]
 ELBOW_STEP = str(ROOT / "scenarios" / "elbow_step.toml")
 FAST = ["--set", "duration=0.2", "--no-record"]

@@ -12,6 +12,8 @@ import pytest
 
 import hydrosim
 
+pytestmark = pytest.mark.slow  # make check leaves this module out; make test runs it
+
 ROOT = Path(__file__).resolve().parents[1]
 BUNDLED = sorted(p for p in (ROOT / "scenarios").rglob("*.toml") if "sweeps" not in p.parts)  # sweep files apart
 

@@ -9,9 +9,12 @@ import subprocess
 import sys
 import time
 
+import pytest
 from tests_support import ROOT, free_port
 
 from hydrosim.serve import pack_command, pack_measurement, unpack_command, unpack_measurement
+
+pytestmark = pytest.mark.slow  # make check leaves this module out; make test runs it
 
 
 def test_the_protocol_round_trips():

@@ -191,6 +191,7 @@ def test_bundled_sweeps_validate(name, cases, labels):
 # Running
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_gives_the_same_results_as_the_process_pool(pool_run, small, tmp_path):
     from dask.distributed import LocalCluster
 
@@ -273,6 +274,7 @@ def test_resume_after_an_interrupted_sweep_runs_only_the_missing_cases(pool_run,
     assert pq.read_table(out / "results.parquet").equals(full, check_metadata=True)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("signum, group", [(signal.SIGINT, True), (signal.SIGTERM, False)], ids=["ctrl-c", "sigterm"])
 def test_a_signal_keeps_the_finished_cases_and_exits_128_plus_it(signum, group, tmp_path):
     path = write(tmp_path / "long.toml", SMALL.replace('"duration" = 0.3', '"duration" = 3.0')
