@@ -75,7 +75,16 @@ def build_model(scenario: Scenario) -> mujoco.MjModel:
 
 
 def model_geometry(model: mujoco.MjModel) -> tuple[GeomSpec, ...]:
-    """The model's visual geoms (planes, primitives) in their bodies' frames."""
+    """The model's visual geoms (planes, primitives) in their bodies' frames, then (for the recording's 3D
+    view) each spatial tendon between sites, and each camera:
+
+    - a tendon: ``GeomSpec(tendon name, "world", "tendon", size=(length range low, high, width) m, pos 0,
+      quat identity, rgba)`` followed by one ``GeomSpec("<tendon>/<site>", <site's body>, "site", site size,
+      site position and orientation in its body's frame, site rgba)`` per site on its path, in path order
+      (the hydraulic cylinders run from ``*_cyl_base`` to ``*_cyl_rod``);
+    - a camera: ``GeomSpec(camera name, <its body>, "camera", size=(fovy deg, 0, 0), pos, quat)`` in its body's
+      frame (MuJoCo's camera looks along its local -z, y up).
+    """
     out = []
     for g in range(model.ngeom):
         kind = _GEOM_TYPES.get(int(model.geom_type[g]))
@@ -87,7 +96,34 @@ def model_geometry(model: mujoco.MjModel) -> tuple[GeomSpec, ...]:
         out.append(GeomSpec(model.geom(g).name or f"geom{g}", body, kind,
                             tuple(float(x) for x in model.geom_size[g]), tuple(float(x) for x in model.geom_pos[g]),
                             tuple(float(x) for x in model.geom_quat[g]), tuple(float(x) for x in rgba)))
+    out.extend(_tendon_geometry(model))
+    for c in range(model.ncam):
+        out.append(GeomSpec(model.cam(c).name or f"camera{c}", model.body(model.cam_bodyid[c]).name or "world",
+                            "camera", (float(model.cam_fovy[c]), 0.0, 0.0), tuple(float(x) for x in model.cam_pos[c]),
+                            tuple(float(x) for x in model.cam_quat[c]), (1.0, 1.0, 1.0, 1.0)))
     return tuple(out)
+
+
+def _tendon_geometry(model: mujoco.MjModel) -> list[GeomSpec]:
+    """Spatial tendons made only of sites, with their sites (see :func:`model_geometry`)."""
+    out = []
+    for t in range(model.ntendon):
+        adr, num = int(model.tendon_adr[t]), int(model.tendon_num[t])
+        if num < 2 or any(int(model.wrap_type[w]) != int(mujoco.mjtWrap.mjWRAP_SITE) for w in range(adr, adr + num)):
+            continue
+        name = model.tendon(t).name or f"tendon{t}"
+        lo, hi = (float(x) for x in model.tendon_range[t])
+        out.append(GeomSpec(name, "world", "tendon", (lo, hi, float(model.tendon_width[t])), (0.0, 0.0, 0.0),
+                            (1.0, 0.0, 0.0, 0.0), tuple(float(x) for x in model.tendon_rgba[t])))
+        for w in range(adr, adr + num):
+            s = int(model.wrap_objid[w])
+            out.append(GeomSpec(f"{name}/{model.site(s).name or f'site{s}'}",
+                                model.body(model.site_bodyid[s]).name or "world", "site",
+                                tuple(float(x) for x in model.site_size[s]),
+                                tuple(float(x) for x in model.site_pos[s]),
+                                tuple(float(x) for x in model.site_quat[s]),
+                                tuple(float(x) for x in model.site_rgba[s])))
+    return out
 
 
 def compiled_law(controller: Controller) -> int | None:

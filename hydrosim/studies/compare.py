@@ -9,7 +9,9 @@ matched equivalent) is :func:`controller_scenario`, which the sweeps' cases use 
 
 The output directory (written whole or not at all) holds ``compare.json`` (the metrics by label),
 ``recording.rrd`` (one recording: each run under ``/<label>/...``, the same entity paths as a single
-run), and a folder per label with ``scenario.toml``, ``metrics.json`` and ``trace.parquet``.
+run's ``/run/...``; the compared joint's tab first), ``identical_runs`` in compare.json (pairs of labels whose
+columns are bit-identical, also a row of :func:`metrics_table` and an event in the recording), and a folder per
+label with ``scenario.toml``, ``metrics.json`` and ``trace.parquet``.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from hydrosim.api import RunResult, run_scenario
 from hydrosim.core.scenario import Scenario, apply_controller_swaps, from_dict, set_path
 from hydrosim.core.validate import check_choice
 from hydrosim.errors import InputError
+from hydrosim.outputs.layout import identical_runs
 from hydrosim.outputs.rundir import atomic_directory, write_json, write_run_files
 
 MATCHED = {"pdsmc": "smc", "pdsmcspo": "smcspo"}
@@ -95,9 +98,11 @@ def compare(scenario: Scenario, joint: str, controllers: list[str], *, matched: 
                 (tmp / label).mkdir()
                 write_run_files(tmp / label, r.scenario, r.trace, r.metrics, record=False)
                 doc["runs"][label] = r.metrics
+            traces = {label: r.trace for label, r in results.items()}
+            doc["identical_runs"] = [list(pair) for pair in identical_runs(traces)]
             if record:
-                doc["recording_id"] = write_recording(tmp / "recording.rrd",
-                                                      {label: r.trace for label, r in results.items()})
+                doc["recording_id"] = write_recording(tmp / "recording.rrd", traces, focus=joint,
+                                                      scenarios={label: r.scenario for label, r in results.items()})
             write_json(tmp / "compare.json", doc)
     return results
 
@@ -117,4 +122,9 @@ def metrics_table(results: dict[str, RunResult], joint: str) -> list[tuple[str, 
     if any(p is not None for p in pert):
         rows.append(("D_hat_rms_error", *("-" if p is None else f"{p['D_hat_rms_error']:.4g}" for p in pert)))
     rows.append(("status", *(results[label].trace.status for label in labels)))
+    twins = identical_runs({label: r.trace for label, r in results.items()})
+    if twins:  # bit-identical runs draw one line in the recording: say so
+        same = {label: [a if b == label else b for a, b in twins if label in (a, b)] for label in labels}
+        rows.append(("identical_to", *(",".join(same[label]) or "-" for label in labels)))
     return rows
+

@@ -1,0 +1,130 @@
+"""Events of a run, computed from its Trace: fault onsets and ends, spool saturation, cavitation, end-stop
+contact, relief-valve opening, and how the run ended. Each is (time s, level, text) for the recording's
+``rr.TextLog`` (see :mod:`hydrosim.outputs.recording`).
+
+- a fault ``fault_<i>_<kind>``: starts where its column becomes non-zero, ends where it returns to zero;
+- spool saturation (a valve joint): where the spool command after the clamp (``spool_cmd``) differs from
+  the law's command x0 + u/g (the clamp at the spool range, or a fault's cap);
+- cavitation: a chamber pressure (``p1``, ``p2``, gauge) below the cavitation pressure (absolute) less the
+  atmospheric pressure, by default those of :class:`hydrosim.core.hydraulics.ValveCylinderParams`;
+- end-stop contact: the piston position outside [0, stroke], the stroke being the length range of the joint's
+  cylinder tendon in the trace's geometry (``<joint>_cyl``), when the trace has it;
+- relief valve: a column whose signal name starts with ``relief`` is non-zero (none exists yet);
+- the end: ``diverged`` / ``failed`` (ERROR) or ``partial`` (WARN) at the last sample, with the message.
+
+Intervals closer than :data:`MERGE_S` are merged; at most :data:`MAX_PER_KIND` intervals per kind and joint
+are listed, then one entry says how many more there were.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from hydrosim.outputs.trace import Trace
+
+__all__ = ["Event", "intervals", "trace_events"]
+
+MERGE_S = 0.05
+MAX_PER_KIND = 20
+
+
+@dataclass(frozen=True)
+class Event:
+    t: float  # s
+    level: str  # rr.TextLogLevel names: INFO, WARN, ERROR
+    text: str
+
+
+def intervals(t: np.ndarray, mask: np.ndarray, merge_s: float = MERGE_S) -> list[tuple[int, int]]:
+    """Index ranges [start, stop) where ``mask`` is true; gaps shorter than ``merge_s`` seconds are closed."""
+    mask = np.asarray(mask, dtype=bool)
+    if not mask.any():
+        return []
+    edges = np.diff(np.concatenate(([0], mask.astype(np.int8), [0])))
+    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    out: list[list[int]] = []
+    for a, b in zip(starts, stops, strict=True):
+        if out and t[min(a, len(t) - 1)] - t[out[-1][1] - 1] < merge_s:
+            out[-1][1] = int(b)
+        else:
+            out.append([int(a), int(b)])
+    return [(a, b) for a, b in out]
+
+
+def _end_time(t: np.ndarray, stop: int) -> float:
+    return float(t[stop]) if stop < len(t) else float(t[-1])
+
+
+def _interval_events(t, mask, what: str, level: str = "WARN", detail=None) -> list[Event]:
+    spans = intervals(t, mask)
+    out = []
+    for a, b in spans[:MAX_PER_KIND]:
+        extra = f" ({detail(a, b)})" if detail else ""
+        out.append(Event(float(t[a]), level, f"{what} starts{extra}"))
+        if b < len(t):
+            out.append(Event(_end_time(t, b), "INFO", f"{what} ends after {float(t[b] - t[a]):.3g} s"))
+    if len(spans) > MAX_PER_KIND:
+        a = spans[MAX_PER_KIND][0]
+        out.append(Event(float(t[a]), level, f"{what}: {len(spans) - MAX_PER_KIND} more intervals from here"))
+    return out
+
+
+def _cavitation_threshold(params=None) -> float:
+    if params is None:
+        from hydrosim.core.hydraulics.params import ValveCylinderParams
+
+        params = ValveCylinderParams()
+    return float(params.cavitation_pressure - params.atmospheric_pressure)
+
+
+def _stroke(trace: Trace, joint: str) -> float | None:
+    for g in trace.geometry:
+        if g.type == "tendon" and g.name == f"{joint}_cyl":
+            return float(g.size[1] - g.size[0])
+    return None
+
+
+def trace_events(trace: Trace, hydraulics: dict | None = None) -> list[Event]:
+    """The run's events in time order. ``hydraulics``: joint -> ValveCylinderParams when known (for the
+    cavitation threshold), else the defaults."""
+    t = np.asarray(trace.t, dtype=np.float64)
+    n = len(t)
+    out: list[Event] = []
+    if n:
+        for joint in trace.joints:
+            sig = trace.signals(joint)
+            col = {s: np.asarray(trace.col(joint, s)) for s in sig}
+            for s in sig:
+                if s.startswith("fault_"):
+                    c = col[s]
+                    spans = intervals(t, c != 0.0, merge_s=0.0)
+                    for a, b in spans:
+                        out.append(Event(float(t[a]), "WARN", f"{joint}: fault {s[len('fault_'):]} starts "
+                                                              f"(value {c[a]:g})"))
+                        if b < n:
+                            out.append(Event(float(t[b]), "INFO", f"{joint}: fault {s[len('fault_'):]} ends"))
+                elif s.startswith("relief"):
+                    out += _interval_events(t, col[s] != 0.0, f"{joint}: relief valve open ({s})")
+            if {"spool_cmd", "u", "g", "x0"} <= col.keys():
+                wanted = col["x0"] + col["u"] / col["g"]
+                sat = np.abs(wanted - col["spool_cmd"]) > 1e-9 * np.maximum(1.0, np.abs(wanted))
+                out += _interval_events(t, sat, f"{joint}: spool command clamped (saturated)",
+                                        detail=lambda a, b, w=wanted: f"law asks {w[a]:+.3g}")
+            if {"p1", "p2"} <= col.keys():
+                pcav = _cavitation_threshold((hydraulics or {}).get(joint))
+                low = np.minimum(col["p1"], col["p2"])
+                out += _interval_events(t, low < pcav, f"{joint}: cavitation (a chamber below "
+                                                       f"{pcav / 1e6:.3g} MPa gauge)")
+            stroke = _stroke(trace, joint)
+            if "piston_pos" in col and stroke is not None:
+                y = col["piston_pos"]
+                out += _interval_events(t, (y < 0.0) | (y > stroke), f"{joint}: cylinder end-stop contact",
+                                        detail=lambda a, b, y=y: "retracted end" if y[a] < 0 else "extended end")
+    if trace.status != "complete":
+        level = "WARN" if trace.status == "partial" else "ERROR"
+        when = float(t[-1]) if n else 0.0
+        out.append(Event(when, level, f"run {trace.status}: {trace.message}".rstrip(": ")))
+    out.sort(key=lambda e: e.t)
+    return out

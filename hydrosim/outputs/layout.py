@@ -1,0 +1,185 @@
+"""What the recording shows, as data: the plots of a joint (signals grouped by meaning, with units), the order
+of the joints' tabs and the joint a recording is about. Pure functions of Trace columns; no Rerun here.
+
+A plot is a list of series; a series is a trace column (or a quantity derived from columns) in display units:
+
+- ``angle [rad]``: q, ref, y (the measured position the controller saw);
+- ``error q - ref [rad]``;
+- ``torque [N m]``: applied (what MuJoCo applied), disturbance, and for actuators without a valve the command u;
+- for a servo valve, ``spool [normalised]``: the law's command as a spool command x0 + u/g, spool_cmd (after the
+  clamp) and spool (the spool position); the law's u is an equivalent torque, not the valve's torque;
+- ``PID terms [N m]``: p_term, i_term, d_term;
+- ``sliding surface [rad/s]``: s, s_hat (s/kd and s_hat/kd for the PD laws, whose s is kd times that);
+- ``perturbation [N m]``: D_hat, and D_true = J qdd + B qd - u when the nominal (J, B) is known;
+- ``observer position [rad]``: x1_hat, q; ``observer velocity [rad/s]``: x2_hat, qd;
+- ``chamber pressures [MPa, gauge]``: p1 (cap side), p2 (rod side); ``flows [L/min]``: Q_A, Q_B;
+- ``piston``: position [m] (0 = retracted), velocity [m/s];
+- ``flags [0/1]``: saturated, ctrl_in_layer, obs_in_layer; ``faults``: each fault's column (its value while
+  active, 0 when not) and faults_active (how many are active).
+
+Columns not in any plot are still recorded (see :mod:`hydrosim.outputs.recording`), except the constants
+:data:`CONSTANTS`, which become recording properties when constant.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from hydrosim.outputs.trace import Trace
+
+__all__ = ["CONSTANTS", "CONVENTIONS", "Plot", "Series", "focus_joint", "identical_runs", "is_held", "joint_order",
+           "joint_plots"]
+
+#: joint -> sign convention of the arm model (models/arm/arm.xml), shown in the angle plot's title
+CONVENTIONS = {
+    "base": "+ = counter-clockwise seen from above",
+    "shoulder": "+ = boom up, 0 = horizontal",
+    "elbow": "+ = link 3 swings out, 0 = perpendicular to the boom",
+}
+#: columns that are constants of the run (a valve's linearisation): recording properties, not series
+CONSTANTS = ("g", "x0")
+PA_PER_MPA = 1e6
+LPM_PER_M3S = 60_000.0  # (L/min) / (m^3/s)
+
+
+@dataclass(frozen=True)
+class Series:
+    """One line: ``name`` in the legend, from ``column`` (a trace signal) times ``scale``.
+
+    ``given``: an input of the run (ref, disturbance), the same in every run of a comparison when the
+    scenarios agree. ``derive``: None, or ``"spool_u"`` (x0 + u/g) or ``"d_true"`` (J qdd + B qd - u).
+    """
+
+    name: str
+    column: str
+    scale: float = 1.0
+    given: bool = False
+    derive: str | None = None
+
+
+@dataclass(frozen=True)
+class Plot:
+    key: str  # the entity name of the plot's data under the joint
+    title: str
+    series: tuple[Series, ...]
+
+
+def _obs(signals: Sequence[str], name: str) -> str | None:
+    """The column of an observer signal: the law's own, or an attached observer's ``obs_<name>``."""
+    for s in (name, f"obs_{name}"):
+        if s in signals:
+            return s
+    return None
+
+
+def joint_plots(joint: str, signals: Sequence[str], nominal: tuple[float, float] | None = None) -> list[Plot]:
+    """The plots of one joint, from the signals it has (a union over the runs of a comparison)."""
+    sig = set(signals)
+    valve = {"spool", "spool_cmd", "g", "x0"} <= sig
+    plots: list[Plot] = []
+
+    def add(key, title, series):
+        series = tuple(s for s in series if s.column in sig)
+        if series:
+            plots.append(Plot(key, title, series))
+
+    conv = CONVENTIONS.get(joint, "+ along the joint axis")
+    add("angle", f"{joint} angle [rad] ({conv})",
+        [Series("q", "q"), Series("y measured", "y"), Series("ref", "ref", given=True)])
+    add("error", f"{joint} error q - ref [rad]", [Series("q - ref", "error")])
+    torque = [Series("applied", "applied"), Series("disturbance", "disturbance", given=True)]
+    if not valve:
+        torque.insert(0, Series("u command", "u"))
+    add("torque", f"{joint} torque [N m] (applied by the actuator; + drives q up)", torque)
+    if valve:
+        add("spool", f"{joint} valve spool [normalised, +-1 = full opening]",
+            [Series("x0 + u/g (law's command)", "u", derive="spool_u"), Series("spool_cmd (clamped)", "spool_cmd"),
+             Series("spool", "spool")])
+    add("pid", f"{joint} PID terms [N m]", [Series("p", "p_term"), Series("i", "i_term"), Series("d", "d_term")])
+    if "s_over_kd" in sig:
+        add("surface", f"{joint} sliding surface / kd [rad/s]",
+            [Series("s/kd", "s_over_kd"), Series("s_hat/kd", "s_hat_over_kd")])
+    else:
+        add("surface", f"{joint} sliding surface [rad/s]", [Series("s", "s"), Series("s_hat", "s_hat")])
+    d_hat = _obs(signals, "D_hat")
+    if d_hat:
+        series = [Series("D_hat", d_hat)]
+        if nominal is not None and {"qdd", "qd", "u"} <= sig:
+            series.append(Series(f"D_true = J qdd + B qd - u (J={nominal[0]:g}, B={nominal[1]:g})", "u",
+                                 derive="d_true"))
+        add("perturbation", f"{joint} perturbation [N m] (observer estimate vs truth)", series)
+    x1, x2 = _obs(signals, "x1_hat"), _obs(signals, "x2_hat")
+    if x1:
+        add("observer_q", f"{joint} observer position [rad]", [Series("x1_hat", x1), Series("q", "q")])
+    if x2:
+        add("observer_qd", f"{joint} observer velocity [rad/s]", [Series("x2_hat", x2), Series("qd", "qd")])
+    add("pressure", f"{joint} chamber pressures [MPa, gauge]",
+        [Series("p1 (cap side)", "p1", 1 / PA_PER_MPA), Series("p2 (rod side)", "p2", 1 / PA_PER_MPA)])
+    add("flow", f"{joint} valve flows [L/min] (+ into the chamber)",
+        [Series("Q_A", "Q_A", LPM_PER_M3S), Series("Q_B", "Q_B", LPM_PER_M3S)])
+    add("piston", f"{joint} piston: position [m] (0 = retracted), velocity [m/s]",
+        [Series("position", "piston_pos"), Series("velocity", "piston_vel")])
+    add("flags", f"{joint} flags [0/1]", [Series(s, s) for s in ("saturated", "ctrl_in_layer", "obs_in_layer")])
+    faults = [s for s in signals if s.startswith("fault_")]
+    if faults or "faults_active" in sig:
+        add("faults", f"{joint} faults (value while active, 0 = off; faults_active = count)",
+            [Series(s, s) for s in faults] + [Series("faults_active", "faults_active")])
+    return plots
+
+
+def _moving(col: np.ndarray) -> bool:
+    col = np.asarray(col)
+    return col.size > 0 and bool(np.nanmax(col) > np.nanmin(col))
+
+
+def is_held(trace: Trace, joint: str) -> bool:
+    """A joint whose reference is constant over the run (held still)."""
+    ref = trace.columns.get(f"{joint}/ref")
+    return ref is None or not _moving(ref)
+
+
+def has_faults(trace: Trace, joint: str) -> bool:
+    return any(s.startswith("fault_") or s == "faults_active" for s in trace.signals(joint))
+
+
+def focus_joint(traces: Mapping[str, Trace] | Sequence[Trace], focus: str | None = None) -> str | None:
+    """The joint a recording is about: ``focus`` (e.g. the compared joint), else the first faulted joint, else
+    the first driven one (a reference that is not constant), else the first joint."""
+    traces = list(traces.values()) if isinstance(traces, Mapping) else list(traces)
+    joints = [j for tr in traces for j in tr.joints]
+    joints = list(dict.fromkeys(joints))
+    if focus is not None and focus in joints:
+        return focus
+    for j in joints:
+        if any(j in tr.joints and has_faults(tr, j) for tr in traces):
+            return j
+    for j in joints:
+        if any(j in tr.joints and not is_held(tr, j) for tr in traces):
+            return j
+    return joints[0] if joints else None
+
+
+def joint_order(traces: Mapping[str, Trace] | Sequence[Trace], focus: str | None = None) -> list[str]:
+    """The tabs' order: the focus joint, the other driven joints (model order), then the joints held still."""
+    traces = list(traces.values()) if isinstance(traces, Mapping) else list(traces)
+    joints = list(dict.fromkeys(j for tr in traces for j in tr.joints))
+    first = focus_joint(traces, focus)
+    rest = [j for j in joints if j != first]
+    driven = [j for j in rest if any(j in tr.joints and not is_held(tr, j) for tr in traces)]
+    held = [j for j in rest if j not in driven]
+    return ([first] if first else []) + driven + held
+
+
+def identical_runs(traces: Mapping[str, Trace]) -> list[tuple[str, str]]:
+    """Pairs (earlier label, later label) of runs whose columns are all bit-identical (same names, same bytes)."""
+    labels = list(traces)
+    out = []
+    for i, a in enumerate(labels):
+        for b in labels[i + 1:]:
+            ca, cb = traces[a].columns, traces[b].columns
+            if ca.keys() == cb.keys() and all(np.asarray(ca[k]).tobytes() == np.asarray(cb[k]).tobytes() for k in ca):
+                out.append((a, b))
+    return out
