@@ -10,7 +10,8 @@ contact, relief-valve opening, and how the run ended. Each is (time s, level, te
 - end-stop contact: the piston position outside [0, stroke], the stroke being the length range of the joint's
   cylinder tendon in the trace's geometry (``<joint>_cyl``), when the trace has it;
 - relief valve: a column whose signal name starts with ``relief`` is non-zero (none exists yet);
-- the end: ``diverged`` / ``failed`` (ERROR) or ``partial`` (WARN) at the last sample, with the message.
+- the end: ``complete`` (INFO), ``diverged`` / ``failed`` (ERROR) or ``partial`` (WARN) at the last sample, with
+  the message.
 
 Intervals closer than :data:`MERGE_S` are merged; at most :data:`MAX_PER_KIND` intervals per kind and joint
 are listed, then one entry says how many more there were.
@@ -122,6 +123,8 @@ def trace_events(trace: Trace, hydraulics: dict | None = None) -> list[Event]:
                 y = col["piston_pos"]
                 out += _interval_events(t, (y < 0.0) | (y > stroke), f"{joint}: cylinder end-stop contact",
                                         detail=lambda a, b, y=y: "retracted end" if y[a] < 0 else "extended end")
+    if trace.status == "complete" and n:
+        out.append(Event(float(t[-1]), "INFO", f"run complete: {float(t[-1] - t[0]):.4g} s simulated"))
     if trace.status != "complete":
         level = "WARN" if trace.status == "partial" else "ERROR"
         when = float(t[-1]) if n else 0.0

@@ -35,14 +35,15 @@ __all__ = ["CONSTANTS", "CONVENTIONS", "Plot", "Series", "focus_joint", "identic
 
 #: joint -> sign convention of the arm model (models/arm/arm.xml), shown in the angle plot's title
 CONVENTIONS = {
-    "base": "+ = counter-clockwise seen from above",
-    "shoulder": "+ = boom up, 0 = horizontal",
-    "elbow": "+ = link 3 swings out, 0 = perpendicular to the boom",
+    "base": "+ = CCW from above",
+    "shoulder": "+ = boom up",
+    "elbow": "+ = link 3 out",
 }
 #: columns that are constants of the run (a valve's linearisation): recording properties, not series
 CONSTANTS = ("g", "x0")
 PA_PER_MPA = 1e6
 LPM_PER_M3S = 60_000.0  # (L/min) / (m^3/s)
+HELD_TOLERANCE = 1e-6  # rad: a constant reference this close to the initial angle holds the joint still
 
 
 @dataclass(frozen=True)
@@ -58,6 +59,7 @@ class Series:
     scale: float = 1.0
     given: bool = False
     derive: str | None = None
+    primary: bool = True  # shown in a comparison too (there: one line per run for each primary series)
 
 
 @dataclass(frozen=True)
@@ -86,47 +88,49 @@ def joint_plots(joint: str, signals: Sequence[str], nominal: tuple[float, float]
         if series:
             plots.append(Plot(key, title, series))
 
-    conv = CONVENTIONS.get(joint, "+ along the joint axis")
-    add("angle", f"{joint} angle [rad] ({conv})",
-        [Series("q", "q"), Series("y measured", "y"), Series("ref", "ref", given=True)])
+    conv = CONVENTIONS.get(joint, "+ about the joint axis")
+    add("angle", f"{joint} angle [rad], {conv}",
+        [Series("q", "q"), Series("y measured", "y", primary=False), Series("ref", "ref", given=True)])
     add("error", f"{joint} error q - ref [rad]", [Series("q - ref", "error")])
     torque = [Series("applied", "applied"), Series("disturbance", "disturbance", given=True)]
     if not valve:
-        torque.insert(0, Series("u command", "u"))
-    add("torque", f"{joint} torque [N m] (applied by the actuator; + drives q up)", torque)
+        torque.insert(1, Series("u command", "u", primary=False))
+    add("torque", f"{joint} torque [N m], + drives q up", torque)
     if valve:
-        add("spool", f"{joint} valve spool [normalised, +-1 = full opening]",
-            [Series("x0 + u/g (law's command)", "u", derive="spool_u"), Series("spool_cmd (clamped)", "spool_cmd"),
-             Series("spool", "spool")])
-    add("pid", f"{joint} PID terms [N m]", [Series("p", "p_term"), Series("i", "i_term"), Series("d", "d_term")])
+        add("spool", f"{joint} spool [normalised, +-1 = full]",
+            [Series("spool", "spool"), Series("spool_cmd (clamped)", "spool_cmd", primary=False),
+             Series("x0 + u/g (law's u)", "u", derive="spool_u", primary=False)])
+    add("pid", f"{joint} PID terms [N m]", [Series("p", "p_term"), Series("i", "i_term", primary=False),
+                                            Series("d", "d_term", primary=False)])
     if "s_over_kd" in sig:
         add("surface", f"{joint} sliding surface / kd [rad/s]",
-            [Series("s/kd", "s_over_kd"), Series("s_hat/kd", "s_hat_over_kd")])
+            [Series("s/kd", "s_over_kd"), Series("s_hat/kd", "s_hat_over_kd", primary=False)])
     else:
-        add("surface", f"{joint} sliding surface [rad/s]", [Series("s", "s"), Series("s_hat", "s_hat")])
+        add("surface", f"{joint} sliding surface [rad/s]", [Series("s", "s"), Series("s_hat", "s_hat", primary=False)])
     d_hat = _obs(signals, "D_hat")
     if d_hat:
         series = [Series("D_hat", d_hat)]
         if nominal is not None and {"qdd", "qd", "u"} <= sig:
             series.append(Series(f"D_true = J qdd + B qd - u (J={nominal[0]:g}, B={nominal[1]:g})", "u",
-                                 derive="d_true"))
-        add("perturbation", f"{joint} perturbation [N m] (observer estimate vs truth)", series)
+                                 derive="d_true", primary=False))
+        add("perturbation", f"{joint} perturbation D [N m]", series)
     x1, x2 = _obs(signals, "x1_hat"), _obs(signals, "x2_hat")
     if x1:
-        add("observer_q", f"{joint} observer position [rad]", [Series("x1_hat", x1), Series("q", "q")])
+        add("observer_q", f"{joint} observer position [rad]", [Series("q", "q", primary=False), Series("x1_hat", x1)])
     if x2:
-        add("observer_qd", f"{joint} observer velocity [rad/s]", [Series("x2_hat", x2), Series("qd", "qd")])
-    add("pressure", f"{joint} chamber pressures [MPa, gauge]",
+        add("observer_qd", f"{joint} observer velocity [rad/s]",
+            [Series("qd", "qd", primary=False), Series("x2_hat", x2)])
+    add("pressure", f"{joint} chamber pressures [MPa gauge]",
         [Series("p1 (cap side)", "p1", 1 / PA_PER_MPA), Series("p2 (rod side)", "p2", 1 / PA_PER_MPA)])
-    add("flow", f"{joint} valve flows [L/min] (+ into the chamber)",
+    add("flow", f"{joint} valve flows [L/min], + = in",
         [Series("Q_A", "Q_A", LPM_PER_M3S), Series("Q_B", "Q_B", LPM_PER_M3S)])
-    add("piston", f"{joint} piston: position [m] (0 = retracted), velocity [m/s]",
-        [Series("position", "piston_pos"), Series("velocity", "piston_vel")])
+    add("piston", f"{joint} piston [m, m/s], 0 = retracted",
+        [Series("position [m]", "piston_pos"), Series("velocity [m/s]", "piston_vel", primary=False)])
     add("flags", f"{joint} flags [0/1]", [Series(s, s) for s in ("saturated", "ctrl_in_layer", "obs_in_layer")])
     faults = [s for s in signals if s.startswith("fault_")]
     if faults or "faults_active" in sig:
-        add("faults", f"{joint} faults (value while active, 0 = off; faults_active = count)",
-            [Series(s, s) for s in faults] + [Series("faults_active", "faults_active")])
+        add("faults", f"{joint} faults [value while on, 0 = off]",
+            [Series(s, s) for s in faults] + [Series("faults_active (count)", "faults_active")])
     return plots
 
 
@@ -136,9 +140,13 @@ def _moving(col: np.ndarray) -> bool:
 
 
 def is_held(trace: Trace, joint: str) -> bool:
-    """A joint whose reference is constant over the run (held still)."""
+    """A joint held still: its reference is constant over the run and equal to its initial angle."""
     ref = trace.columns.get(f"{joint}/ref")
-    return ref is None or not _moving(ref)
+    if ref is None or not len(ref):
+        return True
+    q = trace.columns.get(f"{joint}/q")
+    start = abs(float(ref[0]) - float(q[0])) if q is not None and len(q) else 0.0
+    return not _moving(ref) and start <= HELD_TOLERANCE
 
 
 def has_faults(trace: Trace, joint: str) -> bool:
@@ -147,7 +155,9 @@ def has_faults(trace: Trace, joint: str) -> bool:
 
 def focus_joint(traces: Mapping[str, Trace] | Sequence[Trace], focus: str | None = None) -> str | None:
     """The joint a recording is about: ``focus`` (e.g. the compared joint), else the first faulted joint, else
-    the first driven one (a reference that is not constant), else the first joint."""
+    the first driven one (a reference that is not constant, a controller other than ``hold``), one whose
+    controller is not ``pid`` preferred (the laws under study; PID usually moves the other joints), else the
+    first joint."""
     traces = list(traces.values()) if isinstance(traces, Mapping) else list(traces)
     joints = [j for tr in traces for j in tr.joints]
     joints = list(dict.fromkeys(joints))
@@ -156,9 +166,11 @@ def focus_joint(traces: Mapping[str, Trace] | Sequence[Trace], focus: str | None
     for j in joints:
         if any(j in tr.joints and has_faults(tr, j) for tr in traces):
             return j
-    for j in joints:
-        if any(j in tr.joints and not is_held(tr, j) for tr in traces):
-            return j
+    driven = [j for j in joints if any(j in tr.joints and not is_held(tr, j) and tr.controllers.get(j) != "hold"
+                                       for tr in traces)]
+    studied = [j for j in driven if any(tr.controllers.get(j) not in ("pid", None) for tr in traces)]
+    if studied or driven:
+        return (studied or driven)[0]
     return joints[0] if joints else None
 
 

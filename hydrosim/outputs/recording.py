@@ -65,7 +65,7 @@ __all__ = [
 
 TIMELINE = "sim_time"
 SINGLE_LABEL = "run"  # the label of a single run: a comparison of one
-POSE_PERIOD_S = 0.005  # the 3D view's poses at most every 5 ms (200 frames/s); the plots keep every sample
+POSE_PERIOD_S = 0.02  # the 3D view's poses at most every 20 ms (50 frames/s); the plots keep every sample
 _FLOOR_MARGIN = 0.5  # m beyond the farthest point of the arm over the run
 _GHOST_ALPHA = 0.35
 
@@ -258,8 +258,9 @@ def _log_cylinders(rec, trace: Trace, prefix: str, rows, times, ghost_rgb=None) 
                                                               labels=[t.name for t, _ in tendons] if name == "barrel"
                                                               else None), static=True)
         pts = np.ascontiguousarray(np.stack(strips, axis=1), dtype=np.float32).reshape(-1)  # (n, k, 2, 3)
-        vec3 = pa.FixedSizeListArray.from_arrays(pa.array(pts, pa.float32()), 3)
-        strip = pa.ListArray.from_arrays(pa.array(np.arange(0, 2 * n * k + 1, 2, dtype=np.int32)), vec3)
+        vec3 = pa.FixedSizeListArray.from_arrays(pa.array(pts, pa.float32()), type=_VEC3)
+        strip = pa.ListArray.from_arrays(pa.array(np.arange(0, 2 * n * k + 1, 2, dtype=np.int32)), vec3,
+                                         type=_STRIP)
         rec.send_columns(f"{root}/{name}", indexes=[times], columns=[rr.ComponentColumn(
             _STRIPS, _ArrowBatch(_STRIPS, strip), offsets=np.arange(0, n * k + 1, k, dtype=np.int32))])
 
@@ -329,6 +330,8 @@ _SCALARS = rr.Scalars.descriptor_scalars()
 _SERIES_NAMES = rr.SeriesLines.descriptor_names()
 _SERIES_COLORS = rr.SeriesLines.descriptor_colors()
 _STRIPS = rr.LineStrips3D.descriptor_strips()
+_VEC3 = pa.list_(pa.field("item", pa.float32(), nullable=False), 3)  # rr.components.LineStrip3DBatch's types
+_STRIP = pa.list_(pa.field("item", _VEC3, nullable=False))
 
 
 def _rgba_u32(rgb: tuple[int, int, int]) -> int:
@@ -347,17 +350,38 @@ def _series_values(trace: Trace, joint: str, s, nominal) -> np.ndarray:
     return np.asarray(col(joint, s.column), dtype=np.float64) * s.scale
 
 
+def _merge_identical(names: list[str], colors: list, values: list[np.ndarray]):
+    """One line for series with bit-identical values (e.g. y = q without sensor effects, u = applied below the
+    torque limit), named ``"a = b"``: the same picture, and no data logged twice."""
+    out_names, out_colors, out_values, seen = [], [], [], []
+    for name, color, v in zip(names, colors, values, strict=True):
+        key = np.asarray(v, dtype=np.float64).tobytes()
+        if key in seen:
+            i = seen.index(key)
+            out_names[i] = f"{out_names[i]} = {name.split(': ', 1)[-1]}"
+            continue
+        seen.append(key)
+        out_names.append(name)
+        out_colors.append(color)
+        out_values.append(v)
+    return out_names, out_colors, out_values
+
+
 def _send_series(rec, path: str, names: list[str], colors: list, values: list[np.ndarray], t, times, n: int,
                  series_lines: bool) -> None:
     k = len(names)
+    block = np.column_stack(values).astype(np.float64, copy=False) if n else None
+    keep = changing_rows(block) if n else None
+    m = int(np.count_nonzero(keep)) if n else 0
     if series_lines:
-        rec.log(path, [_ArrowBatch(_SERIES_NAMES, pa.array(names, pa.utf8())),
-                       _ArrowBatch(_SERIES_COLORS, pa.array([_rgba_u32(c) for c in colors], pa.uint32()))],
-                static=True)
+        batches = [_ArrowBatch(_SERIES_NAMES, pa.array(names, pa.utf8())),
+                   _ArrowBatch(_SERIES_COLORS, pa.array([_rgba_u32(c) for c in colors], pa.uint32()))]
+        if m < n:
+            # rows were thinned: the viewer's default aggregation (averaging the points that share a pixel
+            # column) would turn a step into a ramp across the thinned gap
+            batches += list(rr.SeriesLines(aggregation_policy="Off").as_component_batches())
+        rec.log(path, batches, static=True)
     if n:
-        block = np.column_stack(values).astype(np.float64, copy=False)
-        keep = changing_rows(block)
-        m = int(np.count_nonzero(keep))
         flat = block[keep].reshape(-1) if m < n else block.reshape(-1)
         rec.send_columns(path, indexes=[times if m == n else _time_column(t[keep])], columns=[rr.ComponentColumn(
             _SCALARS, _ArrowBatch(_SCALARS, pa.array(flat, pa.float64())), offsets=np.arange(0, m * k + 1, k,
@@ -421,8 +445,11 @@ def log_trace(
         nominal = _nominal(scenario, joint)
         plots = joint_plots(joint, signals, nominal)
         for plot in plots:
-            own = [s for s in plot.series if not s.given]
-            given = [s for s in plot.series if s.given]
+            series_all = [s for s in plot.series if s.primary or not compare]
+            # a single run: its inputs in the plot's entity (one time index fewer); a comparison: apart, so
+            # that an input the same in every run is shown once
+            own = [s for s in series_all if not (compare and s.given)]
+            given = [s for s in series_all if compare and s.given]
             for part, series in (("", own), ("/given", given)):
                 if not series:
                     continue
@@ -435,6 +462,7 @@ def log_trace(
                     else:
                         colors.append(_tint(base, k) if compare else _PALETTE[k % len(_PALETTE)])
                 values = [_series_values(trace, joint, s, nominal) for s in series] if n else []
+                names, colors, values = _merge_identical(names, colors, values)
                 _send_series(rec, joint_entity(joint, plot.key, prefix) + part, names, colors, values, trace.t, times,
                              n, series_lines)
 
@@ -570,14 +598,16 @@ def blueprint(trace: Trace | Mapping[str, Trace], prefixes: Sequence[str] = ("",
         for plot in plots:
             contents = []
             for p in labels:
-                if any(not s.given for s in plot.series):
+                if len(labels) == 1 or any(not s.given for s in plot.series):
                     contents.append(f"+ {joint_entity(joint, plot.key, p)}")
-            for i, p in enumerate(labels):
+            for i, p in enumerate(labels if len(labels) > 1 else []):
                 given = [s for s in plot.series if s.given]
                 if given and (i == 0 or not all(f"{joint}/{s.column}" in shared for s in given)):
                     contents.append(f"+ {joint_entity(joint, plot.key, p)}/given")
-            views.append(rrb.TimeSeriesView(name=plot.title, origin="/", contents=contents,
-                                            plot_legend=rrb.PlotLegend(corner=rrb.Corner2D.RightTop, visible=True)))
+            lines = len(contents) if len(labels) > 1 else len(plot.series)
+            # a legend at the top right, out of the start-up transients; none for one line (the title names it)
+            legend = rrb.PlotLegend(corner=rrb.Corner2D.RightTop, visible=True) if lines > 1 else None
+            views.append(rrb.TimeSeriesView(name=plot.title, origin="/", contents=contents, plot_legend=legend))
         if views:
             tabs.append(rrb.Grid(*views, grid_columns=3 if len(views) > 4 else 2, name=name))
     first = next(iter(mapping.values()))
@@ -587,10 +617,13 @@ def blueprint(trace: Trace | Mapping[str, Trace], prefixes: Sequence[str] = ("",
     else:
         arm_name = "arm (overview camera)"
     arm = rrb.Spatial3DView(name=arm_name, origin="/", contents=[f"+ {entity_root(p)}/world/**" for p in labels],
-                            eye_controls=eye, line_grid=rrb.LineGrid3D(visible=False))
+                            eye_controls=eye)
     log = rrb.TextLogView(name="events", origin="/", contents=[f"+ {entity_root(p)}/events" for p in labels])
     left = rrb.Vertical(arm, log, row_shares=[3, 1])
-    layout = rrb.Horizontal(left, rrb.Tabs(*tabs, active_tab=0), column_shares=[1, 2]) if tabs else left
+    if len(tabs) > 1:
+        layout = rrb.Horizontal(left, rrb.Tabs(*tabs, active_tab=0), column_shares=[1, 2])
+    else:  # one joint: its grid (the plots' titles name the joint)
+        layout = rrb.Horizontal(left, *tabs, column_shares=[1, 2]) if tabs else left
     return rrb.Blueprint(layout, rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"),
                          rrb.TimePanel(state="collapsed", timeline=TIMELINE))
 
@@ -660,7 +693,7 @@ def _send_properties(rec, mapping, focus, scenarios, pairs) -> None:
     for prefix, tr in mapping.items():
         label = prefix or SINGLE_LABEL
         twins = [a if b == prefix else b for a, b in pairs if prefix in (a, b)]
-        rec.send_property(f"run {label}", rr.AnyValues(**_run_facts(tr, twins)))
+        rec.send_property(f"runs/{label}", rr.AnyValues(**_run_facts(tr, twins)))
     if pairs:
         rec.send_property("identical_runs", rr.AnyValues(pairs=[f"{a} = {b}" for a, b in pairs]))
 
