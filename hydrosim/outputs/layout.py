@@ -39,6 +39,8 @@ CONVENTIONS = {
     "shoulder": "+ = boom up",
     "elbow": "+ = link 3 out",
 }
+#: the 0/1 flags of the laws; one that keeps its value over the run is a recording property, not a line
+FLAGS = ("saturated", "ctrl_in_layer", "obs_in_layer")
 #: columns that are constants of the run (a valve's linearisation): recording properties, not series
 CONSTANTS = ("g", "x0")
 PA_PER_MPA = 1e6
@@ -77,8 +79,10 @@ def _obs(signals: Sequence[str], name: str) -> str | None:
     return None
 
 
-def joint_plots(joint: str, signals: Sequence[str], nominal: tuple[float, float] | None = None) -> list[Plot]:
-    """The plots of one joint, from the signals it has (a union over the runs of a comparison)."""
+def joint_plots(joint: str, signals: Sequence[str], nominal: tuple[float, float] | None = None,
+                constant: Sequence[str] = ()) -> list[Plot]:
+    """The plots of one joint, from the signals it has (a union over the runs of a comparison). ``constant``:
+    the flags (:data:`FLAGS`) that keep one value over the run(s): recording properties instead of a line."""
     sig = set(signals)
     valve = {"spool", "spool_cmd", "g", "x0"} <= sig
     plots: list[Plot] = []
@@ -126,7 +130,7 @@ def joint_plots(joint: str, signals: Sequence[str], nominal: tuple[float, float]
         [Series("Q_A", "Q_A", LPM_PER_M3S), Series("Q_B", "Q_B", LPM_PER_M3S)])
     add("piston", f"{joint} piston [m, m/s], 0 = retracted",
         [Series("position [m]", "piston_pos"), Series("velocity [m/s]", "piston_vel", primary=False)])
-    add("flags", f"{joint} flags [0/1]", [Series(s, s) for s in ("saturated", "ctrl_in_layer", "obs_in_layer")])
+    add("flags", f"{joint} flags [0/1]", [Series(s, s) for s in FLAGS if s not in constant])
     faults = [s for s in signals if s.startswith("fault_")]
     if faults or "faults_active" in sig:
         add("faults", f"{joint} faults [value while on, 0 = off]",
@@ -194,4 +198,16 @@ def identical_runs(traces: Mapping[str, Trace]) -> list[tuple[str, str]]:
             ca, cb = traces[a].columns, traces[b].columns
             if ca.keys() == cb.keys() and all(np.asarray(ca[k]).tobytes() == np.asarray(cb[k]).tobytes() for k in ca):
                 out.append((a, b))
+    return out
+
+
+def constant_flags(traces: Sequence[Trace], joint: str) -> list[str]:
+    """The flags of ``joint`` with one value in every sample of every trace (and the same in all)."""
+    out = []
+    for flag in FLAGS:
+        cols = [tr.columns.get(f"{joint}/{flag}") for tr in traces if joint in tr.joints]
+        if cols and all(c is not None and len(c) for c in cols):
+            first = cols[0][0]
+            if all(bool(np.all(c == first)) for c in cols):
+                out.append(flag)
     return out

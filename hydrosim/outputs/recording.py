@@ -45,7 +45,16 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from hydrosim.outputs.events import trace_events
-from hydrosim.outputs.layout import CONSTANTS, Plot, focus_joint, identical_runs, is_held, joint_order, joint_plots
+from hydrosim.outputs.layout import (
+    CONSTANTS,
+    Plot,
+    constant_flags,
+    focus_joint,
+    identical_runs,
+    is_held,
+    joint_order,
+    joint_plots,
+)
 from hydrosim.outputs.trace import GeomSpec, Trace
 
 __all__ = [
@@ -424,7 +433,7 @@ def pose_rows(t: np.ndarray) -> slice:
 def log_trace(
     rec: rr.RecordingStream, trace: Trace, prefix: str = "", *, static_geometry: bool = True, run_index: int = 0,
     series_lines: bool = True, compare: bool = False, shared: Iterable[str] = (), scenario=None,
-    events: bool = True,
+    events: bool = True, flags_constant: Mapping[str, Sequence[str]] | None = None,
 ) -> None:
     """Log ``trace`` into ``rec`` under ``/<prefix>`` (``/run`` when empty): its plots' series, the other
     columns, the 3D arm, cylinders and events (see the module docstring).
@@ -440,10 +449,12 @@ def log_trace(
     shared = set(shared)
     times = _time_column(trace.t) if n else None
     base = run_color(run_index)
+    if flags_constant is None:  # a chunk of a live run: every flag is drawn
+        flags_constant = {}
     for joint in trace.joints:
         signals = trace.signals(joint)
         nominal = _nominal(scenario, joint)
-        plots = joint_plots(joint, signals, nominal)
+        plots = joint_plots(joint, signals, nominal, constant=flags_constant.get(joint, ()))
         for plot in plots:
             series_all = [s for s in plot.series if s.primary or not compare]
             # a single run: its inputs in the plot's entity (one time index fewer); a comparison: apart, so
@@ -571,7 +582,8 @@ def _layout(mapping: dict[str, Trace], focus: str | None, scenarios=None) -> lis
     for joint in joint_order(mapping, focus):
         nominal = next((_nominal(_scenario_for(scenarios, p), joint) for p in mapping
                         if _nominal(_scenario_for(scenarios, p), joint) is not None), None)
-        plots = joint_plots(joint, signals.get(joint, []), nominal)
+        plots = joint_plots(joint, signals.get(joint, []), nominal,
+                            constant=constant_flags(list(mapping.values()), joint))
         held = all(is_held(tr, joint) for tr in mapping.values() if joint in tr.joints)
         out.append((joint, _tab_name(joint, mapping, held), plots))
     return out
@@ -679,6 +691,8 @@ def _run_facts(tr: Trace, identical_to: list[str]) -> dict:
         out["message"] = tr.message
     for j in tr.joints:
         out[f"{j}.controller"] = tr.controllers.get(j, "")
+        for flag in constant_flags([tr], j):
+            out[f"{j}.{flag} (constant)"] = float(tr.col(j, flag)[0])
         for c in CONSTANTS:
             col = tr.columns.get(f"{j}/{c}")
             if col is not None and _constant(col):
@@ -721,6 +735,7 @@ def write_recording(
     compare = len(mapping) > 1
     pairs = identical_runs(mapping) if compare else []
     shared = shared_inputs(mapping) if compare else set()
+    flags_constant = {j: constant_flags(list(mapping.values()), j) for j in _joint_signals(mapping.values())}
 
     fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
     os.close(fd)
@@ -735,7 +750,7 @@ def write_recording(
         for run_index, (prefix, tr) in enumerate(mapping.items()):
             sc = _scenario_for(scenarios, prefix)
             log_trace(rec, tr, prefix, run_index=run_index, compare=compare, shared=shared, scenario=sc,
-                      events=False)
+                      events=False, flags_constant=flags_constant)
             twins = [a for a, b in pairs if b == prefix]
             extra = [(float(tr.t[0]) if len(tr) else 0.0, "WARN",
                       f"bit-identical to {a}: every column is the same, the lines coincide") for a in twins]
