@@ -159,7 +159,7 @@ def test_live_streams_the_run_to_a_viewer_address(tmp_path, capsys):
             try:
                 reader = RrdReader(received)
                 batches = [ch.to_record_batch() for ch in reader.stream().filter(
-                    content="/joints/elbow/q", components="Scalars:scalars", is_static=False)]
+                    content="/run/joints/elbow/error", components="Scalars:scalars", is_static=False)]
             except Exception:  # noqa: BLE001 - not written yet
                 return [], np.zeros(0)
         if not batches:
@@ -168,11 +168,11 @@ def test_live_streams_the_run_to_a_viewer_address(tmp_path, capsys):
 
     with rerun_server(received) as address:
         assert main(["run", ELBOW_STEP, "--out", str(out), "--set", "duration=1.2", "--live", address]) == 0
-        n = len(read_parquet(out / "trace.parquet")["elbow/q"])
+        n = len(read_parquet(out / "trace.parquet")["elbow/error"])
         wait_until(lambda: len(received_q()[1]) == n, timeout=30)  # the server has written what it received
     batches, q = received_q()
     assert len(batches) == 3  # three chunks of at most 0.5 s of samples
-    np.testing.assert_array_equal(np.sort(q), np.sort(read_parquet(out / "trace.parquet")["elbow/q"]))
+    np.testing.assert_array_equal(np.sort(q), np.sort(read_parquet(out / "trace.parquet")["elbow/error"]))
 
 
 def test_an_output_directory_that_cannot_be_made_exits_2_with_one_line(tmp_path, capsys):

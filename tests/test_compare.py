@@ -54,12 +54,17 @@ def test_compare_writes_one_overlaid_recording(tmp_path):
     reader = RrdReader(out / "recording.rrd")
     assert reader.recordings()[0].recording_id == doc["recording_id"]
     for label, r in results.items():
-        values = []
-        for chunk in reader.stream().filter(content=f"/{label}/joints/link/q"):
+        times, values = [], []
+        for chunk in reader.stream().filter(content=f"/{label}/joints/link/angle"):  # q, one line per run
             batch = chunk.to_record_batch()
             if "Scalars:scalars" in batch.schema.names:
                 values += [v[0] for v in batch.column("Scalars:scalars").to_pylist()]
-        np.testing.assert_array_equal(np.array(values), r.trace.col("link", "q"))
+                times += batch.column("sim_time").cast("int64").to_pylist()
+        # rows inside runs of equal values are left out: each repeats the row kept before it
+        rows = np.rint(np.array(times) / 1e6).astype(int)
+        held = np.array(values)[np.searchsorted(rows, np.arange(len(r.trace)), side="right") - 1]
+        np.testing.assert_array_equal(held, r.trace.col("link", "q"))
+    assert doc["identical_runs"] == [] or all(len(p) == 2 for p in doc["identical_runs"])
 
 
 def test_compare_bad_input():

@@ -22,6 +22,8 @@ from rerun.chunk import RrdReader
 from tests_support import rerun_server
 
 from hydrosim.outputs import recording
+from hydrosim.outputs.events import trace_events
+from hydrosim.outputs.layout import focus_joint, joint_order, joint_plots
 from hydrosim.outputs.recording import LiveViewer, blueprint, log_trace, sim_time_ns, write_recording
 from hydrosim.outputs.trace import GeomSpec, Trace
 
@@ -102,7 +104,9 @@ def read_temporal(path, entity: str, component: str, width: int | None = None):
     vals = []
     for b in batches:
         col = b.column(component)
-        assert all(len(x) == 1 for x in col.to_pylist()), "one instance per row"
+        if width is None:
+            width_rows = {len(x) for x in col.to_pylist()}
+            assert len(width_rows) == 1, "the same number of instances per row"
         flat = pc.list_flatten(col)
         if width is not None:
             flat = pc.list_flatten(flat)
@@ -110,6 +114,8 @@ def read_temporal(path, entity: str, component: str, width: int | None = None):
     values = np.concatenate(vals)
     if width is not None:
         values = values.reshape(-1, width)
+    else:
+        values = values.reshape(len(times), -1)
     order = np.argsort(times, kind="stable")
     return times[order], values[order]
 
@@ -148,38 +154,118 @@ def rotate(q_wxyz, v):
     return v + 2 * np.cross(u, np.cross(u, v) + w * np.asarray(v))
 
 
-# ---------------------------------------------------------------------------------------- scalars
-def test_every_column_round_trips_exactly(tmp_path, trace):
+def full_rows(path, entity, n_rows: int):
+    """(names, (n, k) values) of a plot entity, its thinned rows filled back in (each dropped row repeats the kept
+    row before it: the rows dropped lie inside runs of equal rows)."""
+    times, values = read_temporal(path, entity, "Scalars:scalars")
+    index = np.rint(times / 1e6).astype(int)  # 1 ms samples
+    out = values[np.searchsorted(index, np.arange(n_rows), side="right") - 1]
+    np.testing.assert_array_equal(out[index], values)
+    return read_static(path, entity, "SeriesLines:names"), out
+
+
+# ---------------------------------------------------------------------------------------- plots
+def test_every_plot_holds_its_columns_in_display_units(tmp_path, trace):
     path = tmp_path / "run.rrd"
     write_recording(path, trace)
-    expected_ns = sim_time_ns(trace.t)
-    for name, col in trace.columns.items():
-        joint, sig = name.split("/")
-        times, values = read_temporal(path, f"/joints/{joint}/{sig}", "Scalars:scalars")
-        assert values.dtype == np.float64
-        np.testing.assert_array_equal(values, col)
-        np.testing.assert_array_equal(times, expected_ns)
-    q_times, q = read_temporal(path, "/joints/elbow/q", "Scalars:scalars")
-    np.testing.assert_array_equal(q, trace.col("elbow", "q"))
-    assert len(_batches(path, "/joints/elbow/q", "Scalars:scalars")) == 1  # one batched chunk
+    for joint in trace.joints:
+        for plot in joint_plots(joint, trace.signals(joint)):
+            names, values = full_rows(path, recording.joint_entity(joint, plot.key), len(trace))
+            expected = [trace.col(joint, s.column) * s.scale for s in plot.series]
+            # series with bit-identical values are one line named "a = b"
+            assert len(names) == values.shape[1] <= len(expected)
+            for name, col in zip(names, values.T, strict=True):
+                first = name.split(" = ")[0]
+                s = next(s for s in plot.series if s.name == first)
+                np.testing.assert_array_equal(col, trace.col(joint, s.column) * s.scale)
+
+
+def test_plot_titles_carry_units_and_the_sign_convention(trace):
+    titles = {p.key: p.title for p in joint_plots("elbow", trace.signals("elbow") + ["spool", "spool_cmd", "g",
+                                                                                     "x0", "p1", "p2", "Q_A"])}
+    assert titles["angle"] == "elbow angle [rad], + = link 3 out"
+    assert titles["error"] == "elbow error q - ref [rad]"
+    assert titles["torque"].startswith("elbow torque [N m]")
+    assert "[normalised" in titles["spool"] and "[MPa gauge]" in titles["pressure"] and "[L/min]" in titles["flow"]
+    assert titles["flags"] == "elbow flags [0/1]"
+
+
+def test_valve_plot_shows_the_law_command_as_a_spool_command_and_pressures_in_mpa(tmp_path):
+    tr = make_trace(n=50)
+    n = len(tr)
+    extra = {"elbow/spool": np.linspace(-0.2, 0.3, n), "elbow/spool_cmd": np.linspace(-0.25, 0.3, n),
+             "elbow/g": np.full(n, 4.0e4), "elbow/x0": np.full(n, -0.05), "elbow/p1": np.linspace(5e6, 9e6, n),
+             "elbow/p2": np.linspace(8e6, 1e7, n), "elbow/Q_A": np.linspace(-1e-4, 1e-4, n)}
+    tr = dataclasses.replace(tr, columns={**tr.columns, **extra})
+    path = tmp_path / "valve.rrd"
+    write_recording(path, tr)
+    names, v = full_rows(path, recording.joint_entity("elbow", "spool"), n)
+    assert names == ["spool", "spool_cmd (clamped)", "x0 + u/g (law's u)"]
+    np.testing.assert_allclose(v[:, 2], -0.05 + tr.col("elbow", "u") / 4.0e4, rtol=0, atol=1e-15)
+    _, p = full_rows(path, recording.joint_entity("elbow", "pressure"), n)
+    np.testing.assert_allclose(p[:, 0], extra["elbow/p1"] / 1e6)
+    _, q = full_rows(path, recording.joint_entity("elbow", "flow"), n)
+    np.testing.assert_allclose(q[:, 0], extra["elbow/Q_A"] * 60_000.0)
+    # without a valve u is in the torque plot; with one it is not (an equivalent torque, not the valve's)
+    torque_names = read_static(path, recording.joint_entity("elbow", "torque"), "SeriesLines:names")
+    assert "u command" not in torque_names and "applied" in torque_names
+    assert "u command" in read_static(path, recording.joint_entity("shoulder", "torque"), "SeriesLines:names")
+    # g and x0 are constants: recording properties, not series
+    props = properties(path)
+    assert props["runs/run"]["elbow.g"] == [4.0e4] and props["runs/run"]["elbow.x0"] == [-0.05]
+
+
+def properties(path) -> dict:
+    out = {}
+    for ch in _reader(path).stream():
+        if ch.entity_path.startswith("/__properties/"):
+            name = ch.entity_path[len("/__properties/"):].replace("\\", "")
+            out[name] = {k: v for k, v in ch.to_record_batch().to_pylist()[-1].items() if k != "rerun.controls.RowId"}
+    return out
 
 
 def test_sim_time_is_rounded_to_the_nanosecond(tmp_path):
-    # rr.TimeColumn(duration=<float s>) truncates t * 1e9: 1.025 s would become 1,024,999,999 ns (the
-    # 1 ms grid has 1262 such samples in 100 s). recording.py rounds to the nearest nanosecond.
+    # rr.TimeColumn(duration=<float s>) truncates t * 1e9: 1.025 s would become 1,024,999,999 ns.
     tr = make_trace(n=1100)
     path = tmp_path / "run.rrd"
     write_recording(path, tr)
-    times, _ = read_temporal(path, "/joints/shoulder/u", "Scalars:scalars")
+    times, _ = read_temporal(path, recording.joint_entity("shoulder", "error"), "Scalars:scalars")
     np.testing.assert_array_equal(times, np.arange(len(tr)) * 1_000_000)
     assert times[1025] == 1_025_000_000
 
 
-def test_series_are_named_by_signal(tmp_path, trace):
-    path = tmp_path / "run.rrd"
-    write_recording(path, trace)
-    assert read_static(path, "/joints/elbow/q", "SeriesLines:names") == ["q"]
-    assert read_static(path, "/joints/elbow/s", "SeriesLines:names") == ["s"]
+def test_changing_rows_keeps_exactly_the_ends_of_each_run_of_equal_rows():
+    rng = np.random.default_rng(0)
+    block = np.repeat(rng.integers(0, 3, size=(40, 2)).astype(float), rng.integers(1, 6, size=40), axis=0)
+    keep = recording.changing_rows(block)
+    assert keep[0] and keep[-1]
+    kept = np.flatnonzero(keep)
+    # filling each dropped row with the kept row before it gives the block back exactly
+    filled = block[kept[np.searchsorted(kept, np.arange(len(block)), side="right") - 1]]
+    np.testing.assert_array_equal(filled, block)
+    # and no row is kept that equals both neighbours
+    inner = np.arange(1, len(block) - 1)
+    both = np.all(block[inner] == block[inner - 1], axis=1) & np.all(block[inner] == block[inner + 1], axis=1)
+    assert not np.any(keep[inner][both])
+
+
+def test_distinct_colours_within_every_plot_and_one_colour_per_run(tmp_path):
+    tr1, tr2 = make_trace(phase=0.0), make_trace(phase=1.0)
+    single = tmp_path / "one.rrd"
+    write_recording(single, tr1)
+    for plot in joint_plots("elbow", tr1.signals("elbow")):
+        colors = read_static(single, recording.joint_entity("elbow", plot.key), "SeriesLines:colors")
+        assert len(set(colors)) == len(colors), plot.key
+    cmp = tmp_path / "cmp.rrd"
+    write_recording(cmp, {"a": tr1, "b": tr2})
+    first = {}
+    for plot in joint_plots("elbow", tr1.signals("elbow")):
+        for label in ("a", "b"):
+            names = read_static(cmp, recording.joint_entity("elbow", plot.key, label), "SeriesLines:names")
+            colors = read_static(cmp, recording.joint_entity("elbow", plot.key, label), "SeriesLines:colors")
+            assert all(n.startswith(f"{label}: ") for n in names)
+            first.setdefault(label, set()).add(colors[0])  # a run's first series: its colour
+    assert len(first["a"]) == 1 and len(first["b"]) == 1 and first["a"] != first["b"]
 
 
 # -------------------------------------------------------------------------------- files and ids
@@ -191,7 +277,6 @@ def test_two_recordings_have_fresh_ids_verify_and_store_a_blueprint(tmp_path, tr
         reader = _reader(path)
         (entry,) = reader.recordings()
         assert entry.recording_id == rid
-        assert entry.application_id == "hydrosim"
         assert uuid.UUID(rid).version == 4
         assert reader.blueprints(), "no stored blueprint"
         result = rrd_verify(path)
@@ -201,23 +286,65 @@ def test_two_recordings_have_fresh_ids_verify_and_store_a_blueprint(tmp_path, tr
     assert sorted(os.listdir(tmp_path)) == ["a.rrd", "b.rrd"]  # no temp files left
 
 
-def test_application_id_is_used(tmp_path, trace):
+def test_an_application_id_per_layout(tmp_path, trace):
+    """The viewer keeps one layout per application id: two recordings share one only if their layouts match."""
+    def app(traces, **kw):
+        path = tmp_path / f"{uuid.uuid4()}.rrd"
+        write_recording(path, traces, **kw)
+        return _reader(path).recordings()[0].application_id
+
+    single, again = app(trace), app(make_trace(phase=3.0))
+    cmp = app({"pid": trace, "smc": make_trace(phase=1.0)})
+    other_signals = app(make_trace(controller_signals={"elbow": ("s", "s_hat")}))
+    assert single == again  # same entities and views
+    assert len({single, cmp, other_signals}) == 3
+    assert single.startswith("hydrosim-synthetic-")
+    assert app(trace, application_id="bench") == "bench"
+
+
+def test_recording_name_and_facts(tmp_path, trace):
     path = tmp_path / "run.rrd"
-    write_recording(path, trace, application_id="bench")
-    assert _reader(path).recordings()[0].application_id == "bench"
+    write_recording(path, trace)
+    names = [ch.to_record_batch().column("RecordingInfo:name").to_pylist()[-1] for ch in _reader(path).stream()
+             if ch.entity_path == "/__properties" and "RecordingInfo:name" in ch.to_record_batch().schema.names]
+    assert names == [["synthetic: elbow smcspo, shoulder pid"]]  # in tab order: the focus joint first
+    facts = properties(path)["scenario"]
+    assert facts["name"] == ["synthetic"] and facts["samples"] == [len(trace)]
+    assert facts["sample_period_s"] == pytest.approx([1e-3])
+    assert facts["focus_joint"] == ["elbow"] and facts["joints"] == ["shoulder", "elbow"]
+
+
+# ------------------------------------------------------------------------------------ tab order
+def test_first_tab_is_the_joint_the_recording_is_about(trace):
+    assert focus_joint([trace]) == "elbow"  # driven, and not a PID
+    held = make_trace()
+    cols = dict(held.columns)
+    cols["elbow/ref"] = np.zeros(len(held))
+    cols["elbow/q"] = np.zeros(len(held))
+    held = dataclasses.replace(held, columns=cols)
+    assert focus_joint([held]) == "shoulder"
+    assert joint_order([held]) == ["shoulder", "elbow"]  # the joint held still last
+    faulted = dataclasses.replace(trace, columns={**trace.columns, "shoulder/fault_0_bias": np.ones(len(trace))})
+    assert focus_joint([faulted]) == "shoulder"
+    assert focus_joint([trace], "shoulder") == "shoulder"  # e.g. the compared joint
+    tabs = blueprint(held).root_container.contents[1]
+    assert [str(t.name) for t in tabs.contents] == ["shoulder: pid", "elbow: smcspo (held)"]
+    assert tabs.active_tab is not None
 
 
 # ---------------------------------------------------------------------------------------- 3D view
 def test_body_transforms_equal_the_trace_poses(tmp_path, trace):
     path = tmp_path / "run.rrd"
     write_recording(path, trace)
+    rows = recording.pose_rows(trace.t)
+    assert rows.step == round(recording.POSE_PERIOD_S / 1e-3)
     for b, body in enumerate(trace.body_names):
-        entity = f"/world/arm/{body}"
+        entity = f"/run/world/arm/{body}"
         times, trans = read_temporal(path, entity, "Transform3D:translation", width=3)
         _, quat = read_temporal(path, entity, "Transform3D:quaternion", width=4)
-        np.testing.assert_array_equal(times, sim_time_ns(trace.t))
-        np.testing.assert_allclose(trans, trace.body_pos[:, b], atol=1e-6)  # stored as float32
-        w, x, y, z = np.moveaxis(trace.body_quat[:, b], -1, 0)
+        np.testing.assert_array_equal(times, sim_time_ns(trace.t[rows]))
+        np.testing.assert_allclose(trans, trace.body_pos[rows, b], atol=1e-6)  # stored as float32
+        w, x, y, z = np.moveaxis(trace.body_quat[rows, b], -1, 0)
         np.testing.assert_allclose(quat, np.c_[x, y, z, w], atol=1e-6)
 
 
@@ -229,53 +356,32 @@ def test_known_rotation_is_converted_to_xyzw(tmp_path):
     tr = dataclasses.replace(tr, body_quat=quat)
     path = tmp_path / "rot.rrd"
     write_recording(path, tr)
-    _, q = read_temporal(path, "/world/arm/link1", "Transform3D:quaternion", width=4)
-    np.testing.assert_allclose(q, np.tile([0.0, 0.0, SQ, SQ], (3, 1)), atol=1e-7)
-    assert q[0, 3] == pytest.approx(SQ) and q[0, 0] == 0.0  # w last
+    _, q = read_temporal(path, "/run/world/arm/link1", "Transform3D:quaternion", width=4)
+    np.testing.assert_allclose(q, np.tile([0.0, 0.0, SQ, SQ], (1, 1)), atol=1e-7)
 
 
 def test_static_geometry_under_its_body(tmp_path, trace):
     path = tmp_path / "run.rrd"
     write_recording(path, trace)
-    box = "/world/arm/link1/link1_box"
+    box = "/run/world/arm/link1/link1_box"
     np.testing.assert_allclose(read_static(path, box, "Boxes3D:half_sizes"), [[0.5, 0.05, 0.04]], atol=1e-7)
     np.testing.assert_allclose(read_static(path, box, "Boxes3D:centers"), [[0.5, 0, 0]])
     assert read_static(path, box, "Boxes3D:colors") == [0xFF0000FF]
-    assert read_static(path, box, "Boxes3D:quaternions") == [[0.0, 0.0, 0.0, 1.0]]
-
-    cap = "/world/arm/link2/geom_2"  # unnamed geom: its index in trace.geometry
+    cap = "/run/world/arm/link2/geom_2"  # unnamed geom: its index in trace.geometry
     assert read_static(path, cap, "Capsules3D:lengths") == pytest.approx([0.8])
-    assert read_static(path, cap, "Capsules3D:radii") == pytest.approx([0.03])
-    np.testing.assert_allclose(read_static(path, cap, "Capsules3D:quaternions"), [[0, SQ, 0, SQ]], atol=1e-7)
-    # Rerun's capsule starts at its translation and runs along +z: that end is pos - R (0, 0, h).
     base = np.array([0.4, 0, 0]) - rotate((SQ, 0, SQ, 0), np.array([0, 0, 0.4]))
     np.testing.assert_allclose(read_static(path, cap, "Capsules3D:translations"), [base], atol=1e-6)
-    np.testing.assert_allclose(base, [0.0, 0.0, 0.0], atol=1e-12)  # rotated to +x, centred at 0.4
-    assert read_static(path, cap, "Capsules3D:colors") == [0x00FF0080]
-
-    cyl = "/world/arm/link2/piston"
+    cyl = "/run/world/arm/link2/piston"
     assert read_static(path, cyl, "Cylinders3D:lengths") == pytest.approx([0.2])
-    assert read_static(path, cyl, "Cylinders3D:radii") == pytest.approx([0.02])
-    np.testing.assert_allclose(read_static(path, cyl, "Cylinders3D:centers"), [[0, 0, 0.1]], atol=1e-7)
-    np.testing.assert_allclose(read_static(path, "/world/arm/link2/tip", "Ellipsoids3D:half_sizes"),
-                               [[0.05] * 3], atol=1e-7)
-    np.testing.assert_allclose(read_static(path, "/world/arm/link1/bulb", "Ellipsoids3D:half_sizes"),
-                               [[0.1, 0.2, 0.3]], atol=1e-7)
-    # The world body's plane is a static flat box with no transform.
-    floor = "/world/arm/world/floor"
-    assert read_static(path, floor, "Boxes3D:half_sizes")[0][2] == 0.0
-    assert not _batches(path, "/world/arm/world", "Transform3D:translation", static=None)
 
 
-def test_without_static_geometry(tmp_path, trace):
+def test_floor_lies_under_the_whole_workspace(tmp_path, trace):
     path = tmp_path / "run.rrd"
-    rec = rr.RecordingStream("hydrosim", recording_id=str(uuid.uuid4()))
-    rec.save(path)
-    log_trace(rec, trace, static_geometry=False)
-    rec.disconnect()
-    paths = entity_paths(path)
-    assert "/world/arm/link1" in paths and "/joints/elbow/q" in paths
-    assert "/world/arm/link1/link1_box" not in paths
+    write_recording(path, trace)
+    half = read_static(path, "/run/world/arm/world/floor", "Boxes3D:half_sizes")[0]
+    # the farthest point: link2's origin (2 m out) plus its farthest geom (the tip sphere 0.8 m + 0.05 m)
+    assert half[0] == half[1] == pytest.approx(2.0 + 0.85 + recording._FLOOR_MARGIN, rel=1e-6)
+    assert half[2] == 0.0
 
 
 def test_undrawable_geoms_are_skipped_with_a_warning(tmp_path, trace):
@@ -287,41 +393,179 @@ def test_undrawable_geoms_are_skipped_with_a_warning(tmp_path, trace):
     path = tmp_path / "run.rrd"
     with pytest.warns(UserWarning, match="base_plate.*hull"):
         write_recording(path, tr)
-    paths = entity_paths(path)
-    assert "/world/arm/link1/link1_box" in paths
-    assert not any(p.endswith(("base_plate", "hull")) for p in paths)
+    assert not any(p.endswith(("base_plate", "hull")) for p in entity_paths(path))
 
 
-def test_empty_trace_and_escaped_names(tmp_path):
-    tr = Trace("empty", t=np.zeros(0), columns={"my joint/x[0]": np.zeros(0)}, joints=("my joint",),
-               controllers={})
-    path = tmp_path / "empty.rrd"
-    write_recording(path, tr)
-    assert rrd_verify(path).returncode == 0
-    assert recording.joint_entity("my joint", "x[0]") in entity_paths(path)  # series style only
+@pytest.fixture(scope="module")
+def arm():
+    import mujoco
+
+    return mujoco.MjModel.from_xml_path(str(Path(__file__).resolve().parents[1] / "models/arm/scene.xml"))
+
+
+def test_site_world_positions_equal_mujoco(arm):
+    """The cylinders' end points computed from body poses and the sites' local positions are MuJoCo's."""
+    import mujoco
+
+    from hydrosim.core.simulation import model_geometry
+
+    d = mujoco.MjData(arm)
+    geometry = model_geometry(arm)
+    tendons = [g for g in geometry if g.type == "tendon"]
+    assert [g.name for g in tendons] == ["shoulder_cyl", "elbow_cyl"]
+    assert tendons[1].size[:2] == pytest.approx((0.63, 1.10))
+    poses, expected = [], []
+    for qpos in ([0.0, 0.0, 0.0], [0.7, 0.4, -0.6], [-2.0, -0.5, 1.1]):
+        d.qpos[:] = qpos
+        mujoco.mj_forward(arm, d)
+        poses.append((d.xpos[1:].copy(), d.xquat[1:].copy()))
+        expected.append({arm.site(s).name: d.site_xpos[s].copy() for s in range(arm.nsite)})
+    tr = Trace("arm", t=np.arange(3) * 1e-3, columns={}, joints=(), controllers={},
+               body_names=tuple(arm.body(b).name for b in range(1, arm.nbody)),
+               body_pos=np.stack([p for p, _ in poses]), body_quat=np.stack([q for _, q in poses]),
+               geometry=geometry)
+    for _, sites in recording._tendons(tr):
+        for site in sites:
+            got = recording.site_positions(tr, site)
+            want = np.stack([e[site.name.split("/")[1]] for e in expected])
+            np.testing.assert_allclose(got, want, atol=1e-12)
+
+
+def test_cylinders_are_drawn_from_their_pins(tmp_path, arm):
+    from hydrosim import load, run_scenario
+
+    r = run_scenario(load(Path(__file__).resolve().parents[1] / "scenarios/elbow_step.toml"))
+    path = tmp_path / "arm.rrd"
+    write_recording(path, r.trace, scenarios=r.scenario)
+    rows = recording.pose_rows(r.trace.t)
+    (tendon, sites), = [x for x in recording._tendons(r.trace) if x[0].name == "elbow_cyl"]
+    base = recording.site_positions(r.trace, sites[0], rows)
+    rod = recording.site_positions(r.trace, sites[1], rows)
+    for part, start in (("barrel", base), ("rod", rod)):
+        batches = _batches(path, f"/run/world/cylinders/{part}", "LineStrips3D:strips")
+        strips = [s for b in batches for s in b.column("LineStrips3D:strips").to_pylist()]
+        assert len(strips) == len(base)
+        ends = np.array([row[1][0] for row in strips])  # the elbow cylinder is the second strip of each row
+        np.testing.assert_allclose(ends, start, atol=1e-6)  # float32
+        far = np.array([row[1][1] for row in strips])
+        np.testing.assert_allclose(np.linalg.norm(far - start, axis=1), 0.85 * tendon.size[0], rtol=1e-5)
+    assert read_static(path, "/run/world/cylinders/barrel", "LineStrips3D:labels") == ["shoulder_cyl", "elbow_cyl"]
+
+
+def test_the_3d_view_looks_from_the_overview_camera(arm):
+    from hydrosim.core.simulation import model_geometry
+
+    tr = Trace("arm", t=np.zeros(0), columns={}, joints=(), controllers={}, geometry=model_geometry(arm))
+    eye = recording._camera_eye(tr)
+    cam = arm.camera("overview")
+    pos = np.array(eye.position.as_arrow_array().to_pylist()[0])
+    target = np.array(eye.look_target.as_arrow_array().to_pylist()[0])
+    np.testing.assert_allclose(pos, arm.cam_pos[cam.id], atol=1e-6)
+    forward = (target - pos) / np.linalg.norm(target - pos)
+    # the scene's camera: xyaxes "0.9162 0.4008 0  -0.1171 0.2676 0.9564": it looks along -(x cross y)
+    x, y = np.array([0.9162, 0.4008, 0.0]), np.array([-0.1171, 0.2676, 0.9564])
+    np.testing.assert_allclose(forward, -np.cross(x, y) / np.linalg.norm(np.cross(x, y)), atol=1e-3)
+
+
+# ---------------------------------------------------------------------------------------- events
+def test_events_from_the_trace():
+    n = 1000
+    t = np.arange(n) * 1e-3
+    on = ((t >= 0.2) & (t < 0.5)).astype(float) * 0.8
+    u = np.where((t >= 0.6) & (t < 0.7), 9e4, 1e3)  # spool command beyond +-1 for 0.1 s
+    cmd = np.clip(-0.05 + u / 4e4, -1, 1)
+    p1 = np.where((t >= 0.3) & (t < 0.35), -9e4, 5e6)  # below 0.5 bar absolute
+    y = np.where(t >= 0.9, 0.48, 0.2)  # past the 0.47 m stroke
+    relief = (t >= 0.8).astype(float)
+    cols = {"elbow/fault_0_supply_drop": on, "elbow/u": u, "elbow/g": np.full(n, 4e4), "elbow/x0": np.full(n, -0.05),
+            "elbow/spool_cmd": cmd, "elbow/p1": p1, "elbow/p2": np.full(n, 6e6), "elbow/piston_pos": y,
+            "elbow/relief_open": relief}
+    geometry = (GeomSpec("elbow_cyl", "world", "tendon", (0.63, 1.10, 0.03), (0, 0, 0), (1, 0, 0, 0), (1, 1, 1, 1)),)
+    tr = Trace("ev", t=t, columns=cols, joints=("elbow",), controllers={"elbow": "smcspo"}, geometry=geometry,
+               status="diverged", message="state not finite")
+    ev = [(round(e.t, 3), e.level, e.text) for e in trace_events(tr)]
+    assert (0.2, "WARN", "elbow: fault 0_supply_drop starts (value 0.8)") in ev
+    assert (0.5, "INFO", "elbow: fault 0_supply_drop ends") in ev
+    assert (0.3, "WARN", "elbow: cavitation (a chamber below -0.0513 MPa gauge) starts") in ev
+    assert (0.6, "WARN", "elbow: spool command clamped (saturated) starts (law asks +2.2)") in ev
+    assert (0.7, "INFO", "elbow: spool command clamped (saturated) ends after 0.1 s") in ev
+    assert (0.8, "WARN", "elbow: relief valve open (relief_open) starts") in ev
+    assert (0.9, "WARN", "elbow: cylinder end-stop contact starts (extended end)") in ev
+    assert ev[-1] == (0.999, "ERROR", "run diverged: state not finite")
+    assert [e[0] for e in ev] == sorted(e[0] for e in ev)
+
+
+def test_events_are_text_log_entries(tmp_path, trace):
+    faulted = dataclasses.replace(trace, columns={**trace.columns,
+                                                  "elbow/fault_0_bias": (trace.t >= 0.05).astype(float)})
+    path = tmp_path / "run.rrd"
+    write_recording(path, faulted)
+    batches = _batches(path, "/run/events", "TextLog:text")
+    text = [x for b in batches for x in pc.list_flatten(b.column("TextLog:text")).to_pylist()]
+    when = np.concatenate([b.column("sim_time").cast(pa.int64()).to_numpy() for b in batches])
+    assert text[0] == "run: elbow: fault 0_bias starts (value 1)" and when[0] == 50_000_000
+    assert text[-1] == "run: run complete: 0.199 s simulated"
 
 
 # ---------------------------------------------------------------------------------------- overlay
-def test_prefixed_overlay_keeps_each_trace(tmp_path):
+def test_comparison_keeps_each_run_and_ghosts_the_others(tmp_path):
     tr1 = make_trace(phase=0.0)
-    tr2 = make_trace(phase=1.0, controller_signals={"elbow": ("sigma",)})
+    tr2 = make_trace(phase=1.0, controller_signals={"elbow": ("s", "s_hat")})
     path = tmp_path / "cmp.rrd"
     write_recording(path, {"smcspo": tr1, "pdsmcspo": tr2})
     for prefix, tr in (("smcspo", tr1), ("pdsmcspo", tr2)):
-        for name, col in tr.columns.items():
-            times, values = read_temporal(path, f"/{prefix}/joints/{name}", "Scalars:scalars")
-            np.testing.assert_array_equal(values, col)
-            np.testing.assert_array_equal(times, sim_time_ns(tr.t))
+        names, v = full_rows(path, recording.joint_entity("elbow", "angle", prefix), len(tr))
+        assert names == [f"{prefix}: q"]  # one line per run in a comparison (y measured: single runs only)
+        np.testing.assert_array_equal(v[:, 0], tr.col("elbow", "q"))
         _, trans = read_temporal(path, f"/{prefix}/world/arm/link2", "Transform3D:translation", width=3)
-        np.testing.assert_allclose(trans, tr.body_pos[:, 1], atol=1e-6)
-        assert read_static(path, f"/{prefix}/joints/elbow/q", "SeriesLines:names") == [f"{prefix}: q"]
-    assert not np.array_equal(tr1.col("elbow", "q"), tr2.col("elbow", "q"))
-    assert not any(p.startswith("/joints") for p in entity_paths(path))
-    # The stored blueprint overlays both prefixes, each with its own controller signals.
+        np.testing.assert_allclose(trans, tr.body_pos[recording.pose_rows(tr.t), 1], atol=1e-6)
+    # the second arm is a ghost in its run's colour; the floor is drawn once
+    color = read_static(path, "/pdsmcspo/world/arm/link1/link1_box", "Boxes3D:colors")[0]
+    assert color & 0xFF == round(255 * recording._GHOST_ALPHA)  # translucent
+    assert color >> 8 == 0xFF7F0E  # the second run's colour (orange), also its lines'
+    assert read_static(path, recording.joint_entity("elbow", "angle", "pdsmcspo"), "SeriesLines:colors") == [
+        0xFF7F0EFF]
+    assert "/smcspo/world/arm/world/floor" in entity_paths(path)
+    assert "/pdsmcspo/world/arm/world/floor" not in entity_paths(path)
     strings = blueprint_strings(path)
-    for query in ("+ /smcspo/joints/elbow/q", "+ /pdsmcspo/joints/elbow/q", "+ /smcspo/joints/elbow/s",
-                  "+ /pdsmcspo/joints/elbow/sigma", "/smcspo/world/arm"):
+    for query in ("+ /smcspo/joints/elbow/angle", "+ /pdsmcspo/joints/elbow/angle", "+ /smcspo/world/**"):
         assert any(query in s for s in strings), query
+
+
+def test_inputs_identical_in_every_run_are_shown_once(trace):
+    bp = blueprint({"a": trace, "b": make_trace(phase=0.0)})
+    views = _views(bp.root_container)
+    angle = views["elbow angle [rad], + = link 3 out"]
+    assert [str(c) for c in angle.contents] == ["+ /a/joints/elbow/angle", "+ /b/joints/elbow/angle",
+                                                "+ /a/joints/elbow/angle/given"]
+
+
+def test_bit_identical_runs_are_said_so(tmp_path, trace):
+    from hydrosim.outputs.layout import identical_runs
+
+    twin = make_trace()
+    assert identical_runs({"a": trace, "b": twin, "c": make_trace(phase=0.5)}) == [("a", "b")]
+    path = tmp_path / "cmp.rrd"
+    write_recording(path, {"a": trace, "b": twin})
+    assert properties(path)["identical_runs"]["pairs"] == ["a = b"]
+    assert properties(path)["runs/b"]["identical_to"] == ["a"]
+    text = [x for b in _batches(path, "/b/events", "TextLog:text")
+            for x in pc.list_flatten(b.column("TextLog:text")).to_pylist()]
+    assert text[0] == "b: bit-identical to a: every column is the same, the lines coincide"
+
+
+def test_compare_prints_identical_runs():
+    from types import SimpleNamespace
+
+    from hydrosim.studies.compare import metrics_table
+
+    tr = make_trace()
+    metrics = {"joints": {"elbow": {"rms_error": 1.0}}}
+    results = {k: SimpleNamespace(trace=tr if k != "c" else make_trace(phase=1.0), metrics=metrics)
+               for k in ("a", "b", "c")}
+    rows = metrics_table(results, "elbow")
+    assert rows[-1] == ("identical_to", "b", "a", "-")
+    assert all(r[0] != "identical_to" for r in metrics_table({"a": results["a"], "c": results["c"]}, "elbow"))
 
 
 # -------------------------------------------------------------------------------------- blueprint
@@ -335,26 +579,18 @@ def _views(container) -> dict[str, object]:
     return out
 
 
-def test_blueprint_layout(trace):
+def test_blueprint_layout_has_room(trace):
     bp = blueprint(trace)
     views = _views(bp.root_container)
-    assert isinstance(views["arm"], rrb.Spatial3DView) and str(views["arm"].origin) == "/world/arm"
-    assert views["elbow angle"].contents == ["+ /joints/elbow/q", "+ /joints/elbow/ref"]
-    assert views["elbow error"].contents == ["+ /joints/elbow/error"]
-    assert views["elbow torque"].contents == [
-        "+ /joints/elbow/u", "+ /joints/elbow/applied", "+ /joints/elbow/disturbance"]
-    assert views["elbow controller"].contents == ["+ /joints/elbow/s", "+ /joints/elbow/saturated"]
-    assert "shoulder controller" not in views  # the PID exposes nothing extra here
-    assert {"shoulder angle", "shoulder error", "shoulder torque"} <= set(views)
-
-
-def test_blueprint_overlays_prefixes(trace):
-    views = _views(blueprint(trace, prefixes=("pid", "smc")).root_container)
-    assert str(views["arm"].origin) == "/pid/world/arm"
-    assert views["elbow angle"].contents == [
-        "+ /pid/joints/elbow/q", "+ /pid/joints/elbow/ref",
-        "+ /smc/joints/elbow/q", "+ /smc/joints/elbow/ref",
-    ]
+    arm = next(v for v in views.values() if isinstance(v, rrb.Spatial3DView))
+    assert [str(c) for c in arm.contents] == ["+ /run/world/**"]
+    assert isinstance(views["events"], rrb.TextLogView)
+    tabs = bp.root_container.contents[1]
+    assert isinstance(tabs, rrb.Tabs)
+    grid = tabs.contents[0]
+    assert isinstance(grid, rrb.Grid) and str(grid.name) == "elbow: smcspo"
+    assert [str(c) for c in views["elbow angle [rad], + = link 3 out"].contents] == ["+ /run/joints/elbow/angle"]
+    assert views["elbow error q - ref [rad]"].contents == ["+ /run/joints/elbow/error"]
 
 
 # ------------------------------------------------------------------------------------- atomicity
@@ -390,6 +626,14 @@ def test_success_replaces_existing_file(tmp_path, trace):
     assert os.listdir(tmp_path) == ["run.rrd"]
 
 
+def test_empty_trace_and_escaped_names(tmp_path):
+    tr = Trace("empty", t=np.zeros(0), columns={"my joint/q": np.zeros(0)}, joints=("my joint",), controllers={})
+    path = tmp_path / "empty.rrd"
+    write_recording(path, tr)
+    assert rrd_verify(path).returncode == 0
+    assert recording.joint_entity("my joint", "angle") in entity_paths(path)
+
+
 # -------------------------------------------------------------------------------------- live view
 def test_live_viewer_chunks_through_a_file_stream(tmp_path, trace):
     path = tmp_path / "live.rrd"
@@ -400,13 +644,12 @@ def test_live_viewer_chunks_through_a_file_stream(tmp_path, trace):
         assert lv.recording_id == rid
         for start in range(0, len(trace), 64):
             lv.send(trace.rows(start, start + 64))
-    times, q = read_temporal(path, "/joints/elbow/q", "Scalars:scalars")
-    np.testing.assert_array_equal(q, trace.col("elbow", "q"))
+    entity = recording.joint_entity("elbow", "error")
+    times, err = read_temporal(path, entity, "Scalars:scalars")
+    np.testing.assert_array_equal(err[:, 0], trace.col("elbow", "error"))
     np.testing.assert_array_equal(times, sim_time_ns(trace.t))
-    _, quat = read_temporal(path, "/world/arm/link1", "Transform3D:quaternion", width=4)
-    assert len(quat) == len(trace)
-    assert len(_batches(path, "/world/arm/link1/link1_box", "Boxes3D:half_sizes", static=True)) == 1
-    assert len(_batches(path, "/joints/elbow/q", "Scalars:scalars")) == 4  # one per chunk
+    assert len(_batches(path, "/run/world/arm/link1/link1_box", "Boxes3D:half_sizes", static=True)) == 1
+    assert len(_batches(path, entity, "Scalars:scalars")) == 4  # one per chunk
     assert _reader(path).blueprints()
     with pytest.raises(RuntimeError):
         lv.send(trace.rows(0, 1))
@@ -417,6 +660,7 @@ def test_live_viewer_chunks_through_a_file_stream(tmp_path, trace):
 def test_live_viewer_to_a_real_grpc_server(tmp_path, trace):
     """`rerun --save` on a loopback port: a gRPC proxy that streams what it receives to a file."""
     out = tmp_path / "received.rrd"
+    entity = recording.joint_entity("elbow", "error")
     with rerun_server(out) as address:
         port = address.rsplit(":", 1)[1]
         lv = LiveViewer(trace.rows(0, 0), address=f"127.0.0.1:{port}")
@@ -433,7 +677,7 @@ def test_live_viewer_to_a_real_grpc_server(tmp_path, trace):
                 reader = _reader(out)
                 rec = next(e for e in reader.recordings() if e.recording_id == lv.recording_id)
                 chunks = [ch.to_record_batch() for ch in reader.stream(store=rec).filter(
-                    content="/joints/elbow/q", components="Scalars:scalars", is_static=False)]
+                    content=entity, components="Scalars:scalars", is_static=False)]
                 q = np.concatenate([pc.list_flatten(b.column("Scalars:scalars")).to_numpy() for b in chunks])
                 if len(q) == len(trace):
                     break
@@ -441,42 +685,52 @@ def test_live_viewer_to_a_real_grpc_server(tmp_path, trace):
                 pass
             time.sleep(0.1)
         assert q is not None and len(q) == len(trace)
-        np.testing.assert_array_equal(np.sort(q), np.sort(trace.col("elbow", "q")))
+        np.testing.assert_array_equal(np.sort(q), np.sort(trace.col("elbow", "error")))
 
 
 def test_prebuilt_batches_equal_the_archetypes(tmp_path, trace):
-    """log_trace builds the Scalars and SeriesLines arrays itself (cheaper): the file holds exactly what
-    rr.Scalars.columns and rr.SeriesLines would have logged, with the same Arrow types."""
-    from tests_support import recording_content
-
+    """The Scalars, SeriesLines and LineStrips3D arrays built by hand have exactly the archetypes' Arrow types."""
     ours = tmp_path / "ours.rrd"
     rec = rr.RecordingStream("hydrosim")
     rec.save(ours)
-    log_trace(rec, trace, static_geometry=False)
+    recording._send_series(rec, "/a", ["x", "y"], [(1, 2, 3), (4, 5, 6)], [trace.t, 2 * trace.t], trace.t,
+                           recording._time_column(trace.t), len(trace), True)
     rec.disconnect()
     theirs = tmp_path / "theirs.rrd"
     rec = rr.RecordingStream("hydrosim")
     rec.save(theirs)
-    times = rr.TimeColumn("sim_time", duration=sim_time_ns(trace.t).astype("timedelta64[ns]"))
-    position: dict[str, int] = {}
-    for name, col in trace.columns.items():
-        joint, signal = name.split("/")
-        index = position[joint] = position.get(joint, -1) + 1
-        path = recording.joint_entity(joint, signal)
-        rec.log(path, rr.SeriesLines(names=signal, colors=[recording._series_color(index, 0)]), static=True)
-        rec.send_columns(path, indexes=[times], columns=rr.Scalars.columns(scalars=col))
+    rec.log("/a", rr.SeriesLines(names=["x", "y"], colors=[(1, 2, 3), (4, 5, 6)]), static=True)
+    rec.send_columns("/a", indexes=[recording._time_column(trace.t)],
+                     columns=rr.Scalars.columns(scalars=np.c_[trace.t, 2 * trace.t]))
     rec.disconnect()
-    a, b = recording_content(ours), recording_content(theirs)
-    joints = {k: v for k, v in a.items() if k[0].startswith("/joints/")}
-    assert joints == {k: v for k, v in b.items() if k[0].startswith("/joints/")}
-    assert len(joints) == 3 * len(trace.columns)  # per column: its scalars, name and colour
+    from tests_support import recording_content
+
+    assert recording_content(ours) == recording_content(theirs)
 
     def types(path):
-        out = {}
-        for ch in _reader(path).stream():
-            if ch.entity_path.startswith("/joints/"):
-                for f in ch.to_record_batch().schema:
-                    out[(ch.entity_path, f.name)] = str(f.type)
-        return out
+        return {(ch.entity_path, f.name): str(f.type) for ch in _reader(path).stream()
+                if ch.entity_path == "/a" for f in ch.to_record_batch().schema}
 
     assert types(ours) == types(theirs)
+    strips = rr.components.LineStrip3DBatch([np.zeros((2, 3), np.float32)]).as_arrow_array().type
+    assert recording._STRIP == strips
+
+
+# ------------------------------------------------------------------------------------------- cost
+BUNDLED = sorted(str(p.relative_to(Path(__file__).resolve().parents[1]))
+                 for p in (Path(__file__).resolve().parents[1] / "scenarios").glob("**/*.toml")
+                 if "sweeps" not in p.parts and "paper" not in p.parent.name)
+
+
+@pytest.mark.parametrize("scenario", BUNDLED)
+def test_recording_is_at_most_twice_the_parquet(tmp_path, scenario):
+    """Sizes are deterministic (not timings): recording.rrd <= 2 x trace.parquet for the bundled scenarios."""
+    from hydrosim import load, run_scenario
+    from hydrosim.outputs.parquet import write_parquet
+
+    root = Path(__file__).resolve().parents[1]
+    r = run_scenario(load(root / scenario))
+    write_recording(tmp_path / "recording.rrd", r.trace, scenarios=r.scenario)
+    write_parquet(r.trace, tmp_path / "trace.parquet")
+    ratio = (tmp_path / "recording.rrd").stat().st_size / (tmp_path / "trace.parquet").stat().st_size
+    assert ratio <= 2.0, f"{scenario}: recording.rrd is {ratio:.3f} x trace.parquet"

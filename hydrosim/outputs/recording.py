@@ -377,10 +377,10 @@ def _merge_identical(names: list[str], colors: list, values: list[np.ndarray]):
 
 
 def _send_series(rec, path: str, names: list[str], colors: list, values: list[np.ndarray], t, times, n: int,
-                 series_lines: bool) -> None:
+                 series_lines: bool, thin: bool = True) -> None:
     k = len(names)
     block = np.column_stack(values).astype(np.float64, copy=False) if n else None
-    keep = changing_rows(block) if n else None
+    keep = (changing_rows(block) if thin else np.ones(n, dtype=bool)) if n else None
     m = int(np.count_nonzero(keep)) if n else 0
     if series_lines:
         batches = [_ArrowBatch(_SERIES_NAMES, pa.array(names, pa.utf8())),
@@ -433,7 +433,7 @@ def pose_rows(t: np.ndarray) -> slice:
 def log_trace(
     rec: rr.RecordingStream, trace: Trace, prefix: str = "", *, static_geometry: bool = True, run_index: int = 0,
     series_lines: bool = True, compare: bool = False, shared: Iterable[str] = (), scenario=None,
-    events: bool = True, flags_constant: Mapping[str, Sequence[str]] | None = None,
+    events: bool = True, flags_constant: Mapping[str, Sequence[str]] | None = None, live: bool = False,
 ) -> None:
     """Log ``trace`` into ``rec`` under ``/<prefix>`` (``/run`` when empty): its plots' series, the other
     columns, the 3D arm, cylinders and events (see the module docstring).
@@ -442,7 +442,7 @@ def log_trace(
     after the first run); ``shared``: the columns ``"<joint>/<signal>"`` of inputs that are bit-identical in
     every run of the comparison (named without the prefix, grey). Calling it again with later rows of the same
     run appends to the timeline (pass ``static_geometry=False``, ``series_lines=False`` and ``events=False``
-    after the first chunk).
+    after the first chunk, and ``live=True`` for every chunk: no row thinning, no merging of identical series).
     """
     n = len(trace)
     label = entity_root(prefix).lstrip("/").replace("\\", "")
@@ -473,9 +473,10 @@ def log_trace(
                     else:
                         colors.append(_tint(base, k) if compare else _PALETTE[k % len(_PALETTE)])
                 values = [_series_values(trace, joint, s, nominal) for s in series] if n else []
-                names, colors, values = _merge_identical(names, colors, values)
+                if n and not live:  # a live chunk keeps every series (later chunks must match the first)
+                    names, colors, values = _merge_identical(names, colors, values)
                 _send_series(rec, joint_entity(joint, plot.key, prefix) + part, names, colors, values, trace.t, times,
-                             n, series_lines)
+                             n, series_lines, thin=not live)
 
     ghost = run_color(run_index) if compare and run_index > 0 else None
     if static_geometry and (trace.geometry or trace.body_names):
@@ -825,7 +826,7 @@ class LiveViewer:
         if self._closed:
             raise RuntimeError("LiveViewer is closed")
         first = not self._static_sent
-        log_trace(self._rec, rows, self.prefix, static_geometry=first, series_lines=first, events=False)
+        log_trace(self._rec, rows, self.prefix, static_geometry=first, series_lines=first, events=False, live=True)
         self._static_sent = True
 
     def close(self) -> None:
