@@ -64,12 +64,21 @@ def test_metrics_json(elbow_run):
     assert doc["recording_id"]
 
 
+def recorded_q(content, t) -> list[float]:
+    """The elbow's q from a recording's angle plot (q first) at the times ``t``: rows inside runs of equal values
+    are left out of the recording, each repeats the row kept before it."""
+    rows = content[("/run/joints/elbow/angle", "Scalars:scalars")]
+    times = np.array([r[0] for r in rows])
+    values = np.array([r[1][0] for r in rows])
+    return values[np.searchsorted(times, np.round(np.asarray(t) * 1e9).astype(np.int64), side="right") - 1].tolist()
+
+
 def test_recording_holds_the_elbow_angle_of_the_trace(elbow_run):
     result, out = elbow_run
     reader = RrdReader(out / "recording.rrd")
     assert reader.recordings()[0].recording_id == json.loads((out / "metrics.json").read_text())["recording_id"]
     values, times = [], []
-    for chunk in reader.stream().filter(content="/joints/elbow/q"):
+    for chunk in reader.stream().filter(content="/run/joints/elbow/angle"):  # the angle plot: q first
         batch = chunk.to_record_batch()
         names = batch.schema.names
         if "Scalars:scalars" not in names:
@@ -77,8 +86,12 @@ def test_recording_holds_the_elbow_angle_of_the_trace(elbow_run):
         values += [v[0] for v in batch.column("Scalars:scalars").to_pylist()]
         times += batch.column("sim_time").cast("int64").to_pylist()
     order = np.argsort(times)
-    np.testing.assert_array_equal(np.array(values)[order], result.trace.col("elbow", "q"))
-    np.testing.assert_array_equal(np.array(times)[order], np.round(result.trace.t * 1e9).astype(np.int64))
+    times, values = np.array(times)[order], np.array(values)[order]
+    t_ns = np.round(result.trace.t * 1e9).astype(np.int64)
+    assert np.isin(times, t_ns).all()
+    # rows inside runs of equal values are left out (the same line): each repeats the row kept before it
+    held = values[np.searchsorted(times, t_ns, side="right") - 1]
+    np.testing.assert_array_equal(held, result.trace.col("elbow", "q"))
 
 
 def test_two_runs_in_one_process_give_two_recording_ids(tmp_path):
@@ -162,7 +175,7 @@ def test_run_scenario_writes_what_write_run_writes_from_the_trace(tmp_path, shor
     for name, col in trace.columns.items():
         np.testing.assert_array_equal(cols[name], col)
     content = recording_content(tmp_path / "api" / "recording.rrd")
-    assert [v[0] for _, v in content[("/joints/elbow/q", "Scalars:scalars")]] == trace.col("elbow", "q").tolist()
+    assert recorded_q(content, trace.t) == trace.col("elbow", "q").tolist()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["api", "direct"]  # no temporary directory left
 
 
@@ -178,7 +191,7 @@ def test_an_empty_run_gives_complete_files(tmp_path):
     reader = RrdReader(tmp_path / "run" / "recording.rrd")  # readable to its footer
     assert reader.recordings()[0].recording_id == doc["recording_id"]
     temporal = [k for k in recording_content(tmp_path / "run" / "recording.rrd") if len(k) == 2]
-    assert not [k for k in temporal if k[0].startswith("/joints/")]  # no sample of any joint
+    assert not [k for k in temporal if "/joints/" in k[0]]  # no sample of any joint
 
 
 def test_a_final_trace_cut_back_is_what_is_written(tmp_path, short_demo):
@@ -191,7 +204,8 @@ def test_a_final_trace_cut_back_is_what_is_written(tmp_path, short_demo):
     cols = read_parquet(tmp_path / "run" / "trace.parquet")
     np.testing.assert_array_equal(cols["elbow/q"], trace.col("elbow", "q")[:700])
     content = recording_content(tmp_path / "run" / "recording.rrd")
-    assert len(content[("/joints/elbow/q", "Scalars:scalars")]) == 700
+    assert recorded_q(content, trace.t[:700]) == trace.col("elbow", "q")[:700].tolist()
+    assert content[("/run/joints/elbow/angle", "Scalars:scalars")][-1][0] == round(trace.t[699] * 1e9)
     assert json.loads((tmp_path / "run" / "metrics.json").read_text())["status"] == "failed"
 
 
@@ -273,7 +287,7 @@ def test_a_live_sink_gets_every_row_and_the_directory_is_written_too(tmp_path):
     np.testing.assert_array_equal(read_parquet(tmp_path / "run" / "trace.parquet")["elbow/q"],
                                   result.trace.col("elbow", "q"))
     content = recording_content(tmp_path / "run" / "recording.rrd")
-    assert [v[0] for _, v in content[("/joints/elbow/q", "Scalars:scalars")]] == result.trace.col("elbow", "q").tolist()
+    assert recorded_q(content, result.trace.t) == result.trace.col("elbow", "q").tolist()
 
 
 def test_sent_rows_match_is_exact():
