@@ -1,26 +1,25 @@
-"""What writing a run directory costs, in process after the run, measured side by side (not a test).
+"""What writing recording.rrd adds to a run, in process, measured side by side (not a test).
 
-    python benchmarks/bench_outputs.py [--repeats 9] [--scenario PATH ...] [--no-cli]
+    python benchmarks/bench_outputs.py [--repeats 9] [--scenario PATH ...] [--cli] [--json FILE]
 
-Per scenario, interleaved ``--repeats`` times, medians of wall times (s).
+Per scenario, in one warm process (imports and JIT caches done), interleaved ``--repeats`` times, medians of
+wall times (s) of :func:`hydrosim.run_scenario`:
 
-The whole command line, a fresh process each time (what a user waits for):
-- ``cli``: ``hydrosim run SCENARIO --out DIR`` as shipped (trace.parquet, metrics.json, scenario.toml and
-  recording.rrd);
-- ``cli no-rec``: the same with ``--no-record`` (no recording.rrd, and Rerun is not imported);
-  ``rec share`` = (cli - cli no-rec) / cli: the part of the command that is the recording (Rerun's import
-  included).
+- ``no_rec``: ``out=DIR, record=False`` (the run, trace.parquet, metrics.json, scenario.toml);
+- ``rec``: ``out=DIR`` (the same and recording.rrd); ``overhead_pct`` = 100 (rec - no_rec) / no_rec;
+- ``rrd``: :func:`hydrosim.outputs.recording.write_recording` of the run's trace alone.
 
-In one warm process (imports and JIT caches done), :func:`hydrosim.run_scenario`:
-- ``bare``: no output directory (the simulation and the metrics);
-- ``no-rec``: ``out=DIR, record=False``;
-- ``out``: ``out=DIR``; "added" is (x - bare) / bare;
-- ``rrd``: :func:`hydrosim.outputs.recording.write_recording` of the run's trace alone, and its share of ``out``.
+Sizes (deterministic): recording.rrd and trace.parquet of the run directory and their ratio. With ``--cli``,
+also the whole command line in a fresh process (``hydrosim run``, with and without ``--no-record``), whose
+difference is mostly Rerun's import. The JSON file holds every number printed (docs cite it, never by hand).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import platform
 import statistics
 import subprocess
 import sys
@@ -34,7 +33,8 @@ sys.path.insert(0, str(ROOT))
 import hydrosim  # noqa: E402
 from hydrosim.outputs.recording import write_recording  # noqa: E402
 
-DEFAULT = ["scenarios/three_joint_demo.toml", "scenarios/elbow_hydraulic_sine.toml", "benchmarks/spo_torque.toml"]
+DEFAULT = sorted(str(p.relative_to(ROOT)) for p in (ROOT / "scenarios").glob("*.toml")) + sorted(
+    str(p.relative_to(ROOT)) for p in (ROOT / "scenarios" / "faults").glob("*.toml"))
 
 
 def _timed(fn) -> float:
@@ -49,47 +49,58 @@ def _process(args: list[str]) -> float:
     return time.perf_counter() - t0
 
 
-def _measure(sc, path: str, repeats: int, cli: bool, exe: list[str]) -> str:
-    """One scenario's line of the table."""
-    trace = hydrosim.run_scenario(sc, out=tempfile.mkdtemp() + "/warm").trace  # imports, JIT caches
-    times: dict[str, list[float]] = {k: [] for k in ("cli", "clin", "bare", "norec", "out", "rrd")}
-    run = ["run", str(ROOT / path), "--out"]
+def measure(path: str, repeats: int, cli: bool) -> dict:
+    sc = hydrosim.load(ROOT / path)
+    warm = Path(tempfile.mkdtemp()) / "warm"
+    trace = hydrosim.run_scenario(sc, out=warm).trace  # imports, JIT caches
+    times: dict[str, list[float]] = {k: [] for k in ("no_rec", "rec", "rrd", "cli", "cli_no_rec")}
+    exe = [sys.executable, "-m", "hydrosim.cli", "run", str(ROOT / path), "--out"]
     for _ in range(repeats):
-        if cli:
-            times["cli"].append(_process([*exe, *run, tempfile.mkdtemp() + "/r"]))
-            times["clin"].append(_process([*exe, *run, tempfile.mkdtemp() + "/r", "--no-record"]))
-        times["bare"].append(_timed(lambda: hydrosim.run_scenario(sc)))
-        times["norec"].append(_timed(lambda: hydrosim.run_scenario(sc, out=tempfile.mkdtemp() + "/r", record=False)))
-        times["out"].append(_timed(lambda: hydrosim.run_scenario(sc, out=tempfile.mkdtemp() + "/r")))
+        times["no_rec"].append(_timed(lambda: hydrosim.run_scenario(sc, out=tempfile.mkdtemp() + "/r",
+                                                                     record=False)))
+        times["rec"].append(_timed(lambda: hydrosim.run_scenario(sc, out=tempfile.mkdtemp() + "/r")))
         times["rrd"].append(_timed(lambda: write_recording(tempfile.mkdtemp() + "/recording.rrd", trace)))
+        if cli:
+            times["cli"].append(_process([*exe, tempfile.mkdtemp() + "/r"]))
+            times["cli_no_rec"].append(_process([*exe, tempfile.mkdtemp() + "/r", "--no-record"]))
     med = {k: statistics.median(v) for k, v in times.items() if v}
-
-    def added(key: str, base: str) -> str:
-        return f"{med[key]:6.3f} {100 * (med[key] - med[base]) / med[base]:+5.0f}%"
-
-    line = ""
+    rrd, parquet = (warm / "recording.rrd").stat().st_size, (warm / "trace.parquet").stat().st_size
+    out = {"scenario": path, "rows": len(trace), "median_s": med,
+           "overhead_pct": 100.0 * (med["rec"] - med["no_rec"]) / med["no_rec"],
+           "recording_bytes": rrd, "parquet_bytes": parquet, "size_ratio": rrd / parquet}
     if cli:
-        line += f"{med['cli']:6.3f} {med['clin']:11.3f} {100 * (med['cli'] - med['clin']) / med['cli']:8.0f}%  "
-    line += (f"{med['bare']:6.3f} {added('norec', 'bare')} {added('out', 'bare')} "
-             f"{med['rrd']:6.3f} {100 * med['rrd'] / med['out']:4.0f}%")
-    return f"{sc.name:22s} {line}"
+        out["cli_overhead_pct"] = 100.0 * (med["cli"] - med["cli_no_rec"]) / med["cli_no_rec"]
+    return out
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--repeats", type=int, default=9)
     p.add_argument("--scenario", action="append")
-    p.add_argument("--no-cli", action="store_true", help="only the in-process measures")
+    p.add_argument("--cli", action="store_true", help="also the command line, a fresh process each time")
+    p.add_argument("--json", default=str(ROOT / "docs" / "performance" / "outputs.json"))
     args = p.parse_args(argv)
-    exe = [sys.executable, "-m", "hydrosim.cli"]
-    print(f"{args.repeats} interleaved repeats; medians (s); added = (x - bare) / bare")
-    head = f"{'scenario':22s} "
-    if not args.no_cli:
-        head += f"{'cli':>6s} {'cli no-rec':>11s} {'rec share':>9s}  "
-    head += f"{'bare':>6s} {'no-rec':>13s} {'out':>13s} {'rrd':>6s} {'of out':>5s}"
-    print(head)
+    print(f"{args.repeats} interleaved repeats; medians (s); overhead = (rec - no_rec) / no_rec")
+    print(f"{'scenario':42s} {'rows':>6s} {'no_rec':>7s} {'rec':>7s} {'rrd':>7s} {'overhead':>8s} {'rrd/parquet':>11s}")
+    rows = []
     for path in args.scenario or DEFAULT:
-        print(_measure(hydrosim.load(ROOT / path), path, args.repeats, not args.no_cli, exe), flush=True)
+        r = measure(path, args.repeats, args.cli)
+        m = r["median_s"]
+        line = (f"{path:42s} {r['rows']:6d} {m['no_rec']:7.3f} {m['rec']:7.3f} {m['rrd']:7.3f} "
+                f"{r['overhead_pct']:+7.0f}% {r['size_ratio']:11.2f}")
+        if args.cli:
+            line += f"  cli {m['cli']:.2f} s vs {m['cli_no_rec']:.2f} s ({r['cli_overhead_pct']:+.0f}%)"
+        print(line, flush=True)
+        rows.append(r)
+    doc = {"command": "python benchmarks/bench_outputs.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+           "repeats": args.repeats, "machine": {"cpus": os.cpu_count(), "python": platform.python_version()},
+           "scenarios": rows,
+           "max_overhead_pct": max(r["overhead_pct"] for r in rows),
+           "max_size_ratio": max(r["size_ratio"] for r in rows)}
+    Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.json).write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+    print(f"max overhead {doc['max_overhead_pct']:+.0f}%, max rrd/parquet {doc['max_size_ratio']:.2f}; "
+          f"written {args.json}")
     return 0
 
 

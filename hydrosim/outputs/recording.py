@@ -23,10 +23,11 @@ is ``hydrosim-<scenario>-<digest of the layout>``: the viewer keeps one layout p
 recordings share one only when their entity paths and views are the same.
 
 Rerun 0.46 notes (checked by running it): quaternions are x, y, z, w (MuJoCo's are w, x, y, z); transforms
-and geometry are stored as float32, scalars as float64; ``rr.TimeColumn(duration=float seconds)`` truncates
-``t * 1e9`` towards zero, so the times are rounded to integer nanoseconds here before they are handed over;
-``rec.save(path, default_blueprint=bp)`` stores the blueprint in the file; ``rec.disconnect()`` writes the
-footer; ``rec.send_recording_name`` names the recording in the viewer.
+and geometry are stored as float32, scalars as float64; times are handed over as int64 nanoseconds (rounded
+here; 0.41 truncated float seconds, 0.46 rounds them too); ``rec.save(path, default_blueprint=bp)`` stores the
+blueprint in the file (about 5 kB a view: most of a short run's file); ``rec.disconnect()`` writes the footer;
+``rec.send_recording_name`` names the recording in the viewer; the viewer's default aggregation of a line
+plot averages the points that share a pixel column, so an entity whose rows were thinned has it switched off.
 """
 
 from __future__ import annotations
