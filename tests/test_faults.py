@@ -353,6 +353,6 @@ def test_recording_blueprint_has_a_faults_view():
         return out
 
     v = views(blueprint(tr).root_container)
-    assert [str(c) for c in v["link faults [value while on, 0 = off]"].contents] == ["+ /run/joints/link/faults"]
+    assert [str(c) for c in v["faults [value while on, 0 = off]"].contents] == ["+ /run/joints/link/faults"]
     assert all("fault" not in str(c) for name, view in v.items() if "faults" not in name
                for c in getattr(view, "contents", None) or [])

@@ -183,11 +183,11 @@ def test_every_plot_holds_its_columns_in_display_units(tmp_path, trace):
 def test_plot_titles_carry_units_and_the_sign_convention(trace):
     titles = {p.key: p.title for p in joint_plots("elbow", trace.signals("elbow") + ["spool", "spool_cmd", "g",
                                                                                      "x0", "p1", "p2", "Q_A"])}
-    assert titles["angle"] == "elbow angle [rad], + = link 3 out"
-    assert titles["error"] == "elbow error q - ref [rad]"
-    assert titles["torque"].startswith("elbow torque [N m]")
+    assert titles["angle"] == "angle [rad], + = link 3 out"
+    assert titles["error"] == "error q - ref [rad]"
+    assert titles["torque"].startswith("torque [N m]")
     assert "[normalised" in titles["spool"] and "[MPa gauge]" in titles["pressure"] and "[L/min]" in titles["flow"]
-    assert titles["flags"] == "elbow flags [0/1]"
+    assert titles["flags"] == "flags [0/1]"
 
 
 def test_valve_plot_shows_the_law_command_as_a_spool_command_and_pressures_in_mpa(tmp_path):
@@ -535,7 +535,7 @@ def test_comparison_keeps_each_run_and_ghosts_the_others(tmp_path):
 def test_inputs_identical_in_every_run_are_shown_once(trace):
     bp = blueprint({"a": trace, "b": make_trace(phase=0.0)})
     views = _views(bp.root_container)
-    angle = views["elbow angle [rad], + = link 3 out"]
+    angle = views["angle [rad], + = link 3 out"]
     assert [str(c) for c in angle.contents] == ["+ /a/joints/elbow/angle", "+ /b/joints/elbow/angle",
                                                 "+ /a/joints/elbow/angle/given"]
 
@@ -589,8 +589,10 @@ def test_blueprint_layout_has_room(trace):
     assert isinstance(tabs, rrb.Tabs)
     grid = tabs.contents[0]
     assert isinstance(grid, rrb.Grid) and str(grid.name) == "elbow: smcspo"
-    assert [str(c) for c in views["elbow angle [rad], + = link 3 out"].contents] == ["+ /run/joints/elbow/angle"]
-    assert views["elbow error q - ref [rad]"].contents == ["+ /run/joints/elbow/error"]
+    elbow = _views(grid)  # titles name no joint: the tab does
+    assert [str(c) for c in elbow["angle [rad], + = link 3 out"].contents] == ["+ /run/joints/elbow/angle"]
+    assert [str(c) for c in elbow["error q - ref [rad]"].contents] == ["+ /run/joints/elbow/error"]
+    assert grid.grid_columns == (2 if len(elbow) <= 4 else 3 if len(elbow) <= 9 else 4)  # at most three rows
 
 
 # ------------------------------------------------------------------------------------- atomicity

@@ -60,24 +60,24 @@ def test_single_run_then_comparison_then_fault_run_in_one_viewer(tmp_path):
 
     with headless_viewer() as viewer:
         show(viewer, tmp_path / "single.rrd", t=0.5)
-        png, _ = _shot(viewer, "elbow angle [rad], + = link 3 out")
+        png, _ = _shot(viewer, "angle [rad], + = link 3 out")
         (tmp_path / "single_angle.png").write_bytes(png)
         assert _pixels_near(png, recording.run_color(0)) > 20
 
         show(viewer, tmp_path / "cmp" / "recording.rrd", t=0.3)
-        png, state = _shot(viewer, "link error q - ref [rad]")
+        png, state = _shot(viewer, "error q - ref [rad]")
         (tmp_path / "cmp_error.png").write_bytes(png)
         assert len(state.recordings) == 2
         names = {v.name for v in state.views}
-        assert "link angle [rad], + about the joint axis" in names
-        assert not any(n.startswith("elbow") for n in names)  # the single run's layout is not reused
+        assert "angle [rad], + about the joint axis" in names
+        assert "angle [rad], + = link 3 out" not in names  # the single run's layout is not reused
         for run_index in (0, 1):  # both runs' lines, each in its colour
             assert _pixels_near(png, recording.run_color(run_index)) > 20, run_index
         viewer.save_screenshot(str(tmp_path / "comparison.png"))
         assert (tmp_path / "comparison.png").stat().st_size > 10_000
 
         show(viewer, tmp_path / "faults.rrd", t=1.4)
-        png, state = _shot(viewer, "elbow faults [value while on, 0 = off]")
+        png, state = _shot(viewer, "faults [value while on, 0 = off]")
         (tmp_path / "faults.png").write_bytes(png)
         assert len(state.recordings) == 3
         assert _pixels_near(png, recording._PALETTE[0]) > 20  # fault_0_supply_drop, from 1 s

@@ -93,47 +93,47 @@ def joint_plots(joint: str, signals: Sequence[str], nominal: tuple[float, float]
             plots.append(Plot(key, title, series))
 
     conv = CONVENTIONS.get(joint, "+ about the joint axis")
-    add("angle", f"{joint} angle [rad], {conv}",
+    add("angle", f"angle [rad], {conv}",
         [Series("q", "q"), Series("y measured", "y", primary=False), Series("ref", "ref", given=True)])
-    add("error", f"{joint} error q - ref [rad]", [Series("q - ref", "error")])
+    add("error", "error q - ref [rad]", [Series("q - ref", "error")])
     torque = [Series("applied", "applied"), Series("disturbance", "disturbance", given=True)]
     if not valve:
         torque.insert(1, Series("u command", "u", primary=False))
-    add("torque", f"{joint} torque [N m], + drives q up", torque)
+    add("torque", "torque [N m], + drives q up", torque)
     if valve:
-        add("spool", f"{joint} spool [normalised, +-1 = full]",
+        add("spool", "spool [normalised, +-1 = full]",
             [Series("spool", "spool"), Series("spool_cmd (clamped)", "spool_cmd", primary=False),
              Series("x0 + u/g (law's u)", "u", derive="spool_u", primary=False)])
-    add("pid", f"{joint} PID terms [N m]", [Series("p", "p_term"), Series("i", "i_term", primary=False),
+    add("pid", "PID terms [N m]", [Series("p", "p_term"), Series("i", "i_term", primary=False),
                                             Series("d", "d_term", primary=False)])
     if "s_over_kd" in sig:
-        add("surface", f"{joint} sliding surface / kd [rad/s]",
+        add("surface", "sliding surface / kd [rad/s]",
             [Series("s/kd", "s_over_kd"), Series("s_hat/kd", "s_hat_over_kd", primary=False)])
     else:
-        add("surface", f"{joint} sliding surface [rad/s]", [Series("s", "s"), Series("s_hat", "s_hat", primary=False)])
+        add("surface", "sliding surface [rad/s]", [Series("s", "s"), Series("s_hat", "s_hat", primary=False)])
     d_hat = _obs(signals, "D_hat")
     if d_hat:
         series = [Series("D_hat", d_hat)]
         if nominal is not None and {"qdd", "qd", "u"} <= sig:
             series.append(Series(f"D_true = J qdd + B qd - u (J={nominal[0]:g}, B={nominal[1]:g})", "u",
                                  derive="d_true", primary=False))
-        add("perturbation", f"{joint} perturbation D [N m]", series)
+        add("perturbation", "perturbation D [N m]", series)
     x1, x2 = _obs(signals, "x1_hat"), _obs(signals, "x2_hat")
     if x1:
-        add("observer_q", f"{joint} observer position [rad]", [Series("q", "q", primary=False), Series("x1_hat", x1)])
+        add("observer_q", "observer position [rad]", [Series("q", "q", primary=False), Series("x1_hat", x1)])
     if x2:
-        add("observer_qd", f"{joint} observer velocity [rad/s]",
+        add("observer_qd", "observer velocity [rad/s]",
             [Series("qd", "qd", primary=False), Series("x2_hat", x2)])
-    add("pressure", f"{joint} chamber pressures [MPa gauge]",
+    add("pressure", "chamber pressures [MPa gauge]",
         [Series("p1 (cap side)", "p1", 1 / PA_PER_MPA), Series("p2 (rod side)", "p2", 1 / PA_PER_MPA)])
-    add("flow", f"{joint} valve flows [L/min], + = in",
+    add("flow", "valve flows [L/min], + = in",
         [Series("Q_A", "Q_A", LPM_PER_M3S), Series("Q_B", "Q_B", LPM_PER_M3S)])
-    add("piston", f"{joint} piston [m, m/s], 0 = retracted",
+    add("piston", "piston [m, m/s], 0 = retracted",
         [Series("position [m]", "piston_pos"), Series("velocity [m/s]", "piston_vel", primary=False)])
-    add("flags", f"{joint} flags [0/1]", [Series(s, s) for s in FLAGS if s not in constant])
+    add("flags", "flags [0/1]", [Series(s, s) for s in FLAGS if s not in constant])
     faults = [s for s in signals if s.startswith("fault_")]
     if faults or "faults_active" in sig:
-        add("faults", f"{joint} faults [value while on, 0 = off]",
+        add("faults", "faults [value while on, 0 = off]",
             [Series(s, s) for s in faults] + [Series("faults_active (count)", "faults_active")])
     return plots
 

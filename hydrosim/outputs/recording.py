@@ -623,7 +623,8 @@ def blueprint(trace: Trace | Mapping[str, Trace], prefixes: Sequence[str] = ("",
             legend = rrb.PlotLegend(corner=rrb.Corner2D.RightTop, visible=True) if lines > 1 else None
             views.append(rrb.TimeSeriesView(name=plot.title, origin="/", contents=contents, plot_legend=legend))
         if views:
-            tabs.append(rrb.Grid(*views, grid_columns=3 if len(views) > 4 else 2, name=name))
+            columns = 2 if len(views) <= 4 else 3 if len(views) <= 9 else 4  # at most three rows: readable axes
+            tabs.append(rrb.Grid(*views, grid_columns=columns, name=name))
     first = next(iter(mapping.values()))
     eye = _camera_eye(first)
     if len(labels) > 1:
