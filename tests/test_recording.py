@@ -533,7 +533,8 @@ def test_comparison_keeps_each_run_and_ghosts_the_others(tmp_path):
 
 
 def test_inputs_identical_in_every_run_are_shown_once(trace):
-    bp = blueprint({"a": trace, "b": make_trace(phase=0.0)})
+    other = dataclasses.replace(trace, columns={**trace.columns, "elbow/q": trace.col("elbow", "q") + 0.1})
+    bp = blueprint({"a": trace, "b": other})  # the same ref and disturbance, another q
     views = _views(bp.root_container)
     angle = views["angle [rad], + = link 3 out"]
     assert [str(c) for c in angle.contents] == ["+ /a/joints/elbow/angle", "+ /b/joints/elbow/angle",
@@ -552,6 +553,11 @@ def test_bit_identical_runs_are_said_so(tmp_path, trace):
     text = [x for b in _batches(path, "/b/events", "TextLog:text")
             for x in pc.list_flatten(b.column("TextLog:text")).to_pylist()]
     assert text[0] == "b: bit-identical to a: every column is the same, the lines coincide"
+    # drawn once: the first run's lines name both, the twin's are left out of the views
+    assert read_static(path, recording.joint_entity("elbow", "error", "a"), "SeriesLines:names") == ["a = b: q - ref"]
+    strings = blueprint_strings(path)
+    assert any("+ /a/joints/elbow/error" in x for x in strings)
+    assert not any("+ /b/joints/" in x for x in strings)
 
 
 def test_compare_prints_identical_runs():

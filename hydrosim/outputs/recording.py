@@ -435,6 +435,7 @@ def log_trace(
     rec: rr.RecordingStream, trace: Trace, prefix: str = "", *, static_geometry: bool = True, run_index: int = 0,
     series_lines: bool = True, compare: bool = False, shared: Iterable[str] = (), scenario=None,
     events: bool = True, flags_constant: Mapping[str, Sequence[str]] | None = None, live: bool = False,
+    legend_label: str | None = None,
 ) -> None:
     """Log ``trace`` into ``rec`` under ``/<prefix>`` (``/run`` when empty): its plots' series, the other
     columns, the 3D arm, cylinders and events (see the module docstring).
@@ -446,7 +447,7 @@ def log_trace(
     after the first chunk, and ``live=True`` for every chunk: no row thinning, no merging of identical series).
     """
     n = len(trace)
-    label = entity_root(prefix).lstrip("/").replace("\\", "")
+    label = legend_label or entity_root(prefix).lstrip("/").replace("\\", "")
     shared = set(shared)
     times = _time_column(trace.t) if n else None
     base = run_color(run_index)
@@ -606,15 +607,17 @@ def blueprint(trace: Trace | Mapping[str, Trace], prefixes: Sequence[str] = ("",
         mapping = {p: trace for p in (list(prefixes) or [""])}
     labels = list(mapping)
     shared = shared_inputs(mapping) if len(mapping) > 1 else set()
+    twins = {b for _, b in identical_runs(mapping)} if len(mapping) > 1 else set()
+    drawn = [p for p in labels if p not in twins]  # a run bit-identical to an earlier one: its lines are that one's
     tabs = []
     for joint, name, plots in _layout(mapping, focus, scenarios):
         views = []
         for plot in plots:
             contents = []
-            for p in labels:
+            for p in drawn:
                 if len(labels) == 1 or any(not s.given for s in plot.series):
                     contents.append(f"+ {joint_entity(joint, plot.key, p)}")
-            for i, p in enumerate(labels if len(labels) > 1 else []):
+            for i, p in enumerate(drawn if len(labels) > 1 else []):
                 given = [s for s in plot.series if s.given]
                 if given and (i == 0 or not all(f"{joint}/{s.column}" in shared for s in given)):
                     contents.append(f"+ {joint_entity(joint, plot.key, p)}/given")
@@ -628,10 +631,10 @@ def blueprint(trace: Trace | Mapping[str, Trace], prefixes: Sequence[str] = ("",
     first = next(iter(mapping.values()))
     eye = _camera_eye(first)
     if len(labels) > 1:
-        arm_name = f"arm: {labels[0]} solid; " + ", ".join(f"{p} ghost" for p in labels[1:])
+        arm_name = f"arm: {labels[0]} solid; " + ", ".join(f"{p} ghost" for p in drawn[1:])
     else:
         arm_name = "arm (overview camera)"
-    arm = rrb.Spatial3DView(name=arm_name, origin="/", contents=[f"+ {entity_root(p)}/world/**" for p in labels],
+    arm = rrb.Spatial3DView(name=arm_name, origin="/", contents=[f"+ {entity_root(p)}/world/**" for p in drawn],
                             eye_controls=eye)
     log = rrb.TextLogView(name="events", origin="/", contents=[f"+ {entity_root(p)}/events" for p in labels])
     left = rrb.Vertical(arm, log, row_shares=[3, 1])
@@ -752,8 +755,10 @@ def write_recording(
         rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         for run_index, (prefix, tr) in enumerate(mapping.items()):
             sc = _scenario_for(scenarios, prefix)
+            same = [b for a, b in pairs if a == prefix]  # later runs bit-identical to this one: drawn as one
             log_trace(rec, tr, prefix, run_index=run_index, compare=compare, shared=shared, scenario=sc,
-                      events=False, flags_constant=flags_constant)
+                      events=False, flags_constant=flags_constant,
+                      legend_label=" = ".join([prefix, *same]) if same else None)
             twins = [a for a, b in pairs if b == prefix]
             extra = [(float(tr.t[0]) if len(tr) else 0.0, "WARN",
                       f"bit-identical to {a}: every column is the same, the lines coincide") for a in twins]
