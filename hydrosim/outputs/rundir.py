@@ -148,7 +148,8 @@ def write_run_files(directory: Path, scenario: Scenario, trace: Trace, metrics: 
     if record:
         from hydrosim.outputs.recording import write_recording  # imports Rerun (~0.45 s): only when recording
 
-        metrics = dict(metrics, recording_id=write_recording(directory / "recording.rrd", trace))
+        metrics = dict(metrics, recording_id=write_recording(directory / "recording.rrd", trace,
+                                                             scenarios=scenario))
     write_json(directory / "metrics.json", metrics)
 
 
