@@ -41,6 +41,8 @@ from hydrosim.core.hydraulics.kernel import (
     _C_DELTA,
     _C_FV,
     _C_PCAV,
+    _C_DB,
+    _C_HYST,
     _C_PCR,
     _C_PFLOOR,
     _C_SIZE,
@@ -73,6 +75,7 @@ from hydrosim.core.hydraulics.kernel import (
     _S_V,
     _S_W,
     _S_X,
+    _S_XP,
     _S_XCMD,
     _S_Y,
     _jit_disabled_by_env,
@@ -176,6 +179,7 @@ class ValveCylinder:
         consts[_C_STROKE:_C_DELTA + 1] = self._stop
         consts[_C_PFLOOR], consts[_C_SLOW], consts[_C_PCAV] = pfloor, slow, self._pcav
         consts[_C_TOL], consts[_C_PCR] = tolerance, p.transition_pressure
+        consts[_C_DB], consts[_C_HYST] = p.dead_band, 0.5 * p.hysteresis
         return consts
 
     def set_params(self, params: ValveCylinderParams) -> None:
@@ -238,9 +242,13 @@ class ValveCylinder:
             p1, p2 = _steady_pressures(p, self._k, float(x_v), v, y)
             eq = Equilibrium(float(x_v), p1, p2)
         s = self._s
-        s[_S_X], s[_S_W], s[_S_P1], s[_S_P2] = eq.x0, 0.0, eq.p1, eq.p2
+        x0 = eq.x0
+        if x_v is None and p.dead_band > 0.0 and x0 != 0.0:  # the spool that gives the holding opening
+            x0 = x0 + math.copysign(p.dead_band, x0)
+        s[_S_X], s[_S_W], s[_S_P1], s[_S_P2] = x0, 0.0, eq.p1, eq.p2
+        s[_S_XP] = x0
         s[_S_STEPS] = s[_S_SAT] = s[_S_CAV] = s[_S_HITS] = 0.0
-        s[_S_Y], s[_S_V], s[_S_XCMD] = float(y), float(v), eq.x0
+        s[_S_Y], s[_S_V], s[_S_XCMD] = float(y), float(v), x0
         s[_S_CONTACT] = 0.0 if 0.0 <= y <= p.stroke else 1.0
         s[_S_HAS_PRED] = s[_S_DIVERGED] = 0.0
         s[_S_FH] = self._a1 * eq.p1 - self._a2 * eq.p2
@@ -251,6 +259,11 @@ class ValveCylinder:
         """After the state was set from outside the kernel: the valve flows, the outputs, no cached force."""
         s = self._s
         x, p1, p2 = float(s[_S_X]), float(s[_S_P1]), float(s[_S_P2])
+        if self.params.hysteresis > 0.0:
+            x = float(s[_S_XP])
+        db = self.params.dead_band
+        if db > 0.0:
+            x = x - db if x > db else (x + db if x < -db else 0.0)
         qa, qb = valve_flows(self.params, x, p1, p2)
         s[_S_QA], s[_S_QB] = qa, qb
         self._fcache = (None, None, None)

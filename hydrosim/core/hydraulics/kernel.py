@@ -78,29 +78,44 @@ _S_QA, _S_QB = 15, 16                       # valve flows at the current state
 _S_N, _S_H, _S_F11, _S_F12, _S_F21, _S_F22 = 17, 18, 19, 20, 21, 22  # plan: sub-steps, h, spool exp(A h)
 _S_FORCE = 23                               # force(y, v) at the y, v of the last step
 _S_DIVERGED, _S_DP1, _S_DP2 = 24, 25, 26    # 1.0 (and the non-finite p1, p2) when the last step diverged
-_S_SIZE = 27
+_S_XP = 27                                  # the play's output (hysteresis): the spool position the edges follow
+_S_SIZE = 28
 
 # slots of the constants after the 18 _Consts fields (a tuple on the plain path, in the jitted path's array)
 _C_AMP, _C_INV_VST, _C_FC, _C_INV_VCO, _C_FV = 0, 1, 2, 3, 4   # friction (_friction_consts)
 _C_STROKE, _C_K, _C_D, _C_DELTA = 5, 6, 7, 8                    # end stops (_stop)
 _C_PFLOOR, _C_SLOW, _C_PCAV, _C_TOL, _C_PCR = 9, 10, 11, 12, 13
-_C_SIZE = 14
+_C_DB, _C_HYST = 14, 15                                         # dead band, half the hysteresis width
+_C_SIZE = 16
 _N_CONSTS = len(_Consts._fields)
 
 
-def _step_core(s, k: _Consts, c, dt: float, y: float, v: float, x_cmd: float
-               ) -> tuple[float, float, float, float, float, float, float]:
-    """One :meth:`ValveCylinder.step` on the state vector ``s`` (slots _S_*).
+def _open_position(s, c, x: float) -> float:
+    """The spool position the metering edges see: x through the play (hysteresis, state s[_S_XP]) and the
+    dead band; x itself when both are off (bit for bit)."""
+    hw = c[_C_HYST]
+    if hw > 0.0:
+        xp = s[_S_XP]
+        if x - xp > hw:
+            xp = x - hw
+        elif xp - x > hw:
+            xp = x + hw
+        s[_S_XP] = xp
+        x = xp
+    db = c[_C_DB]
+    if db > 0.0:
+        if x > db:
+            x = x - db
+        elif x < -db:
+            x = x + db
+        else:
+            x = 0.0
+    return x
 
-    ``k`` the chamber constants, ``c`` the other constants (slots _C_*); the plan (n, h, spool transition)
-    is in ``s``; x_cmd is not NaN (checked by the caller). Returns (force(y, v), x_v, x_v', p1, p2, Q_A,
-    Q_B) after the step (the outputs the host reads, without indexing ``s``). On a non-finite result the
-    state is left as it was (but y_pred and the saturation counter, as before the check),
-    s[_S_DIVERGED] = 1 and the force returned is nan.
-    """
-    n = int(s[_S_N])
-    h = s[_S_H]
-    f11, f12, f21, f22 = s[_S_F11], s[_S_F12], s[_S_F21], s[_S_F22]
+
+def _step_begin(s, k: _Consts, c, dt: float, y: float, v: float, x_cmd: float) -> tuple[float, float, float]:
+    """The start of a step: the clamped command u (and the saturation counter), the flow velocity vf with the
+    displacement bookkeeping, the piston position at the first sub-step's midpoint. Returns (u, vf, ym)."""
     lim = k.lim
     if x_cmd > lim:
         u = lim
@@ -110,10 +125,6 @@ def _step_core(s, k: _Consts, c, dt: float, y: float, v: float, x_cmd: float
         s[_S_SAT] += 1.0
     else:
         u = x_cmd
-    hh = 0.5 * h
-    x, w, p1, p2 = s[_S_X], s[_S_W], s[_S_P1], s[_S_P2]
-    pfloor = c[_C_PFLOOR]
-    pa, e, c1, c2, slow = k.pa, k.e, k.c1, k.c2, c[_C_SLOW]
     # displacement bookkeeping: the previous step assumed the piston ends at y_pred; the mechanics
     # moved it to y. Feeding the difference back as flow makes the oil column see the displacement
     # the mechanics made (otherwise it lags one step: y_{n+1} = y_n + dt v_{n+1} in MuJoCo's Euler).
@@ -125,40 +136,54 @@ def _step_core(s, k: _Consts, c, dt: float, y: float, v: float, x_cmd: float
             vf = v + miss / dt
     s[_S_YPRED] = y + v * dt
     s[_S_HAS_PRED] = 1.0
-    ym = y + v * hh
-    dy = v * h
-    for _ in range(n):
-        dx = x - u
-        xn = u + f11 * dx + f12 * w
-        w = f21 * dx + f22 * w
-        f1, f2, j11, j12, j21, j22, _b1, _b2, d1, d2 = _rates(k, 0.5 * (x + xn), p1, p2, ym, vf)
-        x = xn
-        if j11 > 0.0:
-            j11 = 0.0
-        if j22 > 0.0:
-            j22 = 0.0
-        a11 = 1.0 - hh * j11
-        a22 = 1.0 - hh * j22
-        a12 = hh * j12
-        a21 = hh * j21
-        det = h / (a11 * a22 - a12 * a21)
-        q1 = p1 + (a22 * f1 + a12 * f2) * det
-        q2 = p2 + (a11 * f2 + a21 * f1) * det
-        # near vacuum (or collapsing towards it): the same step in Psi = int dp/beta
-        # (Psi' = f/beta = net flow/V; its implicit part is d, the conductance term of the Jacobian)
-        sa = p1 + pa
-        if sa < slow or q1 + pa < 0.5 * sa:
-            beta = e * sa * (sa + c1) / (sa * sa + c2)
-            q1 = _psi_invert(compressibility_potential(sa, e, c1) + h * (f1 / beta) / (1.0 - hh * d1),
-                             sa, e, c1, c2) - pa
-        sa = p2 + pa
-        if sa < slow or q2 + pa < 0.5 * sa:
-            beta = e * sa * (sa + c1) / (sa * sa + c2)
-            q2 = _psi_invert(compressibility_potential(sa, e, c1) + h * (f2 / beta) / (1.0 - hh * d2),
-                             sa, e, c1, c2) - pa
-        p1 = q1 if q1 > pfloor else pfloor
-        p2 = q2 if q2 > pfloor else pfloor
-        ym += dy
+    return u, vf, y + v * (0.5 * s[_S_H])
+
+
+def _substep(s, k: _Consts, c, u: float, vf: float, ym: float, x: float, w: float, p1: float, p2: float
+             ) -> tuple[float, float, float, float]:
+    """One hydraulic sub-step (h = s[_S_H]) of the spool and the chamber pressures at the supply and tank
+    pressures of ``k``; the piston at ym (the sub-step's midpoint), flow velocity vf. Returns (x, w, p1, p2)."""
+    h = s[_S_H]
+    hh = 0.5 * h
+    pfloor = c[_C_PFLOOR]
+    pa, e, c1, c2, slow = k.pa, k.e, k.c1, k.c2, c[_C_SLOW]
+    dx = x - u
+    xn = u + s[_S_F11] * dx + s[_S_F12] * w
+    w = s[_S_F21] * dx + s[_S_F22] * w
+    f1, f2, j11, j12, j21, j22, _b1, _b2, d1, d2 = _rates(k, _open_position(s, c, 0.5 * (x + xn)), p1, p2, ym, vf)
+    x = xn
+    if j11 > 0.0:
+        j11 = 0.0
+    if j22 > 0.0:
+        j22 = 0.0
+    a11 = 1.0 - hh * j11
+    a22 = 1.0 - hh * j22
+    a12 = hh * j12
+    a21 = hh * j21
+    det = h / (a11 * a22 - a12 * a21)
+    q1 = p1 + (a22 * f1 + a12 * f2) * det
+    q2 = p2 + (a11 * f2 + a21 * f1) * det
+    # near vacuum (or collapsing towards it): the same step in Psi = int dp/beta
+    # (Psi' = f/beta = net flow/V; its implicit part is d, the conductance term of the Jacobian)
+    sa = p1 + pa
+    if sa < slow or q1 + pa < 0.5 * sa:
+        beta = e * sa * (sa + c1) / (sa * sa + c2)
+        q1 = _psi_invert(compressibility_potential(sa, e, c1) + h * (f1 / beta) / (1.0 - hh * d1),
+                         sa, e, c1, c2) - pa
+    sa = p2 + pa
+    if sa < slow or q2 + pa < 0.5 * sa:
+        beta = e * sa * (sa + c1) / (sa * sa + c2)
+        q2 = _psi_invert(compressibility_potential(sa, e, c1) + h * (f2 / beta) / (1.0 - hh * d2),
+                         sa, e, c1, c2) - pa
+    p1 = q1 if q1 > pfloor else pfloor
+    p2 = q2 if q2 > pfloor else pfloor
+    return x, w, p1, p2
+
+
+def _step_end(s, k: _Consts, c, y: float, v: float, x_cmd: float, x: float, w: float, p1: float, p2: float
+              ) -> tuple[float, float, float, float, float, float, float]:
+    """The end of a step: commit the state (or flag a divergence), the counters, the flows and the force;
+    returns what :func:`_step_core` returns."""
     if not (math.isfinite(p1) and math.isfinite(p2)):
         s[_S_DIVERGED] = 1.0
         s[_S_DP1] = p1
@@ -183,13 +208,41 @@ def _step_core(s, k: _Consts, c, dt: float, y: float, v: float, x_cmd: float
         s[_S_HITS] += 1.0
     s[_S_CONTACT] = 1.0 if contact else 0.0
     # outputs: the valve flows at the new state, the force to apply over this step
-    qa, qb = _valve_flows(k.kv, c[_C_PCR], k.ps, k.pt, k.u, k.el, lim, x, p1, p2)
+    xo = x
+    if c[_C_HYST] > 0.0:
+        xo = s[_S_XP]
+    if c[_C_DB] > 0.0:
+        db = c[_C_DB]
+        xo = xo - db if xo > db else (xo + db if xo < -db else 0.0)
+    qa, qb = _valve_flows(k.kv, c[_C_PCR], k.ps, k.pt, k.u, k.el, k.lim, xo, p1, p2)
     s[_S_QA] = qa
     s[_S_QB] = qb
     f = (fh - _friction(v, c[_C_AMP], c[_C_INV_VST], c[_C_FC], c[_C_INV_VCO], c[_C_FV])
          + _stop(y, v, c[_C_STROKE], c[_C_K], c[_C_D], c[_C_DELTA]))
     s[_S_FORCE] = f
     return f, x, w, p1, p2, qa, qb
+
+
+def _step_core(s, k: _Consts, c, dt: float, y: float, v: float, x_cmd: float
+               ) -> tuple[float, float, float, float, float, float, float]:
+    """One :meth:`ValveCylinder.step` on the state vector ``s`` (slots _S_*).
+
+    ``k`` the chamber constants, ``c`` the other constants (slots _C_*); the plan (n, h, spool transition)
+    is in ``s``; x_cmd is not NaN (checked by the caller). Returns (force(y, v), x_v, x_v', p1, p2, Q_A,
+    Q_B) after the step (the outputs the host reads, without indexing ``s``). On a non-finite result the
+    state is left as it was (but y_pred and the saturation counter, as before the check),
+    s[_S_DIVERGED] = 1 and the force returned is nan. The pieces (:func:`_step_begin`, :func:`_substep`,
+    :func:`_step_end`) are what the hydraulic circuit (:mod:`hydrosim.core.hydraulics.circuit`) interleaves
+    with its node pressures at every sub-step.
+    """
+    n = int(s[_S_N])
+    u, vf, ym = _step_begin(s, k, c, dt, y, v, x_cmd)
+    dy = v * s[_S_H]
+    x, w, p1, p2 = s[_S_X], s[_S_W], s[_S_P1], s[_S_P2]
+    for _ in range(n):
+        x, w, p1, p2 = _substep(s, k, c, u, vf, ym, x, w, p1, p2)
+        ym += dy
+    return _step_end(s, k, c, y, v, x_cmd, x, w, p1, p2)
 
 
 def _step_entry(s, c, dt: float, y: float, v: float, x_cmd: float
@@ -202,7 +255,8 @@ def _step_entry(s, c, dt: float, y: float, v: float, x_cmd: float
 
 #: the functions the kernel calls (compiled by numba as they are)
 _KERNEL_CALLEES = (edge_openings, orifice_flow, _valve_flows, _friction, _stop, _net_flows, _rates,
-                   compressibility_potential, _psi_invert, _step_core)
+                   compressibility_potential, _psi_invert, _open_position, _step_begin, _substep, _step_end,
+                   _step_core)
 _SIG = "UniTuple(float64, 7)(float64[::1], float64[::1], float64, float64, float64, float64)"
 _jit_kernel: Any = None          # the compiled _step_entry, once built
 _jit_error: str | None = None    # why the jitted path is unavailable (None: not tried yet or available)

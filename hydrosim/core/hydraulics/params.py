@@ -107,6 +107,13 @@ class ValveCylinderParams:
     """D, end-stop damping, N s/m."""
     stop_transition: float = 1e-3
     """Penetration over which the stop damping ramps from 0 to D, m (0: full damping at contact)."""
+    dead_band: float = 0.0
+    """Dead band of the spool (an overlap on every metering edge), fraction of the full spool stroke, >= 0:
+    the openings see x - d for x > d, x + d for x < -d, 0 in between (0 = off)."""
+    hysteresis: float = 0.0
+    """Hysteresis of the spool, fraction of the full spool stroke, >= 0: a play of this width between the
+    spool and the opening it sets (the opening follows only when the spool is more than half of it away;
+    0 = off)."""
     cavitation_pressure: float = 0.5e5
     """Chamber pressure below which the chamber counts as cavitating, Pa ABSOLUTE (0.5 bar)."""
     max_substep: float = 0.5e-3
@@ -162,6 +169,8 @@ class ValveCylinderParams:
         need(self.stop_stiffness >= 0, "stop_stiffness", ">= 0 N/m")
         need(self.stop_damping >= 0, "stop_damping", ">= 0 N s/m")
         need(self.stop_transition >= 0, "stop_transition", ">= 0 m")
+        need(0 <= self.dead_band < self.spool_limit, "dead_band", f"0 <= dead_band < spool_limit ({self.spool_limit})")
+        need(0 <= self.hysteresis < self.spool_limit, "hysteresis", f"0 <= hysteresis < spool_limit ({self.spool_limit})")
         need(self.cavitation_pressure >= 0, "cavitation_pressure", ">= 0 Pa (absolute)")
         need(self.max_substep > 0, "max_substep", "> 0 s")
 
