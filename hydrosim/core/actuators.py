@@ -23,6 +23,7 @@ Kinds:
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 from typing import Any, ClassVar
@@ -251,6 +252,9 @@ class ServoValveActuator(Actuator):
     Keys: every :class:`~hydrosim.core.hydraulics.ValveCylinderParams` field (SI units in their names and
     docstrings, e.g. ``supply_pressure`` Pa, ``bore_area`` m^2, ``spool_frequency`` Hz), defaults the
     elbow's or the shoulder's set (``size = "elbow" | "shoulder"``, default: the joint's); ``tendon``.
+    The spool's imperfections are the keys ``dead_band`` and ``hysteresis`` (fractions of the spool stroke,
+    0 = off). The laminar leakages, the bleed and the orifice's transition pressure are given at the
+    ``[hydraulics]`` reference temperature and follow the oil temperature there (docs/hydraulics.md).
     """
 
     kind = "servo_valve"
@@ -262,7 +266,7 @@ class ServoValveActuator(Actuator):
         return cls(joint, cls.validate(table, path, source, **context))
 
     @classmethod
-    def validate(cls, table, path, source, *, tendons=(), default_tendon=None, **context):
+    def validate(cls, table, path, source, *, tendons=(), default_tendon=None, viscosity_ratio=1.0, **context):
         from hydrosim.core.hydraulics import ParamError, ValveCylinderParams
 
         tendon = _cylinder_tendon(table, path, source, tendons, default_tendon, "a servo valve")
@@ -274,6 +278,11 @@ class ServoValveActuator(Actuator):
             params = ValveCylinderParams.from_mapping(values, base=base)
         except ParamError as exc:
             raise InputError(source, f"{path}.{exc.key}", exc.expected) from None
+        if viscosity_ratio != 1.0:  # the oil temperature ([hydraulics]): laminar paths ~ 1/mu, p_cr ~ mu^2
+            params = dataclasses.replace(
+                params, internal_leakage=params.internal_leakage / viscosity_ratio,
+                external_leakage=params.external_leakage / viscosity_ratio, bleed=params.bleed / viscosity_ratio,
+                transition_pressure=params.transition_pressure * viscosity_ratio ** 2)
         return {"tendon": tendon, "size": size, "values": values, "hydraulics": params}
 
     def to_dict(self) -> dict[str, Any]:
@@ -330,7 +339,10 @@ class ServoValveActuator(Actuator):
         from hydrosim.core.hydraulics import linearise
 
         h = self.params["hydraulics"]
-        if self.cylinder.params is not h:  # a fault changed them in an earlier run
+        supply = getattr(self, "supply", None)
+        if supply is not None:  # on a power unit ([hydraulics]): linearise and settle at its initial pressures
+            h = dataclasses.replace(h, supply_pressure=supply[0], tank_pressure=supply[1])
+        if self.cylinder.params != h:  # a fault changed them in an earlier run (or the supply did)
             self.cylinder.set_params(h)
         y = float(data.ten_length[self._tendon]) - self._retracted
         v = float(data.ten_velocity[self._tendon])

@@ -41,6 +41,19 @@ from controllers.jit import JIT, jit, jitable
 from controllers.kernels import law_update, spo_observe
 from controllers.layout import Layout
 from hydrosim.core import hydraulics
+from hydrosim.core.hydraulics import circuit as hc
+from hydrosim.core.hydraulics.kernel import (
+    _N_CONSTS,
+    _S_P1,
+    _S_P2,
+    _S_W,
+    _S_X,
+    _consts_at,
+    _port_flows,
+    _step_begin,
+    _step_end,
+    _substep,
+)
 
 # -- MuJoCo's C functions ---------------------------------------------------------------------------
 
@@ -116,7 +129,7 @@ FAULT_STATE = Layout("fault.state", ("stage", "has_stage", "count", "write", "dr
 FS_STAGE, FS_HAS, FS_COUNT, FS_WRITE, FS_DRAW = FAULT_STATE.indices
 
 # what advance() returns (code, row, joint)
-DONE, NEED_PYTHON, NON_FINITE, DIVERGED, VALVE_DIVERGED = 0, 1, 2, 3, 4
+DONE, NEED_PYTHON, NON_FINITE, DIVERGED, VALVE_DIVERGED, CIRCUIT_DIVERGED = 0, 1, 2, 3, 4, 5
 
 UNSTABLE_WARNINGS = tuple(int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
                                            mujoco.mjtWarning.mjWARN_BADCTRL, mujoco.mjtWarning.mjWARN_BADQACC))
@@ -245,6 +258,129 @@ def actuate_step(i, JS, ST, VS, VC, dt, ctrl, ten_length, ten_velocity, ten_J):
 
 
 @jitable
+def record_circuit(k, CS, CC, CREC):
+    """The circuit's signals (hydrosim.core.hydraulics.circuit.SIGNALS) at the start of row k."""
+    qpump, qrel, qacc, _t, _a = hc.element_flows(CS, CC)
+    CREC[0, k] = CS[hc.Z_PS]
+    CREC[1, k] = CS[hc.Z_PR]
+    CREC[2, k] = CS[hc.Z_PU]
+    CREC[3, k] = qpump
+    CREC[4, k] = qrel
+    CREC[5, k] = qacc
+    CREC[6, k] = CS[hc.Z_QL]
+    CREC[7, k] = CS[hc.C_QP]
+    CREC[8, k] = CS[hc.C_QT]
+    CREC[9, k] = (CS[hc.Z_PR] - CC[hc.K_PT]) / CC[hc.K_RRT]
+    CREC[10, k] = hc.gas_pressure(CS[hc.Z_VG], CC) if CC[hc.K_V0] > 0.0 else math.nan
+    CREC[11, k] = CS[hc.Z_VG] if CC[hc.K_V0] > 0.0 else 0.0
+    CREC[12, k] = CS[hc.Z_A]
+
+
+@jitable
+def circuit_step(JS, ST, VS, VC, CS, CC, CW, W, dt, ctrl, ten_length, ten_velocity, ten_J):
+    """Every valve-driven joint and the circuit over one physics step, coupled at each sub-step: each valve
+    takes its sub-step at the supply and return pressures of the sub-step's start, hands its P- and T-port
+    flows (and their slopes in those pressures) to the circuit, whose linearly implicit step follows.
+    Returns -1, the joint whose valve diverged, or nj if the circuit did."""
+    nj = JS.shape[0]
+    n = int(CC[hc.K_NSUB])
+    h = dt / n
+    ps, pt = CS[hc.Z_PS], CS[hc.Z_PR]
+    for i in range(nj):
+        if JS[i, J_ACT] != ACT_VALVE:
+            continue
+        S = ST[i]
+        vs = VS[i]
+        c = VC[i]
+        tendon = int(JS[i, J_TENDON])
+        y = ten_length[tendon] - JS[i, J_RETRACTED]
+        v = ten_velocity[tendon]
+        S[S_RY] = y
+        S[S_RV] = v
+        S[S_RR] = ten_J[int(JS[i, J_JAC])]
+        S[S_RX] = vs[hydraulics._S_X]
+        S[S_RP1] = vs[hydraulics._S_P1]
+        S[S_RP2] = vs[hydraulics._S_P2]
+        S[S_RQA] = vs[hydraulics._S_QA]
+        S[S_RQB] = vs[hydraulics._S_QB]
+        x_cmd = S[S_STUCKX] if S[S_STUCK] != 0.0 else S[S_XCMD]
+        u, vf, ym = _step_begin(vs, _consts_at(c, ps, pt), c[_N_CONSTS:], dt, y, v, x_cmd)
+        w = CW[i]
+        w[0] = u
+        w[1] = vf
+        w[2] = ym
+        w[3] = vs[_S_X]
+        w[4] = vs[_S_W]
+        w[5] = vs[_S_P1]
+        w[6] = vs[_S_P2]
+        w[7] = y
+        w[8] = v
+        w[9] = x_cmd
+    for _ in range(n):
+        ps, pt = CS[hc.Z_PS], CS[hc.Z_PR]
+        qp = gp = qt = gt = 0.0
+        for i in range(nj):
+            if JS[i, J_ACT] != ACT_VALVE:
+                continue
+            vs = VS[i]
+            c = VC[i]
+            w = CW[i]
+            k = _consts_at(c, ps, pt)
+            ct = c[_N_CONSTS:]
+            x, xd, p1, p2 = _substep(vs, k, ct, w[0], w[1], w[2], w[3], w[4], w[5], w[6])
+            w[3], w[4], w[5], w[6] = x, xd, p1, p2
+            w[2] += w[8] * h
+            a, b, e, f = _port_flows(vs, k, ct, x, p1, p2)
+            qp += a
+            gp += b
+            qt += e
+            gt += f
+        hc.circuit_substep(CS, CC, h, qp, gp, qt, gt, W)
+    ps, pt = CS[hc.Z_PS], CS[hc.Z_PR]
+    qp = qt = 0.0
+    bad = -1
+    for i in range(nj):
+        if JS[i, J_ACT] != ACT_VALVE:
+            continue
+        vs = VS[i]
+        c = VC[i]
+        w = CW[i]
+        k = _consts_at(c, ps, pt)
+        ct = c[_N_CONSTS:]
+        out = _step_end(vs, k, ct, w[7], w[8], w[9], w[3], w[4], w[5], w[6])
+        force = out[0]
+        if force != force and vs[hydraulics._S_DIVERGED] != 0.0:
+            if bad < 0:
+                bad = i
+            continue
+        ST[i, S_FORCE] = force
+        ctrl[int(JS[i, J_CTRL])] = force
+        a, _b, e, _f = _port_flows(vs, k, ct, out[1], out[3], out[4])
+        qp += a
+        qt += e
+    if bad >= 0:
+        return bad
+    for j in range(hc.NZ):
+        if not math.isfinite(CS[j]):
+            CS[hc.C_DIVERGED] = 1.0
+            return nj
+    CS[hc.C_QP] = qp
+    CS[hc.C_QT] = qt
+    qpump, qrel, qacc, _t, _a = hc.element_flows(CS, CC)
+    CS[hc.C_QPUMP] = qpump
+    CS[hc.C_QRELIEF] = qrel
+    CS[hc.C_QACC] = qacc
+    CS[hc.C_STEPS] += 1.0
+    if qrel > 0.0:
+        CS[hc.C_RELIEF_STEPS] += 1.0
+    if CC[hc.K_V0] > 0.0 and CC[hc.K_V0] - CS[hc.Z_VG] < CC[hc.K_VEPS]:
+        CS[hc.C_EMPTY_STEPS] += 1.0
+    if (CC[hc.K_PUMP] != 0.0 and CS[hc.Z_A] >= 0.999) or (CC[hc.K_PUMP] == 0.0 and qrel <= 0.0):
+        CS[hc.C_LIMIT_STEPS] += 1.0
+    return -1
+
+
+@jitable
 def after_step(i, JS, ST):
     """Joint i's actuator state over the physics step just taken (the current loop)."""
     if JS[i, J_ACT] == ACT_SERVO and JS[i, J_LOOP] != 0.0:
@@ -355,7 +491,8 @@ def sample_laws(k, t, JS, ST, P, X, SIG, PO, XO, SIGO, REF, FS, LANE, qvel, ctrl
 
 
 @jit
-def advance(k, k_end, resume, m_ptr, d_ptr, rk4, base, dt, t_rows, JS, ST, P, X, SIG, PO, XO, SIGO, VS, VC, REF,
+def advance(k, k_end, resume, m_ptr, d_ptr, rk4, base, dt, t_rows, JS, ST, P, X, SIG, PO, XO, SIGO, VS, VC, CS, CC, CW,
+            CWORK, CREC, REF,
             NOISE, DIST, FS, FST, RING, DRAW, LANE, PHYS, BPOS, BQUAT, qpos, qvel, ctrl, qfrc_applied,
             qfrc_actuator, qacc, xpos, xquat, ten_length, ten_velocity, ten_J, warning_number, result):
     """Run rows k .. k_end - 1; ``resume`` continues row k after the caller supplied its Python laws.
@@ -365,6 +502,7 @@ def advance(k, k_end, resume, m_ptr, d_ptr, rk4, base, dt, t_rows, JS, ST, P, X,
     NON_FINITE (a law's command), DIVERGED (a MuJoCo instability warning after row k), VALVE_DIVERGED.
     """
     nj = JS.shape[0]
+    circ = CC[hc.K_ON] != 0.0
     while k < k_end:
         t = t_rows[k]
         if resume == 0:
@@ -385,7 +523,20 @@ def advance(k, k_end, resume, m_ptr, d_ptr, rk4, base, dt, t_rows, JS, ST, P, X,
             if s > 0:
                 mj_step1(m_ptr, d_ptr)
             step = k * base + s
+            if circ:
+                if s == 0:
+                    record_circuit(k, CS, CC, CREC)
+                bad = circuit_step(JS, ST, VS, VC, CS, CC, CW, CWORK, dt, ctrl, ten_length, ten_velocity, ten_J)
+                if bad >= 0:
+                    result[0] = VALVE_DIVERGED if bad < nj else CIRCUIT_DIVERGED
+                    result[1] = k
+                    result[2] = bad if bad < nj else -1
+                    return result[0]
             for i in range(nj):
+                if circ and JS[i, J_ACT] == ACT_VALVE:
+                    if JS[i, J_VARY] != 0.0:
+                        qfrc_applied[int(JS[i, J_DOF])] = DIST[i, step]
+                    continue
                 if not actuate_step(i, JS, ST, VS, VC, dt, ctrl, ten_length, ten_velocity, ten_J):
                     result[0] = VALVE_DIVERGED
                     result[1] = k

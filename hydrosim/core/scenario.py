@@ -62,7 +62,8 @@ from hydrosim.core.validate import boolean, check_choice, check_keys, check_numb
 from hydrosim.errors import InputError
 
 INTEGRATORS = ("euler", "rk4", "implicit", "implicitfast")
-TOP_KEYS = ("name", "description", "duration", "physics_dt", "seed", "integrator", "plant", "default", "joints")
+TOP_KEYS = ("name", "description", "duration", "physics_dt", "seed", "integrator", "plant", "default", "joints",
+            "hydraulics")
 JOINT_KEYS = ("controller", "control_dt", "initial", "gains", "gains_for", "observer", "reference", "disturbance",
               "actuator", "sensor", "faults")
 DEFAULT_KEYS = ("controller", "control_dt", "gains")
@@ -135,6 +136,9 @@ class Scenario:
     origin: str = field(repr=False, default="")
     #: the opt-in to import code the document names (``module:Class`` controllers); kept by :meth:`replace`
     allow_code: bool = False
+    #: the ``[hydraulics]`` table (:class:`hydrosim.core.hydraulics.circuit.CircuitParams`): the supply the
+    #: valve-driven joints share (default: each valve's ideal constant supply) and the oil temperature
+    hydraulics: Any = None
 
     def joint(self, name: str) -> JointSpec:
         for j in self.joints:
@@ -339,6 +343,7 @@ def from_dict(doc: Mapping[str, Any], source: str = "<scenario>", *, allow_code:
             build_gains(default_cls, table(default_table, "gains", "default", source), "default.gains", source)
     if "control_dt" in default_table:
         number(default_table, "control_dt", "default", source, exclusive_minimum=0.0)
+    circuit = _hydraulics(doc, source)
     joints_table = table(doc, "joints", "", source, {})
     for jname in joints_table:
         check_choice(jname, plant.joints, f"joints.{jname}", source, "joint")
@@ -414,7 +419,8 @@ def from_dict(doc: Mapping[str, Any], source: str = "<scenario>", *, allow_code:
             act_table = {**jdef.actuator, **act_table}
         kind = string(act_table, "kind", f"{path}.actuator", source, choices=tuple(ACTUATORS))
         actuator = ACTUATORS[kind].parse(jname, act_table, f"{path}.actuator", source,
-                                         tendons=tendons, default_tendon=jdef.cylinder_tendon)
+                                         tendons=tendons, default_tendon=jdef.cylinder_tendon,
+                                         viscosity_ratio=circuit.viscosity_ratio)
 
         sensor_table = table(jt, "sensor", path, source, {})
         check_keys(sensor_table, ("noise_sd", "quantization"), f"{path}.sensor", source)
@@ -456,9 +462,25 @@ def from_dict(doc: Mapping[str, Any], source: str = "<scenario>", *, allow_code:
                      "plant": {"model": model_name, **{k: list(v) if isinstance(v, tuple) else v
                                                       for k, v in params.items()}},
                      "joints": resolved_joints})
+    if "hydraulics" in doc:
+        resolved["hydraulics"] = circuit.to_dict()
+    if not circuit.ideal and not any(j.actuator.kind == "servo_valve" for j in joint_specs):
+        raise InputError(source, "hydraulics.supply", "a power unit needs at least one servo_valve joint")
     _check_footprint(joint_specs, duration, physics_dt, plant, source)
     return Scenario(name, duration, physics_dt, int(seed), integrator, plant, MappingProxyType(params),
-                    tuple(joint_specs), source, tomli_w.dumps(resolved), _dumps_origin(doc), allow_code)
+                    tuple(joint_specs), source, tomli_w.dumps(resolved), _dumps_origin(doc), allow_code, circuit)
+
+
+def _hydraulics(doc, source: str):
+    """The ``[hydraulics]`` table as CircuitParams (an InputError naming the key and its unit if bad)."""
+    from hydrosim.core.hydraulics import ParamError
+    from hydrosim.core.hydraulics.circuit import CircuitParams
+
+    values = table(doc, "hydraulics", "", source, {})
+    try:
+        return CircuitParams.from_mapping(values)
+    except ParamError as exc:
+        raise InputError(source, f"hydraulics.{exc.key}", exc.expected) from None
 
 
 def _check_signal(sig: Signal, path: str, source: str, duration: float, dt: float, bound: float, unit: str) -> None:

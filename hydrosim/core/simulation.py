@@ -294,6 +294,7 @@ class Program:
         acts = [sim.actuators[j.name] for j in joints]
         for a in acts:
             a.reset(m, d)
+        self._circuit_setup(sc, m, d, acts, dt)
 
         # references per row, disturbances per physics step (constant ones set once)
         self.REF = np.zeros((nj, 3, n_rows))
@@ -405,6 +406,67 @@ class Program:
                        d.ten_length, d.ten_velocity, d.ten_J, d.warning.number)
         self._ctrls, self._observers, self._laws = ctrls, observers, laws
 
+    def _circuit_setup(self, sc, m, d, acts, dt) -> None:
+        """The circuit's arrays (``CS`` state, ``CC`` constants, scratch, ``CREC`` signals per row) and, on a
+        power unit, its initial state at rest with the valves' initial flows; every valve then sub-steps with
+        the circuit's common sub-step."""
+        from hydrosim.core.hydraulics import circuit as hc
+        from hydrosim.core.hydraulics import kernel as hk
+        from hydrosim.core.hydraulics.physics import spool_transition
+
+        hp = sc.hydraulics
+        nj = len(acts)
+        self.CW = np.zeros((nj, 10))
+        self.CWORK = np.zeros((hc.NZ + 3, hc.NZ))
+        self.circuit = None if hp is None or hp.ideal else hp
+        if self.circuit is None:
+            self.CS, self.CC, self.CREC = np.zeros(hc.C_SIZE), np.zeros(hc.K_SIZE), np.zeros((len(hc.SIGNALS), 1))
+            return
+        valves = [a for a in acts if a.kind == "servo_valve"]
+        n_sub = max([math.ceil(dt / hp.max_substep - 1e-9)] + [math.ceil(dt / a.cylinder.max_substep - 1e-9)
+                                                               for a in valves])
+        k = hp.constants(n_sub)
+        pu = hp.compensator_pressure if hp.pump == "compensated" else hp.relief_cracking_pressure
+        ps, pr = pu, hp.tank_pressure
+        qp = qt = 0.0
+        for _ in range(8):  # the valves' flows at rest depend on the supply, the supply on them
+            qp = qt = 0.0
+            for a in valves:
+                a.supply = (ps, pr)
+                a.reset(m, d)
+                cyl = a.cylinder
+                c = cyl.storage[1]
+                x, _w, p1, p2 = cyl.state
+                f = hk._port_flows(cyl.storage[0], hk._consts_at(c, ps, pr), c[hk._N_CONSTS:], x, p1, p2)
+                qp += f[0]
+                qt += f[2]
+            pu = hc.static_pressure(hp, lambda p, q=qp: q)
+            ps = pu - k[hc.K_RL] * qp
+            pr = hp.tank_pressure + k[hc.K_RRT] * (qt + k[hc.K_KRV] * max(pu - hp.relief_cracking_pressure, 0.0))
+        self.CS = hc.initial_state(hp, pu, pr, qp)
+        self.CS[hc.C_QP], self.CS[hc.C_QT] = qp, qt
+        self.CC = k
+        self.CREC = np.full((len(hc.SIGNALS), self.n_rows), np.nan)
+        h = dt / n_sub
+        for a in valves:  # one sub-step for the valves and the circuit
+            s = a.cylinder.storage[0]
+            s[hk._S_N], s[hk._S_H] = float(n_sub), h
+            s[hk._S_F11], s[hk._S_F12], s[hk._S_F21], s[hk._S_F22] = spool_transition(
+                a.cylinder.params.spool_omega, a.cylinder.params.spool_damping, h)
+
+    def circuit_events(self) -> dict[str, float]:
+        """The circuit's event counters: steps, and the time (s) with the relief open, the accumulator empty and
+        the pump at its flow limit (compensated: full displacement; fixed: all its flow to the valves)."""
+        from hydrosim.core.hydraulics import circuit as hc
+
+        if self.circuit is None:
+            return {}
+        dt = self.sim.scenario.physics_dt
+        cs = self.CS
+        return {"steps": int(cs[hc.C_STEPS]), "relief_open_s": float(cs[hc.C_RELIEF_STEPS] * dt),
+                "accumulator_empty_s": float(cs[hc.C_EMPTY_STEPS] * dt),
+                "pump_at_flow_limit_s": float(cs[hc.C_LIMIT_STEPS] * dt)}
+
     def law_params(self, joint: str) -> dict[str, float]:
         """The run's parameters of a joint's compiled law, by name (a nominal_mismatch fault changes J, B)."""
         i = self.sim.scenario.joint_names.index(joint)
@@ -415,7 +477,7 @@ class Program:
         m_ptr, d_ptr = self._mujoco
         return int(pl.advance(k, k_end, resume, m_ptr, d_ptr, self.rk4, self.base, self.sim.scenario.physics_dt,
                               self.t, self.JS, self.ST, self.P, self.X, self.SIG, self.PO, self.XO, self.SIGO,
-                              self.VS, self.VC, self.REF, self.NOISE, self.DIST, self.FS, self.FST, self.RING,
+                              self.VS, self.VC, self.CS, self.CC, self.CW, self.CWORK, self.CREC, self.REF, self.NOISE, self.DIST, self.FS, self.FST, self.RING,
                               self.DRAW, self.LANE, self.PHYS, self.BPOS, self.BQUAT, *self._views, self.result))
 
     def failure(self, code: int) -> RunError:
@@ -428,6 +490,8 @@ class Program:
             u = self.LANE[i, 3, k]
             return RunError("failed", joints[i].name, float(self.t[k]),
                             f"controller {sim.controller_names[joints[i].name]} returned a torque of {u}")
+        if code == pl.CIRCUIT_DIVERGED:
+            return RunError("diverged", "circuit", float(self.t[k]), "hydraulic circuit state diverged")
         if code == pl.VALVE_DIVERGED:
             from hydrosim.core.hydraulics import _S_DP1, _S_DP2
 
@@ -474,13 +538,21 @@ class Program:
                 out[f"{j.name}/{name}"] = np.ascontiguousarray(given.pop(name))
             for name in self.lane_names[i][4:] + self.phys_names[i][2:]:
                 out[f"{j.name}/{name}"] = np.ascontiguousarray(given[name])
+        if self.circuit is not None:
+            from hydrosim.core.hydraulics.circuit import SIGNALS
+
+            for c, name in enumerate(SIGNALS):
+                out[f"circuit/{name}"] = self.CREC[c, start:stop].copy()
+        events = {name: a.events() for name, a in sim.actuators.items() if a.events()}
+        if self.circuit is not None:
+            events["circuit"] = self.circuit_events()
         return Trace(
             scenario=sc.name, t=t[start:stop].copy(), columns=out, joints=sc.joint_names,
             controllers=dict(sim.controller_names),
             body_names=tuple(m.body(b).name for b in range(1, m.nbody)),
             body_pos=self.BPOS[start:stop].copy(), body_quat=self.BQUAT[start:stop].copy(),
             geometry=sim.geometry, status=status, message=message, warnings=tuple(sim.warnings()),
-            events={name: a.events() for name, a in sim.actuators.items() if a.events()},
+            events=events,
         )
 
 

@@ -55,6 +55,7 @@ from hydrosim.core.hydraulics.physics import (
     compressibility_potential,
     edge_openings,
     orifice_flow,
+    orifice_flow_slope,
 )
 
 #: Floor of the absolute chamber pressure in the discrete scheme, Pa (a safeguard, normally inactive).
@@ -245,6 +246,30 @@ def _step_core(s, k: _Consts, c, dt: float, y: float, v: float, x_cmd: float
     return _step_end(s, k, c, y, v, x_cmd, x, w, p1, p2)
 
 
+def _consts_at(c, ps: float, pt: float) -> _Consts:
+    """The chamber constants of the constants vector ``c`` with the supply and tank pressures ps, pt (Pa)."""
+    return _Consts(c[0], c[1], ps, pt, c[4], c[5], c[6], c[7], c[8], c[9], c[10], c[11], c[12], c[13], c[14],
+                   c[15], c[16], c[17])
+
+
+def _port_flows(s, k: _Consts, c, x: float, p1: float, p2: float) -> tuple[float, float, float, float]:
+    """The valve's P-port flow (from the supply), its slope in the supply pressure, the T-port flow (to the
+    return) and its slope in the return pressure: (Q_P, dQ_P/dp_S, Q_T, dQ_T/dp_R) at spool x, p1, p2."""
+    xo = x
+    if c[_C_HYST] > 0.0:
+        xo = s[_S_XP]
+    if c[_C_DB] > 0.0:
+        db = c[_C_DB]
+        xo = xo - db if xo > db else (xo + db if xo < -db else 0.0)
+    o_pa, o_at, o_pb, o_bt = edge_openings(xo, k.u, k.el, k.lim)
+    kv, pcr, ps, pt = k.kv, c[_C_PCR], k.ps, k.pt
+    qp = orifice_flow(kv, o_pa, ps - p1, pcr) + orifice_flow(kv, o_pb, ps - p2, pcr)
+    gp = orifice_flow_slope(kv, o_pa, ps - p1, pcr) + orifice_flow_slope(kv, o_pb, ps - p2, pcr)
+    qt = orifice_flow(kv, o_at, p1 - pt, pcr) + orifice_flow(kv, o_bt, p2 - pt, pcr)
+    gt = -(orifice_flow_slope(kv, o_at, p1 - pt, pcr) + orifice_flow_slope(kv, o_bt, p2 - pt, pcr))
+    return qp, gp, qt, gt
+
+
 def _step_entry(s, c, dt: float, y: float, v: float, x_cmd: float
                 ) -> tuple[float, float, float, float, float, float, float]:
     """The jitted entry: ``c`` is the _Consts fields followed by the _C_* constants (one float64 array)."""
@@ -256,7 +281,7 @@ def _step_entry(s, c, dt: float, y: float, v: float, x_cmd: float
 #: the functions the kernel calls (compiled by numba as they are)
 _KERNEL_CALLEES = (edge_openings, orifice_flow, _valve_flows, _friction, _stop, _net_flows, _rates,
                    compressibility_potential, _psi_invert, _open_position, _step_begin, _substep, _step_end,
-                   _step_core)
+                   _step_core, orifice_flow_slope, _consts_at, _port_flows)
 _SIG = "UniTuple(float64, 7)(float64[::1], float64[::1], float64, float64, float64, float64)"
 _jit_kernel: Any = None          # the compiled _step_entry, once built
 _jit_error: str | None = None    # why the jitted path is unavailable (None: not tried yet or available)
