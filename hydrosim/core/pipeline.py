@@ -316,7 +316,7 @@ def circuit_step(JS, ST, VS, VC, CS, CC, CW, W, dt, ctrl, ten_length, ten_veloci
         w[7] = y
         w[8] = v
         w[9] = x_cmd
-    for _ in range(n):
+    for sub in range(n):
         ps, pt = CS[hc.Z_PS], CS[hc.Z_PR]
         qp = gp = qt = gt = 0.0
         for i in range(nj):
@@ -335,7 +335,7 @@ def circuit_step(JS, ST, VS, VC, CS, CC, CW, W, dt, ctrl, ten_length, ten_veloci
             gp += b
             qt += e
             gt += f
-        hc.circuit_substep(CS, CC, h, qp, gp, qt, gt, W)
+        hc.circuit_substep(CS, CC, h, qp, gp, qt, gt, W, sub == 0)
     ps, pt = CS[hc.Z_PS], CS[hc.Z_PR]
     qp = qt = 0.0
     bad = -1

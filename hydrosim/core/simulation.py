@@ -417,7 +417,7 @@ class Program:
         hp = sc.hydraulics
         nj = len(acts)
         self.CW = np.zeros((nj, 10))
-        self.CWORK = np.zeros((hc.NZ + 3, hc.NZ))
+        self.CWORK = np.zeros((hc.WORK_ROWS, hc.NZ))
         self.circuit = None if hp is None or hp.ideal else hp
         if self.circuit is None:
             self.CS, self.CC, self.CREC = np.zeros(hc.C_SIZE), np.zeros(hc.K_SIZE), np.zeros((len(hc.SIGNALS), 1))
@@ -429,7 +429,7 @@ class Program:
         pu = hp.compensator_pressure if hp.pump == "compensated" else hp.relief_cracking_pressure
         ps, pr = pu, hp.tank_pressure
         qp = qt = 0.0
-        for _ in range(8):  # the valves' flows at rest depend on the supply, the supply on them
+        for _ in range(12):  # the valves' flows at rest depend on the supply, the supply on them
             qp = qt = 0.0
             for a in valves:
                 a.supply = (ps, pr)
@@ -440,9 +440,13 @@ class Program:
                 f = hk._port_flows(cyl.storage[0], hk._consts_at(c, ps, pr), c[hk._N_CONSTS:], x, p1, p2)
                 qp += f[0]
                 qt += f[2]
-            pu = hc.static_pressure(hp, lambda p, q=qp: q)
+            # the valves' demand scales with the orifices' pressure drop, sqrt(p - p_R)
+            pu = hc.static_pressure(hp, lambda p, q=qp, p0=ps - pr: q * math.sqrt(max(p - pr, 0.0) / p0))
             ps = pu - k[hc.K_RL] * qp
             pr = hp.tank_pressure + k[hc.K_RRT] * (qt + k[hc.K_KRV] * max(pu - hp.relief_cracking_pressure, 0.0))
+        if not ps > pr + 1e5:
+            raise InputError(sc.source, "hydraulics.supply", f"the power unit cannot hold the valves at rest: "
+                             f"{qp:.4g} m^3/s leaves {ps:.4g} Pa at the supply (raise the pump's flow)")
         self.CS = hc.initial_state(hp, pu, pr, qp)
         self.CS[hc.C_QP], self.CS[hc.C_QT] = qp, qt
         self.CC = k

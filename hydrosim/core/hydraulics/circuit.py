@@ -50,6 +50,8 @@ C_SIZE = 18
  K_VEPS, K_VU, K_VS, K_VR, K_IL, K_RL, K_RRT, K_PT, K_E, K_C1, K_C2, K_PA, K_INVKH, K_GAMMA, K_NSUB) = range(30)
 K_SIZE = 30
 
+#: rows of the circuit's scratch array
+WORK_ROWS = 2 * NZ + 4
 #: the circuit's signals logged per row (trace columns circuit/<name>)
 SIGNALS = ("p_supply", "p_return", "p_pump", "Q_pump", "Q_relief", "Q_acc", "Q_line", "Q_valves_P", "Q_valves_T",
            "Q_tank", "p_acc", "V_gas", "swash")
@@ -384,33 +386,47 @@ def _solve(a, b, n):
 
 
 @jitable
-def circuit_substep(z, k, h, qp, gp, qt, gt, W):
-    """One linearly implicit step of the circuit over h: z += (I - gamma h J)^-1 h f(z), J by forward
-    differences of :func:`circuit_rates` (the valves' flows linearised in p_S, p_R); W: (NZ + 3, NZ) scratch.
+def circuit_substep(z, k, h, qp, gp, qt, gt, W, fresh):
+    """One linearly implicit step of the circuit over h: z += (I - gamma h J)^-1 h f(z), the valves' flows
+    linearised in p_S, p_R. J by forward differences of :func:`circuit_rates`, evaluated when ``fresh`` (the
+    first sub-step of a physics step) and kept for the others but for the valves' conductances (updated at
+    every sub-step: the coupling stays implicit). W: (2 NZ + 4, NZ) scratch (rows 2 NZ + 3: gp, gt of J).
     Pressures are floored just above vacuum, the gas volume kept in (0, V_0], a in [0, 1]."""
     ps0, pt0 = z[Z_PS], z[Z_PR]
     f = W[NZ]
     fp = W[NZ + 1]
     zp = W[NZ + 2]
+    J = W[NZ + 3: 2 * NZ + 3]
     circuit_rates(z, k, qp, gp, ps0, qt, gt, pt0, f)
+    if fresh:
+        for j in range(NZ):
+            zp[j] = z[j]
+        for j in range(NZ):
+            zj = z[j]
+            if j == Z_PU or j == Z_PS or j == Z_PR:
+                dz = 1e-7 * abs(zj) + 1.0
+            elif j == Z_A:
+                dz = 1e-7
+            else:
+                dz = 1e-7 * abs(zj) + 1e-12
+            zp[j] = zj + dz
+            circuit_rates(zp, k, qp, gp, ps0, qt, gt, pt0, fp)
+            zp[j] = zj
+            for r in range(NZ):
+                J[r, j] = (fp[r] - f[r]) / dz
+        W[2 * NZ + 3, 0] = gp
+        W[2 * NZ + 3, 1] = gt
+    else:  # the valves' conductances of this sub-step
+        e, c1, c2, pa, ik = k[K_E], k[K_C1], k[K_C2], k[K_PA], k[K_INVKH]
+        J[Z_PS, Z_PS] -= effective_bulk_modulus(ps0, e, c1, c2, pa, ik) / k[K_VS] * (gp - W[2 * NZ + 3, 0])
+        J[Z_PR, Z_PR] += effective_bulk_modulus(pt0, e, c1, c2, pa, ik) / k[K_VR] * (gt - W[2 * NZ + 3, 1])
+        W[2 * NZ + 3, 0] = gp
+        W[2 * NZ + 3, 1] = gt
     g = k[K_GAMMA] * h
-    for j in range(NZ):
-        zp[j] = z[j]
-    for j in range(NZ):
-        zj = z[j]
-        if j == Z_PU or j == Z_PS or j == Z_PR:
-            dz = 1e-7 * abs(zj) + 1.0
-        elif j == Z_A:
-            dz = 1e-7
-        else:
-            dz = 1e-7 * abs(zj) + 1e-12
-        zp[j] = zj + dz
-        circuit_rates(zp, k, qp, gp, ps0, qt, gt, pt0, fp)
-        zp[j] = zj
-        for r in range(NZ):
-            W[r, j] = -g * (fp[r] - f[r]) / dz
-        W[j, j] += 1.0
     for r in range(NZ):
+        for j in range(NZ):
+            W[r, j] = -g * J[r, j]
+        W[r, r] += 1.0
         f[r] *= h
     _solve(W, f, NZ)
     pmin = -k[K_PA] + 1e-3
