@@ -441,7 +441,7 @@ class Program:
                 qp += f[0]
                 qt += f[2]
             # the valves' demand scales with the orifices' pressure drop, sqrt(p - p_R)
-            pu = hc.static_pressure(hp, lambda p, q=qp, p0=ps - pr: q * math.sqrt(max(p - pr, 0.0) / p0))
+            pu = hc.static_pressure(hp, lambda p, q=qp, p0=ps - pr, pr=pr: q * math.sqrt(max(p - pr, 0.0) / p0))
             ps = pu - k[hc.K_RL] * qp
             pr = hp.tank_pressure + k[hc.K_RRT] * (qt + k[hc.K_KRV] * max(pu - hp.relief_cracking_pressure, 0.0))
         if not ps > pr + 1e5:
@@ -481,7 +481,8 @@ class Program:
         m_ptr, d_ptr = self._mujoco
         return int(pl.advance(k, k_end, resume, m_ptr, d_ptr, self.rk4, self.base, self.sim.scenario.physics_dt,
                               self.t, self.JS, self.ST, self.P, self.X, self.SIG, self.PO, self.XO, self.SIGO,
-                              self.VS, self.VC, self.CS, self.CC, self.CW, self.CWORK, self.CREC, self.REF, self.NOISE, self.DIST, self.FS, self.FST, self.RING,
+                              self.VS, self.VC, self.CS, self.CC, self.CW, self.CWORK, self.CREC, self.REF,
+                              self.NOISE, self.DIST, self.FS, self.FST, self.RING,
                               self.DRAW, self.LANE, self.PHYS, self.BPOS, self.BQUAT, *self._views, self.result))
 
     def failure(self, code: int) -> RunError:

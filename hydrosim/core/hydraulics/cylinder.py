@@ -38,11 +38,11 @@ from hydrosim.core.hydraulics import kernel as _kernel
 from hydrosim.core.hydraulics.equilibrium import Equilibrium, _steady_pressures, holding_equilibrium
 from hydrosim.core.hydraulics.kernel import (
     _C_AMP,
+    _C_DB,
     _C_DELTA,
     _C_FV,
-    _C_PCAV,
-    _C_DB,
     _C_HYST,
+    _C_PCAV,
     _C_PCR,
     _C_PFLOOR,
     _C_SIZE,
@@ -75,8 +75,8 @@ from hydrosim.core.hydraulics.kernel import (
     _S_V,
     _S_W,
     _S_X,
-    _S_XP,
     _S_XCMD,
+    _S_XP,
     _S_Y,
     _jit_disabled_by_env,
     _step_entry,

@@ -169,8 +169,9 @@ class ValveCylinderParams:
         need(self.stop_stiffness >= 0, "stop_stiffness", ">= 0 N/m")
         need(self.stop_damping >= 0, "stop_damping", ">= 0 N s/m")
         need(self.stop_transition >= 0, "stop_transition", ">= 0 m")
-        need(0 <= self.dead_band < self.spool_limit, "dead_band", f"0 <= dead_band < spool_limit ({self.spool_limit})")
-        need(0 <= self.hysteresis < self.spool_limit, "hysteresis", f"0 <= hysteresis < spool_limit ({self.spool_limit})")
+        lim = self.spool_limit
+        need(0 <= self.dead_band < lim, "dead_band", f"0 <= dead_band < spool_limit ({lim}) (of the stroke)")
+        need(0 <= self.hysteresis < lim, "hysteresis", f"0 <= hysteresis < spool_limit ({lim}) (of the stroke)")
         need(self.cavitation_pressure >= 0, "cavitation_pressure", ">= 0 Pa (absolute)")
         need(self.max_substep > 0, "max_substep", "> 0 s")
 
