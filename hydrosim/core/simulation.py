@@ -444,9 +444,9 @@ class Program:
             pu = hc.static_pressure(hp, lambda p, q=qp, p0=ps - pr, pr=pr: q * math.sqrt(max(p - pr, 0.0) / p0))
             ps = pu - k[hc.K_RL] * qp
             pr = hp.tank_pressure + k[hc.K_RRT] * (qt + k[hc.K_KRV] * max(pu - hp.relief_cracking_pressure, 0.0))
-        if not ps > pr + 1e5:
-            raise InputError(sc.source, "hydraulics.supply", f"the power unit cannot hold the valves at rest: "
-                             f"{qp:.4g} m^3/s leaves {ps:.4g} Pa at the supply (raise the pump's flow)")
+            if not ps > pr + 1e5:
+                raise InputError(sc.source, "hydraulics.supply", f"the power unit cannot hold the valves at rest: "
+                                 f"{qp:.4g} m^3/s leaves {ps:.4g} Pa at the supply (raise the pump's flow)")
         self.CS = hc.initial_state(hp, pu, pr, qp)
         self.CS[hc.C_QP], self.CS[hc.C_QT] = qp, qt
         self.CC = k
