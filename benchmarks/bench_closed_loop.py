@@ -44,7 +44,8 @@ from hydrosim.core import pipeline  # noqa: E402
 from hydrosim.core.simulation import Simulation, build_model  # noqa: E402
 
 RATIO_SCENARIOS = {"spo_torque": "benchmarks/spo_torque.toml", "three_joint_demo": "scenarios/three_joint_demo.toml",
-                   "elbow_hydraulic_sine": "scenarios/elbow_hydraulic_sine.toml"}
+                   "elbow_hydraulic_sine": "scenarios/elbow_hydraulic_sine.toml",
+                   "elbow_hydraulic_sine_power_unit": "scenarios/circuit/elbow_hydraulic_sine_power_unit.toml"}
 FAULT_SCENARIO = "scenarios/faults/sensor_faults.toml"
 
 

@@ -57,6 +57,7 @@ def _run_circuit(params: hc.CircuitParams, t_end: float, load, p0: float, h: flo
     return np.arange(n + 1) * h, out
 
 
+EXTRA = {}
 NO_LOAD = (lambda z: (0.0, 0.0, 0.0, 0.0))
 
 
@@ -175,7 +176,7 @@ def _radau_scenario():
     return hydrosim.from_dict({
         "name": "circuit_radau", "duration": 2.5 + 1e-3, "physics_dt": 1e-3, "seed": 0,
         "plant": {"model": "arm", "lock": ["base", "shoulder"]},
-        "hydraulics": {"supply": "power_unit", "pump": "fixed", "relief_rated_flow": 1e-3},
+        "hydraulics": {"supply": "power_unit", "pump": "fixed", "relief_rated_flow": 1e-3, **EXTRA},
         "joints": {"elbow": {"controller": "hold", "initial": {"q": 0.0}, "actuator": {"kind": "servo_valve"}}}})
 
 
@@ -247,6 +248,11 @@ def test_elbow_on_the_power_unit_matches_a_radau_reference():
     pump = np.max(np.abs(c["p_pump"] - ref[:, 6 + hc.Z_PU]))
     print(f"angle {angle * 1e3:.3f} mrad, chambers {chambers / BAR:.3f} bar, supply {supply / BAR:.3f} bar, "
           f"pump node {pump / BAR:.3f} bar; supply peak {c['p_supply'].max() / BAR:.1f} bar")
+    for name, a, b in (("q", tr.col("elbow", "q"), ref[:, 0]), ("p1", tr.col("elbow", "p1"), ref[:, 4]),
+                       ("p2", tr.col("elbow", "p2"), ref[:, 5]), ("ps", c["p_supply"], ref[:, 6 + hc.Z_PS]),
+                       ("pu", c["p_pump"], ref[:, 6 + hc.Z_PU]), ("pr", c["p_return"], ref[:, 6 + hc.Z_PR])):
+        i = int(np.argmax(np.abs(a - b)))
+        print(f"  {name}: worst at t = {ts[i]:.3f} s: {a[i]:.6g} vs {b[i]:.6g}")
     _figures({"radau_angle_mrad": angle * 1e3, "radau_chamber_bar": chambers / BAR, "radau_supply_bar": supply / BAR,
               "radau_pump_node_bar": pump / BAR})
     assert angle <= 2e-3
