@@ -58,7 +58,8 @@ def _run_circuit(params: hc.CircuitParams, t_end: float, load, p0: float, h: flo
 
 
 EXTRA = {}
-NO_LOAD = (lambda z: (0.0, 0.0, 0.0, 0.0))
+def NO_LOAD(z):
+    return 0.0, 0.0, 0.0, 0.0
 
 
 # -- analytic cases -------------------------------------------------------------------------------------
@@ -67,7 +68,7 @@ def test_walther_fit_passes_its_two_points_and_thins_with_temperature():
         assert hc.walther_viscosity(t) * 1e6 == pytest.approx(nu, rel=1e-12)
     temps = np.linspace(273.15, 393.15, 13)
     nus = [hc.walther_viscosity(t) for t in temps]
-    assert all(a > b for a, b in zip(nus, nus[1:]))
+    assert all(a > b for a, b in zip(nus, nus[1:], strict=False))
     assert hc.CircuitParams().viscosity_ratio == 1.0
 
 
@@ -314,7 +315,7 @@ def test_dead_band_shifts_the_openings_and_hysteresis_is_a_play():
     np.testing.assert_allclose(follow[1:11], path[1:11] - hyst / 2, atol=1e-15)
     assert follow[11] == follow[10]  # turned back by 0.01 < the width: holds
     np.testing.assert_allclose(follow[14:31], path[14:31] + hyst / 2, atol=1e-15)
-    assert max(abs(a - b) for a, b in zip(follow, path)) <= hyst / 2 + 1e-15
+    assert max(abs(a - b) for a, b in zip(follow, path, strict=True)) <= hyst / 2 + 1e-15
 
 
 def test_imperfections_off_keep_the_valve_bit_identical_and_on_change_the_run():

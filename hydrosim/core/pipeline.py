@@ -43,6 +43,7 @@ from controllers.layout import Layout
 from hydrosim.core import hydraulics
 from hydrosim.core.hydraulics import circuit as hc
 from hydrosim.core.hydraulics.kernel import (
+    _C_PFLOOR,
     _N_CONSTS,
     _S_P1,
     _S_P2,
@@ -50,6 +51,7 @@ from hydrosim.core.hydraulics.kernel import (
     _S_X,
     _consts_at,
     _port_flows,
+    _port_slopes,
     _step_begin,
     _step_end,
     _substep,
@@ -316,9 +318,11 @@ def circuit_step(JS, ST, VS, VC, CS, CC, CW, W, dt, ctrl, ten_length, ten_veloci
         w[7] = y
         w[8] = v
         w[9] = x_cmd
+    hh = 0.5 * h
     for sub in range(n):
         ps, pt = CS[hc.Z_PS], CS[hc.Z_PR]
         qp = gp = qt = gt = 0.0
+        d00 = d01 = d10 = d11 = r0 = r1 = 0.0
         for i in range(nj):
             if JS[i, J_ACT] != ACT_VALVE:
                 continue
@@ -327,15 +331,50 @@ def circuit_step(JS, ST, VS, VC, CS, CC, CW, W, dt, ctrl, ten_length, ten_veloci
             w = CW[i]
             k = _consts_at(c, ps, pt)
             ct = c[_N_CONSTS:]
-            x, xd, p1, p2 = _substep(vs, k, ct, w[0], w[1], w[2], w[3], w[4], w[5], w[6])
-            w[3], w[4], w[5], w[6] = x, xd, p1, p2
+            p1n, p2n = w[5], w[6]
+            x, xd, q1, q2, xo, a11, a12, a21, a22, det, b1, b2, psi1, psi2 = _substep(
+                vs, k, ct, w[0], w[1], w[2], w[3], w[4], p1n, p2n)
+            w[3], w[4] = x, xd
             w[2] += w[8] * h
-            a, b, e, f = _port_flows(vs, k, ct, x, p1, p2)
-            qp += a
-            gp += b
-            qt += e
-            gt += f
-        hc.circuit_substep(CS, CC, h, qp, gp, qt, gt, W, sub == 0)
+            # the valve's flows and edge slopes at the sub-step's start (the point its step is linearised at)
+            qpv, qtv, spa, sat, spb, sbt = _port_slopes(k, ct, xo, p1n, p2n)
+            qp += qpv
+            qt += qtv
+            gp += spa + spb
+            gt -= sat + sbt
+            # M = A^-1 B: how the chambers' step follows the supply and return pressures' increments
+            # (B = d(p1', p2')/d(p_S, p_R); a chamber stepped in Psi is left out)
+            e11, e12 = b1 * spa, b1 * sat
+            e21, e22 = b2 * spb, b2 * sbt
+            if psi1 != 0.0:
+                e11 = e12 = 0.0
+            if psi2 != 0.0:
+                e21 = e22 = 0.0
+            inv = det / h
+            m11 = inv * (a22 * e11 + a12 * e21)
+            m12 = inv * (a22 * e12 + a12 * e22)
+            m21 = inv * (a21 * e11 + a11 * e21)
+            m22 = inv * (a21 * e12 + a11 * e22)
+            w[5], w[6] = q1, q2
+            w[10], w[11], w[12], w[13] = m11, m12, m21, m22
+            # the circuit's rows see the chambers through the edges: C = [[s_PA, s_PB], [s_AT, s_BT]]
+            d00 += spa * m11 + spb * m21
+            d01 += spa * m12 + spb * m22
+            d10 += sat * m11 + sbt * m21
+            d11 += sat * m12 + sbt * m22
+            r0 += spa * (q1 - p1n) + spb * (q2 - p2n)
+            r1 += sat * (q1 - p1n) + sbt * (q2 - p2n)
+        hc.circuit_substep(CS, CC, h, qp, gp, qt, gt, W, sub == 0, d00, d01, d10, d11, r0, r1)
+        dps, dpr = CS[hc.Z_PS] - ps, CS[hc.Z_PR] - pt
+        for i in range(nj):
+            if JS[i, J_ACT] != ACT_VALVE:
+                continue
+            w = CW[i]
+            pfloor = VC[i, _N_CONSTS + _C_PFLOOR]
+            q1 = w[5] + hh * (w[10] * dps + w[11] * dpr)
+            q2 = w[6] + hh * (w[12] * dps + w[13] * dpr)
+            w[5] = q1 if q1 > pfloor else pfloor
+            w[6] = q2 if q2 > pfloor else pfloor
     ps, pt = CS[hc.Z_PS], CS[hc.Z_PR]
     qp = qt = 0.0
     bad = -1

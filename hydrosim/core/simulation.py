@@ -416,7 +416,7 @@ class Program:
 
         hp = sc.hydraulics
         nj = len(acts)
-        self.CW = np.zeros((nj, 10))
+        self.CW = np.zeros((nj, 14))
         self.CWORK = np.zeros((hc.WORK_ROWS, hc.NZ))
         self.circuit = None if hp is None or hp.ideal else hp
         if self.circuit is None:

@@ -148,8 +148,9 @@ class CircuitParams:
     resistances above) are given, K."""
     max_substep: float = 0.5e-3
     """Largest sub-step of the circuit and the valves it couples, s."""
-    implicitness: float = 1.0
-    """gamma of the linearly implicit step (1: Rosenbrock-Euler, L-stable; 0.5: midpoint)."""
+    implicitness: float = 0.5
+    """gamma of the circuit's linearly implicit step (0.5: midpoint, second order, as the valves' chambers;
+    1: Rosenbrock-Euler, L-stable, first order)."""
 
     def __post_init__(self):
         self.validate()
@@ -386,11 +387,14 @@ def _solve(a, b, n):
 
 
 @jitable
-def circuit_substep(z, k, h, qp, gp, qt, gt, W, fresh):
+def circuit_substep(z, k, h, qp, gp, qt, gt, W, fresh, d00=0.0, d01=0.0, d10=0.0, d11=0.0, r0=0.0, r1=0.0):
     """One linearly implicit step of the circuit over h: z += (I - gamma h J)^-1 h f(z), the valves' flows
     linearised in p_S, p_R. J by forward differences of :func:`circuit_rates`, evaluated when ``fresh`` (the
     first sub-step of a physics step) and kept for the others but for the valves' conductances (updated at
     every sub-step: the coupling stays implicit). W: (2 NZ + 4, NZ) scratch (rows 2 NZ + 3: gp, gt of J).
+    The valves' chambers are coupled in (a Schur complement of the block step): their uncoupled increments
+    enter through r = C dp0 and their response to the node pressures through D = C A^-1 B (the pipeline's
+    circuit_step; C the edge slopes, without the nodes' beta/V, which are applied here).
     Pressures are floored just above vacuum, the gas volume kept in (0, V_0], a in [0, 1]."""
     ps0, pt0 = z[Z_PS], z[Z_PR]
     f = W[NZ]
@@ -428,6 +432,16 @@ def circuit_substep(z, k, h, qp, gp, qt, gt, W, fresh):
             W[r, j] = -g * J[r, j]
         W[r, r] += 1.0
         f[r] *= h
+    e, c1, c2, pa, ik = k[K_E], k[K_C1], k[K_C2], k[K_PA], k[K_INVKH]
+    bs = effective_bulk_modulus(ps0, e, c1, c2, pa, ik) / k[K_VS]
+    br = effective_bulk_modulus(pt0, e, c1, c2, pa, ik) / k[K_VR]
+    gh = g * 0.5 * h  # the valves' own step is the midpoint one (gamma 1/2)
+    W[Z_PS, Z_PS] -= gh * bs * d00
+    W[Z_PS, Z_PR] -= gh * bs * d01
+    W[Z_PR, Z_PS] -= gh * br * d10
+    W[Z_PR, Z_PR] -= gh * br * d11
+    f[Z_PS] += g * bs * r0
+    f[Z_PR] += g * br * r1
     _solve(W, f, NZ)
     pmin = -k[K_PA] + 1e-3
     for j in range(NZ):

@@ -140,10 +140,14 @@ def _step_begin(s, k: _Consts, c, dt: float, y: float, v: float, x_cmd: float) -
     return u, vf, y + v * (0.5 * s[_S_H])
 
 
-def _substep(s, k: _Consts, c, u: float, vf: float, ym: float, x: float, w: float, p1: float, p2: float
-             ) -> tuple[float, float, float, float]:
+def _substep(s, k: _Consts, c, u: float, vf: float, ym: float, x: float, w: float, p1: float, p2: float):
     """One hydraulic sub-step (h = s[_S_H]) of the spool and the chamber pressures at the supply and tank
-    pressures of ``k``; the piston at ym (the sub-step's midpoint), flow velocity vf. Returns (x, w, p1, p2)."""
+    pressures of ``k``; the piston at ym (the sub-step's midpoint), flow velocity vf.
+
+    Returns (x, w, p1, p2, xo, a11, a12, a21, a22, det, b1, b2, psi1, psi2): the new state, then what the
+    circuit's coupling needs: the opening position xo the edges saw, the step's matrix
+    A = [[a11, -a12], [-a21, a22]] (det its determinant over h), beta/V of each chamber and 1.0 for a
+    chamber stepped in Psi (near vacuum; not linear in the supply)."""
     h = s[_S_H]
     hh = 0.5 * h
     pfloor = c[_C_PFLOOR]
@@ -151,7 +155,8 @@ def _substep(s, k: _Consts, c, u: float, vf: float, ym: float, x: float, w: floa
     dx = x - u
     xn = u + s[_S_F11] * dx + s[_S_F12] * w
     w = s[_S_F21] * dx + s[_S_F22] * w
-    f1, f2, j11, j12, j21, j22, _b1, _b2, d1, d2 = _rates(k, _open_position(s, c, 0.5 * (x + xn)), p1, p2, ym, vf)
+    xo = _open_position(s, c, 0.5 * (x + xn))
+    f1, f2, j11, j12, j21, j22, b1, b2, d1, d2 = _rates(k, xo, p1, p2, ym, vf)
     x = xn
     if j11 > 0.0:
         j11 = 0.0
@@ -166,19 +171,22 @@ def _substep(s, k: _Consts, c, u: float, vf: float, ym: float, x: float, w: floa
     q2 = p2 + (a11 * f2 + a21 * f1) * det
     # near vacuum (or collapsing towards it): the same step in Psi = int dp/beta
     # (Psi' = f/beta = net flow/V; its implicit part is d, the conductance term of the Jacobian)
+    psi1 = psi2 = 0.0
     sa = p1 + pa
     if sa < slow or q1 + pa < 0.5 * sa:
         beta = e * sa * (sa + c1) / (sa * sa + c2)
         q1 = _psi_invert(compressibility_potential(sa, e, c1) + h * (f1 / beta) / (1.0 - hh * d1),
                          sa, e, c1, c2) - pa
+        psi1 = 1.0
     sa = p2 + pa
     if sa < slow or q2 + pa < 0.5 * sa:
         beta = e * sa * (sa + c1) / (sa * sa + c2)
         q2 = _psi_invert(compressibility_potential(sa, e, c1) + h * (f2 / beta) / (1.0 - hh * d2),
                          sa, e, c1, c2) - pa
+        psi2 = 1.0
     p1 = q1 if q1 > pfloor else pfloor
     p2 = q2 if q2 > pfloor else pfloor
-    return x, w, p1, p2
+    return x, w, p1, p2, xo, a11, a12, a21, a22, det, b1, b2, psi1, psi2
 
 
 def _step_end(s, k: _Consts, c, y: float, v: float, x_cmd: float, x: float, w: float, p1: float, p2: float
@@ -241,7 +249,7 @@ def _step_core(s, k: _Consts, c, dt: float, y: float, v: float, x_cmd: float
     dy = v * s[_S_H]
     x, w, p1, p2 = s[_S_X], s[_S_W], s[_S_P1], s[_S_P2]
     for _ in range(n):
-        x, w, p1, p2 = _substep(s, k, c, u, vf, ym, x, w, p1, p2)
+        x, w, p1, p2, _xo, _a11, _a12, _a21, _a22, _det, _b1, _b2, _s1, _s2 = _substep(s, k, c, u, vf, ym, x, w, p1, p2)
         ym += dy
     return _step_end(s, k, c, y, v, x_cmd, x, w, p1, p2)
 
@@ -270,6 +278,17 @@ def _port_flows(s, k: _Consts, c, x: float, p1: float, p2: float) -> tuple[float
     return qp, gp, qt, gt
 
 
+def _port_slopes(k: _Consts, c, xo: float, p1: float, p2: float) -> tuple[float, float, float, float, float, float]:
+    """At opening position xo (after play and dead band) and chamber pressures p1, p2: the P-port flow, the
+    T-port flow and the four edges' orifice slopes (s_PA, s_AT, s_PB, s_BT), m^3/(s Pa)."""
+    o_pa, o_at, o_pb, o_bt = edge_openings(xo, k.u, k.el, k.lim)
+    kv, pcr, ps, pt = k.kv, c[_C_PCR], k.ps, k.pt
+    qp = orifice_flow(kv, o_pa, ps - p1, pcr) + orifice_flow(kv, o_pb, ps - p2, pcr)
+    qt = orifice_flow(kv, o_at, p1 - pt, pcr) + orifice_flow(kv, o_bt, p2 - pt, pcr)
+    return (qp, qt, orifice_flow_slope(kv, o_pa, ps - p1, pcr), orifice_flow_slope(kv, o_at, p1 - pt, pcr),
+            orifice_flow_slope(kv, o_pb, ps - p2, pcr), orifice_flow_slope(kv, o_bt, p2 - pt, pcr))
+
+
 def _step_entry(s, c, dt: float, y: float, v: float, x_cmd: float
                 ) -> tuple[float, float, float, float, float, float, float]:
     """The jitted entry: ``c`` is the _Consts fields followed by the _C_* constants (one float64 array)."""
@@ -281,7 +300,7 @@ def _step_entry(s, c, dt: float, y: float, v: float, x_cmd: float
 #: the functions the kernel calls (compiled by numba as they are)
 _KERNEL_CALLEES = (edge_openings, orifice_flow, _valve_flows, _friction, _stop, _net_flows, _rates,
                    compressibility_potential, _psi_invert, _open_position, _step_begin, _substep, _step_end,
-                   _step_core, orifice_flow_slope, _consts_at, _port_flows)
+                   _step_core, orifice_flow_slope, _consts_at, _port_flows, _port_slopes)
 _SIG = "UniTuple(float64, 7)(float64[::1], float64[::1], float64, float64, float64, float64)"
 _jit_kernel: Any = None          # the compiled _step_entry, once built
 _jit_error: str | None = None    # why the jitted path is unavailable (None: not tried yet or available)
