@@ -429,7 +429,11 @@ class Program:
         pu = hp.compensator_pressure if hp.pump == "compensated" else hp.relief_cracking_pressure
         ps, pr = pu, hp.tank_pressure
         qp = qt = 0.0
+        last = math.inf
         for _ in range(12):  # the valves' flows at rest depend on the supply, the supply on them
+            if abs(ps - last) < 1.0:  # Pa: converged
+                break
+            last = ps
             qp = qt = 0.0
             for a in valves:
                 a.supply = (ps, pr)
