@@ -68,12 +68,18 @@ def cases():
     out["arm_cylinder_servo_motor_spo"] = (elbow, {})
     out["arm_python_controller"] = (hydrosim.load(SC / "elbow_step.toml", {"duration": 0.5}),
                                     {"elbow": ConstantTorque(2000.0)})
+    # the power unit's options no bundled scenario uses: a relief poppet, the oil off its reference
+    # temperature, the spool's dead band and hysteresis
+    out["arm_circuit_poppet_hot_imperfect_valve"] = (hydrosim.load(SC / "circuit" / "elbow_relief_stall.toml", {
+        "duration": 1.5, "hydraulics.relief_time_constant": 0.005, "hydraulics.oil_temperature": 333.15,
+        "joints.elbow.actuator": {"kind": "servo_valve", "dead_band": 0.01, "hysteresis": 0.005}}), {})
     return out
 
 
 def covered(all_cases) -> dict[str, set]:
     """The components the cases use, by registry."""
-    seen: dict[str, set] = {k: set() for k in ("laws", "actuators", "faults", "signals", "integrators", "extras")}
+    seen: dict[str, set] = {k: set() for k in ("laws", "actuators", "faults", "signals", "integrators", "extras",
+                                               "supplies", "pumps")}
 
     def signal_kinds(doc):
         if isinstance(doc, dict):
@@ -83,6 +89,20 @@ def covered(all_cases) -> dict[str, set]:
 
     for sc, objects in all_cases.values():
         seen["integrators"].add(sc.integrator)
+        hyd = sc.hydraulics
+        seen["supplies"].add(hyd.supply)
+        if not hyd.ideal:
+            seen["pumps"].add(hyd.pump)
+            if hyd.relief_time_constant > 0:
+                seen["extras"].add("relief_poppet")
+            if hyd.oil_temperature != hyd.reference_temperature:
+                seen["extras"].add("oil_temperature")
+        for j in sc.joints:
+            valve = j.actuator.params.get("hydraulics") if j.actuator.kind == "servo_valve" else None
+            if valve is not None and valve.dead_band > 0:
+                seen["extras"].add("dead_band")
+            if valve is not None and valve.hysteresis > 0:
+                seen["extras"].add("hysteresis")
         doc = sc.data()
         for j in sc.joints:
             seen["laws"].add("python" if j.name in objects else j.controller)
@@ -110,6 +130,8 @@ def test_the_cases_cover_every_registered_component():
     assert set(signals.KINDS) <= seen["signals"]
     assert set(INTEGRATORS) <= seen["integrators"]
     assert {"observer", "noise", "quantization", "multirate"} <= seen["extras"]
+    assert {"ideal", "power_unit"} <= seen["supplies"] and {"fixed", "compensated"} <= seen["pumps"]
+    assert {"relief_poppet", "oil_temperature", "dead_band", "hysteresis"} <= seen["extras"]
 
 
 def dump(out_dir: str) -> None:
