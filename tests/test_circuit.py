@@ -370,3 +370,22 @@ def test_a_power_unit_too_small_for_the_valves_at_rest_is_an_input_error():
     with pytest.raises(InputError) as info:
         Simulation(sc).run()
     assert "hydraulics.supply" in str(info.value)
+
+
+def test_the_stall_scenario_relieves_and_metrics_json_counts_it(tmp_path, capsys):
+    from hydrosim.cli import main
+    from hydrosim.outputs.rundir import run_metrics
+
+    path = ROOT / "scenarios" / "circuit" / "elbow_relief_stall.toml"
+    sc = hydrosim.load(path)
+    tr = Simulation(sc).run()
+    doc = run_metrics(sc, tr, 0.0)["circuit"]
+    assert doc["relief_open_s"] > 1.0 and doc["relief_volume"] > 0.0
+    # on the stop, with the spool wide open, the pump node sits on the relief's static characteristic
+    p = sc.hydraulics
+    pu, qr = tr.columns["circuit/p_pump"][-1], tr.columns["circuit/Q_relief"][-1]
+    assert pu == pytest.approx(p.relief_cracking_pressure + qr / p.relief_gradient, rel=1e-9)
+    assert p.relief_cracking_pressure < pu < p.relief_full_pressure
+    # a bad key of the table: exit 2, naming it
+    assert main(["run", str(path), "--out", str(tmp_path / "bad"), "--set", "hydraulics.polytropic_index=3"]) == 2
+    assert "hydraulics.polytropic_index" in capsys.readouterr().err

@@ -225,3 +225,24 @@ def joint_metrics(t, q, ref, u, *, step=None) -> dict:
         if v is not None and not math.isfinite(v):
             out[key] = None
     return {k: out[k] for k in METRIC_KEYS}
+
+
+def circuit_metrics(trace) -> dict:
+    """The shared hydraulic circuit's entry of metrics.json (runs on a power unit, ``[hydraulics]``): its event
+    counts (``relief_open_s``, ``accumulator_empty_s``, ``pump_at_flow_limit_s``: physics-step time with the
+    relief valve passing flow, the accumulator's oil below 0.1 % of its volume, the pump at its flow limit;
+    ``steps``) and the supply pressure's range (Pa) and the pumped and relieved volumes (m^3, trapezoid over
+    the rows). Empty when the run has no circuit."""
+    events = dict(trace.events.get("circuit", {}))
+    if not events:
+        return {}
+    out = dict(events)
+    t = np.asarray(trace.t, dtype=float)
+    ps = trace.columns.get("circuit/p_supply")
+    if ps is not None and len(t) >= 2:
+        out["p_supply_min"] = float(np.min(ps))
+        out["p_supply_max"] = float(np.max(ps))
+        out["pumped_volume"] = float(np.trapezoid(trace.columns["circuit/Q_pump"], t))
+        out["relief_volume"] = float(np.trapezoid(trace.columns["circuit/Q_relief"], t))
+    return out
+

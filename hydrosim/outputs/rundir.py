@@ -26,7 +26,7 @@ import numpy as np
 
 from hydrosim.core.scenario import Scenario
 from hydrosim.errors import InputError
-from hydrosim.outputs.metrics import joint_metrics
+from hydrosim.outputs.metrics import circuit_metrics, joint_metrics
 from hydrosim.outputs.parquet import read_parquet, trace_table, write_parquet  # noqa: F401  (re-exported)
 from hydrosim.outputs.trace import Trace
 
@@ -56,6 +56,8 @@ def run_metrics(scenario: Scenario, trace: Trace, wall_time_s: float) -> dict:
         "joints": joints,
         "warnings": list(trace.warnings),
     }
+    if "circuit" in trace.events:
+        doc["circuit"] = circuit_metrics(trace)
     if trace.message:
         doc["message"] = trace.message
     return _finite(doc)
