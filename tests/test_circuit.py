@@ -57,7 +57,7 @@ def _run_circuit(params: hc.CircuitParams, t_end: float, load, p0: float, h: flo
     return np.arange(n + 1) * h, out
 
 
-EXTRA = {}
+EXTRA: dict = {}  # extra [hydraulics] keys of the Radau case (a scheme option under study)
 def NO_LOAD(z):
     return 0.0, 0.0, 0.0, 0.0
 
@@ -181,7 +181,8 @@ def _radau_scenario():
         "joints": {"elbow": {"controller": "hold", "initial": {"q": 0.0}, "actuator": {"kind": "servo_valve"}}}})
 
 
-def test_elbow_on_the_power_unit_matches_a_radau_reference():
+@pytest.mark.parametrize("gamma", [0.5, 1.0])
+def test_elbow_on_the_power_unit_matches_a_radau_reference(gamma, monkeypatch):
     # the elbow alone, open loop: hold, full opening out into the extended end stop and a stall there with the
     # pump's surplus over the relief, full reversal, hold. The testbed (MuJoCo at 1 ms, valves and circuit
     # coupled at every sub-step) against Radau on the continuous equations of valve, chambers, nodes, line,
@@ -189,6 +190,7 @@ def test_elbow_on_the_power_unit_matches_a_radau_reference():
     from test_actuators import SpoolProfile
     from test_hydraulics import MGL, J, geometry
 
+    monkeypatch.setitem(EXTRA, "implicitness", gamma)
     sc = _radau_scenario()
     sim = Simulation(sc)
     valve = sim.actuators["elbow"]
@@ -254,8 +256,12 @@ def test_elbow_on_the_power_unit_matches_a_radau_reference():
                        ("pu", c["p_pump"], ref[:, 6 + hc.Z_PU]), ("pr", c["p_return"], ref[:, 6 + hc.Z_PR])):
         i = int(np.argmax(np.abs(a - b)))
         print(f"  {name}: worst at t = {ts[i]:.3f} s: {a[i]:.6g} vs {b[i]:.6g}")
-    _figures({"radau_angle_mrad": angle * 1e3, "radau_chamber_bar": chambers / BAR, "radau_supply_bar": supply / BAR,
-              "radau_pump_node_bar": pump / BAR})
+    tag = "" if gamma == 0.5 else f"_gamma{gamma:g}"
+    _figures({f"radau{tag}_angle_mrad": angle * 1e3, f"radau{tag}_chamber_bar": chambers / BAR,
+              f"radau{tag}_supply_bar": supply / BAR, f"radau{tag}_pump_node_bar": pump / BAR})
+    if gamma != 0.5:  # the L-stable first-order alternative, measured for the docs' comparison
+        assert angle <= 2e-3
+        return
     assert angle <= 2e-3
     assert chambers <= 5 * BAR
     assert supply <= 5 * BAR and pump <= 5 * BAR
@@ -389,3 +395,9 @@ def test_the_stall_scenario_relieves_and_metrics_json_counts_it(tmp_path, capsys
     # a bad key of the table: exit 2, naming it
     assert main(["run", str(path), "--out", str(tmp_path / "bad"), "--set", "hydraulics.polytropic_index=3"]) == 2
     assert "hydraulics.polytropic_index" in capsys.readouterr().err
+
+
+def test_a_supply_drop_fault_on_a_power_unit_is_refused():
+    with pytest.raises(InputError) as info:
+        hydrosim.load(ROOT / "scenarios" / "faults" / "supply_drop_20.toml", {"hydraulics.supply": "power_unit"})
+    assert "faults.0.kind" in str(info.value) and "power unit" in str(info.value)

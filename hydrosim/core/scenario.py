@@ -466,6 +466,12 @@ def from_dict(doc: Mapping[str, Any], source: str = "<scenario>", *, allow_code:
         resolved["hydraulics"] = circuit.to_dict()
     if not circuit.ideal and not any(j.actuator.kind == "servo_valve" for j in joint_specs):
         raise InputError(source, "hydraulics.supply", "a power unit needs at least one servo_valve joint")
+    for j in joint_specs:
+        for i, f in enumerate(j.faults):
+            if f.kind == "supply_drop" and not circuit.ideal:
+                raise InputError(source, f"joints.{j.name}.faults.{i}.kind",
+                                 "supply_drop scales a valve's own (ideal) supply; on a power unit "
+                                 "([hydraulics] supply = \"power_unit\") the valves see the circuit's supply node")
     _check_footprint(joint_specs, duration, physics_dt, plant, source)
     return Scenario(name, duration, physics_dt, int(seed), integrator, plant, MappingProxyType(params),
                     tuple(joint_specs), source, tomli_w.dumps(resolved), _dumps_origin(doc), allow_code, circuit)
