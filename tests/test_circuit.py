@@ -286,6 +286,10 @@ def test_sag_and_tracking_on_the_shared_supply():
                 out[f"sag_{law}_supply_max_bar"] = float(ps.max() / BAR)
                 out[f"sag_{law}_pump_at_limit_s"] = tr.events["circuit"]["pump_at_flow_limit_s"]
                 assert ps.min() < base.hydraulics.compensator_pressure - 10 * BAR  # it does sag
+    rest = Simulation(hydrosim.load(ROOT / "scenarios" / "circuit" / "elbow_hydraulic_sine_power_unit.toml",
+                                    {"duration": 0.01})).run()
+    out["rest_valve_flow_L_per_s"] = float(rest.columns["circuit/Q_valves_P"][0] * 1e3)
+    assert out["rest_valve_flow_L_per_s"] > 2.0  # the underlapped valves' null flow
     print(json.dumps(out, indent=1))
     _figures(out)
 
@@ -401,3 +405,29 @@ def test_a_supply_drop_fault_on_a_power_unit_is_refused():
     with pytest.raises(InputError) as info:
         hydrosim.load(ROOT / "scenarios" / "faults" / "supply_drop_20.toml", {"hydraulics.supply": "power_unit"})
     assert "faults.0.kind" in str(info.value) and "power unit" in str(info.value)
+
+
+def _doc_table(heading: str) -> list[list[str]]:
+    text = (ROOT / "docs" / "hydraulics.md").read_text()
+    part = text[text.index(heading):]
+    rows = []
+    for line in part.splitlines()[1:]:
+        if line.startswith("#"):
+            break
+        if line.startswith("| `"):
+            rows.append([c.strip().strip("`") for c in line.strip("|").split("|")])
+    return rows
+
+
+def test_the_docs_parameter_table_is_the_defaults():
+    rows = _doc_table("## Parameters")
+    defaults = hc.CircuitParams().to_dict()
+    assert [r[0] for r in rows] == list(defaults)
+    for key, value, *_ in rows:
+        want = defaults[key]
+        assert (value == want) if isinstance(want, str) else (float(value) == want), key
+
+
+def test_the_docs_signal_table_is_the_trace_group():
+    rows = _doc_table("## What a run records")
+    assert [r[0] for r in rows] == [f"circuit/{n}" for n in hc.SIGNALS]
