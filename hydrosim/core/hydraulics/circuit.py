@@ -407,6 +407,11 @@ def circuit_substep(z, k, h, qp, gp, qt, gt, W, fresh, d00=0.0, d01=0.0, d10=0.0
             zp[j] = z[j]
         for j in range(NZ):
             zj = z[j]
+            if ((j == Z_R and k[K_TRV] == 0.0) or (j == Z_A and k[K_PUMP] == 0.0)
+                    or (j == Z_VG and k[K_KACC] == 0.0)):  # a state without dynamics: nothing depends on it
+                for r in range(NZ):
+                    J[r, j] = 0.0
+                continue
             if j == Z_PU or j == Z_PS or j == Z_PR:
                 dz = 1e-7 * abs(zj) + 1.0
             elif j == Z_A:

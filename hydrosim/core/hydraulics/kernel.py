@@ -55,6 +55,7 @@ from hydrosim.core.hydraulics.physics import (
     compressibility_potential,
     edge_openings,
     orifice_flow,
+    orifice_flow_and_slope,
     orifice_flow_slope,
 )
 
@@ -282,11 +283,12 @@ def _port_slopes(k: _Consts, c, xo: float, p1: float, p2: float) -> tuple[float,
     """At opening position xo (after play and dead band) and chamber pressures p1, p2: the P-port flow, the
     T-port flow and the four edges' orifice slopes (s_PA, s_AT, s_PB, s_BT), m^3/(s Pa)."""
     o_pa, o_at, o_pb, o_bt = edge_openings(xo, k.u, k.el, k.lim)
-    kv, pcr, ps, pt = k.kv, c[_C_PCR], k.ps, k.pt
-    qp = orifice_flow(kv, o_pa, ps - p1, pcr) + orifice_flow(kv, o_pb, ps - p2, pcr)
-    qt = orifice_flow(kv, o_at, p1 - pt, pcr) + orifice_flow(kv, o_bt, p2 - pt, pcr)
-    return (qp, qt, orifice_flow_slope(kv, o_pa, ps - p1, pcr), orifice_flow_slope(kv, o_at, p1 - pt, pcr),
-            orifice_flow_slope(kv, o_pb, ps - p2, pcr), orifice_flow_slope(kv, o_bt, p2 - pt, pcr))
+    kv, pcr2, ps, pt = k.kv, k.pcr2, k.ps, k.pt
+    q_pa, s_pa = orifice_flow_and_slope(kv, o_pa, ps - p1, pcr2)
+    q_at, s_at = orifice_flow_and_slope(kv, o_at, p1 - pt, pcr2)
+    q_pb, s_pb = orifice_flow_and_slope(kv, o_pb, ps - p2, pcr2)
+    q_bt, s_bt = orifice_flow_and_slope(kv, o_bt, p2 - pt, pcr2)
+    return q_pa + q_pb, q_at + q_bt, s_pa, s_at, s_pb, s_bt
 
 
 def _step_entry(s, c, dt: float, y: float, v: float, x_cmd: float
@@ -300,7 +302,7 @@ def _step_entry(s, c, dt: float, y: float, v: float, x_cmd: float
 #: the functions the kernel calls (compiled by numba as they are)
 _KERNEL_CALLEES = (edge_openings, orifice_flow, _valve_flows, _friction, _stop, _net_flows, _rates,
                    compressibility_potential, _psi_invert, _open_position, _step_begin, _substep, _step_end,
-                   _step_core, orifice_flow_slope, _consts_at, _port_flows, _port_slopes)
+                   _step_core, orifice_flow_slope, _consts_at, _port_flows, orifice_flow_and_slope, _port_slopes)
 _SIG = "UniTuple(float64, 7)(float64[::1], float64[::1], float64, float64, float64, float64)"
 _jit_kernel: Any = None          # the compiled _step_entry, once built
 _jit_error: str | None = None    # why the jitted path is unavailable (None: not tried yet or available)

@@ -58,6 +58,13 @@ def orifice_flow_slope(kv: float, opening: float, dp: float, p_cr: float) -> flo
     return kv * opening * (0.5 * dp * dp + p_cr * p_cr) * r ** -1.25
 
 
+def orifice_flow_and_slope(kv: float, opening: float, dp: float, pcr2: float) -> tuple[float, float]:
+    """:func:`orifice_flow` and :func:`orifice_flow_slope` together (one power), pcr2 = p_cr^2."""
+    r = dp * dp + pcr2
+    c = kv * opening * r ** -0.25
+    return c * dp, c * (0.5 * dp * dp + pcr2) / r
+
+
 def bulk_modulus(p: float, e: float, air: float, pa: float) -> float:
     """Effective bulk modulus of oil with entrained air at gauge pressure p, Pa.
 
