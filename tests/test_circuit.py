@@ -431,3 +431,25 @@ def test_the_docs_parameter_table_is_the_defaults():
 def test_the_docs_signal_table_is_the_trace_group():
     rows = _doc_table("## What a run records")
     assert [r[0] for r in rows] == [f"circuit/{n}" for n in hc.SIGNALS]
+
+
+def test_an_accumulator_that_runs_empty_closes_and_the_supply_falls_below_its_precharge():
+    # a fixed pump below a laminar load's demand: the accumulator gives its oil, then its port closes
+    p = hc.CircuitParams(supply="power_unit", pump="fixed", pump_leakage=0.0, accumulator_volume=1e-3,
+                         accumulator_precharge=150e5)
+    g = 2.0 * p.fixed_flow / 200e5  # takes twice the pump's flow at 200 bar
+    t, z = _run_circuit(p, 2.0, lambda z: (g * z[hc.Z_PS], g, 0.0, 0.0), p0=200e5)
+    vg, q_acc, pu = z[:, hc.Z_VG], z[:, hc.NZ + 2], z[:, hc.Z_PU]
+    assert np.all(vg <= p.accumulator_volume)
+    assert vg[0] < p.accumulator_volume and p.accumulator_volume - vg[-1] < 1e-3 * p.accumulator_volume
+    assert abs(q_acc[-1]) < 1e-3 * p.fixed_flow  # closed
+    # then the pump alone feeds the load: p_S = Q / g, below the precharge
+    assert z[-1, hc.Z_PS] == pytest.approx(p.fixed_flow / g, rel=1e-4) and pu[-1] < p.accumulator_precharge
+    # and in a run: counted in the circuit's events
+    sc = hydrosim.load(ROOT / "scenarios" / "circuit" / "boom_elbow_fast.toml",
+                       {"duration": 3.0, "hydraulics.accumulator_precharge": 200e5,
+                        "hydraulics.accumulator_volume": 0.5e-3})
+    tr = Simulation(sc).run()
+    assert tr.status == "complete"
+    assert tr.events["circuit"]["accumulator_empty_s"] > 0.1
+    assert np.all(tr.columns["circuit/V_gas"] <= 0.5e-3)

@@ -18,7 +18,9 @@ How a row works (dm_control's explicit control step; the row of sample k holds t
 3. :func:`finish_row`: the compiled laws run, the torque-limit fault clips, the observer is told the
    command, the actuators take it. Then every physics step of the row: the per-step actuators (current
    loop, moment arm, valve-cylinder), the disturbance held over the step, ``mj_step2`` (or ``mj_step``
-   for RK4), and after the row's first step its ``applied`` torque, ``qdd`` and actuator signals.
+   for RK4), and after the row's first step its ``applied`` torque, ``qdd`` and actuator signals. On a power
+   unit (``[hydraulics]``) the valve-driven joints and the circuit are stepped together by
+   :func:`circuit_step`, coupled at every sub-step (docs/hydraulics.md), and the circuit's signals logged.
 4. MuJoCo's instability warnings stop the run (status "diverged").
 
 The caller (:class:`hydrosim.core.simulation.Simulation`) builds the arrays, switches actuator and plant faults

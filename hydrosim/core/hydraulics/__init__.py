@@ -17,7 +17,10 @@ One concept per module:
 - :mod:`~hydrosim.core.hydraulics.equilibrium`: holding equilibrium, no-load speed, linearisation and the
   hydraulic mode;
 - :mod:`~hydrosim.core.hydraulics.cylinder`: the stateful :class:`ValveCylinder`, its coupling to the host's
-  mechanics, and :class:`EventCounts`.
+  mechanics, and :class:`EventCounts`;
+- :mod:`~hydrosim.core.hydraulics.circuit`: the power unit and the lines the valves share (``[hydraulics]``:
+  pump, relief valve, accumulator, supply and return nodes, oil viscosity), stepped with the valves by
+  :func:`hydrosim.core.pipeline.circuit_step` (docs/hydraulics.md).
 
 The names below are re-exported here (``hydrosim.core.hydraulics.<name>``), as are the state slots the
 compiled sample pipeline and the simulation read. The kernel's mutable globals (``_jit_kernel``,
