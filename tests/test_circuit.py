@@ -224,7 +224,7 @@ def test_elbow_on_the_power_unit_matches_a_radau_reference(gamma, monkeypatch):
         y, r = geometry(th)
         v = r * om
         dx, dw, dp1, dp2 = hydraulic_rhs(P, (x, w, p1, p2), y, v, u, k)
-        qp, _g, qt, _h = hk._port_flows(s_v, k, ct, x, p1, p2)
+        qp, qt, *_slopes = hk._port_slopes(k, ct, x, p1, p2)  # no dead band, no hysteresis here
         hc.circuit_rates(zc, kc, qp, 0.0, ps, qt, 0.0, pr, rates)
         f = cylinder_force(P, p1, p2, y, v)
         return [om, (r * f - MGL * math.sin(th)) / J, dx, dw, dp1, dp2, *rates]

@@ -52,7 +52,7 @@ from hydrosim.core.hydraulics.kernel import (
     _S_W,
     _S_X,
     _consts_at,
-    _port_flows,
+    _edge_position,
     _port_slopes,
     _step_begin,
     _step_end,
@@ -396,9 +396,9 @@ def circuit_step(JS, ST, VS, VC, CS, CC, CW, W, dt, ctrl, ten_length, ten_veloci
             continue
         ST[i, S_FORCE] = force
         ctrl[int(JS[i, J_CTRL])] = force
-        a, _b, e, _f = _port_flows(vs, k, ct, out[1], out[3], out[4])
-        qp += a
-        qt += e
+        flows = _port_slopes(k, ct, _edge_position(vs, ct, out[1]), out[3], out[4])
+        qp += flows[0]
+        qt += flows[1]
     if bad >= 0:
         return bad
     for j in range(hc.NZ):

@@ -441,9 +441,10 @@ class Program:
                 cyl = a.cylinder
                 c = cyl.storage[1]
                 x, _w, p1, p2 = cyl.state
-                f = hk._port_flows(cyl.storage[0], hk._consts_at(c, ps, pr), c[hk._N_CONSTS:], x, p1, p2)
+                ct = c[hk._N_CONSTS:]
+                f = hk._port_slopes(hk._consts_at(c, ps, pr), ct, hk._edge_position(cyl.storage[0], ct, x), p1, p2)
                 qp += f[0]
-                qt += f[2]
+                qt += f[1]
             # the valves' demand scales with the orifices' pressure drop, sqrt(p - p_R)
             pu = hc.static_pressure(hp, lambda p, q=qp, p0=ps - pr, pr=pr: q * math.sqrt(max(p - pr, 0.0) / p0))
             ps = pu - k[hc.K_RL] * qp

@@ -218,12 +218,7 @@ def _step_end(s, k: _Consts, c, y: float, v: float, x_cmd: float, x: float, w: f
         s[_S_HITS] += 1.0
     s[_S_CONTACT] = 1.0 if contact else 0.0
     # outputs: the valve flows at the new state, the force to apply over this step
-    xo = x
-    if c[_C_HYST] > 0.0:
-        xo = s[_S_XP]
-    if c[_C_DB] > 0.0:
-        db = c[_C_DB]
-        xo = xo - db if xo > db else (xo + db if xo < -db else 0.0)
+    xo = _edge_position(s, c, x)
     qa, qb = _valve_flows(k.kv, c[_C_PCR], k.ps, k.pt, k.u, k.el, k.lim, xo, p1, p2)
     s[_S_QA] = qa
     s[_S_QB] = qb
@@ -261,22 +256,16 @@ def _consts_at(c, ps: float, pt: float) -> _Consts:
                    c[15], c[16], c[17])
 
 
-def _port_flows(s, k: _Consts, c, x: float, p1: float, p2: float) -> tuple[float, float, float, float]:
-    """The valve's P-port flow (from the supply), its slope in the supply pressure, the T-port flow (to the
-    return) and its slope in the return pressure: (Q_P, dQ_P/dp_S, Q_T, dQ_T/dp_R) at spool x, p1, p2."""
+def _edge_position(s, c, x: float) -> float:
+    """The opening position the edges see at spool x after a step: the play's output (not advanced) and the
+    dead band."""
     xo = x
     if c[_C_HYST] > 0.0:
         xo = s[_S_XP]
     if c[_C_DB] > 0.0:
         db = c[_C_DB]
         xo = xo - db if xo > db else (xo + db if xo < -db else 0.0)
-    o_pa, o_at, o_pb, o_bt = edge_openings(xo, k.u, k.el, k.lim)
-    kv, pcr, ps, pt = k.kv, c[_C_PCR], k.ps, k.pt
-    qp = orifice_flow(kv, o_pa, ps - p1, pcr) + orifice_flow(kv, o_pb, ps - p2, pcr)
-    gp = orifice_flow_slope(kv, o_pa, ps - p1, pcr) + orifice_flow_slope(kv, o_pb, ps - p2, pcr)
-    qt = orifice_flow(kv, o_at, p1 - pt, pcr) + orifice_flow(kv, o_bt, p2 - pt, pcr)
-    gt = -(orifice_flow_slope(kv, o_at, p1 - pt, pcr) + orifice_flow_slope(kv, o_bt, p2 - pt, pcr))
-    return qp, gp, qt, gt
+    return xo
 
 
 def _port_slopes(k: _Consts, c, xo: float, p1: float, p2: float) -> tuple[float, float, float, float, float, float]:
@@ -301,8 +290,8 @@ def _step_entry(s, c, dt: float, y: float, v: float, x_cmd: float
 
 #: the functions the kernel calls (compiled by numba as they are)
 _KERNEL_CALLEES = (edge_openings, orifice_flow, _valve_flows, _friction, _stop, _net_flows, _rates,
-                   compressibility_potential, _psi_invert, _open_position, _step_begin, _substep, _step_end,
-                   _step_core, orifice_flow_slope, _consts_at, _port_flows, orifice_flow_and_slope, _port_slopes)
+                   compressibility_potential, _psi_invert, _open_position, _edge_position, _step_begin, _substep,
+                   _step_end, _step_core, orifice_flow_slope, _consts_at, orifice_flow_and_slope, _port_slopes)
 _SIG = "UniTuple(float64, 7)(float64[::1], float64[::1], float64, float64, float64, float64)"
 _jit_kernel: Any = None          # the compiled _step_entry, once built
 _jit_error: str | None = None    # why the jitted path is unavailable (None: not tried yet or available)
