@@ -447,7 +447,18 @@ def circuit_substep(z, k, h, qp, gp, qt, gt, W, fresh, d00=0.0, d01=0.0, d10=0.0
     W[Z_PR, Z_PR] -= gh * br * d11
     f[Z_PS] += g * bs * r0
     f[Z_PR] += g * br * r1
-    _solve(W, f, NZ)
+    # the accumulator's gas, the swash plate and the relief poppet depend on p_U and themselves only:
+    # eliminate them, solve the four pressures and flow, substitute back
+    for j in range(Z_VG, NZ):
+        d = W[j, j]
+        for r in range(Z_VG):
+            m = W[r, j]
+            if m != 0.0:
+                W[r, Z_PU] -= m * W[j, Z_PU] / d
+                f[r] -= m * f[j] / d
+    _solve(W, f, Z_VG)
+    for j in range(Z_VG, NZ):
+        f[j] = (f[j] - W[j, Z_PU] * f[Z_PU]) / W[j, j]
     pmin = -k[K_PA] + 1e-3
     for j in range(NZ):
         z[j] += f[j]
