@@ -742,3 +742,21 @@ def test_recording_is_at_most_twice_the_parquet(tmp_path, scenario):
     write_parquet(r.trace, tmp_path / "trace.parquet")
     ratio = (tmp_path / "recording.rrd").stat().st_size / (tmp_path / "trace.parquet").stat().st_size
     assert ratio <= 2.0, f"{scenario}: recording.rrd is {ratio:.3f} x trace.parquet"
+
+
+def test_a_power_unit_run_has_its_tab_and_relief_events(tmp_path):
+    """The circuit/ group gets a tab of its own (pressures, flows, accumulator, pump) and its relief opening
+    is an event on the timeline."""
+    import hydrosim
+    from hydrosim.outputs.events import trace_events
+    from hydrosim.outputs.layout import CIRCUIT, joint_order
+
+    sc = hydrosim.load("circuit/elbow_relief_stall", {"duration": 1.5})
+    tr = hydrosim.run(sc)
+    assert CIRCUIT in joint_order({"": tr})
+    texts = [e.text for e in trace_events(tr)]
+    assert any("power unit: relief valve open" in x for x in texts)
+    path = tmp_path / "r.rrd"
+    recording.write_recording(path, tr, scenarios=sc)
+    entities = {ch.entity_path for ch in RrdReader(path).stream()}
+    assert {"/run/joints/circuit/pressure", "/run/joints/circuit/flow"} <= entities

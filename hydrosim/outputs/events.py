@@ -9,7 +9,8 @@ contact, relief-valve opening, and how the run ended. Each is (time s, level, te
   atmospheric pressure, by default those of :class:`hydrosim.core.hydraulics.ValveCylinderParams`;
 - end-stop contact: the piston position outside [0, stroke], the stroke being the length range of the joint's
   cylinder tendon in the trace's geometry (``<joint>_cyl``), when the trace has it;
-- relief valve: a column whose signal name starts with ``relief`` is non-zero (none exists yet);
+- relief valve: a column whose signal name starts with ``relief`` is non-zero, or the power unit's
+  ``circuit/Q_relief`` is positive; the power unit's pump at full displacement (``circuit/swash`` = 1);
 - the end: ``complete`` (INFO), ``diverged`` / ``failed`` (ERROR) or ``partial`` (WARN) at the last sample, with
   the message.
 
@@ -123,6 +124,14 @@ def trace_events(trace: Trace, hydraulics: dict | None = None) -> list[Event]:
                 y = col["piston_pos"]
                 out += _interval_events(t, (y < 0.0) | (y > stroke), f"{joint}: cylinder end-stop contact",
                                         detail=lambda a, b, y=y: "retracted end" if y[a] < 0 else "extended end")
+        # the hydraulic power unit (a circuit/ group): relief open, pump at full displacement (the accumulator's
+        # empty time is in metrics.json: the trace does not hold its precharge volume)
+        c = {s: np.asarray(trace.col("circuit", s)) for s in trace.signals("circuit")}
+        if "Q_relief" in c:
+            out += _interval_events(t, c["Q_relief"] > 0.0, "power unit: relief valve open")
+        if "swash" in c:
+            out += _interval_events(t, c["swash"] >= 1.0 - 1e-9, "power unit: pump at full displacement",
+                                    level="INFO")
     if trace.status == "complete" and n:
         out.append(Event(float(t[-1]), "INFO", f"run complete: {float(t[-1] - t[0]):.4g} s simulated"))
     if trace.status != "complete":

@@ -79,10 +79,40 @@ def _obs(signals: Sequence[str], name: str) -> str | None:
     return None
 
 
+#: the trace group of the hydraulic power unit (hydrosim.core.hydraulics.circuit): a tab of its own
+CIRCUIT = "circuit"
+
+
+def groups(trace: Trace) -> list[str]:
+    """The trace's joints, then the power unit's group when the run has one."""
+    extra = [CIRCUIT] if any(k.startswith(CIRCUIT + "/") for k in trace.columns) else []
+    return list(trace.joints) + extra
+
+
+def circuit_plots(signals: Sequence[str]) -> list[Plot]:
+    """The power unit's plots: pressures, flows, the accumulator, the pump's swash plate."""
+    sig = set(signals)
+    plots = []
+    for key, title, series in (
+            ("pressure", "power unit pressures [MPa gauge]",
+             [Series(n, n, 1 / PA_PER_MPA) for n in ("p_supply", "p_pump", "p_acc", "p_return")]),
+            ("flow", "power unit flows [L/min]",
+             [Series(n, n, LPM_PER_M3S) for n in ("Q_pump", "Q_valves_P", "Q_relief", "Q_acc", "Q_line",
+                                                  "Q_valves_T", "Q_tank")]),
+            ("accumulator", "accumulator gas volume [L]", [Series("V_gas", "V_gas", 1e3)]),
+            ("pump", "pump displacement fraction [0..1]", [Series("swash", "swash")])):
+        series = tuple(s for s in series if s.column in sig)
+        if series:
+            plots.append(Plot(key, title, series))
+    return plots
+
+
 def joint_plots(joint: str, signals: Sequence[str], nominal: tuple[float, float] | None = None,
                 constant: Sequence[str] = ()) -> list[Plot]:
     """The plots of one joint, from the signals it has (a union over the runs of a comparison). ``constant``:
     the flags (:data:`FLAGS`) that keep one value over the run(s): recording properties instead of a line."""
+    if joint == CIRCUIT:
+        return circuit_plots(signals)
     sig = set(signals)
     valve = {"spool", "spool_cmd", "g", "x0"} <= sig
     plots: list[Plot] = []
@@ -186,7 +216,8 @@ def joint_order(traces: Mapping[str, Trace] | Sequence[Trace], focus: str | None
     rest = [j for j in joints if j != first]
     driven = [j for j in rest if any(j in tr.joints and not is_held(tr, j) for tr in traces)]
     held = [j for j in rest if j not in driven]
-    return ([first] if first else []) + driven + held
+    circuit = [CIRCUIT] if any(any(k.startswith(CIRCUIT + "/") for k in tr.columns) for tr in traces) else []
+    return ([first] if first else []) + driven + circuit + held
 
 
 def identical_runs(traces: Mapping[str, Trace]) -> list[tuple[str, str]]:

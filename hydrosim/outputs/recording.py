@@ -47,10 +47,12 @@ import rerun.blueprint as rrb
 
 from hydrosim.outputs.events import trace_events
 from hydrosim.outputs.layout import (
+    CIRCUIT,
     CONSTANTS,
     Plot,
     constant_flags,
     focus_joint,
+    groups,
     identical_runs,
     is_held,
     joint_order,
@@ -453,9 +455,9 @@ def log_trace(
     base = run_color(run_index)
     if flags_constant is None:  # a chunk of a live run: every flag is drawn
         flags_constant = {}
-    for joint in trace.joints:
+    for joint in groups(trace):
         signals = trace.signals(joint)
-        nominal = _nominal(scenario, joint)
+        nominal = _nominal(scenario, joint) if joint != CIRCUIT else None
         plots = joint_plots(joint, signals, nominal, constant=flags_constant.get(joint, ()))
         for plot in plots:
             series_all = [s for s in plot.series if s.primary or not compare]
