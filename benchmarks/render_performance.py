@@ -17,7 +17,8 @@ RESULTS = ROOT / "docs" / "performance"
 PAGE = ROOT / "docs" / "performance.md"
 
 TARGETS = {"spo_torque": ("ratio", "<=", 1.6), "three_joint_demo": ("ratio", "<=", 2.0),
-           "elbow_hydraulic_sine": ("real_time_factor", ">=", 150.0)}
+           "elbow_hydraulic_sine": ("real_time_factor", ">=", 150.0),
+           "elbow_hydraulic_sine_power_unit": ("real_time_factor", ">=", 100.0)}
 
 
 def _met(value: float, op: str, bound: float) -> str:
