@@ -1,6 +1,6 @@
 """A valve-controlled hydraulic cylinder: 4/3 servo valve, double-acting single-rod cylinder (pure math).
 
-The physics of ``reference/hydraulics.md`` (Merritt; Hopsan 4/3 valve and cylinder C; Simscape Fluids
+The physics written up in docs/valve_cylinder.md (the forms of Merritt; Hopsan 4/3 valve and cylinder C; Simscape Fluids
 orifice, entrained-air bulk modulus, translational friction and hard stop). No MuJoCo here: the actuator
 wrapper passes the piston position ``y`` (m, 0 = fully retracted, ``stroke`` = fully extended) and velocity
 ``v`` (m/s, positive extends) of the cylinder tendon to :meth:`ValveCylinder.step` at every physics step and

@@ -42,7 +42,7 @@ _ELBOW_A1, _ELBOW_A2 = cylinder_areas(0.063, 0.036)
 
 @dataclass(frozen=True)
 class ValveCylinderParams:
-    """Parameters of a servo valve + single-rod cylinder, SI units. Defaults: the elbow of hydraulics.md.
+    """Parameters of a servo valve + single-rod cylinder, SI units. Defaults: the elbow (docs/valve_cylinder.md).
 
     Pressures are gauge (Pa above ``atmospheric_pressure``) unless a field says absolute.
     The defaults are the table "A parameter set whose linearisation gives the paper's Table 1"
@@ -194,7 +194,7 @@ class ValveCylinderParams:
     # -- constructors ----------------------------------------------------------------------------
     @classmethod
     def elbow(cls, **overrides: float) -> ValveCylinderParams:
-        """The elbow (link three) cylinder of hydraulics.md: the defaults, with ``overrides``."""
+        """The elbow (link three) cylinder (docs/valve_cylinder.md): the defaults, with ``overrides``."""
         return cls(**overrides)
 
     @classmethod

@@ -6,7 +6,7 @@ One implementation, used by the step kernel (:mod:`hydrosim.core.hydraulics.kern
 linearisation (:mod:`hydrosim.core.hydraulics.equilibrium`), the class and the tests. Floats in, floats out;
 the functions the kernel calls are written in the subset numba compiles.
 
-The physics of ``reference/hydraulics.md`` (Merritt; Hopsan 4/3 valve and cylinder C; Simscape Fluids
+The forms of Merritt (*Hydraulic Control Systems*), the Hopsan 4/3 valve and cylinder C, and Simscape Fluids'
 orifice, entrained-air bulk modulus, translational friction and hard stop).
 
 Conventions
