@@ -9,12 +9,12 @@ only to check Eq. 30).
 
 Design rules (named constructors, all functions of ``lam``):
 
-- Eq. 47 corrected ("paper" observer design, see paper_corrections.md): k1 = 3*lam*eps0,
+- Eq. 47 corrected ("paper" observer design, see docs/paper.md): k1 = 3*lam*eps0,
   k2 = 3*lam^2*eps0 (the paper prints k2/eps0 = lam; Table 4's 2700 = 3*30^2), alpha3 = sqrt(lam/3),
   K = lam*eps_c, c = kp/kd = lam. It puts the observer poles (Eq. 45) at -lam *on a plant with B = 0*;
   on the J, B plant (b = B/J) the polynomial driven by D/J becomes p^3 + (a1 + b) p^2 + (a1*b + a2) p
   + alpha3^2*a2 with a1 = k1/eps0, a2 = k2/eps0, and the observer loses bandwidth.
-- "plant-aware" observer design (corrections file): k1/eps0 = 3*lam - b, k2/eps0 = 3*lam^2 - (k1/eps0)*b,
+- "plant-aware" observer design (docs/paper.md): k1/eps0 = 3*lam - b, k2/eps0 = 3*lam^2 - (k1/eps0)*b,
   alpha3^2 = lam^3/(k2/eps0); the poles of psi_hat/(D/J) are back at -lam. Valid for lam > b/3.
 - For the PD laws the rule is applied as Table 4 prints it: K' = lam*eps_c (K'/eps_c = 30) and
   kp = kd*lam. These gains are **not matched** to the SMC column: PD(K', kp, kd, eps_c) is exactly
@@ -27,6 +27,9 @@ follow, or give every gain; explicitly given gains override the derived ones and
 Nothing is ever changed silently: conditions of the paper that a gain set breaks (Eq. 26 / Eq. 42
 reaching, Eq. 30 switching gain vs perturbation bound, k2 > |psi| of Sec. 2.2.1, 0 < kd < 1 of Sec. 2.3)
 are reported by ``warnings()``.
+
+``printed`` (observer laws and the SPO): a list of printed forms to switch on instead of the corrections
+(:data:`PRINTED`: "eq11", "eq24", "eq47"), for showing what each correction is for; default none.
 """
 
 from __future__ import annotations
@@ -65,16 +68,19 @@ def _check_lam(lam: Any) -> float:
     return lam
 
 
-def paper_observer_gains(lam: float, eps0: float = 1.0) -> ObserverGains:
+def paper_observer_gains(lam: float, eps0: float = 1.0, printed: bool = False) -> ObserverGains:
     """Eq. 47 corrected: k1 = 3*lam*eps0, k2 = 3*lam^2*eps0, alpha3 = sqrt(lam/3).
 
     Puts the roots of Eq. 45's cubic p^3 + (k1/eps0) p^2 + (k2/eps0) p + alpha3^2 (k2/eps0) at -lam.
+    ``printed``: Eq. 47 as printed, k2 = lam*eps0 (docs/paper.md, "Eq. 47"); the cubic is then
+    p^3 + 3*lam p^2 + lam p + lam^2/3, not (p + lam)^3.
     """
     lam = _check_lam(lam)
     eps0 = check_finite("eps0", eps0)
     if eps0 <= 0:
         raise GainError("eps0", f"expected > 0 to derive k1 = 3*lam*eps0 from lam, got {eps0}")
-    return ObserverGains(3.0 * lam * eps0, 3.0 * lam * lam * eps0, math.sqrt(lam / 3.0))
+    k2 = lam * eps0 if printed else 3.0 * lam * lam * eps0
+    return ObserverGains(3.0 * lam * eps0, k2, math.sqrt(lam / 3.0))
 
 
 def plant_aware_observer_gains(lam: float, eps0: float = 1.0, J: float = J_TABLE1,
@@ -114,11 +120,14 @@ def switching_gain(lam: float, eps_c: float) -> float:
 
 
 def observer_gains(lam: float, eps0: float = 1.0, design: str = "paper", J: float = J_TABLE1,
-                   B: float = B_TABLE1) -> ObserverGains:
-    """The observer gains of the named design rule ("paper" or "plant-aware")."""
+                   B: float = B_TABLE1, printed_eq47: bool = False) -> ObserverGains:
+    """The observer gains of the named design rule ("paper" or "plant-aware"); ``printed_eq47``: the
+    paper design with Eq. 47's k2 as printed (only with design "paper")."""
     _check_design(design)
     if design == "paper":
-        return paper_observer_gains(lam, eps0)
+        return paper_observer_gains(lam, eps0, printed_eq47)
+    if printed_eq47:
+        raise GainError("printed", "eq47 (k2/eps0 = lam as printed) applies to the 'paper' design only")
     return plant_aware_observer_gains(lam, eps0, J, B)
 
 
@@ -177,10 +186,29 @@ _RULES = {
 _OPTIONAL = ("lam", "psi_max")
 
 
+PRINTED = ("eq11", "eq24", "eq47")
+"""The printed forms a law can be switched to (``printed`` gain; docs/paper.md): ``eq11`` the observer's
+x2_hat' without + psi_hat; ``eq24`` the sigma term as Eqs. 40/61-64 print it, x1_err*{k2/eps0 + c*k1/eps0
+- k1^2/eps0} linear at every x1_err; ``eq47`` k2/eps0 = lam in the "paper" observer design. Default: none
+(the corrected laws)."""
+
+
+def _check_printed(value: Any) -> tuple[str, ...]:
+    items = (value,) if isinstance(value, str) else tuple(value)
+    for item in items:
+        if item not in PRINTED:
+            near = difflib.get_close_matches(str(item), PRINTED, n=1)
+            hint = f" (did you mean '{near[0]}'?)" if near else ""
+            raise GainError("printed", f"unknown printed form {item!r}{hint}; valid: {', '.join(PRINTED)}")
+    return tuple(sorted(set(items)))
+
+
 def _check_value(name: str, value: Any) -> Any:
     """The validated value of gain ``name`` (float, or the design's name, or None where optional)."""
     if name == "design":
         return _check_design(value)
+    if name == "printed":
+        return _check_printed(value)
     if value is None and name in _OPTIONAL:
         return None
     value = check_finite(name, value)
@@ -194,7 +222,8 @@ def _derive_observer(lam: float, d: Mapping[str, Any], given: Mapping[str, Any])
     """k1, k2, alpha3 from lam by d["design"], unless all three are given (then nothing to derive)."""
     if all(name in given for name in ObserverGains._fields):
         return {}
-    return observer_gains(lam, d["eps0"], d["design"], d["J"], d["B"])._asdict()
+    printed = _check_printed(d.get("printed", ()))
+    return observer_gains(lam, d["eps0"], d["design"], d["J"], d["B"], printed_eq47="eq47" in printed)._asdict()
 
 
 class _Gains:
@@ -327,6 +356,7 @@ class SPOGains(_Gains):
     lam: float | None = None
     design: str = "paper"
     psi_max: float | None = None
+    printed: tuple[str, ...] = ()
 
     _derived: ClassVar[tuple[str, ...]] = ("k1", "k2", "alpha3")
 
@@ -421,7 +451,7 @@ class _ObserverLawGains(_Gains):
     def observer(self) -> SPOGains:
         """The observer part as :class:`SPOGains`."""
         return SPOGains(k1=self.k1, k2=self.k2, alpha3=self.alpha3, eps0=self.eps0, J=self.J, B=self.B,
-                        lam=self.lam, design=self.design, psi_max=self.psi_max)
+                        lam=self.lam, design=self.design, psi_max=self.psi_max, printed=self.printed)
 
 
 @dataclass(frozen=True)
@@ -441,6 +471,7 @@ class SMCSPOGains(_ObserverLawGains):
     lam: float | None = None
     design: str = "paper"
     psi_max: float | None = None
+    printed: tuple[str, ...] = ()
 
     _derived: ClassVar[tuple[str, ...]] = ("K", "c", "k1", "k2", "alpha3")
 
@@ -484,6 +515,7 @@ class PDSMCSPOGains(_ObserverLawGains):
     lam: float | None = None
     design: str = "paper"
     psi_max: float | None = None
+    printed: tuple[str, ...] = ()
 
     _derived: ClassVar[tuple[str, ...]] = ("K", "kp", "k1", "k2", "alpha3")
 
@@ -516,11 +548,11 @@ class PDSMCSPOGains(_ObserverLawGains):
         kd = self.kd
         return SMCSPOGains(K=self.K / kd, c=self.kp / kd, k1=self.k1, k2=self.k2, alpha3=self.alpha3,
                            eps0=self.eps0, eps_c=self.eps_c / kd, J=self.J, B=self.B, lam=self.lam,
-                           design=self.design, psi_max=self.psi_max)
+                           design=self.design, psi_max=self.psi_max, printed=self.printed)
 
 
 __all__ = [
     "B_TABLE1", "DESIGNS", "J_TABLE1", "ObserverGains", "PDSMCGains", "PDSMCSPOGains", "SMCGains",
-    "SMCSPOGains", "SPOGains", "observer_gains", "observer_polynomial", "paper_observer_gains",
+    "SMCSPOGains", "SPOGains", "PRINTED", "observer_gains", "observer_polynomial", "paper_observer_gains",
     "plant_aware_observer_gains", "psi_hat_over_disturbance", "psi_hat_over_psi", "switching_gain",
 ]

@@ -41,17 +41,18 @@ FULL_STATE_SIGNALS = Layout("full_state.signals", ("s", "s_over_kd", "ctrl_in_la
 F_J, F_B, F_KP, F_KD, F_C, F_KSW, F_EPSC = FULL_STATE_PARAMS.indices
 
 OBSERVER_PARAMS = Layout("observer.params", ("J", "B", "kp", "kd", "c", "K_over_kd", "eps_c", "k1", "k2", "alpha3",
-                                             "eps0", "g_out", "g_in", "dt"))
+                                             "eps0", "g_out", "g_in", "dt", "printed_eq11",
+                                             "printed_eq24"))
 SPO_STATE = Layout("spo.state", ("x1_hat", "x2_hat", "x3_hat"))
 OBSERVER_SIGNALS = Layout("observer.signals", ("s", "s_hat", "s_over_kd", "s_hat_over_kd", "psi_hat", "D_hat",
                                                "x1_hat", "x2_hat", "x3_hat", "x1_err", "obs_in_layer",
                                                "ctrl_in_layer", "ubar", "a_sw"))
-J_, B_, KP, KD, C, KSW, EPSC, K1, K2, A3, EPS0, GOUT, GIN, DT = OBSERVER_PARAMS.indices
+J_, B_, KP, KD, C, KSW, EPSC, K1, K2, A3, EPS0, GOUT, GIN, DT, PR11, PR24 = OBSERVER_PARAMS.indices
 
-SPO_PARAMS = Layout("spo.params", ("J", "B", "k1", "k2", "alpha3", "eps0", "dt"))
+SPO_PARAMS = Layout("spo.params", ("J", "B", "k1", "k2", "alpha3", "eps0", "dt", "printed_eq11"))
 SPO_SIGNALS = Layout("spo.signals", ("psi_hat", "D_hat", "x1_hat", "x2_hat", "x3_hat", "x1_err", "obs_in_layer",
                                      "ubar"))
-S_J, S_B, S_K1, S_K2, S_A3, S_EPS0, S_TS = SPO_PARAMS.indices
+S_J, S_B, S_K1, S_K2, S_A3, S_EPS0, S_TS, S_PR11 = SPO_PARAMS.indices
 
 
 def _sat_layer(s, eps):
@@ -126,11 +127,18 @@ def _spo_innovation(x1, x2, x3, y, k1, alpha3, eps0):
 spo_innovation = jit(_spo_innovation)
 
 
-def _spo_advance(x, ts, k2, alpha3, x1_hat_dot, sigma, psi_hat, ubar):
-    """One forward-Euler step of Eqs. 11-12 (corrected) with the sample's values, in place on x."""
+def _spo_advance(x, ts, k2, alpha3, x1_hat_dot, sigma, psi_hat, ubar, printed_eq11):
+    """One forward-Euler step of Eqs. 11-12 (corrected) with the sample's values, in place on x.
+
+    ``printed_eq11`` = 0.0 (the default of every parameter vector): Eq. 11 corrected, x2_hat' has
+    + psi_hat (as Eq. 5); 1.0: Eq. 11 as printed, without it (docs/paper.md, "Eq. 11").
+    """
     x2 = x[1]
     x[0] += ts * x1_hat_dot
-    x[1] = x2 + ts * (-k2 * sigma + alpha3 * ubar + psi_hat)
+    if printed_eq11 == 0.0:
+        x[1] = x2 + ts * (-k2 * sigma + alpha3 * ubar + psi_hat)
+    else:
+        x[1] = x2 + ts * (-k2 * sigma + alpha3 * ubar)
     x[2] += ts * alpha3 * alpha3 * (alpha3 * x2 + ubar - x[2])
 
 
@@ -143,7 +151,10 @@ def _observer_law(p, x, sig, y, xd, xd_dot, xd_ddot, y_dot):
     x1_err, sigma, inside, psi_hat, x1_hat_dot = spo_innovation(x1_hat, x2_hat, x[2], y, p[K1], alpha3, p[EPS0])
     s_hat = kd * (x1_hat_dot - xd_dot) + kp * (x1_hat - xd)
     a_sw = -p[KSW] * sat_layer(s_hat, p[EPSC])
-    a = (a_sw + (p[GIN] if inside != 0.0 else p[GOUT]) * sigma - c * (x2_hat - xd_dot) - psi_hat + xd_ddot)
+    if p[PR24] != 0.0:  # Eqs. 24/40 as printed: x1_err*{...}, linear at every x1_err (docs/paper.md, "Eq. 24")
+        a = a_sw + p[GIN] * (x1_err / p[EPS0]) - c * (x2_hat - xd_dot) - psi_hat + xd_ddot
+    else:
+        a = (a_sw + (p[GIN] if inside != 0.0 else p[GOUT]) * sigma - c * (x2_hat - xd_dot) - psi_hat + xd_ddot)
     ubar = a / alpha3
     u = p[J_] * a + p[B_] * x2_hat
     s = kd * (y_dot - xd_dot) + kp * (y - xd)
@@ -161,7 +172,7 @@ def _observer_law(p, x, sig, y, xd, xd_dot, xd_ddot, y_dot):
     sig[11] = 1.0 if abs(s_hat) <= p[EPSC] else 0.0
     sig[12] = ubar
     sig[13] = a_sw
-    spo_advance(x, p[DT], p[K2], alpha3, x1_hat_dot, sigma, psi_hat, ubar)
+    spo_advance(x, p[DT], p[K2], alpha3, x1_hat_dot, sigma, psi_hat, ubar, p[PR11])
     return u
 
 
@@ -181,7 +192,7 @@ def _spo_observe(p, x, sig, y, torque, told):
     sig[5] = x1_err
     sig[6] = inside
     sig[7] = ubar
-    spo_advance(x, ts, k2, alpha3, x1_hat_dot, sigma, psi_hat, ubar)
+    spo_advance(x, ts, k2, alpha3, x1_hat_dot, sigma, psi_hat, ubar, p[S_PR11])
     return 0.0
 
 

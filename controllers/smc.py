@@ -1,6 +1,6 @@
 """The paper's sliding-mode laws: SMC, PDSMC (full state) and SMCSPO, PDSMCSPO (position only, with SPO).
 
-Conventions (paper_corrections.md): error e = x - x_d (Eq. 17), so a step of +1 starts with e = -1; plant
+Conventions (docs/paper.md): error e = x - x_d (Eq. 17), so a step of +1 starts with e = -1; plant
 J*th'' + B*th' = u + D (Eq. 3); J, B are the *nominal* values the law assumes (gains ``J``, ``B``);
 sat(z) clips to [-1, 1] and eps_c = 0 means sign() (sign(0) = 0). Torques in N m.
 
@@ -95,7 +95,7 @@ class PDSMC(_FullStateSliding):
 
 
 class _ObserverSliding(KernelController):
-    """One control step of paper_corrections.md ("One control step"), position measurement only;
+    """One control step of docs/paper.md ("One control step"), position measurement only;
     :func:`controllers.kernels.observer_law` (steps 1-5)."""
 
     needs_velocity = False
@@ -115,9 +115,16 @@ class _ObserverSliding(KernelController):
         # (k2 + (kp/kd)*k1) and k1^2/eps0, the coefficients of sigma (Eqs. 24/40 corrected)
         g_out = gains.k2 + c * gains.k1
         g_in = g_out - (gains.k1 * gains.k1 / gains.eps0 if gains.eps0 > 0 else 0.0)
+        printed = gains.printed
+        if "eq24" in printed:  # Eqs. 40/61-64 as printed: x1_err*{k2/eps0 + c*k1/eps0 - k1^2/eps0}
+            if not gains.eps0 > 0:
+                raise ValueError("printed eq24 needs eps0 > 0 (it divides x1_err by eps0)")
+            g_in = g_out - gains.k1 * gains.k1
         self.params = self.params_layout.pack(J=gains.J, B=gains.B, kp=kp, kd=kd, c=c, K_over_kd=gains.K / kd,
                                               eps_c=gains.eps_c, k1=gains.k1, k2=gains.k2, alpha3=gains.alpha3,
-                                              eps0=gains.eps0, g_out=g_out, g_in=g_in, dt=self.dt)
+                                              eps0=gains.eps0, g_out=g_out, g_in=g_in, dt=self.dt,
+                                              printed_eq11=1.0 if "eq11" in printed else 0.0,
+                                              printed_eq24=1.0 if "eq24" in printed else 0.0)
         self.reset(0.0, 0.0)
 
     @staticmethod
@@ -144,7 +151,8 @@ class SMCSPO(_ObserverSliding):
     - c*(x2_hat - xd') - psi_hat + xd'' (Eq. 24; Eqs. 61-62 are its two branches); u = J*alpha3*ubar
     + B*x2_hat (Eq. 60). Then the SPO update (see :mod:`controllers.spo`).
 
-    Departures from the printed text and why (paper_corrections.md):
+    Departures from the printed text and why (docs/paper.md); each of Eq. 11, Eq. 24, Eq. 47 can be switched
+    back to its printed form with the ``printed`` gain (``controllers.design.PRINTED``):
     Eqs. 23-24, 61-62: the k1 term is k1^2/eps0^2 times x1_err (printed k1^2/eps0), i.e. k1^2/eps0 times
     sigma, and only inside the observer layer (outside, sigma is constant and its derivative vanishes);
     Eq. 19: s_err uses d/dt(x1_err), so s_hat is built from x1_hat' = x2_hat - k1*sigma;

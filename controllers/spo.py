@@ -12,7 +12,7 @@ Observer, sampled at period Ts, with x1_err = x1_hat - y (y the measured positio
     x3_hat' = alpha3^2*(alpha3*x2_hat + ubar - x3_hat)                (Eq. 12)
 
 integrated by forward Euler with the values at the sample (step 5 of "One control step" in
-paper_corrections.md). Departures from the printed text and why:
+docs/paper.md). Departures from the printed text and why:
 
 - Eq. 11: ``+ psi_hat`` added to x2_hat' (as in Eq. 5). Without it the estimation-error dynamics are not
   Eq. 14 and psi_hat/psi is not Eq. 48.
@@ -132,7 +132,8 @@ class SPO:
     def advance(self, inn: Innovation, ubar: float) -> None:
         """Step 5: one forward-Euler step of Eqs. 11-12 (corrected) over dt with the sample's values."""
         g = self.gains
-        kernels.spo_advance(self.state, self.dt, g.k2, g.alpha3, inn.x1_hat_dot, inn.sigma, inn.psi_hat, float(ubar))
+        kernels.spo_advance(self.state, self.dt, g.k2, g.alpha3, inn.x1_hat_dot, inn.sigma, inn.psi_hat, float(ubar),
+                            1.0 if "eq11" in g.printed else 0.0)
 
     def step(self, y: float, ubar: float) -> None:
         """Observe y (rad) with the normalised control ubar held over the coming period."""
@@ -173,7 +174,8 @@ class SPOController(KernelController):
         self.observer = SPO(gains, dt)
         self.state = self.observer.state  # one state: the observer's
         self.params = self.params_layout.pack(J=gains.J, B=gains.B, k1=gains.k1, k2=gains.k2, alpha3=gains.alpha3,
-                                              eps0=gains.eps0, dt=self.dt)
+                                              eps0=gains.eps0, dt=self.dt,
+                                              printed_eq11=1.0 if "eq11" in gains.printed else 0.0)
         self._torque: float | None = None
         self.reset(0.0, 0.0)
 

@@ -40,8 +40,13 @@ def _run(fns, law, p, nx, nsig, steps=400):
     ("full", kernels.full_state_law, kernels.array((1.0, 0.5, 8.0, 0.5, 16.0, 550.0, 0.0)), 0, 4),
     ("observer", kernels.observer_law, kernels.array((1.0, 0.0, 15.0, 0.5, 30.0, 60.0, 1.0, 90.0, 2700.0,
                                                       np.sqrt(10.0), 1.0, 2700.0 + 30 * 90, 2700.0 + 30 * 90 - 8100,
-                                                      1e-3)), 3, 14),
-    ("spo", kernels.spo_observe, kernels.array((2.0, 0.3, 90.0, 2700.0, np.sqrt(10.0), 0.5, 1e-3)), 3, 8),
+                                                      1e-3, 0.0, 0.0)), 3, 14),
+    # the printed forms (docs/paper.md): Eq. 11 without + psi_hat, Eq. 24 linear in x1_err
+    ("observer", kernels.observer_law, kernels.array((1.0, 0.0, 15.0, 0.5, 30.0, 60.0, 1.0, 90.0, 2700.0,
+                                                      np.sqrt(10.0), 1.0, 2700.0 + 30 * 90, 2700.0 + 30 * 90 - 8100,
+                                                      1e-3, 1.0, 1.0)), 3, 14),
+    ("spo", kernels.spo_observe, kernels.array((2.0, 0.3, 90.0, 2700.0, np.sqrt(10.0), 0.5, 1e-3, 0.0)), 3, 8),
+    ("spo", kernels.spo_observe, kernels.array((2.0, 0.3, 90.0, 2700.0, np.sqrt(10.0), 0.5, 1e-3, 1.0)), 3, 8),
 ])
 def test_compiled_and_plain_kernels_agree_bitwise(law, fn, p, nx, nsig):
     compiled = _run(fn, law, p, nx, nsig)

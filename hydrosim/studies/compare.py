@@ -3,7 +3,7 @@
 Each controller gets the joint's gains for it: the joint's ``gains`` if it is the scenario's
 controller, else its ``gains_for.<controller>`` table, else that controller's defaults (design rules
 may fill in the rest, e.g. from ``lam``). With ``matched``, each PD law (``pdsmc``, ``pdsmcspo``) is
-also run as its matched conventional equivalent: SMC(K'/kd, kp/kd, eps_c/kd) (paper_corrections.md),
+also run as its matched conventional equivalent: SMC(K'/kd, kp/kd, eps_c/kd) (docs/paper.md),
 labelled ``<smc law>_matched``. Every run keeps its own scenario, trace and metrics. The swap (and the
 matched equivalent) is :func:`controller_scenario`, which the sweeps' cases use too.
 

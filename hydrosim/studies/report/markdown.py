@@ -98,7 +98,7 @@ def _markdown(claims: Mapping[str, Claim], plan: Plan, wall: float, runs: int, s
            "SMCSPO, SMC and PDSMC: each claim of the paper run through the testbed and judged by the rules below. "
            f"Regenerate with `{cmd}` (or `python -c \"from hydrosim.studies.report import generate; "
            f"generate('docs/report')\"`); scenarios in `scenarios/paper/`, the corrected laws of "
-           "`paper_corrections.md` in `controllers/`.", "", "## Summary", ""]
+           "`docs/paper.md` in `controllers/`.", "", "## Summary", ""]
     rows = [("claim", "the paper says", "verdict", "key numbers")]
     for cid, c in claims.items():
         rows.append((f"[`{cid}`](#{cid})", c.paper, f"**{c.verdict}**", c.key))
