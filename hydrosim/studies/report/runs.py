@@ -64,6 +64,10 @@ def _format_gains(gains) -> str:
             continue
         if f.name == "design" and not hasattr(gains, "k1"):
             continue
+        if f.name == "printed":
+            if v:
+                parts.append("printed = " + "+".join(v))
+            continue
         name = "K'" if f.name == "K" and hasattr(gains, "kd") else f.name
         parts.append(f"{name} = {v}" if isinstance(v, str) else f"{name} = {v:.5g}")
     lam = getattr(gains, "lam", None)
