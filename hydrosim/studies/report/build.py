@@ -15,17 +15,27 @@ from hydrosim.studies.report.claims_pdsmc import _chattering, _surface_bode, _sw
 from hydrosim.studies.report.claims_response import _step, _tracking
 from hydrosim.studies.report.claims_spo import _spo, _spo_laws_bode
 from hydrosim.studies.report.figures import _figures
+from hydrosim.studies.report.mapfigs import map_figure, outcome_figure
+from hydrosim.studies.report.maps import CHATTER_FLOOR, HF_CUTOFF_HZ, verdict_maps
 from hydrosim.studies.report.markdown import _markdown
 from hydrosim.studies.report.runs import Plan, _Runner
 
 DEFAULT_OUT = Path("runs") / "report"
 
 
-def generate(out: str | Path = DEFAULT_OUT, quick: bool = False, *, record: bool = True) -> dict:
+def audit_runs(audit: dict) -> int:
+    """Grid points of the verdict maps (each runs three laws; the gain search a bisection of each)."""
+    return int(audit["points"])
+
+
+def generate(out: str | Path = DEFAULT_OUT, quick: bool = False, *, record: bool = True, workers: int = 2,
+             progress: bool = True) -> dict:
     """Run every claim's scenarios, judge them, and write the report to ``out``; return the claims.json doc.
 
     ``quick``: fewer frequencies, shorter fits and searches (every claim still produced). ``record``: write
-    the Rerun recordings (``recordings/``). ``out`` is replaced whole or left as it was (an existing one is
+    the Rerun recordings (``recordings/``). ``workers``: processes for the verdict maps
+    (:mod:`~hydrosim.studies.report.maps`, run on the sweep package's process pool); ``progress``: their
+    progress on stderr. ``out`` is replaced whole or left as it was (an existing one is
     replaced: the command line's ``--force``). A path that is a file, or a place no output goes
     (:func:`~hydrosim.outputs.rundir.check_output_path`), raises :class:`~hydrosim.errors.InputError`.
     """
@@ -46,17 +56,32 @@ def generate(out: str | Path = DEFAULT_OUT, quick: bool = False, *, record: bool
             made[c.id] = c
         claims = {cid: made[cid] for cid in CLAIM_IDS}
         _figures(tmp, figs, plan)
-        doc = {"claims": {cid: c.doc() for cid, c in claims.items()},
+        audit = verdict_maps(plan.quick, workers=workers, progress=progress,
+                             record_dir=runner.rec_dir if record else None)
+        for cid, entry in audit["maps"].items():
+            map_figure(tmp / f"map_{cid}.png", cid, entry)
+            claims[cid].figures = (*claims[cid].figures, f"map_{cid}.png")
+        outcome_figure(tmp / "printed_forms.png", "The printed equations, tried: RMS error after the transient",
+                       audit["printed"], "case")
+        outcome_figure(tmp / "stress_search.png", "The elbow under stress: RMS error after the transient",
+                       audit["stress"], "stress")
+        doc = {"claims": {cid: {**c.doc(), "verdict_region": audit["maps"][cid]["headline"],
+                                "map": audit["maps"][cid]} for cid, c in claims.items()},
+               "printed_forms": audit["printed"], "stress_search": audit["stress"],
                "meta": {"quick": plan.quick, "margin": MARGIN, "bode_tolerance_db": BODE_TOL_DB,
                         "affect_db": AFFECT_DB, "chatter_window_s": list(CHATTER_WINDOW),
-                        "sine_window_from_s": SINE_WINDOW, "runs": runner.runs}}
-        (tmp / "claims.json").write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+                        "sine_window_from_s": SINE_WINDOW, "runs": runner.runs, "map_points": audit["points"],
+                        "map_windows": {"whole": "the whole run", "after": "t >= duration/2"},
+                        "chatter_hf_cutoff_hz": HF_CUTOFF_HZ, "chatter_floor": CHATTER_FLOOR}}
         bode = {fig: {label: {**s, "points": [{k: (float(v) if isinstance(v, float | int) else v) for k, v in p.items()}
                                               for p in s["points"]]}
                       for label, s in series.items()} for fig, series in runner.bode.items()}
         (tmp / "bode_points.json").write_text(json.dumps(bode, indent=2, allow_nan=False) + "\n", encoding="utf-8")
         wall = time.perf_counter() - t0
-        (tmp / "report.md").write_text(_markdown(claims, plan, wall, runner.runs, runner.sim_s), encoding="utf-8")
+        doc["meta"]["wall_s"] = round(wall, 1)
+        (tmp / "claims.json").write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+        (tmp / "report.md").write_text(_markdown(claims, plan, wall, runner.runs + audit_runs(audit), runner.sim_s,
+                                                 audit=doc), encoding="utf-8")
     return doc
 
 

@@ -199,8 +199,49 @@ def _m_track(payload) -> dict:
     return out
 
 
+def _m_outcome(payload) -> dict:
+    """Each law's run, whatever its end: status, RMS and peak error (whole, after), the disturbance estimate's
+    bias (mean of D_hat - D after the transient, where D is the scenario's own disturbance); the overlaid
+    Rerun recording written to ``payload["record"]`` if given."""
+    from hydrosim.api import run_scenario
+    from hydrosim.core.scenario import load
+    from hydrosim.studies.compare import MATCHED, compare_scenarios
+    from hydrosim.studies.report.runs import PAPER_DIR
+
+    base = load(PAPER_DIR / f"{payload['scenario']}.toml", dict(payload.get("overrides", {})))
+    joint, pd = payload["joint"], payload["pd"]
+    labels = payload.get("labels")
+    scs = compare_scenarios(base, joint, [MATCHED[pd], pd], matched=True)
+    out, traces = {}, {}
+    for label, sc in scs.items():
+        if labels and label not in labels:
+            continue
+        tr = run_scenario(sc, record=False).trace
+        traces[label] = tr
+        out[f"{label}.complete"] = 1.0 if tr.status == "complete" else 0.0
+        out[f"{label}.t_end"] = float(tr.t[-1]) if len(tr.t) else 0.0
+        e = tr.col(joint, "error")
+        for w, m in _windows(tr.t).items():
+            out[f"{label}.{w}.rms_e"] = float(np.sqrt(np.mean(e[m] ** 2))) if np.any(m) else math.nan
+            out[f"{label}.{w}.max_e"] = float(np.max(np.abs(e[m]))) if np.any(m) else math.nan
+        m = _windows(tr.t)["after"]
+        d = tr.col(joint, "disturbance")
+        if np.any(d != 0.0) and "D_hat" in tr.signals(joint):
+            out[f"{label}.D_hat_bias"] = float(np.mean(tr.col(joint, "D_hat")[m] - d[m]))
+            out[f"{label}.D_mean"] = float(np.mean(d[m]))
+    if payload.get("record"):
+        try:
+            from hydrosim.outputs.recording import write_recording
+
+            write_recording(payload["record"], traces)
+        except Exception as exc:  # noqa: BLE001 - a recording that cannot be written does not lose the numbers
+            out["recording_error"] = f"{type(exc).__name__}: {exc}"
+    return out
+
+
 MEASURES: dict[str, Callable[[Mapping[str, Any]], dict]] = {
-    "chatter": _m_chatter, "gain": _m_gain, "bode": _m_bode, "step": _m_step, "track": _m_track}
+    "chatter": _m_chatter, "gain": _m_gain, "bode": _m_bode, "step": _m_step, "track": _m_track,
+    "outcome": _m_outcome}
 
 
 def run_point(payload: Mapping[str, Any]) -> dict:
@@ -298,6 +339,71 @@ def groups(quick: bool) -> list[Group]:
         _track_overrides(q), scenario_of=_track_scenario,
         joint_of=lambda p: "elbow" if "elbow" in p["plant"] else "link")
     return [chatter, gain, surface, spo, spo_laws, step, track]
+
+
+PRINTED_CASES = {
+    # name -> (scenario, joint, printed forms, extra overrides)
+    "unit_corrected": ("fig14_sine", "link", (), {}),
+    "unit_eq11": ("fig14_sine", "link", ("eq11",), {}),
+    "unit_eq24": ("fig14_sine", "link", ("eq24",), {}),
+    "unit_eps0_0.05_corrected": ("fig14_sine", "link", (), {"eps0": 0.05}),
+    "unit_eps0_0.05_eq24": ("fig14_sine", "link", ("eq24",), {"eps0": 0.05}),
+    "unit_eq47": ("fig14_sine", "link", ("eq47",), {}),
+    "elbow_paper_corrected": ("elbow_table4_paper_observer", "elbow", (), {}),
+    "elbow_paper_eq47": ("elbow_table4_paper_observer", "elbow", ("eq47",), {}),
+    "elbow_paper_eq11": ("elbow_table4_paper_observer", "elbow", ("eq11",), {}),
+}
+"""The printed forms tried: each correction switched off alone (``printed`` gain), on the unit-plant sine
+(Fig. 14, D = 100 + 10 sin 2t + 10 cos 5t, lam = 30) and on the hydraulic elbow with the paper's observer."""
+
+
+def printed_group(quick: bool) -> Group:
+    names = tuple(PRINTED_CASES) if not quick else ("unit_corrected", "unit_eq11", "unit_eq47")
+
+    def over(p):
+        sc, joint, printed, extra = PRINTED_CASES[p["case"]]
+        out = _both(joint, "pdsmcspo", "printed", list(printed))
+        for k, v in extra.items():
+            out.update(_both(joint, "pdsmcspo", k, v))
+        return out
+
+    return Group("printed", "fig14_sine", "link", "pdsmcspo", "outcome", {"case": names}, over,
+                 scenario_of=lambda p: PRINTED_CASES[p["case"]][0], joint_of=lambda p: PRINTED_CASES[p["case"]][1])
+
+
+STRESS = {
+    # name -> overrides on the elbow (the experiment's analogue); values in SI units
+    "none": {},
+    "payload_100kg": {"joints.elbow.faults": [{"kind": "payload", "start": 0.0, "value": 100.0}]},
+    "friction_x3": {"joints.elbow.faults": [{"kind": "friction", "start": 0.0, "value": 3.0}]},
+    "supply_drop_to_60pct": {"joints.elbow.faults": [{"kind": "supply_drop", "start": 2.0, "value": 0.6}]},
+    "noise_1mrad": {"joints.elbow.sensor.noise_sd": 1e-3},
+    "quantization_2mrad": {"joints.elbow.sensor.quantization": 2e-3},
+    "valve_overlap_2pct": {"joints.elbow.actuator.underlap": -0.02},
+    "delay_1_sample": {"joints.elbow.computation_delay": 1},
+}
+"""The stress search for a regime where PDSMCSPO's error is smaller than SMCSPO's (Fig. 16's shape)."""
+
+
+def stress_group(quick: bool, record_dir=None) -> Group:
+    names = tuple(STRESS) if not quick else ("none", "delay_1_sample")
+    designs = ("paper", "plant-aware") if not quick else ("paper",)
+
+    def over(p):
+        return {**STRESS[p["stress"]], **_both("elbow", "pdsmcspo", "design", p["design"])}
+
+    g = Group("stress", "elbow_table4_paper_observer", "elbow", "pdsmcspo", "outcome",
+              {"stress": names, "design": designs}, over)
+    if record_dir is not None:
+        base_payload = g.payload
+
+        def payload(point):
+            d = base_payload(point)
+            d["record"] = str(record_dir / f"stress_{point['stress']}_{point['design']}.rrd")
+            return d
+
+        g.payload = payload  # type: ignore[method-assign]
+    return g
 
 
 def _track_scenario(p: dict) -> str:
@@ -570,9 +676,33 @@ def summarize(cid: str, cells: list[dict]) -> dict:
             "cells": [clean(c) for c in cells]}
 
 
-def verdict_maps(quick: bool, workers: int = 2, progress: bool = True) -> tuple[dict[str, dict], int]:
-    """Run the grids and judge them: (claim id -> map entry, number of runs' points)."""
-    gs = groups(quick)
+def judge_outcomes(results: Sequence[tuple[dict, dict]], key: str) -> list[dict]:
+    """Rows of the printed-form and stress runs: the point, each law's numbers, and whether PD's error is
+    smaller than SMCSPO's (paper gains) by the margin, whole run and after the transient."""
+    rows = []
+    for p, r in results:
+        m = r.get("metrics")
+        row = {"point": p, "error": r.get("error"),
+               "metrics": None if m is None else {k: (v if not isinstance(v, float) or math.isfinite(v) else None)
+                                                  for k, v in m.items()}}
+        if m is not None:
+            for w in WINDOWS:
+                a, b = m.get(f"pdsmcspo.{w}.rms_e", math.nan), m.get(f"smcspo.{w}.rms_e", math.nan)
+                c = m.get(f"smcspo_matched.{w}.rms_e", math.nan)
+                row[f"pd_smaller_{w}"] = bool(smaller(a, b)) if math.isfinite(a) and math.isfinite(b) else None
+                row[f"pd_smaller_than_matched_{w}"] = (bool(smaller(a, c)) if math.isfinite(a) and math.isfinite(c)
+                                                       else None)
+        rows.append(row)
+    return rows
+
+
+def verdict_maps(quick: bool, workers: int = 2, progress: bool = True, record_dir=None) -> dict:
+    """Run the grids, the printed forms and the stress search, and judge them: ``{"maps": claim id -> map
+    entry, "printed": rows, "stress": rows, "points": number of grid points}``."""
+    gs = [*groups(quick), printed_group(quick), stress_group(quick, record_dir)]
     results = run_groups(gs, workers, progress)
     cells = judge(results)
-    return {cid: summarize(cid, c) for cid, c in cells.items()}, sum(len(v) for v in results.values())
+    return {"maps": {cid: summarize(cid, c) for cid, c in cells.items()},
+            "printed": judge_outcomes(results["printed"], "printed"),
+            "stress": judge_outcomes(results["stress"], "stress"),
+            "points": sum(len(v) for v in results.values())}

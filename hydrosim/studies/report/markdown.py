@@ -90,7 +90,8 @@ def _md_table(rows: Sequence[Sequence[str]]) -> str:
     return "\n".join(lines)
 
 
-def _markdown(claims: Mapping[str, Claim], plan: Plan, wall: float, runs: int, sim_s: float) -> str:
+def _markdown(claims: Mapping[str, Claim], plan: Plan, wall: float, runs: int, sim_s: float,
+              audit: Mapping | None = None) -> str:
     mode = "quick" if plan.quick else "full"
     cmd = "hydrosim report --quick" if plan.quick else "hydrosim report --out docs/report --force"
     out = [f"# The paper's claims, tested in hydrosim ({mode} report)", "",
@@ -104,11 +105,20 @@ def _markdown(claims: Mapping[str, Claim], plan: Plan, wall: float, runs: int, s
         rows.append((f"[`{cid}`](#{cid})", c.paper, f"**{c.verdict}**", c.key))
     out += [_md_table(rows), "",
             "Verdicts: `holds`; `holds_only_unmatched` (holds with the paper's gains, not against the matched "
-            "conventional law); `does_not_hold`; `not_testable`.", "",
-            "## How claims are judged", "", _rules(plan), "", "## Unit conventions", "", UNITS]
+            "conventional law); `does_not_hold`; `not_testable`.", ""]
+    if audit is not None:
+        from hydrosim.studies.report import audit_md
+
+        maps = {cid: c["map"] for cid, c in audit["claims"].items()}
+        out += [audit_md.maps_summary(maps), "", audit_md.figures_section(audit["claims"], maps,
+                                                                        audit["stress_search"]), "",
+                audit_md.assumptions_section(), ""]
+    out += ["## How claims are judged", "", _rules(plan), "", "## Unit conventions", "", UNITS]
     for cid, c in claims.items():
         out += [f"## {cid}", "", f"<a id=\"{cid}\"></a>", "", f"**Claim:** {c.statement}", "",
                 f"**Verdict: `{c.verdict}`** (gains: {c.gains})", ""]
+        if audit is not None:
+            out += [f"**Over the grid:** {audit['claims'][cid]['verdict_region']}", ""]
         for fig in c.figures:
             out += [f"![{fig}]({fig})", ""]
         out += ["**Scenarios:** " + ", ".join(f"`{s}`" for s in c.scenarios), "", "**Gains used:**", ""]
@@ -119,6 +129,11 @@ def _markdown(claims: Mapping[str, Claim], plan: Plan, wall: float, runs: int, s
         ev = _finite_evidence(c.evidence)
         out += ["<details><summary>evidence (claims.json)</summary>", "",
                 _md_table([("name", "value"), *((k, f"{v:.6g}") for k, v in ev.items())]), "", "</details>", ""]
+    if audit is not None:
+        from hydrosim.studies.report import audit_md
+
+        out += [audit_md.printed_section(audit["printed_forms"]), "", "![printed_forms.png](printed_forms.png)", "",
+                audit_md.stress_section(audit["stress_search"]), "", "![stress_search.png](stress_search.png)", ""]
     out += ["## Files", "",
             "`claims.json` (the verdicts and their numbers), `bode_points.json` (every measured frequency-response "
             "point beside its analytic value), the figures above, and `recordings/` (one Rerun recording per "
