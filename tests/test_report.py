@@ -124,3 +124,64 @@ def test_out_path_that_is_a_file_is_bad_input(tmp_path):
     assert target.read_text() == "x"
     with pytest.raises(InputError):
         generate(target / "sub", quick=True)
+
+
+def test_every_claim_has_a_verdict_map(quick):
+    """claims.json: each claim's grid, the shares of its verdicts (summing to 1), its headline point on the grid
+    with the verdict and margin there, and a map figure."""
+    doc = json.loads((quick["out"] / "claims.json").read_text())
+    for cid, c in doc["claims"].items():
+        m = c["map"]
+        assert m["points"] == len(m["cells"]) >= 1, cid
+        assert sum(m["shares"].values()) == pytest.approx(1.0), cid
+        assert set(m["shares"]) <= set(VERDICTS) | {"failed"}, cid
+        head = [x for x in m["cells"] if all(x["point"][k] == v for k, v in m["headline_point"].items())]
+        assert len(head) == 1, cid
+        assert m["headline_verdict"] == head[0]["verdict"] and m["margin_at_headline"] == head[0]["margin"], cid
+        assert c["verdict_region"] == m["headline"] and m["headline"].startswith(m["headline_verdict"]), cid
+        for axis, values in m["grid"].items():
+            assert sorted({str(x["point"][axis]) for x in m["cells"]}) == sorted(str(v) for v in values)
+        data = (quick["out"] / f"map_{cid}.png").read_bytes()
+        assert data[:8] == PNG, cid
+        assert f"](map_{cid}.png)" in (quick["out"] / "report.md").read_text()
+
+
+def test_map_cells_agree_with_their_own_numbers(quick):
+    """A cell's verdict is recomputed from the numbers it carries (5% margin, the matched law)."""
+    doc = quick["doc"]["claims"]
+    for cell in doc["pdsmc_less_chattering"]["map"]["cells"]:
+        n = cell["numbers"]
+        pd, smc, mt = (max(n[k], n["floor"]) for k in ("pdsmc", "smc", "smc_matched"))
+        paper, matched = pd < 0.95 * smc, pd < 0.95 * mt
+        expect = "does_not_hold" if not paper else ("holds" if matched else "holds_only_unmatched")
+        assert cell["verdict"] == expect, cell
+        assert n["pdsmc"] == n["smc_matched"]  # the matched SMC gives the PD law's torques
+    for cell in doc["pdsmcspo_smaller_tracking_error"]["map"]["cells"]:
+        n = cell["numbers"]
+        assert (cell["margin"] > 0) == (n["pdsmcspo"] < 0.95 * n["smcspo"]), cell
+
+
+def test_chattering_at_a_narrow_layer_is_seen_without_a_sign_gate(quick):
+    """eps_c = 0.2 at Ts = 1 ms: SMC's layer loop is unstable (Ts K/eps_c = 2.75 > 2), PDSMC's is not
+    (Ts K'/eps_c = 1.375): TV(u) after the transient tells them apart although a_sw never changes sign."""
+    cells = quick["doc"]["claims"]["pdsmc_less_chattering"]["map"]["cells"]
+    c = next(x for x in cells if x["point"] == {"eps_c": 0.2, "Ts": 1e-3, "D": 500.0, "window": "after",
+                                                 "criterion": "tv"})
+    assert c["numbers"]["smc"] > 1e4 > 1.0 > c["numbers"]["pdsmc"]
+    assert c["verdict"] == "holds_only_unmatched"
+
+
+def test_printed_forms_and_stress_search_are_reported(quick):
+    doc = quick["doc"]
+    cases = {r["point"]["case"]: r for r in doc["printed_forms"]}
+    ref = cases["unit_corrected"]["metrics"]["smcspo.after.rms_e"]
+    # Eq. 11 and Eq. 47 as printed make the tracking error orders of magnitude larger
+    for name in ("unit_eq11", "unit_eq47"):
+        assert cases[name]["metrics"]["smcspo.after.rms_e"] > 100 * ref, name
+    text = (quick["out"] / "report.md").read_text()
+    assert "## The printed equations, tried" in text and "## The experiment's analogue" in text
+    assert "## Assumptions the paper does not state" in text and "## The paper's figures and their counterparts" in text
+    assert doc["stress_search"] and all(r["metrics"] for r in doc["stress_search"])
+    rec = quick["out"] / "recordings"
+    for r in doc["stress_search"]:
+        assert (rec / f"stress_{r['point']['stress']}_{r['point']['design']}.rrd").is_file()

@@ -82,17 +82,23 @@ def printed_section(rows: Sequence[Mapping]) -> str:
         "eps0 = 0.05 rad); `eq47`: k2/eps0 = lam. Eq. 51 is a transfer function: its printed denominator "
         "0.5 (p + lam)^5 equals the corrected kd (p + lam)^5 at Table 4's kd = 0.5 and differs by kd/0.5 "
         "elsewhere (claims.json `pdsmcspo_error_attenuation` evidence). Recordings: none (numbers only).", "",
-        _t(out)])
+        _t(out), "",
+        "Reading the outcomes: a printed form that leaves the error within 1% 'changes nothing' at that point; "
+        "one that multiplies it by orders of magnitude is the evidence that the correction is needed. Eq. 24 as "
+        "printed is a different gain on x1_err rather than an instability: at eps0 = 1 rad it is the corrected "
+        "law inside the observer's layer, and where it differs (eps0 != 1) its effect on the error may go either "
+        "way (the table's ratio); the correction is needed for Eq. 25's cancellation (the derivation), not for "
+        "stability."])
 
 
 def stress_section(rows: Sequence[Mapping]) -> str:
     out = [("stress", "observer design", "SMCSPO RMS e whole / after (mrad)", "PDSMCSPO whole / after (mrad)",
-            "PD smaller (whole, after)", "PD smaller than matched (after)")]
+            "PD smaller (whole, after)", "PD smaller than matched (after)", "in layer SMCSPO / PDSMCSPO")]
     found = []
     for r in rows:
         p, m = r["point"], r["metrics"] or {}
         if r["error"]:
-            out.append((p["stress"], p["design"], f"failed: {r['error']}", "", "", ""))
+            out.append((p["stress"], p["design"], f"failed: {r['error']}", "", "", "", ""))
             continue
 
         def mr(lab, w, m=m):
@@ -102,7 +108,8 @@ def stress_section(rows: Sequence[Mapping]) -> str:
         out.append((f"`{p['stress']}`", p["design"], f"{mr('smcspo', 'whole')} / {mr('smcspo', 'after')}",
                     f"{mr('pdsmcspo', 'whole')} / {mr('pdsmcspo', 'after')}",
                     f"{r.get('pd_smaller_whole')}, {r.get('pd_smaller_after')}",
-                    str(r.get("pd_smaller_than_matched_after"))))
+                    str(r.get("pd_smaller_than_matched_after")),
+                    f"{_n(m.get('smcspo.in_layer_fraction'))} / {_n(m.get('pdsmcspo.in_layer_fraction'))}"))
         if r.get("pd_smaller_after") or r.get("pd_smaller_whole"):
             found.append(f"{p['stress']} ({p['design']})")
     verdict = ("PDSMCSPO's error is smaller than SMCSPO's (paper gains, by the 5% margin) in: " + ", ".join(found)
@@ -117,7 +124,11 @@ def stress_section(rows: Sequence[Mapping]) -> str:
         "a factor on the cylinder's friction; supply pressure times 0.6 from t = 2 s; sensor noise sd and encoder "
         "step in rad; a valve overlap as a negative underlap, a fraction of the spool stroke; a one-sample "
         "computational delay). Recordings: `recordings/stress_<stress>_<design>.rrd`.", "",
-        _t(out), "", f"**Found:** {verdict}"])
+        _t(out), "", f"**Found:** {verdict}", "",
+        "The last column is the share of samples with |s_hat| <= eps_c: where both laws stay inside their "
+        "boundary layers, Table 4's two laws are the same linear law (K/eps_c = K'/eps_c = lam, c = kp/kd = lam) "
+        "and their errors coincide whatever the stress; they can differ only where a law leaves its layer "
+        "(the `narrow_layer_eps_c_0.01` row)."])
 
 
 def assumptions_section() -> str:

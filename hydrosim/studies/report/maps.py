@@ -225,6 +225,8 @@ def _m_outcome(payload) -> dict:
             out[f"{label}.{w}.rms_e"] = float(np.sqrt(np.mean(e[m] ** 2))) if np.any(m) else math.nan
             out[f"{label}.{w}.max_e"] = float(np.max(np.abs(e[m]))) if np.any(m) else math.nan
         m = _windows(tr.t)["after"]
+        if "ctrl_in_layer" in tr.signals(joint):
+            out[f"{label}.in_layer_fraction"] = float(np.mean(tr.col(joint, "ctrl_in_layer")))
         d = tr.col(joint, "disturbance")
         if np.any(d != 0.0) and "D_hat" in tr.signals(joint):
             out[f"{label}.D_hat_bias"] = float(np.mean(tr.col(joint, "D_hat")[m] - d[m]))
@@ -293,8 +295,8 @@ def groups(quick: bool) -> list[Group]:
     q = quick
     chatter = Group(
         "chatter", "table2_step", "link", "pdsmc", "chatter",
-        {"eps_c": (0.0, 0.2, 1.0) if q else (0.0, 0.02, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.5, 1.0),
-         "Ts": (1e-3,) if q else (1e-3, 1e-4), "D": (500.0,) if q else (250.0, 500.0)},
+        {"eps_c": (0.0, 0.2, 1.0) if q else (0.0, 0.01, 0.02, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.4, 0.5, 1.0, 2.0),
+         "Ts": (1e-3,) if q else (1e-3, 5e-4, 1e-4), "D": (500.0,) if q else (250.0, 500.0, 1000.0)},
         lambda p: {**_both("link", "pdsmc", "eps_c", p["eps_c"]), **_ts("link", p["Ts"]),
                    "joints.link.disturbance.value": p["D"]})
     gain = Group(
@@ -321,7 +323,7 @@ def groups(quick: bool) -> list[Group]:
         only="smcspo", scenario_of=lambda p: "fig03_spo_bode" if p["plant"] == "unit" else "fig03_spo_bode_table1")
     spo_laws = Group(
         "spo_laws", "fig04_05_spo_bode", "link", "pdsmcspo", "bode",
-        {"lam": (30.0,) if q else (20.0, 30.0), "D": (5.0,) if q else (5.0, 50.0),
+        {"lam": (30.0,) if q else (20.0, 30.0), "D": (5.0,) if q else (5.0, 50.0, 200.0),
          "Ts": (1e-3,) if q else (1e-3, 1e-4)},
         lambda p: {**_both("link", "pdsmcspo", "lam", p["lam"]), "joints.link.disturbance.amplitude": p["D"]},
         lambda p: {"omegas": (3.0, 30.0), "ts": p["Ts"], "settle": 1.0, "signals": ("s_over_kd", "error"),
@@ -335,7 +337,8 @@ def groups(quick: bool) -> list[Group]:
     track = Group(
         "track", "fig14_sine", "link", "pdsmcspo", "track",
         {"plant": ("unit",) if q else ("unit", "unit_J1.3", "elbow_plant_aware", "elbow_paper"),
-         "lam": (20.0, 30.0), "A": (10.0,) if q else (10.0, 30.0), "w": ("2,5",) if q else ("2,5", "5,20")},
+         "lam": (20.0, 30.0), "A": (10.0,) if q else (10.0, 30.0, 60.0),
+         "w": ("2,5",) if q else ("2,5", "5,20", "10,40")},
         _track_overrides(q), scenario_of=_track_scenario,
         joint_of=lambda p: "elbow" if "elbow" in p["plant"] else "link")
     return [chatter, gain, surface, spo, spo_laws, step, track]
@@ -381,6 +384,8 @@ STRESS = {
     "quantization_2mrad": {"joints.elbow.sensor.quantization": 2e-3},
     "valve_overlap_2pct": {"joints.elbow.actuator.underlap": -0.02},
     "delay_1_sample": {"joints.elbow.computation_delay": 1},
+    "overlap_and_delay": {"joints.elbow.actuator.underlap": -0.02, "joints.elbow.computation_delay": 1},
+    "narrow_layer_eps_c_0.01": {**_both("elbow", "pdsmcspo", "eps_c", 0.01)},
 }
 """The stress search for a regime where PDSMCSPO's error is smaller than SMCSPO's (Fig. 16's shape)."""
 
@@ -462,6 +467,15 @@ def _rel_margin(a: float, b: float) -> float:
     return (1.0 - MARGIN) - a / b
 
 
+def _break(omegas, gains) -> float:
+    """The break frequency of a first-order low-pass fitted through the gains; nan where the measured response
+    is not a first-order low-pass (the fit has no real solution): the claim is then not testable there."""
+    try:
+        return fit_first_order(omegas, gains)[1]
+    except (ValueError, ZeroDivisionError):
+        return math.nan
+
+
 def _judge(paper: bool, matched: bool | None) -> str:
     return classify(paper, matched)
 
@@ -497,8 +511,9 @@ def judge(results: Mapping[str, list]) -> dict[str, list[dict]]:
             continue
         k, kp = m["smc.K_min"], m["pdsmc.K_min"]
         kd = 0.5
-        rows.append(_cell(p, _judge(smaller(kp, k), smaller(kp / kd, k)), _rel_margin(kp, k), K_min=k,
-                          Kprime_min=kp, Kprime_min_over_kd=kp / kd))
+        verdict = (_judge(smaller(kp, k), smaller(kp / kd, k)) if math.isfinite(k) and math.isfinite(kp)
+                   else "not_testable")  # no gain up to the search's top holds the step
+        rows.append(_cell(p, verdict, _rel_margin(kp, k), K_min=k, Kprime_min=kp, Kprime_min_over_kd=kp / kd))
     cells["pdsmc_smaller_switching_gain"] = rows
     brk, t3 = [], []
     for p, r in results.get("surface_bode", []):
@@ -507,11 +522,12 @@ def judge(results: Mapping[str, list]) -> dict[str, list[dict]]:
             brk.append(_cell(p, "failed", math.nan))
             continue
         om = sorted({float(k.split("|")[2]) for k in m if k.startswith("smc|")})
-        fit = {lab: fit_first_order(om, [10 ** (m[_key(lab, "s_over_kd", w)] / 20) for w in om])[1]
+        fit = {lab: _break(om, [10 ** (m[_key(lab, "s_over_kd", w)] / 20) for w in om])
                for lab in ("smc", "pdsmc", "smc_matched")}
-        brk.append(_cell(p, _judge(smaller(fit["pdsmc"], fit["smc"]), smaller(fit["pdsmc"], fit["smc_matched"])),
-                         _rel_margin(fit["pdsmc"], fit["smc"]), break_smc=fit["smc"], break_pdsmc=fit["pdsmc"],
-                         break_smc_matched=fit["smc_matched"]))
+        verdict = (_judge(smaller(fit["pdsmc"], fit["smc"]), smaller(fit["pdsmc"], fit["smc_matched"]))
+                   if all(math.isfinite(v) for v in fit.values()) else "not_testable")
+        brk.append(_cell(p, verdict, _rel_margin(fit["pdsmc"], fit["smc"]), break_smc=fit["smc"],
+                         break_pdsmc=fit["pdsmc"], break_smc_matched=fit["smc_matched"]))
         rel = {lab: {w: m[_key(lab, "s_over_kd", w)] - m[_key(lab, "s_over_kd", DC_OMEGA)] for w in TABLE3}
                for lab in ("smc", "pdsmc", "smc_matched")}
         aff = {lab: [rel[lab][w] > -3.0 for w in TABLE3] for lab in rel}
@@ -631,19 +647,27 @@ def _fmt(v) -> str:
     return f"{v:g}" if isinstance(v, float) else str(v)
 
 
-def region_text(cells: Sequence[dict], verdict: str) -> str:
-    """Where ``verdict`` occurs, as the axis values it occurs at (axes on which it is not restricted left out;
-    a projection of the region on each axis, not necessarily a box)."""
+def region_text(cells: Sequence[dict], verdict: str, list_up_to: int = 6) -> str:
+    """Where ``verdict`` occurs: its points if there are at most ``list_up_to``, else the axis values it occurs
+    at (axes on which it is not restricted left out; a projection on each axis, not necessarily a box)."""
     hit = [c for c in cells if c["verdict"] == verdict]
     if not hit:
         return "nowhere on the grid"
+    axes = [a for a in cells[0]["point"] if len({c["point"][a] for c in cells}) > 1]
+    if len(hit) <= list_up_to and axes:
+        pts = ["(" + ", ".join(f"{a} = {_fmt(c['point'][a])}" for a in axes) + ")" for c in hit]
+        return "at " + ", ".join(pts)
     parts = []
-    for a in cells[0]["point"]:
+    for a in axes:
         allv = sorted({c["point"][a] for c in cells}, key=str)
-        got = sorted({c["point"][a] for c in hit}, key=str)
+        got = sorted({c["point"][a] for c in hit}, key=lambda v: (str(type(v)), v))
         if len(got) < len(allv):
             parts.append(f"{a} in {{{', '.join(_fmt(v) for v in got)}}}")
     return "at scattered points (no single axis value excludes it)" if not parts else "at " + "; ".join(parts)
+
+
+SLICE_AXES = ("window", "criterion", "rule")
+"""Axes of how a claim is judged (not of the run): a map's region is stated within the headline's slice of them."""
 
 
 def summarize(cid: str, cells: list[dict]) -> dict:
@@ -658,13 +682,23 @@ def summarize(cid: str, cells: list[dict]) -> dict:
     head = next((c for c in cells if all(c["point"].get(k) == v for k, v in hp.items())), None)
     hv = head["verdict"] if head else "not_on_grid"
     hm = head["margin"] if head else math.nan
-    others = [v for v in shares if v != hv]
     text = f"{hv} at the headline point ({', '.join(f'{k} = {_fmt(v)}' for k, v in hp.items())})"
+    fixed = {k: v for k, v in hp.items() if k in SLICE_AXES}
+    part = [c for c in cells if all(c["point"].get(k) == v for k, v in fixed.items())]
+    if fixed:
+        text += "; with " + ", ".join(f"{k} = {_fmt(v)}" for k, v in fixed.items())
+    others = sorted({c["verdict"] for c in part} - {hv})
     if not others:
-        text += "; the same on the whole grid"
+        text += ": the same on the whole grid" if fixed else "; the same on the whole grid"
     else:
-        text += "; " + "; ".join(f"{v} {region_text(cells, v)} ({100 * shares[v]:.0f}% of the grid)"
-                                 for v in others)
+        text += (": " if fixed else "; ") + "; ".join(
+            f"{v} {region_text(part, v)} ({sum(c['verdict'] == v for c in part)} of {len(part)} points)"
+            for v in others)
+    slices = {}
+    for c in cells:
+        key = ", ".join(f"{k} = {c['point'][k]}" for k in SLICE_AXES if k in c["point"]) or "all"
+        slices.setdefault(key, {}).setdefault(c["verdict"], 0)
+        slices[key][c["verdict"]] += 1
 
     def clean(x):
         if isinstance(x, dict):
@@ -673,6 +707,7 @@ def summarize(cid: str, cells: list[dict]) -> dict:
 
     return {"grid": grid, "points": n, "shares": shares, "headline_point": hp, "headline_verdict": hv,
             "margin_at_headline": clean(hm), "margin_means": MARGIN_UNITS.get(cid, ""), "headline": text,
+            "slices": slices,
             "cells": [clean(c) for c in cells]}
 
 
