@@ -111,7 +111,9 @@ def stress_section(rows: Sequence[Mapping]) -> str:
                     str(r.get("pd_smaller_than_matched_after")),
                     f"{_n(m.get('smcspo.in_layer_fraction'))} / {_n(m.get('pdsmcspo.in_layer_fraction'))}"))
         if r.get("pd_smaller_after") or r.get("pd_smaller_whole"):
-            found.append(f"{p['stress']} ({p['design']})")
+            vs = ("also against the matched SMCSPO" if r.get("pd_smaller_than_matched_after") else
+                  "not against the matched SMCSPO, which gives the same error: the wider effective layer")
+            found.append(f"{p['stress']} ({p['design']}; {vs})")
     verdict = ("PDSMCSPO's error is smaller than SMCSPO's (paper gains, by the 5% margin) in: " + ", ".join(found)
                if found else "No regime tried gives PDSMCSPO a smaller error than SMCSPO (by the 5% margin): "
                "Fig. 16's shape is not reproduced.")
@@ -178,8 +180,11 @@ def figures_section(claims: Mapping[str, Mapping], maps: Mapping[str, Mapping], 
         v = claims[cid]["verdict"]
         repro = shape.get(v, v)
         if fig == "Fig. 16":
-            hit = [f"{r['point']['stress']} ({r['point']['design']})" for r in stress if r.get("pd_smaller_after")]
-            repro = ("under " + ", ".join(hit)) if hit else "no (no stress tried gives it, see the stress search)"
+            hit = [r for r in stress if r.get("pd_smaller_after")]
+            names = ", ".join(f"{r['point']['stress']} ({r['point']['design']})" for r in hit)
+            both = all(r.get("pd_smaller_than_matched_after") for r in hit)
+            repro = (f"only under {names}" + ("" if both else ", with the paper's gains, not against the matched law")
+                     if hit else "no (no stress tried gives it, see the stress search)")
         m = maps.get(cid, {})
         other = [f"{k} {100 * s:.0f}%" for k, s in m.get("shares", {}).items() if k != m.get("headline_verdict")]
         rows.append((fig, what, f"`{png}`, `map_{cid}.png`", f"`{v}`", repro, ", ".join(other) or "-"))

@@ -38,7 +38,7 @@ def map_figure(path: Path, cid: str, entry: Mapping) -> None:
         grid[i, j] = ORDER.index(c["verdict"]) if c["verdict"] in ORDER else ORDER.index("failed")
         m = c.get("margin")
         text[i][j] = "" if m is None or not math.isfinite(m) else f"{m:+.2g}"
-    fig = Figure(figsize=(min(2.0 + 0.9 * len(xs), 14), min(1.6 + 0.32 * len(rows), 40)), dpi=90,
+    fig = Figure(figsize=(min(4.0 + 0.9 * len(xs), 14), min(max(2.8, 1.6 + 0.32 * len(rows)), 40)), dpi=90,
                  layout="constrained")
     ax = fig.subplots()
     ax.imshow(grid, cmap=ListedColormap(list(COLORS.values())), vmin=-0.5, vmax=len(ORDER) - 0.5, aspect="auto")
