@@ -8,9 +8,12 @@
 - ``report.md``: a summary table, how claims are judged, then a section per claim (figures, scenarios,
   gains, evidence, note);
 - ``claims.json``: ``{"claims": {<id>: {"statement", "verdict", "evidence": {<name>: <number>},
-  "scenarios", "gains": "paper" | "matched" | "both", "note"}}, "meta": {...}}``;
+  "scenarios", "gains": "paper" | "matched" | "both", "note", "verdict_region", "map": {"grid", "points",
+  "shares", "headline_point", "headline_verdict", "margin_at_headline", "margin_means", "headline", "slices",
+  "cells"}}}, "printed_forms": [...], "stress_search": [...], "meta": {...}}``;
 - ``bode_points.json``: every measured frequency-response point beside its analytic value;
-- one PNG per paper figure reproduced;
+- one PNG per paper figure reproduced, ``map_<claim>.png`` per claim, ``printed_forms.png``,
+  ``stress_search.png``;
 - ``recordings/``: the Rerun recording of every run, overlaid per scenario (``<label>`` prefixes).
 
 Every PD-versus-conventional comparison runs the conventional law twice: with the paper's gains and with
@@ -28,7 +31,10 @@ The package, one concept a module:
 - :mod:`~hydrosim.studies.report.claims_pdsmc`, :mod:`~hydrosim.studies.report.claims_spo`,
   :mod:`~hydrosim.studies.report.claims_response`: each claim measured and judged (SMC vs PDSMC; the
   observer and the SPO laws' Bode plots; step and sine tracking);
-- :mod:`~hydrosim.studies.report.figures`: the PNG figures;
+- :mod:`~hydrosim.studies.report.maps`: the verdict maps (each claim over a grid of what the paper leaves
+  unstated, run on the sweep package's process pool), the printed equations tried, the elbow's stress search;
+- :mod:`~hydrosim.studies.report.figures`: the PNG figures; :mod:`~hydrosim.studies.report.mapfigs`: the
+  map figures; :mod:`~hydrosim.studies.report.audit_md`: the audit's sections of report.md;
 - :mod:`~hydrosim.studies.report.markdown`: report.md;
 - :mod:`~hydrosim.studies.report.build`: :func:`generate` and the ``hydrosim report`` command
   (:func:`main_report`).

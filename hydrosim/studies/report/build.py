@@ -23,11 +23,6 @@ from hydrosim.studies.report.runs import Plan, _Runner
 DEFAULT_OUT = Path("runs") / "report"
 
 
-def audit_runs(audit: dict) -> int:
-    """Grid points of the verdict maps (each runs three laws; the gain search a bisection of each)."""
-    return int(audit["points"])
-
-
 def generate(out: str | Path = DEFAULT_OUT, quick: bool = False, *, record: bool = True, workers: int = 2,
              progress: bool = True) -> dict:
     """Run every claim's scenarios, judge them, and write the report to ``out``; return the claims.json doc.
@@ -80,8 +75,8 @@ def generate(out: str | Path = DEFAULT_OUT, quick: bool = False, *, record: bool
         wall = time.perf_counter() - t0
         doc["meta"]["wall_s"] = round(wall, 1)
         (tmp / "claims.json").write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n", encoding="utf-8")
-        (tmp / "report.md").write_text(_markdown(claims, plan, wall, runner.runs + audit_runs(audit), runner.sim_s,
-                                                 audit=doc), encoding="utf-8")
+        (tmp / "report.md").write_text(_markdown(claims, plan, wall, runner.runs, runner.sim_s, audit=doc),
+                                       encoding="utf-8")
     return doc
 
 

@@ -138,5 +138,7 @@ def _markdown(claims: Mapping[str, Claim], plan: Plan, wall: float, runs: int, s
             "`claims.json` (the verdicts and their numbers), `bode_points.json` (every measured frequency-response "
             "point beside its analytic value), the figures above, and `recordings/` (one Rerun recording per "
             "scenario, the runs overlaid under their labels: `hydrosim view <file>.rrd`; not committed).", "",
-            f"Generated in {wall:.0f} s wall time ({runs} runs, {sim_s:.0f} s simulated), {mode} settings."]
+            f"Generated in {wall:.0f} s wall time ({runs} runs of the single-point claims, {sim_s:.0f} s "
+            "simulated" + (f"; {audit['meta']['map_points']} verdict-map points, each three laws or a bisection"
+                           if audit is not None else "") + f"), {mode} settings."]
     return "\n".join(out) + "\n"
