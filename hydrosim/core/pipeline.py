@@ -228,6 +228,27 @@ def command_actuator(i, JS, ST, u, ctrl):
 
 
 @jitable
+def valve_start(i, JS, ST, VS, ten_length, ten_velocity, ten_J):
+    """Joint i's valve at the start of a physics step: its piston state (y, v) and the spool command it
+    takes, with the state the row logs (piston, moment arm, spool, pressures and flows before the step)."""
+    S = ST[i]
+    vs = VS[i]
+    tendon = int(JS[i, J_TENDON])
+    y = ten_length[tendon] - JS[i, J_RETRACTED]
+    v = ten_velocity[tendon]
+    S[S_RY] = y
+    S[S_RV] = v
+    S[S_RR] = ten_J[int(JS[i, J_JAC])]
+    S[S_RX] = vs[hydraulics._S_X]
+    S[S_RP1] = vs[hydraulics._S_P1]
+    S[S_RP2] = vs[hydraulics._S_P2]
+    S[S_RQA] = vs[hydraulics._S_QA]
+    S[S_RQB] = vs[hydraulics._S_QB]
+    x_cmd = S[S_STUCKX] if S[S_STUCK] != 0.0 else S[S_XCMD]
+    return y, v, x_cmd
+
+
+@jitable
 def actuate_step(i, JS, ST, VS, VC, dt, ctrl, ten_length, ten_velocity, ten_J):
     """Joint i's actuator at the start of a physics step (state x at that instant); False if it diverged."""
     kind = JS[i, J_ACT]
@@ -240,18 +261,7 @@ def actuate_step(i, JS, ST, VS, VC, dt, ctrl, ten_length, ten_velocity, ten_J):
     elif kind == ACT_VALVE:
         S = ST[i]
         vs = VS[i]
-        tendon = int(JS[i, J_TENDON])
-        y = ten_length[tendon] - JS[i, J_RETRACTED]
-        v = ten_velocity[tendon]
-        S[S_RY] = y
-        S[S_RV] = v
-        S[S_RR] = ten_J[int(JS[i, J_JAC])]
-        S[S_RX] = vs[hydraulics._S_X]
-        S[S_RP1] = vs[hydraulics._S_P1]
-        S[S_RP2] = vs[hydraulics._S_P2]
-        S[S_RQA] = vs[hydraulics._S_QA]
-        S[S_RQB] = vs[hydraulics._S_QB]
-        x_cmd = S[S_STUCKX] if S[S_STUCK] != 0.0 else S[S_XCMD]
+        y, v, x_cmd = valve_start(i, JS, ST, VS, ten_length, ten_velocity, ten_J)
         out = valve_step(vs, VC[i], dt, y, v, x_cmd)
         force = out[0]
         if force != force and vs[hydraulics._S_DIVERGED] != 0.0:
@@ -293,21 +303,9 @@ def circuit_step(JS, ST, VS, VC, CS, CC, CW, W, dt, ctrl, ten_length, ten_veloci
     for i in range(nj):
         if JS[i, J_ACT] != ACT_VALVE:
             continue
-        S = ST[i]
         vs = VS[i]
         c = VC[i]
-        tendon = int(JS[i, J_TENDON])
-        y = ten_length[tendon] - JS[i, J_RETRACTED]
-        v = ten_velocity[tendon]
-        S[S_RY] = y
-        S[S_RV] = v
-        S[S_RR] = ten_J[int(JS[i, J_JAC])]
-        S[S_RX] = vs[hydraulics._S_X]
-        S[S_RP1] = vs[hydraulics._S_P1]
-        S[S_RP2] = vs[hydraulics._S_P2]
-        S[S_RQA] = vs[hydraulics._S_QA]
-        S[S_RQB] = vs[hydraulics._S_QB]
-        x_cmd = S[S_STUCKX] if S[S_STUCK] != 0.0 else S[S_XCMD]
+        y, v, x_cmd = valve_start(i, JS, ST, VS, ten_length, ten_velocity, ten_J)
         u, vf, ym = _step_begin(vs, _consts_at(c, ps, pt), c[_N_CONSTS:], dt, y, v, x_cmd)
         w = CW[i]
         w[0] = u
