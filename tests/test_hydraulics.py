@@ -608,3 +608,13 @@ def test_a_parameter_error_carries_its_key_as_data():
     with pytest.raises(ParamError) as err:
         ValveCylinderParams.from_mapping({"spool_frequncy": 100.0})
     assert err.value.key == "spool_frequncy" and "did you mean 'spool_frequency'" in err.value.expected
+
+
+def test_a_divergence_is_described_once_for_the_class_and_the_pipeline():
+    from hydrosim.core.hydraulics import kernel
+
+    c = ValveCylinder(P)
+    assert c.divergence() is None
+    s, _ = c.storage  # what the pipeline steps in place: its divergence flag is read through the cylinder
+    s[kernel._S_DIVERGED], s[kernel._S_DP1], s[kernel._S_DP2] = 1.0, math.nan, -math.inf
+    assert c.divergence() == "hydraulic state diverged (p1 = nan, p2 = -inf)"

@@ -651,11 +651,9 @@ class Program:
                             f"controller {sim.controller_names[joints[i].name]} returned a torque of {u}")
         if code == pl.CIRCUIT_DIVERGED:
             return RunError("diverged", "circuit", float(self.t[k]), "hydraulic circuit state diverged")
-        if code == pl.VALVE_DIVERGED:
-            from hydrosim.core.hydraulics import _S_DP1, _S_DP2
-
+        if code == pl.VALVE_DIVERGED:  # the cylinder's storage is the pipeline's row: it says what happened
             return RunError("diverged", joints[i].name, float(self.t[k]),
-                            f"hydraulic state diverged (p1 = {self.VS[i, _S_DP1]!r}, p2 = {self.VS[i, _S_DP2]!r})")
+                            sim.actuators[joints[i].name].cylinder.divergence())
         # MuJoCo resets a state that became non-finite or huge (so its time and state say nothing any more)
         # and counts a warning: the run diverged in row k, whose physics steps start at t_k. The joint is
         # the one MuJoCo names (the warning's dof, qpos address or actuator), else the fastest at t_k.

@@ -37,8 +37,6 @@ from hydrosim.core.hydraulics.equilibrium import Equilibrium as Equilibrium
 from hydrosim.core.hydraulics.equilibrium import Linearisation, holding_equilibrium, linearise, no_load_speed
 from hydrosim.core.hydraulics.kernel import _KERNEL_CALLEES as _KERNEL_CALLEES
 from hydrosim.core.hydraulics.kernel import _S_DIVERGED as _S_DIVERGED
-from hydrosim.core.hydraulics.kernel import _S_DP1 as _S_DP1
-from hydrosim.core.hydraulics.kernel import _S_DP2 as _S_DP2
 from hydrosim.core.hydraulics.kernel import _S_P1 as _S_P1
 from hydrosim.core.hydraulics.kernel import _S_P2 as _S_P2
 from hydrosim.core.hydraulics.kernel import _S_QA as _S_QA

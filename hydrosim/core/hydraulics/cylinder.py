@@ -322,10 +322,18 @@ class ValveCylinder:
                 out = self._run(dt, y, v, x_cmd)
         f = out[0]
         if f != f and self._s[_S_DIVERGED]:
-            s = self._s
-            s[_S_DIVERGED] = 0.0
-            raise ArithmeticError(f"hydraulic state diverged (p1 = {float(s[_S_DP1])!r}, p2 = {float(s[_S_DP2])!r})")
+            message = self.divergence()
+            self._s[_S_DIVERGED] = 0.0
+            raise ArithmeticError(message)
         self._fcache = (y, v, f)
+
+    def divergence(self) -> str | None:
+        """Why the last step diverged (the non-finite pressures it reached; the state is left as it was), or
+        None. The sample pipeline reads it when its step of this cylinder reports a divergence."""
+        s = self._s
+        if not s[_S_DIVERGED]:
+            return None
+        return f"hydraulic state diverged (p1 = {float(s[_S_DP1])!r}, p2 = {float(s[_S_DP2])!r})"
 
     def resync(self) -> None:
         """Forget the predicted piston position (call after moving the piston outside the dynamics)."""
