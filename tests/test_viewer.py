@@ -10,11 +10,10 @@ Needs Debian's mesa-vulkan-drivers (.ci/run installs it); skipped with the reaso
 from __future__ import annotations
 
 import io
-import time
 
 import numpy as np
 import pytest
-from tests_support import ROOT
+from tests_support import ROOT, wait_until
 
 from hydrosim import load, run_scenario
 from hydrosim.outputs import recording
@@ -36,18 +35,22 @@ def _pixels_near(png: bytes, rgb, tol: int = 40) -> int:
 def _shot(viewer, name: str, timeout_s: float = 30.0) -> tuple[bytes, object]:
     """(PNG of the view named ``name``, the viewer's state): the views of a recording just opened are made
     on its first frames, so the state is read again until the view is there and can be painted."""
-    deadline = time.monotonic() + timeout_s
-    while True:
+    got: dict = {}
+
+    def painted() -> bool:
         state = viewer.get_state()
+        got["state"] = state
         matches = [v for v in state.views if v.name == name]
         try:
             if matches:
-                return viewer.take_screenshot(matches[0].view_id), state
+                got["png"] = viewer.take_screenshot(matches[0].view_id)
+                return True
         except ConnectionError:
             pass  # a view of the layout being replaced
-        if time.monotonic() > deadline:
-            raise AssertionError(f"no view {name!r} in {[v.name for v in state.views]}")
-        time.sleep(0.3)
+        return False
+
+    wait_until(painted, timeout_s, f"the view {name!r}")
+    return got["png"], got["state"]
 
 
 def test_single_run_then_comparison_then_fault_run_in_one_viewer(tmp_path):
