@@ -15,24 +15,50 @@ from __future__ import annotations
 import difflib
 import importlib
 import warnings
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from importlib import metadata
+from typing import TYPE_CHECKING
 
-from .base import Controller, GainError
-from .hold import Hold
-from .pid import PID
-from .smc import PDSMC, PDSMCSPO, SMC, SMCSPO
-from .spo import SPOController
+if TYPE_CHECKING:
+    from .base import Controller
 
-REGISTRY: dict[str, type[Controller]] = {
-    "hold": Hold,
-    "pid": PID,
-    "spo": SPOController,
-    "smc": SMC,
-    "pdsmc": PDSMC,
-    "smcspo": SMCSPO,
-    "pdsmcspo": PDSMCSPO,
+#: the bundled controllers: name -> (module of this package, class); imported when first looked up, so that
+#: listing names or validating a file's keys does not load the laws' compiled kernels (numba)
+_BUNDLED = {
+    "hold": ("hold", "Hold"),
+    "pid": ("pid", "PID"),
+    "spo": ("spo", "SPOController"),
+    "smc": ("smc", "SMC"),
+    "pdsmc": ("smc", "PDSMC"),
+    "smcspo": ("smc", "SMCSPO"),
+    "pdsmcspo": ("smc", "PDSMCSPO"),
 }
+#: the public classes of the package, by the module that defines them (``from controllers import PID``)
+_CLASSES = {cls: module for module, cls in _BUNDLED.values()} | {"Controller": "base", "GainError": "base"}
+
+
+class _Registry(Mapping):
+    """``REGISTRY``: bundled name -> class, in the order of :data:`_BUNDLED`; a class is imported on lookup."""
+
+    def __getitem__(self, name: str) -> type[Controller]:
+        module, cls = _BUNDLED[name]
+        return getattr(importlib.import_module(f"{__name__}.{module}"), cls)
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(_BUNDLED)
+
+    def __len__(self) -> int:
+        return len(_BUNDLED)
+
+
+REGISTRY: Mapping[str, type[Controller]] = _Registry()
+
+
+def __getattr__(name: str):
+    if name in _CLASSES:
+        return getattr(importlib.import_module(f"{__name__}.{_CLASSES[name]}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 ENTRY_POINT_GROUP = "hydrosim.controllers"
@@ -180,5 +206,6 @@ def resolve(name: str, *, allow_code: bool = False) -> type[Controller]:
 
 
 __all__ = ["ENTRY_POINT_GROUP", "CodeNotAllowed",
-           "Controller", "GainError", "Plugin", "PluginWarning", "REGISTRY", "UnknownController",
+           "Controller", "GainError", "Hold", "PID", "PDSMC", "PDSMCSPO", "SMC", "SMCSPO",
+           "SPOController", "Plugin", "PluginWarning", "REGISTRY", "UnknownController",
            "is_controller_class", "names", "plugins", "resolve", "suggest"]

@@ -18,7 +18,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from .kernels import EMPTY
+from .law_layouts import EMPTY
 from .layout import Layout
 
 

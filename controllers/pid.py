@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from . import kernels
+from . import law_layouts
 from .base import GainError, KernelController
 
 
@@ -46,10 +46,10 @@ class PID(KernelController):
 
     name = "pid"
     Gains = PIDGains
-    signal_names = kernels.PID_SIGNALS.names
+    signal_names = law_layouts.PID_SIGNALS.names
     kernel = "pid"
-    params_layout = kernels.PID_PARAMS
-    state_layout = kernels.PID_STATE
+    params_layout = law_layouts.PID_PARAMS
+    state_layout = law_layouts.PID_STATE
 
     def __init__(self, gains: PIDGains, dt: float):
         super().__init__()
@@ -65,4 +65,11 @@ class PID(KernelController):
         self.signal_values[:] = 0.0
 
     def update(self, t, y, xd, xd_dot, xd_ddot, y_dot=0.0):
-        return kernels.pid_law(self.params, self.state, self.signal_values, y, xd, xd_dot, y_dot)
+        return _kernels().pid_law(self.params, self.state, self.signal_values, y, xd, xd_dot, y_dot)
+
+
+def _kernels():
+    """The laws' compiled kernels, imported on first use (loading a scenario does not need the compiler)."""
+    from . import kernels
+
+    return kernels

@@ -23,7 +23,7 @@ obs_in_layer (1.0 if |x1_err| <= eps0) and ubar (Eq. 6, alpha3*ubar in rad/s^2).
 
 from __future__ import annotations
 
-from . import kernels
+from . import law_layouts
 from .base import KernelController
 from .design import PDSMCGains, PDSMCSPOGains, SMCGains, SMCSPOGains
 from .spo import SPO
@@ -34,9 +34,9 @@ class _FullStateSliding(KernelController):
     :func:`controllers.kernels.full_state_law`."""
 
     needs_velocity = True
-    signal_names = kernels.FULL_STATE_SIGNALS.names
+    signal_names = law_layouts.FULL_STATE_SIGNALS.names
     kernel = "full_state"
-    params_layout = kernels.FULL_STATE_PARAMS
+    params_layout = law_layouts.FULL_STATE_PARAMS
 
     def __init__(self, gains, dt: float):
         super().__init__()
@@ -54,7 +54,7 @@ class _FullStateSliding(KernelController):
         self.signal_values[:] = 0.0
 
     def update(self, t, y, xd, xd_dot, xd_ddot, y_dot=0.0):
-        return kernels.full_state_law(self.params, self.signal_values, y, xd, xd_dot, xd_ddot, y_dot)
+        return _kernels().full_state_law(self.params, self.signal_values, y, xd, xd_dot, xd_ddot, y_dot)
 
     def warnings(self) -> list[str]:
         return self.gains.warnings()
@@ -99,10 +99,10 @@ class _ObserverSliding(KernelController):
     :func:`controllers.kernels.observer_law` (steps 1-5)."""
 
     needs_velocity = False
-    signal_names = kernels.OBSERVER_SIGNALS.names
+    signal_names = law_layouts.OBSERVER_SIGNALS.names
     kernel = "observer"
-    params_layout = kernels.OBSERVER_PARAMS
-    state_layout = kernels.SPO_STATE
+    params_layout = law_layouts.OBSERVER_PARAMS
+    state_layout = law_layouts.SPO_STATE
 
     def __init__(self, gains, dt: float):
         super().__init__()
@@ -137,7 +137,7 @@ class _ObserverSliding(KernelController):
         self.signal_values[:] = 0.0
 
     def update(self, t, y, xd, xd_dot, xd_ddot, y_dot=0.0):
-        return kernels.observer_law(self.params, self.state, self.signal_values, y, xd, xd_dot, xd_ddot, y_dot)
+        return _kernels().observer_law(self.params, self.state, self.signal_values, y, xd, xd_dot, xd_ddot, y_dot)
 
     def warnings(self) -> list[str]:
         return self.gains.warnings()
@@ -192,3 +192,10 @@ class PDSMCSPO(_ObserverSliding):
 
 
 __all__ = ["PDSMC", "PDSMCSPO", "SMC", "SMCSPO"]
+
+
+def _kernels():
+    """The laws' compiled kernels, imported on first use (loading a scenario does not need the compiler)."""
+    from . import kernels
+
+    return kernels

@@ -34,7 +34,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from . import kernels
+from . import law_layouts
 from .base import KernelController
 from .design import SPOGains
 
@@ -78,8 +78,8 @@ class SPO:
             raise ValueError(f"dt: expected a sample period > 0 s, got {dt}")
         self.gains = gains
         self.dt = dt
-        #: x1_hat, x2_hat, x3_hat (kernels.SPO_STATE; advanced in place by kernels.spo_advance)
-        self.state = kernels.SPO_STATE.zeros()
+        #: x1_hat, x2_hat, x3_hat (law_layouts.SPO_STATE; advanced in place by kernels.spo_advance)
+        self.state = law_layouts.SPO_STATE.zeros()
         self.reset(0.0)
 
     def reset(self, y0: float, y_dot0: float = 0.0) -> None:
@@ -125,14 +125,14 @@ class SPO:
     def innovation(self, y: float) -> Innovation:
         """Step 1 of the control step: x1_err, sigma, inside, psi_hat, x1_hat_dot (no state change)."""
         g = self.gains
-        x1_err, sigma, inside, psi_hat, x1_hat_dot = kernels.spo_innovation(
+        x1_err, sigma, inside, psi_hat, x1_hat_dot = _kernels().spo_innovation(
             self.x1_hat, self.x2_hat, self.x3_hat, float(y), g.k1, g.alpha3, g.eps0)
         return Innovation(x1_err, sigma, inside != 0.0, psi_hat, x1_hat_dot)
 
     def advance(self, inn: Innovation, ubar: float) -> None:
         """Step 5: one forward-Euler step of Eqs. 11-12 (corrected) over dt with the sample's values."""
         g = self.gains
-        kernels.spo_advance(self.state, self.dt, g.k2, g.alpha3, inn.x1_hat_dot, inn.sigma, inn.psi_hat, float(ubar),
+        _kernels().spo_advance(self.state, self.dt, g.k2, g.alpha3, inn.x1_hat_dot, inn.sigma, inn.psi_hat, float(ubar),
                             1.0 if "eq11" in g.printed else 0.0)
 
     def step(self, y: float, ubar: float) -> None:
@@ -161,11 +161,11 @@ class SPOController(KernelController):
 
     name = "spo"
     Gains = SPOGains
-    signal_names = kernels.SPO_SIGNALS.names
+    signal_names = law_layouts.SPO_SIGNALS.names
     needs_velocity = False
     kernel = "spo"
-    params_layout = kernels.SPO_PARAMS
-    state_layout = kernels.SPO_STATE
+    params_layout = law_layouts.SPO_PARAMS
+    state_layout = law_layouts.SPO_STATE
 
     def __init__(self, gains: SPOGains, dt: float):
         super().__init__()
@@ -190,11 +190,18 @@ class SPOController(KernelController):
 
     def update(self, t, y, xd, xd_dot, xd_ddot, y_dot=0.0):
         told = self._torque is not None
-        return kernels.spo_observe(self.params, self.state, self.signal_values, float(y), self._torque if told else 0.0,
-                                   1.0 if told else 0.0)
+        return _kernels().spo_observe(self.params, self.state, self.signal_values, float(y),
+                                      self._torque if told else 0.0, 1.0 if told else 0.0)
 
     def warnings(self) -> list[str]:
         return self.gains.warnings()
 
 
 __all__ = ["Innovation", "SPO", "SPOController", "SPOEstimates"]
+
+
+def _kernels():
+    """The laws' compiled kernels, imported on first use (loading a scenario does not need the compiler)."""
+    from . import kernels
+
+    return kernels

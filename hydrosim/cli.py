@@ -36,6 +36,10 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"error: {self.prog}: {message}\n")
 
 
+#: the one-line help of the commands whose options are defined only when they run (see _parser)
+_LAZY_HELP = {"serve": "serve a scenario in real time: external joints commanded over UDP",
+              "sweep": "parameter sweeps and Monte Carlo studies on all cores or Dask"}
+
 _FORCE_HELP = ("replace an existing output directory (swapped whole once the new one is complete; through a "
                "symlink, the directory it points to)")
 
@@ -49,7 +53,9 @@ def _version() -> str:
         return "(not installed)"
 
 
-def _parser() -> argparse.ArgumentParser:
+def _parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The parser; the options of ``serve`` and ``sweep`` are defined only when ``command`` is that one,
+    so that another command, ``--help``, ``--version`` or ``list`` does not import what those need."""
     p = _Parser(prog="hydrosim", description="A MuJoCo testbed for robust control of hydraulic robot arms.")
     p.add_argument("--version", action="version", version=f"hydrosim {_version()}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND",
@@ -72,9 +78,12 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                      help="show the simulated time on stderr as the run goes (default: when stderr is a terminal)")
 
-    from hydrosim.serve import configure_parser as serve_parser
+    if command == "serve":
+        from hydrosim.serve import configure_parser as serve_parser
 
-    serve_parser(sub)
+        serve_parser(sub)
+    else:
+        sub.add_parser("serve", help=_LAZY_HELP["serve"])
 
     cmp = sub.add_parser("compare", help="run a scenario once per controller on one joint, overlaid in one recording")
     cmp.add_argument("scenario", help="scenario TOML file, or a bundled scenario's name (hydrosim list)")
@@ -104,9 +113,11 @@ def _parser() -> argparse.ArgumentParser:
     rep.add_argument("--force", action="store_true", help=_FORCE_HELP)
     rep.add_argument("--quick", action="store_true", help="fewer frequencies and shorter runs (under a minute)")
 
-    from hydrosim.studies.sweep import configure_parser
+    sweep = sub.add_parser("sweep", help=_LAZY_HELP["sweep"])
+    if command == "sweep":
+        from hydrosim.studies.sweep import configure_parser
 
-    configure_parser(sub.add_parser("sweep", help="parameter sweeps and Monte Carlo studies on all cores or Dask"))
+        configure_parser(sweep)
 
     view = sub.add_parser("view", help="open the Rerun viewer on a run directory or an .rrd file")
     view.add_argument("path")
@@ -127,13 +138,25 @@ def main(argv: list[str] | None = None) -> int:
         return _main(argv)
 
 
+def _command(argv: list[str]) -> str | None:
+    """The command ``argv`` names (its first word that is not an option), or None when it names none."""
+    return next((a for a in argv if not a.startswith("-")), None)
+
+
+def _prepare() -> None:
+    """Compile or load the pipeline before the first run, announced on stderr when it compiles."""
+    from hydrosim.precompile import prepare
+
+    prepare()
+
+
 def _main(argv: list[str] | None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if not argv:  # bare `hydrosim`: what it does and its commands, not just "a command is required"
         _parser().print_help()
         return 2
     try:
-        args = _parser().parse_args(argv)
+        args = _parser(_command(argv)).parse_args(argv)
     except SystemExit as exc:  # --help, or a usage error already printed as one line
         return int(exc.code or 0)
     try:
@@ -145,6 +168,8 @@ def _main(argv: list[str] | None) -> int:
             return _run(args)
         if args.command == "compare":
             return _compare(args)
+        if args.command in ("identify", "report", "serve"):  # sweep: its forkserver warms the workers
+            _prepare()
         if args.command == "identify":
             return _identify(args)
         if args.command == "report":
@@ -185,15 +210,17 @@ def _check_out(out: Path, force: bool) -> None:
 
 
 def _run(args) -> int:
-    from hydrosim.api import run_scenario
     from hydrosim.core.scenario import load, parse_controller_swap, parse_override
-    from hydrosim.outputs.rundir import write_run
 
     overrides = dict(parse_override(s) for s in args.overrides)
     swaps = dict(parse_controller_swap(s) for s in args.swaps)
     scenario = load(args.scenario, overrides, swaps, allow_code=args.allow_code)
+    from hydrosim.api import run_scenario  # the simulation, once the input is known to be good
+    from hydrosim.outputs.rundir import write_run
+
     out = Path(args.out) if args.out else Path("runs") / scenario.name
     _check_out(out, args.force)
+    _prepare()
     live = args.live
     if live is not None and live != "spawn":
         from hydrosim.outputs.live import LiveSink, parse_address
@@ -264,6 +291,7 @@ def _compare(args) -> int:
     names = [n.strip() for n in args.controllers.split(",") if n.strip()]
     out = Path(args.out) if args.out else Path("runs") / f"{scenario.name}_compare"
     _check_out(out, args.force)
+    _prepare()
     results = compare(scenario, args.joint, names, matched=args.matched, out=out, record=not args.no_record)
     rows = metrics_table(results, args.joint)
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]

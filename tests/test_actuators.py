@@ -8,7 +8,7 @@ import pytest
 from tests_support import ELBOW_STEP, ConstantTorque
 
 import hydrosim
-from hydrosim.core.actuators import CylinderActuator, tendon_jacobian_index
+from hydrosim.core.actuators import CylinderActuator, moment_arm_index, tendon_jacobian_index
 from hydrosim.core.simulation import Simulation
 from hydrosim.errors import InputError
 
@@ -32,9 +32,18 @@ def test_moment_arm_index_matches_finite_difference_of_tendon_length():
             mujoco.mj_forward(m, d2)
             lengths.append(d2.ten_length[tendon])
         assert act.moment_arm(d) == pytest.approx((lengths[1] - lengths[0]) / (2 * h), rel=1e-6)
-    # yaw does not change the cylinder's length: its Jacobian entry (structurally present) is zero
+    # yaw does not change the cylinder's length: its Jacobian entry is zero where MuJoCo stores it (4.0) and
+    # not stored at all where MuJoCo prunes structural zeros (4.1 and later)
     k = tendon_jacobian_index(m, tendon, int(m.jnt_dofadr[m.joint("base").id]))
-    assert abs(d.ten_J[k]) < 1e-12
+    assert k is None or abs(d.ten_J[k]) < 1e-12
+
+
+def test_a_cylinder_tendon_that_does_not_cross_its_joint_is_a_clear_error():
+    sc = hydrosim.load(ELBOW_STEP, {"joints.elbow.actuator": {"kind": "cylinder", "timeconst": 0.0}})
+    m = Simulation(sc).model
+    # the shoulder's cylinder (turret to boom) lies before the elbow: no entry on any layout MuJoCo chooses
+    with pytest.raises(ValueError, match="tendon shoulder_cyl does not depend on joint elbow"):
+        moment_arm_index(m, m.tendon("shoulder_cyl").id, m.joint("elbow").id)
 
 
 @pytest.mark.parametrize("joint, u", [("elbow", 2500.0), ("elbow", -1800.0), ("shoulder", 9000.0)])

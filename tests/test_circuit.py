@@ -4,13 +4,14 @@ Analytic cases on the circuit's own step (the relief valve, the compensated pump
 conservation of the oil over a run of the arm with both cylinders moving, the elbow alone on the power unit
 against a scipy Radau reference of the continuous equations (valve, chambers, nodes, line, accumulator,
 relief, mechanics), the valve's imperfections, the oil temperature, validation, and the figures the docs
-quote (written to docs/circuit_figures.json by :func:`test_sag_and_tracking_on_the_shared_supply`).
+quote (docs/circuit_figures.json, written by docs/tools/write_circuit_figures.py; each test checks its own).
 """
 
 from __future__ import annotations
 
 import json
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -31,10 +32,22 @@ BAR = 1e5
 
 
 def _figures(update: dict) -> None:
-    """Merge ``update`` into docs/circuit_figures.json (the numbers docs/hydraulics.md quotes)."""
+    """Check ``update`` against docs/circuit_figures.json (the numbers docs/hydraulics.md quotes), or write it there
+    when ``HYDROSIM_WRITE_FIGURES`` is set (``python docs/tools/write_circuit_figures.py`` does that).
+
+    A figure is fresh when it agrees to 1e-4 relative (1e-9 absolute for round-off-level errors): its digits
+    beyond that move with scipy's Radau and the platform's libm, never with what the figure says.
+    """
     doc = json.loads(FIGURES.read_text()) if FIGURES.exists() else {}
-    doc.update(update)
-    FIGURES.write_text(json.dumps(doc, indent=2, sort_keys=True) + "\n")
+    if os.environ.get("HYDROSIM_WRITE_FIGURES"):
+        doc.update(update)
+        FIGURES.write_text(json.dumps(doc, indent=2, sort_keys=True) + "\n")
+        return
+    for key, value in update.items():
+        assert key in doc, f"{key} is not in {FIGURES.name}: python docs/tools/write_circuit_figures.py"
+        assert value == pytest.approx(doc[key], rel=1e-4, abs=1e-9), (
+            f"{FIGURES.name}: {key} is {doc[key]!r}, the code gives {value!r}: "
+            "python docs/tools/write_circuit_figures.py")
 
 
 def _run_circuit(params: hc.CircuitParams, t_end: float, load, p0: float, h: float = 1e-3 / 3):

@@ -224,4 +224,9 @@ def test_an_edited_kernel_takes_effect_on_the_next_run(tmp_path):
     edited = src.replace("    if law == HOLD:\n        return 0.0\n", "    if law == HOLD:\n        return 7.5\n")
     kernels_py.write_text(edited)
     assert run() == ["True", "7.5"]
-    assert len(list((tmp_path / "cache").glob("numba-*"))) == 2  # one per version of the sources
+    # one directory per compiled unit and version of its sources: the edit gave the laws and the pipeline (which
+    # imports them) new ones; the valve-cylinder kernel does not import the laws and kept its one
+    dirs = [p.name for p in (tmp_path / "cache").glob("numba-*")]
+    assert sorted(d.split("-")[2] for d in dirs) == ["controllers.kernels", "controllers.kernels",
+                                                     "hydrosim.core.hydraulics.kernel",
+                                                     "hydrosim.core.pipeline", "hydrosim.core.pipeline"]

@@ -440,10 +440,6 @@ def test_bad_options_exit_2(argv, message, small, capsys):
 def test_hydrosim_cli_sweep_exits_2_on_a_bad_file(tmp_path, capsys):
     from hydrosim import cli
 
-    parser = cli._parser()
-    sub = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction")
-    if "sweep" not in sub.choices:
-        pytest.skip("hydrosim sweep is not wired into hydrosim.cli yet")
     path = write(tmp_path / "bad.toml", SMALL.replace("[20.0, 30.0]", "[]"))
     assert cli.main(["sweep", str(path)]) == 2
     err = capsys.readouterr().err

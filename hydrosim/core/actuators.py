@@ -190,7 +190,7 @@ class CylinderActuator(Actuator):
         self._id = model.actuator(f"{self.joint}_cylinder").id
         self._tendon = model.tendon(self.params["tendon"]).id
         self._dof = model.jnt_dofadr[model.joint(self.joint).id]
-        self._jac = tendon_jacobian_index(model, self._tendon, self._dof)
+        self._jac = moment_arm_index(model, self._tendon, model.joint(self.joint).id)
 
     def moment_arm(self, data) -> float:
         """The tendon's moment arm dL/dq about the joint, m (from MuJoCo's tendon Jacobian)."""
@@ -225,13 +225,31 @@ def _cylinder_tendon(table, path: str, source: str, tendons, default_tendon, wha
     return tendon
 
 
-def tendon_jacobian_index(model, tendon: int, dof: int) -> int:
-    """Index of dL_tendon/dq_dof in MuJoCo 4's sparse ``data.ten_J`` (its structure is fixed by the model)."""
+def tendon_jacobian_index(model, tendon: int, dof: int) -> int | None:
+    """Index of dL_tendon/dq_dof in MuJoCo's sparse ``data.ten_J``, or None where the entry is not stored.
+
+    The sparsity structure is the model's (``ten_J_rowadr``/``ten_J_rownnz``/``ten_J_colind``) and fixed for a
+    run, but which entries it stores is MuJoCo's choice: 4.0 keeps every dof of the tendon's kinematic chain,
+    4.1 and later prune the structural zeros (a yaw joint that does not change a cylinder's length). An entry
+    that is not stored is zero at every configuration.
+    """
     row = int(model.ten_J_rowadr[tendon])
-    cols = list(model.ten_J_colind[row: row + int(model.ten_J_rownnz[tendon])])
-    if dof not in cols:
-        raise ValueError(f"tendon {model.tendon(tendon).name} does not depend on dof {dof}")
-    return row + cols.index(dof)
+    cols = [int(c) for c in model.ten_J_colind[row: row + int(model.ten_J_rownnz[tendon])]]
+    return row + cols.index(dof) if dof in cols else None
+
+
+def moment_arm_index(model, tendon: int, joint: int) -> int:
+    """Index of a cylinder tendon's moment arm about its joint in ``data.ten_J``.
+
+    A tendon whose length does not depend on the joint it is meant to drive has no moment arm about it, on
+    any layout MuJoCo chooses: a ValueError naming the tendon and the joint.
+    """
+    dof = int(model.jnt_dofadr[joint])
+    k = tendon_jacobian_index(model, tendon, dof)
+    if k is None:
+        raise ValueError(f"tendon {model.tendon(tendon).name} does not depend on joint {model.joint(joint).name} "
+                         f"(dof {dof}): it has no moment arm about it")
+    return k
 
 
 class ServoValveActuator(Actuator):
@@ -310,7 +328,7 @@ class ServoValveActuator(Actuator):
         t = model.tendon(self.params["tendon"]).id
         self._tendon = t
         self._dof = int(model.jnt_dofadr[model.joint(self.joint).id])
-        self._jac = tendon_jacobian_index(model, t, self._dof)
+        self._jac = moment_arm_index(model, t, model.joint(self.joint).id)
         self._retracted = float(model.tendon_range[t][0])
         stroke = float(model.tendon_range[t][1] - model.tendon_range[t][0])
         if abs(stroke - h.stroke) > 1e-6:

@@ -328,7 +328,7 @@ def jit_kernel():
         for f in _KERNEL_CALLEES:
             register_jitable(f)
         try:
-            kernel = numba.njit(_SIG, cache=project_jit.CACHE_DIR is not None)(_step_entry)
+            kernel = project_jit.njit(_step_entry, _SIG, module=__name__)
         except RuntimeError:  # no writable cache location
             kernel = numba.njit(_SIG)(_step_entry)
     except Exception as exc:  # noqa: BLE001 - fall back to the plain path, but say so
