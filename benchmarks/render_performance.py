@@ -89,7 +89,40 @@ def render(results: dict) -> str:
             lines.append(f"| {k.replace('_', ' ')} | {rt['p50']:.0f} / {rt['p90']:.0f} / {rt['p99']:.0f} / "
                          f"{rt['max']:.0f} | {s_['missing_rate']:.1%} | {s_['deadline_miss_rate']:.1%} |")
         lines.append("")
+    lines += _startup(results.get("startup"))
     return "\n".join(lines)
+
+
+def _startup(st: dict | None) -> list[str]:
+    """The command line's start-up, a run's cost outside its simulation, the first compile, the suites."""
+    if not st:
+        return []
+    c = st["commands"]
+    load = st["load_average"]
+    lines = ["## Start-up, compile and the test suites", "",
+             f"`{st['command']}` ({st['machine']}; medians of {st['repeats']} interleaved repeats; load average "
+             f"{min(load):.1f}-{max(load):.1f}). CPU is the process's user + system time: on a shared machine",
+             "wall time measures the neighbours as much as hydrosim.", "",
+             "| command | wall s | CPU s | target |", "|---|---:|---:|---|"]
+    for name, label in (("version", "`hydrosim --version`"), ("list", "`hydrosim list`"),
+                        ("bad_input", "a bad input (`hydrosim run elbow_step --set joints.elbow.gains.kpp=4`)")):
+        r = c[name]
+        lines.append(f"| {label} | {r['wall_s']:.2f} | {r['cpu_s']:.2f} | CPU {_met(r['cpu_s'], '<=', 0.5)} |")
+    d = c["run_demo_no_record"]
+    lines.append(f"| `hydrosim run three_joint_demo --no-record` | {d['wall_s']:.2f} | {d['cpu_s']:.2f} | "
+                 f"outside the simulation {d['outside_simulation_wall_s']:.2f} s wall: "
+                 f"{_met(d['outside_simulation_wall_s'], '<=', 1.0)} |")
+    f, e = st["first_compile"], st["edit_cli_comment_then_run"]
+    lines += ["", f"The first compile of the pipeline (`python -m hydrosim.precompile` on an empty cache): "
+              f"{f['wall_s']:.0f} s wall, {f['cpu_s']:.0f} s CPU. After an edit of a comment in `hydrosim/cli.py`, "
+              f"the demo run took {e['wall_s']:.1f} s wall ({e['cpu_s']:.1f} s CPU) and "
+              f"{'compiled' if e['compiled'] else 'compiled nothing'}.", ""]
+    for key, what in (("make_check", "`make check` (the quick subset)"), ("make_test", "`make test` (the suite)")):
+        if key in st:
+            r = st[key]
+            lines.append(f"- {what}: {r['passed']} passed in {r['wall_s']:.0f} s wall ({r['cpu_s']:.0f} s CPU, "
+                         f"load {r['load_average']:.1f}).")
+    return lines + [""]
 
 
 def load_results() -> dict:

@@ -109,6 +109,7 @@ class SpoolProfile(ConstantTorque):
         return (self.cmd(t) - self.actuator.x0) * self.actuator.g
 
 
+@pytest.mark.slow  # a scipy Radau reference: seconds of CPU each (make test runs it, make check does not)
 @pytest.mark.parametrize("case", ["extend", "retract"])
 def test_servo_valve_in_mujoco_matches_a_radau_reference(case):
     # The elbow alone (base and shoulder locked, link three hanging at 0) on the valve-controlled cylinder,

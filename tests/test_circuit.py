@@ -194,6 +194,7 @@ def _radau_scenario():
         "joints": {"elbow": {"controller": "hold", "initial": {"q": 0.0}, "actuator": {"kind": "servo_valve"}}}})
 
 
+@pytest.mark.slow  # a scipy Radau reference: seconds of CPU each (make test runs it, make check does not)
 @pytest.mark.parametrize("gamma", [0.5, 1.0])
 def test_elbow_on_the_power_unit_matches_a_radau_reference(gamma, monkeypatch):
     # the elbow alone, open loop: hold, full opening out into the extended end stop and a stall there with the

@@ -21,3 +21,18 @@ def test_the_valve_cylinder_page_is_generated_from_the_code():
     import write_valve_cylinder
 
     assert (ROOT / "docs" / "valve_cylinder.md").read_text() == write_valve_cylinder.render()
+
+
+def test_the_readmes_suite_and_compile_figures_are_the_measured_ones():
+    """README's quick start quotes the suite's size and time and the first compile's CPU time: they are the
+    figures of docs/performance/startup.json (``python benchmarks/bench_startup.py --suite``)."""
+    import json
+    import re
+
+    st = json.loads((ROOT / "docs" / "performance" / "startup.json").read_text())
+    readme = (ROOT / "README.md").read_text()
+    passed, minutes = re.search(r"make test +# the whole test suite: (\d+) passed in about (\d+) min", readme).groups()
+    assert int(passed) == st["make_test"]["passed"]
+    assert int(minutes) == round(st["make_test"]["wall_s"] / 60)
+    compile_s = re.search(r"about (\d+) s of CPU", readme).group(1)
+    assert int(compile_s) == round(st["first_compile"]["cpu_s"])

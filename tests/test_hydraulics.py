@@ -395,6 +395,7 @@ def _discrete(cyl, cmd, dt, n):
     return out
 
 
+@pytest.mark.slow  # a scipy Radau reference: seconds of CPU each (make test runs it, make check does not)
 @pytest.mark.parametrize("scenario", sorted(SCENARIOS))
 def test_discrete_scheme_matches_radau_reference(scenario):
     dt = 1e-3

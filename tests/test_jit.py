@@ -8,7 +8,6 @@ import os
 import shutil
 import subprocess
 import sys
-import textwrap
 from pathlib import Path
 
 import pytest
@@ -90,31 +89,38 @@ def test_a_corrupt_index_is_discarded_with_one_warning(tmp_path, monkeypatch):
 
 @pytest.mark.slow
 @pytest.mark.skipif(not jit.JIT, reason="numba is off")
-def test_a_run_on_a_corrupt_cache_entry_warns_recompiles_and_gives_the_same_numbers(tmp_path):
-    """The valve-cylinder kernel's cache entry (copied from this process's) truncated: the next run says so on
-    one line, compiles that unit again and gives the same trace as a run on the intact cache."""
+def test_a_first_run_says_it_compiles_and_a_corrupt_entry_is_recompiled_to_the_same_numbers(tmp_path):
+    """On a cache holding only the valve-cylinder kernel (copied from this process's), ``hydrosim run`` says on
+    one line that it compiles the rest, and how long it took, and its simulated-time line does not count it. Then
+    the kernel's entry is truncated: the next run says so on one line, compiles that unit again and writes the
+    same trace."""
+    import pyarrow.parquet as pq
+
     from hydrosim.core.hydraulics import jit_kernel
 
     jit_kernel()  # this process's cache of the unit exists
     src = Path(jit.cache_dir("hydrosim.core.hydraulics.kernel"))
     dst = tmp_path / "cache" / src.name
     shutil.copytree(src, dst)
-    code = textwrap.dedent("""
-        import hashlib, hydrosim
-        sc = hydrosim.load("elbow_hydraulic_sine", {"duration": 0.05})
-        print(hashlib.md5(hydrosim.run(sc).col("elbow", "p1").tobytes()).hexdigest())
-    """)
     env = {**os.environ, "HYDROSIM_CACHE_DIR": str(tmp_path / "cache")}
 
-    def run():
-        return subprocess.run([sys.executable, "-W", "default", "-c", code], env=env, capture_output=True,
-                              text=True, timeout=900)
+    def run(out):
+        proc = subprocess.run([sys.executable, "-m", "hydrosim.cli", "run", "elbow_hydraulic_sine", "--set",
+                               "duration=0.05", "--no-record", "--out", str(tmp_path / out)], env=env,
+                              capture_output=True, text=True, timeout=900, cwd=tmp_path)
+        assert proc.returncode == 0, proc.stderr
+        return proc, pq.read_table(tmp_path / out / "trace.parquet").column("elbow/p1").to_numpy()
 
-    intact = run()
-    assert intact.returncode == 0 and "corrupt" not in intact.stderr, intact.stderr
+    first, p1 = run("a")
+    lines = first.stderr.splitlines()
+    assert lines[0].startswith("compiling the pipeline, once: ") and lines[1].startswith("compiled in "), lines
+    compile_s = float(lines[1].split()[2])
+    simulated_in = float(first.stdout.split(" s simulated in ")[1].split()[0])
+    assert simulated_in < compile_s / 5  # the compile is not counted as simulation
+    again, p1_again = run("b")
+    assert "compil" not in again.stderr and (p1_again == p1).all()  # loaded from the cache
     for nbc in dst.rglob("*.nbc"):
         nbc.write_bytes(nbc.read_bytes()[: 100])
-    broken = run()
-    assert broken.returncode == 0, broken.stderr
-    assert broken.stderr.count("could not be read (truncated or corrupt)") == 1
-    assert broken.stdout == intact.stdout
+    broken, p1_broken = run("c")
+    assert broken.stderr.count("could not be read (truncated or corrupt)") == 1, broken.stderr
+    assert (p1_broken == p1).all()

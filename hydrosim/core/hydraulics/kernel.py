@@ -27,7 +27,7 @@ Implementation and cost
 -----------------------
 The whole of a step (spool, pressures, the Psi branch, the bookkeeping and counters, the valve flows and
 the force to apply) is one function on floats, :func:`_step_core`, written in the subset numba compiles.
-With numba installed (optional, ``pip install hydrosim[fast]``) :class:`ValveCylinder` runs
+With numba (a dependency of the package) :class:`ValveCylinder` runs
 ``numba.njit`` of that same function (compiled once per version of the sources, then loaded from the
 cache directory of :mod:`controllers.jit`), otherwise
 (or with the environment variable HYDROSIM_NO_JIT=1, or ``ValveCylinder(..., jit=False)``) it runs it
