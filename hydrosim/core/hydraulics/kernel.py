@@ -90,6 +90,7 @@ _C_PFLOOR, _C_SLOW, _C_PCAV, _C_TOL, _C_PCR = 9, 10, 11, 12, 13
 _C_DB, _C_HYST = 14, 15                                         # dead band, half the hysteresis width
 _C_SIZE = 16
 _N_CONSTS = len(_Consts._fields)
+_K_A1, _K_A2 = _Consts._fields.index("a1"), _Consts._fields.index("a2")  # their slots in the full constants vector
 
 
 def _open_position(s, c, x: float) -> float:
@@ -222,10 +223,16 @@ def _step_end(s, k: _Consts, c, y: float, v: float, x_cmd: float, x: float, w: f
     qa, qb = _valve_flows(k.kv, c[_C_PCR], k.ps, k.pt, k.u, k.el, k.lim, xo, p1, p2)
     s[_S_QA] = qa
     s[_S_QB] = qb
-    f = (fh - _friction(v, c[_C_AMP], c[_C_INV_VST], c[_C_FC], c[_C_INV_VCO], c[_C_FV])
-         + _stop(y, v, c[_C_STROKE], c[_C_K], c[_C_D], c[_C_DELTA]))
+    f = _applied_force(c, fh, y, v)
     s[_S_FORCE] = f
     return f, x, w, p1, p2, qa, qb
+
+
+def _applied_force(c, fh: float, y: float, v: float) -> float:
+    """The force a step applies: the held hydraulic force fh (A1 p1 - A2 p2 at the step's start) minus the
+    friction at v plus the end stop at y, v (``c`` the _C_* constants)."""
+    return (fh - _friction(v, c[_C_AMP], c[_C_INV_VST], c[_C_FC], c[_C_INV_VCO], c[_C_FV])
+            + _stop(y, v, c[_C_STROKE], c[_C_K], c[_C_D], c[_C_DELTA]))
 
 
 def _step_core(s, k: _Consts, c, dt: float, y: float, v: float, x_cmd: float
@@ -288,10 +295,27 @@ def _step_entry(s, c, dt: float, y: float, v: float, x_cmd: float
     return _step_core(s, k, c[_N_CONSTS:], dt, y, v, x_cmd)
 
 
+def force_entry(s, c, y: float, v: float) -> float:
+    """The force the next step from state ``s`` applies at piston y (m), v (m/s), N, without stepping: what
+    :func:`_step_entry` returns as its force for the same s, c, y, v (the same operations, so the same bits).
+    ``s`` and ``c`` as for :func:`_step_entry` (state slots, then the _Consts fields and the _C_* constants).
+    For hosts that apply the force and advance the state in two calls (the MuJoCo plugin, docs/plugin.md)."""
+    fh = c[_K_A1] * s[_S_P1] - c[_K_A2] * s[_S_P2]
+    return _applied_force(c[_N_CONSTS:], fh, y, v)
+
+
+#: public names of the state slots hosts outside this package read (docs/plugin.md): name -> index in ``s``
+STATE_SLOTS = {"spool": _S_X, "spool_velocity": _S_W, "p1": _S_P1, "p2": _S_P2, "Q_A": _S_QA, "Q_B": _S_QB,
+               "held_force": _S_FH, "diverged": _S_DIVERGED, "steps": _S_STEPS, "saturated_steps": _S_SAT,
+               "cavitation_steps": _S_CAV, "stop_hits": _S_HITS}
+#: length of the state vector ``s``
+STATE_SIZE = _S_SIZE
+
 #: the functions the kernel calls (compiled by numba as they are)
 _KERNEL_CALLEES = (edge_openings, orifice_flow, _valve_flows, _friction, _stop, _net_flows, _rates,
                    compressibility_potential, _psi_invert, _open_position, _edge_position, _step_begin, _substep,
-                   _step_end, _step_core, orifice_flow_slope, _consts_at, orifice_flow_and_slope, _port_slopes)
+                   _step_end, _step_core, orifice_flow_slope, _consts_at, orifice_flow_and_slope, _port_slopes,
+                   _applied_force)
 _SIG = "UniTuple(float64, 7)(float64[::1], float64[::1], float64, float64, float64, float64)"
 _jit_kernel: Any = None          # the compiled _step_entry, once built
 _jit_error: str | None = None    # why the jitted path is unavailable (None: not tried yet or available)
@@ -338,3 +362,23 @@ def jit_kernel():
     _jit_kernel = kernel
     jit_setup_seconds = time.perf_counter() - t0
     return kernel
+
+
+_jit_force: Any = None  # the compiled force_entry, once built
+
+
+def jit_force():
+    """The numba-compiled :func:`force_entry` (built, or loaded from the cache, on first use; None without
+    the compiled kernel)."""
+    global _jit_force
+    if _jit_force is None and jit_kernel() is not None:
+        import numba
+
+        from controllers import jit as project_jit
+
+        sig = "float64(float64[::1], float64[::1], float64, float64)"
+        try:
+            _jit_force = numba.njit(sig, cache=project_jit.CACHE_DIR is not None)(force_entry)
+        except RuntimeError:  # no writable cache location
+            _jit_force = numba.njit(sig)(force_entry)
+    return _jit_force
