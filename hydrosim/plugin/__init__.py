@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from hydrosim.plugin.callbacks import N_STATE, SENSOR_NAMES, STATUS, STATUS_CODES
 from hydrosim.plugin.layout import LayoutError
-from hydrosim.plugin.register import ATTRIBUTES, NAME, PluginConfigError, last_error, params_from_config, register
+from hydrosim.plugin.registration import ATTRIBUTES, NAME, PluginConfigError, last_error, params_from_config, register
 
 SLOT = register()
 

@@ -7,7 +7,7 @@ of :class:`~hydrosim.core.hydraulics.ValveCylinder` bit for bit. The struct offs
 constants by :func:`build` (from :mod:`hydrosim.plugin.layout`, checked before).
 
 Per instance, ``d->plugin_data[instance]`` points at a float64 vector made by the (Python) init callback of
-:mod:`hydrosim.plugin.register`, laid out as :data:`D_ACT` ... (header), then the kernel's constants
+:mod:`hydrosim.plugin.registration`, laid out as :data:`D_ACT` ... (header), then the kernel's constants
 (``N_CONSTS``), then the reset state (``STATE_SIZE``). The plugin state is the kernel's state vector followed by
 the status slot :data:`STATUS` (0 = fine; otherwise the first error's code, :data:`STATUS_CODES`).
 """
@@ -170,6 +170,33 @@ def build(model_off: dict[str, int], data_off: dict[str, int], n_consts: int) ->
         "reset": numba.cfunc(types.void(types.intp, types.intp, types.intp, types.int32), **opts)(reset),
         "compute": numba.cfunc(types.void(types.intp, types.intp, types.int32, types.int32), **opts)(compute),
         "advance": numba.cfunc(types.void(types.intp, types.intp, types.int32), **opts)(advance),
+    }
+
+
+def build_probe() -> dict:
+    """The callbacks of the layout probe plugin (layout.PROBE_NAME): one state slot, no effect, no offsets used."""
+    import numba
+    from numba import types
+
+    opts = dict(nopython=True, nogil=True, cache=False)
+
+    def nstate(m, instance):
+        return 1
+
+    def init(m, d, instance):
+        return 0
+
+    def reset(m, plugin_state, plugin_data, instance):
+        return
+
+    def compute(m, d, instance, capability):
+        return
+
+    return {
+        "nstate": numba.cfunc(types.int32(types.intp, types.int32), **opts)(nstate),
+        "init": numba.cfunc(types.int32(types.intp, types.intp, types.int32), **opts)(init),
+        "reset": numba.cfunc(types.void(types.intp, types.intp, types.intp, types.int32), **opts)(reset),
+        "compute": numba.cfunc(types.void(types.intp, types.intp, types.int32, types.int32), **opts)(compute),
     }
 
 

@@ -218,6 +218,13 @@ def check_offsets(model_off: dict[str, int], data_off: dict[str, int]) -> None:
     _check(d, data_off, DATA_FIELDS, {}, PLUGIN_ONLY)
 
 
+#: the inert plugin whose model checks the plugin-only fields (registered once, before the real plugin)
+PROBE_NAME = "hydrosim.layout_probe"
+PROBE_PLUGIN_XML = f"""<mujoco><extension><plugin plugin="{PROBE_NAME}"><instance name="probe"/></plugin></extension>
+<worldbody><body><joint name="j" type="slide"/><geom size="0.1" mass="1"/></body></worldbody>
+<actuator><plugin instance="probe" joint="j"/></actuator></mujoco>"""
+
+
 def check_plugin_fields(m, d, model_off: dict[str, int], data_off: dict[str, int]) -> None:
     """On a model with a plugin and its MjData: the fields that are NULL without a plugin."""
     _check(m, model_off, [n for n in MODEL_FIELDS if n in PLUGIN_ONLY], MODEL_TYPES, ())

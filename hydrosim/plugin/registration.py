@@ -4,9 +4,13 @@
 
 1. checks the installed MuJoCo (:mod:`hydrosim.plugin.layout`: the header is the library's version, the
    ``mjpPlugin`` fields are the ones filled here, the mjModel/mjData offsets hold on a probe model);
-2. compiles the hot callbacks (:mod:`hydrosim.plugin.callbacks`);
-3. fills an ``mjpPlugin`` from the header's layout and calls ``mjp_registerPlugin``;
-4. checks, on a small model with the plugin, the fields that exist only with a plugin.
+2. registers an inert probe plugin (``hydrosim.layout_probe``: one state slot, callbacks that read nothing)
+   and checks, on a model using it, the offsets that exist only with a plugin (``plugin_state``,
+   ``plugin_data``, ``plugin_stateadr``), so no callback ever runs on an unchecked offset;
+3. compiles the hot callbacks (:mod:`hydrosim.plugin.callbacks`), fills an ``mjpPlugin`` from the header's
+   layout and calls ``mjp_registerPlugin``; checks the state size MuJoCo gives it on a small model.
+
+A refusal (:class:`~hydrosim.plugin.layout.LayoutError`, one line naming the version) is final for the process.
 
 The init callback (run by ``mj_makeData``, also once at model compile) is Python (ctypes): it reads the
 instance's config attributes, builds the :class:`~hydrosim.core.hydraulics.ValveCylinderParams` (validated as
@@ -126,7 +130,8 @@ def _instance_vector(m: int, instance: int):
     instance_name = _instance_name(m, instance)
     acts = [i for i, p in enumerate(_int_array(m, "actuator_plugin", nu)) if p == instance]
     if len(acts) != 1:
-        raise PluginConfigError(f"{NAME} instance {instance_name}: expected exactly one actuator using it, got {len(acts)}")
+        raise PluginConfigError(f"{NAME} instance {instance_name}: expected exactly one actuator using it, "
+                                f"got {len(acts)}")
     act = acts[0]
     trn = _int_array(m, "actuator_trntype", nu)[act]
     if trn not in (_MJTRN_JOINT, _MJTRN_TENDON):
@@ -140,7 +145,8 @@ def _instance_vector(m: int, instance: int):
     splug = _int_array(m, "sensor_plugin", nsensor)
     sens = [i for i in range(nsensor) if stypes[i] == _MJSENS_PLUGIN and splug[i] == instance]
     if len(sens) > 1:
-        raise PluginConfigError(f"{NAME} instance {instance_name}: expected at most one sensor reading it, got {len(sens)}")
+        raise PluginConfigError(f"{NAME} instance {instance_name}: expected at most one sensor reading it, "
+                                f"got {len(sens)}")
     sensadr = _int_array(m, "sensor_adr", nsensor)[sens[0]] if sens else -1
     stateadr = _int_array(m, "plugin_stateadr", instance + 1)[instance]
     dt = layout.read(m + mo["opt.timestep"], ctypes.c_double)
@@ -175,55 +181,87 @@ def _init(m, d, instance):
 _INIT_TYPE = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int)
 
 
+def _plugin_struct(struct, lib, name: bytes, attributes, flags: int, funcs: dict, keep: list):
+    """An mjpPlugin (the header's layout) with these callbacks; the ctypes objects it points to go into keep."""
+    names = [ctypes.c_char_p(a.encode()) for a in attributes]
+    attr_array = (ctypes.c_char_p * max(1, len(names)))(*names)
+    cname = ctypes.c_char_p(name)
+    plugin = struct()
+    lib.mjp_defaultPlugin(ctypes.byref(plugin))
+    plugin.name = ctypes.cast(cname, ctypes.c_void_p)
+    plugin.nattribute = len(names)
+    plugin.attributes = ctypes.cast(attr_array, ctypes.c_void_p) if names else None
+    plugin.capabilityflags = flags
+    plugin.needstage = int(mujoco.mjtStage.mjSTAGE_NONE)
+    for field, fn in funcs.items():
+        setattr(plugin, field, fn if isinstance(fn, int) else ctypes.cast(fn, ctypes.c_void_p).value)
+    keep.extend([names, attr_array, cname, plugin, funcs])
+    return plugin
+
+
+def _registered(lib, name: str) -> int | None:
+    get = lib.mjp_getPlugin
+    get.restype, get.argtypes = ctypes.c_void_p, [ctypes.c_char_p, ctypes.POINTER(ctypes.c_int)]
+    slot = ctypes.c_int(-1)
+    return slot.value if get(name.encode(), ctypes.byref(slot)) else None
+
+
 def register() -> int:
     """Register ``hydrosim.valve_cylinder`` with MuJoCo (once per process); returns its plugin slot.
 
     Raises :class:`~hydrosim.plugin.layout.LayoutError` (one line naming the MuJoCo version) if the installed
-    MuJoCo's layout is not the one this plugin is written for, or if another plugin holds the name."""
+    MuJoCo's layout is not the one this plugin is written for, or if another plugin holds the name; a refusal
+    is final for the process (later calls raise it again)."""
     with _lock:
         if "slot" in _state:
             return _state["slot"]
-        layout.check_version()
-        struct = layout.plugin_struct()
-        model_off, data_off = layout.offsets()
-        layout.check_offsets(model_off, data_off)
-        lib = _lib()
-        get = lib.mjp_getPlugin
-        get.restype, get.argtypes = ctypes.c_void_p, [ctypes.c_char_p, ctypes.POINTER(ctypes.c_int)]
-        slot = ctypes.c_int(-1)
-        if get(NAME.encode(), ctypes.byref(slot)):
-            raise layout.LayoutError(f"{NAME}: a plugin of this name is already registered in this process "
-                                     f"(slot {slot.value}), not by hydrosim.plugin.register")
-        warn = lib.mju_warning
-        warn.restype, warn.argtypes = None, [ctypes.c_char_p]
-        n_consts = len(_probe_consts())
-        funcs = callbacks.build(model_off, data_off, n_consts)
-        _state.update(lib=lib, model_off=model_off, data_off=data_off, warn=warn, funcs=funcs)
-        names = [ctypes.c_char_p(a.encode()) for a in ATTRIBUTES]
-        attr_array = (ctypes.c_char_p * len(names))(*names)
-        name = ctypes.c_char_p(NAME.encode())
-        init = _INIT_TYPE(_init)
-        plugin = struct()
-        lib.mjp_defaultPlugin(ctypes.byref(plugin))
-        plugin.name = ctypes.cast(name, ctypes.c_void_p)
-        plugin.nattribute = len(names)
-        plugin.attributes = ctypes.cast(attr_array, ctypes.c_void_p)
-        plugin.capabilityflags = int(mujoco.mjtPluginCapabilityBit.mjPLUGIN_ACTUATOR) | int(
-            mujoco.mjtPluginCapabilityBit.mjPLUGIN_SENSOR)
-        plugin.needstage = int(mujoco.mjtStage.mjSTAGE_NONE)
-        plugin.nstate = funcs["nstate"].address
-        plugin.nsensordata = funcs["nsensordata"].address
-        plugin.init = ctypes.cast(init, ctypes.c_void_p)
-        plugin.reset = funcs["reset"].address
-        plugin.compute = funcs["compute"].address
-        plugin.advance = funcs["advance"].address
-        reg = lib.mjp_registerPlugin
-        reg.restype, reg.argtypes = ctypes.c_int, [ctypes.c_void_p]
-        _state["keep"] = (names, attr_array, name, init, plugin)
-        slot_id = reg(ctypes.byref(plugin))
-        _state["slot"] = slot_id
-        _check_with_plugin(model_off, data_off)
-        return slot_id
+        if "refused" in _state:
+            raise layout.LayoutError(_state["refused"])
+        try:
+            return _register()
+        except layout.LayoutError as exc:
+            _state["refused"] = str(exc)
+            raise
+
+
+def _register() -> int:
+    layout.check_version()
+    struct = layout.plugin_struct()
+    model_off, data_off = layout.offsets()
+    layout.check_offsets(model_off, data_off)
+    lib = _lib()
+    lib.mjp_registerPlugin.restype, lib.mjp_registerPlugin.argtypes = ctypes.c_int, [ctypes.c_void_p]
+    if _registered(lib, NAME) is not None:
+        raise layout.LayoutError(f"{NAME}: a plugin of this name is already registered in this process "
+                                 f"(slot {_registered(lib, NAME)}), not by hydrosim.plugin.register()")
+    keep: list = []
+    _state["keep"] = keep
+    # 1. an inert probe plugin (one state slot, callbacks that touch nothing) checks the offsets that exist
+    #    only in a model with a plugin, before any callback relies on them
+    if _registered(lib, layout.PROBE_NAME) is None:
+        flags = int(mujoco.mjtPluginCapabilityBit.mjPLUGIN_ACTUATOR)
+        probe = _plugin_struct(struct, lib, layout.PROBE_NAME.encode(), (), flags,
+                               {k: f.address for k, f in callbacks.build_probe().items()}, keep)
+        lib.mjp_registerPlugin(ctypes.byref(probe))
+    m = mujoco.MjModel.from_xml_string(layout.PROBE_PLUGIN_XML)
+    layout.check_plugin_fields(m, mujoco.MjData(m), model_off, data_off)
+    # 2. the plugin itself
+    warn = lib.mju_warning
+    warn.restype, warn.argtypes = None, [ctypes.c_char_p]
+    funcs = callbacks.build(model_off, data_off, len(_probe_consts()))
+    _state.update(lib=lib, model_off=model_off, data_off=data_off, warn=warn, funcs=funcs)
+    init = _INIT_TYPE(_init)
+    flags = int(mujoco.mjtPluginCapabilityBit.mjPLUGIN_ACTUATOR) | int(mujoco.mjtPluginCapabilityBit.mjPLUGIN_SENSOR)
+    table = {k: funcs[k].address for k in ("nstate", "nsensordata", "reset", "compute", "advance")}
+    table["init"] = init
+    plugin = _plugin_struct(struct, lib, NAME.encode(), ATTRIBUTES, flags, table, keep)
+    slot = lib.mjp_registerPlugin(ctypes.byref(plugin))
+    m = mujoco.MjModel.from_xml_string(_CHECK_XML)
+    if m.plugin_statenum[0] != callbacks.N_STATE or STATE_SIZE + 1 != callbacks.N_STATE:
+        raise layout.LayoutError(f"{NAME}: MuJoCo {mujoco.__version__} sized the plugin state "
+                                 f"{m.plugin_statenum[0]}, expected {callbacks.N_STATE}")
+    _state["slot"] = slot
+    return slot
 
 
 def _probe_consts():
@@ -233,14 +271,3 @@ def _probe_consts():
 _CHECK_XML = f"""<mujoco><extension><plugin plugin="{NAME}"><instance name="probe"/></plugin></extension>
 <worldbody><body><joint name="j" type="slide" range="0 0.47"/><geom size="0.05" mass="10"/></body></worldbody>
 <actuator><plugin instance="probe" joint="j"/></actuator><sensor><plugin instance="probe"/></sensor></mujoco>"""
-
-
-def _check_with_plugin(model_off, data_off) -> None:
-    m = mujoco.MjModel.from_xml_string(_CHECK_XML)
-    d = mujoco.MjData(m)
-    layout.check_plugin_fields(m, d, model_off, data_off)
-    if m.nplugin != 1 or m.plugin_statenum[0] != callbacks.N_STATE or d.plugin_state.shape[0] != callbacks.N_STATE:
-        raise layout.LayoutError(f"{NAME}: MuJoCo {mujoco.__version__} sized the plugin state {m.plugin_statenum}, "
-                                 f"expected {callbacks.N_STATE}")
-    if STATE_SIZE + 1 != callbacks.N_STATE:
-        raise AssertionError("state layout")
