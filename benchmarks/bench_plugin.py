@@ -1,7 +1,7 @@
 """The valve-cylinder plugin's cost per physics step against the pipeline's own valve step and bare MuJoCo,
 side by side in one process (not a test; docs/plugin.md quotes what it prints).
 
-    python benchmarks/bench_plugin.py [--repeats 41] [--steps 2000] [--out FILE.json] [--docs]
+    python benchmarks/bench_plugin.py [--repeats 61] [--steps 2000] [--out FILE.json] [--docs]
 
 ``--out docs/performance/plugin.json --docs`` writes the figures and regenerates the block of docs/plugin.md
 between its ``bench_plugin`` markers from them (tests/test_plugin.py checks that block against the JSON).
@@ -27,7 +27,8 @@ state with the spool command held at 0.05 (the boom rises about 0.4 rad in 2 s):
   step;
 - ``ratio_plugin_vs_pipeline`` = plugin_cost / pipeline_valve_in_loop (the target: <= 1.2),
   ``ratio_plugin_vs_tight_valve`` = plugin_cost / valve, ``ratio_plugin_vs_pipeline_total`` = plugin /
-  pipeline_loop, ``ratio_plugin_vs_bare`` = plugin / bare.
+  pipeline_loop, ``ratio_plugin_vs_bare`` = plugin / bare; ``ratio_plugin_vs_pipeline_min`` the first ratio
+  from the fastest repeat of each run (the least disturbed by the machine's other processes).
 """
 
 from __future__ import annotations
@@ -119,6 +120,7 @@ def render(r: dict) -> str:
         ("**the pipeline's valve step adds**", f"**{r['pipeline_valve_in_loop_us']:.3f} us**"),
         ("the pipeline's valve step alone (tight loop)", f"{r['valve_us']:.3f} us"),
         ("plugin / pipeline valve step, in the loop (target <= 1.2)", f"{r['ratio_plugin_vs_pipeline']:.2f}x"),
+        ("the same from the fastest repeat of each", f"{r['ratio_plugin_vs_pipeline_min']:.2f}x"),
         ("plugin / pipeline valve step, tight loop", f"{r['ratio_plugin_vs_tight_valve']:.2f}x"),
         ("boom with the plugin / pipeline loop", f"{r['ratio_plugin_vs_pipeline_total']:.2f}x"),
         ("boom with the plugin / bare boom", f"{r['ratio_plugin_vs_bare']:.2f}x"),
@@ -137,7 +139,7 @@ def write_docs(r: dict) -> None:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeats", type=int, default=41)
+    ap.add_argument("--repeats", type=int, default=61)
     ap.add_argument("--steps", type=int, default=2000)
     ap.add_argument("--clock", choices=("cpu", "wall"), default="cpu",
                     help="cpu: this thread's CPU time (default; robust on a loaded machine), wall: perf_counter")
@@ -198,6 +200,9 @@ def main(argv=None) -> int:
     med["ratio_plugin_vs_tight_valve"] = med["plugin_cost_us"] / med["valve_us"]
     med["ratio_plugin_vs_pipeline_total"] = med["plugin_us"] / med["pipeline_loop_us"]
     med["ratio_plugin_vs_bare"] = med["plugin_us"] / med["bare_us"]
+    # the same ratio from the fastest repeat of each (the least disturbed by the other processes)
+    low = {k: min(x) for k, x in runs.items()}
+    med["ratio_plugin_vs_pipeline_min"] = (low["plugin"] - low["bare"]) / (low["pipeline_loop"] - low["mujoco_loop"])
     out = {"machine": f"{platform.machine()}, {platform.python_version()}, mujoco {mujoco.__version__}",
            "load_1min": round(os.getloadavg()[0], 2), "repeats": args.repeats, "steps": n, "clock": args.clock,
            **{k: round(x, 3) for k, x in med.items()}}
@@ -211,6 +216,7 @@ def main(argv=None) -> int:
     print(f"  -> the pipeline's valve step adds              {med['pipeline_valve_in_loop_us']:7.3f} us/step")
     print(f"  the pipeline's valve step alone (tight loop)   {med['valve_us']:7.3f} us/step")
     print(f"  plugin / pipeline valve step (in the loop)     {med['ratio_plugin_vs_pipeline']:7.2f}x (target <= 1.2)")
+    print(f"  the same from the fastest repeats              {med['ratio_plugin_vs_pipeline_min']:7.2f}x")
     print(f"  plugin / pipeline valve step (tight loop)      {med['ratio_plugin_vs_tight_valve']:7.2f}x")
     print(f"  boom with the plugin / pipeline loop           {med['ratio_plugin_vs_pipeline_total']:7.2f}x")
     print(f"  boom with the plugin / bare boom               {med['ratio_plugin_vs_bare']:7.2f}x")

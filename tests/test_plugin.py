@@ -217,17 +217,23 @@ def test_errors_in_callbacks_set_the_status_and_the_process_goes_on():
     assert d3.plugin_state[hp.STATUS] == 0
 
 
-def test_a_different_plugin_header_is_refused_with_one_line():
+def test_a_different_header_is_refused_with_one_line(tmp_path, monkeypatch):
     header = (layout.include_dir() / "mjplugin.h").read_text()
     assert tuple(layout.parse_plugin_struct(header)) == layout.PLUGIN_FIELDS
-    changed = header.replace("  int needstage;", "  int needstage;\n  int nextra;")
-    fields = layout.parse_plugin_struct(changed)
-    assert ("nextra", "int") in fields and tuple(fields) != layout.PLUGIN_FIELDS
-    with pytest.raises(layout.LayoutError) as info:
-        layout.parse_plugin_struct("struct other_ { int a; } other;")
-    message = str(info.value)
-    assert "\n" not in message and f"MuJoCo {mujoco.__version__}" in message
-    assert hp.register() == hp.SLOT  # once per process
+    # a MuJoCo whose mjpPlugin has one more field, or whose header is another version than its library
+    (tmp_path / "mjplugin.h").write_text(header.replace("  int needstage;", "  int needstage;\n  int nextra;"))
+    mj_h = (layout.include_dir() / "mujoco.h").read_text()
+    (tmp_path / "mujoco.h").write_text(re.sub(r"#define mjVERSION_HEADER \d+", "#define mjVERSION_HEADER 3001000",
+                                              mj_h))
+    monkeypatch.setattr(layout, "include_dir", lambda: tmp_path)
+    for check in (layout.plugin_struct, layout.check_version):
+        with pytest.raises(layout.LayoutError) as info:
+            check()
+        message = str(info.value)
+        assert "\n" not in message
+        assert message.startswith(f"hydrosim.valve_cylinder refuses MuJoCo {mujoco.__version__}: ")
+    assert "nextra" in str(pytest.raises(layout.LayoutError, layout.plugin_struct).value)
+    assert hp.register() == hp.SLOT  # registered once per process; the checks ran before it
 
 
 @pytest.mark.skipif(not os.environ.get("DISPLAY"), reason="no display: the passive viewer needs one (docs/plugin.md)")
@@ -254,5 +260,7 @@ def test_the_docs_cost_block_is_generated_from_the_benchmark_results():
     page = bench_plugin.DOC.read_text()
     start, stop = page.index(bench_plugin.BEGIN), page.index(bench_plugin.END) + len(bench_plugin.END)
     assert page[start:stop] == bench_plugin.render(results)
-    # the page's claim that the plugin is not cheaper than the pipeline's valve step holds for these figures
+    # what the page says of these figures: the target (<= 1.2x the pipeline's valve step) is met, and the plugin
+    # costs about what the pipeline's own valve step costs (nothing to gain by stepping the pipeline through it)
     assert results["plugin_cost_us"] > 0.0 and results["pipeline_valve_in_loop_us"] > 0.0
+    assert 0.9 <= results["ratio_plugin_vs_pipeline"] <= 1.2

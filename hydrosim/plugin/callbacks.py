@@ -86,6 +86,7 @@ def build(model_off: dict[str, int], data_off: dict[str, int], n_consts: int) ->
     s_x, s_w, s_p1, s_p2, s_qa, s_qb = _SENSOR_SLOTS
     s_div = STATE_SLOTS["diverged"]
     nd = hdr + nc + ns
+    n_sens = len(SENSOR_NAMES)
 
     @numba.njit(inline="always")
     def ptr(addr):  # the pointer stored at an address
@@ -126,7 +127,7 @@ def build(model_off: dict[str, int], data_off: dict[str, int], n_consts: int) ->
         if capability & _CAP_SENSOR:
             adr = int(dd[D_SENSADR])
             if adr >= 0:
-                out = carray(f64_ptr(ptr(d + o_sens) + 8 * adr), 7)
+                out = carray(f64_ptr(ptr(d + o_sens) + 8 * adr), n_sens)
                 out[0] = st[s_x]
                 out[1] = st[s_w]
                 out[2] = st[s_p1]
