@@ -264,3 +264,12 @@ def test_the_docs_cost_block_is_generated_from_the_benchmark_results():
     # costs about what the pipeline's own valve step costs (nothing to gain by stepping the pipeline through it)
     assert results["plugin_cost_us"] > 0.0 and results["pipeline_valve_in_loop_us"] > 0.0
     assert 0.9 <= results["ratio_plugin_vs_pipeline"] <= 1.2
+
+
+def test_the_docs_mjcf_snippet_is_the_boom_model():
+    page = (BOOM.parents[2] / "docs" / "plugin.md").read_text()
+    snippet = page[page.index("```xml") + len("```xml"):]
+    snippet = snippet[:snippet.index("```")]
+    model = [line.strip() for line in BOOM.read_text().splitlines()]
+    lines = [line.strip() for line in snippet.splitlines() if line.strip() and line.strip() != "..."]
+    assert lines and all(line in model for line in lines)
