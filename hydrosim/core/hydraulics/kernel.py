@@ -378,7 +378,7 @@ def jit_force():
 
         sig = "float64(float64[::1], float64[::1], float64, float64)"
         try:
-            _jit_force = numba.njit(sig, cache=project_jit.CACHE_DIR is not None)(force_entry)
+            _jit_force = project_jit.njit(force_entry, sig, module=__name__)
         except RuntimeError:  # no writable cache location
             _jit_force = numba.njit(sig)(force_entry)
     return _jit_force
