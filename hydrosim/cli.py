@@ -108,6 +108,11 @@ def _parser() -> argparse.ArgumentParser:
 
     configure_parser(sub.add_parser("sweep", help="parameter sweeps and Monte Carlo studies on all cores or Dask"))
 
+    from hydrosim.validation import configure_parser as configure_validate
+
+    configure_validate(sub.add_parser("validate", help="compare the hydraulics with Hopsan's reference traces "
+                                                       "(report, figures; exit 1 when a case fails)"))
+
     view = sub.add_parser("view", help="open the Rerun viewer on a run directory or an .rrd file")
     view.add_argument("path")
 
@@ -155,6 +160,10 @@ def _main(argv: list[str] | None) -> int:
             from hydrosim.studies.sweep import run_sweep_cli
 
             return run_sweep_cli(args)
+        if args.command == "validate":
+            from hydrosim.validation.validate import main_validate
+
+            return main_validate(args)
         if args.command == "view":
             return _view(args)
         if args.command == "serve":
