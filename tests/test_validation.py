@@ -28,6 +28,7 @@ from hydrosim.validation.validate import (
     CASES,
     experiments_table,
     parameter_table,
+    relief_table,
     report_markdown,
     results_table,
     run_case,
@@ -222,6 +223,7 @@ def test_the_whole_command_reproduces_the_committed_report(tmp_path):
     assert results_table(fresh) == results_table(committed)
     assert experiments_table(fresh) == experiments_table(committed)
     assert servo_table(fresh) == servo_table(committed)
+    assert relief_table(fresh) == relief_table(committed)
 
 
 # ------------------------------------------------------------------------------------------------- docs
@@ -232,7 +234,7 @@ def test_the_docs_page_is_generated_from_the_committed_report(pump_run):
     assert (ROOT / "docs" / "validation.md").read_text() == write_validation.render()
     report = json.loads(COMMITTED.read_text())
     doc = (ROOT / "docs" / "validation.md").read_text()
-    for table in (results_table(report), servo_table(report), experiments_table(report),
+    for table in (results_table(report), servo_table(report), experiments_table(report), relief_table(report),
                   *(parameter_table(c) for c in CASES.values())):
         assert table in doc
     assert (ROOT / "docs" / "validation" / "report.md").read_text() == report_markdown(report)

@@ -25,6 +25,9 @@ CASES_TABLE = (
     ("valve43", "Hydraulic43ValveTest.hmf", "the 4/3 valve's four edges between pressure sources, spool on a ramp"),
     ("fixed_pump", "HydraulicFixedDisplacementPumpTest.hmf",
      "the fixed pump between two volumes and a laminar orifice, speed ramp through zero, cavitation at both ends"),
+    ("relief_valve", "Models/Example Models/Pressure Relief Valve Characteristics.hmf",
+     "the relief valve on a volume fed at a constant flow, a turbulent orifice whose area steps (from Hopsan's "
+     "example validations, an `.hvc` of version 0.1: the same rule)"),
 )
 
 INTRO = """\
@@ -52,10 +55,12 @@ licence of its own (its README licenses the core and component library under Apa
 GPL-3.0), so hydrosim ships none of Hopsan's files: only these values and the models' parameter values
 (the tables below), as facts with their source.
 
-Not compared (left for later): `HydraulicLineTest` (its `.hvd` was regenerated in 2015 after a model
-change that the committed model does not show; its flow source gives 1e-3 m^3/s in the reference though
-its input step is 1e-5, so the model that made the trace is not the one committed) and the transmission
-line it tests; `HydraulicCylinderQTest` (many components around three cylinder types).
+Three component tests are compared, two from `Models/Component Test Validations/` and the relief valve
+from `Models/Example Models Validations/`. Not compared (left for later): `HydraulicLineTest` (its `.hvd`
+was regenerated in 2015 after a model change that the committed model does not show; its flow source
+gives 1e-3 m^3/s in the reference though its input step is 1e-5, so the model that made the trace is not
+the one committed) and the transmission line it tests; `HydraulicCylinderQTest` (many components around
+three cylinder types).
 """
 
 RULE = """\
@@ -113,11 +118,19 @@ fixed step. These are the differences by construction the experiments below size
 
 
 def render() -> str:
-    from hydrosim.validation.validate import CASES, experiments_table, parameter_table, results_table, servo_table
+    from hydrosim.validation.validate import (
+        CASES,
+        experiments_table,
+        parameter_table,
+        relief_table,
+        results_table,
+        servo_table,
+    )
 
     report = json.loads(REPORT.read_text())
     r = report["cases"]["position_servo"]["rise_delay"]
     rise = f"{abs(r['hopsan'] - r['hydrosim']) * 1e3:.1f}"
+    cutoff = f"{0.01 / report['cases']['relief_valve']['experiments']['hopsan_cutoff']['options']['relief']['tau']:.2g}"
     pump_median = f"{max(v['median'] for v in report['cases']['fixed_pump']['variables'].values()):.2g}"
     cases = "\n".join(["| case | Hopsan model | what it exercises |", "|---|---|---|"]
                       + [f"| `{k}` | `{m}` | {w} |" for k, m, w in CASES_TABLE])
@@ -132,7 +145,7 @@ def render() -> str:
         The model, component by component, from Hopsan's parameters (`hydrosim/validation/servo.py`):
         """), parameter_table(CASES["position_servo"]), "", textwrap.dedent("""\
         What agrees and what does not. The step response has the same shape: rise, overshoot and settling
-        lie on top of each other in the figure, and in the first transient most samples are within the
+        lie on top of each other in the figure, and in the first transient the median error is within the
         tolerance. Past the first overshoot the loop does not settle: the valve's overlap (0.1 mm on every
         edge) is a dead band, and with integral action the spool hunts across it, in Hopsan and in hydrosim.
         The rule compares the two hunting cycles sample by sample; their phases drift apart, and the spool
@@ -178,6 +191,21 @@ def render() -> str:
         on it; the rest does not move with hydrosim's step. Oil is
         conserved at either step: the two pressures add up to their starting 2e5 Pa throughout
         (tests/test_validation.py checks it).
+
+        ## Pressure Relief Valve Characteristics
+        """), parameter_table(CASES["relief_valve"]), "", textwrap.dedent("""\
+        After the first tens of milliseconds the pressure agrees well inside the tolerance, through the
+        orifice's area step at 0.5 s too (figure); the samples out of tolerance are in the initial rise.
+        There Hopsan's trace jumps in its first step: its volume is a TLM element, whose pressure answers a
+        flow at once through its characteristic impedance, p = c + Z_c q, before the waves settle; a lumped
+        volume's pressure can only rise at beta/V q. That instantaneous response, computed from Hopsan's own
+        formula for Z_c, is of the same order as the excess of Hopsan's first step over hydrosim's (not equal
+        to it: the TLM waves already reflect within that step):
+        """), relief_table(report), "", textwrap.dedent(f"""\
+        The experiments change the poppet: at Hopsan's step, and with the poppet's time constant divided by
+        the factor (1 + b_2/b_1) by which Hopsan's relief valve raises its cut-off (b_2 grows with the TLM
+        impedance of the volume: {cutoff} times faster here). Neither moves the initial rise, which is the
+        volume's, not the poppet's.
 
         ## Experiments
         """), experiments_table(report), "", COMPONENTS,

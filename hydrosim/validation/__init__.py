@@ -12,7 +12,7 @@ This module stays light (the command line builds its parser from it without impo
 from __future__ import annotations
 
 #: the bundled cases, in the order they run (hydrosim.validation.validate.CASES)
-CASE_KEYS = ("position_servo", "valve43", "fixed_pump")
+CASE_KEYS = ("position_servo", "valve43", "fixed_pump", "relief_valve")
 
 
 def configure_parser(p) -> None:

@@ -11,7 +11,9 @@ MuJoCo); the Position Servo (:mod:`hydrosim.validation.servo`) steps the bundled
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from importlib import resources
@@ -21,9 +23,11 @@ import numpy as np
 from hydrosim.core.hydraulics.lumped import (
     EdgeValve43,
     FixedPump,
+    ReliefValve,
     fd_jacobian,
     laminar_flow,
     ros2_step_floor,
+    turbulent_flow,
     volume_rate,
 )
 
@@ -206,4 +210,67 @@ PUMP_CASE = Case(
         Param("Hydraulic_Volume_2, _3", "P1#Pressure, P2#Pressure (start)", "1e5 Pa", "p(t = -5 s) = 1e5 Pa"),
         Param("Laminar_Orifice_1", "Kc", "3e-10 m^5/(N s)", "laminar_flow(kc)"),
         Param("(simulation)", "start, stop, timestep", "-5 s, 10 s, 1e-3 s", "same span; h = 1e-3 s (ROS2)"),
+    ))
+
+
+# ------------------------------------------------------------------------------------------ relief valve
+RELIEF = ReliefValve(p_max=2e7, tau=0.01, k_cs=1e-8, k_cf=1e-8, q_nom=1e-3)
+#: the turbulent orifice's regularisation (Pa): the pure square root has an infinite slope at dp = 0, where
+#: this case starts, which a linearly implicit step cannot follow; 1e4 Pa changes the flow at 2e7 Pa by 6e-8
+ORIFICE_P_CR = 1e4
+
+
+def hopsan_relief_cutoff(relief: ReliefValve, p_1: float, p_2: float, z_c: float) -> ReliefValve:
+    """The relief valve with Hopsan's effective poppet time constant at a settled operating point: Hopsan
+    filters the opening with cut-off (1 + b_2/b_1)/tao, b_1 = C_s + (p_1 - p_2) C_f,
+    b_2 = gamma Z_c sqrt(p_1 - p_2), gamma = 2 sqrt(dp)/(2 sqrt(dp) + Z_c x) (``z_c``: the TLM impedance of
+    the volume at the inlet, n beta dt/(2 V (1 - alpha)) for Hopsan's multi-port volume; the tank's is 0)."""
+    dp = p_1 - p_2
+    x = relief.target(p_1, p_2)
+    c_s, c_f = math.sqrt(relief.p_nom) / relief.k_cs, 1.0 / (relief.k_cf * math.sqrt(relief.p_nom))
+    gamma = 2.0 * math.sqrt(dp) / (2.0 * math.sqrt(dp) + z_c * x)
+    b_1, b_2 = c_s + dp * c_f, gamma * z_c * math.sqrt(dp)
+    return dataclasses.replace(relief, tau=relief.tau / (1.0 + b_2 / b_1))
+
+
+def _relief_model(h: float, relief: ReliefValve = RELIEF):
+    """Pressure Relief Valve Characteristics: a constant 0.5 L/s into a 1 L volume, drained by the relief
+    valve and by a turbulent orifice whose area steps from 1e-6 to 3e-7 m^2 at t = 0.5 s; tank 1e5 Pa."""
+    def area(t):
+        return 1e-6 - (7e-7 if t >= 0.5 else 0.0)
+
+    def rhs(t, z):
+        p, x = z
+        q_out = relief.flow(x, p, 1e5) + turbulent_flow(0.67, 890.0, area(t), p, 1e5, p_cr=ORIFICE_P_CR)
+        return np.array([volume_rate(1e9, 1e-3, 5e-4 - q_out, p, 0.0), relief.opening_rate(x, p, 1e5)])
+
+    t, y = integrate(rhs, [1e5, 0.0], 0.0, 1.0, h, floor=np.array([0.0, 0.0]))
+    return t, {"p": y[:, 0], "x_relief": y[:, 1]}
+
+
+RELIEF_CASE = Case(
+    key="relief_valve", title="Pressure Relief Valve Characteristics: relief valve on a volume, orifice area step",
+    signals={"Turbulent_Orifice#P2#Pressure": ("p", "Pa")},
+    model=_relief_model, step=1e-4, hopsan_step=1e-3,
+    parameters=(
+        Param("Pressure_Relief_Valve", "p_max", "2e7 Pa", "ReliefValve.p_max"),
+        Param("Pressure_Relief_Valve", "tao", "0.01 s", "ReliefValve.tau"),
+        Param("Pressure_Relief_Valve", "k_cs, k_cf", "1e-8 (m^3/s)/Pa", "ReliefValve.k_cs, k_cf"),
+        Param("Pressure_Relief_Valve", "q_nom", "0.001 m^3/s", "ReliefValve.q_nom"),
+        Param("Pressure_Relief_Valve", "p_h", "0 Pa", "none", "hysteresis width 0: nothing to model"),
+        Param("Pressure_Relief_Valve", "(TLM terms)", "cut-off (1 + b_2/b_1)/tao, wave variable c_1", "none",
+              "terms of the TLM impedance; the lumped poppet uses 1/tau and p"),
+        Param("Prescribed_Source_Q", "q", "0.0005 m^3/s", "inflow 5e-4 m^3/s"),
+        Param("Hydraulic_Volume_Multi_Port", "V", "0.001 m^3", "volume_rate(V)"),
+        Param("Hydraulic_Volume_Multi_Port", "Beta_e", "1e9 Pa", "volume_rate(bulk)"),
+        Param("Hydraulic_Volume_Multi_Port", "alpha", "0.1", "none", "TLM damping factor, no lumped counterpart"),
+        Param("Hydraulic_Volume_Multi_Port", "P_high", "2e7 Pa", "none", "a plotting limit"),
+        Param("Hydraulic_Volume_Multi_Port", "P1#Pressure (start)", "1e5 Pa", "p(0) = 1e5 Pa"),
+        Param("Turbulent_Orifice", "C_q, rho", "0.67, 890 kg/m^3", "turbulent_flow(c_q, rho)"),
+        Param("Turbulent_Orifice", "(orifice law)", "pure square root", "turbulent_flow(p_cr = 1e4 Pa)",
+              "regularised at dp = 0, where the case starts (see ORIFICE_P_CR)"),
+        Param("Turbulent_Orifice", "A", "from Step", "area(t)"),
+        Param("Step", "y_0, y_A, t_step", "1e-6, -7e-7 m^2, 0.5 s", "area 1e-6 m^2, 3e-7 m^2 from 0.5 s"),
+        Param("Tank_C, Tank_C_1", "p", "1e5 Pa", "1e5 Pa"),
+        Param("(simulation)", "stop, timestep", "1 s, 1e-3 s", "1 s, h = 1e-4 s (ROS2)"),
     ))

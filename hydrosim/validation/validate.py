@@ -9,6 +9,7 @@ and the pointwise relative error against the tolerance). Exit 1 when a case fail
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
 from dataclasses import dataclass, field
@@ -18,11 +19,20 @@ import numpy as np
 
 from hydrosim.errors import InputError
 from hydrosim.validation import CASE_KEYS
-from hydrosim.validation.cases import PUMP_CASE, VALVE43_CASE, Case, at_reference, reference
+from hydrosim.validation.cases import (
+    PUMP_CASE,
+    RELIEF,
+    RELIEF_CASE,
+    VALVE43_CASE,
+    Case,
+    at_reference,
+    hopsan_relief_cutoff,
+    reference,
+)
 from hydrosim.validation.rule import judge
 from hydrosim.validation.servo import SERVO_CASE
 
-CASES: dict[str, Case] = {c.key: c for c in (SERVO_CASE, VALVE43_CASE, PUMP_CASE)}
+CASES: dict[str, Case] = {c.key: c for c in (SERVO_CASE, VALVE43_CASE, PUMP_CASE, RELIEF_CASE)}
 assert tuple(CASES) == CASE_KEYS
 
 
@@ -35,6 +45,11 @@ class Experiment:
     step: float
     options: dict = field(default_factory=dict)
 
+
+#: the TLM impedance of Hopsan's 3-port volume in the relief case: n beta dt / (2 V (1 - alpha)), Pa s/m^3
+RELIEF_VOLUME_ZC = 3 * 1e9 * 1e-3 / (2 * 1e-3 * (1 - 0.1))
+#: the relief case's inflow, m^3/s
+RELIEF_INFLOW = 5e-4
 
 EXPERIMENTS: dict[str, tuple[Experiment, ...]] = {
     "position_servo": (
@@ -50,6 +65,11 @@ EXPERIMENTS: dict[str, tuple[Experiment, ...]] = {
     ),
     "fixed_pump": (
         Experiment("tenth_step", "hydrosim at a tenth of Hopsan's step (h = 1e-4 s)", 1e-4),
+    ),
+    "relief_valve": (
+        Experiment("hopsan_step", "hydrosim's ROS2 at Hopsan's step (h = 1e-3 s)", 1e-3),
+        Experiment("hopsan_cutoff", "the poppet's time constant divided by Hopsan's (1 + b_2/b_1) at 20.08 MPa",
+                   1e-4, {"relief": hopsan_relief_cutoff(RELIEF, 2.0083e7, 1e5, RELIEF_VOLUME_ZC)}),
     ),
 }
 
@@ -147,12 +167,19 @@ def run_all(keys: list[str] | None = None, experiments: bool = False, log=None) 
             pos, stp = "Position_Sensor#out#Value", "Step#out#Value"
             entry["hunting"] = {who: [hunting(run["time"], x, run["signals"][stp], w) for w in HUNTING_WINDOWS]
                                 for who, x in (("hopsan", run["reference"][pos]), ("hydrosim", run["signals"][pos]))}
+        if key == "relief_valve":
+            name = "Turbulent_Orifice#P2#Pressure"
+            entry["first_step"] = {"hopsan_jump": float(run["reference"][name][1] - run["reference"][name][0]),
+                                   "hydrosim_jump": float(run["signals"][name][1] - run["signals"][name][0]),
+                                   "tlm_impedance_jump": RELIEF_VOLUME_ZC * RELIEF_INFLOW,
+                                   "time": float(run["time"][1])}
         entry["experiments"] = {}
         for ex in EXPERIMENTS.get(key, ()) if experiments else ():
             if log:
                 log(f"{key}: experiment {ex.name}")
             other = run_case(case, ex.step, **ex.options)
-            item = {"change": ex.change, "step": ex.step, "options": ex.options,
+            options = {k: (dataclasses.asdict(v) if dataclasses.is_dataclass(v) else v) for k, v in ex.options.items()}
+            item = {"change": ex.change, "step": ex.step, "options": options,
                     "passed": all(v.passed for v in other["verdicts"].values()),
                     "variables": {n: v.to_dict() for n, v in other["verdicts"].items()}}
             if ex.name == "half_step":
@@ -249,11 +276,26 @@ def parameter_table(case: Case) -> str:
     return "\n".join(lines)
 
 
+def relief_table(report: dict) -> str:
+    """The relief case's first step (markdown): the pressure rise in the first logged step, and the TLM
+    volume's instantaneous response Z_c q."""
+    c = report["cases"].get("relief_valve")
+    if c is None:
+        return ""
+    f = c["first_step"]
+    return "\n".join([f"| pressure rise in the first {f['time'] * 1e3:g} ms | Pa |", "|---|---|",
+                      f"| Hopsan | {f['hopsan_jump']:.3g} |", f"| hydrosim | {f['hydrosim_jump']:.3g} |",
+                      f"| Z_c q of Hopsan's volume (n beta dt/(2 V (1 - alpha)) times the inflow) | "
+                      f"{f['tlm_impedance_jump']:.3g} |"])
+
+
 def report_markdown(report: dict) -> str:
     parts = ["# hydrosim against Hopsan's reference traces", "", f"Rule: {report['rule']}.", "",
              "## Verdicts", "", results_table(report), ""]
     if "position_servo" in report["cases"]:
         parts += ["## Position Servo", "", servo_table(report), ""]
+    if "relief_valve" in report["cases"]:
+        parts += ["## Pressure Relief Valve Characteristics", "", relief_table(report), ""]
     if any(c["experiments"] for c in report["cases"].values()):
         parts += ["## Experiments", "", experiments_table(report), ""]
     parts += ["## Sources", ""]
@@ -300,7 +342,8 @@ def write_figures(folder: Path, runs: dict) -> None:
         plt.close(fig)
 
 
-def print_summary(report: dict, stream=sys.stdout) -> None:
+def print_summary(report: dict, stream=None) -> None:
+    stream = sys.stdout if stream is None else stream
     for key, c in report["cases"].items():
         print(f"{key}: {'pass' if c['passed'] else 'FAIL'} ({c['title']})", file=stream)
         for name, v in c["variables"].items():

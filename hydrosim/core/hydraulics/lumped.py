@@ -4,8 +4,8 @@ The valve-cylinder of :mod:`hydrosim.core.hydraulics.physics` is parameterised t
 is specified (rated flow per edge at a rated pressure drop, normalised spool). A model taken from another
 simulator (Hopsan, docs/validation.md) specifies its parts differently; the components here take those
 parameters as they are and add the parts the valve-cylinder does not have: a 4/3 valve with per-edge
-geometry and overlaps, a fixed-displacement pump driven at a speed, a plain volume, a laminar orifice, a
-direct-acting relief valve with a first-order poppet and cylinder chambers on a given piston motion. The
+geometry and overlaps, a fixed-displacement pump driven at a speed, a plain volume, a laminar and a turbulent
+orifice, a direct-acting relief valve with a first-order poppet and cylinder chambers on a given piston motion. The
 equations are in docs/validation.md ("The components"); each is a function of floats (or a small class
 holding a parameter set), and :func:`ros2_step` advances any set of their rates one fixed step (linearly
 implicit, for stiff pressures).
@@ -133,6 +133,12 @@ class FixedPump:
 def laminar_flow(kc: float, p_1: float, p_2: float) -> float:
     """A laminar orifice (Hopsan's ``HydraulicLaminarOrifice``): Q = K_c (p_1 - p_2) from 1 to 2, m^3/s."""
     return kc * (p_1 - p_2)
+
+
+def turbulent_flow(c_q: float, rho: float, area: float, p_1: float, p_2: float, p_cr: float = 0.0) -> float:
+    """A turbulent orifice (Hopsan's ``HydraulicTurbulentOrifice``): Q = C_q A sqrt(2 (p_1 - p_2)/rho) from 1
+    to 2 (odd in the pressure drop; regularised within ``p_cr``), m^3/s."""
+    return edge_flow(c_q * math.sqrt(2.0 / rho), area, p_1 - p_2, p_cr)
 
 
 def volume_rate(bulk: float, volume: float, inflow: float, p: float, p_min: float | None = None) -> float:
