@@ -131,6 +131,8 @@ def render() -> str:
     r = report["cases"]["position_servo"]["rise_delay"]
     rise = f"{abs(r['hopsan'] - r['hydrosim']) * 1e3:.1f}"
     cutoff = f"{0.01 / report['cases']['relief_valve']['experiments']['hopsan_cutoff']['options']['relief']['tau']:.2g}"
+    servo_ex = report["cases"]["position_servo"]["experiments"]["hopsan_relief_cutoff"]
+    servo_cutoff = f"{1e-3 / servo_ex['options']['relief']['tau']:.2g}"
     pump_median = f"{max(v['median'] for v in report['cases']['fixed_pump']['variables'].values()):.2g}"
     cases = "\n".join(["| case | Hopsan model | what it exercises |", "|---|---|---|"]
                       + [f"| `{k}` | `{m}` | {w} |" for k, m, w in CASES_TABLE])
@@ -163,11 +165,14 @@ def render() -> str:
         - The one-step delay with which Hopsan's valve reads its input (found in the valve case below) does
           not explain the larger hunting of Hopsan: delaying hydrosim's valve command by one step changes its
           hunting only slightly.
+        - Hopsan's relief valve filters its opening with the cut-off (1 + b_2/b_1)/tau, b_2 growing with the
+          TLM impedance of the supply volume ({servo_cutoff} times faster here): hydrosim's poppet with that
+          time constant hunts as before (table), so the relief's dynamics are not the cause either.
         - Not explained: Hopsan's hunting is larger and slower (RMS and crossings in the hunting table). The
-          candidates left are Hopsan's TLM elements (the one-step delays between valve, cylinder chambers,
-          supply volume and mass, the relief valve's impedance-dependent cut-off (1 + b_2/b_1)/tau and its
-          wave-variable input, the volume's damping factor alpha = 0.3), none of which hydrosim has; sizing
-          them needs Hopsan itself or a TLM rebuild in hydrosim, left for later.
+          candidates left are Hopsan's other TLM elements (the one-step delays between valve, cylinder
+          chambers, supply volume and mass, the relief valve's wave-variable input, the volume's damping
+          factor alpha = 0.3), none of which hydrosim has; sizing them needs Hopsan itself or a TLM rebuild in
+          hydrosim, left for later.
 
         ## Hydraulic43ValveTest
         """), parameter_table(CASES["valve43"]), "", textwrap.dedent("""\

@@ -30,6 +30,7 @@ from hydrosim.validation.cases import (
     reference,
 )
 from hydrosim.validation.rule import judge
+from hydrosim.validation.servo import RELIEF as SERVO_RELIEF
 from hydrosim.validation.servo import SERVO_CASE
 
 CASES: dict[str, Case] = {c.key: c for c in (SERVO_CASE, VALVE43_CASE, PUMP_CASE, RELIEF_CASE)}
@@ -48,6 +49,8 @@ class Experiment:
 
 #: the TLM impedance of Hopsan's 3-port volume in the relief case: n beta dt / (2 V (1 - alpha)), Pa s/m^3
 RELIEF_VOLUME_ZC = 3 * 1e9 * 1e-3 / (2 * 1e-3 * (1 - 0.1))
+#: the TLM impedance of the Position Servo's 3-port supply volume (alpha 0.3, step 1e-4 s), Pa s/m^3
+SERVO_VOLUME_ZC = 3 * 1e9 * 1e-4 / (2 * 1e-3 * (1 - 0.3))
 #: the relief case's inflow, m^3/s
 RELIEF_INFLOW = 5e-4
 
@@ -56,6 +59,8 @@ EXPERIMENTS: dict[str, tuple[Experiment, ...]] = {
         Experiment("half_step", "hydrosim at half its step (h = 5e-5 s)", 5e-5),
         Experiment("valve_input_delay", "the valve command one step (1e-4 s) late, as Hopsan's valve reads it",
                    1e-4, {"command_delay": 1}),
+        Experiment("hopsan_relief_cutoff", "the relief poppet's time constant divided by Hopsan's (1 + b_2/b_1) "
+                   "at 21.85 MPa", 1e-4, {"relief": hopsan_relief_cutoff(SERVO_RELIEF, 2.185e7, 1e5, SERVO_VOLUME_ZC)}),
     ),
     "valve43": (
         Experiment("hopsan_step", "hydrosim's ROS2 at Hopsan's step (h = 1e-3 s)", 1e-3),
