@@ -24,6 +24,12 @@ Resets are seeded: ``reset(seed=...)`` seeds the environment's generator, which 
 (sensor noise, faults) and the ``variations``: ``{key.path: {dist = "uniform" | "normal" | "loguniform",
 ...}}`` as in a sweep's ``[mc]`` table (e.g. ``{"joints.elbow.disturbance": ...}`` is a table; use leaf keys
 such as ``"joints.elbow.initial.q"``).
+
+Arguments are checked when the environment is made, one line naming the argument
+(:class:`hydrosim.errors.InputError`): ``external`` (a list of joints of the scenario, not a string),
+``action_scale`` (external joints to finite numbers > 0), the weights (finite, >= 0), and at ``reset`` the
+``seed`` (an integer >= 0 or None; ``True`` and ``1.5`` are refused). An action that is not finite (NaN,
+inf) or of the wrong shape raises ``ValueError``; a finite one is clipped to [-1, 1].
 """
 
 from __future__ import annotations
@@ -40,7 +46,9 @@ except ImportError as exc:  # pragma: no cover - the optional extra
     raise ImportError("hydrosim.envs needs gymnasium: pip install 'hydrosim[gym]'") from exc
 
 from hydrosim.core.scenario import Scenario, load
-from hydrosim.session import Session
+from hydrosim.core.validate import check_number
+from hydrosim.errors import InputError
+from hydrosim.session import COMMANDS, Session, check_seed, external_joints
 from hydrosim.studies.sweep.spec import parse_distribution
 
 ELBOW_TRACKING = "hydrosim/ElbowTracking-v0"
@@ -61,17 +69,18 @@ class HydrosimEnv(gymnasium.Env):
         if isinstance(scenario, Scenario) and overrides:
             base = base.replace(overrides)
         self.base = base
-        self.external = tuple(j.name for j in base.joints if j.name in set(external))
-        if len(self.external) != len(tuple(external)):
-            unknown = sorted(set(external) - set(self.external))
-            raise KeyError(f"external: no joint {', '.join(unknown)} in {base.name}")
+        given = external_joints(base, external)
+        self.external = tuple(j.name for j in base.joints if j.name in given)
         # one step per sample of the fastest external joint; a slower joint takes its action at its own samples
         self.control_dt = min(base.joint(n).control_dt for n in self.external)
+        if not isinstance(command, str) or command not in COMMANDS:
+            raise InputError("command", repr(command), "expected 'torque' or 'spool'")
         self.command = command
-        self.error_weight, self.effort_weight = float(error_weight), float(effort_weight)
+        self.error_weight = check_number(error_weight, "error_weight", "", minimum=0.0)
+        self.effort_weight = check_number(effort_weight, "effort_weight", "", minimum=0.0)
         self.variations = {k: parse_distribution(dict(v), f"variations.{k}", "<env>")
                            for k, v in (variations or {}).items()}
-        self._scale_given = dict(action_scale or {})
+        self._scale_given = self._check_scale(action_scale)
         n = len(self.external)
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(4 * n,), dtype=np.float64)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float32)
@@ -79,6 +88,19 @@ class HydrosimEnv(gymnasium.Env):
         self._scale = np.ones(n)
         self._last = np.zeros(4 * n)
         self._due: tuple[str, ...] = ()
+
+    def _check_scale(self, action_scale) -> dict[str, float]:
+        if action_scale is None:
+            return {}
+        if not isinstance(action_scale, Mapping):
+            raise InputError("action_scale", repr(action_scale), "expected a mapping joint -> scale (N m, > 0)")
+        out = {}
+        for name, v in action_scale.items():
+            if name not in self.external:
+                raise InputError("action_scale", repr(name), f"expected an external joint: {', '.join(self.external)}")
+            v = float(v) if isinstance(v, np.floating) else v
+            out[name] = check_number(v, f"action_scale.{name}", "", exclusive_minimum=0.0)
+        return out
 
     @property
     def action_scale(self) -> np.ndarray:
@@ -109,7 +131,7 @@ class HydrosimEnv(gymnasium.Env):
         return self._last.copy()
 
     def reset(self, *, seed: int | None = None, options: Mapping[str, Any] | None = None):
-        super().reset(seed=seed)
+        super().reset(seed=check_seed(seed))
         draws = {k: d.draw(self.np_random, 1)[0] for k, d in self.variations.items()}
         draws["seed"] = int(self.np_random.integers(0, 2**31 - 1))
         scenario = self.base.replace(draws)
@@ -122,9 +144,15 @@ class HydrosimEnv(gymnasium.Env):
         return self._obs(o), {"t": o.t, "status": o.status}
 
     def step(self, action):
-        a = np.clip(np.asarray(action, dtype=np.float64).reshape(-1), -1.0, 1.0)
-        if a.shape != (len(self.external),) or not np.all(np.isfinite(a)):
+        try:
+            a = np.asarray(action, dtype=np.float64).reshape(-1)
+        except (TypeError, ValueError):
+            a = None
+        if a is None or a.shape != (len(self.external),) or not np.all(np.isfinite(a)):
             raise ValueError(f"action: expected {len(self.external)} finite numbers, got {action!r}")
+        if self.session is None:
+            raise RuntimeError("reset() first")
+        a = np.clip(a, -1.0, 1.0)  # a finite action beyond the space is clipped to it
         cmd = {name: float(x * s) for name, x, s in zip(self.external, a, self._scale, strict=True)
                if name in self._due}
         before = self._last.copy()

@@ -16,14 +16,20 @@ external joint is due (with several control periods, the due joints of each samp
 joint, the equivalent torque u of its linearisation: spool command x0 + u/g); ``command="spool"``: a
 ``servo_valve`` joint takes its normalised spool command (-1..1) instead, other joints stay in N m.
 
-Bad commands (NaN, an unknown or missing joint, not a number) raise before anything changes, and the
-session stays usable; a session whose run has ended (``obs.done``: complete, diverged or failed) raises on
-``step`` until ``reset``.
+Bad arguments are one line naming the argument (:class:`hydrosim.errors.InputError`): ``external`` that is
+a string, empty, repeats a joint or names one the scenario lacks; ``command`` other than torque or spool;
+a ``seed`` that is not an integer >= 0 (``True`` and ``1.5`` included). Bad commands (not finite, out of
+their range (:meth:`Session.command_range`), an unknown or missing joint, not a number) raise
+``ValueError``, ``KeyError`` or ``TypeError`` before anything changes, and the session stays usable; a
+session whose run has ended (``obs.done``: complete, diverged or failed) raises on ``step`` until
+``reset``. A session may be used from several threads: its calls are serialised (one ``step`` at a time,
+each applied whole; a step after the end raises as above).
 """
 
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,7 +37,46 @@ from typing import Any
 
 from hydrosim.core.scenario import Scenario, load
 from hydrosim.core.simulation import Run, Simulation
+from hydrosim.errors import InputError
 from hydrosim.outputs.trace import Trace
+
+COMMANDS = ("torque", "spool")
+
+
+def external_joints(scenario: Scenario, external: Any) -> tuple[str, ...]:
+    """``external`` (an iterable of joint names of ``scenario``) as a tuple, checked: not a string, not
+    empty, no repeats, every name a joint of the scenario; else :class:`InputError` naming the argument."""
+    names = ", ".join(scenario.joint_names)
+    if isinstance(external, (str, bytes)):
+        raise InputError("external", repr(external), f"expected a list of joint names, not a string "
+                         f"(e.g. [{external!r}]); joints of {scenario.name}: {names}")
+    try:
+        given = tuple(external)
+    except TypeError:
+        raise InputError("external", repr(external), f"expected a list of joint names of {scenario.name}: "
+                         f"{names}") from None
+    if not given:
+        raise InputError("external", "[]", f"expected at least one joint of {scenario.name}: {names}")
+    for name in given:
+        if not isinstance(name, str) or name not in scenario.joint_names:
+            raise InputError("external", repr(name), f"expected a joint of {scenario.name}: {names}")
+    if len(set(given)) != len(given):
+        raise InputError("external", repr(list(given)), "expected each joint once")
+    return given
+
+
+def check_seed(seed: Any, key: str = "seed") -> int | None:
+    """``seed`` as an int (None stays None): an integer >= 0 (a bool, a float such as 1.5 or 1.0, a string
+    are refused with :class:`InputError` naming ``key``)."""
+    import numpy as np
+
+    if seed is None:
+        return None
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)):
+        raise InputError(key, repr(seed), "expected an integer >= 0 (or None)")
+    if seed < 0:
+        raise InputError(key, repr(seed), "expected an integer >= 0 (or None)")
+    return int(seed)
 
 
 @dataclass(frozen=True)
@@ -67,65 +112,96 @@ class Session:
 
     def __init__(self, scenario: Scenario, external: Iterable[str], *, command: str = "torque",
                  out: str | Path | None = None, record: bool = True):
-        self.external = tuple(external)
-        if not self.external:
-            raise ValueError("external: expected at least one joint")
-        for name in self.external:
-            scenario.joint(name)  # KeyError for an unknown joint
-        if command not in ("torque", "spool"):
-            raise ValueError(f"command: expected 'torque' or 'spool', got {command!r}")
+        if not isinstance(scenario, Scenario):
+            raise InputError("scenario", repr(scenario), "expected a Scenario (hydrosim.open takes a file or a name)")
+        self.external = external_joints(scenario, external)
+        if not isinstance(command, str) or command not in COMMANDS:
+            raise InputError("command", repr(command), "expected 'torque' or 'spool'")
         self.scenario, self.command_kind, self.out, self.record = scenario, command, out, record
         self._sim: Simulation | None = None
         self._run: Run | None = None
         self.trace: Trace | None = None
+        # one call at a time: a step is measured, commanded and advanced whole (threads wait their turn)
+        self._lock = threading.RLock()
+        self._ranges = {name: self._range(name) for name in self.external}
 
     # -- the loop ------------------------------------------------------------------------------------
     def reset(self, seed: int | None = None) -> Observation:
-        """Start a new run (``seed``: the scenario's seed for every random draw, else the scenario's own)."""
-        if seed is not None and seed != self.scenario.seed:
-            self.scenario = self.scenario.replace({"seed": int(seed)})
-            self._sim = None
-        if self._sim is None:
-            self._sim = Simulation(self.scenario)
-        self.trace = None
-        self._run = self._sim.start(external=self.external)
-        self._run.advance()
-        return self._observe()
+        """Start a new run (``seed``: an integer >= 0, the scenario's seed for every random draw; None: the
+        scenario's own)."""
+        seed = check_seed(seed)
+        with self._lock:
+            if seed is not None and seed != self.scenario.seed:
+                self.scenario = self.scenario.replace({"seed": seed})
+                self._sim = None
+            if self._sim is None:
+                self._sim = Simulation(self.scenario)
+            self.trace = None
+            self._run = self._sim.start(external=self.external)
+            self._run.advance()
+            return self._observe()
 
     def step(self, commands: Mapping[str, float] | Iterable[float]) -> Observation:
         """Apply the due external joints' commands at this sample and run to the next one."""
-        run = self._require()
-        if run.ended:
-            raise RuntimeError(f"the run has ended ({run.status}); reset() starts a new one")
-        due = self._run.prog.due_external(run.k)
-        if not isinstance(commands, Mapping):
-            values = list(commands)
-            if len(values) != len(due):
-                raise ValueError(f"expected {len(due)} command(s), for {', '.join(due)}; got {len(values)}")
-            commands = dict(zip(due, values, strict=True))
-        run.command(self._to_torque(commands))
-        run.advance()
-        return self._observe()
+        with self._lock:
+            run = self._require()
+            if run.ended:
+                raise RuntimeError(f"the run has ended ({run.status}); reset() starts a new one")
+            due = run.prog.due_external(run.k)
+            if not isinstance(commands, Mapping):
+                values = list(commands)
+                if len(values) != len(due):
+                    raise ValueError(f"expected {len(due)} command(s), for {', '.join(due)}; got {len(values)}")
+                commands = dict(zip(due, values, strict=True))
+            self.check_commands(commands)
+            run.command(self._to_torque(commands))
+            run.advance()
+            return self._observe()
+
+    def command_range(self, joint: str) -> tuple[float, float]:
+        """The closed interval a command of the external ``joint`` must lie in: for a ``servo_valve`` joint
+        with ``command="spool"``, the spool's range (-spool_limit, spool_limit; normalised, 1 for the
+        bundled valves); otherwise (torques, N m) every finite number (-inf, inf): the actuator saturates
+        what it cannot apply (its ``limit``, ``pressure_limit`` or spool range)."""
+        return self._ranges[joint]
+
+    def check_commands(self, commands: Mapping[str, Any]) -> None:
+        """Raise as :meth:`step` would for bad ``commands`` (joint -> command) of its known joints: a
+        non-number (TypeError), a value that is not finite or outside :meth:`command_range` (ValueError)."""
+        unit = {"spool": "spool command"}.get(self.command_kind, "command")
+        for name, v in commands.items():
+            if name not in self._ranges:
+                continue  # the pipeline names unknown joints (KeyError)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) and not _is_np_number(v):
+                raise TypeError(f"{name}: expected a number, got {type(v).__name__}")
+            x = float(v)
+            lo, hi = self._ranges[name]
+            if not math.isfinite(x):
+                raise ValueError(f"{name}: expected a finite {unit}, got {x}")
+            if not lo <= x <= hi:
+                raise ValueError(f"{name}: expected a {unit} in [{lo:g}, {hi:g}] (the spool's range), got {x:g}")
 
     def stop(self, message: str = "stopped") -> None:
         """End the run at the current sample (status "partial"; the rows before it are kept)."""
-        if self._run is not None:
-            self._run.stop("partial", message)
+        with self._lock:
+            if self._run is not None:
+                self._run.stop("partial", message)
 
     def close(self) -> Trace | None:
         """End the run where it is; write the run directory when ``out`` was given. Returns the trace."""
-        if self._run is None:
-            return self.trace
-        run, self._run = self._run, None
-        self.trace = run.finish()
-        if self.out is not None:
-            from hydrosim.interrupts import deferred_signals
-            from hydrosim.outputs.rundir import run_metrics, write_run
+        with self._lock:
+            if self._run is None:
+                return self.trace
+            run, self._run = self._run, None
+            self.trace = run.finish()
+            if self.out is not None:
+                from hydrosim.interrupts import deferred_signals
+                from hydrosim.outputs.rundir import run_metrics, write_run
 
-            with deferred_signals():
-                write_run(self.out, self.scenario, self.trace,
-                          run_metrics(self.scenario, self.trace, self._sim.wall_time_s), record=self.record)
-        return self.trace
+                with deferred_signals():
+                    write_run(self.out, self.scenario, self.trace,
+                              run_metrics(self.scenario, self.trace, self._sim.wall_time_s), record=self.record)
+            return self.trace
 
     def __enter__(self) -> Session:
         return self
@@ -142,6 +218,13 @@ class Session:
         if self._run is None:
             raise RuntimeError("reset() first")
         return self._run
+
+    def _range(self, name: str) -> tuple[float, float]:
+        act = self.scenario.joint(name).actuator
+        if self.command_kind == "spool" and act.kind == "servo_valve":
+            lim = float(act.params["hydraulics"].spool_limit)
+            return -lim, lim
+        return -math.inf, math.inf
 
     def _to_torque(self, commands: Mapping[str, Any]) -> dict[str, Any]:
         if self.command_kind == "torque":
@@ -160,6 +243,12 @@ class Session:
         meas = run.prog.measurement(run.k)
         joints = {name: JointObservation(*v) for name, v in meas.items()}
         return Observation(run.time, joints, tuple(joints), False, "running")
+
+
+def _is_np_number(v: Any) -> bool:
+    import numpy as np
+
+    return isinstance(v, (np.floating, np.integer))
 
 
 def open(scenario: Scenario | str | Path, external: Iterable[str], *, overrides: Mapping[str, Any] | None = None,

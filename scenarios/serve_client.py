@@ -4,9 +4,10 @@
     hydrosim serve elbow_step --external elbow --bind 127.0.0.1:9870
     python scenarios/serve_client.py --address 127.0.0.1:9870 --kp 6e4 --kd 6e3
 
-Each measurement is answered at once with u = kp (ref - y) + kd (ref_d - y_dot) per joint (N m). The client
-says hello first (seq 0, no commands) and stops at the measurement flagged as the last. It prints how many
-measurements it answered.
+The client says hello (seq 0, no commands), reads the acknowledgement (the rate, the command ranges), then
+answers each measurement at once with u = kp (ref - y) + kd (ref_d - y_dot) per joint (N m), clipped to the
+command's range, until the end message. It prints the rate, how many measurements it answered, the
+refusals it got and how the run ended.
 """
 
 from __future__ import annotations
@@ -18,22 +19,29 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout without installing
 
-from hydrosim.serve import pack_command, unpack_measurement  # noqa: E402
+from hydrosim.serve import ENDS, Ack, End, Measurement, Refusal, pack_command, unpack  # noqa: E402
 
 
-def run(address: tuple[str, int], kp: float, kd: float, timeout_s: float = 30.0) -> int:
-    answered = 0
+def run(address: tuple[str, int], kp: float, kd: float, timeout_s: float = 30.0) -> dict:
+    answered, refusals, ack = 0, 0, None
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
         sock.settimeout(timeout_s)
         sock.sendto(pack_command(0, []), address)  # hello
         while True:
-            data, _ = sock.recvfrom(2048)
-            seq, t, joints, done = unpack_measurement(data)
-            if done:
-                return answered
-            cmds = [kp * (ref - y) + kd * (ref_d - y_dot) for y, y_dot, ref, ref_d, _ in joints]
-            sock.sendto(pack_command(seq, cmds), address)
-            answered += 1
+            msg = unpack(sock.recvfrom(2048)[0])
+            if isinstance(msg, Ack):
+                ack = msg
+            elif isinstance(msg, Refusal):
+                refusals += 1
+            elif isinstance(msg, End):
+                return {"rate_hz": ack.rate_hz if ack else None, "answered": answered, "refusals": refusals,
+                        "end": ENDS.get(msg.code, str(msg.code)), "message": msg.message}
+            elif isinstance(msg, Measurement):
+                ranges = ack.ranges if ack else [(-float("inf"), float("inf"))] * len(msg.joints)
+                cmds = [min(max(kp * (ref - y) + kd * (ref_d - y_dot), lo), hi)
+                        for (y, y_dot, ref, ref_d, _), (lo, hi) in zip(msg.joints, ranges, strict=True)]
+                sock.sendto(pack_command(msg.seq, cmds), address)
+                answered += 1
 
 
 def main(argv=None) -> int:
@@ -43,8 +51,10 @@ def main(argv=None) -> int:
     p.add_argument("--kd", type=float, default=6e3, help="N m s/rad")
     args = p.parse_args(argv)
     host, _, port = args.address.rpartition(":")
-    print(f"answered {run((host, int(port)), args.kp, args.kd)} measurements")
-    return 0
+    r = run((host, int(port)), args.kp, args.kd)
+    print(f"answered {r['answered']} measurements at {r['rate_hz']:g} Hz; {r['refusals']} refused; "
+          f"ended {r['end']}: {r['message']}")
+    return 0 if r["end"] == "complete" else 1
 
 
 if __name__ == "__main__":
