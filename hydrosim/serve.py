@@ -60,6 +60,8 @@ ENDS = {COMPLETE: "complete", CLIENT_LOST: "client_lost", INTERRUPTED: "interrup
         FAILED: "failed", STOPPED: "stopped"}
 COMMAND_KINDS = ("torque", "spool")
 HELD_LISTED = 100  # the first hold episodes listed in metrics.json (all are counted)
+_BATCH = 256  # datagrams read in a row before the window's end is checked again
+_LATE = object()  # a valid command that answers an earlier measurement
 
 
 class Measurement(NamedTuple):
@@ -159,13 +161,6 @@ def unpack(data: bytes) -> Measurement | Ack | Refusal | End:
     raise ValueError("not a hydrosim server message")
 
 
-def unpack_measurement(data: bytes) -> Measurement:
-    msg = unpack(data)
-    if not isinstance(msg, Measurement):
-        raise ValueError("not a hydrosim measurement")
-    return msg
-
-
 def _is_hello(data: bytes) -> bool:
     return data == pack_command(0, [])
 
@@ -248,14 +243,6 @@ def _send(sock, data: bytes, addr, stats: ServeStats) -> None:
         stats.send_failures += 1
 
 
-def _recv(sock):
-    """One datagram (data, addr), or None if none is there (or the OS reported an error of an earlier send)."""
-    try:
-        return sock.recvfrom(2048)
-    except OSError:  # BlockingIOError, InterruptedError, ConnectionRefusedError (an ICMP error)
-        return None
-
-
 def serve(session, sock: socket.socket, stats: ServeStats | None = None, *, window: float = 0.5,
           client_timeout_s: float = 1.0, hello_timeout_s: float | None = None,
           on_ready: Callable[[ServeStats], None] | None = None,
@@ -276,13 +263,14 @@ def serve(session, sock: socket.socket, stats: ServeStats | None = None, *, wind
     sock.settimeout(0.1)  # a blocking wait is cut short so that Ctrl-C is seen
     start = time.monotonic()
     while stats.client is None:
-        got = _recv(sock)
-        if got is None:
+        try:
+            data, addr = sock.recvfrom(2048)
+        except OSError:  # a timeout, or an ICMP error of an earlier send (ECONNREFUSED)
             if hello_timeout_s is not None and time.monotonic() - start > hello_timeout_s:
-                raise TimeoutError(f"no client said hello within {hello_timeout_s} s")
+                raise TimeoutError(f"no client said hello within {hello_timeout_s} s") from None
             continue
-        if _is_hello(got[0]):
-            stats.client = got[1]
+        if _is_hello(data):
+            stats.client = addr
         else:
             stats.foreign += 1  # before the hello, every other datagram comes from no client of ours
     sock.setblocking(False)
@@ -371,59 +359,76 @@ class _Loop:
         """Read datagrams until a valid command of this period's seq or ``answer_by`` (monotonic s): that
         command (or None) and when a valid one (on time or late) last came (or None). Every datagram is
         counted once (docs/serving.md, "Counters"); each command datagram not applied gets a refusal."""
-        stats, sock, client, seq = self.stats, self.sock, self.stats.client, self.seq
-        heard = None
+        heard, polled = None, False
         while True:
+            # behind schedule (the window already over), one batch of what is queued is still read: the
+            # client's answers are counted as they come and the queue stays short
             left = answer_by - time.monotonic()
-            if left <= 0 or not select.select([sock], [], [], left)[0]:
+            if left <= 0 and polled:
                 return None, heard
-            got = _recv(sock)
-            if got is None:
-                continue
-            data, addr = got
-            if addr != client:
-                if _is_hello(data):
-                    stats.clients_refused += 1
-                    _send(sock, pack_refusal(0, BUSY, f"another client ({client[0]}:{client[1]}) is being served"),
-                          addr, stats)
-                else:
-                    stats.foreign += 1
-                continue
-            stats.client_datagrams += 1
-            try:
-                rseq, cmds = unpack_command(data)
-            except ValueError:
-                stats.malformed += 1
-                self.refuse(0, MALFORMED, "not a command (HSC1, seq, n, n float64; docs/serving.md)")
-                continue
-            if rseq == 0 and not cmds:
-                stats.hellos_repeated += 1
-                _send(sock, self.ack, client, stats)  # the acknowledgement may have been lost
-                continue
-            if len(cmds) != len(self.ranges):
-                stats.malformed += 1
-                self.refuse(rseq, WRONG_COUNT, f"expected {len(self.ranges)} command(s), got {len(cmds)}")
-                continue
-            if rseq > seq or rseq == 0:
-                stats.malformed += 1
-                self.refuse(rseq, UNKNOWN_SEQ, f"no measurement {rseq} was sent (the last is {seq})")
-                continue
-            bad = self.check(cmds)
-            if bad is not None:
-                code, reason = bad
-                if code == NON_FINITE:
-                    stats.non_finite += 1
-                else:
-                    stats.out_of_range += 1
-                self.refuse(rseq, code, reason)
-                continue
-            heard = time.monotonic()
-            if rseq < seq:
-                stats.late += 1
-                self.refuse(rseq, LATE, f"measurement {rseq}'s window has closed (now {seq})")
-                continue
-            stats.round_trip_us.append((heard - sent) * 1e6)
-            return cmds, heard
+            polled = True
+            if not select.select([self.sock], [], [], max(0.0, left))[0]:
+                return None, heard
+            for _ in range(_BATCH):  # what is queued, without waiting (a flood costs a recvfrom a datagram)
+                try:
+                    data, addr = self.sock.recvfrom(2048)
+                except (BlockingIOError, InterruptedError):
+                    break
+                except OSError:  # an ICMP error of an earlier send (ECONNREFUSED): reported once
+                    continue
+                got = self.take(data, addr)
+                if got is not None:
+                    heard = time.monotonic()
+                    if got is not _LATE:
+                        self.stats.round_trip_us.append((heard - sent) * 1e6)
+                        return got, heard
+
+    def take(self, data: bytes, addr) -> list[float] | object | None:
+        """One datagram counted (and refused with a reply if it is a command not applied): the commands if it
+        is the valid answer to this period's measurement, :data:`_LATE` for a valid answer to an earlier one,
+        else None."""
+        stats, client, seq = self.stats, self.stats.client, self.seq
+        if addr != client:
+            if _is_hello(data):
+                stats.clients_refused += 1
+                _send(self.sock, pack_refusal(0, BUSY, f"another client ({client[0]}:{client[1]}) is being served"),
+                      addr, stats)
+            else:
+                stats.foreign += 1
+            return None
+        stats.client_datagrams += 1
+        try:
+            rseq, cmds = unpack_command(data)
+        except ValueError:
+            stats.malformed += 1
+            self.refuse(0, MALFORMED, "not a command (HSC1, seq, n, n float64; docs/serving.md)")
+            return None
+        if rseq == 0 and not cmds:
+            stats.hellos_repeated += 1
+            _send(self.sock, self.ack, client, stats)  # the acknowledgement may have been lost
+            return None
+        if len(cmds) != len(self.ranges):
+            stats.malformed += 1
+            self.refuse(rseq, WRONG_COUNT, f"expected {len(self.ranges)} command(s), got {len(cmds)}")
+            return None
+        if rseq > seq or rseq == 0:
+            stats.malformed += 1
+            self.refuse(rseq, UNKNOWN_SEQ, f"no measurement {rseq} was sent (the last is {seq})")
+            return None
+        bad = self.check(cmds)
+        if bad is not None:
+            code, reason = bad
+            if code == NON_FINITE:
+                stats.non_finite += 1
+            else:
+                stats.out_of_range += 1
+            self.refuse(rseq, code, reason)
+            return None
+        if rseq < seq:
+            stats.late += 1
+            self.refuse(rseq, LATE, f"measurement {rseq}'s window has closed (now {seq})")
+            return _LATE
+        return cmds
 
     def check(self, cmds: list[float]) -> tuple[int, str] | None:
         for name, x, (lo, hi) in zip(self.session.external, cmds, self.ranges, strict=True):

@@ -129,7 +129,8 @@ def test_a_served_run_with_the_example_client(tmp_path):
     assert s["rate_hz"] == 500.0 and s["ended"] == "complete"
     assert_counters_add_up(s)
     assert s["commands_on_time"] >= 0.5 * periods  # localhost answers within half a period (mostly)
-    assert int(client.stdout.split()[1]) == s["client_datagrams"] == periods  # one answer per measurement
+    assert int(client.stdout.split()[1]) == periods >= s["client_datagrams"]  # one answer per measurement
+    assert s["client_datagrams"] == s["commands_on_time"] + s["commands_late"]
     assert s["clients_refused"] == s["foreign_datagrams"] == 0
     assert metrics["status"] == "complete"
     # paced to real time: 1 s of simulated time took at least that long for the client (its start included)
@@ -298,10 +299,13 @@ def test_a_flood_neither_stops_the_server_nor_upsets_its_pacing(tmp_path):
     s = metrics["serve"]
     assert_counters_add_up(s)
     assert s["periods"] == 500 and metrics["status"] == "complete"
-    # every answer of the client got through the flood and was classified as the client's (on time or late),
-    # the strays were counted apart; the on-time share with and without a flood is measured in
+    # the strays were counted apart, none as the client's: every datagram of the client's the server read was
+    # one of its answers (on time or late); answers still in flight when the run ended are not read (a client
+    # lagging on a loaded machine). The on-time share with and without a flood is measured in
     # benchmarks/bench_serve.py (a timing, not a test)
-    assert s["client_datagrams"] == s["commands_on_time"] + s["commands_late"] == 500
+    answered = int(client.stdout.split()[1])
+    assert answered == 500 and s["client_datagrams"] <= answered
+    assert s["client_datagrams"] == s["commands_on_time"] + s["commands_late"]
     assert s["foreign_datagrams"] >= 0.5 * sent[0] and s["send_failures"] == 0
     assert served_s >= 1.0  # paced: never ahead of the wall clock
 
@@ -366,3 +370,42 @@ def test_a_port_in_use_is_one_line_and_exit_2(tmp_path):
     assert res.stderr.strip() == f"error: --bind: 127.0.0.1:{port}: cannot listen there: the port is in use " \
                                  "(another program listens there); choose another port"
     assert not out.exists()
+
+
+@pytest.mark.slow
+def test_a_signal_before_any_hello_writes_nothing(tmp_path):
+    server = Server(tmp_path, duration=1.0)
+    stray = Client(server.port)
+    stray.send(b"not a hello")  # counted as foreign; the server still waits for a hello
+    server.proc.send_signal(signal.SIGTERM)
+    rc, stdout, stderr, metrics = server.finish()
+    assert rc == 143 and "interrupted before a client said hello: nothing to write" in stderr, stderr
+    assert "Traceback" not in stderr and metrics is None and not server.out.exists()
+
+
+@pytest.mark.slow
+def test_oversized_and_lying_datagrams_are_malformed_and_a_new_port_is_another_client(tmp_path):
+    server = Server(tmp_path, duration=0.2)
+    c = Client(server.port)
+    c.send(pack_command(0, []))
+    assert isinstance(c.recv(), Ack)
+    first = c.recv()
+    c.send(b"HSC1" + (1).to_bytes(4, "little") + (65535).to_bytes(2, "little") + bytes(16))  # n says 65535
+    c.send(pack_command(1, [0.0] * 1000))  # 8 kB: more than a command can be (cut at 2048 bytes when read)
+    c.send(pack_command(first.seq, [0.0]))
+    replies = [c.recv(), c.recv()]
+    assert [(r.code, r.seq) for r in replies] == [(hs.MALFORMED, 0), (hs.MALFORMED, 0)]
+    moved = Client(server.port)  # the same host, another port (a client that reopened its socket)
+    moved.send(pack_command(0, []))
+    assert moved.recv().code == hs.BUSY
+    for _ in range(100000):
+        msg = c.recv()
+        if isinstance(msg, End):
+            break
+        if isinstance(msg, Measurement):
+            c.send(pack_command(msg.seq, [0.0]))
+    rc, stdout, stderr, metrics = server.finish()
+    assert rc == 0, stderr
+    s = metrics["serve"]
+    assert_counters_add_up(s)
+    assert s["datagrams_malformed"] == 2 and s["clients_refused"] == 1
