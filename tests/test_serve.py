@@ -393,8 +393,14 @@ def test_oversized_and_lying_datagrams_are_malformed_and_a_new_port_is_another_c
     c.send(b"HSC1" + (1).to_bytes(4, "little") + (65535).to_bytes(2, "little") + bytes(16))  # n says 65535
     c.send(pack_command(1, [0.0] * 1000))  # 8 kB: more than a command can be (cut at 2048 bytes when read)
     c.send(pack_command(first.seq, [0.0]))
-    replies = [c.recv(), c.recv()]
-    assert [(r.code, r.seq) for r in replies] == [(hs.MALFORMED, 0), (hs.MALFORMED, 0)]
+    malformed = []
+    for _ in range(1000):  # bounded; measurements meanwhile go unanswered (held), a late answer is refused LATE
+        msg = c.recv()
+        if isinstance(msg, Refusal) and msg.code != hs.LATE:
+            malformed.append((msg.code, msg.seq))
+            if len(malformed) == 2:
+                break
+    assert malformed == [(hs.MALFORMED, 0), (hs.MALFORMED, 0)]
     moved = Client(server.port)  # the same host, another port (a client that reopened its socket)
     moved.send(pack_command(0, []))
     assert moved.recv().code == hs.BUSY
