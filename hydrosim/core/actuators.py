@@ -82,6 +82,11 @@ class Actuator:
     def bind(self, model, data) -> None:
         """Resolve ids in the compiled model."""
 
+    def model_key(self) -> tuple:
+        """What :meth:`add_to_spec` puts in the model (hashable): the key of the compiled-model cache
+        (:mod:`hydrosim.core.model_cache`). By default the kind, the joint and every parameter."""
+        return (self.kind, self.joint, tuple(sorted(self.params.items())))
+
     def to_dict(self) -> dict[str, Any]:
         return {"kind": self.kind, **{k: v for k, v in self.params.items() if v is not None}}
 
@@ -139,6 +144,9 @@ class ServoMotorActuator(Actuator):
 
     def add_to_spec(self, spec) -> None:
         _add_motor(spec, f"{self.joint}_motor", self.joint, tendon=False)
+
+    def model_key(self) -> tuple:
+        return (self.kind, self.joint)  # the limit and the current loop are the pipeline's, not the model's
 
     def bind(self, model, data) -> None:
         self._id = model.actuator(f"{self.joint}_motor").id
@@ -291,6 +299,9 @@ class ServoValveActuator(Actuator):
 
     def __hash__(self) -> int:
         return hash((type(self), self.joint, self.params["tendon"], self.params["hydraulics"]))
+
+    def model_key(self) -> tuple:
+        return (self.kind, self.joint, self.params["tendon"])  # the hydraulics are the pipeline's
 
     def add_to_spec(self, spec) -> None:
         import mujoco

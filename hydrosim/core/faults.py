@@ -193,6 +193,13 @@ def pipeline_rows(faults: tuple[FaultSpec, ...], *, seed: int, joint_index: int,
     return spec, np.zeros((len(faults), len(FAULT_STATE))), rings, draws
 
 
+def changes_model(faults: tuple[FaultSpec, ...], actuator_kind: str) -> bool:
+    """Whether the joint's faults write the MuJoCo model (a payload's body mass; friction on a joint not
+    driven by a valve, MuJoCo's frictionloss): :meth:`JointFaults._apply` is what does it. A run with such
+    faults needs a model of its own; others may share one (:mod:`hydrosim.core.batch`)."""
+    return any(f.kind == "payload" or (f.kind == "friction" and actuator_kind != "servo_valve") for f in faults)
+
+
 class JointFaults:
     """The edge-switched faults of one joint in one run (see the module docstring).
 

@@ -33,13 +33,11 @@ from __future__ import annotations
 
 import ctypes
 import math
-import sys
-from pathlib import Path
 
 import mujoco
 
 from controllers import kernels
-from controllers.jit import JIT, jit, jitable
+from controllers.jit import JIT, jitable
 from controllers.kernels import law_update, spo_observe
 from controllers.layout import Layout
 from hydrosim.core import hydraulics
@@ -58,18 +56,10 @@ from hydrosim.core.hydraulics.kernel import (
     _step_end,
     _substep,
 )
+from hydrosim.core.threads import jit_nogil
+from hydrosim.core.timer import mujoco_library
 
 # -- MuJoCo's C functions ---------------------------------------------------------------------------
-
-
-def _mujoco_library() -> str:
-    here = Path(mujoco.__file__).parent
-    names = {"linux": "libmujoco.so*", "darwin": "libmujoco*.dylib", "win32": "mujoco*.dll"}
-    pattern = names.get(sys.platform, "libmujoco.so*")
-    found = sorted(here.glob(pattern))
-    if not found:
-        raise ImportError(f"MuJoCo's shared library ({pattern}) not found in {here}")
-    return str(found[0])
 
 
 def _mujoco_functions():
@@ -77,7 +67,7 @@ def _mujoco_functions():
 
     Compiled: external symbols of that library (so the compiled loop is cached like any other code);
     as Python: ctypes functions. Both take the addresses of an mjModel and an mjData as integers."""
-    path = _mujoco_library()
+    path = mujoco_library()
     names = ("mj_step1", "mj_step2", "mj_step")
     if JIT:
         import llvmlite.binding
@@ -533,7 +523,7 @@ def sample_laws(k, t, JS, ST, P, X, SIG, PO, XO, SIGO, REF, FS, LANE, qvel, ctrl
     return -1
 
 
-@jit
+@jit_nogil  # releases the GIL: a batch runs worlds in threads (hydrosim.core.threads)
 def advance(k, k_end, resume, m_ptr, d_ptr, rk4, base, dt, t_rows, JS, ST, P, X, SIG, PO, XO, SIGO, VS, VC, CS, CC, CW,
             CWORK, CREC, REF,
             NOISE, DIST, FS, FST, RING, DRAW, LANE, PHYS, BPOS, BQUAT, qpos, qvel, ctrl, qfrc_applied,

@@ -39,17 +39,13 @@ from controllers import kernels
 from controllers.base import Controller, KernelController
 from hydrosim.core import pipeline as pl
 from hydrosim.core.faults import JointFaults, column_names, pipeline_rows
+from hydrosim.core.model_cache import build_model  # a copy of the compiled model (hydrosim.core.model_cache)
 from hydrosim.core.scenario import Scenario
+from hydrosim.core.timer import timer_off
 from hydrosim.errors import InputError, RunError
 from hydrosim.interrupts import deferred_signals, interruptible, signal_name
 from hydrosim.outputs.trace import GeomSpec, Trace
 
-_INTEGRATORS = {
-    "euler": mujoco.mjtIntegrator.mjINT_EULER,
-    "rk4": mujoco.mjtIntegrator.mjINT_RK4,
-    "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
-    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
-}
 _GEOM_TYPES = {
     int(mujoco.mjtGeom.mjGEOM_PLANE): "plane",
     int(mujoco.mjtGeom.mjGEOM_SPHERE): "sphere",
@@ -62,16 +58,6 @@ BASE_SIGNALS = ("q", "qd", "qdd", "ref", "ref_d", "ref_dd", "error", "y", "u", "
 OBSERVER_PREFIX = "obs_"
 #: rows per call of the compiled loop at most (a Ctrl-C is seen between calls: every ~5,000 physics steps)
 _SEGMENT_ROWS = 5000
-
-
-def build_model(scenario: Scenario) -> mujoco.MjModel:
-    """Compile the scenario's plant with its actuators, physics step and integrator."""
-    spec = scenario.plant.build_spec(dict(scenario.plant_params))
-    spec.option.timestep = scenario.physics_dt
-    spec.option.integrator = _INTEGRATORS[scenario.integrator]
-    for joint in scenario.joints:
-        joint.actuator.add_to_spec(spec)
-    return spec.compile()
 
 
 def model_geometry(model: mujoco.MjModel) -> tuple[GeomSpec, ...]:
@@ -156,9 +142,13 @@ def _build_controller(joint, source: str) -> Controller:
 
 
 class Simulation:
-    """One run of a scenario. ``controllers`` may replace a joint's controller by an object."""
+    """One run of a scenario. ``controllers`` may replace a joint's controller by an object.
 
-    def __init__(self, scenario: Scenario, controllers: Mapping[str, Controller] | None = None):
+    ``model``: a compiled model of this scenario to run on instead of a copy of its own (read, never written:
+    :mod:`hydrosim.core.batch` shares one between worlds whose faults leave the model alone)."""
+
+    def __init__(self, scenario: Scenario, controllers: Mapping[str, Controller] | None = None, *,
+                 model: mujoco.MjModel | None = None):
         self.scenario = scenario
         given = dict(controllers or {})
         for name, obj in given.items():
@@ -167,7 +157,7 @@ class Simulation:
             if dt is not None and not math.isclose(float(dt), joint.control_dt, rel_tol=1e-9, abs_tol=0.0):
                 raise InputError("controllers", f"controllers.{name}.dt",
                                  f"expected the joint's control_dt ({joint.control_dt:g} s), got {float(dt):g} s")
-        self.model = build_model(scenario)
+        self.model = build_model(scenario) if model is None else model
         self.data = mujoco.MjData(self.model)
         self.geometry = model_geometry(self.model)  # static: computed once, shared by every trace chunk
         self.controllers: dict[str, Controller] = {
@@ -310,7 +300,7 @@ class Run:
         n_rows, t = prog.n_rows, prog.t
         t0 = time.perf_counter()
         try:
-            with interruptible():
+            with interruptible(), timer_off():  # MuJoCo's stage timers off in the loop (hydrosim.core.timer)
                 while self.k < n_rows:
                     k = self.k
                     if not self.resume:

@@ -1,0 +1,172 @@
+"""Batched worlds (hydrosim.core.batch), the compiled-model cache (hydrosim.core.model_cache) and MuJoCo's timer
+callback switched off in the loop (hydrosim.core.timer): every world's trace is bit-identical to its single run,
+a cached model runs like a freshly compiled one, the timer is off in the loop, back after, and changes no bit."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from tests_support import ConstantTorque, RaisingController
+
+import hydrosim
+from controllers.base import Controller
+from hydrosim.core import model_cache, timer
+from hydrosim.core.batch import Batch
+from hydrosim.core.simulation import Simulation
+
+UNIT = {"name": "unit", "duration": 0.6, "physics_dt": 1e-3, "seed": 3,
+        "plant": {"model": "mass_damper", "J": 2.0, "B": 0.5},
+        "joints": {"link": {"controller": "smc", "gains": {"J": 2.0, "B": 0.5, "c": 10.0, "K": 5.0, "eps_c": 0.5},
+                            "reference": {"kind": "sine", "amplitude": 0.3, "omega": 4.0},
+                            "sensor": {"noise_sd": 1e-4}}}}
+
+
+def assert_same_trace(a, b, what=""):
+    assert (a.status, a.message) == (b.status, b.message), what
+    np.testing.assert_array_equal(a.t, b.t, err_msg=what)
+    np.testing.assert_array_equal(a.body_pos, b.body_pos, err_msg=what)
+    np.testing.assert_array_equal(a.body_quat, b.body_quat, err_msg=what)
+    assert list(a.columns) == list(b.columns), what
+    for name, values in a.columns.items():
+        np.testing.assert_array_equal(values, b.columns[name], err_msg=f"{what}: {name}")
+    assert a.events == b.events, what
+
+
+def elbow_worlds():
+    """Hydraulic-elbow worlds that differ in what a sweep varies: gains, seed, valve and plant parameters,
+    faults (one of them writes the model: a payload), initial state, the duration."""
+    sc = hydrosim.load("elbow_hydraulic_sine", {"duration": 0.4, "joints.elbow.sensor": {"noise_sd": 1e-4}})
+    return [sc,
+            sc.replace({"seed": 11}),
+            sc.replace({"joints.elbow.gains.lam": 25.0}),
+            sc.replace({"joints.elbow.actuator": {"kind": "servo_valve", "supply_pressure": 180e5}}),
+            sc.replace({"joints.elbow.faults": [{"kind": "payload", "start": 0.1, "value": 40.0}]}),
+            sc.replace({"joints.elbow.faults": [{"kind": "sensor_dropout", "start": 0.05, "value": 0.3}]}),
+            sc.replace({"joints.elbow.initial.q": 0.2, "duration": 0.3}),
+            sc.replace({"plant.gravity": False})]
+
+
+def test_every_world_of_a_batch_is_bit_identical_to_its_single_run():
+    worlds = elbow_worlds() + [hydrosim.from_dict(UNIT), hydrosim.from_dict({**UNIT, "seed": 4})]
+    singles = [Simulation(sc).run() for sc in worlds]
+    batch = Batch(worlds, threads=2)
+    traces = batch.run()
+    assert len(traces) == len(worlds)
+    for i, (tr, ref) in enumerate(zip(traces, singles, strict=True)):
+        assert tr.status == "complete", tr.message
+        assert_same_trace(tr, ref, f"world {i}")
+    # the variations did change the runs (else the test would prove nothing)
+    q = [tr.col("elbow", "q") for tr in traces[:6]]
+    assert all(not np.array_equal(q[0], other) for other in q[1:])
+    # worlds whose faults leave the model alone share one model; the payload world has its own
+    models = [s.model for s in batch.simulations[:8]]
+    assert models[0] is models[1] is models[2] is models[3] is models[5]
+    assert models[4] is not models[0]
+    assert batch.simulations[0].data is not batch.simulations[1].data
+    # one thread gives the same traces
+    for tr, ref in zip(Batch(worlds[:3] + worlds[-2:], threads=1).run(), singles[:3] + singles[-2:], strict=True):
+        assert_same_trace(tr, ref)
+
+
+def test_a_batch_runs_python_controllers_and_reports_a_failure_per_world():
+    sc = hydrosim.load("elbow_step", {"duration": 0.3})
+    ref = Simulation(sc, {"elbow": ConstantTorque(2000.0)}).run()
+    single_bad = Simulation(sc, {"elbow": RaisingController(at=0.1)}).run()
+    assert single_bad.status == "failed" and 0 < len(single_bad.t) < len(ref.t)
+    traces = Batch([sc, sc, sc], [{"elbow": ConstantTorque(2000.0)}, {"elbow": RaisingController(at=0.1)}, None],
+                   threads=2).run()
+    assert_same_trace(traces[0], ref)
+    assert_same_trace(traces[1], single_bad)
+    assert_same_trace(traces[2], Simulation(sc).run())
+
+
+def test_batch_arguments_are_checked():
+    sc = hydrosim.from_dict(UNIT)
+    with pytest.raises(ValueError, match="at least one"):
+        Batch([])
+    with pytest.raises(TypeError, match=r"scenarios\[1\]"):
+        Batch([sc, "unit"])
+    with pytest.raises(ValueError, match="one entry per world"):
+        Batch([sc, sc], [None])
+    with pytest.raises(ValueError, match="threads"):
+        Batch([sc], threads=0)
+
+
+def test_a_repeated_simulation_copies_the_cached_model_and_runs_like_a_fresh_compile():
+    sc = hydrosim.load("elbow_hydraulic_sine", {"duration": 0.3})
+    Simulation(sc)
+    before = dict(model_cache.stats)
+    a, b = Simulation(sc), Simulation(sc.replace({"seed": 5, "joints.elbow.gains.lam": 22.0}))
+    assert model_cache.stats["compiled"] == before["compiled"]  # a copy, not a compile
+    assert model_cache.stats["copied"] == before["copied"] + 2
+    assert a.model is not b.model
+    fresh = Simulation(sc, model=model_cache.compile_model(sc))
+    assert_same_trace(a.run(), fresh.run())
+    # a fault that writes the model changes its run's copy only
+    payload = sc.replace({"joints.elbow.faults": [{"kind": "payload", "start": 0.0, "value": 50.0}]})
+    sim = Simulation(payload)
+    sim.run()
+    assert Simulation(sc).model.body_mass[sim.model.body("link3").id] != sim.model.body_mass[sim.model.body("link3").id]
+    assert_same_trace(Simulation(sc).run(), fresh.run())
+
+
+def test_the_model_key_is_what_determines_the_model():
+    sc = hydrosim.load("elbow_hydraulic_sine")
+    key = model_cache.model_key(sc)
+    assert model_cache.model_key(sc.replace({"seed": 9, "joints.elbow.gains.lam": 21.0})) == key
+    assert model_cache.model_key(sc.replace({"joints.elbow.actuator": {"kind": "servo_valve",
+                                                                       "supply_pressure": 150e5}})) == key
+    assert model_cache.model_key(sc.replace({"physics_dt": 5e-4})) != key
+    assert model_cache.model_key(sc.replace({"integrator": "rk4"})) != key
+    assert model_cache.model_key(sc.replace({"plant.gravity": False})) != key
+    assert model_cache.model_key(sc.replace({"joints.elbow.actuator": {"kind": "torque"}})) != key
+    # and what the key leaves out does not change the model: the valve's parameters are the pipeline's
+    m1 = model_cache.compile_model(sc)
+    m2 = model_cache.compile_model(sc.replace({"joints.elbow.actuator": {"kind": "servo_valve",
+                                                                         "supply_pressure": 150e5}}))
+    for name in ("actuator_gainprm", "actuator_biasprm", "tendon_range", "body_mass", "opt.timestep"):
+        obj1, obj2 = (m1, m2) if "." not in name else (m1.opt, m2.opt)
+        attr = name.split(".")[-1]
+        np.testing.assert_array_equal(getattr(obj1, attr), getattr(obj2, attr))
+
+
+class _TimerProbe(Controller):
+    """Holds 0 N m and notes MuJoCo's timer callback at each of its samples (inside the loop)."""
+
+    name = "timer_probe"
+    signal_names = ()
+
+    def __init__(self):
+        super().__init__()
+        self.seen = set()
+
+    def reset(self, t0, y0, y_dot0=0.0):
+        pass
+
+    def update(self, t, y, xd, xd_dot, xd_ddot, y_dot=0.0):
+        self.seen.add(timer.timer_callback())
+        return 0.0
+
+
+def test_the_timer_callback_is_off_in_the_loop_restored_after_and_changes_no_bit(monkeypatch):
+    installed = timer.timer_callback()
+    if installed is None:
+        pytest.skip("these MuJoCo bindings install no mjcb_time")
+    sc = hydrosim.load("elbow_hydraulic_sine", {"duration": 0.3})
+    probe = _TimerProbe()
+    Simulation(sc, {"base": probe}).run()
+    assert probe.seen == {None}
+    assert timer.timer_callback() == installed
+    off = Simulation(sc).run()
+    monkeypatch.setenv(timer.KEEP_ENV, "1")
+    probe = _TimerProbe()
+    Simulation(sc, {"base": probe}).run()
+    assert probe.seen == {installed}
+    assert_same_trace(Simulation(sc).run(), off)
+    monkeypatch.delenv(timer.KEEP_ENV)
+    # nested and concurrent uses restore it once, at the last exit
+    with timer.timer_off():
+        with timer.timer_off():
+            assert timer.timer_callback() is None
+        assert timer.timer_callback() is None
+    assert timer.timer_callback() == installed
