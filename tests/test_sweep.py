@@ -23,7 +23,9 @@ from controllers.base import Controller
 from hydrosim.errors import InputError
 from hydrosim.studies.sweep import (
     SweepInterrupted,
+    batches,
     build_case_scenario,
+    default_workers,
     load_sweep,
     main,
     read_results,
@@ -265,7 +267,8 @@ def test_resume_after_an_interrupted_sweep_runs_only_the_missing_cases(pool_run,
     with forkserver_pool() as inner:
         counter = CountingExecutor(inner)
         res = run_sweep(small, out=out, resume=True, executor=counter, report=False)
-    assert counter.submitted == res.ran == 12 - n and res.skipped == n
+    assert res.ran == 12 - n and res.skipped == n
+    assert counter.submitted == len(batches(list(range(12 - n)), 2, default_workers()))  # the rest, in batches
     assert pq.read_table(out / "results.parquet").equals(full, check_metadata=True)
     with forkserver_pool() as inner:  # everything done: nothing runs, nothing changes
         counter = CountingExecutor(inner)

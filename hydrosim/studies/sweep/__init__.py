@@ -21,19 +21,19 @@ This package exposes their public names.
 from __future__ import annotations
 
 from hydrosim.core.scenario import set_path as set_key_path  # the key-path setter (its former name here)
-from hydrosim.studies.sweep.case import build_case_scenario, run_case
+from hydrosim.studies.sweep.case import build_case_scenario, run_case, run_cases
 from hydrosim.studies.sweep.cases import DISTRIBUTIONS, Case, Distribution, case_id
 from hydrosim.studies.sweep.cli import configure_parser, main, run_sweep_cli
 from hydrosim.studies.sweep.executors import default_workers, process_pool
 from hydrosim.studies.sweep.report import summary_markdown, write_plots, write_report
 from hydrosim.studies.sweep.results import META_KEY, RESULTS, STATUSES, read_results, results_table, write_results
-from hydrosim.studies.sweep.run import CHECKPOINT_S, SweepInterrupted, SweepOutcome, run_sweep, sweep
+from hydrosim.studies.sweep.run import CHECKPOINT_S, SweepInterrupted, SweepOutcome, batches, run_sweep, sweep
 from hydrosim.studies.sweep.spec import DEFAULT_METRICS, KNOWN_METRICS, MAX_CASES, TOP_KEYS, SweepSpec, load_sweep
 
 __all__ = [
     "CHECKPOINT_S", "DEFAULT_METRICS", "DISTRIBUTIONS", "KNOWN_METRICS", "MAX_CASES", "META_KEY", "RESULTS",
     "STATUSES", "TOP_KEYS", "Case", "Distribution", "SweepInterrupted", "SweepOutcome", "SweepSpec",
-    "build_case_scenario", "case_id", "configure_parser", "default_workers", "load_sweep", "main",
-    "process_pool", "read_results", "results_table", "run_case", "run_sweep", "run_sweep_cli", "set_key_path",
-    "summary_markdown", "sweep", "write_plots", "write_report", "write_results",
+    "batches", "build_case_scenario", "case_id", "configure_parser", "default_workers", "load_sweep", "main",
+    "process_pool", "read_results", "results_table", "run_case", "run_cases", "run_sweep", "run_sweep_cli",
+    "set_key_path", "summary_markdown", "sweep", "write_plots", "write_report", "write_results",
 ]

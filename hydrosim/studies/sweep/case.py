@@ -1,6 +1,7 @@
-"""One case, in a worker process: its scenario (:func:`build_case_scenario`) and its run (:func:`run_case`).
+"""One case, in a worker process: its scenario (:func:`build_case_scenario`) and its run (:func:`run_case`);
+several cases as one batch of worlds (:func:`run_cases`, what a sweep submits).
 
-Both are top-level functions of plain, picklable data (:meth:`hydrosim.studies.sweep.cases.Case.payload`), so
+All three are top-level functions of plain, picklable data (:meth:`hydrosim.studies.sweep.cases.Case.payload`), so
 any executor can ship them to a worker. The controller swap, the overrides and the matched equivalent are
 :func:`hydrosim.studies.compare.controller_scenario` (the rule is in :mod:`hydrosim.studies.sweep.spec`'s
 docstring, "Gains").
@@ -9,7 +10,7 @@ docstring, "Gains").
 from __future__ import annotations
 
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from hydrosim.errors import InputError
@@ -38,7 +39,40 @@ def run_case(payload: Mapping[str, Any]) -> dict:
         return {"status": "invalid", "error": str(exc)}
     except Exception as exc:  # noqa: BLE001 - any failure of a case is data
         return {"status": "error", "error": f"{type(exc).__name__}: {exc}"}
-    m = result.metrics
+    return _result(result.metrics, payload)
+
+
+def run_cases(payloads: Sequence[Mapping[str, Any]]) -> list[dict]:
+    """Run several cases as one batch of worlds in this worker (:class:`hydrosim.core.batch.Batch`, one thread:
+    a worker process per core already); each result is what :func:`run_case` returns for that case (the
+    same trace: the same metrics). Cases whose scenario is rejected are "invalid" without running; if the
+    batch cannot be built or raises, its cases run one by one through :func:`run_case`."""
+    from hydrosim.core.batch import Batch
+    from hydrosim.outputs.rundir import run_metrics
+
+    out: list[dict | None] = [None] * len(payloads)
+    scenarios = {}
+    for i, payload in enumerate(payloads):
+        try:
+            scenarios[i] = build_case_scenario(payload)
+        except InputError as exc:
+            out[i] = {"status": "invalid", "error": str(exc)}
+        except Exception as exc:  # noqa: BLE001 - any failure of a case is data
+            out[i] = {"status": "error", "error": f"{type(exc).__name__}: {exc}"}
+    index = list(scenarios)
+    try:
+        batch = Batch([scenarios[i] for i in index], threads=1) if index else None
+        traces = batch.run() if batch is not None else []
+    except Exception:  # noqa: BLE001 - e.g. one case's controller cannot be built: each alone says which
+        return [r if r is not None else run_case(p) for r, p in zip(out, payloads, strict=True)]
+    if batch is not None and batch.interrupt is not None:
+        raise batch.interrupt
+    for i, trace, wall in zip(index, traces, batch.wall_times_s if batch else [], strict=True):
+        out[i] = _result(run_metrics(scenarios[i], trace, wall), payloads[i])
+    return out
+
+
+def _result(m: Mapping[str, Any], payload: Mapping[str, Any]) -> dict:
     out = {"status": m["status"], "error": m.get("message") or None,
            "warnings": "; ".join(m.get("warnings", [])) or None, "t_end": m.get("duration")}
     out["metrics"] = _flat_metrics(m["joints"].get(payload["joint"], {}))

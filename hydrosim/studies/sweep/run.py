@@ -1,15 +1,17 @@
 """Running a sweep: submitting its cases, collecting the rows, checkpoints, Ctrl-C, a broken pool's cases
 rerun one per process, and ``--resume``.
 
-Running: each case is a call of :func:`run_case` (a top-level function of picklable plain data: the
-scenario document as TOML text, the swap and the overrides) on a ``concurrent.futures.Executor``: a
-process pool (forkserver, one case at a time per process: MuJoCo's control callback is process-global) by
-default, or dask.distributed (``--dask-local N`` starts a LocalCluster of N single-threaded worker
-processes, ``--scheduler ADDRESS`` connects to a running one; the workers need hydrosim installed). A case
-that fails is recorded (status ``failed`` / ``diverged`` for a run that stopped, ``invalid`` for a case the
-loader rejects, e.g. a negative J drawn, ``error`` for an exception) and the sweep goes on. A worker
-process that dies (a crash in native code, the OOM killer) breaks a process pool and every case it held:
-those are then rerun one per process, and a case whose process dies even alone is recorded as ``crashed``.
+Running: the cases go in consecutive groups (:func:`batches`), each a call of :func:`run_cases` (a top-level
+function of picklable plain data: per case the scenario document as TOML text, the swap and the overrides)
+that runs its cases as one batch of worlds (:mod:`hydrosim.core.batch`; results as :func:`run_case` gives
+them, case by case), on a ``concurrent.futures.Executor``: a process pool (forkserver, one group at a time per
+process: MuJoCo's control callback is process-global) by default, or dask.distributed (``--dask-local N``
+starts a LocalCluster of N single-threaded worker processes, ``--scheduler ADDRESS`` connects to a running
+one; the workers need hydrosim installed). A case that fails is recorded (status ``failed`` / ``diverged`` for
+a run that stopped, ``invalid`` for a case the loader rejects, e.g. a negative J drawn, ``error`` for an
+exception) and the sweep goes on. A worker process that dies (a crash in native code, the OOM killer) breaks a
+process pool and every case it held: those are then rerun one per process, and a case whose process dies even
+alone is recorded as ``crashed``.
 A case the executor lost otherwise (e.g. dask's KilledWorker) is recorded as ``lost`` and rerun by
 ``--resume``. Ctrl-C cancels the pending cases, keeps the finished ones in results.parquet and exits 130
 (SIGTERM: the same, 143); on the process pool the running cases finish first (its workers ignore SIGINT;
@@ -39,7 +41,7 @@ import pyarrow.parquet as pq
 
 from hydrosim.errors import InputError
 from hydrosim.outputs.rundir import claim_output
-from hydrosim.studies.sweep.case import run_case
+from hydrosim.studies.sweep.case import run_case, run_cases
 from hydrosim.studies.sweep.cases import Case
 from hydrosim.studies.sweep.executors import _check_options, _executor, default_workers, process_pool
 from hydrosim.studies.sweep.report import write_report
@@ -123,21 +125,21 @@ def _run_claimed(spec: SweepSpec, out: Path, workers, scheduler, dask_local, res
         with _executor(workers, scheduler, dask_local, executor, len(todo)) as (ex, kind, cancel):
             log(f"{spec.name}: {len(cases)} cases, {skipped} already done, {len(todo)} to run on {kind}")
             t_run = time.perf_counter()
-            futures: dict[Future, Case] = {}
+            futures: dict[Future, list[Case]] = {}
             bar = _progress_bar(len(todo), spec.name, progress)
             failed = 0
             try:
-                for case in todo:
-                    futures[ex.submit(run_case, case.payload(spec))] = case
+                for group in batches(todo, len(spec.labels), _workers_of(workers, dask_local)):
+                    futures[ex.submit(run_cases, [case.payload(spec) for case in group])] = group
                 for fut in as_completed(list(futures)):
-                    case = futures.pop(fut)
-                    row = _collect(fut, case)
-                    if row is not None:
-                        rows[case.id] = row
-                        ran += row["status"] != "lost"
-                        failed += row["status"] != "complete"
-                    saver.maybe()  # before the progress bar shows the case
-                    bar.update(1)
+                    group = futures.pop(fut)
+                    for case, row in zip(group, _collect(fut, group), strict=True):
+                        if row is not None:
+                            rows[case.id] = row
+                            ran += row["status"] != "lost"
+                            failed += row["status"] != "complete"
+                    saver.maybe()  # before the progress bar shows the cases
+                    bar.update(len(group))
                     if failed:
                         bar.set_postfix(failed=failed, refresh=False)
             except KeyboardInterrupt as exc:
@@ -242,29 +244,46 @@ def _progress_bar(total: int, name: str, enabled: bool):
                 mininterval=0.5, smoothing=0.1)
 
 
-def _collect(fut: Future, case: Case) -> dict | None:
-    """The row of a finished future (None: cancelled or interrupted inside the run, not recorded)."""
+def _collect(fut: Future, group: list[Case]) -> list[dict | None]:
+    """The rows of a finished future's cases (None: cancelled or interrupted inside the run, not recorded)."""
     try:
-        result = fut.result()
+        results = fut.result()
     except CancelledError:
-        return None
-    except Exception as exc:  # noqa: BLE001 - the executor lost the case (a worker died, ...)
-        result = {"status": "lost", "error": f"{type(exc).__name__}: {exc}"}
-    if result.get("status") == "partial":
-        return None
-    return _row(case, result)
+        return [None] * len(group)
+    except Exception as exc:  # noqa: BLE001 - the executor lost the cases (a worker died, ...)
+        results = [{"status": "lost", "error": f"{type(exc).__name__}: {exc}"}] * len(group)
+    return [None if result.get("status") == "partial" else _row(case, result)
+            for case, result in zip(group, results, strict=True)]
 
 
-def _collect_done(futures: dict[Future, Case], rows: dict) -> int:
+def _collect_done(futures: dict[Future, list[Case]], rows: dict) -> int:
     n = 0
-    for f, case in list(futures.items()):
+    for f, group in list(futures.items()):
         if f.done() and not f.cancelled():
             futures.pop(f)
-            row = _collect(f, case)
-            if row is not None and row["status"] != "lost":
-                rows[case.id] = row
-                n += 1
+            for case, row in zip(group, _collect(f, group), strict=True):
+                if row is not None and row["status"] != "lost":
+                    rows[case.id] = row
+                    n += 1
     return n
+
+
+#: cases per submitted batch at most (a batch's cases finish together: progress and checkpoints go by batch)
+BATCH_CASES = 8
+
+
+def _workers_of(workers, dask_local) -> int:
+    return workers or dask_local or default_workers()
+
+
+def batches(cases: list[Case], labels: int, workers: int) -> list[list[Case]]:
+    """The cases in consecutive groups, each run as one batch of worlds by a worker (:func:`run_cases`): about
+    four groups per worker (so the workers stay busy to the end), at most :data:`BATCH_CASES` cases, a multiple
+    of the number of controller labels where it can be (a draw's labels share the plant: one compiled model)."""
+    size = max(1, min(BATCH_CASES, -(-len(cases) // (4 * max(1, workers)))))
+    if labels > 1 and size >= labels:
+        size -= size % labels
+    return [cases[i: i + size] for i in range(0, len(cases), size)]
 
 
 def _row(case: Case, result: Mapping[str, Any]) -> dict:
