@@ -6,7 +6,8 @@ What is measured (medians of interleaved repeats; the machine is shared and nois
 
 - ``ratios``: for each scenario, physics steps per second of the whole closed loop (``Simulation.run``:
   the sample pipeline with its laws, sensors, actuators and trace rows, building the trace; no recording,
-  no files) against bare ``mj_step`` on the same compiled model and physics step with constant controls;
+  no files) against bare ``mj_step`` on the same compiled model and physics step with constant controls
+  (MuJoCo's timer callback off, as it is in the loop: :mod:`hydrosim.core.timer`);
   their ratio and the loop's real-time factor (simulated s per wall s).
 - ``faults``: a fault scenario against the same scenario with its faults removed.
 - ``python_controller``: a user's Python controller class on one joint (the elbow of elbow_step, every 2 ms)
@@ -42,6 +43,7 @@ from controllers.base import Controller  # noqa: E402
 from controllers.jit import JIT, jit  # noqa: E402
 from hydrosim.core import pipeline  # noqa: E402
 from hydrosim.core.simulation import Simulation, build_model  # noqa: E402
+from hydrosim.core.timer import timer_off  # noqa: E402
 
 RATIO_SCENARIOS = {"spo_torque": "benchmarks/spo_torque.toml", "three_joint_demo": "scenarios/three_joint_demo.toml",
                    "elbow_hydraulic_sine": "scenarios/elbow_hydraulic_sine.toml",
@@ -53,9 +55,10 @@ def bare_steps_per_s(scenario, n_steps: int) -> float:
     model = build_model(scenario)
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
-    t0 = time.perf_counter()
-    mujoco.mj_step(model, data, n_steps)
-    return n_steps / (time.perf_counter() - t0)
+    with timer_off():  # as in the loop: MuJoCo's stage timers off (hydrosim.core.timer)
+        t0 = time.perf_counter()
+        mujoco.mj_step(model, data, n_steps)
+        return n_steps / (time.perf_counter() - t0)
 
 
 def run_wall(scenario, controllers=None) -> float:
@@ -129,7 +132,8 @@ def cost_split(path: str, repeats: int) -> dict:
         totals.append((time.perf_counter() - t0) / n)
         sim._reset()
         t0 = time.perf_counter()
-        _mujoco_only(sim.model._address, sim.data._address, n)
+        with timer_off():
+            _mujoco_only(sim.model._address, sim.data._address, n)
         mj.append((time.perf_counter() - t0) / n)
         t_h = t_l = 0.0
         for j in sc.joints:

@@ -37,7 +37,8 @@ def render(results: dict) -> str:
                   "`python benchmarks/bench_closed_loop.py --out docs/performance/closed_loop.json` "
                   f"({cl['machine']}; compiled pipeline: {cl['compiled']}; {cl['repeats']} repeats).", "",
                   "The loop is a whole `Simulation.run` (the sample pipeline, the trace's assembly; no files); bare",
-                  "is `mj_step` on the same compiled model with constant controls.", "",
+                  "is `mj_step` on the same compiled model with constant controls, MuJoCo's timer callback off in",
+                  "both (`hydrosim.core.timer`).", "",
                   "| scenario | loop steps/s | bare steps/s | loop / bare | real-time factor | target |",
                   "|---|---:|---:|---:|---:|---|"]
         for name, r in cl["ratios"].items():
@@ -76,6 +77,9 @@ def render(results: dict) -> str:
                   f"| scenario run (compiled law) | {r['scenario_run']:,} | |",
                   f"| `Session.step` from Python | {r['session']:,} | {b['session']:.1f} |",
                   f"| `ElbowTracking-v0` `env.step` | {r['gym_env']:,} | {b['gym_env']:.1f} |", ""]
+    bt = results.get("batch")
+    if bt:
+        lines += _batch_section(bt)
     sv = results.get("serve")
     if sv:
         lines += ["## Real-time serving over localhost", "",
@@ -90,6 +94,43 @@ def render(results: dict) -> str:
                          f"{rt['max']:.0f} | {s_['missing_rate']:.1%} | {s_['deadline_miss_rate']:.1%} |")
         lines.append("")
     return "\n".join(lines)
+
+
+def _batch_section(bt: dict) -> list[str]:
+    tm, sm, cs, b = bt["timer"], bt["simulation"], bt["cases"], bt["batch"]
+    w, sp = cs["wall_s"], cs["speedup_over_main"]
+    rate, oth, st = b["world_samples_per_s"], b["others_cpus"], b["steal_cpus"]
+    load = " ".join(f"{x:.2f}" for x in bt["load_average"])
+    ratio_ok = tm["run_over_bare_timer_off"] <= 1.8
+    return ["## Batched worlds, the model cache, MuJoCo's timer", "",
+            "`python benchmarks/bench_batch.py --out docs/performance/batch.json` "
+            f"({bt['machine']}; {bt['repeats']} interleaved repeats; load average after: {load}).", "",
+            f"MuJoCo's timer callback (`{tm['scenario']}`, 8 s): bare `mj_step` "
+            f"{tm['bare_timer_on_steps_per_s']:,} steps/s with it, {tm['bare_timer_off_steps_per_s']:,} without "
+            f"({tm['bare_speedup']:.2f}x);",
+            f"the whole run {tm['run_timer_on_steps_per_s']:,} against {tm['run_timer_off_steps_per_s']:,} steps/s "
+            f"({tm['run_speedup']:.2f}x, traces bit-identical). The run is {tm['run_over_bare_timer_off']:.2f}x bare "
+            f"`mj_step` with the timer off",
+            f"(target <= 1.8x: {'met' if ratio_ok else 'NOT met'}), {tm['real_time_factor']:.0f}x real time.", "",
+            f"`Simulation()` of a scenario built before: {sm['simulation_ms']:.2f} ms (the cached model copied; "
+            f"target <= 3 ms: {'met' if sm['simulation_ms'] <= 3.0 else 'NOT met'}); compiling the model "
+            f"alone takes {sm['compile_ms']:.2f} ms.", "",
+            f"{cs['cases']} closed-loop runs of {cs['duration_s']:g} s of the hydraulic elbow (seeds and lam differ; "
+            "each run whole: arrays, loop, trace):", "",
+            "| how | wall, s | speed-up over main's way |", "|---|---:|---:|",
+            f"| as main ran them (a compile per run, timer on) | {w['as_main']:.3f} | 1.00x |",
+            f"| one by one now (cached model, timer off) | {w['one_by_one']:.3f} | {sp['one_by_one']:.2f}x |",
+            f"| one `Batch`, 1 thread | {w['batch_1_thread']:.3f} | {sp['batch_1_thread']:.2f}x |",
+            f"| one `Batch`, 2 threads | {w['batch_2_threads']:.3f} | {sp['batch_2_threads']:.2f}x |", "",
+            f"(target: at least 5x: {'met' if sp['batch_2_threads'] >= 5 else 'NOT met'}; the rest of the machine "
+            f"used {cs['others_cpus']:.2f} of its CPUs meanwhile, steal {cs['steal_cpus']:.2f}.)", "",
+            f"A batch of N = {b['worlds']} hydraulic-elbow worlds ({b['duration_s']:g} s each): "
+            f"{rate['1_thread']:,} world-samples/s on 1 thread, {rate['2_threads']:,} on 2 "
+            f"({b['ratio_2_over_1']:.2f}x;",
+            f"targets >= 100,000/s: {'met' if rate['2_threads'] >= 1e5 else 'NOT met'}, >= 1.7x where two cores are "
+            f"free: {'met' if b['ratio_2_over_1'] >= 1.7 else 'NOT met'}).",
+            f"Others' CPUs meanwhile: {oth['1']:.2f} (1 thread), {oth['2']:.2f} (2 threads); steal {st['1']:.2f}, "
+            f"{st['2']:.2f}: two cores were free only where others' use is near 0.", ""]
 
 
 def load_results() -> dict:

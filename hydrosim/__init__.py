@@ -22,6 +22,8 @@ from __future__ import annotations
 import importlib
 
 _EXPORTS = {
+    "Batch": ".core.batch",
+    "run_batch": ".core.batch",
     "InputError": ".errors",
     "RunError": ".errors",
     "RunResult": ".api",

@@ -95,17 +95,26 @@ class Session:
     def step(self, commands: Mapping[str, float] | Iterable[float]) -> Observation:
         """Apply the due external joints' commands at this sample and run to the next one."""
         run = self._require()
+        run.command(self._commands(run, commands))
+        run.advance()
+        return self._observe()
+
+    def check(self, commands: Mapping[str, float] | Iterable[float]) -> None:
+        """Raise what :meth:`step` would raise for these commands; nothing changes (a batch of worlds checks
+        every world's commands before it steps any)."""
+        run = self._require()
+        run.prog.set_external(run.k, self._commands(run, commands))  # sets nothing unless valid; step sets it again
+
+    def _commands(self, run: Run, commands: Mapping[str, float] | Iterable[float]) -> dict[str, Any]:
         if run.ended:
             raise RuntimeError(f"the run has ended ({run.status}); reset() starts a new one")
-        due = self._run.prog.due_external(run.k)
+        due = run.prog.due_external(run.k)
         if not isinstance(commands, Mapping):
             values = list(commands)
             if len(values) != len(due):
                 raise ValueError(f"expected {len(due)} command(s), for {', '.join(due)}; got {len(values)}")
             commands = dict(zip(due, values, strict=True))
-        run.command(self._to_torque(commands))
-        run.advance()
-        return self._observe()
+        return self._to_torque(commands)
 
     def stop(self, message: str = "stopped") -> None:
         """End the run at the current sample (status "partial"; the rows before it are kept)."""
@@ -164,8 +173,15 @@ class Session:
 
 def open(scenario: Scenario | str | Path, external: Iterable[str], *, overrides: Mapping[str, Any] | None = None,
          command: str = "torque", out: str | Path | None = None, record: bool = True,
-         allow_code: bool = False) -> Session:
-    """A :class:`Session` on a scenario (a Scenario, a file or a bundled name) with ``external`` joints."""
+         allow_code: bool = False, worlds: int | None = None) -> Session:
+    """A :class:`Session` on a scenario (a Scenario, a file or a bundled name) with ``external`` joints.
+    ``worlds=N`` (or a list of scenarios): a :class:`hydrosim.batch_session.BatchSession` of N worlds."""
+    if worlds is not None or isinstance(scenario, (list, tuple)):
+        from hydrosim.batch_session import open_worlds
+
+        if out is not None:
+            raise ValueError("out: a batch of worlds writes no run directory (close() returns the traces)")
+        return open_worlds(scenario, external, worlds, overrides=overrides, command=command, allow_code=allow_code)
     if not isinstance(scenario, Scenario):
         scenario = load(scenario, overrides, allow_code=allow_code)
     elif overrides:

@@ -4,6 +4,9 @@ a cached model runs like a freshly compiled one, the timer is off in the loop, b
 
 from __future__ import annotations
 
+import os
+import signal
+
 import numpy as np
 import pytest
 from tests_support import ConstantTorque, RaisingController
@@ -170,3 +173,76 @@ def test_the_timer_callback_is_off_in_the_loop_restored_after_and_changes_no_bit
             assert timer.timer_callback() is None
         assert timer.timer_callback() is None
     assert timer.timer_callback() == installed
+
+
+class _SignalAt(Controller):
+    """0 N m; sends this process SIGINT once, at its first sample at or after ``at`` s (a Ctrl-C mid-batch)."""
+
+    name = "signal_at"
+    signal_names = ()
+
+    def __init__(self, at):
+        super().__init__()
+        self.at, self.sent = at, False
+
+    def reset(self, t0, y0, y_dot0=0.0):
+        pass
+
+    def update(self, t, y, xd, xd_dot, xd_ddot, y_dot=0.0):
+        if t >= self.at and not self.sent:
+            self.sent = True
+            os.kill(os.getpid(), signal.SIGINT)
+        return 0.0
+
+
+def test_ctrl_c_stops_every_world_of_a_batch_and_keeps_their_rows():
+    long = hydrosim.from_dict({**UNIT, "duration": 30.0})
+    worlds = [long.replace({"duration": 0.2})] + [long.replace({"seed": i}) for i in range(1, 6)]
+    batch = Batch(worlds, [{"link": _SignalAt(0.05)}] + [None] * 5, threads=2)
+    traces = batch.run()
+    assert isinstance(batch.interrupt, KeyboardInterrupt)
+    assert traces[0].status == "complete" and len(traces[0].t) == 200  # the signalling world was at its end
+    full = round(30.0 / 1e-3)
+    assert all(t.status == "partial" and len(t.t) < full for t in traces[1:])
+    assert len(traces[-1].t) == 0  # not started: not run
+    for tr, sc in zip(traces[1:], worlds[1:], strict=True):
+        n = len(tr.t)
+        assert n % 5000 == 0  # a running world stops between segments of rows (how many ran is the machine's)
+        if n:  # the rows kept are the single run's, exactly
+            np.testing.assert_array_equal(tr.col("link", "u"), Simulation(sc).run().col("link", "u")[:n])
+
+
+def test_the_step_api_over_worlds_gives_each_world_its_own_sessions_trace():
+    sc = hydrosim.load("elbow_hydraulic_sine", {"duration": 0.2})
+
+    def policy(o):
+        j = o.joints["elbow"]
+        return {"elbow": 4e4 * (j.ref - j.y)}
+
+    alone = []
+    for seed in (0, 1, 2):
+        with hydrosim.open(sc, ["elbow"]) as s:
+            o = s.reset(seed=seed)
+            while not o.done:
+                o = s.step(policy(o))
+        alone.append(s.trace)
+    with hydrosim.open(sc, ["elbow"], worlds=3) as b:
+        obs = b.reset(seed=[0, 1, 2])
+        with pytest.raises(ValueError, match="one entry per world"):
+            b.step([policy(obs[0])])
+        t_before = [o.t for o in obs]
+        with pytest.raises(ValueError, match="finite"):
+            b.step([policy(obs[0]), {"elbow": float("nan")}, policy(obs[2])])
+        after = [o.t for o in b.step([policy(o) for o in obs])]
+        assert after == pytest.approx([t + 1e-3 for t in t_before], abs=1e-12)  # the bad call stepped no world
+        b.reset(seed=1, world=1)
+        b.reset(world=0, seed=0)
+        b.reset(world=2, seed=2)
+        obs = [b.reset(world=i, seed=i) for i in range(3)]
+        while not all(o.done for o in obs):
+            obs = b.step([policy(o) if not o.done else {} for o in obs])
+        traces = b.close()
+    for tr, ref in zip(traces, alone, strict=True):
+        assert_same_trace(tr, ref)
+    with pytest.raises(ValueError, match="worlds"):
+        hydrosim.open(sc, ["elbow"], worlds=0)

@@ -22,8 +22,9 @@ How it runs (docs/design.md, "Batched worlds"):
   ``mj_step2`` (the laws, sensors, valve-cylinders and trace rows of the pipeline) except as a MuJoCo
   plugin.
 - Ctrl-C (or SIGTERM, SIGHUP) while a batch runs: every running world stops at its next segment of rows
-  (at most 5,000), the worlds not started are not run; each world's trace keeps its rows, with status
-  "partial". :attr:`Batch.interrupt` holds the signal's exception.
+  (at most 5,000; a world with a Python controller runs on to its end, as its run reports progress only
+  there), the worlds not started are not run; each world's trace keeps its rows, with status "partial".
+  :attr:`Batch.interrupt` holds the signal's exception.
 """
 
 from __future__ import annotations
@@ -83,13 +84,15 @@ class Batch:
     def __len__(self) -> int:
         return len(self.simulations)
 
-    def _check(self, _t: float) -> None:
-        """Told the time after every segment of a world's rows: raises once the batch is to stop."""
-        if self._stop is not None:
-            raise Interrupted(getattr(self._stop, "signum", signal.SIGINT))
-
     def _world(self, i: int) -> Trace:
-        run = self.simulations[i].start(progress=self._check)
+        runs = []
+
+        def check(_t: float) -> None:  # after every segment of the world's rows: a stop ends a world not at its end
+            if self._stop is not None and runs[0].k < runs[0].prog.n_rows:
+                raise Interrupted(getattr(self._stop, "signum", signal.SIGINT))
+
+        run = self.simulations[i].start(progress=check)
+        runs.append(run)
         if self._stop is None:
             run.advance()
         else:
@@ -103,14 +106,22 @@ class Batch:
             if self.threads == 1:
                 return self._serial()
             with ThreadPoolExecutor(self.threads, thread_name_prefix="hydrosim-world") as ex:
-                futures = [ex.submit(self._world, i) for i in range(len(self.simulations))]
-                try:
+                futures = []
+                try:  # a signal may land anywhere here (a thread of someone else's may have it unblocked)
                     with interruptible():
+                        for i in range(len(self.simulations)):
+                            futures.append(ex.submit(self._world, i))
                         wait(futures)
                 except KeyboardInterrupt as exc:
                     self._stop = self.interrupt = exc
-                    wait(futures)
-                return [f.result() for f in futures]
+                    while True:  # the running worlds stop at their next segment; a second signal changes nothing
+                        try:
+                            wait(futures)
+                            break
+                        except KeyboardInterrupt:
+                            continue
+                done = [f.result() for f in futures]
+            return done + [self._world(i) for i in range(len(done), len(self.simulations))]  # not submitted
 
     def _serial(self) -> list[Trace]:
         out = []

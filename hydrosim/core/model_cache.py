@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import copy
 import hashlib
+import os
 import threading
 from collections import OrderedDict
 from pathlib import Path
@@ -42,13 +43,14 @@ stats = {"compiled": 0, "copied": 0}
 def _files_hash(xml: Path) -> str:
     """sha256 of the model file and the other MJCF files of its folder (what it may include), by content."""
     h = hashlib.sha256()
-    for p in sorted(Path(xml).parent.glob("*.xml")):
-        st = p.stat()
-        stamp = (str(p), st.st_mtime_ns, st.st_size)
+    with os.scandir(Path(xml).parent) as entries:
+        files = sorted((e.name, e.path, e.stat()) for e in entries if e.name.endswith(".xml") and e.is_file())
+    for name, path, st in files:
+        stamp = (path, st.st_mtime_ns, st.st_size)
         digest = _file_hashes.get(stamp)
         if digest is None:
-            digest = _file_hashes[stamp] = hashlib.sha256(p.read_bytes()).hexdigest()
-        h.update(p.name.encode())
+            digest = _file_hashes[stamp] = hashlib.sha256(Path(path).read_bytes()).hexdigest()
+        h.update(name.encode())
         h.update(digest.encode())
     return h.hexdigest()
 
