@@ -10,7 +10,8 @@ load printed beside them):
   (``Simulation.run``) with the timer left on (``HYDROSIM_MUJOCO_TIMER=1``) against off (the default now);
   the run against bare ``mj_step`` with the timer off (the target: at most 1.8x).
 - ``simulation``: ``Simulation(scenario)`` of a scenario built before (the cached model copied) against
-  ``MjSpec.compile`` of its model, ms of wall time.
+  ``MjSpec.compile`` of its model, ms of wall time (and of this process's CPU time, which a loaded machine
+  inflates less).
 - ``cases``: 64 one-second closed-loop runs of the hydraulic elbow (different seeds and lam): as main ran them
   until this change (a compile per run, the timer on), one by one now, as one :class:`~hydrosim.core.batch.Batch`
   on one thread and on two; each a whole run (arrays, loop, trace; no metrics, no files).
@@ -108,15 +109,17 @@ def timer_figures(repeats: int) -> dict:
 def simulation_figures(repeats: int) -> dict:
     sc = hydrosim.load(SCENARIO)
     Simulation(sc)
-    build, comp = [], []
+    build, cpu, comp = [], [], []
     for _ in range(max(repeats, 5) * 4):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         Simulation(sc)
         build.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
         t0 = time.perf_counter()
         model_cache.compile_model(sc)
         comp.append(time.perf_counter() - t0)
     return {"scenario": SCENARIO, "simulation_ms": round(statistics.median(build) * 1e3, 2),
+            "simulation_cpu_ms": round(statistics.median(cpu) * 1e3, 2),
             "compile_ms": round(statistics.median(comp) * 1e3, 2)}
 
 

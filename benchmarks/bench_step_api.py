@@ -4,8 +4,9 @@
 
 On the hydraulic elbow (``elbow_hydraulic_sine``, elbow at 1 kHz, 4 s): samples per second of the elbow in a
 plain scenario run (the compiled law), in a Session stepped from Python with zero commands, and in the
-``hydrosim/ElbowTracking-v0`` environment with zero actions; medians of interleaved repeats. The Python
-step boundary's cost is the difference per sample.
+``hydrosim/ElbowTracking-v0`` environment with zero actions, and 64 worlds of ``hydrosim.open(..., worlds=64)``
+(0.5 s each; per world-sample); medians of interleaved repeats. The Python step boundary's cost is the
+difference per sample.
 """
 
 from __future__ import annotations
@@ -60,12 +61,29 @@ def env_run() -> float:
     return rate
 
 
+N_WORLDS = 64
+OVER_WORLDS = {"duration": 0.5}
+
+
+def batch_session_run() -> float:
+    """World-samples per second of ``hydrosim.open(..., worlds=64)`` stepped with zero commands."""
+    with hydrosim.open("elbow_hydraulic_sine", ["elbow"], overrides=OVER_WORLDS, worlds=N_WORLDS) as b:
+        obs = b.reset(seed=range(N_WORLDS))
+        zero = [{"elbow": 0.0}] * N_WORLDS
+        n, t0 = 0, time.perf_counter()
+        while not all(o.done for o in obs):
+            obs = b.step(zero)
+            n += N_WORLDS
+        return n / (time.perf_counter() - t0)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--out")
     args = p.parse_args(argv)
-    runs = {"scenario_run": scenario_run, "session": session_run, "gym_env": env_run}
+    runs = {"scenario_run": scenario_run, "session": session_run, "gym_env": env_run,
+            "batch_session_64": batch_session_run}
     for f in runs.values():
         f()  # warm
     rates = {k: [] for k in runs}
@@ -74,7 +92,8 @@ def main(argv=None) -> int:
             rates[k].append(f())
     med = {k: statistics.median(v) for k, v in rates.items()}
     res = {"samples_per_s": {k: round(v) for k, v in med.items()},
-           "step_boundary_us": {k: round(1e6 / med[k] - 1e6 / med["scenario_run"], 2) for k in ("session", "gym_env")}}
+           "step_boundary_us": {k: round(1e6 / med[k] - 1e6 / med["scenario_run"], 2)
+                                for k in ("session", "gym_env", "batch_session_64")}}
     print(json.dumps(res, indent=2))
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)

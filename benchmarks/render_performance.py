@@ -76,7 +76,15 @@ def render(results: dict) -> str:
                   "| loop | elbow samples/s | the Python step boundary, us per sample |", "|---|---:|---:|",
                   f"| scenario run (compiled law) | {r['scenario_run']:,} | |",
                   f"| `Session.step` from Python | {r['session']:,} | {b['session']:.1f} |",
-                  f"| `ElbowTracking-v0` `env.step` | {r['gym_env']:,} | {b['gym_env']:.1f} |", ""]
+                  f"| `ElbowTracking-v0` `env.step` | {r['gym_env']:,} | {b['gym_env']:.1f} |"]
+        if "batch_session_64" in r:
+            ok = b["batch_session_64"] <= 1.0
+            lines += [f"| `hydrosim.open(..., worlds=64)`, per world-sample | {r['batch_session_64']:,} | "
+                      f"{b['batch_session_64']:.1f} |", "",
+                      f"Targets: one world at most 5 us per sample ({'met' if b['session'] <= 5 else 'NOT met'}); "
+                      f"at most 1 us per world-sample at N = 64 ({'met' if ok else 'NOT met'}: the worlds are",
+                      "stepped one after the other through their sessions' Python boundary; see docs/design.md)."]
+        lines.append("")
     bt = results.get("batch")
     if bt:
         lines += _batch_section(bt)
@@ -112,9 +120,10 @@ def _batch_section(bt: dict) -> list[str]:
             f"({tm['run_speedup']:.2f}x, traces bit-identical). The run is {tm['run_over_bare_timer_off']:.2f}x bare "
             f"`mj_step` with the timer off",
             f"(target <= 1.8x: {'met' if ratio_ok else 'NOT met'}), {tm['real_time_factor']:.0f}x real time.", "",
-            f"`Simulation()` of a scenario built before: {sm['simulation_ms']:.2f} ms (the cached model copied; "
-            f"target <= 3 ms: {'met' if sm['simulation_ms'] <= 3.0 else 'NOT met'}); compiling the model "
-            f"alone takes {sm['compile_ms']:.2f} ms.", "",
+            f"`Simulation()` of a scenario built before: {sm['simulation_ms']:.2f} ms of wall time, "
+            f"{sm['simulation_cpu_ms']:.2f} ms of CPU (the cached model copied; target <= 3 ms: "
+            f"{'met' if sm['simulation_ms'] <= 3.0 else 'NOT met'}); compiling the model alone takes "
+            f"{sm['compile_ms']:.2f} ms.", "",
             f"{cs['cases']} closed-loop runs of {cs['duration_s']:g} s of the hydraulic elbow (seeds and lam differ; "
             "each run whole: arrays, loop, trace):", "",
             "| how | wall, s | speed-up over main's way |", "|---|---:|---:|",
