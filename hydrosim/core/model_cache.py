@@ -8,8 +8,9 @@ compiles on the first call for a key and keeps the compiled model, and every cal
 (``copy.copy`` of an ``MjModel``: a new, independent model; a run's plant faults change their own copy only).
 A copy and a compile give the same model bit for bit (tests/test_batch.py checks the traces).
 
-The cache holds the last :data:`SIZE` keys; :func:`clear` empties it. A model file's contents are hashed
-once per (path, modification time, size).
+What is computed from a compiled model alone (the geometry a trace carries) is kept beside it
+(:func:`derived`). The cache holds the last :data:`SIZE` keys; :func:`clear` empties it. A model file's
+contents are hashed once per (path, modification time, size).
 """
 
 from __future__ import annotations
@@ -19,8 +20,9 @@ import hashlib
 import os
 import threading
 from collections import OrderedDict
+from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import mujoco
 
@@ -37,6 +39,8 @@ _INTEGRATORS = {
 _LOCK = threading.Lock()
 _models: OrderedDict[tuple, mujoco.MjModel] = OrderedDict()
 _file_hashes: dict[tuple, str] = {}
+_derived: dict[tuple, Any] = {}
+_MISSING = object()
 stats = {"compiled": 0, "copied": 0}
 
 
@@ -93,8 +97,28 @@ def build_model(scenario: Scenario) -> mujoco.MjModel:
     return copy.copy(model)
 
 
+def derived(scenario: Scenario, name: str, compute: Callable[[mujoco.MjModel], Any]) -> Any:
+    """``compute(model)`` of the scenario's compiled model, computed once per model key and ``name`` (for what
+    depends on the compiled model only, e.g. the geometry a trace carries). The model is compiled if needed."""
+    key = model_key(scenario)
+    with _LOCK:
+        hit = _derived.get((key, name), _MISSING)
+    if hit is not _MISSING:
+        return hit
+    build_model(scenario)  # compiles (and caches) the model on a miss
+    with _LOCK:
+        model = _models.get(key)
+    value = compute(model if model is not None else compile_model(scenario))
+    with _LOCK:
+        _derived[(key, name)] = value
+        while len(_derived) > 4 * SIZE:
+            _derived.pop(next(iter(_derived)))
+    return value
+
+
 def clear() -> None:
     """Forget every compiled model."""
     with _LOCK:
         _models.clear()
         _file_hashes.clear()
+        _derived.clear()

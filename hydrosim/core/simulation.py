@@ -37,6 +37,7 @@ import numpy as np
 import controllers as controllers_pkg
 from controllers import kernels
 from controllers.base import Controller, KernelController
+from hydrosim.core import model_cache
 from hydrosim.core import pipeline as pl
 from hydrosim.core.faults import JointFaults, column_names, pipeline_rows
 from hydrosim.core.model_cache import build_model  # a copy of the compiled model (hydrosim.core.model_cache)
@@ -159,7 +160,8 @@ class Simulation:
                                  f"expected the joint's control_dt ({joint.control_dt:g} s), got {float(dt):g} s")
         self.model = build_model(scenario) if model is None else model
         self.data = mujoco.MjData(self.model)
-        self.geometry = model_geometry(self.model)  # static: computed once, shared by every trace chunk
+        # static: computed once per compiled model (hydrosim.core.model_cache), shared by every trace chunk
+        self.geometry = model_cache.derived(scenario, "geometry", model_geometry)
         self.controllers: dict[str, Controller] = {
             j.name: given[j.name] if j.name in given else _build_controller(j, scenario.source)
             for j in scenario.joints}
