@@ -56,6 +56,10 @@ def cases():
         "observer": {"lam": 30.0, "J": 2.0, "B": 0.5}, "computation_delay": 1,
         "reference": {"kind": "cosine", "amplitude": 0.2, "omega": 3.0},
         "disturbance": {"kind": "step", "amplitude": 1.0, "time": 0.5}}}}), {})
+    out["unit_smcspo_delay_3"] = (hydrosim.from_dict({**UNIT, "joints": {"link": {
+        "controller": "smcspo", "gains": {"lam": 30.0, "eps0": 1.0, "eps_c": 0.2, "J": 2.0, "B": 0.5},
+        "computation_delay": 3, "reference": {"kind": "sine", "amplitude": 0.3, "omega": 4.0},
+        "disturbance": {"kind": "step", "amplitude": 2.0, "time": 0.3}}}}), {})
     elbow = hydrosim.load(SC / "elbow_step.toml", {
         "duration": 1.0, "integrator": "implicit",
         "joints.elbow.actuator": {"kind": "cylinder"},

@@ -187,3 +187,32 @@ def test_printed_forms_and_stress_search_are_reported(quick):
     rec = quick["out"] / "recordings"
     for r in doc["stress_search"]:
         assert (rec / f"stress_{r['point']['stress']}_{r['point']['design']}.rrd").is_file()
+
+
+def test_each_claim_states_where_it_holds_its_margin_with_its_unit_and_equal_effort(quick):
+    text = (quick["out"] / "report.md").read_text()
+    maps_table = text.split("## Verdict maps: where each claim holds", 1)[1].split("\n## ", 1)[0]
+    for cid, c in quick["doc"]["claims"].items():
+        m = c["map"]
+        assert m["margin_unit"] and m["holds_region"], cid
+        row = next(line for line in maps_table.splitlines() if f"[`{cid}`]" in line)
+        assert f"({m['margin_unit']})" in row, cid
+        assert row.count("|") == 8, row  # seven columns, the last the equal-effort verdict
+        section = text.split(f"## {cid}\n", 1)[1].split("\n## ", 1)[0]
+        assert "**Where it holds:**" in section and m["margin_unit"] in section, cid
+    for head in ("## The Fig. 16 question", "## Equal effort", "## Mechanisms", "### The sampled boundary layer",
+                 "### Table 3 at one control period per row"):
+        assert head in text, head
+
+
+def test_the_audit_studies_are_in_claims_json_and_agree_with_their_predictions(quick):
+    doc = json.loads((quick["out"] / "claims.json").read_text())
+    mech = doc["mechanisms"]
+    assert mech["delay_check"] and all(r["agrees"] for r in mech["delay_check"])
+    assert mech["map_agreement"]["agree"] == mech["map_agreement"]["cells"] > 0
+    assert {r["delay"] for r in mech["band"]} == {0, 1, 2, 3}
+    rows = {r["regime"]: r for r in doc["fig16_regimes"]}
+    assert rows["paper_analogue"]["gap_smcspo.whole.outcome"] == "same"
+    off = next(r for name, r in rows.items() if name.startswith("offset_"))
+    assert off["gap_smcspo.whole.outcome"] == "smaller" and off["gap_smcspo_matched.whole.outcome"] == "same"
+    assert set(doc["equal_effort"]["equal_effort"]) == {"unit", "elbow"}

@@ -58,6 +58,7 @@ from hydrosim.core.hydraulics.kernel import (
     _step_end,
     _substep,
 )
+from hydrosim.core.scenario import MAX_COMPUTATION_DELAY
 
 # -- MuJoCo's C functions ---------------------------------------------------------------------------
 
@@ -111,12 +112,17 @@ JOINT_SPEC = Layout("joint.spec", (
  J_AREA, J_RETRACTED, J_G, J_X0, J_SPOOL, J_VARY, J_NSIG, J_NOBS, J_LOBS, J_LFAULT, J_NFAULT, J_FAULT0, J_WIDTH,
  J_NPHYS, J_DELAY) = JOINT_SPEC.indices
 
-#: per joint, changing during the run
+#: per joint, changing during the run; ``pending_<n>``: the ring of the commands waiting out the joint's
+#: computational delay of d <= MAX_COMPUTATION_DELAY samples (hydrosim.core.scenario): slot
+#: ``pending_<pending_write>`` holds the oldest (computed d samples ago), applied at this sample, and takes this
+#: sample's command; the ring starts at 0 N m
 JOINT_STATE = Layout("joint.state", (
     "y", "u_ext", "held", "cmd", "tau", "x_cmd", "cap", "stuck", "stuck_x", "rec_x", "rec_p1", "rec_p2", "rec_qa",
-    "rec_qb", "rec_y", "rec_v", "rec_r", "force", "pending"))
+    "rec_qb", "rec_y", "rec_v", "rec_r", "force", "pending_write",
+    *(f"pending_{n}" for n in range(MAX_COMPUTATION_DELAY))))
 (S_Y, S_UEXT, S_HELD, S_CMD, S_TAU, S_XCMD, S_CAP, S_STUCK, S_STUCKX, S_RX, S_RP1, S_RP2, S_RQA, S_RQB, S_RY, S_RV,
- S_RR, S_FORCE, S_PENDING) = JOINT_STATE.indices
+ S_RR, S_FORCE, S_PENDING_WRITE) = JOINT_STATE.indices[:19]
+S_PENDING = JOINT_STATE.index("pending_0")
 
 #: the valve's signals logged per row, in this order (trace columns <joint>/<name>)
 VALVE_SIGNALS = ("spool", "spool_cmd", "p1", "p2", "Q_A", "Q_B", "piston_pos", "piston_vel", "force", "moment_arm",
@@ -508,9 +514,12 @@ def sample_laws(k, t, JS, ST, P, X, SIG, PO, XO, SIGO, REF, FS, LANE, qvel, ctrl
         nf = int(JS[i, J_NFAULT])
         first = int(JS[i, J_FAULT0])
         ua = torque_limits(t, u, first, nf, FS) if nf > 0 else u
-        if JS[i, J_DELAY] != 0.0:  # a one-sample computational delay: this sample applies the last one's
-            late = ST[i, S_PENDING]
-            ST[i, S_PENDING] = ua
+        delay = int(JS[i, J_DELAY])
+        if delay != 0:  # a computational delay of d samples: this sample applies the command of sample k - d
+            w = int(ST[i, S_PENDING_WRITE])
+            late = ST[i, S_PENDING + w]
+            ST[i, S_PENDING + w] = ua
+            ST[i, S_PENDING_WRITE] = float((w + 1) % delay)
             ua = late
         ST[i, S_HELD] = ua
         LANE[i, 2, k] = y

@@ -27,7 +27,7 @@ A scenario file (all SI: s, rad, N m)::
     [joints.elbow.actuator]      # kind = "torque" | "cylinder" (hydrosim.core.actuators)
     [joints.elbow.sensor]        # noise_sd (rad, >= 0), quantization (rad, >= 0)
     [[joints.elbow.faults]]      # faults injected in time windows: see hydrosim.core.faults
-    # joints.elbow.computation_delay = 1   # the command acts one sample late (0 = none, the default)
+    # joints.elbow.computation_delay = 1   # the command acts d samples late (0 = none, the default; d <= 8)
 
 Overrides (``--set key.path=value``) are applied to the document before validation; values are
 parsed as TOML values, and a value that is not valid TOML is taken as a string. Every problem raises
@@ -68,6 +68,8 @@ TOP_KEYS = ("name", "description", "duration", "physics_dt", "seed", "integrator
 JOINT_KEYS = ("controller", "control_dt", "initial", "gains", "gains_for", "observer", "reference", "disturbance",
               "actuator", "sensor", "faults", "computation_delay")
 DEFAULT_KEYS = ("controller", "control_dt", "gains")
+MAX_COMPUTATION_DELAY = 8
+"""The largest ``joints.<joint>.computation_delay``, in samples (the pipeline keeps that many commands)."""
 #: relative tolerance when checking that a control period is a whole multiple of the physics step
 _MULTIPLE_RTOL = 1e-9
 #: bounds of what a run may be asked, decided at load (the reliability page, docs/reliability.md, says why):
@@ -109,8 +111,8 @@ class JointSpec:
     observer_gains: Any = None  # SPOGains of an observer attached to the joint, or None
     gains_for: MappingProxyType = field(default_factory=lambda: MappingProxyType({}))  # controller -> gains
     faults: tuple = ()  # hydrosim.core.faults.FaultSpec, in the file's order
-    #: samples between a command's computation and its application (0, or 1: the command of sample k acts
-    #: from sample k + 1, as on a controller that computes during the period; 0 N m until then)
+    #: samples d between a command's computation and its application (0 to MAX_COMPUTATION_DELAY: the command
+    #: of sample k acts from sample k + d, as on a controller that computes during the period; 0 N m until then)
     computation_delay: int = 0
 
     @property
@@ -439,7 +441,8 @@ def from_dict(doc: Mapping[str, Any], source: str = "<scenario>", *, allow_code:
                                controller_cls=ctrl_cls, plant=model_name,
                                hydraulics=actuator.params.get("hydraulics")) if "faults" in jt else ())
 
-        delay = int(number(jt, "computation_delay", path, source, 0, minimum=0, maximum=1, integer=True))
+        delay = int(number(jt, "computation_delay", path, source, 0, minimum=0,
+                           maximum=MAX_COMPUTATION_DELAY, integer=True))
         joint_specs.append(JointSpec(jname, ctrl_name, ctrl_cls, gains, control_dt, steps, reference,
                                      disturbance, actuator, sensor, q0, qd0, named, observer_gains,
                                      MappingProxyType(gains_for), faults, delay))

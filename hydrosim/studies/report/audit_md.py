@@ -8,7 +8,9 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 
-from hydrosim.studies.report.maps import CHATTER_FLOOR, HF_CUTOFF_HZ, PRINTED_CASES, STRESS
+from hydrosim.studies.report.claims import CHATTER_FLOOR, CHATTER_WINDOW, SINE_WINDOW
+from hydrosim.studies.report.maps import HF_CUTOFF_HZ, PRINTED_CASES, STRESS
+from hydrosim.studies.report.rules import IN_LAYER_MIN
 
 
 def _t(rows) -> str:
@@ -21,27 +23,66 @@ def _n(x, d=3) -> str:
     return "-" if x is None or (isinstance(x, float) and not math.isfinite(x)) else f"{x:.{d}g}"
 
 
-def maps_summary(maps: Mapping[str, Mapping]) -> str:
-    rows = [("claim", "verdict at the headline point", "margin there", "share of the grid", "region (claims.json "
-             "`map.headline`)")]
+TRACKING = ("pdsmcspo_smaller_tracking_error",)
+
+
+def equal_effort_line(cid: str, verdict: str, equal: Mapping) -> str:
+    """Whether a claim survives equal effort (generated from its verdict and the equal-effort fronts)."""
+    from hydrosim.studies.report import effort
+
+    if cid in TRACKING:
+        return effort.survives(equal)
+    if cid == "larger_lambda_smaller_error":
+        return effort.survives(equal, lam_claim=True)
+    if cid == "spo_estimate_lowpass":
+        return "n/a: a property of the observer, not a comparison of two laws"
+    return {"holds": "yes: it holds against the matched law, which spends exactly the PD law's torque",
+            "holds_only_unmatched": "no: the matched conventional law, spending exactly the PD law's torque, does "
+                                    "as well (the advantage is the unmatched gains' extra effort)",
+            "does_not_hold": "no: it does not hold even at the paper's gains",
+            "not_testable": "not testable"}.get(verdict, verdict)
+
+
+def maps_summary(maps: Mapping[str, Mapping], claims: Mapping[str, Mapping] | None = None,
+                 equal: Mapping | None = None) -> str:
+    rows = [("claim", "verdict at the headline point", "margin there (unit)", "where it holds on the grid",
+             "shares of the judged cells", "outside the domain / not testable", "survives equal effort?")]
     for cid, m in maps.items():
         shares = ", ".join(f"{v} {100 * s:.0f}%" for v, s in m["shares"].items())
-        rows.append((f"[`{cid}`](#{cid})", f"**{m.get('headline_verdict', '-')}**", _n(m.get("margin_at_headline")),
-                     f"{shares} of {m['points']}", m["headline"]))
+        excl = (f"{m.get('excluded', 0)} excluded (" + "; ".join(f"{n}: {r}" for r, n in
+                                                                 m.get("excluded_reasons", {}).items()) + ")"
+                if m.get("excluded") else "none excluded")
+        nt = "; ".join(f"{n} not testable: {r}" for r, n in m.get("not_testable_reasons", {}).items())
+        v = (claims or {}).get(cid, {}).get("verdict", m.get("headline_verdict", "-"))
+        rows.append((f"[`{cid}`](#{cid})", f"**{m.get('headline_verdict', '-')}**",
+                     f"{_n(m.get('margin_at_headline'))} ({m.get('margin_unit', '')})", m.get("holds_region", "-"),
+                     f"{shares} of {m.get('judged_points', m['points'])}", excl + (f"; {nt}" if nt else ""),
+                     equal_effort_line(cid, v, equal or {})))
     return "\n".join([
-        "## Verdict maps", "",
+        "## Verdict maps: where each claim holds", "",
         "Each claim judged at every point of a grid of what the paper does not state (boundary layer eps_c, "
         "control period Ts, disturbance amplitude and frequencies, evaluation window, lam, the simulated plant's J "
-        "and the observer design), with the same rules as the single-point verdicts below. The window rule is the "
-        "same for every windowed measure: `whole` (the whole run) and `after` (t >= duration/2). Chattering is "
+        "and the observer design) by **the same rule as its single-point verdict** (`hydrosim/studies/report/"
+        "rules.py`: the headline and every cell call one function per claim). Windows: `whole` (the whole run) and "
+        f"`after`, the claim's own window, the one its headline is judged on (t >= {CHATTER_WINDOW[0]:g} s for "
+        f"chattering, t >= {SINE_WINDOW:g} s for tracking). A cell whose numbers cannot decide (a run that does not "
+        "settle before it ends, a fit without a solution) is `not_testable` with its reason; a cell the claim does "
+        "not speak of is `outside_domain` and left "
+        "out of the shares (shown hatched in the map figure): chattering and sliding need the disturbance below the "
+        "switching gain (D <= K; on Table 2's unit mass K = K'/kd), and the Bode claims (Eqs. 49-52) need every "
+        f"surface inside its boundary layer for {100 * IN_LAYER_MIN:g} % of the fit window (the sliding phase). "
+        "Chattering is "
         f"measured without a sign-change gate: TV(u) per second (`tv`), the RMS of u above {HF_CUTOFF_HZ:g} Hz "
         f"(`hf`) and the peak-to-peak of that high-passed u (`ripple`), each floored at {CHATTER_FLOOR:g} of the "
         "peak torque. Table 3 is judged twice: by the 3 dB rule relative to each law's own DC gain, and on the "
-        "common scale s/kd (PD's gain below SMC's at 300 rad/s by the 5% margin). Margins: how far the headline "
-        "point is from flipping (`map.margin_means` in claims.json; > 0: the claim's inequality holds).", "",
+        "common scale s/kd (PD's gain below SMC's at 300 rad/s by the 5% margin). The margin is how far the "
+        "headline point is from flipping, in the unit given (> 0: the claim's inequality holds). Equal effort: the "
+        "matched conventional law spends exactly the PD law's torque; the tracking claims are also judged on the "
+        "error-effort fronts (section \"Equal effort\").", "",
         _t(rows), "",
-        "The region lists, per axis, the values at which a verdict occurs (a projection, not necessarily a box); "
-        "each claim's map figure shows every cell."])
+        "The region lists, per axis, the values at which a verdict occurs (a projection, not necessarily a box), "
+        "within the headline's slice of the judging axes (window, criterion, rule); each claim's map figure shows "
+        "every cell."])
 
 
 def printed_section(rows: Sequence[Mapping]) -> str:
@@ -130,7 +171,8 @@ def stress_section(rows: Sequence[Mapping]) -> str:
         "The last column is the share of samples with |s_hat| <= eps_c: where both laws stay inside their "
         "boundary layers, Table 4's two laws are the same linear law (K/eps_c = K'/eps_c = lam, c = kp/kd = lam) "
         "and their errors coincide whatever the stress; they can differ only where a law leaves its layer "
-        "(the `narrow_layer_eps_c_0.01` row)."])
+        "(the `narrow_layer_eps_c_0.01` row, which narrows eps_c by Table 4's rule K = lam eps_c and so lowers the "
+        "switching gain with it; the regimes section holds K fixed)."])
 
 
 def assumptions_section() -> str:
@@ -143,7 +185,8 @@ def assumptions_section() -> str:
         "its torque held over the period (zero-order hold). The observer (Eqs. 11-12, corrected) is integrated by "
         "forward Euler at the control period with the sample's values; the plant by MuJoCo at `physics_dt`.",
         "- **Computational delay.** None by default: the command computed from the sample at t_k acts from t_k. "
-        "The stress search adds a one-sample delay (`joints.<joint>.computation_delay = 1`).",
+        "The stress search adds a one-sample delay (`joints.<joint>.computation_delay = 1`), the Fig. 16 regimes "
+        "1 and 3 samples, the check of the sampled-layer bound 0 to 3.",
         "- **Observer start.** x1_hat = y(0), x2_hat = the known initial velocity, psi_hat = 0 (the paper assumes "
         "the observer starts on its sliding surface, x1_err = x2_err = 0).",
         "- **Reaching conditions.** Table 4's gains break the paper's own conditions (not enforced, reported): "
@@ -171,7 +214,8 @@ FIGURES = (
 )
 
 
-def figures_section(claims: Mapping[str, Mapping], maps: Mapping[str, Mapping], stress: Sequence[Mapping]) -> str:
+def figures_section(claims: Mapping[str, Mapping], maps: Mapping[str, Mapping], stress: Sequence[Mapping],
+                    regimes: Sequence[Mapping] = ()) -> str:
     shape = {"holds": "yes", "holds_only_unmatched": "yes with the paper's gains, not against the matched law",
              "does_not_hold": "no", "not_testable": "not testable"}
     rows = [("paper", "shape", "counterpart", "verdict (single point)", "shape reproduces?", "where the map differs")]
@@ -184,7 +228,13 @@ def figures_section(claims: Mapping[str, Mapping], maps: Mapping[str, Mapping], 
             names = ", ".join(f"{r['point']['stress']} ({r['point']['design']})" for r in hit)
             both = all(r.get("pd_smaller_than_matched_after") for r in hit)
             repro = (f"only under {names}" + ("" if both else ", with the paper's gains, not against the matched law")
-                     if hit else "no (no stress tried gives it, see the stress search)")
+                     if hit else "no stress inside the layer gives it (see the stress search)")
+            better = [r["regime"] for r in regimes if r.get("gap_smcspo.whole.outcome") == "smaller"]
+            if better:
+                same = all(r.get("gap_smcspo_matched.whole.outcome") == "same" for r in regimes
+                           if r["regime"] in better)
+                repro += (f"; regimes that leave the layer: {', '.join(better)}"
+                          + (" (the matched SMCSPO does as well)" if same else ""))
         m = maps.get(cid, {})
         other = [f"{k} {100 * s:.0f}%" for k, s in m.get("shares", {}).items() if k != m.get("headline_verdict")]
         rows.append((fig, what, f"`{png}`, `map_{cid}.png`", f"`{v}`", repro, ", ".join(other) or "-"))

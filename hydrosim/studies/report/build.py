@@ -5,22 +5,46 @@ report.md and the recordings into ``out`` atomically; :func:`main_report` is the
 from __future__ import annotations
 
 import json
+import math
 import time
 from pathlib import Path
 from typing import Any
 
 from hydrosim.outputs.rundir import atomic_directory, claim_output
-from hydrosim.studies.report.claims import AFFECT_DB, BODE_TOL_DB, CHATTER_WINDOW, CLAIM_IDS, MARGIN, SINE_WINDOW, Claim
+from hydrosim.studies.report.audit import run_audit
+from hydrosim.studies.report.claims import (
+    AFFECT_DB,
+    BODE_TOL_DB,
+    CHATTER_FLOOR,
+    CHATTER_WINDOW,
+    CLAIM_IDS,
+    MARGIN,
+    SINE_WINDOW,
+    Claim,
+)
 from hydrosim.studies.report.claims_pdsmc import _chattering, _surface_bode, _switching_gain
 from hydrosim.studies.report.claims_response import _step, _tracking
 from hydrosim.studies.report.claims_spo import _spo, _spo_laws_bode
 from hydrosim.studies.report.figures import _figures
 from hydrosim.studies.report.mapfigs import map_figure, outcome_figure
-from hydrosim.studies.report.maps import CHATTER_FLOOR, HF_CUTOFF_HZ, verdict_maps
+from hydrosim.studies.report.maps import HF_CUTOFF_HZ
 from hydrosim.studies.report.markdown import _markdown
 from hydrosim.studies.report.runs import Plan, _Runner
 
 DEFAULT_OUT = Path("runs") / "report"
+
+
+def _plain(x):
+    """claims.json's values: non-finite floats as null, numpy scalars as Python numbers, tuples as lists."""
+    if isinstance(x, dict):
+        return {str(k): _plain(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_plain(v) for v in x]
+    if hasattr(x, "item") and not isinstance(x, str):
+        x = x.item()
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
 
 
 def generate(out: str | Path = DEFAULT_OUT, quick: bool = False, *, record: bool = True, workers: int = 2,
@@ -51,8 +75,8 @@ def generate(out: str | Path = DEFAULT_OUT, quick: bool = False, *, record: bool
             made[c.id] = c
         claims = {cid: made[cid] for cid in CLAIM_IDS}
         _figures(tmp, figs, plan)
-        audit = verdict_maps(plan.quick, workers=workers, progress=progress,
-                             record_dir=runner.rec_dir if record else None)
+        audit = run_audit(plan.quick, workers=workers, progress=progress,
+                          record_dir=runner.rec_dir if record else None)
         for cid, entry in audit["maps"].items():
             map_figure(tmp / f"map_{cid}.png", cid, entry)
             claims[cid].figures = (*claims[cid].figures, f"map_{cid}.png")
@@ -62,11 +86,14 @@ def generate(out: str | Path = DEFAULT_OUT, quick: bool = False, *, record: bool
                        audit["stress"], "stress")
         doc = {"claims": {cid: {**c.doc(), "verdict_region": audit["maps"][cid]["headline"],
                                 "map": audit["maps"][cid]} for cid, c in claims.items()},
-               "printed_forms": audit["printed"], "stress_search": audit["stress"],
+               "printed_forms": audit["printed"], "stress_search": audit["stress"], "fig16_regimes": audit["regimes"],
+               "equal_effort": audit["equal_effort"], "mechanisms": audit["mechanisms"],
                "meta": {"quick": plan.quick, "margin": MARGIN, "bode_tolerance_db": BODE_TOL_DB,
                         "affect_db": AFFECT_DB, "chatter_window_s": list(CHATTER_WINDOW),
                         "sine_window_from_s": SINE_WINDOW, "runs": runner.runs, "map_points": audit["points"],
-                        "map_windows": {"whole": "the whole run", "after": "t >= duration/2"},
+                        "map_windows": {"whole": "the whole run", "after": "the claim's own window (t >= "
+                                        f"{CHATTER_WINDOW[0]:g} s for chattering, t >= {SINE_WINDOW:g} s for "
+                                        "tracking and the outcome rows), the same as the headline's"},
                         "chatter_hf_cutoff_hz": HF_CUTOFF_HZ, "chatter_floor": CHATTER_FLOOR}}
         bode = {fig: {label: {**s, "points": [{k: (float(v) if isinstance(v, float | int) else v) for k, v in p.items()}
                                               for p in s["points"]]}
@@ -74,6 +101,7 @@ def generate(out: str | Path = DEFAULT_OUT, quick: bool = False, *, record: bool
         (tmp / "bode_points.json").write_text(json.dumps(bode, indent=2, allow_nan=False) + "\n", encoding="utf-8")
         wall = time.perf_counter() - t0
         doc["meta"]["wall_s"] = round(wall, 1)
+        doc = _plain(doc)
         (tmp / "claims.json").write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n", encoding="utf-8")
         (tmp / "report.md").write_text(_markdown(claims, plan, wall, runner.runs, runner.sim_s, audit=doc),
                                        encoding="utf-8")

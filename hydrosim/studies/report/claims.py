@@ -52,6 +52,9 @@ SINE_WINDOW = 2.0
 stepping in at t = 0 is over: both laws are inside their layer from 1.1 s on at lam = 30)."""
 SURFACE_BAND = 0.02
 """The sliding surface has "reached zero" when |s/kd| is within 2 % of |s/kd(0)| and stays there."""
+CHATTER_FLOOR = 1e-3
+"""A chattering measure below 1e-3 of the run's peak |u| (N m; N m/s for the total variation) counts as that
+floor: two runs that both sit below it do not chatter, and neither chatters 'less'."""
 HOLD_BAND = 0.05
 """rad: a switching gain "holds the step against D" when |e| <= 0.05 rad over the last 0.5 s of the run."""
 

@@ -17,6 +17,7 @@ from hydrosim.studies.report.bode import _bode_steps, first_order, fit_first_ord
 from hydrosim.studies.report.claims import (
     AFFECT_DB,
     BODE_TOL_DB,
+    CHATTER_FLOOR,
     CHATTER_WINDOW,
     DC_OMEGA,
     HOLD_BAND,
@@ -24,9 +25,8 @@ from hydrosim.studies.report.claims import (
     TABLE3_OMEGAS,
     Claim,
     _num,
-    classify,
-    smaller,
 )
+from hydrosim.studies.report.rules import RULES, best_of
 from hydrosim.studies.report.runs import PAPER_DIR, _format_gains, _gains_of, _rel, _Runner
 from hydrosim.studies.report.signals import switch_rate, total_variation_per_s, window
 
@@ -41,7 +41,7 @@ def _chattering(runner: _Runner, figs: dict) -> Claim:
             row = {}
             for label, r in res.items():
                 tr = r.trace
-                m = window(tr.t, *CHATTER_WINDOW)
+                m = window(tr.t, CHATTER_WINDOW[0])
                 t = tr.t[m]
                 row[label] = {"tv": total_variation_per_s(t, tr.col("link", "u")[m]),
                               "switch": switch_rate(t, tr.col("link", "a_sw")[m]),
@@ -52,11 +52,11 @@ def _chattering(runner: _Runner, figs: dict) -> Claim:
     figs["chattering"] = {k: v[1] for k, v in configs.items()}
     figs["chattering_tv"] = {k: {label: x["tv"] for label, x in v[2].items()} for k, v in configs.items()}
 
-    def less(row, conv):
-        return row[conv]["switch"] > 0 and smaller(row["pdsmc"]["tv"], row[conv]["tv"])
+    def judged(row):  # the map's rule (TV(u) floored at CHATTER_FLOOR of the peak torque), one setting
+        floor = CHATTER_FLOOR * max(row["smc"]["u_peak"], row["pdsmc"]["u_peak"])
+        return RULES["pdsmc_less_chattering"](row["pdsmc"]["tv"], row["smc"]["tv"], row["smc_matched"]["tv"], floor)
 
-    paper = any(less(row, "smc") for _, _, row in configs.values())
-    matched = any(less(row, "smc_matched") for _, _, row in configs.values())
+    verdict = best_of([judged(row) for _, _, row in configs.values()])
     ev, table = {}, []
     for (layer, ts), (_name, _res, row) in configs.items():
         tag = f"{'layer' if layer else 'sign'}_Ts{ts:.0e}"
@@ -96,13 +96,14 @@ def _chattering(runner: _Runner, figs: dict) -> Claim:
             f"N m/s{' (no switching: the tail of the transient)' if quiet else ''}; the PD law's wider layer "
             f"multiplies the steady error against D = 500 by {_num(lay['pdsmc']['e_mean'] / lay['smc']['e_mean'], 3)} "
             f"({_num(lay['pdsmc']['e_mean'], 3)} vs {_num(lay['smc']['e_mean'], 3)} rad). Less chattering needs a "
-            f"switching SMC and a PD TV(u) smaller by more than {MARGIN:.0%}.")
+            f"PD TV(u) smaller by more than {MARGIN:.0%} in one of the four settings, each TV(u) floored at "
+            f"{CHATTER_FLOOR:g} of the peak torque (the map's rule: rules.RULES; below the floor neither chatters).")
     key = (f"TV(u), sign: {_num(sign['smc']['tv'], 3)} vs {_num(sign['pdsmc']['tv'], 3)} N m/s; eps_c = 1: "
            f"{_num(lay['smc']['tv'], 2)} vs {_num(lay['pdsmc']['tv'], 2)} N m/s"
            f"{' (no switching)' if quiet else ''}, mean e {_num(lay['smc']['e_mean'], 2)} vs "
            f"{_num(lay['pdsmc']['e_mean'], 2)} rad")
     return Claim("pdsmc_less_chattering", "PDSMC chatters less than SMC (Sec. 2.3.1a, Figs. 6-7)",
-                 "less chattering in output and surface", classify(paper, matched), ev,
+                 "less chattering in output and surface", verdict.verdict, ev,
                  [_rel(PAPER_DIR / "table2_step.toml"), _rel(PAPER_DIR / "table2_step_layer.toml")], "both", note,
                  key, ("fig06_07_chattering.png",),
                  {**{f"sign, {k}": v for k, v in _gains_of(configs[(False, 1e-3)][1], "link").items()},
@@ -166,10 +167,7 @@ def _switching_gain(runner: _Runner, figs: dict) -> Claim:
         matched_check = float(np.max(np.abs(mr.trace.col("link", "u") - at["pdsmc"].trace.col("link", "u"))))
         ev["matched_smc_K_rad_s2"] = float(mr.scenario.joint("link").gains.K)
         ev["matched_max_abs_u_difference_Nm"] = matched_check
-    finite = all(math.isfinite(v) for v in kmin.values())
-    paper = finite and smaller(kmin["pdsmc"], kmin["smc"])
-    matched = finite and smaller(kmin["pdsmc"] / kd, kmin["smc"])
-    verdict = classify(paper, matched) if finite else "not_testable"
+    verdict = RULES["pdsmc_smaller_switching_gain"](kmin["smc"], kmin["pdsmc"], kd).verdict
     res = (f"{_num(kmin['smc'])} rad/s^2 for SMC's K and {_num(kmin['pdsmc'])} for PDSMC's K' "
            f"(ratio {_num(kmin['pdsmc'] / kmin['smc'], 3)})")
     note = (f"Measured by bisection ({runner.plan.bisect_iterations} steps on [0, {hi0:g}] rad/s^2) on Table 2's step "
@@ -223,8 +221,7 @@ def _surface_bode(runner: _Runner, figs: dict) -> tuple[Claim, Claim]:
     runner.bode["fig08_surface_bode"] = points
     wb = {label: fits[label][1] for label in fits}
     agree = all(v <= BODE_TOL_DB for v in devs.values())
-    paper = smaller(wb["pdsmc"], wb["smc"])
-    matched = smaller(wb["pdsmc"], wb["smc_matched"])
+    verdict = RULES["pdsmc_lower_break_frequency"](wb["pdsmc"], wb["smc"], wb["smc_matched"]).verdict
     ev = {"break_frequency_smc_rad_s": wb["smc"], "break_frequency_pdsmc_rad_s": wb["pdsmc"],
           "break_frequency_smc_matched_rad_s": wb["smc_matched"],
           "analytic_K_over_eps_c_smc": analytic["smc"][1], "analytic_Kprime_over_eps_c_pdsmc": analytic["pdsmc"][1],
@@ -252,7 +249,7 @@ def _surface_bode(runner: _Runner, figs: dict) -> tuple[Claim, Claim]:
             f"sensitive to the perturbation at every frequency, not less.")
     c1 = Claim("pdsmc_lower_break_frequency",
                "PDSMC's s/psi is a low-pass with break frequency K'/eps_c below SMC's K/eps_c (Eq. 32, Fig. 8)",
-               "break 275 rad/s (PDSMC) vs 550 (SMC)", classify(paper and agree, matched and agree), ev,
+               "break 275 rad/s (PDSMC) vs 550 (SMC)", verdict, ev,
                [_rel(PAPER_DIR / "fig08_surface_bode.toml")], "both", note,
                f"break {_num(wb['pdsmc'], 3)} vs {_num(wb['smc'], 3)} rad/s; matched SMC {_num(wb['smc_matched'], 3)}",
                ("fig08_break_frequency.png",), {k: _format_gains(v) for k, v in gains.items()})
@@ -262,8 +259,7 @@ def _surface_bode(runner: _Runner, figs: dict) -> tuple[Claim, Claim]:
     rel = {label: {w: db(sw["gain"][label][w]["s_over_kd"]) - db(sw["gain"][label][DC_OMEGA]["s_over_kd"])
                    for w in TABLE3_OMEGAS} for label in sw["gain"]}
     affected = {label: {w: rel[label][w] > -AFFECT_DB for w in TABLE3_OMEGAS} for label in rel}
-    paper3 = all((affected["smc"][w], affected["pdsmc"][w]) == pattern[w] for w in TABLE3_OMEGAS)
-    matched3 = all((affected["smc_matched"][w], affected["pdsmc"][w]) == pattern[w] for w in TABLE3_OMEGAS)
+    verdict3 = RULES["table3_frequency_cases"](rel, TABLE3_OMEGAS, AFFECT_DB).verdict
     ev3 = {}
     for label in ("smc", "pdsmc", "smc_matched"):
         for w in TABLE3_OMEGAS:
@@ -293,7 +289,7 @@ def _surface_bode(runner: _Runner, figs: dict) -> tuple[Claim, Claim]:
     c2 = Claim("table3_frequency_cases",
                "a 50 rad/s disturbance affects both sliding surfaces, 300 rad/s only SMC's, above 550 rad/s neither "
                "(Table 3, Figs. 9-11)", "50: both; 300: SMC only; >550: neither",
-               classify(paper3, matched3), ev3, [_rel(PAPER_DIR / "fig08_surface_bode.toml")],
+               verdict3, ev3, [_rel(PAPER_DIR / "fig08_surface_bode.toml")],
                "both", note3,
                "rel. to DC at 50/300/1000 rad/s: SMC " + "/".join(_num(rel["smc"][w], 2) for w in TABLE3_OMEGAS)
                + " dB, PDSMC " + "/".join(_num(rel["pdsmc"][w], 2) for w in TABLE3_OMEGAS) + " dB, matched SMC "

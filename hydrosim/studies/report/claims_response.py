@@ -10,7 +10,8 @@ from collections.abc import Mapping
 import numpy as np
 
 from hydrosim.outputs.metrics import rms
-from hydrosim.studies.report.claims import MARGIN, SINE_WINDOW, SURFACE_BAND, Claim, _num, classify, smaller
+from hydrosim.studies.report.claims import MARGIN, SINE_WINDOW, SURFACE_BAND, Claim, _num
+from hydrosim.studies.report.rules import RULES, all_of
 from hydrosim.studies.report.runs import PAPER_DIR, _format_gains, _gains_of, _rel, _Runner
 from hydrosim.studies.report.signals import settle_time, window
 
@@ -19,13 +20,11 @@ def _step(runner: _Runner, figs: dict) -> tuple[Claim, Claim]:
     res = runner.compare("table4_step", "link", "pdsmcspo")
     figs["step"] = res
     m = {label: r.metrics["joints"]["link"] for label, r in res.items()}
-    ts = {label: m[label]["settling_time_s"] for label in m}
-    finite = all(v is not None for v in ts.values())
-    paper = finite and smaller(ts["pdsmcspo"], ts["smcspo"])
-    matched = finite and smaller(ts["pdsmcspo"], ts["smcspo_matched"])
+    ts = {label: m[label]["settling_time_s"] if m[label]["settling_time_s"] is not None else math.nan for label in m}
+    verdict = RULES["pdsmcspo_faster_step"](ts["pdsmcspo"], ts["smcspo"], ts["smcspo_matched"]).verdict
     ev = {}
     for label in m:
-        ev[f"settling_time_2pct_{label}_s"] = ts[label] if ts[label] is not None else math.nan
+        ev[f"settling_time_2pct_{label}_s"] = ts[label]
         ev[f"rise_time_{label}_s"] = m[label]["rise_time_s"] if m[label]["rise_time_s"] is not None else math.nan
         ev[f"overshoot_{label}_pct"] = m[label]["overshoot_pct"] if m[label]["overshoot_pct"] is not None else math.nan
         ev[f"u_peak_{label}_Nm"] = m[label]["u_peak"]
@@ -45,7 +44,7 @@ def _step(runner: _Runner, figs: dict) -> tuple[Claim, Claim]:
             f"bought with {g['pdsmcspo'].K / g['pdsmcspo'].kd / g['smcspo'].K:g} times the switching gain, not by "
             f"the PD surface.")
     c1 = Claim("pdsmcspo_faster_step", "PDSMCSPO converges to a step faster than SMCSPO (Fig. 12)",
-               "PD output converges faster", classify(paper, matched), ev, [_rel(PAPER_DIR / "table4_step.toml")],
+               "PD output converges faster", verdict, ev, [_rel(PAPER_DIR / "table4_step.toml")],
                "both", note,
                f"settling {_num(ts['pdsmcspo'], 3)} s vs {_num(ts['smcspo'], 3)} s; "
                f"matched {_num(ts['smcspo_matched'], 3)} s; "
@@ -59,9 +58,7 @@ def _step(runner: _Runner, figs: dict) -> tuple[Claim, Claim]:
         s0[label] = float(tr.col("link", "s")[0])
         s0kd[label] = float(skd[0])
         treach[label] = settle_time(tr.t, skd, SURFACE_BAND * abs(skd[0]))
-    finite = all(math.isfinite(v) for v in treach.values())
-    paper_s = finite and smaller(treach["pdsmcspo"], treach["smcspo"])
-    matched_s = finite and smaller(treach["pdsmcspo"], treach["smcspo_matched"])
+    verdict_s = RULES["pdsmcspo_faster_surface"](treach["pdsmcspo"], treach["smcspo"], treach["smcspo_matched"]).verdict
     half_raw = s0["pdsmcspo"] / s0["smcspo"]
     half_kd = s0kd["pdsmcspo"] / s0kd["smcspo"]
     ev_s = {**{f"s0_raw_{k}": v for k, v in s0.items()}, **{f"s0_over_kd_{k}": v for k, v in s0kd.items()},
@@ -78,7 +75,7 @@ def _step(runner: _Runner, figs: dict) -> tuple[Claim, Claim]:
               f"{g['smcspo'].K:g} is, as the matched run shows.")
     c2 = Claim("pdsmcspo_faster_surface",
                "PDSMCSPO's sliding surface reaches zero faster and starts near half of SMCSPO's (Fig. 13, Eqs. 53-59)",
-               "PD surface reaches 0 sooner, starts at half", classify(paper_s, matched_s), ev_s,
+               "PD surface reaches 0 sooner, starts at half", verdict_s, ev_s,
                [_rel(PAPER_DIR / "table4_step.toml")], "both", note_s,
                f"reach {_num(treach['pdsmcspo'], 3)} vs {_num(treach['smcspo'], 3)} s "
                f"(matched {_num(treach['smcspo_matched'], 3)}); s(0) {_num(s0['pdsmcspo'])} vs {_num(s0['smcspo'])}, "
@@ -114,8 +111,9 @@ def _tracking(runner: _Runner, figs: dict) -> tuple[Claim, Claim, dict]:
     hn = {lam: _sine_numbers(r, "elbow") for lam, r in hyd.items()}
     # ---- smaller tracking error: Fig. 14 (unit plant, lam = 30) and Fig. 16 (hydraulic elbow, lam = 20)
     cases = {"fig14_unit_lam30": un[30], "fig16_hydraulic_lam20": hn[20]}
-    paper = all(smaller(c["rms_error"]["pdsmcspo"], c["rms_error"]["smcspo"]) for c in cases.values())
-    matched = all(smaller(c["rms_error"]["pdsmcspo"], c["rms_error"]["smcspo_matched"]) for c in cases.values())
+    verdict = all_of([RULES["pdsmcspo_smaller_tracking_error"](*(c["rms_error"][k] for k in
+                                                                 ("pdsmcspo", "smcspo", "smcspo_matched")))
+                      for c in cases.values()])
     ev = {}
     for case, c in {**cases, "unit_lam20": un[20], "hydraulic_lam30": hn[30]}.items():
         for label in ("smcspo", "pdsmcspo", "smcspo_matched"):
@@ -143,7 +141,7 @@ def _tracking(runner: _Runner, figs: dict) -> tuple[Claim, Claim, dict]:
     g_hyd = {f"elbow lam = 20, {k}": v for k, v in _gains_of(hyd[20], "elbow").items()}
     c1 = Claim("pdsmcspo_smaller_tracking_error",
                "PDSMCSPO tracks a sine under perturbation with a smaller error (Figs. 14, 16)",
-               "PD tracking error smaller", classify(paper, matched), ev,
+               "PD tracking error smaller", verdict.verdict, ev,
                [_rel(PAPER_DIR / "fig14_sine.toml"), _rel(PAPER_DIR / "fig16_hydraulic_sine_lam20.toml"),
                 _rel(PAPER_DIR / "fig14_sine_lam20.toml")], "both", note,
                f"window RMS e: unit {_num(u30['rms_error']['smcspo'], 3)} vs "
@@ -152,10 +150,7 @@ def _tracking(runner: _Runner, figs: dict) -> tuple[Claim, Claim, dict]:
                f"{_num(u30['rms_error_whole']['smcspo'], 3)} vs {_num(u30['rms_error_whole']['pdsmcspo'], 3)}",
                ("fig14_sine_error.png", "fig16_17_hydraulic_error.png"), {**g_unit, **g_hyd})
     # ---- larger lambda
-    labels = ("smcspo", "pdsmcspo")
-    paper_l = all(smaller(n[30]["rms_error"][law], n[20]["rms_error"][law]) for n in (hn, un) for law in labels)
-    matched_l = all(smaller(n[30]["rms_error"]["smcspo_matched"], n[20]["rms_error"]["smcspo_matched"])
-                    for n in (hn, un))
+    verdict_l = all_of([RULES["larger_lambda_smaller_error"](n[20]["rms_error"], n[30]["rms_error"]) for n in (hn, un)])
     ev_l = {}
     for scope, n in (("hydraulic", hn), ("unit", un)):
         for lam in (20, 30):
@@ -174,7 +169,7 @@ def _tracking(runner: _Runner, figs: dict) -> tuple[Claim, Claim, dict]:
               f"judged the same way).")
     c2 = Claim("larger_lambda_smaller_error",
                "raising lam from 20 to 30 reduces the tracking error of both (Figs. 16-17)",
-               "lam 20 -> 30 lowers both errors", classify(paper_l, matched_l), ev_l,
+               "lam 20 -> 30 lowers both errors", verdict_l.verdict, ev_l,
                [_rel(PAPER_DIR / "fig16_hydraulic_sine_lam20.toml"),
                 _rel(PAPER_DIR / "fig17_hydraulic_sine_lam30.toml"),
                 _rel(PAPER_DIR / "fig14_sine_lam20.toml"), _rel(PAPER_DIR / "fig14_sine.toml")], "both", note_l,

@@ -9,7 +9,8 @@ import numpy as np
 from hydrosim.outputs.metrics import db
 from hydrosim.studies.compare import compare_scenarios
 from hydrosim.studies.report.bode import eq48, eq49, eq50, eq51, eq52, phasor
-from hydrosim.studies.report.claims import BODE_TOL_DB, MARGIN, MARGIN_DB, SINE_WINDOW, Claim, _num, classify, smaller
+from hydrosim.studies.report.claims import BODE_TOL_DB, MARGIN, MARGIN_DB, SINE_WINDOW, Claim, _num
+from hydrosim.studies.report.rules import RULES
 from hydrosim.studies.report.runs import PAPER_DIR, _format_gains, _rel, _Runner
 
 
@@ -77,7 +78,7 @@ def _spo(runner: _Runner, figs: dict) -> Claim:
                                                                         + gains["table1_paper_design"].k2,
                                                                         gains["table1_paper_design"].alpha3 ** 2
                                                                         * gains["table1_paper_design"].k2]).real)))
-    verdict = "holds" if worst <= BODE_TOL_DB else "does_not_hold"
+    verdict = RULES["spo_estimate_lowpass"](worst, BODE_TOL_DB).verdict
     shown = [w for w in omegas if w in (3.0, 10.0, 30.0)] or list(omegas)
     meas = "/".join(_num(db(measured["unit_lam30"][w]["psi_hat"]), 3) for w in shown)
     theo = "/".join(_num(db(eq48(1j * w, lam)), 3) for w in shown)
@@ -143,8 +144,7 @@ def _spo_laws_bode(runner: _Runner, figs: dict, sine: dict) -> tuple[Claim, Clai
     raw = diff("s", "smcspo")
     skd_p, skd_m = diff("s_over_kd", "smcspo"), diff("s_over_kd", "smcspo_matched")
     rs_ = sine["rms_s_over_kd"]
-    paper = all(d < MARGIN_DB for d in skd_p) and smaller(rs_["pdsmcspo"], rs_["smcspo"])
-    matched = all(d < MARGIN_DB for d in skd_m) and smaller(rs_["pdsmcspo"], rs_["smcspo_matched"])
+    verdict = RULES["pdsmcspo_surface_attenuation"](skd_p, skd_m).verdict
     agree_s = all(v <= BODE_TOL_DB for v in dev_s.values())
     ev = {"raw_s_pd_minus_smc_min_db": min(raw), "raw_s_pd_minus_smc_max_db": max(raw),
           "kd_db": db(kd), "s_over_kd_pd_minus_smc_max_abs_db": max(abs(x) for x in skd_p),
@@ -166,7 +166,7 @@ def _spo_laws_bode(runner: _Runner, figs: dict, sine: dict) -> tuple[Claim, Clai
             f"Fig. 15 run smaller by {MARGIN:.0%}.")
     c1 = Claim("pdsmcspo_surface_attenuation",
                "PDSMCSPO attenuates perturbation on the sliding surface more than SMCSPO (Eqs. 49-50, Figs. 4, 15)",
-               "PD surface attenuates psi more", classify(paper, matched), ev,
+               "PD surface attenuates psi more", verdict, ev,
                [_rel(PAPER_DIR / "fig04_05_spo_bode.toml"), _rel(PAPER_DIR / "fig14_sine.toml")], "both", note,
                f"raw s {_num(min(raw), 3)} dB (= kd); s/kd at most {max(abs(x) for x in skd_p):.3f} dB apart; "
                f"Fig. 15 RMS s/kd {_num(rs_['smcspo'], 3)} vs {_num(rs_['pdsmcspo'], 3)} rad/s",
@@ -174,8 +174,7 @@ def _spo_laws_bode(runner: _Runner, figs: dict, sine: dict) -> tuple[Claim, Clai
     # ---- error
     e_p, e_m = diff("error", "smcspo"), diff("error", "smcspo_matched")
     re_w = sine["rms_error"]
-    paper_e = all(d < MARGIN_DB for d in e_p)
-    matched_e = all(d < MARGIN_DB for d in e_m)
+    verdict_e = RULES["pdsmcspo_error_attenuation"](e_p, e_m).verdict
     agree_e = all(v <= BODE_TOL_DB for v in dev_e.values())
     p0 = 1j * omegas[0]
     ev_e = {"e_pd_minus_smc_max_abs_db": max(abs(x) for x in e_p),
@@ -197,7 +196,7 @@ def _spo_laws_bode(runner: _Runner, figs: dict, sine: dict) -> tuple[Claim, Clai
               f"{_num(re_w['pdsmcspo'])} rad (see pdsmcspo_smaller_tracking_error).")
     c2 = Claim("pdsmcspo_error_attenuation",
                "PDSMCSPO attenuates perturbation on the output error more than SMCSPO (Eqs. 51-52, Fig. 5)",
-               "PD error attenuates psi more", classify(paper_e, matched_e), ev_e,
+               "PD error attenuates psi more", verdict_e, ev_e,
                [_rel(PAPER_DIR / "fig04_05_spo_bode.toml")], "both", note_e,
                f"e/psi, PD minus SMC: at most {ev_e['e_pd_minus_smc_max_abs_db']:.3f} dB apart; "
                "Eq. 51 (corrected) = Eq. 52",

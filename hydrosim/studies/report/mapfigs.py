@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 COLORS = {"holds": "#4caf50", "holds_only_unmatched": "#ffb74d", "does_not_hold": "#e57373",
-          "not_testable": "#bdbdbd", "failed": "#616161"}
+          "not_testable": "#bdbdbd", "failed": "#616161", "outside_domain": "#ffffff"}
 ORDER = tuple(COLORS)
 
 
@@ -37,11 +37,22 @@ def map_figure(path: Path, cid: str, entry: Mapping) -> None:
         j = xs.index(c["point"][xa])
         grid[i, j] = ORDER.index(c["verdict"]) if c["verdict"] in ORDER else ORDER.index("failed")
         m = c.get("margin")
-        text[i][j] = "" if m is None or not math.isfinite(m) else f"{m:+.2g}"
+        if c["verdict"] == "outside_domain":
+            text[i][j] = "out"
+        elif c["verdict"] == "not_testable":
+            text[i][j] = "n/t"
+        else:
+            text[i][j] = "" if m is None or not math.isfinite(m) else f"{m:+.2g}"
     fig = Figure(figsize=(min(4.0 + 0.9 * len(xs), 14), min(max(2.8, 1.6 + 0.32 * len(rows)), 40)), dpi=90,
                  layout="constrained")
     ax = fig.subplots()
     ax.imshow(grid, cmap=ListedColormap(list(COLORS.values())), vmin=-0.5, vmax=len(ORDER) - 0.5, aspect="auto")
+    from matplotlib.patches import Rectangle
+
+    for c in cells:
+        if c["verdict"] == "outside_domain":  # hatched: outside the claim's domain, not in the shares
+            i, j = rows.index(tuple(c["point"][a] for a in rest)), xs.index(c["point"][xa])
+            ax.add_patch(Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, hatch="///", ec="0.55", lw=0))
     for i in range(len(rows)):
         for j in range(len(xs)):
             ax.text(j, i, text[i][j], ha="center", va="center", fontsize=7)
@@ -53,13 +64,17 @@ def map_figure(path: Path, cid: str, entry: Mapping) -> None:
     if hp and xa in hp:
         hr = tuple(hp.get(a) for a in rest)
         if hr in rows and hp[xa] in xs:
-            ax.add_patch(__import__("matplotlib.patches", fromlist=["Rectangle"]).Rectangle(
-                (xs.index(hp[xa]) - 0.5, rows.index(hr) - 0.5), 1, 1, fill=False, lw=2.5, ec="black"))
-    ax.set_title(f"{cid}: verdict per grid point (cell text: margin to flipping; box: headline point)",
-                 fontsize=9)
+            ax.add_patch(Rectangle((xs.index(hp[xa]) - 0.5, rows.index(hr) - 0.5), 1, 1, fill=False, lw=2.5,
+                                   ec="black"))
+    unit = entry.get("margin_unit", "")
+    ax.set_title(f"{cid}: verdict per grid point (cell text: margin to flipping, {unit}; box: headline point)",
+                 fontsize=8)
     present = [v for v in ORDER if v in entry.get("shares", {})]
-    ax.legend(handles=[Patch(color=COLORS[v], label=f"{v} ({100 * entry['shares'][v]:.0f}%)") for v in present],
-              loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7)
+    handles = [Patch(color=COLORS[v], label=f"{v} ({100 * entry['shares'][v]:.0f}% of judged)") for v in present]
+    if entry.get("excluded"):
+        handles.append(Patch(facecolor="white", edgecolor="0.55", hatch="///",
+                             label=f"outside the domain ({entry['excluded']} cells, not in the shares)"))
+    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7)
     fig.savefig(path)
 
 

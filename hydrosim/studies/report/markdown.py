@@ -9,6 +9,7 @@ from collections.abc import Mapping, Sequence
 from hydrosim.studies.report.claims import (
     AFFECT_DB,
     BODE_TOL_DB,
+    CHATTER_FLOOR,
     CHATTER_WINDOW,
     DC_OMEGA,
     HOLD_BAND,
@@ -57,8 +58,9 @@ def _rules(plan: Plan) -> str:
   term a_sw (sign changes per second) in the window {CHATTER_WINDOW[0]:g}-{CHATTER_WINDOW[1]:g} s, which excludes
   the reaching phase and the surface's transient. Measured with sign switching (eps_c = 0, Table 2) and with
   the paper's boundary layer (eps_c = 1, Table 4's value, for both laws), at control periods 1e-3 and 1e-4 s.
-  PDSMC "chatters less" in a setting when SMC switches there and PDSMC's TV(u) is smaller by the margin; the
-  paper gives neither eps_c nor the period, so the claim holds if it holds in one of the four settings.
+  PDSMC "chatters less" in a setting when its TV(u) is smaller by the margin, both floored at {CHATTER_FLOOR:g} of
+  the peak torque (below the floor neither chatters; the map's rule); the paper gives neither eps_c nor the
+  period, so the claim holds if it holds in one of the four settings.
 - **Switching gain** (Eq. 30): bisection ({plan.bisect_iterations} steps) for the smallest K (SMC) and K' (PDSMC)
   that hold Table 2's step against D = 500 (|e| <= {HOLD_BAND:g} rad over the last 0.5 s), compared as printed
   (K' vs K) and on the common scale (K'/kd vs K, the matched SMC's K).
@@ -80,7 +82,9 @@ def _rules(plan: Plan) -> str:
   PD-better claim must hold in both figures' scenarios (Fig. 14 unit plant, Fig. 16 hydraulic elbow); the lam
   claim for both laws in both the hydraulic elbow and the unit-plant sine.
 - Every number comes from a run through the testbed (scenario file -> `Scenario.replace` -> `run_scenario`
-  -> trace); the verdicts are computed from them by `hydrosim/studies/report/claims_*.py`; runs are deterministic."""
+  -> trace); the verdicts are computed from them by one rule per claim (`hydrosim/studies/report/rules.py`), the
+  same function for the single-point verdict and every cell of the claim's map; a number that is not finite
+  (a run that did not settle, a fit without a solution) makes a verdict `not_testable`; runs are deterministic."""
 
 
 def _md_table(rows: Sequence[Sequence[str]]) -> str:
@@ -110,15 +114,18 @@ def _markdown(claims: Mapping[str, Claim], plan: Plan, wall: float, runs: int, s
         from hydrosim.studies.report import audit_md
 
         maps = {cid: c["map"] for cid, c in audit["claims"].items()}
-        out += [audit_md.maps_summary(maps), "", audit_md.figures_section(audit["claims"], maps,
-                                                                        audit["stress_search"]), "",
+        out += [audit_md.maps_summary(maps, audit["claims"], audit["equal_effort"]["equal_effort"]), "",
+                audit_md.figures_section(audit["claims"], maps, audit["stress_search"], audit["fig16_regimes"]), "",
                 audit_md.assumptions_section(), ""]
     out += ["## How claims are judged", "", _rules(plan), "", "## Unit conventions", "", UNITS]
     for cid, c in claims.items():
         out += [f"## {cid}", "", f"<a id=\"{cid}\"></a>", "", f"**Claim:** {c.statement}", "",
                 f"**Verdict: `{c.verdict}`** (gains: {c.gains})", ""]
         if audit is not None:
-            out += [f"**Over the grid:** {audit['claims'][cid]['verdict_region']}", ""]
+            mp = audit["claims"][cid]["map"]
+            out += [f"**Over the grid:** {mp['headline']}", "",
+                    f"**Where it holds:** {mp.get('holds_region', '-')}; **margin at the headline point:** "
+                    f"{mp.get('margin_at_headline')} ({mp.get('margin_unit', '')})", ""]
         for fig in c.figures:
             out += [f"![{fig}]({fig})", ""]
         out += ["**Scenarios:** " + ", ".join(f"`{s}`" for s in c.scenarios), "", "**Gains used:**", ""]
@@ -130,10 +137,13 @@ def _markdown(claims: Mapping[str, Claim], plan: Plan, wall: float, runs: int, s
         out += ["<details><summary>evidence (claims.json)</summary>", "",
                 _md_table([("name", "value"), *((k, f"{v:.6g}") for k, v in ev.items())]), "", "</details>", ""]
     if audit is not None:
-        from hydrosim.studies.report import audit_md
+        from hydrosim.studies.report import audit_md, effort, mechanisms, regimes
 
         out += [audit_md.printed_section(audit["printed_forms"]), "", "![printed_forms.png](printed_forms.png)", "",
-                audit_md.stress_section(audit["stress_search"]), "", "![stress_search.png](stress_search.png)", ""]
+                audit_md.stress_section(audit["stress_search"]), "", "![stress_search.png](stress_search.png)", "",
+                regimes.section(audit["fig16_regimes"], _md_table), "",
+                effort.section(audit["equal_effort"], _md_table), "",
+                mechanisms.section(audit["mechanisms"], _md_table), ""]
     out += ["## Files", "",
             "`claims.json` (the verdicts and their numbers), `bode_points.json` (every measured frequency-response "
             "point beside its analytic value), the figures above, and `recordings/` (one Rerun recording per "
