@@ -9,8 +9,10 @@
   gains, evidence, note);
 - ``claims.json``: ``{"claims": {<id>: {"statement", "verdict", "evidence": {<name>: <number>},
   "scenarios", "gains": "paper" | "matched" | "both", "note", "verdict_region", "map": {"grid", "points",
-  "shares", "headline_point", "headline_verdict", "margin_at_headline", "margin_means", "headline", "slices",
-  "cells"}}}, "printed_forms": [...], "stress_search": [...], "meta": {...}}``;
+  "judged_points", "shares", "excluded", "excluded_reasons", "not_testable_reasons", "headline_point",
+  "headline_verdict", "margin_at_headline", "margin_unit", "headline", "holds_region", "slices", "cells"}}},
+  "printed_forms": [...], "stress_search": [...], "fig16_regimes": [...], "equal_effort": {...},
+  "mechanisms": {...}, "meta": {...}}``;
 - ``bode_points.json``: every measured frequency-response point beside its analytic value;
 - one PNG per paper figure reproduced, ``map_<claim>.png`` per claim, ``printed_forms.png``,
   ``stress_search.png``;
@@ -31,8 +33,16 @@ The package, one concept a module:
 - :mod:`~hydrosim.studies.report.claims_pdsmc`, :mod:`~hydrosim.studies.report.claims_spo`,
   :mod:`~hydrosim.studies.report.claims_response`: each claim measured and judged (SMC vs PDSMC; the
   observer and the SPO laws' Bode plots; step and sine tracking);
-- :mod:`~hydrosim.studies.report.maps`: the verdict maps (each claim over a grid of what the paper leaves
-  unstated, run on the sweep package's process pool), the printed equations tried, the elbow's stress search;
+- :mod:`~hydrosim.studies.report.rules`: one judging rule per claim (the headline and every map cell call it),
+  and the domain a claim speaks of;
+- :mod:`~hydrosim.studies.report.maps`: the verdict maps' grids and their runs (each claim over a grid of what the
+  paper leaves unstated, run on the sweep package's process pool), the printed equations tried, the elbow's stress
+  search; :mod:`~hydrosim.studies.report.mapjudge`: the maps judged and summarised;
+- :mod:`~hydrosim.studies.report.regimes`: the Fig. 16 question over regimes that leave the boundary layer, with
+  the seeded run-to-run spread; :mod:`~hydrosim.studies.report.effort`: equal-effort fronts and the laws at gains
+  that meet the reaching conditions; :mod:`~hydrosim.studies.report.mechanisms`: the sampled-layer bound and its
+  delay check, the printed forms as a rate or a pole, Table 3 per control period;
+  :mod:`~hydrosim.studies.report.audit`: all of them in one pass of the process pool;
 - :mod:`~hydrosim.studies.report.figures`: the PNG figures; :mod:`~hydrosim.studies.report.mapfigs`: the
   map figures; :mod:`~hydrosim.studies.report.audit_md`: the audit's sections of report.md;
 - :mod:`~hydrosim.studies.report.markdown`: report.md;

@@ -94,40 +94,53 @@ def judge(results: Sequence[tuple[dict, dict]]) -> dict:
                 row.update({f"{lab}.{k}": m[f"{lab}.{k}"] for lab in LABELS for k in ("after.rms_e", *EFFORTS)})
             reaching.append(row)
     equal: dict = {}
+    every: dict = {}
     for case, laws in fronts.items():
-        lam0 = CASES[case][2]
-        pd = next((q for q in laws.get("pdsmcspo", []) if q["lam"] == lam0 and "rms_e" in q), None)
         smc = [q for q in laws.get("smcspo", []) if "rms_e" in q]
-        smc0 = next((q for q in smc if q["lam"] == lam0), None)
-        for k in EFFORTS:
-            if pd is None or smc0 is None:
-                equal.setdefault(case, {})[k] = {"verdict": "not_testable", "reason": "a run failed"}
-                continue
-            at = _interp_loglog([q[k] for q in smc], [q["rms_e"] for q in smc], pd[k])
-            j: Judgement = smaller_rule(pd["rms_e"], at, None, what="SMCSPO error at PD's effort")
-            equal.setdefault(case, {})[k] = {
-                "lam": lam0, "pd_effort": pd[k], "smcspo_effort_table4": smc0[k], "pd_rms_e": pd["rms_e"],
-                "smcspo_rms_e_table4": smc0["rms_e"], "smcspo_rms_e_at_pd_effort": at, "verdict": j.verdict,
-                "margin": j.margin, "unit": j.unit,
-                "reason": j.reason if math.isfinite(at) else "PD's effort is outside SMCSPO's front (lam "
-                                                              f"{min(q['lam'] for q in smc):g}-"
-                                                              f"{max(q['lam'] for q in smc):g})"}
-    return {"fronts": fronts, "equal_effort": equal, "reaching": reaching}
+        for pd in laws.get("pdsmcspo", []):
+            smc0 = next((q for q in smc if q["lam"] == pd["lam"]), None)
+            for k in EFFORTS:
+                if "rms_e" not in pd or smc0 is None:
+                    row = {"lam": pd["lam"], "verdict": "not_testable", "reason": "a run failed"}
+                else:
+                    at = _interp_loglog([q[k] for q in smc], [q["rms_e"] for q in smc], pd[k])
+                    j: Judgement = smaller_rule(pd["rms_e"], at, None, what="SMCSPO error at PD's effort",
+                                                why="PD's effort is outside SMCSPO's front")
+                    row = {"lam": pd["lam"], "pd_effort": pd[k], "smcspo_effort_same_lam": smc0[k],
+                           "pd_rms_e": pd["rms_e"], "smcspo_rms_e_same_lam": smc0["rms_e"],
+                           "smcspo_rms_e_at_pd_effort": at, "verdict": j.verdict, "margin": j.margin,
+                           "unit": j.unit, "reason": j.reason,
+                           "pd_smaller_at_same_lam": bool(pd["rms_e"] < 0.95 * smc0["rms_e"])}
+                every.setdefault(case, {}).setdefault(k, []).append(row)
+                if pd["lam"] == CASES[case][2]:
+                    equal.setdefault(case, {})[k] = row
+    return {"fronts": fronts, "equal_effort": equal, "every_lam": every, "reaching": reaching}
 
 
-def survives(equal: Mapping, lam_claim: bool = False) -> str:
-    """The equal-effort line of a tracking claim in report.md (generated)."""
+def survives(res: Mapping, lam_claim: bool = False) -> str:
+    """The equal-effort line of a tracking claim in report.md (generated from :func:`judge`'s result)."""
     if lam_claim:
         return "not a same-effort comparison: raising lam raises every effort (see the front)"
+    equal = res.get("equal_effort", {})
     vs = {(c, k): e["verdict"] for c, per in equal.items() for k, e in per.items()}
     if not vs:
         return "not measured"
     held = [f"{c} by {k}" for (c, k), v in vs.items() if v in ("holds", "holds_only_unmatched")]
     if len(held) == len(vs):
-        return "yes: PD's error is smaller than SMCSPO's at PD's effort in every scenario and effort measure"
-    if not held:
-        return "no: at PD's effort SMCSPO's error is not larger by the margin in any scenario or effort measure"
-    return "partly: it holds at equal effort only for " + ", ".join(held)
+        out = "yes at Table 4's lam: PD's error is smaller than SMCSPO's at PD's effort in every scenario and measure"
+    elif not held:
+        out = ("no at Table 4's lam: at PD's effort SMCSPO's error is not larger by the margin in any scenario "
+               "or measure")
+    else:
+        out = "partly at Table 4's lam: it holds at equal effort only for " + ", ".join(held)
+    other = [(c, e["lam"], k, e["verdict"]) for c, per in res.get("every_lam", {}).items() for k, es in per.items()
+             for e in es if e.get("pd_smaller_at_same_lam") and e["lam"] != CASES[c][2]]
+    if other:
+        kept = [f"{c} lam {lam:g} by {k}" for c, lam, k, v in other if v in ("holds", "holds_only_unmatched")]
+        out += (f"; where PD is smaller at the same lam ({len({(c, lam) for c, lam, _k, _v in other})} front "
+                f"points), it stays smaller at equal effort in {len(kept)} of {len(other)} comparisons"
+                + (f" ({', '.join(kept)})" if kept else ""))
+    return out
 
 
 def _g(x, d=3) -> str:
@@ -135,18 +148,24 @@ def _g(x, d=3) -> str:
 
 
 def section(res: Mapping, table) -> str:
-    rows = [("scenario", "effort", "PD at Table 4's lam: error (mrad) / effort", "SMCSPO at Table 4's lam",
+    rows = [("scenario", "lam", "effort", "PD: error (mrad) / effort", "SMCSPO at the same lam",
              "SMCSPO's error at PD's effort (mrad)", "verdict at equal effort", "margin (unit)")]
-    for case, per in res["equal_effort"].items():
-        for k, e in per.items():
-            if "pd_rms_e" not in e:
-                rows.append((case, EFFORTS[k], "-", "-", "-", e["verdict"], e.get("reason", "")))
-                continue
-            rows.append((case, EFFORTS[k], f"{1e3 * e['pd_rms_e']:.4g} / {_g(e['pd_effort'], 4)}",
-                         f"{1e3 * e['smcspo_rms_e_table4']:.4g} / {_g(e['smcspo_effort_table4'], 4)}",
-                         _g(1e3 * e["smcspo_rms_e_at_pd_effort"], 4), f"`{e['verdict']}`" +
-                         (f" ({e['reason']})" if e.get("reason") else ""),
-                         f"{_g(e['margin'])} ({e['unit']})"))
+    for case, per in res["every_lam"].items():
+        for k, es in per.items():
+            for e in es:
+                shown = e["lam"] == CASES[case][2] or e.get("pd_smaller_at_same_lam")
+                if not shown:
+                    continue
+                if "pd_rms_e" not in e:
+                    rows.append((case, f"{e['lam']:g}", EFFORTS[k], "-", "-", "-", e["verdict"], e.get("reason", "")))
+                    continue
+                rows.append((case, f"{e['lam']:g}" + (" (Table 4)" if e["lam"] == CASES[case][2] else ""),
+                             EFFORTS[k], f"{1e3 * e['pd_rms_e']:.4g} / {_g(e['pd_effort'], 4)}",
+                             f"{1e3 * e['smcspo_rms_e_same_lam']:.4g} / {_g(e['smcspo_effort_same_lam'], 4)}",
+                             _g(1e3 * e["smcspo_rms_e_at_pd_effort"], 4) if e["smcspo_rms_e_at_pd_effort"]
+                             is not None else "-", f"`{e['verdict']}`" + (f" ({e['reason']})" if e.get("reason")
+                                                                         else ""),
+                             f"{_g(e['margin'])} ({e['unit']})"))
     front = [("scenario", "law", *(f"lam = {q['lam']:g}" for q in next(iter(res["fronts"].values()))["smcspo"]))]
     for case, laws in res["fronts"].items():
         for lab, pts in laws.items():
@@ -164,15 +183,17 @@ def section(res: Mapping, table) -> str:
                           _g(1e3 * r[f"{lab}.after.rms_e"], 4), _g(r[f"{lab}.rms_u"], 4), _g(r[f"{lab}.rms_du"], 4),
                           _g(r[f"{lab}.hf_u"], 4)))
     k1u = reaching_gain("unit")[0]
+    lams = ", ".join(f"{q['lam']:g}" for q in next(iter(res["fronts"].values()))["smcspo"])
     return "\n".join([
         "## Equal effort: error against what each law spends", "",
         "Each tracking scenario run along Table 4's gain rule (K = K' = lam eps_c, c = lam, kp = kd lam, eps_c = 1) "
-        f"at lam = {', '.join(f'{x:g}' for x in LAMS)}; the RMS error in the claims' window (t >= {SINE_WINDOW:g} s) "
+        f"at lam = {lams}; the RMS error in the claims' window (t >= {SINE_WINDOW:g} s) "
         "against the "
         "RMS torque, the RMS torque rate and the torque above 50 Hz. PDSMCSPO at Table 4's lam ("
         + ", ".join(f"{c}: {v[2]:g}" for c, v in CASES.items()) + ") is judged against SMCSPO at the same effort "
         "(SMCSPO's front interpolated log-log at PD's effort) by the tracking claim's rule (5 % margin). "
-        "claims.json `equal_effort`.", "",
+        "Shown: Table 4's lam, and every lam where PD's error is smaller than SMCSPO's at the same lam (where the "
+        "claim holds with the paper's gains). claims.json `equal_effort`.", "",
         table(rows), "", "The fronts (each cell: RMS error / RMS torque / RMS torque rate / torque above 50 Hz):", "",
         table(front), "",
         f"At gains that meet the paper's reaching conditions (Eq. 26: K > k1^2/eps0, k1 = {k1u:g} rad/s on the "

@@ -187,6 +187,8 @@ def region_text(cells: Sequence[dict], verdict: str, list_up_to: int = 6) -> str
     hit = [c for c in cells if c["verdict"] == verdict]
     if not hit:
         return "nowhere on the grid"
+    if len(hit) == len(cells):
+        return "everywhere on the grid"
     axes = [a for a in cells[0]["point"] if len({c["point"][a] for c in cells}) > 1]
     if len(hit) <= list_up_to and axes:
         pts = ["(" + ", ".join(f"{a} = {_fmt(c['point'][a])}" for a in axes) + ")" for c in hit]

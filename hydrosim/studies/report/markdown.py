@@ -114,7 +114,7 @@ def _markdown(claims: Mapping[str, Claim], plan: Plan, wall: float, runs: int, s
         from hydrosim.studies.report import audit_md
 
         maps = {cid: c["map"] for cid, c in audit["claims"].items()}
-        out += [audit_md.maps_summary(maps, audit["claims"], audit["equal_effort"]["equal_effort"]), "",
+        out += [audit_md.maps_summary(maps, audit["claims"], audit["equal_effort"]), "",
                 audit_md.figures_section(audit["claims"], maps, audit["stress_search"], audit["fig16_regimes"]), "",
                 audit_md.assumptions_section(), ""]
     out += ["## How claims are judged", "", _rules(plan), "", "## Unit conventions", "", UNITS]

@@ -144,23 +144,28 @@ def band_rows() -> list[dict]:
 
 
 def map_agreement(cells: Sequence[Mapping]) -> dict:
-    """The chattering map (no delay; criterion tv, window after, inside the domain) against the band: a cell is
-    predicted ``holds_only_unmatched`` (SMC chatters, PDSMC not, the matched SMC is PDSMC) where
-    K'/g* < eps_c < K/g* at its Ts, else ``does_not_hold``."""
+    """The chattering map (no delay; criterion tv, window after, inside the domain) against the band. Inside the
+    band (K'/g* < eps_c < K/g* at the cell's Ts) only SMC's layer is unstable: predicted ``holds_only_unmatched``
+    (the matched SMC is PDSMC); above it both layers are stable: predicted ``does_not_hold`` (below the floor
+    neither chatters, or the same torques). Below it (and at eps_c = 0, sign switching) both chatter, and the verdict
+    is that of two limit cycles, which the bound does not predict: those cells are counted apart."""
     n = agree = 0
-    wrong = []
+    wrong, below = [], {}
     for c in cells:
         p = c["point"]
         if p.get("criterion") != "tv" or p.get("window") != "after" or c["verdict"] in ("outside_domain", "failed"):
             continue
         crit = critical_layers(float(p["Ts"]), 0)
-        predicted = "holds_only_unmatched" if crit["pdsmc"] < p["eps_c"] < crit["smc"] else "does_not_hold"
+        if p["eps_c"] <= crit["pdsmc"]:
+            below[c["verdict"]] = below.get(c["verdict"], 0) + 1
+            continue
+        predicted = "holds_only_unmatched" if p["eps_c"] < crit["smc"] else "does_not_hold"
         n += 1
         if predicted == c["verdict"]:
             agree += 1
         else:
             wrong.append({"point": p, "verdict": c["verdict"], "predicted": predicted})
-    return {"cells": n, "agree": agree, "disagree": wrong}
+    return {"cells": n, "agree": agree, "disagree": wrong, "below_band": below}
 
 
 def printed_mechanisms(printed_rows: Sequence[Mapping]) -> dict:
@@ -258,10 +263,14 @@ def section(mech: Mapping, table) -> str:
         f"{', '.join(str(d) for d in DELAYS)}, eps_c at {' and '.join(f'{f:g}' for f in FACTORS)} times each law's "
         f"critical value; chatters = TV(u) after {CHATTER_WINDOW[0]:g} s above {CHATTER_TV:g} N m/s): "
         f"{n_ok} of {len(mech['delay_check'])} runs as predicted.", "", table(chk), "",
-        f"The chattering map (no delay) against the band: {ag['agree']} of {ag['cells']} cells (criterion tv, "
-        "window after, inside the domain) have the predicted verdict"
-        + ("." if not ag["disagree"] else "; the others: " + "; ".join(
-            f"{d['point']} is {d['verdict']}, predicted {d['predicted']}" for d in ag["disagree"][:6]) + "."), "",
+        f"The chattering map (no delay; criterion tv, window after, inside the domain) against the band: in and above "
+        f"the band {ag['agree']} of {ag['cells']} cells have the predicted verdict (in the band `holds_only_unmatched`,"
+        " above it `does_not_hold`)"
+        + ("" if not ag["disagree"] else "; the others: " + "; ".join(
+            f"{d['point']} is {d['verdict']}, predicted {d['predicted']}" for d in ag["disagree"][:6]))
+        + ". Below the band both layers are unstable and both laws chatter; there the verdict compares two limit "
+        "cycles (" + (", ".join(f"{v} {n}" for v, n in sorted(ag.get("below_band", {}).items())) or "no cells")
+        + "): PDSMC's may be the smaller, which the bound does not decide.", "",
         "### The printed equations as a rate or a pole", "",
         "An RMS error of a run whose error drifts grows with the run's length, so a ratio of RMS errors is not a "
         "property of the law. Eq. 11 as printed (no + psi_hat) leaves a constant bias in x2_hat, and the error "

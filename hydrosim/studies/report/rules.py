@@ -52,15 +52,14 @@ def _smaller(a: float, b: float) -> bool:
 
 
 def smaller_rule(pd: float, conv: float, matched: float | None, *, what: str = "value",
-                 floor: float | None = None) -> Judgement:
+                 floor: float | None = None, why: str = "did not settle / not reached within the run") -> Judgement:
     """'PD's ``what`` is smaller than the conventional law's by the 5 % margin', with the paper's gains and against
     the matched law. A value that is not finite (a run that did not settle, a bisection that found no gain) makes the
     cell not testable with that reason. ``floor``: values below it count as it (none of them 'less')."""
     vals = {"PD": pd, "conventional": conv, **({} if matched is None else {"matched": matched})}
     bad = [k for k, v in vals.items() if not _finite(v)]
     if bad:
-        return Judgement("not_testable", math.nan, REL_UNIT, f"no finite {what} for {', '.join(bad)} "
-                         "(did not settle / not reached within the run)")
+        return Judgement("not_testable", math.nan, REL_UNIT, f"no finite {what} for {', '.join(bad)} ({why})")
     if floor is not None:
         pd, conv = max(pd, floor), max(conv, floor)
         matched = None if matched is None else max(matched, floor)
@@ -117,9 +116,10 @@ def lambda_rule(lo: dict[str, float], hi: dict[str, float]) -> Judgement:
 
 def switching_gain_rule(k_smc: float, k_pd: float, kd: float) -> Judgement:
     """'K' smaller than K' as printed, and K'/kd smaller than K on the common scale (the matched SMC's K)."""
-    j = smaller_rule(k_pd, k_smc, k_pd / kd if _finite(k_pd) else math.nan, what="switching gain")
-    return j if j.verdict != "not_testable" else Judgement(j.verdict, j.margin, j.unit,
-                                                           "no gain up to the search's top holds the step")
+    if not _finite(k_smc, k_pd):
+        return Judgement("not_testable", math.nan, REL_UNIT, "no gain up to the search's top holds the step")
+    return Judgement(classify(_smaller(k_pd, k_smc), _smaller(k_pd / kd, k_smc)), rel_margin(k_pd, k_smc),
+                     "fraction of SMC's K_min: (1 - 0.05) - K'_min/K_min")
 
 
 _ORDER = ("holds", "holds_only_unmatched", "not_testable", "does_not_hold")
@@ -145,7 +145,8 @@ RULES: dict[str, Callable[..., Judgement]] = {
     "pdsmc_less_chattering": lambda pd, smc, matched, floor: smaller_rule(pd, smc, matched, what="chattering",
                                                                           floor=floor),
     "pdsmc_smaller_switching_gain": switching_gain_rule,
-    "pdsmc_lower_break_frequency": lambda pd, smc, matched: smaller_rule(pd, smc, matched, what="break frequency"),
+    "pdsmc_lower_break_frequency": lambda pd, smc, matched: smaller_rule(
+        pd, smc, matched, what="break frequency", why="the measured gains fit no first-order low-pass"),
     "table3_frequency_cases": table3_rule,
     "spo_estimate_lowpass": tolerance_rule,
     "pdsmcspo_surface_attenuation": db_rule,
@@ -172,6 +173,6 @@ def domain(cid: str, point: dict, numbers: dict) -> str:
     if cid in ("pdsmcspo_surface_attenuation", "pdsmcspo_error_attenuation"):
         inside = numbers.get("min_in_layer_fraction")
         if inside is not None and inside < IN_LAYER_MIN:
-            return (f"a surface leaves its boundary layer ({100 * (1 - inside):.1f} % of the fit window outside): "
-                    "not the sliding phase Eqs. 49-52 describe")
+            return ("a surface leaves its boundary layer during the fit (numbers.min_in_layer_fraction): not the "
+                    "sliding phase Eqs. 49-52 describe")
     return ""
