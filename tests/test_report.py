@@ -153,6 +153,9 @@ def test_map_cells_agree_with_their_own_numbers(quick):
     doc = quick["doc"]["claims"]
     for cell in doc["pdsmc_less_chattering"]["map"]["cells"]:
         n = cell["numbers"]
+        if cell["verdict"] == "outside_domain":  # D above the switching gain: no sliding mode to judge
+            assert cell["point"]["D"] > n["K_switch"]
+            continue
         pd, smc, mt = (max(n[k], n["floor"]) for k in ("pdsmc", "smc", "smc_matched"))
         paper, matched = pd < 0.95 * smc, pd < 0.95 * mt
         expect = "does_not_hold" if not paper else ("holds" if matched else "holds_only_unmatched")

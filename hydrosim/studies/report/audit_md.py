@@ -107,7 +107,11 @@ def printed_section(rows: Sequence[Mapping]) -> str:
             elif math.isfinite(a) and math.isfinite(b) and b > 0:
                 ratio = a / b
                 outcome = ("changes nothing (within 1%)" if abs(ratio - 1) < 0.01 else
-                           f"error x{ratio:.3g} of the corrected law's")
+                           f"error x{ratio:.3g} of the corrected law's over this run")
+                dr, dref = m.get("smcspo.drift"), ref.get("smcspo.drift")
+                if dr is not None and dref is not None and abs(dr) > 100 * max(abs(dref), 1e-9):
+                    outcome += (f"; e drifts at {dr:.3g} rad/s (corrected: {dref:.2g}), so the ratio depends on the "
+                                "run's length (section Mechanisms)")
             else:
                 outcome = "-"
         extra_s = ", ".join(f"{k} = {v:g}" for k, v in extra.items())

@@ -43,7 +43,7 @@ def map_figure(path: Path, cid: str, entry: Mapping) -> None:
             text[i][j] = "n/t"
         else:
             text[i][j] = "" if m is None or not math.isfinite(m) else f"{m:+.2g}"
-    fig = Figure(figsize=(min(4.0 + 0.9 * len(xs), 14), min(max(2.8, 1.6 + 0.32 * len(rows)), 40)), dpi=90,
+    fig = Figure(figsize=(min(max(8.0, 4.0 + 0.9 * len(xs)), 14), min(max(2.8, 1.6 + 0.32 * len(rows)), 40)), dpi=90,
                  layout="constrained")
     ax = fig.subplots()
     ax.imshow(grid, cmap=ListedColormap(list(COLORS.values())), vmin=-0.5, vmax=len(ORDER) - 0.5, aspect="auto")
@@ -67,8 +67,8 @@ def map_figure(path: Path, cid: str, entry: Mapping) -> None:
             ax.add_patch(Rectangle((xs.index(hp[xa]) - 0.5, rows.index(hr) - 0.5), 1, 1, fill=False, lw=2.5,
                                    ec="black"))
     unit = entry.get("margin_unit", "")
-    ax.set_title(f"{cid}: verdict per grid point (cell text: margin to flipping, {unit}; box: headline point)",
-                 fontsize=8)
+    ax.set_title(f"{cid}: verdict per grid point (box: headline point)\ncell text: margin to flipping, {unit}; "
+                 "out: outside the domain; n/t: not testable", fontsize=8, loc="left")
     present = [v for v in ORDER if v in entry.get("shares", {})]
     handles = [Patch(color=COLORS[v], label=f"{v} ({100 * entry['shares'][v]:.0f}% of judged)") for v in present]
     if entry.get("excluded"):
