@@ -38,8 +38,10 @@ margin)."""
 OFFSET_Q = 0.3
 """rad: the initial offset from the reference (the arm at rest)."""
 SATURATING = {"kind": "sine", "amplitude": 0.5, "omega": 6.0}
-NARROW_EPS_C, FIXED_K = 0.1, 20.0
-"""The narrow layer, with K = K' held at Table 4's lam eps_c at eps_c = 1 (lam = 20)."""
+NARROW_EPS_C, FIXED_K = 0.01, 20.0
+"""The narrow layer, with K = K' held at Table 4's lam eps_c at eps_c = 1 (lam = 20): eps_c = 0.01 is the widest
+layer the elbow's estimated surface leaves (at 0.02 it stays inside; K/eps_c = 2000 1/s^2 is near the sampled
+bound at 1 ms)."""
 NOISE_SD = 1e-3
 _OFFSET = {"joints.elbow.initial.q": OFFSET_Q, "joints.elbow.initial.qd": 0.0}
 REGIMES: dict[str, dict] = {
