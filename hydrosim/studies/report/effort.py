@@ -55,7 +55,7 @@ def _gains(case: str, name: str) -> dict:
 
 def group(quick: bool) -> Group:
     lams = LAMS if not quick else (20.0, 30.0)
-    names = (*(f"lam_{lam:g}" for lam in lams), "reaching_layer_1", "reaching_slope_lam")
+    names = (*(f"lam_{lam:g}" for lam in lams), "reaching_layer_1", *(() if quick else ("reaching_slope_lam",)))
     return Group("effort", "fig14_sine", "link", "pdsmcspo", "track", {"case": tuple(CASES), "gains": names},
                  lambda p: {**_gains(p["case"], p["gains"]),
                             **({"duration": 6.0} if quick and p["case"] == "unit" else {})},

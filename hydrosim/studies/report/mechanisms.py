@@ -100,7 +100,7 @@ def delay_group(quick: bool) -> Group:
     pts = []
     for d in delays:
         crit = critical_layers(1e-3, d)
-        for law in ("smc", "pdsmc"):
+        for law in ("smc", "pdsmc") if not quick else ("smc",):
             for f in FACTORS:
                 pts.append(f"{d}|{law}|{f:g}|{round(float(f * crit[law]), 6)!r}")
     return Group("delay_check", "table2_step", "link", "pdsmc", "chatter", {"case": tuple(pts)},
