@@ -87,6 +87,10 @@ def _rules(plan: Plan) -> str:
   (a run that did not settle, a fit without a solution) makes a verdict `not_testable`; runs are deterministic."""
 
 
+def _margin(x) -> str:
+    return "-" if not isinstance(x, int | float) else f"{x:.4g}"
+
+
 def _md_table(rows: Sequence[Sequence[str]]) -> str:
     head, *body = rows
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
@@ -125,7 +129,7 @@ def _markdown(claims: Mapping[str, Claim], plan: Plan, wall: float, runs: int, s
             mp = audit["claims"][cid]["map"]
             out += [f"**Over the grid:** {mp['headline']}", "",
                     f"**Where it holds:** {mp.get('holds_region', '-')}; **margin at the headline point:** "
-                    f"{mp.get('margin_at_headline')} ({mp.get('margin_unit', '')})", ""]
+                    f"{_margin(mp.get('margin_at_headline'))} ({mp.get('margin_unit', '')})", ""]
         for fig in c.figures:
             out += [f"![{fig}]({fig})", ""]
         out += ["**Scenarios:** " + ", ".join(f"`{s}`" for s in c.scenarios), "", "**Gains used:**", ""]
