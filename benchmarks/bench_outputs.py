@@ -1,6 +1,6 @@
-"""What writing recording.rrd adds to a run, in process, measured side by side (not a test).
+"""What writing recording.rrd adds to a run, measured side by side (not a test).
 
-    python benchmarks/bench_outputs.py [--repeats 9] [--scenario PATH ...] [--cli] [--json FILE]
+    python benchmarks/bench_outputs.py [--repeats 7] [--scenario PATH ...] [--cli] [--json FILE]
 
 Per scenario, in one warm process (imports and JIT caches done), interleaved ``--repeats`` times, medians of
 wall times (s) of :func:`hydrosim.run_scenario`:
@@ -10,8 +10,18 @@ wall times (s) of :func:`hydrosim.run_scenario`:
 - ``rrd``: :func:`hydrosim.outputs.recording.write_recording` of the run's trace alone.
 
 Sizes (deterministic): recording.rrd and trace.parquet of the run directory and their ratio. With ``--cli``,
-also the whole command line in a fresh process (``hydrosim run``, with and without ``--no-record``), whose
-difference is mostly Rerun's import. The JSON file holds every number printed (docs cite it, never by hand).
+also the whole command line in a fresh process (``hydrosim run``, with and without ``--no-record``) for every
+scenario; always for the README's demo (``cli`` in the JSON file: target <= +15 %).
+
+``per_value`` (the demo's trace): the in-process cost per logged value of
+:func:`hydrosim.outputs.recording.writing.write_here` against Rerun's own ``send_columns`` of the same arrays
+(``rr.Scalars.columns``, ``rr.Transform3D.columns`` and ``rr.LineStrips3D.columns`` of exactly the series,
+poses and cylinders the recording logs,
+captured through :func:`hydrosim.outputs.recording.series.log_trace`), each a whole file (stream, save,
+disconnect), side by side in this process. The cost per value is the slope between the whole trace and its
+first quarter: what each further logged value costs, the fixed parts (the stored layout, properties, events,
+opening the file) cancelling; those are reported too (``fixed_s``). Target: slope ratio <= 1.5.
+The JSON file holds every number printed (docs cite it, never by hand).
 """
 
 from __future__ import annotations
@@ -25,13 +35,18 @@ import subprocess
 import sys
 import tempfile
 import time
+import uuid
 from pathlib import Path
+
+import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import hydrosim  # noqa: E402
 from hydrosim.outputs.recording import write_recording  # noqa: E402
+
+DEMO = "scenarios/three_joint_demo.toml"
 
 DEFAULT = sorted(str(p.relative_to(ROOT)) for p in (ROOT / "scenarios").glob("*.toml")) + sorted(
     str(p.relative_to(ROOT)) for p in (ROOT / "scenarios" / "faults").glob("*.toml"))
@@ -73,9 +88,107 @@ def measure(path: str, repeats: int, cli: bool) -> dict:
     return out
 
 
+class _Spy:
+    """A stand-in RecordingStream that keeps the temporal arrays a recording logs: (entity, times, values)."""
+
+    def __init__(self) -> None:
+        self.scalars: list = []
+        self.poses: list = []
+        self.strips: list = []
+
+    def log(self, *args, **kwargs) -> None:
+        pass
+
+    def send_columns(self, path, indexes, columns) -> None:
+        import pyarrow.compute as pc
+
+        times = np.asarray(indexes[0].times)
+        cols = list(columns)
+        names = [str(c.component_descriptor().component) for c in cols]
+        if names == ["Scalars:scalars"]:
+            flat = pc.list_flatten(cols[0].as_arrow_array()).to_numpy(zero_copy_only=False)
+            self.scalars.append((path, times, flat.reshape(len(times), -1)))
+        elif "Transform3D:translation" in names:
+            arrays = {n: pc.list_flatten(pc.list_flatten(c.as_arrow_array())).to_numpy(zero_copy_only=False)
+                      for n, c in zip(names, cols, strict=True)}
+            self.poses.append((path, times, arrays["Transform3D:translation"].reshape(-1, 3),
+                               arrays["Transform3D:quaternion"].reshape(-1, 4)))
+        elif names == ["LineStrips3D:strips"]:
+            flat = pc.list_flatten(pc.list_flatten(pc.list_flatten(cols[0].as_arrow_array())))
+            self.strips.append((path, times, flat.to_numpy(zero_copy_only=False).reshape(len(times), -1, 2, 3)))
+
+
+def _values(spy: _Spy) -> int:
+    return (sum(v.size for _, _, v in spy.scalars) + sum(t.size + q.size for _, _, t, q in spy.poses)
+            + sum(v.size for _, _, v in spy.strips))
+
+
+def _rerun_own(path: str, spy: _Spy) -> None:
+    import rerun as rr
+
+    from hydrosim.outputs.recording.writing import release_streams
+
+    rec = rr.RecordingStream("bench", recording_id=str(uuid.uuid4()))
+    rec.save(path)
+    for entity, times, values in spy.scalars:
+        rec.send_columns(entity, indexes=[rr.TimeColumn("sim_time", duration=times)],
+                         columns=rr.Scalars.columns(scalars=values))
+    for entity, times, trans, quat in spy.poses:
+        rec.send_columns(entity, indexes=[rr.TimeColumn("sim_time", duration=times)],
+                         columns=rr.Transform3D.columns(translation=trans, quaternion=quat))
+    for entity, times, strips in spy.strips:
+        m, k = strips.shape[:2]
+        rec.send_columns(entity, indexes=[rr.TimeColumn("sim_time", duration=times)],
+                         columns=rr.LineStrips3D.columns(strips=list(strips.reshape(m * k, 2, 3))).partition([k] * m))
+    rec.disconnect()
+    rec = None
+    release_streams()
+
+
+def per_value(repeats: int) -> dict:
+    """The in-process cost per logged value of write_here against Rerun's send_columns of the same arrays."""
+    from hydrosim.outputs.recording.context import run_context
+    from hydrosim.outputs.recording.series import log_trace
+    from hydrosim.outputs.recording.writing import write_here
+
+    r = hydrosim.run_scenario(hydrosim.load(ROOT / DEMO))
+    ctx = run_context(r.scenario)
+    cases = {"quarter": r.trace.rows(0, len(r.trace) // 4), "whole": r.trace}
+    spies, times = {}, {f"{k}_{w}": [] for k in cases for w in ("ours", "rerun")}
+    for key, tr in cases.items():
+        spies[key] = _Spy()
+        log_trace(spies[key], tr, context=ctx)
+        write_here(tempfile.mkdtemp() + "/w.rrd", tr, scenarios=ctx)  # warm
+    for _ in range(repeats):
+        for key, tr in cases.items():
+            d = tempfile.mkdtemp()
+            times[f"{key}_ours"].append(_timed(lambda d=d, tr=tr: write_here(d + "/ours.rrd", tr, scenarios=ctx)))
+            times[f"{key}_rerun"].append(_timed(lambda d=d, key=key: _rerun_own(d + "/rerun.rrd", spies[key])))
+    med = {k: statistics.median(v) for k, v in times.items()}
+    n = {k: _values(s) for k, s in spies.items()}
+    dv = n["whole"] - n["quarter"]
+    slope = {w: (med[f"whole_{w}"] - med[f"quarter_{w}"]) / dv for w in ("ours", "rerun")}
+    return {"scenario": DEMO, "values": n, "median_s": med,
+            "ns_per_value": {w: 1e9 * v for w, v in slope.items()}, "ratio": slope["ours"] / slope["rerun"],
+            "fixed_s": {w: med[f"quarter_{w}"] - slope[w] * n["quarter"] for w in ("ours", "rerun")},
+            "whole_ratio": med["whole_ours"] / med["whole_rerun"]}
+
+
+def cli_cost(path: str, repeats: int) -> dict:
+    exe = [sys.executable, "-m", "hydrosim.cli", "run", str(ROOT / path), "--force", "--out"]
+    _process([*exe, tempfile.mkdtemp() + "/r"])  # warm caches
+    times: dict[str, list[float]] = {"rec": [], "no_rec": []}
+    for _ in range(repeats):
+        times["rec"].append(_process([*exe, tempfile.mkdtemp() + "/r"]))
+        times["no_rec"].append(_process([*exe, tempfile.mkdtemp() + "/r", "--no-record"]))
+    med = {k: statistics.median(v) for k, v in times.items()}
+    return {"scenario": path, "repeats": repeats, "median_s": med,
+            "overhead_pct": 100.0 * (med["rec"] - med["no_rec"]) / med["no_rec"]}
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--repeats", type=int, default=9)
+    p.add_argument("--repeats", type=int, default=7)
     p.add_argument("--scenario", action="append")
     p.add_argument("--cli", action="store_true", help="also the command line, a fresh process each time")
     p.add_argument("--json", default=str(ROOT / "docs" / "performance" / "outputs.json"))
@@ -92,9 +205,18 @@ def main(argv=None) -> int:
             line += f"  cli {m['cli']:.2f} s vs {m['cli_no_rec']:.2f} s ({r['cli_overhead_pct']:+.0f}%)"
         print(line, flush=True)
         rows.append(r)
+    cli = cli_cost(DEMO, args.repeats)
+    print(f"hydrosim run {DEMO}: {cli['median_s']['rec']:.2f} s with the recording, {cli['median_s']['no_rec']:.2f} s "
+          f"with --no-record ({cli['overhead_pct']:+.1f}%; target <= +15%)", flush=True)
+    pv = per_value(args.repeats)
+    print(f"per logged value ({pv['values']['whole']:,} values): {pv['ns_per_value']['ours']:.1f} ns (write_here) vs "
+          f"{pv['ns_per_value']['rerun']:.1f} ns (Rerun's send_columns), ratio {pv['ratio']:.2f} (target <= 1.5); "
+          f"fixed {pv['fixed_s']['ours'] * 1e3:.0f} ms vs {pv['fixed_s']['rerun'] * 1e3:.0f} ms", flush=True)
+    load = os.getloadavg()
     doc = {"command": "python benchmarks/bench_outputs.py " + " ".join(argv if argv is not None else sys.argv[1:]),
-           "repeats": args.repeats, "machine": {"cpus": os.cpu_count(), "python": platform.python_version()},
-           "scenarios": rows,
+           "repeats": args.repeats, "machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
+                                                "load_avg_1m": load[0]},
+           "scenarios": rows, "cli": cli, "per_value": pv,
            "max_overhead_pct": max(r["overhead_pct"] for r in rows),
            "max_size_ratio": max(r["size_ratio"] for r in rows)}
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)

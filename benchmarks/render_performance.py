@@ -89,6 +89,24 @@ def render(results: dict) -> str:
             lines.append(f"| {k.replace('_', ' ')} | {rt['p50']:.0f} / {rt['p90']:.0f} / {rt['p99']:.0f} / "
                          f"{rt['max']:.0f} | {s_['missing_rate']:.1%} | {s_['deadline_miss_rate']:.1%} |")
         lines.append("")
+    out = results.get("outputs")
+    if out and "cli" in out and "per_value" in out:
+        c, pv = out["cli"], out["per_value"]
+        lines += ["## Writing the recording", "",
+                  f"`{out['command']}` (load average {out['machine'].get('load_avg_1m', float('nan')):.1f} on "
+                  f"{out['machine']['cpus']} cores; {out['repeats']} interleaved repeats, medians).", "",
+                  "| | with the recording | without | overhead | target |", "|---|---:|---:|---:|---|",
+                  f"| `hydrosim run {c['scenario'].removeprefix('scenarios/').removesuffix('.toml')}`, whole "
+                  f"command | {c['median_s']['rec']:.2f} s | {c['median_s']['no_rec']:.2f} s | "
+                  f"{c['overhead_pct']:+.1f} % | <= +15 %: {'met' if c['overhead_pct'] <= 15 else 'NOT met'} |", "",
+                  f"Per logged value ({pv['values']['whole']:,} values of `{pv['scenario']}`, the slope between the "
+                  "whole trace and its first quarter):",
+                  f"{pv['ns_per_value']['ours']:.0f} ns writing the recording in process against "
+                  f"{pv['ns_per_value']['rerun']:.0f} ns for Rerun's own `send_columns` of the same arrays, "
+                  f"{pv['ratio']:.2f}x (target <= 1.5x: {'met' if pv['ratio'] <= 1.5 else 'NOT met'}); the fixed "
+                  f"part (the stored layout, properties, events) {pv['fixed_s']['ours'] * 1e3:.0f} ms against "
+                  f"{pv['fixed_s']['rerun'] * 1e3:.0f} ms.",
+                  f"Largest recording.rrd / trace.parquet over the bundled scenarios: {out['max_size_ratio']:.2f}.", ""]
     return "\n".join(lines)
 
 

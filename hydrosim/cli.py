@@ -185,6 +185,8 @@ def _check_out(out: Path, force: bool) -> None:
 
 
 def _run(args) -> int:
+    if not args.no_record:
+        _start_recording_writer()
     from hydrosim.api import run_scenario
     from hydrosim.core.scenario import load, parse_controller_swap, parse_override
     from hydrosim.outputs.rundir import write_run
@@ -255,9 +257,18 @@ class _Progress:
             sys.stderr.write("\n")
 
 
+def _start_recording_writer() -> None:
+    """The recording's writer process imports Rerun while the run simulates (hydrosim.outputs.recording.sinks)."""
+    from hydrosim.outputs.recording.sinks import start_writer
+
+    start_writer()
+
+
 def _compare(args) -> int:
+    if not args.no_record:
+        _start_recording_writer()
     from hydrosim.core.scenario import load, parse_override
-    from hydrosim.studies.compare import compare, metrics_table
+    from hydrosim.studies.compare import closeness_lines, compare, metrics_table
 
     overrides = dict(parse_override(s) for s in args.overrides)
     scenario = load(args.scenario, overrides, allow_code=args.allow_code)
@@ -270,6 +281,8 @@ def _compare(args) -> int:
     print(f"{scenario.name}: joint {args.joint}")
     for r in rows:
         print("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)))
+    for line in closeness_lines(results):
+        print(f"warning: {line}", file=sys.stderr)
     for label, r in results.items():
         for w in r.metrics.get("warnings", []):
             print(f"warning: {label}: {w}", file=sys.stderr)

@@ -86,3 +86,30 @@ def test_cli_compare_prints_side_by_side(tmp_path, capsys):
     assert "Eq. 26 reaching condition violated" in captured.err
     assert not (out / "recording.rrd").exists()
     assert main(["compare", str(STEP), "--joint", "link", "--controllers", "nope"]) == 2
+
+
+def test_a_controller_given_twice_is_bad_input(tmp_path, capsys):
+    sc = hydrosim.load(STEP)
+    with pytest.raises(InputError, match="expected each controller once .given more than once: smcspo."):
+        compare_scenarios(sc, "link", ["smcspo", "pdsmcspo", "smcspo"])
+    out = tmp_path / "cmp"
+    assert main(["compare", str(STEP), "--joint", "link", "--controllers", "smcspo,smcspo", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: --controllers") and not out.exists()
+
+
+def test_compare_flags_indistinguishable_runs_on_the_terminal(tmp_path, capsys):
+    """SMCSPO and PDSMCSPO with these gains drive the hydraulic elbow identically (q, qd, applied bit-identical)
+    though their s columns differ (the PD law's is kd times): flagged, not left to look like a broken compare."""
+    out = tmp_path / "cmp"
+    argv = ["compare", "elbow_hydraulic_sine", "--joint", "elbow", "--controllers", "smcspo,pdsmcspo", "--out",
+            str(out), "--set", "duration=0.3", "--no-record"]
+    assert main(argv) == 0
+    captured = capsys.readouterr()
+    row = next(line for line in captured.out.splitlines() if line.startswith("indistinguishable"))
+    assert row.split()[-2:] == ["pdsmcspo", "smcspo"]
+    assert ("warning: pdsmcspo is indistinguishable from smcspo: the same outputs (q, qd, applied of every joint "
+            "bit-identical; other columns differ) (tolerance 0.0001)") in captured.err
+    doc = json.loads((out / "compare.json").read_text())
+    (pair,) = doc["indistinguishable_runs"]
+    assert pair["runs"] == ["smcspo", "pdsmcspo"] and pair["largest_difference"] == 0.0

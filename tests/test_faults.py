@@ -354,5 +354,7 @@ def test_recording_blueprint_has_a_faults_view():
 
     v = views(blueprint(tr).root_container)
     assert [str(c) for c in v["faults [value while on, 0 = off]"].contents] == ["+ /run/joints/link/faults"]
-    assert all("fault" not in str(c) for name, view in v.items() if "faults" not in name
-               for c in getattr(view, "contents", None) or [])
+    # elsewhere only the fault windows on the tracking plots (the line again, where a fault is active)
+    assert all("fault" not in str(c) or str(c) == f"+ /run/joints/link/{plot}/faults" and plot in ("angle", "error")
+               for name, view in v.items() if "faults" not in name for c in getattr(view, "contents", None) or []
+               for plot in [str(c).split("/")[-2]])

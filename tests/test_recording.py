@@ -200,7 +200,7 @@ def test_valve_plot_shows_the_law_command_as_a_spool_command_and_pressures_in_mp
     path = tmp_path / "valve.rrd"
     write_recording(path, tr)
     names, v = full_rows(path, recording.joint_entity("elbow", "spool"), n)
-    assert names == ["spool", "spool_cmd (clamped)", "x0 + u/g (law's u)"]
+    assert names == ["spool", "cmd", "x0+u/g"]
     np.testing.assert_allclose(v[:, 2], -0.05 + tr.col("elbow", "u") / 4.0e4, rtol=0, atol=1e-15)
     _, p = full_rows(path, recording.joint_entity("elbow", "pressure"), n)
     np.testing.assert_allclose(p[:, 0], extra["elbow/p1"] / 1e6)
@@ -208,8 +208,8 @@ def test_valve_plot_shows_the_law_command_as_a_spool_command_and_pressures_in_mp
     np.testing.assert_allclose(q[:, 0], extra["elbow/Q_A"] * 60_000.0)
     # without a valve u is in the torque plot; with one it is not (an equivalent torque, not the valve's)
     torque_names = read_static(path, recording.joint_entity("elbow", "torque"), "SeriesLines:names")
-    assert "u command" not in torque_names and "applied" in torque_names
-    assert "u command" in read_static(path, recording.joint_entity("shoulder", "torque"), "SeriesLines:names")
+    assert "u" not in torque_names and "applied" in torque_names
+    assert "u" in read_static(path, recording.joint_entity("shoulder", "torque"), "SeriesLines:names")
     # g and x0 are constants: recording properties, not series
     props = properties(path)
     assert props["runs/run"]["elbow.g"] == [4.0e4] and props["runs/run"]["elbow.x0"] == [-0.05]
@@ -263,7 +263,7 @@ def test_distinct_colours_within_every_plot_and_one_colour_per_run(tmp_path):
         for label in ("a", "b"):
             names = read_static(cmp, recording.joint_entity("elbow", plot.key, label), "SeriesLines:names")
             colors = read_static(cmp, recording.joint_entity("elbow", plot.key, label), "SeriesLines:colors")
-            assert all(n.startswith(f"{label}: ") for n in names)
+            assert all(n == label or n.startswith((f"{label}: ", f"{label} (rms ")) for n in names)
             first.setdefault(label, set()).add(colors[0])  # a run's first series: its colour
     assert len(first["a"]) == 1 and len(first["b"]) == 1 and first["a"] != first["b"]
 
@@ -328,8 +328,11 @@ def test_first_tab_is_the_joint_the_recording_is_about(trace):
     assert focus_joint([faulted]) == "shoulder"
     assert focus_joint([trace], "shoulder") == "shoulder"  # e.g. the compared joint
     tabs = blueprint(held).root_container.contents[1]
-    assert [str(t.name) for t in tabs.contents] == ["shoulder: pid", "elbow: smcspo (held)"]
+    # the joint held still: one small tab of its error, and only that is recorded of it
+    assert [str(t.name) for t in tabs.contents] == ["shoulder: pid", "held: elbow"]
     assert tabs.active_tab is not None
+    (view,) = _views(tabs.contents[1]).values()
+    assert [str(c) for c in view.contents] == ["+ /run/joints/elbow/error"]
 
 
 # ---------------------------------------------------------------------------------------- 3D view
@@ -380,7 +383,7 @@ def test_floor_lies_under_the_whole_workspace(tmp_path, trace):
     write_recording(path, trace)
     half = read_static(path, "/run/world/arm/world/floor", "Boxes3D:half_sizes")[0]
     # the farthest point: link2's origin (2 m out) plus its farthest geom (the tip sphere 0.8 m + 0.05 m)
-    assert half[0] == half[1] == pytest.approx(2.0 + 0.85 + recording._FLOOR_MARGIN, rel=1e-6)
+    assert half[0] == half[1] == pytest.approx(2.0 + 0.85 + recording.geometry.FLOOR_MARGIN, rel=1e-6)
     assert half[2] == 0.0
 
 
@@ -424,7 +427,7 @@ def test_site_world_positions_equal_mujoco(arm):
                body_names=tuple(arm.body(b).name for b in range(1, arm.nbody)),
                body_pos=np.stack([p for p, _ in poses]), body_quat=np.stack([q for _, q in poses]),
                geometry=geometry)
-    for _, sites in recording._tendons(tr):
+    for _, sites in recording.geometry.tendons(tr):
         for site in sites:
             got = recording.site_positions(tr, site)
             want = np.stack([e[site.name.split("/")[1]] for e in expected])
@@ -438,7 +441,7 @@ def test_cylinders_are_drawn_from_their_pins(tmp_path, arm):
     path = tmp_path / "arm.rrd"
     write_recording(path, r.trace, scenarios=r.scenario)
     rows = recording.pose_rows(r.trace.t)
-    (tendon, sites), = [x for x in recording._tendons(r.trace) if x[0].name == "elbow_cyl"]
+    (tendon, sites), = [x for x in recording.geometry.tendons(r.trace) if x[0].name == "elbow_cyl"]
     base = recording.site_positions(r.trace, sites[0], rows)
     rod = recording.site_positions(r.trace, sites[1], rows)
     for part, start in (("barrel", base), ("rod", rod)):
@@ -456,7 +459,7 @@ def test_the_3d_view_looks_from_the_overview_camera(arm):
     from hydrosim.core.simulation import model_geometry
 
     tr = Trace("arm", t=np.zeros(0), columns={}, joints=(), controllers={}, geometry=model_geometry(arm))
-    eye = recording._camera_eye(tr)
+    eye = recording.geometry.camera_eye(tr)
     cam = arm.camera("overview")
     pos = np.array(eye.position.as_arrow_array().to_pylist()[0])
     target = np.array(eye.look_target.as_arrow_array().to_pylist()[0])
@@ -491,7 +494,10 @@ def test_events_from_the_trace():
     assert (0.7, "INFO", "elbow: spool command clamped (saturated) ends after 0.1 s") in ev
     assert (0.8, "WARN", "elbow: relief valve open (relief_open) starts") in ev
     assert (0.9, "WARN", "elbow: cylinder end-stop contact starts (extended end)") in ev
-    assert ev[-1] == (0.999, "ERROR", "run diverged: state not finite")
+    assert ev[-2] == (0.999, "ERROR", "run diverged: state not finite")
+    # one summary per run (what the trace has of the RMS error, the peak torque, the time saturated: here the
+    # spool command clamped for 100 samples of 1 ms)
+    assert ev[-1] == (0.999, "INFO", "summary: elbow saturated 0.1 s")
     assert [e[0] for e in ev] == sorted(e[0] for e in ev)
 
 
@@ -503,8 +509,8 @@ def test_events_are_text_log_entries(tmp_path, trace):
     batches = _batches(path, "/run/events", "TextLog:text")
     text = [x for b in batches for x in pc.list_flatten(b.column("TextLog:text")).to_pylist()]
     when = np.concatenate([b.column("sim_time").cast(pa.int64()).to_numpy() for b in batches])
-    assert text[0] == "run: elbow: fault 0_bias starts (value 1)" and when[0] == 50_000_000
-    assert text[-1] == "run: run complete: 0.199 s simulated"
+    assert text[0] == "elbow: fault 0_bias starts (value 1)" and when[0] == 50_000_000  # a single run: no label
+    assert text[-2] == "run complete: 0.199 s simulated" and text[-1].startswith("summary: shoulder rms error")
 
 
 # ---------------------------------------------------------------------------------------- overlay
@@ -515,13 +521,13 @@ def test_comparison_keeps_each_run_and_ghosts_the_others(tmp_path):
     write_recording(path, {"smcspo": tr1, "pdsmcspo": tr2})
     for prefix, tr in (("smcspo", tr1), ("pdsmcspo", tr2)):
         names, v = full_rows(path, recording.joint_entity("elbow", "angle", prefix), len(tr))
-        assert names == [f"{prefix}: q"]  # one line per run in a comparison (y measured: single runs only)
+        assert names == [prefix]  # one line per run in a comparison, named by the run (y: single runs only)
         np.testing.assert_array_equal(v[:, 0], tr.col("elbow", "q"))
         _, trans = read_temporal(path, f"/{prefix}/world/arm/link2", "Transform3D:translation", width=3)
         np.testing.assert_allclose(trans, tr.body_pos[recording.pose_rows(tr.t), 1], atol=1e-6)
     # the second arm is a ghost in its run's colour; the floor is drawn once
     color = read_static(path, "/pdsmcspo/world/arm/link1/link1_box", "Boxes3D:colors")[0]
-    assert color & 0xFF == round(255 * recording._GHOST_ALPHA)  # translucent
+    assert color & 0xFF == round(255 * recording.geometry.GHOST_ALPHA)  # translucent
     assert color >> 8 == 0xFF7F0E  # the second run's colour (orange), also its lines'
     assert read_static(path, recording.joint_entity("elbow", "angle", "pdsmcspo"), "SeriesLines:colors") == [
         0xFF7F0EFF]
@@ -552,12 +558,23 @@ def test_bit_identical_runs_are_said_so(tmp_path, trace):
     assert properties(path)["runs/b"]["identical_to"] == ["a"]
     text = [x for b in _batches(path, "/b/events", "TextLog:text")
             for x in pc.list_flatten(b.column("TextLog:text")).to_pylist()]
-    assert text[0] == "b: bit-identical to a: every column is the same, the lines coincide"
-    # drawn once: the first run's lines name both, the twin's are left out of the views
-    assert read_static(path, recording.joint_entity("elbow", "error", "a"), "SeriesLines:names") == ["a = b: q - ref"]
+    assert text[0] == "b: bit-identical to a: not written again, its lines are a's"
+    # drawn once: the first run's lines name both; the twin is referenced, not written again
+    rms = float(np.sqrt(np.mean(trace.col("elbow", "error") ** 2)))
+    assert read_static(path, recording.joint_entity("elbow", "error", "a"), "SeriesLines:names") == [
+        f"a = b (rms {rms:.3g})"]
+    assert not any(p.startswith(("/b/joints", "/b/world")) for p in entity_paths(path))
     strings = blueprint_strings(path)
     assert any("+ /a/joints/elbow/error" in x for x in strings)
     assert not any("+ /b/joints/" in x for x in strings)
+    # so the pair's file is about the size of one run's (it was 1.77x); two distinct runs: about twice
+    long = make_trace(n=5000)
+    sizes = {}
+    for name, traces in (("single", long), ("twins", {"a": long, "b": make_trace(n=5000)}),
+                         ("distinct", {"a": long, "c": make_trace(n=5000, phase=0.5)})):
+        write_recording(tmp_path / f"{name}.rrd", traces)
+        sizes[name] = (tmp_path / f"{name}.rrd").stat().st_size
+    assert sizes["twins"] < 1.2 * sizes["single"] and sizes["distinct"] > 1.6 * sizes["single"], sizes
 
 
 def test_compare_prints_identical_runs():
@@ -585,20 +602,48 @@ def _views(container) -> dict[str, object]:
     return out
 
 
-def test_blueprint_layout_has_room(trace):
+def _prop(view, archetype: str) -> list:
+    return [b.as_arrow_array().to_pylist() for b in view.properties[archetype].as_component_batches()]
+
+
+def test_blueprint_layout_reads_at_1440x900(trace):
+    """At most two columns of plots, a joint's plots in sub-tabs by question, the 3D and events column a quarter
+    of the width, every time axis linked, a legend only where a plot has several lines."""
+    from hydrosim.outputs.layout import QUESTIONS
+
     bp = blueprint(trace)
-    views = _views(bp.root_container)
+    root = bp.root_container
+    assert isinstance(root, rrb.Horizontal) and list(root.column_shares) == [1, 3]
+    views = _views(root)
     arm = next(v for v in views.values() if isinstance(v, rrb.Spatial3DView))
     assert [str(c) for c in arm.contents] == ["+ /run/world/**"]
     assert isinstance(views["events"], rrb.TextLogView)
-    tabs = bp.root_container.contents[1]
+    tabs = root.contents[1]
     assert isinstance(tabs, rrb.Tabs)
-    grid = tabs.contents[0]
-    assert isinstance(grid, rrb.Grid) and str(grid.name) == "elbow: smcspo"
-    elbow = _views(grid)  # titles name no joint: the tab does
-    assert [str(c) for c in elbow["angle [rad], + = link 3 out"].contents] == ["+ /run/joints/elbow/angle"]
-    assert [str(c) for c in elbow["error q - ref [rad]"].contents] == ["+ /run/joints/elbow/error"]
-    assert grid.grid_columns == (2 if len(elbow) <= 4 else 3 if len(elbow) <= 9 else 4)  # at most three rows
+    elbow = tabs.contents[0]
+    assert isinstance(elbow, rrb.Tabs) and str(elbow.name) == "elbow: smcspo"
+    assert [str(t.name) for t in elbow.contents] == [q for q in QUESTIONS if q != "actuator & hydraulics"]
+    tracking = _views(elbow.contents[0])
+    assert [str(c) for c in tracking["angle [rad], + = link 3 out"].contents] == ["+ /run/joints/elbow/angle"]
+    assert [str(c) for c in tracking["error q - ref [rad]"].contents] == ["+ /run/joints/elbow/error"]
+
+    def containers(c):
+        yield c
+        for x in c.contents:
+            if not isinstance(x, rrb.View):
+                yield from containers(x)
+
+    for c in containers(root):
+        if isinstance(c, rrb.Grid):
+            assert c.grid_columns <= 2
+        if isinstance(c, rrb.Horizontal) and c is not root:
+            raise AssertionError("plots side by side beyond the grid's two columns")
+    for name, v in views.items():
+        if isinstance(v, rrb.TimeSeriesView):
+            assert _prop(v, "TimeAxis") == [[2]], name  # LinkAxis.LinkToGlobal
+    legend = {name: _prop(v, "PlotLegend") for name, v in views.items() if isinstance(v, rrb.TimeSeriesView)}
+    assert [True] in legend["angle [rad], + = link 3 out"]  # q, y, ref
+    assert [False] in legend["error q - ref [rad]"]  # one line: the title names it
 
 
 # ------------------------------------------------------------------------------------- atomicity
@@ -608,10 +653,10 @@ def _failing_log_trace(rec, trace, prefix="", **kw):
 
 
 def test_failure_leaves_no_file(tmp_path, trace, monkeypatch):
-    monkeypatch.setattr(recording, "log_trace", _failing_log_trace)
+    monkeypatch.setattr(recording.writing, "log_trace", _failing_log_trace)  # in this process: write_here
     path = tmp_path / "run.rrd"
     with pytest.raises(RuntimeError, match="boom"):
-        write_recording(path, trace)
+        recording.write_here(path, trace)
     assert os.listdir(tmp_path) == []
 
 
@@ -619,9 +664,9 @@ def test_failure_leaves_existing_file_unchanged(tmp_path, trace, monkeypatch):
     path = tmp_path / "run.rrd"
     write_recording(path, trace)
     before = path.read_bytes()
-    monkeypatch.setattr(recording, "log_trace", _failing_log_trace)
+    monkeypatch.setattr(recording.writing, "log_trace", _failing_log_trace)
     with pytest.raises(RuntimeError, match="boom"):
-        write_recording(path, make_trace(phase=2.0))
+        recording.write_here(path, make_trace(phase=2.0))
     assert path.read_bytes() == before
     assert os.listdir(tmp_path) == ["run.rrd"]
 
@@ -701,14 +746,14 @@ def test_prebuilt_batches_equal_the_archetypes(tmp_path, trace):
     ours = tmp_path / "ours.rrd"
     rec = rr.RecordingStream("hydrosim")
     rec.save(ours)
-    recording._send_series(rec, "/a", ["x", "y"], [(1, 2, 3), (4, 5, 6)], [trace.t, 2 * trace.t], trace.t,
-                           recording._time_column(trace.t), len(trace), True)
+    recording.paths.send_series(rec, "/a", ["x", "y"], [(1, 2, 3), (4, 5, 6)], [trace.t, 2 * trace.t], trace.t,
+                           recording.paths.time_column(trace.t), len(trace), True)
     rec.disconnect()
     theirs = tmp_path / "theirs.rrd"
     rec = rr.RecordingStream("hydrosim")
     rec.save(theirs)
     rec.log("/a", rr.SeriesLines(names=["x", "y"], colors=[(1, 2, 3), (4, 5, 6)]), static=True)
-    rec.send_columns("/a", indexes=[recording._time_column(trace.t)],
+    rec.send_columns("/a", indexes=[recording.paths.time_column(trace.t)],
                      columns=rr.Scalars.columns(scalars=np.c_[trace.t, 2 * trace.t]))
     rec.disconnect()
     from tests_support import recording_content
@@ -721,7 +766,7 @@ def test_prebuilt_batches_equal_the_archetypes(tmp_path, trace):
 
     assert types(ours) == types(theirs)
     strips = rr.components.LineStrip3DBatch([np.zeros((2, 3), np.float32)]).as_arrow_array().type
-    assert recording._STRIP == strips
+    assert recording.geometry.STRIP == strips
 
 
 # ------------------------------------------------------------------------------------------- cost
@@ -760,3 +805,151 @@ def test_a_power_unit_run_has_its_tab_and_relief_events(tmp_path):
     recording.write_recording(path, tr, scenarios=sc)
     entities = {ch.entity_path for ch in RrdReader(path).stream()}
     assert {"/run/joints/circuit/pressure", "/run/joints/circuit/flow"} <= entities
+    # the power unit's tab is named for it (never "circuit:  (held)"), the return pressure on its own axis
+    tabs = blueprint(tr, contexts={"": recording.run_context(sc)}).root_container.contents[1]
+    names = [str(t.name) for t in tabs.contents]
+    assert "power unit" in names and not any("held" in n or n.startswith("circuit") for n in names)
+    views = _views(tabs.contents[names.index("power unit")])
+    assert [str(c) for c in views["return pressure [MPa gauge]"].contents] == ["+ /run/joints/circuit/return"]
+    assert "p_return" not in read_static(path, "/run/joints/circuit/pressure", "SeriesLines:names")
+    # the relief valve's cracking pressure is drawn on the supply pressures
+    (relief,) = read_static(path, "/run/joints/circuit/pressure/limits", "SeriesLines:names")
+    _, v = read_temporal(path, "/run/joints/circuit/pressure/limits", "Scalars:scalars")
+    assert relief == "relief cracks" and v[0, 0] == pytest.approx(sc.hydraulics.relief_cracking_pressure / 1e6)
+
+
+# ------------------------------------------------------------------------------- runs told apart
+def valve_trace(n: int = 400, phase: float = 0.0) -> Trace:
+    tr = make_trace(n=n, phase=phase)
+    t = tr.t
+    extra = {"elbow/spool": np.sin(9 * t), "elbow/spool_cmd": np.clip(1.4 * np.sin(9 * t), -1, 1),
+             "elbow/g": np.full(n, 4.0e4), "elbow/x0": np.zeros(n), "elbow/p1": np.linspace(5e6, 9e6, n),
+             "elbow/p2": np.linspace(8e6, 1e7, n), "elbow/fault_0_bias": ((t >= 0.1) & (t < 0.2)) * 0.5}
+    extra["elbow/u"] = 1.4 * np.sin(9 * t) * 4.0e4
+    return dataclasses.replace(tr, columns={**tr.columns, **extra})
+
+
+def test_limit_lines_and_fault_windows(tmp_path):
+    from hydrosim.core.hydraulics.params import ValveCylinderParams
+
+    hp = ValveCylinderParams()
+    ctx = recording.RunContext(limits={"elbow": {"supply": hp.supply_pressure, "cavitation": -5e4}})
+    tr = valve_trace()
+    path = tmp_path / "v.rrd"
+    write_recording(path, tr, scenarios=ctx)
+    names = read_static(path, recording.joint_entity("elbow", "spool") + "/limits", "SeriesLines:names")
+    times, v = read_temporal(path, recording.joint_entity("elbow", "spool") + "/limits", "Scalars:scalars")
+    assert names == ["+1", "-1"] and v.tolist() == [[1.0, -1.0], [1.0, -1.0]]
+    np.testing.assert_array_equal(times, sim_time_ns(tr.t[[0, -1]]))  # over the whole run
+    names = read_static(path, recording.joint_entity("elbow", "pressure") + "/limits", "SeriesLines:names")
+    _, v = read_temporal(path, recording.joint_entity("elbow", "pressure") + "/limits", "Scalars:scalars")
+    assert names == ["supply", "cavitation"] and v[0].tolist() == [hp.supply_pressure / 1e6, -0.05]
+    # the fault window on the tracking plots: the line again where the fault is on, NaN (a gap) elsewhere
+    for plot, column in (("angle", "q"), ("error", "error")):
+        _, w = full_rows(path, recording.joint_entity("elbow", plot) + "/faults", len(tr))
+        on = tr.col("elbow", "fault_0_bias") != 0
+        np.testing.assert_array_equal(w[on, 0], tr.col("elbow", column)[on])
+        assert np.all(np.isnan(w[~on, 0]))
+    assert not any("/faults" in p and "shoulder" in p for p in entity_paths(path))  # not faulted
+
+
+def test_a_comparison_identifies_its_runs(tmp_path):
+    """Gains and headline metrics per run as properties, the RMS error in the error plot's legend, a difference
+    to the first run, and near-identical runs flagged with their largest difference."""
+    a, b = valve_trace(), valve_trace(phase=0.4)
+    c = dataclasses.replace(a, columns={**a.columns, "elbow/q": a.col("elbow", "q") * (1 + 3e-6),
+                                        "elbow/s": a.col("elbow", "s") * 10})  # a PD law's s: kd times
+    ctx = recording.RunContext(gains={"elbow": {"K": 30.0, "kd": 10.0}})
+    path = tmp_path / "cmp.rrd"
+    write_recording(path, {"a": a, "b": b, "c": c}, scenarios={"a": ctx, "b": ctx, "c": ctx}, focus="elbow")
+    props = properties(path)
+    rms = float(np.sqrt(np.mean(b.col("elbow", "error") ** 2)))
+    assert props["runs/b"]["elbow.gains.K"] == [30.0] and props["runs/b"]["elbow.rms_error"] == [pytest.approx(rms)]
+    assert props["runs/b"]["elbow.peak_torque"] == [pytest.approx(np.max(np.abs(b.col("elbow", "applied"))))]
+    assert read_static(path, recording.joint_entity("elbow", "error", "b"), "SeriesLines:names") == [
+        f"b (rms {rms:.3g})"]
+    names, d = full_rows(path, recording.joint_entity("elbow", "diff", "b"), len(b))
+    assert names == ["b"]
+    np.testing.assert_array_equal(d[:, 0], b.col("elbow", "q") - a.col("elbow", "q"))
+    diff = float(np.max(np.abs(c.col("elbow", "q") - a.col("elbow", "q"))))
+    rel = diff / float(np.max(np.abs(c.col("elbow", "q"))))
+    assert props["indistinguishable_runs"]["pairs"] == [f"a ~ c: largest output difference {diff:.3g} in "
+                                                        f"elbow/q ({rel:.2g} of its largest value)"]
+    assert props["runs/c"]["indistinguishable_from"] == ["a"]
+    text = [x for bt in _batches(path, "/c/events", "TextLog:text")
+            for x in pc.list_flatten(bt.column("TextLog:text")).to_pylist()]
+    assert text[0].startswith("c: indistinguishable from a (tolerance 0.0001): largest output difference")
+    strings = blueprint_strings(path)
+    assert any(x.startswith("arm: a solid, b orange ghost, c green ghost") for x in strings)  # no "solid;"
+
+
+def test_events_merge_repeats_and_warn_of_saturation():
+    from hydrosim.outputs.events import MAX_LISTED
+
+    n = 4000
+    t = np.arange(n) * 1e-3
+    y = np.where((np.arange(n) // 200) % 2 == 1, 0.48, 0.2)  # 10 end-stop bounces of 0.2 s
+    swash = np.where(t >= 3.0, 1.0, 0.5)
+    geometry = (GeomSpec("elbow_cyl", "world", "tendon", (0.63, 1.10, 0.03), (0, 0, 0), (1, 0, 0, 0), (1, 1, 1, 1)),)
+    tr = Trace("ev", t=t, columns={"elbow/piston_pos": y, "circuit/swash": swash}, joints=("elbow",),
+               controllers={"elbow": "smcspo"}, geometry=geometry)
+    ev = [(round(e.t, 3), e.level, e.text) for e in trace_events(tr)]
+    bounces = [e for e in ev if "end-stop" in e[2]]
+    assert len(bounces) == 1 and 10 > MAX_LISTED  # one entry for the ten, with their count and span
+    assert bounces[0] == (0.2, "WARN", "elbow: cylinder end-stop contact: 10 times from 0.2 s to 4 s, 2 s in all")
+    assert (3.0, "WARN", "power unit: pump at full displacement (saturated) starts") in ev
+
+
+def _writes(code: str) -> dict:
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         cwd=Path(__file__).resolve().parents[1])
+    return eval(out.stdout.strip().splitlines()[-1])  # the dict the script prints last
+
+
+LEAK = """
+import os, sys, tempfile
+import numpy as np
+from hydrosim.outputs import recording
+from hydrosim.outputs.trace import Trace
+def threads(pid="self"):
+    return len(os.listdir(f"/proc/{pid}/task"))
+def rss_mib():
+    return int(open("/proc/self/statm").read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+def trace(phase):
+    t = np.arange(3000) * 1e-3
+    cols = {f"elbow/{s}": np.sin(7 * t * (k + 1) + phase) for k, s in enumerate(("q", "ref", "error", "applied"))}
+    return Trace("leak", t=t, columns=cols, joints=("elbow",), controllers={"elbow": "smc"})
+d = tempfile.mkdtemp()
+seen = []
+for i in range(50):
+    recording.write_recording(f"{d}/{i}.rrd", {"a": trace(0.0), "b": trace(1.0)})
+    pid = recording.writer_pid()
+    seen.append((threads(), rss_mib(), pid, threads(pid)))
+print(dict(seen=seen, rerun="rerun" in sys.modules, files=len(os.listdir(d))))
+"""
+
+
+def test_fifty_recordings_leave_threads_and_memory_bounded():
+    """rerun-io/rerun#2116: each RecordingStream left OS threads and buffers behind (6 recordings: 6 -> 30
+    threads). Recordings are written by the writer process (hydrosim.outputs.recording.sinks): the process that
+    writes 50 never loads Rerun, its OS threads (counted from /proc/self/task) and memory stay flat, and the
+    writer is replaced every WRITER_RECORDINGS recordings, which bounds its own threads."""
+    from hydrosim.outputs.recording.sinks import WRITER_RECORDINGS
+
+    got = _writes(LEAK)
+    threads, rss, pids, writer_threads = zip(*got["seen"], strict=True)
+    assert got["files"] == 50 and not got["rerun"]
+    assert max(threads) == min(threads), threads  # no thread left behind by any recording
+    assert rss[-1] - rss[9] < 10.0, rss  # MiB over the last 40 recordings (each holds ~0.4 MB of data)
+    assert len(set(pids)) == 50 // WRITER_RECORDINGS + 1  # replaced after every WRITER_RECORDINGS
+    assert max(writer_threads) <= writer_threads[0] + 2 * WRITER_RECORDINGS, writer_threads
+
+
+def test_errors_in_the_writer_are_raised_here(tmp_path, trace):
+    with pytest.raises(FileNotFoundError):
+        write_recording(tmp_path / "missing" / "run.rrd", trace)
+    bad = dataclasses.replace(trace, columns={**trace.columns, "nojoint": trace.t})
+    with pytest.raises(ValueError, match="is not named '<joint>/<signal>'"):
+        write_recording(tmp_path / "run.rrd", bad)
+    assert os.listdir(tmp_path) == []
+    assert recording.writer_pid() is not None  # and the writer still runs

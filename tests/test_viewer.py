@@ -18,7 +18,15 @@ from tests_support import ROOT, wait_until
 from hydrosim import load, run_scenario
 from hydrosim.outputs import recording
 from hydrosim.outputs.recording import write_recording
-from hydrosim.outputs.viewer_shots import headless_viewer, show, viewer_unavailable
+from hydrosim.outputs.viewer_shots import (
+    SMALL,
+    axis_labels,
+    blueprint_entries,
+    headless_viewer,
+    show,
+    show_view,
+    viewer_unavailable,
+)
 from hydrosim.studies.compare import compare
 
 pytestmark = [pytest.mark.slow, pytest.mark.skipif(viewer_unavailable() is not None,
@@ -43,6 +51,7 @@ def _shot(viewer, name: str, timeout_s: float = 30.0) -> tuple[bytes, object]:
         matches = [v for v in state.views if v.name == name]
         try:
             if matches:
+                show_view(viewer, matches[0].view_id)  # its tabs active
                 got["png"] = viewer.take_screenshot(matches[0].view_id)
                 return True
         except ConnectionError:
@@ -80,7 +89,65 @@ def test_single_run_then_comparison_then_fault_run_in_one_viewer(tmp_path):
         assert (tmp_path / "comparison.png").stat().st_size > 10_000
 
         show(viewer, tmp_path / "faults.rrd", t=1.4)
-        png, state = _shot(viewer, "faults [value while on, 0 = off]")
-        (tmp_path / "faults.png").write_bytes(png)
-        assert len(state.recordings) == 3
-        assert _pixels_near(png, recording._PALETTE[0]) > 20  # fault_0_supply_drop, from 1 s
+        # the faults view sits in the "actuator & hydraulics" sub-tab: its first frames after the tab is made
+        # active may not have its lines yet, so it is captured until they are there (or the time is up)
+        active = recording.paths.PALETTE[3]  # faults_active (count), the plot's fourth line: 1 from 1 s
+        got = {}
+
+        def drawn() -> bool:
+            got["png"], got["state"] = _shot(viewer, "faults [value while on, 0 = off]")
+            return _pixels_near(got["png"], active) > 20
+
+        wait_until(drawn, 30.0, "the faults view's lines")
+        (tmp_path / "faults.png").write_bytes(got["png"])
+        assert len(got["state"].recordings) == 3
+
+
+def _width(png: bytes) -> int:
+    from PIL import Image
+
+    return Image.open(io.BytesIO(png)).size[0]
+
+
+def _view_shot(viewer, view_id, entries, timeout_s: float = 30.0) -> bytes:
+    got: dict = {}
+
+    def painted() -> bool:
+        try:
+            show_view(viewer, view_id, entries)
+            got["png"] = viewer.take_screenshot(view_id)
+            return True
+        except ConnectionError:
+            return False
+
+    wait_until(painted, timeout_s, f"the view {view_id}")
+    return got["png"]
+
+
+@pytest.mark.parametrize("what", ["run", "comparison"])
+def test_every_plot_has_readable_time_labels_at_1440x900(tmp_path, what):
+    """At 1440x900 every plot, in every tab, labels its time axis along its width (the old four-column grids
+    showed "+0s" only, or no label at all). Each view is shown (its tabs made active) and captured alone; the
+    labels are the light text in the band under the plot (viewer_shots.axis_labels)."""
+    if what == "run":
+        r = run_scenario(load(ROOT / "scenarios/three_joint_demo.toml", {"duration": 4.0}))
+        rrd = tmp_path / "run.rrd"
+        write_recording(rrd, r.trace, scenarios=r.scenario)
+    else:
+        compare(load(ROOT / "scenarios/elbow_hydraulic_sine.toml", {"duration": 4.0}), "elbow",
+                ["smcspo", "pdsmcspo"], matched=True, out=tmp_path / "cmp")
+        rrd = tmp_path / "cmp" / "recording.rrd"
+    with headless_viewer(SMALL) as viewer:
+        show(viewer, rrd, t=3.9)
+
+        def plots() -> list:
+            return [v for v in viewer.get_state().views if v.view_class == "TimeSeries"]
+
+        wait_until(lambda: len(plots()) >= 8, 30.0, "the recording's plots")
+        entries = blueprint_entries(viewer)
+        for view in plots():
+            png = _view_shot(viewer, view.view_id, entries)
+            width = _width(png)
+            labels = axis_labels(png)
+            assert len(labels) >= 3, (view.name, labels)  # +0s, +1s, +2s, ...: four seconds on the axis
+            assert labels[0][0] < width / 4 and labels[-1][1] > width / 2, (view.name, labels, width)

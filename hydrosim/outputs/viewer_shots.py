@@ -16,6 +16,7 @@ from pathlib import Path
 
 LAVAPIPE = "/usr/share/vulkan/icd.d/lvp_icd.x86_64.json"
 WINDOW = (1920, 1080)
+SMALL = (1440, 900)  # the smallest window the layout is made for
 
 
 def viewer_unavailable() -> str | None:
@@ -68,3 +69,65 @@ def show(viewer, rrd: str | Path, t: float | None = None):
     else:
         viewer.set_time("sim_time", play_state="paused")
     return state
+
+
+def blueprint_entries(viewer) -> dict:
+    bp = viewer.get_blueprint()
+    return dict(bp.blueprint)
+
+
+def tab_chain(entries: dict, view_id) -> list[tuple[str, str]]:
+    """(Tabs container path, its child on the way) from the root down to the view ``view_id``: the tabs to make
+    active to show it. ``entries``: the viewer's blueprint (``get_blueprint``), keyed by entity path."""
+    parent: dict[str, str] = {}
+    kind: dict[str, str] = {}
+    for path, value in entries.items():
+        c = value.get("ContainerBlueprint") if isinstance(value, dict) else None
+        if not c:
+            continue
+        key = path.lstrip("/")
+        kind[key] = c.get("container_kind", "")
+        contents = c.get("contents") or []
+        for child in [contents] if isinstance(contents, str) else contents:
+            parent[child] = key
+    chain, node = [], f"view/{view_id}"
+    while node in parent:
+        up = parent[node]
+        if kind.get(up) == "Tabs":
+            chain.append((up, node))
+        node = up
+    return chain[::-1]
+
+
+def show_view(viewer, view_id, entries: dict | None = None) -> None:
+    """Make the tabs above the view active, so that it is on screen."""
+    entries = blueprint_entries(viewer) if entries is None else entries
+    for container, child in tab_chain(entries, view_id):
+        viewer.set_blueprint({f"/{container}": {"ContainerBlueprint": {"active_tab": child}}}, of="recording",
+                             mode="partial")
+
+
+def axis_labels(png: bytes, band_px: int = 24, min_gap_px: int = 6, min_width_px: int = 6) -> list[tuple[int, int]]:
+    """The text labels under a time series view's time axis, as (first, last) pixel columns, from the view's
+    own screenshot (``take_screenshot(view_id)``): the bottom ``band_px`` rows hold the tick labels, light text
+    on the dark background (brighter than the grid lines, below the plot frame). Columns with text pixels are
+    grouped into labels separated by at least ``min_gap_px`` empty columns; groups narrower than
+    ``min_width_px`` (the time cursor, a grid line) are not text. A plot whose time axis reads has several labels
+    along its width; one too narrow shows ``+0s`` only, or none."""
+    import io
+
+    import numpy as np
+    from PIL import Image
+
+    img = np.asarray(Image.open(io.BytesIO(png)).convert("L")).astype(int)
+    band = img[-band_px:]
+    background = int(np.median(band))
+    text = band > background + 90  # tick labels: light grey on a near-black background
+    cols = np.flatnonzero(text.any(axis=0))
+    labels: list[list[int]] = []
+    for c in cols:
+        if labels and c - labels[-1][1] <= min_gap_px:
+            labels[-1][1] = int(c)
+        else:
+            labels.append([int(c), int(c)])
+    return [(a, b) for a, b in labels if b - a + 1 >= min_width_px]

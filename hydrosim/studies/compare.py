@@ -10,8 +10,12 @@ matched equivalent) is :func:`controller_scenario`, which the sweeps' cases use 
 The output directory (written whole or not at all) holds ``compare.json`` (the metrics by label),
 ``recording.rrd`` (one recording: each run under ``/<label>/...``, the same entity paths as a single
 run's ``/run/...``; the compared joint's tab first), ``identical_runs`` in compare.json (pairs of labels whose
-columns are bit-identical, also a row of :func:`metrics_table` and an event in the recording), and a folder per
-label with ``scenario.toml``, ``metrics.json`` and ``trace.parquet``.
+columns are bit-identical, also a row of :func:`metrics_table` and an event in the recording; the later run is
+referenced in the recording, not written again), ``indistinguishable_runs`` (pairs whose outputs differ by at most
+:data:`hydrosim.outputs.layout.INDISTINGUISHABLE_REL` of their magnitude, with the largest difference; also a row
+of :func:`metrics_table`, an event and a property), and a folder per label with ``scenario.toml``,
+``metrics.json`` and ``trace.parquet``. A name given twice in ``controllers`` is an input error (the runs would
+share a label).
 """
 
 from __future__ import annotations
@@ -26,7 +30,7 @@ from hydrosim.api import RunResult, run_scenario
 from hydrosim.core.scenario import Scenario, apply_controller_swaps, from_dict, set_path
 from hydrosim.core.validate import check_choice
 from hydrosim.errors import InputError
-from hydrosim.outputs.layout import identical_runs
+from hydrosim.outputs.layout import INDISTINGUISHABLE_REL, close_text, identical_runs, indistinguishable_runs
 from hydrosim.outputs.rundir import atomic_directory, write_json, write_run_files
 
 MATCHED = {"pdsmc": "smc", "pdsmcspo": "smcspo"}
@@ -45,6 +49,11 @@ def compare_scenarios(scenario: Scenario, joint: str, controllers: list[str], ma
     check_choice(joint, scenario.joint_names, "--joint", scenario.source, "joint")
     if not controllers:
         raise InputError("--controllers", "", "expected at least one controller name")
+    twice = sorted({name for name in controllers if list(controllers).count(name) > 1})
+    if twice:
+        raise InputError("--controllers", ",".join(controllers),
+                         f"expected each controller once (given more than once: {', '.join(twice)}); a run is "
+                         "labelled by its controller")
     runs: dict[str, Scenario] = {}
     doc, source, joints = scenario.given(), scenario.source, scenario.plant.joints
     for name in controllers:
@@ -100,6 +109,9 @@ def compare(scenario: Scenario, joint: str, controllers: list[str], *, matched: 
                 doc["runs"][label] = r.metrics
             traces = {label: r.trace for label, r in results.items()}
             doc["identical_runs"] = [list(pair) for pair in identical_runs(traces)]
+            doc["indistinguishable_runs"] = [
+                {"runs": [a, b], "largest_relative_difference": rel, "column": col, "largest_difference": diff,
+                 "tolerance": INDISTINGUISHABLE_REL} for a, b, rel, col, diff in indistinguishable_runs(traces)]
             if record:
                 doc["recording_id"] = write_recording(tmp / "recording.rrd", traces, focus=joint,
                                                       scenarios={label: r.scenario for label, r in results.items()})
@@ -126,5 +138,16 @@ def metrics_table(results: dict[str, RunResult], joint: str) -> list[tuple[str, 
     if twins:  # bit-identical runs draw one line in the recording: say so
         same = {label: [a if b == label else b for a, b in twins if label in (a, b)] for label in labels}
         rows.append(("identical_to", *(",".join(same[label]) or "-" for label in labels)))
+    close = indistinguishable_runs({label: r.trace for label, r in results.items()})
+    if close:  # not bit-identical, but the arm did the same: the metrics cannot tell them apart either
+        near = {label: [a if b == label else b for a, b, *_ in close if label in (a, b)] for label in labels}
+        rows.append((f"indistinguishable (<= {INDISTINGUISHABLE_REL:g})",
+                     *(",".join(near[label]) or "-" for label in labels)))
     return rows
+
+
+def closeness_lines(results: dict[str, RunResult]) -> list[str]:
+    """One line per pair of indistinguishable runs, with their largest difference (for the terminal)."""
+    return [f"{b} is indistinguishable from {a}: {close_text(rel, col, diff)} (tolerance {INDISTINGUISHABLE_REL:g})"
+            for a, b, rel, col, diff in indistinguishable_runs({k: r.trace for k, r in results.items()})]
 
