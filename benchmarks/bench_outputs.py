@@ -18,9 +18,10 @@ scenario; always for the README's demo (``cli`` in the JSON file: target <= +15 
 (``rr.Scalars.columns``, ``rr.Transform3D.columns`` and ``rr.LineStrips3D.columns`` of exactly the series,
 poses and cylinders the recording logs,
 captured through :func:`hydrosim.outputs.recording.series.log_trace`), each a whole file (stream, save,
-disconnect), side by side in this process. The cost per value is the slope between the whole trace and its
-first quarter: what each further logged value costs, the fixed parts (the stored layout, properties, events,
-opening the file) cancelling; those are reported too (``fixed_s``). Target: slope ratio <= 1.5.
+disconnect), side by side in this process, in CPU seconds of the process (all its threads). The cost per value
+is the slope between the whole trace and its first quarter: what each further logged value costs, the fixed
+parts (the stored layout, properties, events, opening the file) cancelling; those are reported too
+(``fixed_s``), and the ratio of the whole files (``whole_ratio``). Target: slope ratio <= 1.5.
 The JSON file holds every number printed (docs cite it, never by hand).
 """
 
@@ -56,6 +57,14 @@ def _timed(fn) -> float:
     t0 = time.perf_counter()
     fn()
     return time.perf_counter() - t0
+
+
+def _cpu(fn) -> float:
+    """CPU time of this process over ``fn`` (every thread: Rerun encodes and writes in its own), robust to the
+    load of a shared machine, which wall time is not."""
+    t0 = time.process_time()
+    fn()
+    return time.process_time() - t0
 
 
 def _process(args: list[str]) -> float:
@@ -162,8 +171,8 @@ def per_value(repeats: int) -> dict:
     for _ in range(repeats):
         for key, tr in cases.items():
             d = tempfile.mkdtemp()
-            times[f"{key}_ours"].append(_timed(lambda d=d, tr=tr: write_here(d + "/ours.rrd", tr, scenarios=ctx)))
-            times[f"{key}_rerun"].append(_timed(lambda d=d, key=key: _rerun_own(d + "/rerun.rrd", spies[key])))
+            times[f"{key}_ours"].append(_cpu(lambda d=d, tr=tr: write_here(d + "/ours.rrd", tr, scenarios=ctx)))
+            times[f"{key}_rerun"].append(_cpu(lambda d=d, key=key: _rerun_own(d + "/rerun.rrd", spies[key])))
     med = {k: statistics.median(v) for k, v in times.items()}
     n = {k: _values(s) for k, s in spies.items()}
     dv = n["whole"] - n["quarter"]

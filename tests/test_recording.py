@@ -510,7 +510,8 @@ def test_events_are_text_log_entries(tmp_path, trace):
     text = [x for b in batches for x in pc.list_flatten(b.column("TextLog:text")).to_pylist()]
     when = np.concatenate([b.column("sim_time").cast(pa.int64()).to_numpy() for b in batches])
     assert text[0] == "elbow: fault 0_bias starts (value 1)" and when[0] == 50_000_000  # a single run: no label
-    assert text[-2] == "run complete: 0.199 s simulated" and text[-1].startswith("summary: shoulder rms error")
+    assert text[-2] == "run complete: 0.199 s simulated"
+    assert text[-1].startswith("summary: elbow rms error")  # in tab order: the focus joint first
 
 
 # ---------------------------------------------------------------------------------------- overlay

@@ -114,8 +114,10 @@ def _clamped(trace: Trace, joint: str) -> np.ndarray:
 
 def _summary_text(trace: Trace, joints) -> str:
     parts = []
-    for joint, row in run_summary(trace).items():
-        if joint not in joints:
+    rows = run_summary(trace)
+    for joint in joints:  # in the order given (the recording's tab order)
+        row = rows.get(joint)
+        if row is None:
             continue
         bits = []
         if "rms_error" in row:

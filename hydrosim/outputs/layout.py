@@ -14,7 +14,7 @@ with a short legend name:
   when not) and active (how many are active);
 - ``sliding surface [rad/s]``: s, s_hat (s/kd and s_hat/kd for the PD laws, whose s is kd times that);
 - ``perturbation [N m]``: D_hat, and D_true = J qdd + B qd - u when the nominal (J, B) is known;
-- ``observer position [rad]``: x1_hat, q; ``observer velocity [rad/s]``: x2_hat, qd;
+- ``observer position error [rad]``: x1_hat - q; ``observer velocity error [rad/s]``: x2_hat - qd;
 - ``PID terms [N m]``: p, i, d; ``flags [0/1]``: saturated, ctrl_in_layer, obs_in_layer.
 
 Each plot answers one question (:data:`QUESTIONS`: tracking; actuator and hydraulics; observer and law) and
@@ -63,7 +63,8 @@ class Series:
     """One line: ``name`` in the legend, from ``column`` (a trace signal) times ``scale``.
 
     ``given``: an input of the run (ref, disturbance), the same in every run of a comparison when the
-    scenarios agree. ``derive``: None, or ``"spool_u"`` (x0 + u/g) or ``"d_true"`` (J qdd + B qd - u).
+    scenarios agree. ``derive``: None, or ``"spool_u"`` (x0 + u/g), ``"d_true"`` (J qdd + B qd - u),
+    ``"minus_q"`` / ``"minus_qd"`` (the column less q / qd).
     """
 
     name: str
@@ -204,14 +205,14 @@ def joint_plots(joint: str, signals: Sequence[str], nominal: tuple[float, float]
             series.append(Series("D_true", "u", derive="d_true", primary=False))
             title = f"perturbation D [N m], D_true = J qdd + B qd - u (J={nominal[0]:g}, B={nominal[1]:g})"
         add("perturbation", title, series, question=OBSERVER, compare_title="perturbation estimate D_hat [N m]")
+    # the observer's errors: x1_hat and q (x2_hat and qd) overlap at a plot's scale, as ref and q do
     x1, x2 = _obs(signals, "x1_hat"), _obs(signals, "x2_hat")
-    if x1:
-        add("observer_q", "observer position [rad]", [Series("q", "q", primary=False), Series("x1_hat", x1)],
-            question=OBSERVER, compare_title="observer position x1_hat [rad]")
-    if x2:
-        add("observer_qd", "observer velocity [rad/s]",
-            [Series("qd", "qd", primary=False), Series("x2_hat", x2)], question=OBSERVER,
-            compare_title="observer velocity x2_hat [rad/s]")
+    if x1 and "q" in sig:
+        add("observer_q", "observer position error x1_hat - q [rad]",
+            [Series("x1_hat - q", x1, derive="minus_q")], question=OBSERVER)
+    if x2 and "qd" in sig:
+        add("observer_qd", "observer velocity error x2_hat - qd [rad/s]",
+            [Series("x2_hat - qd", x2, derive="minus_qd")], question=OBSERVER)
     add("pid", "PID terms [N m]", [Series("p", "p_term"), Series("i", "i_term", primary=False),
                                     Series("d", "d_term", primary=False)], question=OBSERVER,
         compare_title="PID p term [N m]")

@@ -55,7 +55,8 @@ PALETTE = ((31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 1
 GIVEN = ((150, 150, 150), (110, 110, 110))  # inputs (ref, disturbance): greys, drawn thin
 LIMIT = (120, 120, 120)  # limit lines
 FAULT = (230, 30, 30)  # fault windows: a wide red band under the line
-OUTPUT_WIDTH, GIVEN_WIDTH, LIMIT_WIDTH, FAULT_WIDTH = 1.5, 0.75, 0.75, 5.0
+#: line widths (pt): outputs at the viewer's default (not stored), inputs and limits thinner, fault windows wide
+OUTPUT_WIDTH, GIVEN_WIDTH, LIMIT_WIDTH, FAULT_WIDTH = 0.75, 0.5, 0.5, 4.0
 
 
 def tint(rgb, k: int) -> tuple[int, int, int]:

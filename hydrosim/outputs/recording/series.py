@@ -1,12 +1,13 @@
 """The plots' data: which joints get which plots (:func:`plan`, shared with the blueprint) and the logging of a
 run's series (:func:`log_trace`): one entity per plot and run, several lines per entity, in display units.
 
-Under a run's root ``/<label>/joints/<joint>/<plot>``: the plot's lines (a single run: its inputs first, drawn
-thin and grey, beneath the outputs); ``<plot>/given``: a comparison's inputs of that plot (shown once when
-bit-identical in every run); ``<plot>/limits``: the plot's limit lines (the first run only); ``<plot>/faults``:
-the fault windows of a faulted joint's tracking plots (the line again, wide and red, where a fault is active);
-``joints/<joint>/diff``: in a comparison, each later run's q less the first run's. A joint held still in every run
-(and not the one the recording is about) has only its error logged: the held joints share one small tab.
+Under a run's root ``/<label>/joints/<joint>/<plot>``: the plot's lines (a single run: its inputs too, after the
+outputs, drawn thin and grey; an input zero over the whole run, e.g. no disturbance, is left out);
+``<plot>/given``: a comparison's inputs of that plot (shown once when bit-identical in every run);
+``<plot>/limits``: the plot's limit lines (the first run only); ``<plot>/faults``: the fault windows of a faulted
+joint's tracking plots (the line again, wide and red, where a fault is active); ``joints/<joint>/diff``: in a
+comparison, each later run's q less the first run's. A joint held still in every run (and not the one the
+recording is about) has only its error logged: the held joints share one small tab.
 """
 
 from __future__ import annotations
@@ -144,6 +145,8 @@ def _values(trace: Trace, joint: str, s: Series, nominal) -> np.ndarray:
     if s.derive == "d_true":
         J, B = nominal
         return J * col(joint, "qdd") + B * col(joint, "qd") - col(joint, "u")
+    if s.derive in ("minus_q", "minus_qd"):
+        return np.asarray(col(joint, s.column), dtype=np.float64) - col(joint, s.derive[len("minus_"):])
     return np.asarray(col(joint, s.column), dtype=np.float64) * s.scale
 
 
@@ -203,7 +206,7 @@ def log_trace(
         if n and not live:  # a live chunk keeps every series (later chunks must match the first)
             names, colors, values, widths = _merge_identical(names, colors, values, widths)
         send_series(rec, path, names, colors, values, trace.t, times, n, series_lines, thin=thin and not live,
-                    widths=widths)
+                    widths=widths if len(set(widths)) > 1 or widths[:1] != [OUTPUT_WIDTH] else None)
 
     for tab in tabs:
         joint = tab.joint
@@ -215,11 +218,13 @@ def log_trace(
             present = [s for s in plot.series if f"{joint}/{s.column}" in trace.columns
                        and (s.derive != "d_true" or nominal is not None)]
             series_all = [s for s in present if s.primary or not compare]
-            # a single run: its inputs in the plot's entity (one time index fewer), first (drawn beneath); a
-            # comparison: apart, so that an input the same in every run is shown once
+            # a single run: its inputs in the plot's entity (one time index fewer); a comparison: apart, so that an
+            # input the same in every run is shown once
             given = [s for s in series_all if s.given]
             own = [s for s in series_all if not s.given]
-            parts = (("", own), ("/given", given)) if compare else (("", given + own),)
+            if not compare and n and not live:  # an input that is zero over the whole run draws nothing useful
+                given = [s for s in given if np.any(trace.col(joint, s.column) != 0.0)]
+            parts = (("", own), ("/given", given)) if compare else (("", own + given),)
             for sub, series in parts:
                 if not series:
                     continue
@@ -238,7 +243,7 @@ def log_trace(
                         colors.append(GIVEN[k % 2] if (common or not compare) else tint(base, 2 + k))
                         widths.append(GIVEN_WIDTH)
                     else:
-                        colors.append(tint(base, k) if compare else PALETTE[(k - len(given)) % len(PALETTE)])
+                        colors.append(tint(base, k) if compare else PALETTE[k % len(PALETTE)])
                         widths.append(OUTPUT_WIDTH)
                 values = [_values(trace, joint, s, nominal) for s in series] if n else []
                 send(joint_entity(joint, plot.key, prefix) + sub, names, colors, values, widths)

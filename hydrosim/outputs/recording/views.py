@@ -75,7 +75,7 @@ def blueprint(trace: Trace | Mapping[str, Trace], prefixes: Sequence[str] = ("",
             for p in drawn:
                 if not compare or own:
                     contents.append(f"+ {joint_entity(tab.joint, plot.key, p)}")
-                    lines += len(own) if compare else len([s for s in plot.series])
+                    lines += len(own) if compare else len(plot.series)
             given = [s for s in plot.series if s.given]
             for i, p in enumerate(drawn if compare else []):
                 if given and (i == 0 or not all(f"{tab.joint}/{s.column}" in shared for s in given)):
