@@ -47,7 +47,7 @@ from hydrosim.outputs.recording.paths import (
 )
 from hydrosim.outputs.trace import Trace
 
-__all__ = ["DIFF", "JointTab", "as_mapping", "joint_signals", "log_trace", "plan", "shared_inputs"]
+__all__ = ["DIFF", "JointTab", "as_mapping", "joint_signals", "line_count", "log_trace", "plan", "shared_inputs"]
 
 DIFF = "diff"  # the entity of a comparison's difference-to-the-first-run plot
 POWER_UNIT = "power unit"
@@ -165,6 +165,17 @@ def _merge_identical(names: list[str], colors: list, values: list[np.ndarray], w
         for lst, x in zip(out, (name, color, v, w), strict=True):
             lst.append(x)
     return out
+
+
+def line_count(trace: Trace, joint: str, plot: Plot, nominal=None) -> int:
+    """The lines a single run's plot draws: its series in the trace, less an input zero over the run, bit-identical
+    ones counted once (as :func:`log_trace` logs them)."""
+    present = [s for s in plot.series if f"{joint}/{s.column}" in trace.columns
+               and (s.derive != "d_true" or nominal is not None)]
+    if not len(trace):
+        return len(present)
+    present = [s for s in present if not s.given or np.any(trace.col(joint, s.column) != 0.0)]
+    return len({_values(trace, joint, s, nominal).tobytes() for s in present})
 
 
 def _fault_mask(trace: Trace, joint: str) -> np.ndarray | None:

@@ -17,10 +17,10 @@ import rerun.blueprint as rrb
 from rerun.blueprint.encodings import TextLogColumn
 
 from hydrosim.outputs.layout import QUESTIONS, TRACKING, focus_joint, identical_runs, joint_order
-from hydrosim.outputs.recording.context import RunContext
+from hydrosim.outputs.recording.context import RunContext, run_context
 from hydrosim.outputs.recording.geometry import camera_eye
 from hydrosim.outputs.recording.paths import TIMELINE, entity_root, joint_entity
-from hydrosim.outputs.recording.series import DIFF, as_mapping, plan, shared_inputs
+from hydrosim.outputs.recording.series import DIFF, as_mapping, line_count, plan, shared_inputs
 from hydrosim.outputs.trace import Trace
 
 __all__ = ["COLOR_NAMES", "LEFT_SHARE", "blueprint", "layout_application_id", "recording_name"]
@@ -66,6 +66,10 @@ def blueprint(trace: Trace | Mapping[str, Trace], prefixes: Sequence[str] = ("",
     shared = shared_inputs(mapping) if compare else set()
     drawn = _drawn(mapping)
     tabs_plan, held = plan(mapping, focus, contexts, collapse_held=collapse_held)
+
+    def nominal(prefix: str, joint: str):
+        return run_context((contexts or {}).get(prefix)).nominal.get(joint)
+
     tabs = []
     for tab in tabs_plan:
         by_question: dict[str, list] = {q: [] for q in QUESTIONS}
@@ -75,7 +79,7 @@ def blueprint(trace: Trace | Mapping[str, Trace], prefixes: Sequence[str] = ("",
             for p in drawn:
                 if not compare or own:
                     contents.append(f"+ {joint_entity(tab.joint, plot.key, p)}")
-                    lines += len(own) if compare else len(plot.series)
+                    lines += len(own) if compare else line_count(mapping[p], tab.joint, plot, nominal(p, tab.joint))
             given = [s for s in plot.series if s.given]
             for i, p in enumerate(drawn if compare else []):
                 if given and (i == 0 or not all(f"{tab.joint}/{s.column}" in shared for s in given)):
