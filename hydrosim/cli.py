@@ -224,11 +224,13 @@ def _run(args) -> int:
     overrides = dict(parse_override(s) for s in args.overrides)
     swaps = dict(parse_controller_swap(s) for s in args.swaps)
     scenario = load(args.scenario, overrides, swaps, allow_code=args.allow_code)
+    out = Path(args.out) if args.out else Path("runs") / scenario.name
+    _check_out(out, args.force)
+    if not args.no_record:
+        _start_recording_writer()  # its process imports Rerun while this one compiles or runs
     from hydrosim.api import run_scenario  # the simulation, once the input is known to be good
     from hydrosim.outputs.rundir import write_run
 
-    out = Path(args.out) if args.out else Path("runs") / scenario.name
-    _check_out(out, args.force)
     _prepare()
     live = args.live
     if live is not None and live != "spawn":
@@ -291,15 +293,24 @@ class _Progress:
             sys.stderr.write("\n")
 
 
+def _start_recording_writer() -> None:
+    """The recording's writer process imports Rerun while the run simulates (hydrosim.outputs.recording.sinks)."""
+    from hydrosim.outputs.recording.sinks import start_writer
+
+    start_writer()
+
+
 def _compare(args) -> int:
     from hydrosim.core.scenario import load, parse_override
-    from hydrosim.studies.compare import compare, metrics_table
+    from hydrosim.studies.compare import closeness_lines, compare, metrics_table
 
     overrides = dict(parse_override(s) for s in args.overrides)
     scenario = load(args.scenario, overrides, allow_code=args.allow_code)
     names = [n.strip() for n in args.controllers.split(",") if n.strip()]
     out = Path(args.out) if args.out else Path("runs") / f"{scenario.name}_compare"
     _check_out(out, args.force)
+    if not args.no_record:
+        _start_recording_writer()
     _prepare()
     results = compare(scenario, args.joint, names, matched=args.matched, out=out, record=not args.no_record)
     rows = metrics_table(results, args.joint)
@@ -307,6 +318,8 @@ def _compare(args) -> int:
     print(f"{scenario.name}: joint {args.joint}")
     for r in rows:
         print("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)))
+    for line in closeness_lines(results):
+        print(f"warning: {line}", file=sys.stderr)
     for label, r in results.items():
         for w in r.metrics.get("warnings", []):
             print(f"warning: {label}: {w}", file=sys.stderr)
