@@ -777,17 +777,31 @@ BUNDLED = sorted(str(p.relative_to(Path(__file__).resolve().parents[1]))
 
 
 @pytest.mark.parametrize("scenario", BUNDLED)
-def test_recording_is_at_most_twice_the_parquet(tmp_path, scenario):
-    """Sizes are deterministic (not timings): recording.rrd <= 2 x trace.parquet for the bundled scenarios."""
+def test_recordings_data_is_at_most_twice_the_parquet_and_its_layout_is_bounded(tmp_path, scenario):
+    """Sizes are deterministic (not timings). The recording's data (recording.rrd less its stored layout) is at most
+    2 x trace.parquet for the bundled scenarios, and the stored layout alone (the same blueprint saved with no
+    data) at most 256 kB. Two bounds, not one: the layout is a fixed cost per plot (Rerun stores each view's
+    properties, such as the linked time axis and the legend, as chunks of their own), which a short run's
+    parquet cannot pay for (paper_smc_vs_pdsmc: 101 kB of layout beside a 159 kB parquet)."""
     from hydrosim import load, run_scenario
     from hydrosim.outputs.parquet import write_parquet
+    from hydrosim.outputs.recording.series import as_mapping
+    from hydrosim.outputs.recording.writing import contexts_of
 
     root = Path(__file__).resolve().parents[1]
     r = run_scenario(load(root / scenario))
     write_recording(tmp_path / "recording.rrd", r.trace, scenarios=r.scenario)
     write_parquet(r.trace, tmp_path / "trace.parquet")
-    ratio = (tmp_path / "recording.rrd").stat().st_size / (tmp_path / "trace.parquet").stat().st_size
-    assert ratio <= 2.0, f"{scenario}: recording.rrd is {ratio:.3f} x trace.parquet"
+    mapping = as_mapping(r.trace)
+    layout_only = rr.RecordingStream("hydrosim-layout-size")
+    layout_only.save(tmp_path / "layout.rrd", default_blueprint=recording.blueprint(
+        mapping, contexts=contexts_of(mapping, r.scenario)))
+    layout_only.flush()
+    layout = (tmp_path / "layout.rrd").stat().st_size
+    data = (tmp_path / "recording.rrd").stat().st_size - layout
+    ratio = data / (tmp_path / "trace.parquet").stat().st_size
+    assert ratio <= 2.0, f"{scenario}: the recording's data is {ratio:.3f} x trace.parquet"
+    assert layout <= 256 * 1024, f"{scenario}: the stored layout is {layout / 1024:.0f} kB"
 
 
 def test_a_power_unit_run_has_its_tab_and_relief_events(tmp_path):
