@@ -257,7 +257,7 @@ class _Progress:
 
 def _compare(args) -> int:
     from hydrosim.core.scenario import load, parse_override
-    from hydrosim.studies.compare import compare, metrics_table
+    from hydrosim.studies.compare import compare, interrupted, metrics_table
 
     overrides = dict(parse_override(s) for s in args.overrides)
     scenario = load(args.scenario, overrides, allow_code=args.allow_code)
@@ -265,6 +265,9 @@ def _compare(args) -> int:
     out = Path(args.out) if args.out else Path("runs") / f"{scenario.name}_compare"
     _check_out(out, args.force)
     results = compare(scenario, args.joint, names, matched=args.matched, out=out, record=not args.no_record)
+    stop = interrupted(results)
+    if not results:  # stopped before the first run had a row: nothing to write
+        raise stop
     rows = metrics_table(results, args.joint)
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     print(f"{scenario.name}: joint {args.joint}")
@@ -276,11 +279,18 @@ def _compare(args) -> int:
     print(f"outputs: {out}/")
     if not args.no_record:
         print(f"open the recording: hydrosim view {out}")
+    if stop is not None:
+        label = next((label for label, r in results.items() if r.interrupt is not None), None)
+        done = sum(r.trace.status == "complete" for r in results.values())
+        where = (f"in the run {label} ({results[label].trace.message}); the {done} complete run(s) before it and "
+                 f"its rows so far" if label else f"after the runs; the {done} complete runs")
+        print(f"interrupted by {signal_name(stop)} {where} are written to {out}/", file=sys.stderr)
+        return 128 + getattr(stop, "signum", signal.SIGINT)
     return 0 if all(r.trace.status == "complete" for r in results.values()) else 1
 
 
 def _identify(args) -> int:
-    from hydrosim.studies.identify import identify
+    from hydrosim.studies.identify import IdentifyInterrupted, identify
 
     if args.out:
         out = Path(args.out)
@@ -293,7 +303,11 @@ def _identify(args) -> int:
     kwargs = {"band_hz": args.band} if args.band else {}
     if args.amplitude is not None:
         kwargs["amplitude"] = args.amplitude
-    doc = identify(args.scenario, joint=args.joint, method=args.method, out=out, **kwargs)
+    try:
+        doc = identify(args.scenario, joint=args.joint, method=args.method, out=out, **kwargs)
+    except IdentifyInterrupted as exc:
+        print(f"interrupted: {exc}", file=sys.stderr)
+        return 128 + exc.signum
     lo, hi = doc["band_hz"]
     print(f"identified {args.joint} ({doc['method']}, {lo:g}-{hi:g} Hz): J = {doc['J']:.4g} kg m^2, "
           f"B = {doc['B']:.5g} N m s/rad, K = {doc['K']:.4g} N m/rad, tau = J/B = {doc['tau_s'] * 1e3:.3g} ms, "

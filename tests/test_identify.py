@@ -236,7 +236,7 @@ def test_identify_writes_json_and_png(tmp_path, mass_damper):
     assert data["settings"]["kp"] == DEFAULT_KP and data["settings"]["kd"] == DEFAULT_KD
     png = (out / "bode.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
-    assert sorted(p.name for p in out.iterdir()) == ["bode.png", "identify.json"]
+    assert sorted(p.name for p in out.iterdir()) == [".hydrosim-output", "bode.png", "identify.json"]
     # written again: replaced whole, nothing left beside it
     (out / "stale.txt").write_text("x")
     identify(mass_damper, joint="link", method="chirp", out=out, band_hz="0.2,3", sweep_s=10.0, settle_s=5.0,

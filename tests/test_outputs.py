@@ -31,8 +31,8 @@ def elbow_run(tmp_path_factory):
 
 def test_run_directory_contents(elbow_run):
     result, out = elbow_run
-    assert sorted(p.name for p in out.iterdir()) == ["metrics.json", "recording.rrd", "scenario.toml",
-                                                     "trace.parquet"]
+    assert sorted(p.name for p in out.iterdir()) == [".hydrosim-output", "metrics.json", "recording.rrd",
+                                                     "scenario.toml", "trace.parquet"]
     # the resolved scenario reproduces the run
     again = hydrosim.run(hydrosim.load(out / "scenario.toml"))
     np.testing.assert_array_equal(again.col("elbow", "q"), result.trace.col("elbow", "q"))
@@ -166,7 +166,7 @@ def test_run_scenario_writes_what_write_run_writes_from_the_trace(tmp_path, shor
     result = hydrosim.run_scenario(short_demo, out=tmp_path / "api")
     assert result.run_dir == tmp_path / "api"
     assert {p.name for p in (tmp_path / "api").iterdir()} == {"scenario.toml", "trace.parquet", "recording.rrd",
-                                                               "metrics.json"}
+                                                               "metrics.json", ".hydrosim-output"}
     trace = Simulation(short_demo).run()
     write_run(tmp_path / "direct", short_demo, trace, run_metrics(short_demo, trace, 0.0))
     _same_outputs(tmp_path / "api", tmp_path / "direct")
@@ -225,9 +225,12 @@ def test_an_exception_in_the_run_leaves_nothing(tmp_path, monkeypatch):
 @pytest.mark.parametrize("exc", [KeyboardInterrupt, RuntimeError])
 def test_an_interruption_while_writing_leaves_the_old_directory_and_no_temporary_files(tmp_path, monkeypatch, exc):
     old = tmp_path / "run"
-    old.mkdir()
-    (old / "keep.txt").write_text("old run")
     sc = hydrosim.load(ELBOW_STEP, {"duration": 0.3})
+    hydrosim.run_scenario(sc, out=old, record=False)  # an earlier run (hydrosim's: it may be replaced)
+    for p in old.iterdir():
+        if p.name != ".hydrosim-output":
+            p.unlink()
+    (old / "keep.txt").write_text("old run")
     written = []
     real = rundir.write_json
 
@@ -241,7 +244,7 @@ def test_an_interruption_while_writing_leaves_the_old_directory_and_no_temporary
         hydrosim.run_scenario(sc, out=old)
     assert written == ["recording.rrd", "scenario.toml", "trace.parquet"]
     assert [p.name for p in tmp_path.iterdir()] == ["run"]
-    assert [p.name for p in old.iterdir()] == ["keep.txt"]
+    assert sorted(p.name for p in old.iterdir()) == [".hydrosim-output", "keep.txt"]
 
 
 def test_two_run_directories_written_at_once_share_nothing(tmp_path):

@@ -58,19 +58,22 @@ def test_an_existing_directory_is_refused_without_force(command, tmp_path, capsy
     assert sorted(p.name for p in tmp_path.iterdir()) == ["mine"]  # no lock, no temporary directory
 
 
+RUN_FILES = [".hydrosim-output", "metrics.json", "scenario.toml", "trace.parquet"]
+
+
 def test_force_replaces_the_directory_whole_and_leaves_nothing_hidden(tmp_path, capsys):
     out = tmp_path / "mine"
-    out.mkdir()
+    assert main(writers(out)["run"]) == 0  # hydrosim's own directory (it holds the marker)
     (out / "notes.txt").write_text("my notes")
     assert main([*writers(out)["run"], "--force"]) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["metrics.json", "scenario.toml", "trace.parquet"]
+    assert sorted(p.name for p in out.iterdir()) == RUN_FILES
     assert sorted(p.name for p in tmp_path.iterdir()) == ["mine"]
     assert LEFTOVERS not in capsys.readouterr().err
 
 
 def test_force_through_a_symlink_replaces_the_directory_it_points_to(tmp_path):
     real = tmp_path / "disk" / "mine"
-    real.mkdir(parents=True)
+    assert main(writers(real)["run"]) == 0
     (real / "notes.txt").write_text("my notes")
     link = tmp_path / "links" / "mine"
     link.parent.mkdir()
@@ -79,7 +82,7 @@ def test_force_through_a_symlink_replaces_the_directory_it_points_to(tmp_path):
     assert (real / "notes.txt").exists()
     assert main([*writers(link)["run"], "--force"]) == 0
     assert link.is_symlink() and os.readlink(link) == str(real)  # the link stays, pointing where it did
-    assert sorted(p.name for p in real.iterdir()) == ["metrics.json", "scenario.toml", "trace.parquet"]
+    assert sorted(p.name for p in real.iterdir()) == RUN_FILES
     assert sorted(p.name for p in (tmp_path / "disk").iterdir()) == ["mine"]  # no .old, no .tmp, no lock
     assert sorted(p.name for p in link.parent.iterdir()) == ["mine"]
 

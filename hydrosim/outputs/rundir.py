@@ -28,6 +28,7 @@ from hydrosim.core.scenario import Scenario
 from hydrosim.errors import InputError
 from hydrosim.outputs.metrics import circuit_metrics, joint_metrics
 from hydrosim.outputs.parquet import read_parquet, trace_table, write_parquet  # noqa: F401  (re-exported)
+from hydrosim.outputs.places import MARKER, refuse_protected, write_marker, written_by_hydrosim
 from hydrosim.outputs.trace import Trace
 
 
@@ -160,11 +161,10 @@ def write_run(run_dir: str | Path, scenario: Scenario, trace: Trace, metrics: di
 
     Everything goes into a fresh temporary directory beside ``run_dir`` (:func:`atomic_directory`), which
     replaces ``run_dir`` whole once complete; on any exception, including a KeyboardInterrupt while writing,
-    the temporary directory is removed and ``run_dir`` is left as it was.
+    the temporary directory is removed and ``run_dir`` is left as it was; a write that fails (a full disk)
+    keeps the outputs whole elsewhere and says where (:func:`write_whole`).
     """
-    with atomic_directory(run_dir) as tmp:
-        write_run_files(tmp, scenario, trace, metrics, record=record)
-    return Path(run_dir)
+    return write_whole(run_dir, lambda tmp: write_run_files(tmp, scenario, trace, metrics, record=record))
 
 
 # --------------------------------------------------------------------------------------------------
@@ -186,8 +186,9 @@ class _Claim:
     """An output directory this process holds: ``real`` (every symlink resolved) is where it is written,
     ``shown`` how the user named it, ``tmp`` the temporary directory made for it (atomic mode)."""
 
-    def __init__(self, real: Path, shown: str, source: str):
+    def __init__(self, real: Path, shown: str, source: str, log=None):
         self.real, self.shown, self.source = real, shown, source
+        self.log = log if log is not None else _stderr
         self.tmp: Path | None = None
         self.lock_fd: int | None = None
 
@@ -222,10 +223,83 @@ class _Claim:
             tmp = self.new_tmp()
         try:
             yield tmp
-            _replace_dir(tmp, self.real)
+            write_marker(tmp)
+        except OSError as exc:  # a full disk, a read-only place: one line (the caller may keep them elsewhere)
+            _remove(tmp)
+            raise OutputWriteError(self.source, self.shown, f"cannot write the outputs "
+                                   f"({(exc.strerror or str(exc))}{f': {exc.filename}' if exc.filename else ''})",
+                                   kept=None) from None
         except BaseException:
             _remove(tmp)
             raise
+        _replace_dir(tmp, self.real, self)
+
+
+class OutputWriteError(InputError):
+    """Outputs that could not be written or put in place (a full disk, a mount point, a place that refuses a
+    rename): one line and exit 2, like bad input (the place is the user's to change). ``kept``: where the
+    outputs were kept whole instead (said on the line), or None."""
+
+    def __init__(self, source: str, shown: str, expected: str, kept: Path | None):
+        self.kept = kept
+        self.detail = expected
+        if kept is not None:
+            expected += f"; the outputs are kept whole in {kept}/ ({shown} left as it was)"
+        super().__init__(source, shown, expected)
+
+
+def _check_replaceable(claim: _Claim) -> None:
+    """``--force`` onto an existing non-empty directory: it must be hydrosim's (its marker) and hold no mount
+    point (the deletion would reach into another file system); else InputError saying why."""
+    real = claim.real
+    if not written_by_hydrosim(real):
+        raise InputError(claim.source, claim.shown, f"--force replaces only a directory hydrosim wrote (it holds "
+                                                    f"{MARKER}); this one does not: choose another --out, or delete "
+                                                    "it yourself if it is to go")
+    dev = os.stat(real).st_dev
+    for top, dirs, _files in os.walk(real):
+        for d in dirs:
+            path = os.path.join(top, d)
+            with contextlib.suppress(OSError):
+                if os.lstat(path).st_dev != dev or os.path.ismount(path):
+                    raise InputError(claim.source, claim.shown, f"--force would delete a directory holding a mount "
+                                                                f"point ({path}): unmount it first")
+
+
+def keep_elsewhere(name: str, write) -> tuple[Path | None, str]:
+    """Write outputs whole into a fresh directory of the system's temporary directory (the outputs of a run
+    whose own place failed): ``write(directory)`` fills it. (the directory, "") or (None, why it failed)."""
+    import tempfile
+
+    try:
+        kept = Path(tempfile.mkdtemp(prefix=f"hydrosim-kept-{name}-"))
+    except OSError as exc:
+        return None, exc.strerror or str(exc)
+    try:
+        write(kept)
+        write_marker(kept)
+    except OSError as exc:
+        _remove(kept)
+        return None, exc.strerror or str(exc)
+    return kept, ""
+
+
+def write_whole(target: str | Path, write) -> Path:
+    """``write(directory)`` into a temporary directory that replaces ``target`` whole (:func:`atomic_directory`);
+    if that fails (a full disk, a mount point), the outputs are written again into a fresh directory of the
+    system's temporary directory and :class:`OutputWriteError` names it (or says they could not be kept)."""
+    try:
+        with atomic_directory(target) as tmp:
+            write(tmp)
+    except OutputWriteError as exc:
+        if exc.kept is not None:  # written, but not put in place: kept beside it
+            raise
+        kept, why = keep_elsewhere(Path(target).name or "outputs", write)
+        if kept is None:
+            raise OutputWriteError(exc.source, exc.key, f"{exc.detail}; they could not be kept elsewhere either "
+                                                        f"({why})", kept=None) from None
+        raise OutputWriteError(exc.source, exc.key, exc.detail, kept=kept) from None
+    return Path(target)
 
 
 def _unwritable(source: str, shown: str, exc: OSError) -> InputError:
@@ -270,6 +344,9 @@ def check_output_path(path: str | Path, source: str = "--out") -> Path:
         raise InputError(source, shown, "expected a directory path, but a device is there")
     if st is not None and not stat.S_ISDIR(st.st_mode):
         raise InputError(source, shown, "expected a directory path, but a file is there")
+    if st is not None and os.path.ismount(real):
+        raise InputError(source, shown, "expected a directory of its own, but it is a mount point (a mounted file "
+                                        "system cannot be replaced by renames): choose a directory inside it")
     places = [(Path.cwd().resolve(), "the working directory"), ((Path.cwd() / OUTPUT_ROOT).resolve(),
                                                                  f"the output root {OUTPUT_ROOT}/")]
     with contextlib.suppress(RuntimeError, KeyError):  # no home directory known
@@ -278,6 +355,8 @@ def check_output_path(path: str | Path, source: str = "--out") -> Path:
         if _is_within(place, real):
             kind = what if place == real else f"a parent of {what} ({place})"
             raise InputError(source, shown, f"expected a directory of its own, not {kind}")
+    for p in (lexical, real):
+        refuse_protected(p, source, shown)
     if real.name.startswith("."):
         raise InputError(source, shown, "expected a name that does not start with '.' (hidden names beside an "
                                         "output are hydrosim's lock and temporary entries)")
@@ -373,7 +452,7 @@ def claim_output(path: str | Path, *, force: bool, resume: bool = False, in_plac
     if real in _HELD:
         raise InputError(source, str(path), "expected a place no other command is writing, but this command is "
                                             "already writing there")
-    claim = _Claim(real, str(path), source)
+    claim = _Claim(real, str(path), source, log)
     try:
         real.parent.mkdir(parents=True, exist_ok=True)
     except (FileExistsError, NotADirectoryError):
@@ -386,17 +465,21 @@ def claim_output(path: str | Path, *, force: bool, resume: bool = False, in_plac
     _lock(claim)
     _HELD[real] = claim
     try:
-        if real.is_dir() and any(real.iterdir()) and not (force or resume):
-            also = " (or --resume to continue it)" if in_place else ""
-            raise InputError(source, str(path), "the directory exists; choose another --out or pass --force to "
-                                                f"replace it{also}")
+        if real.is_dir() and any(real.iterdir()):
+            if not (force or resume):
+                also = " (or --resume to continue it)" if in_place else ""
+                raise InputError(source, str(path), "the directory exists; choose another --out or pass --force to "
+                                                    f"replace it{also}")
+            if not resume:
+                _check_replaceable(claim)
         _clean_leftovers(claim, log)
         if in_place:
             if force and not resume and real.is_dir():
                 old = claim.scratch("old")
                 os.replace(real, old)
-                _remove(old)
+                _delete_replaced(old, claim)
             real.mkdir(exist_ok=True)
+            write_marker(real)
         else:
             claim.tmp = claim.new_tmp()
         yield claim
@@ -425,24 +508,51 @@ def atomic_directory(target: str | Path):
         yield tmp
 
 
-def _replace_dir(new: Path, target: Path) -> None:
+def _replace_dir(new: Path, target: Path, claim: _Claim) -> None:
     """Put the directory ``new`` at ``target`` (a real path, no symlink) by renames; an existing ``target``
-    is moved aside to ``.NAME.<hex>.old`` first and deleted once ``new`` is in place."""
+    is moved aside to ``.NAME.<hex>.old`` first and deleted once ``new`` is in place. A rename that fails (a
+    mount point, a place that refuses it) keeps ``new`` under a visible name and raises OutputWriteError
+    naming it; a replaced directory that cannot be deleted is kept under a visible name, said in one line."""
     old = None
-    if os.path.lexists(target):
-        while True:
-            old = target.parent / f".{target.name}.{secrets.token_hex(4)}.old"
-            if not os.path.lexists(old):
-                break
-        os.replace(target, old)
     try:
-        os.replace(new, target)
-    except BaseException:
-        if old is not None:
-            os.replace(old, target)
-        raise
+        if os.path.lexists(target):
+            old = claim.scratch("old")
+            os.replace(target, old)
+        try:
+            os.replace(new, target)
+        except BaseException:
+            if old is not None:
+                os.replace(old, target)
+            raise
+    except OSError as exc:
+        kept = _visible(new, target, "new")
+        raise OutputWriteError(claim.source, claim.shown, f"cannot put the outputs in place "
+                                                          f"({exc.strerror or exc})", kept=kept) from None
     if old is not None:
-        _remove(old)
+        _delete_replaced(old, claim)
+
+
+def _visible(path: Path, target: Path, kind: str) -> Path:
+    """``path`` (a hidden scratch entry beside ``target``) renamed ``NAME.<kind>-<hex>`` (visible); itself if
+    that rename fails."""
+    for _ in range(100):
+        name = target.parent / f"{target.name}.{kind}-{secrets.token_hex(4)}"
+        if not os.path.lexists(name):
+            try:
+                os.rename(path, name)
+                return name
+            except OSError:
+                break
+    return path
+
+
+def _delete_replaced(old: Path, claim: _Claim) -> None:
+    """Delete the replaced directory ``old``; what cannot be deleted is kept visibly, said in one line."""
+    _remove(old)
+    if os.path.lexists(old):
+        kept = _visible(old, claim.real, "replaced")
+        claim.log(f"warning: {claim.shown}: the directory it replaced could not be deleted entirely (e.g. a file "
+                  f"marked immutable); what is left of it is in {kept}: delete it yourself")
 
 
 def _remove(path: Path) -> None:
@@ -453,6 +563,11 @@ def _remove(path: Path) -> None:
             func(p)
 
     if os.path.isdir(path) and not os.path.islink(path):
+        dev = os.lstat(path).st_dev
+        for top, dirs, _files in os.walk(path):  # never into another file system (a mount point inside)
+            if any(os.path.ismount(os.path.join(top, d)) or os.lstat(os.path.join(top, d)).st_dev != dev
+                   for d in dirs):
+                return
         shutil.rmtree(path, onerror=retry)
     else:
         with contextlib.suppress(FileNotFoundError):

@@ -26,8 +26,9 @@ from hydrosim.api import RunResult, run_scenario
 from hydrosim.core.scenario import Scenario, apply_controller_swaps, from_dict, set_path
 from hydrosim.core.validate import check_choice
 from hydrosim.errors import InputError
+from hydrosim.interrupts import Interrupted, deferred_signals
 from hydrosim.outputs.layout import identical_runs
-from hydrosim.outputs.rundir import atomic_directory, write_json, write_run_files
+from hydrosim.outputs.rundir import write_json, write_run_files, write_whole
 
 MATCHED = {"pdsmc": "smc", "pdsmcspo": "smcspo"}
 
@@ -86,25 +87,56 @@ def controller_scenario(doc: Mapping[str, Any], joint: str, controller: str, sou
 
 def compare(scenario: Scenario, joint: str, controllers: list[str], *, matched: bool = False,
             out: str | Path | None = None, record: bool = True) -> dict[str, RunResult]:
-    """Run every controller (and matched equivalent) and write the comparison to ``out``."""
+    """Run every controller (and matched equivalent) and write the comparison to ``out``.
+
+    A stop signal (Ctrl-C, SIGTERM, SIGHUP) ends the comparison at the run it stops: the runs done so far
+    (the stopped one ``partial``, if it has rows) are returned and written; :func:`interrupted` tells."""
+    runs = compare_scenarios(scenario, joint, controllers, matched)
+    results = Comparison()
+    try:
+        # a stop signal outside a run's loop is held until the next loop (which it stops at once) or the end
+        with deferred_signals():
+            for label, sc in runs.items():
+                r = run_scenario(sc)
+                if r.interrupt is not None:  # a stop signal: the runs done so far are the comparison's outputs
+                    results.interrupt = r.interrupt
+                    if len(r.trace):
+                        results[label] = r
+                    break
+                results[label] = r
+            if out is not None and results:
+                write_whole(out, lambda tmp: _write_compare(tmp, scenario, joint, results, record))
+    except Interrupted as exc:  # held while the last run finished or the outputs were written: they are complete
+        results.interrupt = exc
+    return results
+
+
+class Comparison(dict):
+    """label -> RunResult of a comparison; ``interrupt``: the stop signal that ended it early, or None."""
+
+    interrupt: BaseException | None = None
+
+
+def interrupted(results: Mapping[str, RunResult]) -> BaseException | None:
+    """The stop signal that ended a comparison (:class:`hydrosim.interrupts.Interrupted`), or None."""
+    return getattr(results, "interrupt", None)
+
+
+def _write_compare(tmp: Path, scenario: Scenario, joint: str, results: dict[str, RunResult], record: bool) -> None:
+    """compare.json, recording.rrd and a folder per label into the directory ``tmp``."""
     from hydrosim.outputs.recording import write_recording
 
-    results = {label: run_scenario(sc) for label, sc in compare_scenarios(scenario, joint, controllers,
-                                                                          matched).items()}
-    if out is not None:
-        with atomic_directory(out) as tmp:
-            doc = {"scenario": scenario.name, "joint": joint, "runs": {}}
-            for label, r in results.items():
-                (tmp / label).mkdir()
-                write_run_files(tmp / label, r.scenario, r.trace, r.metrics, record=False)
-                doc["runs"][label] = r.metrics
-            traces = {label: r.trace for label, r in results.items()}
-            doc["identical_runs"] = [list(pair) for pair in identical_runs(traces)]
-            if record:
-                doc["recording_id"] = write_recording(tmp / "recording.rrd", traces, focus=joint,
-                                                      scenarios={label: r.scenario for label, r in results.items()})
-            write_json(tmp / "compare.json", doc)
-    return results
+    doc = {"scenario": scenario.name, "joint": joint, "runs": {}}
+    for label, r in results.items():
+        (tmp / label).mkdir()
+        write_run_files(tmp / label, r.scenario, r.trace, r.metrics, record=False)
+        doc["runs"][label] = r.metrics
+    traces = {label: r.trace for label, r in results.items()}
+    doc["identical_runs"] = [list(pair) for pair in identical_runs(traces)]
+    if record:
+        doc["recording_id"] = write_recording(tmp / "recording.rrd", traces, focus=joint,
+                                              scenarios={label: r.scenario for label, r in results.items()})
+    write_json(tmp / "compare.json", doc)
 
 
 def metrics_table(results: dict[str, RunResult], joint: str) -> list[tuple[str, ...]]:

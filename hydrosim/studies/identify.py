@@ -96,6 +96,7 @@ most of them. The residual is the RMS over the band of |G_fit - G_meas|/|G_meas|
 from __future__ import annotations
 
 import math
+import signal
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -107,6 +108,7 @@ from controllers.base import Controller
 from hydrosim.core.scenario import Scenario, from_dict, load
 from hydrosim.core.validate import check_choice, check_number
 from hydrosim.errors import InputError, RunError
+from hydrosim.interrupts import Interrupted, deferred_signals
 from hydrosim.outputs.metrics import db
 
 #: The actuator of the elbow in the default scenario (switch to {"kind": "servo_valve"} once it exists).
@@ -391,8 +393,15 @@ def identify(scenario: Scenario | str | Path | None = None, joint: str = "elbow"
     result = run_scenario(sc, controllers={joint: controller}, record=False)
     wall = time.perf_counter() - t0
     trace = result.trace
-    if trace.status == "partial":
-        raise KeyboardInterrupt
+    if trace.status == "partial":  # a stop signal: the excitation run so far is what was done
+        signum = getattr(result.interrupt, "signum", signal.SIGINT)
+        if out is not None:
+            from hydrosim.outputs.rundir import write_run
+
+            with deferred_signals():
+                write_run(out, result.scenario, trace, result.metrics, record=False)
+        raise IdentifyInterrupted(signum, f"{trace.message}; the excitation run's rows so far are written to "
+                                          f"{out}/ (no fit)" if out is not None else trace.message)
     if trace.status != "complete":
         raise RunError(trace.status, joint, float(trace.t[-1]) if len(trace) else 0.0, trace.message)
 
@@ -449,21 +458,34 @@ def identify(scenario: Scenario | str | Path | None = None, joint: str = "elbow"
     return doc
 
 
+class IdentifyInterrupted(Interrupted):
+    """A stop signal during the excitation run: ``signum`` the signal, ``str()`` what was written."""
+
+    def __init__(self, signum: int, message: str):
+        super().__init__(signum)
+        self.message = message
+
+    def __str__(self) -> str:
+        return self.message
+
+
 # --------------------------------------------------------------------------------------------------
 # outputs
 
 
 def write_outputs(out: str | Path, doc: dict) -> Path:
     """Write identify.json and bode.png into the directory ``out``, atomically (replaced whole)."""
-    from hydrosim.outputs.rundir import atomic_directory, write_json
+    from hydrosim.outputs.rundir import write_json, write_whole
 
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise InputError("--out", str(out), "expected a directory path, but a file is there")
-    with atomic_directory(out) as tmp:
+
+    def write(tmp: Path) -> None:
         write_json(tmp / JSON_NAME, doc)
         bode_plot(doc, tmp / PLOT_NAME)
-    return out
+
+    return write_whole(out, write)
 
 
 def bode_plot(doc: dict, path: str | Path) -> None:
