@@ -107,3 +107,77 @@ def test_a_huge_disturbance_diverges_at_its_sample_and_keeps_the_trace(tmp_path,
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["status"] == "diverged" and metrics["samples"] == 2000
     assert len(read_parquet(out / "trace.parquet")["t"]) == 2000
+
+
+# ------------------------------------------------------------------ valve parameters judged by what they imply
+HYD_SINE = str(ROOT / "scenarios" / "elbow_hydraulic_sine.toml")
+FIG16 = str(ROOT / "scenarios" / "paper" / "fig16_hydraulic_sine_lam20.toml")
+
+
+@pytest.mark.parametrize("sets, needles", [
+    # sub-steps a run implies: bounded at load with the figure (1e9 sub-steps would never end; 1e27 would
+    # overflow the compiled counter and leave the valves frozen)
+    (["joints.elbow.actuator.max_substep=1e-9"], ["joints.elbow.actuator.max_substep: expected at most 2e8 "
+                                                  "hydraulic sub-steps over the run, got 5e+08"]),
+    (["joints.elbow.actuator.max_substep=1e-30"], ["joints.elbow.actuator.max_substep: expected at most 2e8",
+                                                   "got 5e+29"]),
+    (["duration=100", "joints.elbow.actuator.bulk_modulus=1e12"], ["joints.elbow.actuator.bulk_modulus: expected at most 2e8 "
+                                                   "hydraulic sub-steps"]),
+    (["joints.elbow.actuator.bulk_modulus=1e15"], ["joints.elbow.actuator.bulk_modulus: expected <= 1e+12 Pa"]),
+    (["joints.elbow.actuator.bulk_modulus=1e30"], ["joints.elbow.actuator.bulk_modulus: expected <= 1e+12 Pa"]),
+    (["joints.elbow.actuator.dead_volume_a=1e-12"], ["joints.elbow.actuator.dead_volume_a: expected >= min_volume"]),
+    (["joints.elbow.actuator.bleed=1e-2"], ["joints.elbow.actuator.bleed: expected at most 2e8 hydraulic sub-steps"]),
+])
+def test_valve_parameters_bounded_at_load(tmp_path, capsys, sets, needles):
+    out = tmp_path / "run"
+    argv = ["run", HYD_SINE, "--out", str(out), "--no-record", "--set", "duration=0.5"]
+    for s in sets:
+        argv += ["--set", s]
+    _refused(capsys, argv, *needles)
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("scenario, sets, needles", [
+    (HYD_SINE, ["joints.elbow.actuator.internal_leakage=1e-3"],
+     ["joints.elbow.actuator.internal_leakage: expected valve parameters with a holding equilibrium"]),
+    (HYD_SINE, ["joints.elbow.actuator.bleed=1e-2"],
+     ["joints.elbow.actuator.bleed: expected valve parameters with a holding equilibrium"]),
+    (HYD_SINE, ["joints.elbow.actuator.bleed=1e-3", "joints.elbow.actuator.internal_leakage=1e-3"],
+     ["joints.elbow.actuator: expected valve parameters with a holding equilibrium",
+      "given: internal_leakage = 0.001, bleed = 0.001"]),
+    (HYD_SINE, ["joints.elbow.actuator.dead_band=0.999"],
+     ["joints.elbow.actuator.dead_band: expected a dead band that leaves the holding spool position inside the "
+      "spool range"]),
+    (FIG16, ["joints.elbow.initial.qd=3.0"],
+     ["joints.elbow.initial.qd: expected an initial velocity the cylinder can hold"]),
+])
+def test_no_holding_equilibrium_is_exit_2_naming_the_key(tmp_path, capsys, scenario, sets, needles):
+    out = tmp_path / "run"
+    argv = ["run", scenario, "--out", str(out), "--no-record", "--set", "duration=0.002"]  # short: the sub-step bound
+    for s in sets:                                                                          # passes, the start fails
+        argv += ["--set", s]
+    err = _refused(capsys, argv, *needles)
+    assert err.startswith(f"error: {scenario}: ")
+    assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_many_substeps_per_row_still_stop_on_a_signal(tmp_path):
+    """A valve of 1e5 sub-steps a physics step (max_substep = 1e-8 s): the loop's segments shrink, so SIGTERM
+    stops it within a segment, not after 5,000 rows (minutes) of it."""
+    import signal
+
+    proc = subprocess.Popen([sys.executable, "-m", "hydrosim.cli", "run", HYD_SINE, "--out", str(tmp_path / "run"),
+                             "--no-record", "--progress", "--set", "duration=1.5",
+                             "--set", "joints.elbow.actuator.max_substep=1e-8"],
+                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    seen = []
+    for line in proc.stderr:
+        seen.append(line)
+        if line.startswith("simulated ") and not line.startswith("simulated 0.0 "):
+            break
+    proc.send_signal(signal.SIGTERM)
+    _, rest = proc.communicate(timeout=120)
+    err = "".join(seen) + rest
+    assert proc.returncode == 128 + signal.SIGTERM, err
+    metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert metrics["status"] == "partial" and 0 < metrics["samples"] < 1500, err

@@ -113,7 +113,7 @@ def test_failed_write_leaves_previous_run_untouched(tmp_path, monkeypatch):
         raise OSError("disk full")
 
     monkeypatch.setattr(rundir, "write_parquet", broken)
-    with pytest.raises(OSError):
+    with pytest.raises(rundir.OutputWriteError, match="disk full.*could not be kept elsewhere either"):
         write_run(out, sc, trace, run_metrics(sc, trace, 0.0), record=False)
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
     assert [p.name for p in tmp_path.iterdir()] == ["run"]  # no temporary directory left behind

@@ -317,8 +317,10 @@ class ServoValveActuator(Actuator):
             raise ValueError(f"{self.joint}: the model's stroke {stroke:.4f} m differs from the valve's "
                              f"{h.stroke:.4f} m")
         self._dt = float(model.opt.timestep)
-        #: the valve-cylinder (its storage is stepped in place by the sample pipeline)
-        self.cylinder = ValveCylinder(h)
+        try:  #: the valve-cylinder (its storage is stepped in place by the sample pipeline)
+            self.cylinder = ValveCylinder(h)  # (set at mid-stroke, holding nothing)
+        except (ValueError, ArithmeticError) as exc:
+            raise self._no_equilibrium(h, 0.5 * h.stroke, 0.0, 0.0, exc) from None
 
     # -- fault hooks (hydrosim.core.faults), between samples ---------------------------------------------
     def set_hydraulics(self, params) -> None:
@@ -347,15 +349,48 @@ class ServoValveActuator(Actuator):
         y = float(data.ten_length[self._tendon]) - self._retracted
         v = float(data.ten_velocity[self._tendon])
         r = float(data.ten_J[self._jac])
-        lin = linearise(h, y)
-        self.g = r * lin.force_gain
-        self.x0 = lin.x0
         # start from the static equilibrium that holds the load on this joint (gravity, at rest)
         load = float(data.qfrc_bias[self._dof]) / r if r != 0 else 0.0
-        self.cylinder.reset(y, v, load_force=load)
+        try:
+            lin = linearise(h, y)
+            self.cylinder.reset(y, v, load_force=load)
+        except (ValueError, ArithmeticError) as exc:
+            raise self._no_equilibrium(h, y, v, load, exc) from None
+        self.g = r * lin.force_gain
+        self.x0 = lin.x0
         self.cylinder.plan(self._dt)
         self._initial = (y, v, r, self.cylinder.force(y, v))
         data.ctrl[self._id] = self._initial[3]
+
+    #: the parameters that decide whether the cylinder can hold a load (named when it cannot)
+    _HOLDING_KEYS = ("dead_volume_a", "dead_volume_b", "internal_leakage", "external_leakage", "bleed",
+                     "supply_pressure", "tank_pressure", "underlap", "leakage_opening", "dead_band", "rated_flow",
+                     "bore_area", "rod_side_area", "bore_diameter", "rod_diameter", "spool_limit")
+
+    def _no_equilibrium(self, h, y: float, v: float, load: float, exc: Exception) -> InputError:
+        """The InputError (no source: the pipeline adds the scenario's) for a start the cylinder cannot hold:
+        the initial velocity if the cylinder holds the load at rest, else the valve keys given."""
+        from hydrosim.core.hydraulics import ParamError, holding_equilibrium
+
+        path = f"joints.{self.joint}"
+        if isinstance(exc, ParamError):
+            return InputError("", f"{path}.actuator.{exc.key}", exc.expected)
+        at = f"at the initial piston position y = {y:.4g} m holding {load:.6g} N"
+        if v != 0.0:
+            try:
+                holding_equilibrium(h, y, load, 0.0)
+            except (ValueError, ArithmeticError):
+                pass
+            else:
+                return InputError("", f"{path}.initial.qd", f"expected an initial velocity the cylinder can hold "
+                                                            f"{at}: its piston speed {v:.4g} m/s needs more flow "
+                                                            "than the valve passes (no steady state)")
+        values = self.params["values"]
+        given = [k for k in self._HOLDING_KEYS if k in values]
+        key = f"{path}.actuator" + (f".{given[0]}" if len(given) == 1 else "")
+        keys = " (given: " + ", ".join(f"{k} = {values[k]!r}" for k in given) + ")" if given else ""
+        return InputError("", key, f"expected valve parameters with a holding equilibrium {at}{keys}: "
+                                   f"there is none ({exc})")
 
     def declare(self):
         from hydrosim.core.pipeline import ACT_VALVE

@@ -75,6 +75,7 @@ _MULTIPLE_RTOL = 1e-9
 #: initial velocities in rad/s, the smallest quantization step in rad, the smallest inertia J in kg m^2
 MAX_STEPS = 5e7  # (the messages say 5e7)
 MAX_RUN_BYTES = 2 << 30
+MAX_SUBSTEPS = 2e8  # hydraulic valve sub-steps of a run, all valves (the messages say 2e8)
 MAX_ANGLE = 1e3
 MAX_RATE = 1e4
 MIN_QUANTUM = 1e-12
@@ -538,6 +539,31 @@ def _check_footprint(joints, duration, physics_dt, plant, source) -> None:
         raise InputError(source, "duration", f"the run would hold {nbytes / 2**30:.3g} GiB of arrays in memory "
                                              f"(at most {MAX_RUN_BYTES / 2**30:g} GiB): shorten the duration or "
                                              "lengthen physics_dt")
+    _check_substeps(joints, steps, physics_dt, source)
+
+
+def _check_substeps(joints, steps: int, physics_dt: float, source: str) -> None:
+    """The valves' hydraulic sub-steps over the run (:func:`~hydrosim.core.hydraulics.substep_count` per physics
+    step, every valve): at most :data:`MAX_SUBSTEPS`, the key that sets the count named."""
+    from hydrosim.core.hydraulics import substep_count
+
+    valves = [(j, j.actuator.params["hydraulics"]) for j in joints if j.actuator.kind == "servo_valve"]
+    counts = [(j, p, substep_count(p, physics_dt)) for j, p in valves]
+    total = sum(n for _, _, n in counts) * steps
+    if total <= MAX_SUBSTEPS:
+        return
+    j, p, n = max(counts, key=lambda c: c[2])
+    given = j.actuator.params["values"]
+    if p.max_substep * n <= physics_dt * (1 + 1e-9):  # the sub-step is max_substep's
+        key = "max_substep"
+    else:  # the stability bound 2/lambda_max: stiff oil
+        key = next((k for k in ("bulk_modulus", "dead_volume_a", "dead_volume_b", "transition_pressure", "bleed",
+                                "internal_leakage", "external_leakage", "rated_flow") if k in given), "bulk_modulus")
+    raise InputError(source, f"joints.{j.name}.actuator.{key}",
+                     f"expected at most 2e8 hydraulic sub-steps over the run, got {float(total):.3g} ({n:.3g} per "
+                     f"physics step of {physics_dt:g} s on {j.name}: max_substep = {p.max_substep:g} s"
+                     + ("" if key == "max_substep" else f", {key} = {getattr(p, key):g}")
+                     + f"); shorten the run or relax {key}")
 
 
 def _dumps_origin(doc: Mapping[str, Any]) -> str:

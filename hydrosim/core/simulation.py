@@ -39,6 +39,7 @@ from controllers import kernels
 from controllers.base import Controller, KernelController
 from hydrosim.core import pipeline as pl
 from hydrosim.core.faults import JointFaults, column_names, pipeline_rows
+from hydrosim.core.hydraulics import substep_count
 from hydrosim.core.scenario import Scenario
 from hydrosim.errors import InputError, RunError
 from hydrosim.interrupts import deferred_signals, interruptible, signal_name
@@ -62,6 +63,9 @@ BASE_SIGNALS = ("q", "qd", "qdd", "ref", "ref_d", "ref_dd", "error", "y", "u", "
 OBSERVER_PREFIX = "obs_"
 #: rows per call of the compiled loop at most (a Ctrl-C is seen between calls: every ~5,000 physics steps)
 _SEGMENT_ROWS = 5000
+#: hydraulic sub-steps per call at most (fewer rows when the valves take many sub-steps a physics step, so
+#: that a signal is seen soon whatever the sub-step count)
+_SEGMENT_SUBSTEPS = 200_000
 
 
 def build_model(scenario: Scenario) -> mujoco.MjModel:
@@ -183,7 +187,10 @@ class Simulation:
         # the scenario's actuators are immutable data: each run binds fresh instances (they may hold state)
         self.actuators = {j.name: j.actuator.fresh() for j in scenario.joints}
         for a in self.actuators.values():
-            a.bind(self.model, self.data)
+            try:
+                a.bind(self.model, self.data)
+            except InputError as exc:  # parameters the actuator cannot work with: name the scenario's file
+                raise InputError(exc.source or scenario.source, exc.key, exc.expected) from None
         self._dof = {j.name: int(self.model.jnt_dofadr[self.model.joint(j.name).id]) for j in scenario.joints}
         self._qadr = {j.name: int(self.model.jnt_qposadr[self.model.joint(j.name).id]) for j in scenario.joints}
         self.faults: dict[str, JointFaults] = {
@@ -286,6 +293,9 @@ class Run:
         self.edges = sorted({int(np.searchsorted(t, e, side="left")) for f in sim.faults.values()
                              for e in f.edge_times()} & set(range(prog.n_rows)))
         self.chunk_rows = max(1, int(round(chunk_s / (prog.base * sim.scenario.physics_dt))))
+        per_row = prog.base * sum(substep_count(j.actuator.params["hydraulics"], sim.scenario.physics_dt)
+                                  for j in sim.scenario.joints if j.actuator.kind == "servo_valve")
+        self.segment_rows = max(1, min(_SEGMENT_ROWS, _SEGMENT_SUBSTEPS // max(1, per_row)))
         self.k, self.resume, self.chunk_start = 0, 0, 0
         self.status, self.message, self.done_rows = "running", "", 0
         self.waiting = False
@@ -318,7 +328,7 @@ class Run:
                             if self.edges.pop(0) == k:
                                 for f in sim.faults.values():
                                     f.edges(float(t[k]))
-                    stop = min(n_rows, k + _SEGMENT_ROWS, self.edges[0] if self.edges else n_rows)
+                    stop = min(n_rows, k + self.segment_rows, self.edges[0] if self.edges else n_rows)
                     if self.on_chunk is not None:
                         stop = min(stop, self.chunk_start + self.chunk_rows)
                     code = prog.advance(k, max(stop, k + 1) if self.resume else stop, self.resume)
@@ -399,7 +409,10 @@ class Program:
         observers = [sim.observers.get(j.name) for j in joints]
         acts = [sim.actuators[j.name] for j in joints]
         for a in acts:
-            a.reset(m, d)
+            try:
+                a.reset(m, d)
+            except InputError as exc:  # a start the actuator cannot hold (bad input): name the scenario's file
+                raise InputError(exc.source or sc.source, exc.key, exc.expected) from None
         self._circuit_setup(sc, m, d, acts, dt)
 
         # references per row, disturbances per physics step (constant ones set once)

@@ -31,8 +31,8 @@ gives their current value; to change them, set them on that module.
 from __future__ import annotations
 
 from hydrosim.core.hydraulics import kernel as _kernel
+from hydrosim.core.hydraulics.cylinder import MAX_SUBSTEPS_PER_STEP, ValveCylinder, substep_count
 from hydrosim.core.hydraulics.cylinder import EventCounts as EventCounts
-from hydrosim.core.hydraulics.cylinder import ValveCylinder
 from hydrosim.core.hydraulics.equilibrium import Equilibrium as Equilibrium
 from hydrosim.core.hydraulics.equilibrium import Linearisation, holding_equilibrium, linearise, no_load_speed
 from hydrosim.core.hydraulics.kernel import _KERNEL_CALLEES as _KERNEL_CALLEES
@@ -68,6 +68,8 @@ __all__ = [
     "ParamError",
     "ValveCylinderParams",
     "ValveCylinder",
+    "MAX_SUBSTEPS_PER_STEP",
+    "substep_count",
     "Linearisation",
     "linearise",
     "holding_equilibrium",

@@ -82,7 +82,7 @@ from hydrosim.core.hydraulics.kernel import (
     _step_entry,
     jit_kernel,
 )
-from hydrosim.core.hydraulics.params import ValveCylinderParams
+from hydrosim.core.hydraulics.params import ParamError, ValveCylinderParams
 from hydrosim.core.hydraulics.physics import (
     _consts,
     _friction,
@@ -92,6 +92,16 @@ from hydrosim.core.hydraulics.physics import (
     spool_transition,
     valve_flows,
 )
+
+#: at most this many hydraulic sub-steps in one physics step (far inside the compiled loop's counter)
+MAX_SUBSTEPS_PER_STEP = 10_000_000
+
+
+def substep_count(p: ValveCylinderParams, dt: float) -> int:
+    """The hydraulic sub-steps of one physics step of ``dt`` s: n = ceil(dt/h - 1e-9), h = min(max_substep,
+    2/lambda_max) (the stability bound of the stiff pressure equation, docs/valve_cylinder.md). An exact
+    integer, however large (the loader bounds the run's total with it before anything is compiled)."""
+    return max(1, math.ceil(dt / min(p.max_substep, 2.0 / _lambda_bound(p)) - 1e-9))
 
 
 @dataclass
@@ -245,6 +255,10 @@ class ValveCylinder:
         x0 = eq.x0
         if x_v is None and p.dead_band > 0.0 and x0 != 0.0:  # the spool that gives the holding opening
             x0 = x0 + math.copysign(p.dead_band, x0)
+            if abs(x0) > p.spool_limit:
+                raise ParamError("dead_band", f"expected a dead band that leaves the holding spool position inside "
+                                              f"the spool range: |x0| + dead_band = {abs(eq.x0):.4g} + "
+                                              f"{p.dead_band:g} = {abs(x0):.4g} > spool_limit {p.spool_limit:g}")
         s[_S_X], s[_S_W], s[_S_P1], s[_S_P2] = x0, 0.0, eq.p1, eq.p2
         s[_S_XP] = x0
         s[_S_STEPS] = s[_S_SAT] = s[_S_CAV] = s[_S_HITS] = 0.0
@@ -297,7 +311,11 @@ class ValveCylinder:
     def _set_plan(self, dt: float) -> None:
         if not (dt > 0.0 and math.isfinite(dt)):
             raise ValueError(f"dt: expected a finite number > 0 s, got {dt!r}")
-        n = max(1, math.ceil(dt / self.max_substep - 1e-9))
+        n = substep_count(self.params, dt)
+        if n > MAX_SUBSTEPS_PER_STEP:  # the loader refuses such a run first (its sub-step bound)
+            raise ValueError(f"max_substep: {n:.3g} hydraulic sub-steps per physics step of {dt:g} s, expected at "
+                             f"most {MAX_SUBSTEPS_PER_STEP:g} (max_substep {self.params.max_substep:g} s, stability "
+                             f"bound {2.0 / _lambda_bound(self.params):.3g} s)")
         h = dt / n
         s = self._s
         s[_S_N], s[_S_H] = float(n), h

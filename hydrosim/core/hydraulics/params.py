@@ -19,6 +19,8 @@ from typing import Any
 LPM = 1e-3 / 60.0
 #: 1 bar in Pa.
 BAR = 1e5
+#: the stiffest "fluid" accepted, Pa (diamond's bulk modulus is 4.4e11 Pa)
+MAX_BULK_MODULUS = 1e12
 
 
 class ParamError(ValueError):
@@ -54,7 +56,8 @@ class ValveCylinderParams:
     tank_pressure: float = 3e5
     """Pt, tank (return) pressure, Pa (gauge)."""
     bulk_modulus: float = 1.2e9
-    """E, bulk modulus of the air-free fluid, Pa."""
+    """E, bulk modulus of the air-free fluid, Pa, 0 < E <= 1e12 (no fluid is stiffer than a solid; the run's
+    sub-step count, which a stiff oil column raises, is bounded at load: docs/hydraulics.md)."""
     air_fraction: float = 1e-4
     """a, volume fraction of entrained air at atmospheric pressure (dimensionless, 0 <= a < 1)."""
     atmospheric_pressure: float = 1.01325e5
@@ -62,9 +65,9 @@ class ValveCylinderParams:
     transition_pressure: float = 2e5
     """p_cr, orifice laminar-turbulent transition pressure of the regularisation, Pa (> 0)."""
     dead_volume_a: float = 0.25e-3
-    """V01, bore-side volume at y = 0 (cylinder end + hose), m^3."""
+    """V01, bore-side volume at y = 0 (cylinder end + hose), m^3, >= ``min_volume``."""
     dead_volume_b: float = 0.25e-3
-    """V02, rod-side volume at y = stroke (cylinder end + hose), m^3."""
+    """V02, rod-side volume at y = stroke (cylinder end + hose), m^3, >= ``min_volume``."""
     min_volume: float = 1e-6
     """V_min, floor of both chamber volumes (reached only deep inside an end stop), m^3."""
     bore_area: float = _ELBOW_A1
@@ -109,7 +112,8 @@ class ValveCylinderParams:
     """Penetration over which the stop damping ramps from 0 to D, m (0: full damping at contact)."""
     dead_band: float = 0.0
     """Dead band of the spool (an overlap on every metering edge), fraction of the full spool stroke, >= 0:
-    the openings see x - d for x > d, x + d for x < -d, 0 in between (0 = off)."""
+    the openings see x - d for x > d, x + d for x < -d, 0 in between (0 = off). The holding spool position
+    |x0| + d must lie inside the spool range (checked when the run starts)."""
     hysteresis: float = 0.0
     """Hysteresis of the spool, fraction of the full spool stroke, >= 0: a play of this width between the
     spool and the opening it sets (the opening follows only when the spool is more than half of it away;
@@ -118,7 +122,7 @@ class ValveCylinderParams:
     """Chamber pressure below which the chamber counts as cavitating, Pa ABSOLUTE (0.5 bar)."""
     max_substep: float = 0.5e-3
     """Largest hydraulic sub-step of :meth:`ValveCylinder.step`, s (the stability bound 2/lambda_max
-    may make it smaller)."""
+    may make it smaller; a run's sub-steps, all valves, are at most 2e8: checked at load)."""
 
     def __post_init__(self):
         self.validate()
@@ -144,9 +148,12 @@ class ValveCylinderParams:
         need(self.bulk_modulus > 0, "bulk_modulus", "> 0 Pa")
         need(0 <= self.air_fraction < 1, "air_fraction", "0 <= air_fraction < 1")
         need(self.transition_pressure > 0, "transition_pressure", "> 0 Pa")
-        need(self.dead_volume_a > 0, "dead_volume_a", "> 0 m^3")
-        need(self.dead_volume_b > 0, "dead_volume_b", "> 0 m^3")
         need(self.min_volume > 0, "min_volume", "> 0 m^3")
+        # below the volume floor a chamber is the floor anyway, and its oil column as stiff as it gets
+        need(self.dead_volume_a >= self.min_volume, "dead_volume_a", f">= min_volume ({self.min_volume} m^3)")
+        need(self.dead_volume_b >= self.min_volume, "dead_volume_b", f">= min_volume ({self.min_volume} m^3)")
+        need(self.bulk_modulus <= MAX_BULK_MODULUS, "bulk_modulus",
+             f"<= {MAX_BULK_MODULUS:g} Pa (stiffer than any solid: not a fluid)")
         need(self.bore_area > 0, "bore_area", "> 0 m^2")
         need(self.rod_side_area > 0, "rod_side_area", "> 0 m^2")
         need(self.rod_side_area <= self.bore_area, "rod_side_area", f"<= bore_area ({self.bore_area} m^2)")
