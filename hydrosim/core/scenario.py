@@ -280,7 +280,7 @@ def controller_class(name: str, keypath: str, source: str, allow_code: bool = Fa
         return controller_pkg.resolve(name, allow_code=allow_code)
     except (controller_pkg.UnknownController, controller_pkg.CodeNotAllowed) as exc:
         raise InputError(source, keypath, exc.message) from None
-    except Exception as exc:  # a user's module may fail to import in any way
+    except (Exception, SystemExit) as exc:  # a user's module may fail to import in any way, sys.exit included
         raise InputError(source, keypath, f"cannot load controller '{name}': {type(exc).__name__}: {exc}") from None
 
 

@@ -200,6 +200,18 @@ KINDS = tuple(_KEYS)
 
 #: how deep ``sum`` signals may nest
 MAX_NESTING = 8
+#: how many terms (the signals that are not sums, at every nesting level) one signal may have: each is
+#: evaluated on every physics step of the run
+MAX_TERMS = 256
+
+
+def _leaves(spec: Any, depth: int = 0) -> int:
+    """The terms (non-sum signal tables) of a signal table, counted before anything is built (to the nesting
+    bound: deeper ones are refused anyway)."""
+    if (depth <= MAX_NESTING and isinstance(spec, Mapping) and spec.get("kind") == "sum"
+            and isinstance(spec.get("terms"), list)):
+        return sum(_leaves(t, depth + 1) for t in spec["terms"])
+    return 1
 
 
 def parse_signal(spec: Any, path: str, source: str, _depth: int = 0) -> Signal:
@@ -235,6 +247,9 @@ def parse_signal(spec: Any, path: str, source: str, _depth: int = 0) -> Signal:
         raise InputError(source, join(path, "terms"), "expected a non-empty array of signal tables")
     if _depth >= MAX_NESTING:
         raise InputError(source, join(path, "terms"), f"expected sum signals nested at most {MAX_NESTING} deep")
+    if _depth == 0 and (n := _leaves(spec)) > MAX_TERMS:
+        raise InputError(source, join(path, "terms"), f"expected at most {MAX_TERMS} terms in one signal (each is "
+                                                      f"evaluated at every physics step), got {n}")
     return Sum(tuple(parse_signal(term, f"{join(path, 'terms')}[{i}]", source, _depth + 1)
                      for i, term in enumerate(terms)))
 

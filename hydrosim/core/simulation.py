@@ -215,10 +215,16 @@ class Simulation:
             d.qvel[self._dof[j.name]] = j.initial_qd
         d.time = 0.0
         mujoco.mj_forward(m, d)
+        self.reset_error = None
         for j in sc.joints:
-            self.controllers[j.name].reset(0.0, j.initial_q, j.initial_qd)
-            if j.name in self.observers:
-                self.observers[j.name].reset(0.0, j.initial_q, j.initial_qd)
+            try:
+                self.controllers[j.name].reset(0.0, j.initial_q, j.initial_qd)
+                if j.name in self.observers:
+                    self.observers[j.name].reset(0.0, j.initial_q, j.initial_qd)
+            except (Exception, SystemExit) as exc:  # a user's controller may raise anything: the run fails at t = 0
+                if self.reset_error is None:
+                    self.reset_error = RunError("failed", j.name, 0.0, f"controller {self.controller_names[j.name]} "
+                                                                       f"raised in reset: {type(exc).__name__}: {exc}")
 
     # -- the run ---------------------------------------------------------------------------------------
     def run(self, on_chunk: Callable[[Trace], None] | None = None, chunk_s: float = 0.5,
@@ -250,7 +256,10 @@ class Simulation:
         self._reset()
         prog = Program(self, external=tuple(external))
         self.program = prog
-        return Run(self, prog, on_chunk, chunk_s, progress)
+        run = Run(self, prog, on_chunk, chunk_s, progress)
+        if self.reset_error is not None:  # no row can be run: the run is "failed" at t = 0 with no rows
+            run.stop(self.reset_error.status, str(self.reset_error))
+        return run
 
     def _python_laws(self, prog: Program, k: int) -> None:
         """Row k is measured: call the Python controllers that are due, hand their commands to the pipeline."""
@@ -265,7 +274,7 @@ class Simulation:
             name = self.controller_names[j.name]
             try:
                 u = float(ctrl.update(tk, y, x, xd, xdd, qd))
-            except Exception as exc:  # a user's controller may raise anything
+            except (Exception, SystemExit) as exc:  # a user's controller may raise anything, sys.exit included
                 raise RunError("failed", j.name, tk, f"controller {name} raised {type(exc).__name__}: {exc}") from exc
             if not math.isfinite(u):
                 raise RunError("failed", j.name, tk, f"controller {name} returned a torque of {u}")

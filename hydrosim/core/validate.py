@@ -25,6 +25,14 @@ def read_toml(path: str | Path) -> dict:
 
     Only a regular file of at most :data:`MAX_FILE_BYTES` is read: a FIFO, a device (``/dev/zero``) or a
     directory is refused before a byte is read (opened without blocking, checked with ``fstat``)."""
+    return parse_toml(read_text(path), str(path))
+
+
+def read_text(path: str | Path) -> str:
+    """The text of an input file (every file a command reads goes through here): only a regular file of at
+    most :data:`MAX_FILE_BYTES`, opened without blocking and checked with ``fstat`` before a byte is read (a
+    FIFO, a device such as ``/dev/zero`` or a directory is refused); UTF-8. An :class:`InputError` naming
+    the file otherwise."""
     source = str(path)
     try:
         fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
@@ -53,6 +61,11 @@ def read_toml(path: str | Path) -> dict:
     finally:
         if fd >= 0:
             os.close(fd)
+    return text
+
+
+def parse_toml(text: str, source: str) -> dict:
+    """TOML text (of the file ``source``) as a dict; malformed or nested past the reader: InputError."""
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

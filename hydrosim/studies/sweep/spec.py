@@ -60,7 +60,6 @@ from __future__ import annotations
 import math
 import os
 import re
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -69,7 +68,7 @@ from typing import Any
 import tomli_w
 
 from hydrosim.bundled import SCENARIO, lookup
-from hydrosim.core.validate import check_choice, check_keys, describe, read_toml
+from hydrosim.core.validate import check_choice, check_keys, describe, parse_toml, read_text
 from hydrosim.errors import InputError
 from hydrosim.outputs.metrics import METRIC_KEYS
 from hydrosim.studies.sweep.case import build_case_scenario
@@ -151,8 +150,8 @@ def load_sweep(path: str | Path, *, allow_code: bool = False) -> SweepSpec:
     from hydrosim.studies.compare import MATCHED
 
     src = str(path)
-    doc = read_toml(path)
-    text = Path(path).read_text(encoding="utf-8")  # kept in the spec (readable: read_toml succeeded)
+    text = read_text(path)  # kept in the spec; read once (bounded, a regular file: hydrosim.core.validate)
+    doc = parse_toml(text, str(path))
     check_keys(doc, TOP_KEYS, "", src)
     for key in ("name", "scenario", "joint", "controllers"):
         if key not in doc:
@@ -220,15 +219,11 @@ def load_sweep(path: str | Path, *, allow_code: bool = False) -> SweepSpec:
     if not scen_path.is_file():  # a bundled scenario's name (as on the command line: hydrosim.bundled)
         scen_path = lookup(scen_value, SCENARIO) or scen_path
     scen_src = os.path.normpath(str(scen_path))
-    try:
-        scen_text = Path(scen_src).read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError, ValueError) as exc:  # ValueError: a NUL byte in the path
-        raise InputError(src, "scenario",
-                         f"cannot read the base scenario {scen_src!r} ({type(exc).__name__})") from None
-    try:
-        raw = tomllib.loads(scen_text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(scen_src, "", f"malformed TOML: {exc}") from None
+    try:  # the same bounded, non-blocking read as every input file
+        scen_text = read_text(scen_src)
+    except InputError as exc:
+        raise InputError(src, "scenario", f"the base scenario {scen_src!r}: {exc.expected}") from None
+    raw = parse_toml(scen_text, scen_src)
     base0 = from_dict(raw, scen_src, allow_code=allow_code)  # the scenario's own errors are reported as they are
     check_choice(_string(doc, "joint", src), base0.joint_names, "joint", src, "joint of the base scenario")
     joint = doc["joint"]
