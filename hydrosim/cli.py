@@ -89,6 +89,8 @@ def _parser() -> argparse.ArgumentParser:
     cmp.add_argument("--allow-code", action="store_true",
                      help="import the Python code the scenario or --controllers name (package.module:Class)")
     cmp.add_argument("--force", action="store_true", help=_FORCE_HELP)
+    cmp.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                     help="show the simulated time of each run on stderr (default: when stderr is a terminal)")
 
     ident = sub.add_parser("identify", help="identify J and B of a joint from its frequency response")
     ident.add_argument("--joint", default="elbow", help="the joint to excite (default elbow)")
@@ -98,6 +100,8 @@ def _parser() -> argparse.ArgumentParser:
     ident.add_argument("--amplitude", type=float, help="excitation peak torque, N m")
     ident.add_argument("--out", help="output directory (default runs/identify_<joint>_<method>/)")
     ident.add_argument("--force", action="store_true", help=_FORCE_HELP)
+    ident.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                       help="show the simulated time on stderr (default: when stderr is a terminal)")
 
     rep = sub.add_parser("report", help="reproduce the paper's results and audit every claim (report.md, claims.json)")
     rep.add_argument("--out", help="output directory (default runs/report/; the committed one: docs/report)")
@@ -264,7 +268,12 @@ def _compare(args) -> int:
     names = [n.strip() for n in args.controllers.split(",") if n.strip()]
     out = Path(args.out) if args.out else Path("runs") / f"{scenario.name}_compare"
     _check_out(out, args.force)
-    results = compare(scenario, args.joint, names, matched=args.matched, out=out, record=not args.no_record)
+    show = sys.stderr.isatty() if args.progress is None else args.progress
+    progress = _Progress(scenario.duration, sys.stderr.isatty()) if show else None
+    results = compare(scenario, args.joint, names, matched=args.matched, out=out, record=not args.no_record,
+                      progress=progress)
+    if progress is not None:
+        progress.close()
     stop = interrupted(results)
     if not results:  # stopped before the first run had a row: nothing to write
         raise stop
@@ -303,6 +312,8 @@ def _identify(args) -> int:
     kwargs = {"band_hz": args.band} if args.band else {}
     if args.amplitude is not None:
         kwargs["amplitude"] = args.amplitude
+    if sys.stderr.isatty() if args.progress is None else args.progress:
+        kwargs["progress"] = lambda t: print(f"simulated {t:.1f} s of the excitation", file=sys.stderr, flush=True)
     try:
         doc = identify(args.scenario, joint=args.joint, method=args.method, out=out, **kwargs)
     except IdentifyInterrupted as exc:

@@ -121,8 +121,8 @@ FIG16 = str(ROOT / "scenarios" / "paper" / "fig16_hydraulic_sine_lam20.toml")
                                                   "hydraulic sub-steps over the run, got 5e+08"]),
     (["joints.elbow.actuator.max_substep=1e-30"], ["joints.elbow.actuator.max_substep: expected at most 2e8",
                                                    "got 5e+29"]),
-    (["duration=100", "joints.elbow.actuator.bulk_modulus=1e12"], ["joints.elbow.actuator.bulk_modulus: expected at most 2e8 "
-                                                   "hydraulic sub-steps"]),
+    (["duration=100", "joints.elbow.actuator.bulk_modulus=1e12"],
+     ["joints.elbow.actuator.bulk_modulus: expected at most 2e8 hydraulic sub-steps"]),
     (["joints.elbow.actuator.bulk_modulus=1e15"], ["joints.elbow.actuator.bulk_modulus: expected <= 1e+12 Pa"]),
     (["joints.elbow.actuator.bulk_modulus=1e30"], ["joints.elbow.actuator.bulk_modulus: expected <= 1e+12 Pa"]),
     (["joints.elbow.actuator.dead_volume_a=1e-12"], ["joints.elbow.actuator.dead_volume_a: expected >= min_volume"]),

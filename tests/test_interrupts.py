@@ -95,3 +95,59 @@ def test_a_second_ctrl_c_after_the_first_does_not_lose_the_run(tmp_path):
     stderr = _finish(proc, seen)
     assert proc.returncode == 130, stderr
     _check_files(tmp_path / "run", "partial")
+
+
+# ------------------------------------------------------------------ every command stops the same way
+def _command(tmp_path, *argv) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "hydrosim.cli", *argv], cwd=tmp_path, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_compare_stops_on_a_signal_with_the_runs_so_far(sig, tmp_path):
+    out = tmp_path / "cmp"
+    proc = _command(tmp_path, "compare", str(SCENARIO), "--joint", "elbow", "--controllers", "pdsmcspo,smcspo",
+                    "--set", "duration=600", "--no-record", "--progress", "--out", str(out))
+    seen: list[str] = []
+    _wait_for(proc, r"simulated ([1-9][0-9.]*|0\.[1-9]) of 600 s", seen)  # the first run's loop has run rows
+    proc.send_signal(sig)
+    stderr = _finish(proc, seen)
+    assert proc.returncode == 128 + sig, stderr
+    assert f"interrupted by {signal.Signals(sig).name} in the run pdsmcspo" in stderr and "Traceback" not in stderr
+    doc = json.loads((out / "compare.json").read_text())
+    assert list(doc["runs"]) == ["pdsmcspo"]  # the second run never started
+    metrics = json.loads((out / "pdsmcspo" / "metrics.json").read_text())
+    assert metrics["status"] == "partial" and 0 < metrics["samples"] < 600_000
+    assert len(read_parquet(out / "pdsmcspo" / "trace.parquet")["t"]) == metrics["samples"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cmp"]
+
+
+@pytest.mark.slow
+def test_identify_names_the_signal_that_stopped_it_and_keeps_the_rows(tmp_path):
+    out = tmp_path / "ident"
+    proc = _command(tmp_path, "identify", "--progress", "--out", str(out))
+    seen: list[str] = []
+    _wait_for(proc, r"simulated [1-9][0-9.]* s of the excitation", seen)
+    proc.send_signal(signal.SIGTERM)
+    stderr = _finish(proc, seen)
+    assert proc.returncode == 128 + signal.SIGTERM, stderr
+    assert "interrupted: interrupted by SIGTERM at t = " in stderr and "SIGINT" not in stderr, stderr
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["status"] == "partial" and metrics["samples"] > 0
+    assert not (out / "identify.json").exists()  # no fit of a cut excitation
+
+
+@pytest.mark.slow
+def test_report_stops_on_a_signal_and_writes_nothing_half(tmp_path):
+    from tests_support import wait_until
+
+    out = tmp_path / "rep"
+    proc = _command(tmp_path, "report", "--quick", "--out", str(out))
+    # the report's runs are under way once the first overlaid recording is in its temporary directory
+    wait_until(lambda: any(tmp_path.glob(".rep.*.tmp/recordings/*.rrd")), 600, "the report's first recording")
+    proc.send_signal(signal.SIGTERM)
+    _, stderr = proc.communicate(timeout=300)
+    assert proc.returncode == 128 + signal.SIGTERM, stderr
+    assert "interrupted (SIGTERM)" in stderr and "Traceback" not in stderr, stderr
+    assert list(tmp_path.iterdir()) == []  # written whole or not at all: nothing, no temporary directory, no lock

@@ -84,7 +84,8 @@ def test_force_replaces_only_a_directory_hydrosim_wrote(tmp_path, capsys):
 def test_every_writer_leaves_the_marker_and_force_replaces_its_own(command, tmp_path, capsys):
     out = tmp_path / "out"
     argv = {"run": run(out),
-            "compare": ["compare", ELBOW_STEP, "--joint", "elbow", "--controllers", "pid,hold", *FAST, "--out", str(out)],
+            "compare": ["compare", ELBOW_STEP, "--joint", "elbow", "--controllers", "pid,hold", *FAST,
+                        "--out", str(out)],
             "identify": ["identify", "--out", str(out)],
             }[command]
     assert main(argv) in (0, 1)

@@ -86,18 +86,19 @@ def controller_scenario(doc: Mapping[str, Any], joint: str, controller: str, sou
 
 
 def compare(scenario: Scenario, joint: str, controllers: list[str], *, matched: bool = False,
-            out: str | Path | None = None, record: bool = True) -> dict[str, RunResult]:
+            out: str | Path | None = None, record: bool = True, progress: Any = None) -> dict[str, RunResult]:
     """Run every controller (and matched equivalent) and write the comparison to ``out``.
 
     A stop signal (Ctrl-C, SIGTERM, SIGHUP) ends the comparison at the run it stops: the runs done so far
-    (the stopped one ``partial``, if it has rows) are returned and written; :func:`interrupted` tells."""
+    (the stopped one ``partial``, if it has rows) are returned and written; :func:`interrupted` tells.
+    ``progress``: told the simulated time of each run as it goes (as for :func:`hydrosim.api.run_scenario`)."""
     runs = compare_scenarios(scenario, joint, controllers, matched)
     results = Comparison()
     try:
         # a stop signal outside a run's loop is held until the next loop (which it stops at once) or the end
         with deferred_signals():
             for label, sc in runs.items():
-                r = run_scenario(sc)
+                r = run_scenario(sc, progress=progress)
                 if r.interrupt is not None:  # a stop signal: the runs done so far are the comparison's outputs
                     results.interrupt = r.interrupt
                     if len(r.trace):

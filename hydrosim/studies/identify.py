@@ -321,7 +321,7 @@ def identify(scenario: Scenario | str | Path | None = None, joint: str = "elbow"
              amplitude: float | None = None, kp: float | None = None, kd: float | None = None,
              periods: int = DEFAULT_PERIODS, period_s: float | None = None, sweep_s: float | None = None,
              settle_s: float | None = None, lead_s: float | None = None, seed: int | None = None,
-             stiffness: bool = True, zoh: bool = True) -> dict:
+             stiffness: bool = True, zoh: bool = True, progress: Any = None) -> dict:
     """Identify J and B of ``joint`` (see the module docstring); returns the identify.json document.
 
     ``scenario``: a Scenario, a scenario file, or None for :func:`default_scenario`. The joint is excited
@@ -335,7 +335,8 @@ def identify(scenario: Scenario | str | Path | None = None, joint: str = "elbow"
     identify.json and bode.png into that directory atomically (it is replaced whole).
 
     Raises :class:`InputError` (source: the command-line flag) on bad options, :class:`RunError` if
-    the simulation diverged or failed.
+    the simulation diverged or failed, :class:`IdentifyInterrupted` on a stop signal (the excitation run's
+    rows so far written to ``out``). ``progress``: told the simulated time as the run goes.
     """
     from hydrosim.api import run_scenario
 
@@ -390,7 +391,7 @@ def identify(scenario: Scenario | str | Path | None = None, joint: str = "elbow"
     sc = sc.replace(overrides)
     controller = ExcitationController(excitation, dt, kp, kd, periodic=(method == "tsp"))
     t0 = time.perf_counter()
-    result = run_scenario(sc, controllers={joint: controller}, record=False)
+    result = run_scenario(sc, controllers={joint: controller}, record=False, progress=progress)
     wall = time.perf_counter() - t0
     trace = result.trace
     if trace.status == "partial":  # a stop signal: the excitation run so far is what was done

@@ -98,6 +98,8 @@ class _Runner:
         result = run_scenario(sc)
         self.runs += 1
         self.sim_s += sc.duration
+        if result.interrupt is not None:  # a stop signal: the report is written whole or not at all
+            raise result.interrupt
         if result.trace.status != "complete":
             raise RuntimeError(f"{sc.name}: run {result.trace.status}: {result.trace.message}")
         return result
