@@ -147,7 +147,7 @@ def test_valve_parameters_bounded_at_load(tmp_path, capsys, sets, needles):
       "given: internal_leakage = 0.001, bleed = 0.001"]),
     (HYD_SINE, ["joints.elbow.actuator.dead_band=0.999"],
      ["joints.elbow.actuator.dead_band: expected a dead band that leaves the holding spool position inside the "
-      "spool range"]),
+      "spool range", "= 1.062 > spool_limit 1"]),
     (FIG16, ["joints.elbow.initial.qd=3.0"],
      ["joints.elbow.initial.qd: expected an initial velocity the cylinder can hold"]),
 ])
@@ -181,3 +181,12 @@ def test_many_substeps_per_row_still_stop_on_a_signal(tmp_path):
     assert proc.returncode == 128 + signal.SIGTERM, err
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
     assert metrics["status"] == "partial" and 0 < metrics["samples"] < 1500, err
+
+
+def test_the_default_valves_take_three_substeps_a_millisecond():
+    """The figure docs/hydraulics.md gives ("Valve parameters bounded by what they imply")."""
+    from hydrosim.core.hydraulics import ValveCylinderParams, substep_count
+
+    assert substep_count(ValveCylinderParams.elbow(), 1e-3) == 3
+    assert substep_count(ValveCylinderParams.shoulder(), 1e-3) == 3
+    assert substep_count(ValveCylinderParams.elbow(max_substep=1e-30), 1e-3) == 10**27  # exact, no overflow
