@@ -7,6 +7,7 @@ each one line, the outputs kept where the line says."""
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -75,9 +76,13 @@ def test_force_replaces_only_a_directory_hydrosim_wrote(tmp_path, capsys):
     assert f"--force replaces only a directory hydrosim wrote (it holds {MARKER})" in line
     assert sorted(p.name for p in mine.iterdir()) == ["thesis.tex"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["mine"]
-    # a marker that is not hydrosim's JSON does not count
+    # a marker that is not hydrosim's JSON does not count, nor one that is a FIFO (never read: no blocking)
     (mine / MARKER).write_text("not json")
     assert main(run(mine, "--force")) == 2 and "only a directory hydrosim wrote" in one_error_line(capsys)
+    (mine / MARKER).unlink()
+    os.mkfifo(mine / MARKER)
+    assert main(run(mine, "--force")) == 2 and "only a directory hydrosim wrote" in one_error_line(capsys)
+    assert (mine / "thesis.tex").read_text() == "years of work"
 
 
 @pytest.mark.parametrize("command", ["run", "compare", "identify"])

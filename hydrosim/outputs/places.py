@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+import stat
 import sys
 from pathlib import Path
 
@@ -75,9 +76,14 @@ def write_marker(directory: Path) -> None:
 
 def written_by_hydrosim(directory: Path) -> bool:
     """Whether ``directory`` holds hydrosim's marker (:data:`MARKER`, the JSON hydrosim writes)."""
-    try:
-        with open(directory / MARKER, "rb") as f:
-            doc = json.loads(f.read(4096))
+    try:  # never blocks (a FIFO of that name) and reads 4 kB at most: only a small regular file counts
+        fd = os.open(directory / MARKER, os.O_RDONLY | os.O_NONBLOCK | os.O_NOFOLLOW)
+        try:
+            if not stat.S_ISREG(os.fstat(fd).st_mode):
+                return False
+            doc = json.loads(os.read(fd, 4096))
+        finally:
+            os.close(fd)
     except (OSError, ValueError):
         return False
     return isinstance(doc, dict) and doc.get("written_by") == "hydrosim"
