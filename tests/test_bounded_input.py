@@ -46,7 +46,7 @@ def test_a_sweeps_base_scenario_is_read_like_any_scenario(kind, tmp_path, capsys
     out = tmp_path / "out"
     assert main(["sweep", str(_sweep(tmp_path, base)), "--out", str(out)]) == 2
     err = _one_line(capsys)
-    assert f"sweep.toml: scenario: the base scenario '{base}': expected " in err, err
+    assert f"sweep.toml: scenario: cannot read the base scenario '{base}': expected " in err, err
     assert ("at most 1048576 bytes" in err) if kind == "big" else ("expected a regular file" in err), err
     assert not out.exists()
 

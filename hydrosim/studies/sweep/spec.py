@@ -222,7 +222,7 @@ def load_sweep(path: str | Path, *, allow_code: bool = False) -> SweepSpec:
     try:  # the same bounded, non-blocking read as every input file
         scen_text = read_text(scen_src)
     except InputError as exc:
-        raise InputError(src, "scenario", f"the base scenario {scen_src!r}: {exc.expected}") from None
+        raise InputError(src, "scenario", f"cannot read the base scenario {scen_src!r}: {exc.expected}") from None
     raw = parse_toml(scen_text, scen_src)
     base0 = from_dict(raw, scen_src, allow_code=allow_code)  # the scenario's own errors are reported as they are
     check_choice(_string(doc, "joint", src), base0.joint_names, "joint", src, "joint of the base scenario")
