@@ -126,7 +126,8 @@ def test_compare_stops_on_a_signal_with_the_runs_so_far(sig, tmp_path):
 @pytest.mark.slow
 def test_identify_names_the_signal_that_stopped_it_and_keeps_the_rows(tmp_path):
     out = tmp_path / "ident"
-    proc = _command(tmp_path, "identify", "--progress", "--out", str(out))
+    # a 0.02 Hz low end: 50 s periods, several segments of rows (the default run is one segment)
+    proc = _command(tmp_path, "identify", "--band", "0.02,3", "--progress", "--out", str(out))
     seen: list[str] = []
     _wait_for(proc, r"simulated [1-9][0-9.]* s of the excitation", seen)
     proc.send_signal(signal.SIGTERM)

@@ -305,6 +305,7 @@ class Run:
         per_row = prog.base * sum(substep_count(j.actuator.params["hydraulics"], sim.scenario.physics_dt)
                                   for j in sim.scenario.joints if j.actuator.kind == "servo_valve")
         self.segment_rows = max(1, min(_SEGMENT_ROWS, _SEGMENT_SUBSTEPS // max(1, per_row)))
+        self.progress_k = 0  # the row of the last progress report
         self.k, self.resume, self.chunk_start = 0, 0, 0
         self.status, self.message, self.done_rows = "running", "", 0
         self.waiting = False
@@ -345,6 +346,9 @@ class Run:
                     self.resume = 0
                     if code == pl.NEED_PYTHON:
                         sim._python_laws(prog, k)
+                        if self.progress is not None and k - self.progress_k >= self.segment_rows:
+                            self.progress_k = k  # a Python law stops every row: tell the time every segment
+                            self.progress(k * prog.base * sc.physics_dt)
                         if prog.external_due(k):
                             self.waiting = True
                             return
