@@ -37,20 +37,17 @@ import numpy as np
 import controllers as controllers_pkg
 from controllers import kernels
 from controllers.base import Controller, KernelController
+from hydrosim.core import model_cache
 from hydrosim.core import pipeline as pl
 from hydrosim.core.faults import JointFaults, column_names, pipeline_rows
 from hydrosim.core.hydraulics import substep_count
+from hydrosim.core.model_cache import build_model  # a copy of the compiled model (hydrosim.core.model_cache)
 from hydrosim.core.scenario import Scenario
+from hydrosim.core.timer import timer_off
 from hydrosim.errors import InputError, RunError
 from hydrosim.interrupts import deferred_signals, interruptible, signal_name
 from hydrosim.outputs.trace import GeomSpec, Trace
 
-_INTEGRATORS = {
-    "euler": mujoco.mjtIntegrator.mjINT_EULER,
-    "rk4": mujoco.mjtIntegrator.mjINT_RK4,
-    "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
-    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
-}
 _GEOM_TYPES = {
     int(mujoco.mjtGeom.mjGEOM_PLANE): "plane",
     int(mujoco.mjtGeom.mjGEOM_SPHERE): "sphere",
@@ -66,16 +63,6 @@ _SEGMENT_ROWS = 5000
 #: hydraulic sub-steps per call at most (fewer rows when the valves take many sub-steps a physics step, so
 #: that a signal is seen soon whatever the sub-step count)
 _SEGMENT_SUBSTEPS = 200_000
-
-
-def build_model(scenario: Scenario) -> mujoco.MjModel:
-    """Compile the scenario's plant with its actuators, physics step and integrator."""
-    spec = scenario.plant.build_spec(dict(scenario.plant_params))
-    spec.option.timestep = scenario.physics_dt
-    spec.option.integrator = _INTEGRATORS[scenario.integrator]
-    for joint in scenario.joints:
-        joint.actuator.add_to_spec(spec)
-    return spec.compile()
 
 
 def model_geometry(model: mujoco.MjModel) -> tuple[GeomSpec, ...]:
@@ -160,9 +147,13 @@ def _build_controller(joint, source: str) -> Controller:
 
 
 class Simulation:
-    """One run of a scenario. ``controllers`` may replace a joint's controller by an object."""
+    """One run of a scenario. ``controllers`` may replace a joint's controller by an object.
 
-    def __init__(self, scenario: Scenario, controllers: Mapping[str, Controller] | None = None):
+    ``model``: a compiled model of this scenario to run on instead of a copy of its own (read, never written:
+    :mod:`hydrosim.core.batch` shares one between worlds whose faults leave the model alone)."""
+
+    def __init__(self, scenario: Scenario, controllers: Mapping[str, Controller] | None = None, *,
+                 model: mujoco.MjModel | None = None):
         self.scenario = scenario
         given = dict(controllers or {})
         for name, obj in given.items():
@@ -171,9 +162,10 @@ class Simulation:
             if dt is not None and not math.isclose(float(dt), joint.control_dt, rel_tol=1e-9, abs_tol=0.0):
                 raise InputError("controllers", f"controllers.{name}.dt",
                                  f"expected the joint's control_dt ({joint.control_dt:g} s), got {float(dt):g} s")
-        self.model = build_model(scenario)
+        self.model = build_model(scenario) if model is None else model
         self.data = mujoco.MjData(self.model)
-        self.geometry = model_geometry(self.model)  # static: computed once, shared by every trace chunk
+        # static: computed once per compiled model (hydrosim.core.model_cache), shared by every trace chunk
+        self.geometry = model_cache.derived(scenario, "geometry", model_geometry)
         self.controllers: dict[str, Controller] = {
             j.name: given[j.name] if j.name in given else _build_controller(j, scenario.source)
             for j in scenario.joints}
@@ -330,7 +322,7 @@ class Run:
         n_rows, t = prog.n_rows, prog.t
         t0 = time.perf_counter()
         try:
-            with interruptible():
+            with interruptible(), timer_off():  # MuJoCo's stage timers off in the loop (hydrosim.core.timer)
                 while self.k < n_rows:
                     k = self.k
                     if not self.resume:
@@ -421,12 +413,12 @@ class Program:
         ctrls = [sim.controllers[j.name] for j in joints]
         observers = [sim.observers.get(j.name) for j in joints]
         acts = [sim.actuators[j.name] for j in joints]
-        for a in acts:
-            try:
+        try:
+            for a in acts:
                 a.reset(m, d)
-            except InputError as exc:  # a start the actuator cannot hold (bad input): name the scenario's file
-                raise InputError(exc.source or sc.source, exc.key, exc.expected) from None
-        self._circuit_setup(sc, m, d, acts, dt)
+            self._circuit_setup(sc, m, d, acts, dt)  # (resets the valves again at the circuit's pressures)
+        except InputError as exc:  # a start the actuator cannot hold (bad input): name the scenario's file
+            raise InputError(exc.source or sc.source, exc.key, exc.expected) from None
 
         # references per row, disturbances per physics step (constant ones set once)
         self.REF = np.zeros((nj, 3, n_rows))
