@@ -98,6 +98,8 @@ def _parser(command: str | None = None) -> argparse.ArgumentParser:
     cmp.add_argument("--allow-code", action="store_true",
                      help="import the Python code the scenario or --controllers name (package.module:Class)")
     cmp.add_argument("--force", action="store_true", help=_FORCE_HELP)
+    cmp.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                     help="show the simulated time of each run on stderr (default: when stderr is a terminal)")
 
     ident = sub.add_parser("identify", help="identify J and B of a joint from its frequency response")
     ident.add_argument("--joint", default="elbow", help="the joint to excite (default elbow)")
@@ -107,6 +109,8 @@ def _parser(command: str | None = None) -> argparse.ArgumentParser:
     ident.add_argument("--amplitude", type=float, help="excitation peak torque, N m")
     ident.add_argument("--out", help="output directory (default runs/identify_<joint>_<method>/)")
     ident.add_argument("--force", action="store_true", help=_FORCE_HELP)
+    ident.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                       help="show the simulated time on stderr (default: when stderr is a terminal)")
 
     rep = sub.add_parser("report", help="reproduce the paper's results and audit every claim (report.md, claims.json)")
     rep.add_argument("--out", help="output directory (default runs/report/; the committed one: docs/report)")
@@ -302,7 +306,7 @@ def _start_recording_writer() -> None:
 
 def _compare(args) -> int:
     from hydrosim.core.scenario import load, parse_override
-    from hydrosim.studies.compare import closeness_lines, compare, metrics_table
+    from hydrosim.studies.compare import closeness_lines, compare, interrupted, metrics_table
 
     overrides = dict(parse_override(s) for s in args.overrides)
     scenario = load(args.scenario, overrides, allow_code=args.allow_code)
@@ -312,7 +316,15 @@ def _compare(args) -> int:
     if not args.no_record:
         _start_recording_writer()
     _prepare()
-    results = compare(scenario, args.joint, names, matched=args.matched, out=out, record=not args.no_record)
+    show = sys.stderr.isatty() if args.progress is None else args.progress
+    progress = _Progress(scenario.duration, sys.stderr.isatty()) if show else None
+    results = compare(scenario, args.joint, names, matched=args.matched, out=out, record=not args.no_record,
+                      progress=progress)
+    if progress is not None:
+        progress.close()
+    stop = interrupted(results)
+    if not results:  # stopped before the first run had a row: nothing to write
+        raise stop
     rows = metrics_table(results, args.joint)
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     print(f"{scenario.name}: joint {args.joint}")
@@ -326,11 +338,18 @@ def _compare(args) -> int:
     print(f"outputs: {out}/")
     if not args.no_record:
         print(f"open the recording: hydrosim view {out}")
+    if stop is not None:
+        label = next((label for label, r in results.items() if r.interrupt is not None), None)
+        done = sum(r.trace.status == "complete" for r in results.values())
+        where = (f"in the run {label} ({results[label].trace.message}); the {done} complete run(s) before it and "
+                 f"its rows so far" if label else f"after the runs; the {done} complete runs")
+        print(f"interrupted by {signal_name(stop)} {where} are written to {out}/", file=sys.stderr)
+        return 128 + getattr(stop, "signum", signal.SIGINT)
     return 0 if all(r.trace.status == "complete" for r in results.values()) else 1
 
 
 def _identify(args) -> int:
-    from hydrosim.studies.identify import identify
+    from hydrosim.studies.identify import IdentifyInterrupted, identify
 
     if args.out:
         out = Path(args.out)
@@ -343,7 +362,13 @@ def _identify(args) -> int:
     kwargs = {"band_hz": args.band} if args.band else {}
     if args.amplitude is not None:
         kwargs["amplitude"] = args.amplitude
-    doc = identify(args.scenario, joint=args.joint, method=args.method, out=out, **kwargs)
+    if sys.stderr.isatty() if args.progress is None else args.progress:
+        kwargs["progress"] = lambda t: print(f"simulated {t:.1f} s of the excitation", file=sys.stderr, flush=True)
+    try:
+        doc = identify(args.scenario, joint=args.joint, method=args.method, out=out, **kwargs)
+    except IdentifyInterrupted as exc:
+        print(f"interrupted: {exc}", file=sys.stderr)
+        return 128 + exc.signum
     lo, hi = doc["band_hz"]
     print(f"identified {args.joint} ({doc['method']}, {lo:g}-{hi:g} Hz): J = {doc['J']:.4g} kg m^2, "
           f"B = {doc['B']:.5g} N m s/rad, K = {doc['K']:.4g} N m/rad, tau = J/B = {doc['tau_s'] * 1e3:.3g} ms, "

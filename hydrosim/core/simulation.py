@@ -40,6 +40,7 @@ from controllers.base import Controller, KernelController
 from hydrosim.core import model_cache
 from hydrosim.core import pipeline as pl
 from hydrosim.core.faults import JointFaults, column_names, pipeline_rows
+from hydrosim.core.hydraulics import substep_count
 from hydrosim.core.model_cache import build_model  # a copy of the compiled model (hydrosim.core.model_cache)
 from hydrosim.core.scenario import Scenario
 from hydrosim.core.timer import timer_off
@@ -59,6 +60,9 @@ BASE_SIGNALS = ("q", "qd", "qdd", "ref", "ref_d", "ref_dd", "error", "y", "u", "
 OBSERVER_PREFIX = "obs_"
 #: rows per call of the compiled loop at most (a Ctrl-C is seen between calls: every ~5,000 physics steps)
 _SEGMENT_ROWS = 5000
+#: hydraulic sub-steps per call at most (fewer rows when the valves take many sub-steps a physics step, so
+#: that a signal is seen soon whatever the sub-step count)
+_SEGMENT_SUBSTEPS = 200_000
 
 
 def model_geometry(model: mujoco.MjModel) -> tuple[GeomSpec, ...]:
@@ -175,7 +179,10 @@ class Simulation:
         # the scenario's actuators are immutable data: each run binds fresh instances (they may hold state)
         self.actuators = {j.name: j.actuator.fresh() for j in scenario.joints}
         for a in self.actuators.values():
-            a.bind(self.model, self.data)
+            try:
+                a.bind(self.model, self.data)
+            except InputError as exc:  # parameters the actuator cannot work with: name the scenario's file
+                raise InputError(exc.source or scenario.source, exc.key, exc.expected) from None
         self._dof = {j.name: int(self.model.jnt_dofadr[self.model.joint(j.name).id]) for j in scenario.joints}
         self._qadr = {j.name: int(self.model.jnt_qposadr[self.model.joint(j.name).id]) for j in scenario.joints}
         self.faults: dict[str, JointFaults] = {
@@ -200,10 +207,16 @@ class Simulation:
             d.qvel[self._dof[j.name]] = j.initial_qd
         d.time = 0.0
         mujoco.mj_forward(m, d)
+        self.reset_error = None
         for j in sc.joints:
-            self.controllers[j.name].reset(0.0, j.initial_q, j.initial_qd)
-            if j.name in self.observers:
-                self.observers[j.name].reset(0.0, j.initial_q, j.initial_qd)
+            try:
+                self.controllers[j.name].reset(0.0, j.initial_q, j.initial_qd)
+                if j.name in self.observers:
+                    self.observers[j.name].reset(0.0, j.initial_q, j.initial_qd)
+            except (Exception, SystemExit) as exc:  # a user's controller may raise anything: the run fails at t = 0
+                if self.reset_error is None:
+                    self.reset_error = RunError("failed", j.name, 0.0, f"controller {self.controller_names[j.name]} "
+                                                                       f"raised in reset: {type(exc).__name__}: {exc}")
 
     # -- the run ---------------------------------------------------------------------------------------
     def run(self, on_chunk: Callable[[Trace], None] | None = None, chunk_s: float = 0.5,
@@ -235,7 +248,10 @@ class Simulation:
         self._reset()
         prog = Program(self, external=tuple(external))
         self.program = prog
-        return Run(self, prog, on_chunk, chunk_s, progress)
+        run = Run(self, prog, on_chunk, chunk_s, progress)
+        if self.reset_error is not None:  # no row can be run: the run is "failed" at t = 0 with no rows
+            run.stop(self.reset_error.status, str(self.reset_error))
+        return run
 
     def _python_laws(self, prog: Program, k: int) -> None:
         """Row k is measured: call the Python controllers that are due, hand their commands to the pipeline."""
@@ -250,7 +266,7 @@ class Simulation:
             name = self.controller_names[j.name]
             try:
                 u = float(ctrl.update(tk, y, x, xd, xdd, qd))
-            except Exception as exc:  # a user's controller may raise anything
+            except (Exception, SystemExit) as exc:  # a user's controller may raise anything, sys.exit included
                 raise RunError("failed", j.name, tk, f"controller {name} raised {type(exc).__name__}: {exc}") from exc
             if not math.isfinite(u):
                 raise RunError("failed", j.name, tk, f"controller {name} returned a torque of {u}")
@@ -278,6 +294,10 @@ class Run:
         self.edges = sorted({int(np.searchsorted(t, e, side="left")) for f in sim.faults.values()
                              for e in f.edge_times()} & set(range(prog.n_rows)))
         self.chunk_rows = max(1, int(round(chunk_s / (prog.base * sim.scenario.physics_dt))))
+        per_row = prog.base * sum(substep_count(j.actuator.params["hydraulics"], sim.scenario.physics_dt)
+                                  for j in sim.scenario.joints if j.actuator.kind == "servo_valve")
+        self.segment_rows = max(1, min(_SEGMENT_ROWS, _SEGMENT_SUBSTEPS // max(1, per_row)))
+        self.progress_k = 0  # the row of the last progress report
         self.k, self.resume, self.chunk_start = 0, 0, 0
         self.status, self.message, self.done_rows = "running", "", 0
         self.waiting = False
@@ -310,7 +330,7 @@ class Run:
                             if self.edges.pop(0) == k:
                                 for f in sim.faults.values():
                                     f.edges(float(t[k]))
-                    stop = min(n_rows, k + _SEGMENT_ROWS, self.edges[0] if self.edges else n_rows)
+                    stop = min(n_rows, k + self.segment_rows, self.edges[0] if self.edges else n_rows)
                     if self.on_chunk is not None:
                         stop = min(stop, self.chunk_start + self.chunk_rows)
                     code = prog.advance(k, max(stop, k + 1) if self.resume else stop, self.resume)
@@ -318,6 +338,9 @@ class Run:
                     self.resume = 0
                     if code == pl.NEED_PYTHON:
                         sim._python_laws(prog, k)
+                        if self.progress is not None and k - self.progress_k >= self.segment_rows:
+                            self.progress_k = k  # a Python law stops every row: tell the time every segment
+                            self.progress(k * prog.base * sc.physics_dt)
                         if prog.external_due(k):
                             self.waiting = True
                             return
@@ -390,9 +413,12 @@ class Program:
         ctrls = [sim.controllers[j.name] for j in joints]
         observers = [sim.observers.get(j.name) for j in joints]
         acts = [sim.actuators[j.name] for j in joints]
-        for a in acts:
-            a.reset(m, d)
-        self._circuit_setup(sc, m, d, acts, dt)
+        try:
+            for a in acts:
+                a.reset(m, d)
+            self._circuit_setup(sc, m, d, acts, dt)  # (resets the valves again at the circuit's pressures)
+        except InputError as exc:  # a start the actuator cannot hold (bad input): name the scenario's file
+            raise InputError(exc.source or sc.source, exc.key, exc.expected) from None
 
         # references per row, disturbances per physics step (constant ones set once)
         self.REF = np.zeros((nj, 3, n_rows))

@@ -96,6 +96,7 @@ most of them. The residual is the RMS over the band of |G_fit - G_meas|/|G_meas|
 from __future__ import annotations
 
 import math
+import signal
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -107,6 +108,7 @@ from controllers.base import Controller
 from hydrosim.core.scenario import Scenario, from_dict, load
 from hydrosim.core.validate import check_choice, check_number
 from hydrosim.errors import InputError, RunError
+from hydrosim.interrupts import Interrupted, deferred_signals
 from hydrosim.outputs.metrics import db
 
 #: The actuator of the elbow in the default scenario (switch to {"kind": "servo_valve"} once it exists).
@@ -319,7 +321,7 @@ def identify(scenario: Scenario | str | Path | None = None, joint: str = "elbow"
              amplitude: float | None = None, kp: float | None = None, kd: float | None = None,
              periods: int = DEFAULT_PERIODS, period_s: float | None = None, sweep_s: float | None = None,
              settle_s: float | None = None, lead_s: float | None = None, seed: int | None = None,
-             stiffness: bool = True, zoh: bool = True) -> dict:
+             stiffness: bool = True, zoh: bool = True, progress: Any = None) -> dict:
     """Identify J and B of ``joint`` (see the module docstring); returns the identify.json document.
 
     ``scenario``: a Scenario, a scenario file, or None for :func:`default_scenario`. The joint is excited
@@ -333,7 +335,8 @@ def identify(scenario: Scenario | str | Path | None = None, joint: str = "elbow"
     identify.json and bode.png into that directory atomically (it is replaced whole).
 
     Raises :class:`InputError` (source: the command-line flag) on bad options, :class:`RunError` if
-    the simulation diverged or failed.
+    the simulation diverged or failed, :class:`IdentifyInterrupted` on a stop signal (the excitation run's
+    rows so far written to ``out``). ``progress``: told the simulated time as the run goes.
     """
     from hydrosim.api import run_scenario
 
@@ -388,11 +391,18 @@ def identify(scenario: Scenario | str | Path | None = None, joint: str = "elbow"
     sc = sc.replace(overrides)
     controller = ExcitationController(excitation, dt, kp, kd, periodic=(method == "tsp"))
     t0 = time.perf_counter()
-    result = run_scenario(sc, controllers={joint: controller}, record=False)
+    result = run_scenario(sc, controllers={joint: controller}, record=False, progress=progress)
     wall = time.perf_counter() - t0
     trace = result.trace
-    if trace.status == "partial":
-        raise KeyboardInterrupt
+    if trace.status == "partial":  # a stop signal: the excitation run so far is what was done
+        signum = getattr(result.interrupt, "signum", signal.SIGINT)
+        if out is not None:
+            from hydrosim.outputs.rundir import write_run
+
+            with deferred_signals():
+                write_run(out, result.scenario, trace, result.metrics, record=False)
+        raise IdentifyInterrupted(signum, f"{trace.message}; the excitation run's rows so far are written to "
+                                          f"{out}/ (no fit)" if out is not None else trace.message)
     if trace.status != "complete":
         raise RunError(trace.status, joint, float(trace.t[-1]) if len(trace) else 0.0, trace.message)
 
@@ -449,21 +459,34 @@ def identify(scenario: Scenario | str | Path | None = None, joint: str = "elbow"
     return doc
 
 
+class IdentifyInterrupted(Interrupted):
+    """A stop signal during the excitation run: ``signum`` the signal, ``str()`` what was written."""
+
+    def __init__(self, signum: int, message: str):
+        super().__init__(signum)
+        self.message = message
+
+    def __str__(self) -> str:
+        return self.message
+
+
 # --------------------------------------------------------------------------------------------------
 # outputs
 
 
 def write_outputs(out: str | Path, doc: dict) -> Path:
     """Write identify.json and bode.png into the directory ``out``, atomically (replaced whole)."""
-    from hydrosim.outputs.rundir import atomic_directory, write_json
+    from hydrosim.outputs.rundir import write_json, write_whole
 
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise InputError("--out", str(out), "expected a directory path, but a file is there")
-    with atomic_directory(out) as tmp:
+
+    def write(tmp: Path) -> None:
         write_json(tmp / JSON_NAME, doc)
         bode_plot(doc, tmp / PLOT_NAME)
-    return out
+
+    return write_whole(out, write)
 
 
 def bode_plot(doc: dict, path: str | Path) -> None:
