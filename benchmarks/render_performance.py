@@ -150,7 +150,8 @@ def _startup(st: dict | None) -> list[str]:
     for key, what in (("make_check", "`make check` (the quick subset)"), ("make_test", "`make test` (the suite)")):
         if key in st:
             r = st[key]
-            lines.append(f"- {what}: {r['passed']} passed in {r['wall_s']:.0f} s wall ({r['cpu_s']:.0f} s CPU, "
+            lines.append(f"- {what}: {r['tests']} tests ({r.get('passed', 0)} passed, {r.get('failed', 0)} failed, "
+                         f"{r.get('skipped', 0)} skipped) in {r['wall_s']:.0f} s wall ({r['cpu_s']:.0f} s CPU, "
                          f"load {r['load_average']:.1f}).")
     return lines + [""]
 def _batch_section(bt: dict) -> list[str]:

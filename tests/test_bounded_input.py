@@ -107,6 +107,7 @@ class UpdateExits(_Law):
     ("laws", "UpdateExits", 1, ["failed at t = 0.05 s (joint elbow): controller laws:UpdateExits raised "
                                 "SystemExit: 3"]),
 ])
+@pytest.mark.slow  # seconds of a real process or many runs: make test, not make check
 def test_a_plugin_that_fails_is_one_line_naming_it(tmp_path, module, law, code, needles):
     (tmp_path / "exits_at_import.py").write_text("import sys\nsys.exit(3)\n")
     (tmp_path / "fails_at_import.py").write_text("import no_such_module_anywhere\n")

@@ -99,6 +99,7 @@ def test_relief_settles_at_cracking_pressure_plus_flow_over_its_gradient(poppet)
     _figures({f"relief_steady_rel_error_tau{poppet:g}": abs(got - expect) / expect})
 
 
+@pytest.mark.slow  # seconds of a real process or many runs: make test, not make check
 def test_compensated_pump_holds_its_setting_until_its_flow_limit():
     p = hc.CircuitParams(supply="power_unit", pump="compensated", accumulator_volume=0.0)
     qmax, pc, dpc, c = p.pump_max_flow, p.compensator_pressure, p.compensator_band, p.pump_leakage

@@ -199,6 +199,7 @@ def test_existing_output_directory_is_refused_unless_forced(tmp_path, capsys):
     assert json.loads((out / "metrics.json").read_text())["duration"] == pytest.approx(0.1)
 
 
+@pytest.mark.slow  # seconds of a real process or many runs: make test, not make check
 def test_a_scenario_naming_code_imports_nothing_without_allow_code(tmp_path):
     # a module that leaves a mark when imported, importable from the working directory (PYTHONPATH=.)
     (tmp_path / "evil_law.py").write_text("import pathlib\npathlib.Path('IMPORTED').write_text('yes')\n"
@@ -218,6 +219,7 @@ def test_a_scenario_naming_code_imports_nothing_without_allow_code(tmp_path):
     assert (tmp_path / "IMPORTED").read_text() == "yes"
 
 
+@pytest.mark.slow  # seconds of a real process or many runs: make test, not make check
 def test_a_controller_that_cannot_be_built_is_one_line(tmp_path):
     (tmp_path / "bad_init.py").write_text("from tests_support import ConstantTorque as Law\n")  # Law(gains, dt) fails
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), str(Path(__file__).parent)])}

@@ -31,8 +31,8 @@ def test_the_readmes_suite_and_compile_figures_are_the_measured_ones():
 
     st = json.loads((ROOT / "docs" / "performance" / "startup.json").read_text())
     readme = (ROOT / "README.md").read_text()
-    passed, minutes = re.search(r"make test +# the whole test suite: (\d+) passed in about (\d+) min", readme).groups()
-    assert int(passed) == st["make_test"]["passed"]
+    tests, minutes = re.search(r"make test +# the whole test suite: (\d+) tests in about (\d+) min", readme).groups()
+    assert int(tests) == st["make_test"]["tests"]
     assert int(minutes) == round(st["make_test"]["wall_s"] / 60)
     compile_s = re.search(r"about (\d+) s of CPU", readme).group(1)
     assert int(compile_s) == round(st["first_compile"]["cpu_s"])

@@ -161,6 +161,7 @@ def test_no_holding_equilibrium_is_exit_2_naming_the_key(tmp_path, capsys, scena
     assert not out.exists() and list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow  # seconds of a real process or many runs: make test, not make check
 def test_many_substeps_per_row_still_stop_on_a_signal(tmp_path):
     """A valve of 1e5 sub-steps a physics step (max_substep = 1e-8 s): the loop's segments shrink, so SIGTERM
     stops it within a segment, not after 5,000 rows (minutes) of it."""

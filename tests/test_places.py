@@ -85,6 +85,7 @@ def test_force_replaces_only_a_directory_hydrosim_wrote(tmp_path, capsys):
     assert (mine / "thesis.tex").read_text() == "years of work"
 
 
+@pytest.mark.slow  # seconds of a real process or many runs: make test, not make check
 @pytest.mark.parametrize("command", ["run", "compare", "identify"])
 def test_every_writer_leaves_the_marker_and_force_replaces_its_own(command, tmp_path, capsys):
     out = tmp_path / "out"

@@ -944,6 +944,7 @@ print(dict(seen=seen, rerun="rerun" in sys.modules, files=len(os.listdir(d))))
 """
 
 
+@pytest.mark.slow  # seconds of a real process or many runs: make test, not make check
 def test_fifty_recordings_leave_threads_and_memory_bounded():
     """rerun-io/rerun#2116: each RecordingStream left OS threads and buffers behind (6 recordings: 6 -> 30
     threads). Recordings are written by the writer process (hydrosim.outputs.recording.sinks): the process that

@@ -361,6 +361,7 @@ def test_bad_options_and_bind_errors_are_one_line_and_exit_2(tmp_path, args, whe
     assert not out.exists()
 
 
+@pytest.mark.slow  # seconds of a real process or many runs: make test, not make check
 def test_a_port_in_use_is_one_line_and_exit_2(tmp_path):
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as taken:
         taken.bind(("127.0.0.1", 0))

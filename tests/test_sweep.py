@@ -250,6 +250,7 @@ class CountingExecutor(Executor):
         return outer
 
 
+@pytest.mark.slow  # seconds of a real process or many runs: make test, not make check
 def test_resume_after_an_interrupted_sweep_runs_only_the_missing_cases(pool_run, small, tmp_path):
     _, full = pool_run
     out = tmp_path / "out"
@@ -356,6 +357,7 @@ def test_a_case_that_kills_its_worker_is_isolated_and_the_others_complete(tmp_pa
     assert all("died" in r["error"] for r in rows if r["status"] == "crashed")
 
 
+@pytest.mark.slow  # seconds of a real process or many runs: make test, not make check
 def test_summary_and_plots_are_pure_functions_of_the_results(pool_run, tmp_path):
     res, table = pool_run
     summary = (res.out / "summary.md").read_text()

@@ -156,6 +156,7 @@ def pump_run():
     return run_case(PUMP_CASE)
 
 
+@pytest.mark.slow  # seconds of a real process or many runs: make test, not make check
 def test_the_pump_case_conserves_oil_and_meets_the_quasi_static_balance(pump_run):
     run = pump_run
     t = run["time"]
@@ -188,6 +189,7 @@ def test_every_case_maps_every_reference_variable_and_lists_its_parameters():
 
 
 # --------------------------------------------------------------------------------------------- command
+@pytest.mark.slow  # seconds of a real process or many runs: make test, not make check
 def test_validate_writes_its_report_and_exits_1_when_a_case_fails(tmp_path, capsys):
     out = tmp_path / "val"
     rc = main(["validate", "--case", "valve43", "--case", "fixed_pump", "--out", str(out)])

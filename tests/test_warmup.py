@@ -22,6 +22,7 @@ def _loaded_signatures() -> int:
     return len(pipeline.advance.signatures)
 
 
+@pytest.mark.slow  # seconds of a real process or many runs: make test, not make check
 def test_importing_warmup_loads_the_pipeline():
     code = ("from hydrosim.core import pipeline; n0 = len(pipeline.advance.signatures); import hydrosim.warmup; "
             "print(n0, len(pipeline.advance.signatures), hydrosim.warmup.warm())")
