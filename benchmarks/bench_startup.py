@@ -101,8 +101,10 @@ def main() -> None:
     if args.suite:
         for name, cmd in (("make_check", ["-m", "not slow"]), ("make_test", [])):
             wall, cpu, text = _timed([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", *cmd])
-            counts = {k: int(v) for v, k in re.findall(r"(\d+) (passed|failed|errors?|skipped)", text.splitlines()[-1])}
-            result[name] = {"wall_s": round(wall, 1), "cpu_s": round(cpu, 1), "load_average": round(os.getloadavg()[0], 2),
+            summary = [line for line in text.splitlines() if re.search(r"\d+ (passed|failed)", line)][-1]
+            counts = {k: int(v) for v, k in re.findall(r"(\d+) (passed|failed|errors?|skipped)", summary)}
+            result[name] = {"wall_s": round(wall, 1), "cpu_s": round(cpu, 1),
+                            "load_average": round(os.getloadavg()[0], 2),
                             "tests": sum(v for k, v in counts.items() if k != "skipped"), **counts}
     shutil.rmtree(out_dir, ignore_errors=True)
     text = json.dumps(result, indent=2) + "\n"
