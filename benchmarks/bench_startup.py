@@ -7,8 +7,8 @@ wall and CPU time (user + sys of the child) are reported with the machine's load
 shared machine says more about the neighbours than about hydrosim. Measured:
 
 - ``--version``, ``list`` and a bad input (an unknown gain in a bundled scenario): exit before any simulation;
-- ``run three_joint_demo --no-record`` with a warm cache: the run's own wall time (``wall_time_s`` of its
-  metrics) and the rest of the command;
+- ``run three_joint_demo --no-record`` with a warm cache: the run's own wall time (``simulated in``), the
+  writing of its run directory (timed apart, in a fresh process) and the rest of the command;
 - the first compile: ``python -m hydrosim.precompile`` on an empty cache directory (once);
 - an edit of a comment in ``hydrosim/cli.py`` (in a copy of the package), then the same run: nothing recompiles;
 - with ``--suite``: ``pytest -q -m "not slow"`` (``make check``) and ``pytest -q`` (``make test``), once each.
@@ -78,7 +78,15 @@ def main() -> None:
               "machine": f"{os.cpu_count()} cores", "commands": {k: _median(v) for k, v in rows.items()}}
     demo = result["commands"]["run_demo_no_record"]
     demo["simulation_wall_s"] = round(statistics.median(sim_s), 3)
+    # writing the run directory as the command does it, in a fresh process (pyarrow.parquet imported cold)
+    code = ("import time, tempfile, hydrosim; from hydrosim.outputs.rundir import write_run; "
+            "r = hydrosim.run_scenario(hydrosim.load('three_joint_demo'), record=False); t0 = time.perf_counter(); "
+            "write_run(tempfile.mkdtemp() + '/d', r.scenario, r.trace, r.metrics, record=False); "
+            "print(time.perf_counter() - t0)")
+    writes = [float(_timed([sys.executable, "-c", code])[2].split()[-1]) for _ in range(args.repeats)]
+    demo["writing_wall_s"] = round(statistics.median(writes), 3)
     demo["outside_simulation_wall_s"] = round(demo["wall_s"] - demo["simulation_wall_s"], 3)
+    demo["outside_simulation_and_writing_wall_s"] = round(demo["outside_simulation_wall_s"] - demo["writing_wall_s"], 3)
 
     # the first compile, on an empty cache
     cold = out_dir / "cold-cache"

@@ -137,11 +137,12 @@ def _startup(st: dict | None) -> list[str]:
     for name, label in (("version", "`hydrosim --version`"), ("list", "`hydrosim list`"),
                         ("bad_input", "a bad input (`hydrosim run elbow_step --set joints.elbow.gains.kpp=4`)")):
         r = c[name]
-        lines.append(f"| {label} | {r['wall_s']:.2f} | {r['cpu_s']:.2f} | CPU {_met(r['cpu_s'], '<=', 0.5)} |")
+        lines.append(f"| {label} | {r['wall_s']:.2f} | {r['cpu_s']:.2f} | wall {_met(r['wall_s'], '<=', 0.5)} |")
     d = c["run_demo_no_record"]
+    rest = d["outside_simulation_and_writing_wall_s"]
     lines.append(f"| `hydrosim run three_joint_demo --no-record` | {d['wall_s']:.2f} | {d['cpu_s']:.2f} | "
-                 f"outside the simulation {d['outside_simulation_wall_s']:.2f} s wall: "
-                 f"{_met(d['outside_simulation_wall_s'], '<=', 1.0)} |")
+                 f"simulation {d['simulation_wall_s']:.3f} s, writing {d['writing_wall_s']:.2f} s, the rest "
+                 f"{rest:.2f} s: {_met(rest, '<=', 1.0)} |")
     f, e = st["first_compile"], st["edit_cli_comment_then_run"]
     lines += ["", f"The first compile of the pipeline (`python -m hydrosim.precompile` on an empty cache): "
               f"{f['wall_s']:.0f} s wall, {f['cpu_s']:.0f} s CPU. After an edit of a comment in `hydrosim/cli.py`, "

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import ast
 import hashlib
+import json
 import os
 import pickle
 import shutil
@@ -53,11 +54,12 @@ def _module_file(name: str) -> Path | None:
     return None
 
 
-def _imports(module: str, path: Path) -> set[str]:
-    """The project modules that ``module`` (at ``path``) imports by name, anywhere in its source."""
-    package = module if path.name == "__init__.py" else module.rpartition(".")[0]
+def _parse_imports(module: str, source: bytes, filename: str) -> set[str]:
+    """The project modules that ``module`` imports by name, anywhere in its ``source``."""
+    is_package = filename.endswith("__init__.py")
+    package = module if is_package else module.rpartition(".")[0]
     found: set[str] = set()
-    for node in ast.walk(ast.parse(path.read_bytes(), str(path))):
+    for node in ast.walk(ast.parse(source, filename)):
         if isinstance(node, ast.Import):
             found.update(alias.name for alias in node.names)
         elif isinstance(node, ast.ImportFrom):
@@ -74,6 +76,43 @@ def _imports(module: str, path: Path) -> set[str]:
     return {name for name in found if _module_file(name) is not None}
 
 
+_IMPORTS_FILE = "imports.json"  # in the cache root: a module's imports by the hash of its source (parsed once)
+_imports_memo: dict[str, list[str]] | None = None
+_imports_dirty = False
+
+
+def _imports(module: str, path: Path) -> set[str]:
+    """:func:`_parse_imports` of ``module``'s file, remembered (in the cache root) by the hash of its bytes."""
+    global _imports_memo, _imports_dirty
+    if _imports_memo is None:
+        try:
+            _imports_memo = dict(json.loads((cache_root() / _IMPORTS_FILE).read_text()))
+        except (OSError, ValueError, TypeError):
+            _imports_memo = {}
+    source = path.read_bytes()
+    key = f"{module}:{hashlib.sha256(source).hexdigest()}"
+    if key not in _imports_memo:
+        _imports_memo[key] = sorted(_parse_imports(module, source, str(path)))
+        _imports_dirty = True
+    return set(_imports_memo[key])
+
+
+def _save_imports() -> None:
+    """Keep what :func:`_imports` parsed for the next process (best effort; only this process's keys)."""
+    global _imports_dirty
+    if not _imports_dirty or _imports_memo is None:
+        return
+    try:
+        root = cache_root()
+        root.mkdir(parents=True, exist_ok=True)
+        tmp = root / f".{_IMPORTS_FILE}.{os.getpid()}.tmp"
+        tmp.write_text(json.dumps(_imports_memo))
+        os.replace(tmp, root / _IMPORTS_FILE)
+        _imports_dirty = False
+    except OSError:
+        pass
+
+
 @cache
 def unit_sources(module: str) -> tuple[str, ...]:
     """The project modules a compiled unit is built from: ``module`` and what it imports, transitively."""
@@ -86,6 +125,7 @@ def unit_sources(module: str) -> tuple[str, ...]:
             continue
         seen.add(name)
         todo.extend(_imports(name, path) - seen)
+    _save_imports()
     return tuple(sorted(seen))
 
 
@@ -113,22 +153,38 @@ def _discard_corrupt(target: Path) -> None:
 
     numba reads an index (``.nbi``: its version, then the pickled stamp and overloads) and data files
     (``.nbc``: a pickle each) and lets an unpickling error through as a traceback at the first compiled call,
-    every run, until the file is removed by hand.
+    every run, until the file is removed by hand. A file is read back once: its size and modification time are
+    then kept in ``.checked.json`` beside it, and a file that still has them is not read again.
     """
-    bad = None
+    record = target / ".checked.json"
+    try:
+        checked = json.loads(record.read_text())
+    except (OSError, ValueError):
+        checked = {}
+    seen, bad = {}, None
     for path in sorted(target.rglob("*.nb[ic]")):
-        try:
-            with open(path, "rb") as f:
-                if path.suffix == ".nbi":
-                    pickle.load(f)
-                pickle.loads(f.read())
-        except Exception:  # noqa: BLE001 - any failure to read back means the entry cannot be used
-            bad = path
-            break
+        st = path.stat()
+        key, stamp = str(path.relative_to(target)), [st.st_size, st.st_mtime_ns]
+        if checked.get(key) != stamp:
+            try:
+                with open(path, "rb") as f:
+                    if path.suffix == ".nbi":
+                        pickle.load(f)
+                    pickle.loads(f.read())
+            except Exception:  # noqa: BLE001 - any failure to read back means the entry cannot be used
+                bad = path
+                break
+        seen[key] = stamp
     if bad is None:
+        if seen != checked:
+            try:
+                record.write_text(json.dumps(seen))
+            except OSError:
+                pass
         return
     for path in target.rglob("*.nb[ic]"):
         path.unlink(missing_ok=True)
+    record.unlink(missing_ok=True)
     warnings.warn(f"hydrosim: the compiled-code cache file {bad} could not be read (truncated or corrupt); "
                   f"it was discarded and the code is compiled again", RuntimeWarning, stacklevel=3)
 

@@ -99,6 +99,12 @@ def test_no_child_imports_from_the_current_directory(executor, hydrosim_cmd, tmp
                          capture_output=True, text=True, timeout=240)
     assert run.returncode == 0, run.stderr
     assert not (work / "MARKER").exists()
+    # with a recording: its writer is a child process too (hydrosim.outputs.recording.sinks)
+    run = subprocess.run([*cmd, "run", SINE, "--out", str(tmp_path / "recorded")], cwd=work, env=env,
+                         capture_output=True, text=True, timeout=240)
+    assert run.returncode == 0, run.stderr
+    assert (tmp_path / "recorded" / "recording.rrd").stat().st_size > 0
+    assert not (work / "MARKER").exists()
 
 
 def test_workers_and_the_forkserver_end_when_the_parent_is_killed(hydrosim_cmd, tmp_path):

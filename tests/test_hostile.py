@@ -137,6 +137,43 @@ def test_valve_parameters_bounded_at_load(tmp_path, capsys, sets, needles):
     assert not out.exists()
 
 
+POWER_UNIT = str(ROOT / "scenarios" / "circuit" / "elbow_hydraulic_sine_power_unit.toml")
+
+
+@pytest.mark.parametrize("value, figure", [("1e-12", "got 6e+11"), ("1e-30", "got 6e+29")])
+def test_a_power_units_substeps_are_bounded_at_load(tmp_path, capsys, value, figure):
+    """On a power unit every valve and the circuit step at the finest sub-step: the circuit's own max_substep
+    counts (1e-12 s made a 0.2 s run of 6e11 sub-steps that ignored SIGTERM)."""
+    out = tmp_path / "run"
+    _refused(capsys, ["run", POWER_UNIT, "--out", str(out), "--no-record", "--set", "duration=0.2",
+                      "--set", f"hydraulics.max_substep={value}"],
+             "hydraulics.max_substep: expected at most 2e8 hydraulic sub-steps over the run", figure,
+             "for the circuit and each of 2 valve(s)")
+    assert not out.exists()
+
+
+@pytest.mark.slow  # seconds of a real process: make test, not make check
+def test_a_power_unit_of_many_substeps_still_stops_on_a_signal(tmp_path):
+    """The circuit's sub-steps shorten the loop's segments as the valves' do: SIGTERM stops the run soon."""
+    import signal
+
+    proc = subprocess.Popen([sys.executable, "-m", "hydrosim.cli", "run", POWER_UNIT, "--out", str(tmp_path / "run"),
+                             "--no-record", "--progress", "--set", "duration=0.5",
+                             "--set", "hydraulics.max_substep=1e-8"],
+                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    seen = []
+    for line in proc.stderr:
+        seen.append(line)
+        if line.startswith("simulated ") and not line.startswith("simulated 0.0 "):
+            break
+    proc.send_signal(signal.SIGTERM)
+    _, rest = proc.communicate(timeout=120)
+    err = "".join(seen) + rest
+    assert proc.returncode == 128 + signal.SIGTERM, err
+    metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert metrics["status"] == "partial" and 0 < metrics["samples"] < 500, err
+
+
 @pytest.mark.parametrize("scenario, sets, needles", [
     (HYD_SINE, ["joints.elbow.actuator.internal_leakage=1e-3"],
      ["joints.elbow.actuator.internal_leakage: expected valve parameters with a holding equilibrium"]),

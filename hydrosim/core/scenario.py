@@ -482,7 +482,7 @@ def from_dict(doc: Mapping[str, Any], source: str = "<scenario>", *, allow_code:
                 raise InputError(source, f"joints.{j.name}.faults.{i}.kind",
                                  "supply_drop scales a valve's own (ideal) supply; on a power unit "
                                  "([hydraulics] supply = \"power_unit\") the valves see the circuit's supply node")
-    _check_footprint(joint_specs, duration, physics_dt, plant, source)
+    _check_footprint(joint_specs, duration, physics_dt, plant, source, circuit)
     return Scenario(name, duration, physics_dt, int(seed), integrator, plant, MappingProxyType(params),
                     tuple(joint_specs), source, tomli_w.dumps(resolved), _dumps_origin(doc), allow_code, circuit)
 
@@ -531,7 +531,7 @@ def run_footprint(joints, duration: float, physics_dt: float, n_bodies: int) -> 
     return n_steps, 8 * (n_rows * per_row + (n_steps * nj if varying else 0))
 
 
-def _check_footprint(joints, duration, physics_dt, plant, source) -> None:
+def _check_footprint(joints, duration, physics_dt, plant, source, circuit=None) -> None:
     if not joints:
         return
     steps, nbytes = run_footprint(joints, duration, physics_dt, len(plant.joints) + 1)
@@ -541,16 +541,32 @@ def _check_footprint(joints, duration, physics_dt, plant, source) -> None:
         raise InputError(source, "duration", f"the run would hold {nbytes / 2**30:.3g} GiB of arrays in memory "
                                              f"(at most {MAX_RUN_BYTES / 2**30:g} GiB): shorten the duration or "
                                              "lengthen physics_dt")
-    _check_substeps(joints, steps, physics_dt, source)
+    _check_substeps(joints, steps, physics_dt, source, circuit)
 
 
-def _check_substeps(joints, steps: int, physics_dt: float, source: str) -> None:
-    """The valves' hydraulic sub-steps over the run (:func:`~hydrosim.core.hydraulics.substep_count` per physics
-    step, every valve): at most :data:`MAX_SUBSTEPS`, the key that sets the count named."""
+def power_unit_substeps(circuit, valve_counts, physics_dt: float) -> int:
+    """The sub-steps of a physics step on a power unit: every valve and the circuit step together at the finest
+    of the circuit's ``max_substep`` and the valves' own counts (``hydrosim.core.simulation``'s circuit set-up)."""
+    return max([math.ceil(physics_dt / circuit.max_substep - 1e-9), *valve_counts])
+
+
+def _check_substeps(joints, steps: int, physics_dt: float, source: str, circuit=None) -> None:
+    """The hydraulic sub-steps over the run (:func:`~hydrosim.core.hydraulics.substep_count` per physics step,
+    every valve; on a power unit, :func:`power_unit_substeps` for every valve and the circuit): at most
+    :data:`MAX_SUBSTEPS`, the key that sets the count named."""
     from hydrosim.core.hydraulics import substep_count
 
     valves = [(j, j.actuator.params["hydraulics"]) for j in joints if j.actuator.kind == "servo_valve"]
     counts = [(j, p, substep_count(p, physics_dt)) for j, p in valves]
+    if circuit is not None and not circuit.ideal and counts:
+        n = power_unit_substeps(circuit, [c for _, _, c in counts], physics_dt)
+        total = n * (len(counts) + 1) * steps
+        if total > MAX_SUBSTEPS and n > max(c for _, _, c in counts):  # the circuit's max_substep sets it
+            raise InputError(source, "hydraulics.max_substep",
+                             f"expected at most 2e8 hydraulic sub-steps over the run, got {float(total):.3g} ({n:.3g} "
+                             f"per physics step of {physics_dt:g} s for the circuit and each of {len(counts)} "
+                             f"valve(s): max_substep = {circuit.max_substep:g} s); shorten the run or relax it")
+        counts = [(j, p, n) for j, p, _ in counts]
     total = sum(n for _, _, n in counts) * steps
     if total <= MAX_SUBSTEPS:
         return

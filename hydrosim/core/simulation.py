@@ -42,7 +42,7 @@ from hydrosim.core import pipeline as pl
 from hydrosim.core.faults import JointFaults, column_names, pipeline_rows
 from hydrosim.core.hydraulics import substep_count
 from hydrosim.core.model_cache import build_model  # a copy of the compiled model (hydrosim.core.model_cache)
-from hydrosim.core.scenario import Scenario
+from hydrosim.core.scenario import Scenario, power_unit_substeps
 from hydrosim.core.timer import timer_off
 from hydrosim.errors import InputError, RunError
 from hydrosim.interrupts import deferred_signals, interruptible, signal_name
@@ -294,8 +294,13 @@ class Run:
         self.edges = sorted({int(np.searchsorted(t, e, side="left")) for f in sim.faults.values()
                              for e in f.edge_times()} & set(range(prog.n_rows)))
         self.chunk_rows = max(1, int(round(chunk_s / (prog.base * sim.scenario.physics_dt))))
-        per_row = prog.base * sum(substep_count(j.actuator.params["hydraulics"], sim.scenario.physics_dt)
-                                  for j in sim.scenario.joints if j.actuator.kind == "servo_valve")
+        dt = sim.scenario.physics_dt
+        counts = [substep_count(j.actuator.params["hydraulics"], dt) for j in sim.scenario.joints
+                  if j.actuator.kind == "servo_valve"]
+        circuit = sim.scenario.hydraulics
+        if counts and circuit is not None and not circuit.ideal:  # the valves and the circuit at the finest count
+            counts = [power_unit_substeps(circuit, counts, dt)] * (len(counts) + 1)
+        per_row = prog.base * sum(counts)
         self.segment_rows = max(1, min(_SEGMENT_ROWS, _SEGMENT_SUBSTEPS // max(1, per_row)))
         self.progress_k = 0  # the row of the last progress report
         self.k, self.resume, self.chunk_start = 0, 0, 0
@@ -590,8 +595,7 @@ class Program:
             self.CS, self.CC, self.CREC = np.zeros(hc.C_SIZE), np.zeros(hc.K_SIZE), np.zeros((len(hc.SIGNALS), 1))
             return
         valves = [a for a in acts if a.kind == "servo_valve"]
-        n_sub = max([math.ceil(dt / hp.max_substep - 1e-9)] + [math.ceil(dt / a.cylinder.max_substep - 1e-9)
-                                                               for a in valves])
+        n_sub = power_unit_substeps(hp, [math.ceil(dt / a.cylinder.max_substep - 1e-9) for a in valves], dt)
         k = hp.constants(n_sub)
         pu = hp.compensator_pressure if hp.pump == "compensated" else hp.relief_cracking_pressure
         ps, pr = pu, hp.tank_pressure

@@ -82,8 +82,10 @@ def start_writer() -> None:
         _written, _owner = 0, os.getpid()
         root = str(Path(__file__).resolve().parents[3])  # the directory holding the hydrosim package
         code = f"import sys; sys.path.insert(0, {root!r}); from hydrosim.outputs.recording.sinks import serve; serve()"
+        from hydrosim.children import child_environ  # PYTHONSAFEPATH: `-c` puts no current directory on sys.path
+
         _writer = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                   start_new_session=True, close_fds=True)
+                                   start_new_session=True, close_fds=True, env=child_environ())
 
 
 def writer_pid() -> int | None:
