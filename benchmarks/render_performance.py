@@ -153,7 +153,9 @@ def _startup(st: dict | None) -> list[str]:
             r = st[key]
             lines.append(f"- {what}: {r['tests']} tests ({r.get('passed', 0)} passed, {r.get('failed', 0)} failed, "
                          f"{r.get('skipped', 0)} skipped) in {r['wall_s']:.0f} s wall ({r['cpu_s']:.0f} s CPU, "
-                         f"load {r['load_average']:.1f}).")
+                         f"load {r['load_average']:.1f})."
+                         + (" The failures are the two tests that compare this page and the README with startup.json, "
+                            "which the benchmark is writing while it runs the suite." if r.get("failed") == 2 else ""))
     return lines + [""]
 def _batch_section(bt: dict) -> list[str]:
     tm, sm, cs, b = bt["timer"], bt["simulation"], bt["cases"], bt["batch"]
