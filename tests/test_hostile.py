@@ -152,28 +152,6 @@ def test_a_power_units_substeps_are_bounded_at_load(tmp_path, capsys, value, fig
     assert not out.exists()
 
 
-@pytest.mark.slow  # seconds of a real process: make test, not make check
-def test_a_power_unit_of_many_substeps_still_stops_on_a_signal(tmp_path):
-    """The circuit's sub-steps shorten the loop's segments as the valves' do: SIGTERM stops the run soon."""
-    import signal
-
-    proc = subprocess.Popen([sys.executable, "-m", "hydrosim.cli", "run", POWER_UNIT, "--out", str(tmp_path / "run"),
-                             "--no-record", "--progress", "--set", "duration=0.5",
-                             "--set", "hydraulics.max_substep=1e-8"],
-                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    seen = []
-    for line in proc.stderr:
-        seen.append(line)
-        if line.startswith("simulated ") and not line.startswith("simulated 0.0 "):
-            break
-    proc.send_signal(signal.SIGTERM)
-    _, rest = proc.communicate(timeout=120)
-    err = "".join(seen) + rest
-    assert proc.returncode == 128 + signal.SIGTERM, err
-    metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
-    assert metrics["status"] == "partial" and 0 < metrics["samples"] < 500, err
-
-
 @pytest.mark.parametrize("scenario, sets, needles", [
     (HYD_SINE, ["joints.elbow.actuator.internal_leakage=1e-3"],
      ["joints.elbow.actuator.internal_leakage: expected valve parameters with a holding equilibrium"]),
@@ -199,14 +177,17 @@ def test_no_holding_equilibrium_is_exit_2_naming_the_key(tmp_path, capsys, scena
 
 
 @pytest.mark.slow  # seconds of a real process or many runs: make test, not make check
-def test_many_substeps_per_row_still_stop_on_a_signal(tmp_path):
-    """A valve of 1e5 sub-steps a physics step (max_substep = 1e-8 s): the loop's segments shrink, so SIGTERM
-    stops it within a segment, not after 5,000 rows (minutes) of it."""
+@pytest.mark.parametrize("scenario, duration, key", [
+    (HYD_SINE, 1.5, "joints.elbow.actuator.max_substep"),
+    (POWER_UNIT, 0.5, "hydraulics.max_substep"),  # every valve and the circuit at the circuit's sub-step
+], ids=["valve", "power-unit"])
+def test_many_substeps_per_row_still_stop_on_a_signal(tmp_path, scenario, duration, key):
+    """1e5 sub-steps a physics step (a valve's or the power unit's max_substep = 1e-8 s): the loop's segments
+    shrink, so SIGTERM stops it within a segment, not after 5,000 rows (minutes) of it."""
     import signal
 
-    proc = subprocess.Popen([sys.executable, "-m", "hydrosim.cli", "run", HYD_SINE, "--out", str(tmp_path / "run"),
-                             "--no-record", "--progress", "--set", "duration=1.5",
-                             "--set", "joints.elbow.actuator.max_substep=1e-8"],
+    proc = subprocess.Popen([sys.executable, "-m", "hydrosim.cli", "run", scenario, "--out", str(tmp_path / "run"),
+                             "--no-record", "--progress", "--set", f"duration={duration}", "--set", f"{key}=1e-8"],
                             cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     seen = []
     for line in proc.stderr:
@@ -218,7 +199,7 @@ def test_many_substeps_per_row_still_stop_on_a_signal(tmp_path):
     err = "".join(seen) + rest
     assert proc.returncode == 128 + signal.SIGTERM, err
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
-    assert metrics["status"] == "partial" and 0 < metrics["samples"] < 1500, err
+    assert metrics["status"] == "partial" and 0 < metrics["samples"] < duration * 1000, err
 
 
 def test_the_default_valves_take_three_substeps_a_millisecond():
