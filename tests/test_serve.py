@@ -74,6 +74,18 @@ class Client:
             others.append(msg)
         raise AssertionError(f"no {kind.__name__}")
 
+    def answer_until_end(self, value: float = 0.0) -> int:
+        """Answer every measurement with ``value`` until the server's last message (bounded); how many answered."""
+        answered = 0
+        for _ in range(100000):
+            msg = self.recv()
+            if isinstance(msg, End):
+                return answered
+            if isinstance(msg, Measurement):
+                self.send(pack_command(msg.seq, [value]))
+                answered += 1
+        raise AssertionError("no End")
+
     def close(self):
         self.sock.close()
 
@@ -405,12 +417,7 @@ def test_oversized_and_lying_datagrams_are_malformed_and_a_new_port_is_another_c
     moved = Client(server.port)  # the same host, another port (a client that reopened its socket)
     moved.send(pack_command(0, []))
     assert moved.recv().code == hs.BUSY
-    for _ in range(100000):
-        msg = c.recv()
-        if isinstance(msg, End):
-            break
-        if isinstance(msg, Measurement):
-            c.send(pack_command(msg.seq, [0.0]))
+    c.answer_until_end()
     rc, stdout, stderr, metrics = server.finish()
     assert rc == 0, stderr
     s = metrics["serve"]
