@@ -33,8 +33,8 @@ _EXPORTS = {
     "load": ".core.scenario",
     "Simulation": ".core.simulation",
     "run": ".core.simulation",
-    "Trace": ".outputs.trace",
-    "open": ".session",
+    "Trace": ".core.trace",
+    "open": ".api",
     "Session": ".session",
 }
 

@@ -13,17 +13,18 @@ recorded in scenario.toml) or to a controller object (any object with the
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from hydrosim.core.scenario import Scenario, load
 from hydrosim.core.simulation import Simulation
+from hydrosim.core.trace import Trace
 from hydrosim.interrupts import deferred_signals
 from hydrosim.outputs.live import LiveSink
 from hydrosim.outputs.rundir import run_metrics, write_run
-from hydrosim.outputs.trace import Trace
+from hydrosim.session import Session
 
 
 @dataclass(frozen=True)
@@ -77,3 +78,22 @@ def run_scenario(scenario: Scenario | str | Path, *, overrides: Mapping[str, Any
         with deferred_signals():  # a run directory is finished before a pending Ctrl-C/SIGTERM is acted on
             run_dir = write_run(out, scenario, trace, metrics, record=record)
     return RunResult(scenario, trace, metrics, run_dir, sim.interrupt)
+
+
+def open(scenario: Scenario | str | Path, external: Iterable[str], *, overrides: Mapping[str, Any] | None = None,
+         command: str = "torque", out: str | Path | None = None, record: bool = True,
+         allow_code: bool = False, worlds: int | None = None) -> Session:
+    """A :class:`~hydrosim.session.Session` (the step API) on a scenario (a Scenario, a file or a bundled name)
+    with ``external`` joints. ``worlds=N`` (or a list of scenarios): a
+    :class:`hydrosim.batch_session.BatchSession` of N worlds."""
+    if worlds is not None or isinstance(scenario, (list, tuple)):
+        from hydrosim.batch_session import open_worlds
+
+        if out is not None:
+            raise ValueError("out: a batch of worlds writes no run directory (close() returns the traces)")
+        return open_worlds(scenario, external, worlds, overrides=overrides, command=command, allow_code=allow_code)
+    if not isinstance(scenario, Scenario):
+        scenario = load(scenario, overrides, allow_code=allow_code)
+    elif overrides:
+        scenario = scenario.replace(overrides)
+    return Session(scenario, external, command=command, out=out, record=record)

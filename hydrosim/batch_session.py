@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from hydrosim.core.scenario import Scenario
-from hydrosim.outputs.trace import Trace
+from hydrosim.core.trace import Trace
 from hydrosim.session import Observation, Session
 
 

@@ -12,7 +12,6 @@ status); 2 bad input (one line ``error: ...`` on stderr, nothing written); 130 /
 from __future__ import annotations
 
 import argparse
-import contextlib
 import os
 import signal
 import subprocess
@@ -135,15 +134,12 @@ def _parser(command: str | None = None) -> argparse.ArgumentParser:
     return p
 
 
-#: the output directories the running command holds (see _check_out), released when main returns
-_claims: contextlib.ExitStack | None = None
-
-
 def main(argv: list[str] | None = None) -> int:
-    global _claims
+    from hydrosim.outputs.places import command_scope  # light: no MuJoCo, no numpy
+
     # first thing: every thread created from here on (BLAS, numba, Rerun, pyarrow) inherits the blocked
     # stop signals, so only hydrosim's watcher takes them (hydrosim.interrupts)
-    with stop_on_signals(), contextlib.ExitStack() as _claims:
+    with stop_on_signals(), command_scope():
         return _main(argv)
 
 
@@ -213,13 +209,10 @@ def _main(argv: list[str] | None) -> int:
 
 
 def _check_out(out: Path, force: bool) -> None:
-    """Claim the output directory for the rest of the command (hydrosim.outputs.rundir.claim_output: checked,
-    locked against a second writer, an existing one refused unless --force, leftovers of an interrupted run
-    removed); released when :func:`main` returns."""
-    from hydrosim.outputs.rundir import claim_output
+    """Claim the output directory for the rest of the command (hydrosim.outputs.rundir.claim_for_command)."""
+    from hydrosim.outputs.rundir import claim_for_command
 
-    stack = _claims if _claims is not None else contextlib.ExitStack()
-    stack.enter_context(claim_output(out, force=force))
+    claim_for_command(out, force)
 
 
 def _run(args) -> int:

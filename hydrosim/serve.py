@@ -521,9 +521,9 @@ def run_serve(args) -> int:
     out = Path(args.out) if args.out else Path("runs") / f"{scenario.name}_serve"
     sock = open_socket(bind, args.bind)  # before the output place is claimed: a bind error leaves nothing
     with sock:
-        from hydrosim.cli import _check_out
+        from hydrosim.outputs.rundir import claim_for_command
 
-        _check_out(out, args.force)
+        claim_for_command(out, args.force)
         from hydrosim.session import Session
 
         session = Session(scenario, external, command=args.command_kind)

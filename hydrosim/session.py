@@ -35,10 +35,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from hydrosim.core.scenario import Scenario, load
+from hydrosim.core.scenario import Scenario
 from hydrosim.core.simulation import Run, Simulation
+from hydrosim.core.trace import Trace
 from hydrosim.errors import InputError
-from hydrosim.outputs.trace import Trace
 
 COMMANDS = ("torque", "spool")
 
@@ -108,7 +108,7 @@ class Observation:
 
 
 class Session:
-    """A scenario run driven step by step (see the module docstring); made by :func:`open`."""
+    """A scenario run driven step by step (see the module docstring); made by :func:`hydrosim.open`."""
 
     def __init__(self, scenario: Scenario, external: Iterable[str], *, command: str = "torque",
                  out: str | Path | None = None, record: bool = True):
@@ -259,21 +259,3 @@ def _is_np_number(v: Any) -> bool:
     import numpy as np
 
     return isinstance(v, (np.floating, np.integer))
-
-
-def open(scenario: Scenario | str | Path, external: Iterable[str], *, overrides: Mapping[str, Any] | None = None,
-         command: str = "torque", out: str | Path | None = None, record: bool = True,
-         allow_code: bool = False, worlds: int | None = None) -> Session:
-    """A :class:`Session` on a scenario (a Scenario, a file or a bundled name) with ``external`` joints.
-    ``worlds=N`` (or a list of scenarios): a :class:`hydrosim.batch_session.BatchSession` of N worlds."""
-    if worlds is not None or isinstance(scenario, (list, tuple)):
-        from hydrosim.batch_session import open_worlds
-
-        if out is not None:
-            raise ValueError("out: a batch of worlds writes no run directory (close() returns the traces)")
-        return open_worlds(scenario, external, worlds, overrides=overrides, command=command, allow_code=allow_code)
-    if not isinstance(scenario, Scenario):
-        scenario = load(scenario, overrides, allow_code=allow_code)
-    elif overrides:
-        scenario = scenario.replace(overrides)
-    return Session(scenario, external, command=command, out=out, record=record)

@@ -21,11 +21,11 @@ import rerun.blueprint as rrb
 from rerun.chunk import RrdReader
 from tests_support import rerun_server
 
+from hydrosim.core.trace import GeomSpec, Trace
 from hydrosim.outputs import recording
 from hydrosim.outputs.events import trace_events
 from hydrosim.outputs.layout import focus_joint, joint_order, joint_plots
 from hydrosim.outputs.recording import LiveViewer, blueprint, log_trace, sim_time_ns, write_recording
-from hydrosim.outputs.trace import GeomSpec, Trace
 
 RERUN_CLI = Path(sys.executable).with_name("rerun")
 SIGNALS = ("q", "qd", "ref", "ref_d", "ref_dd", "error", "u", "applied", "disturbance", "y")
@@ -925,7 +925,7 @@ LEAK = """
 import os, sys, tempfile
 import numpy as np
 from hydrosim.outputs import recording
-from hydrosim.outputs.trace import Trace
+from hydrosim.core.trace import Trace
 def threads(pid="self"):
     return len(os.listdir(f"/proc/{pid}/task"))
 def rss_mib():

@@ -39,8 +39,8 @@ from hydrosim.core.faults import changes_model
 from hydrosim.core.scenario import Scenario
 from hydrosim.core.simulation import Simulation
 from hydrosim.core.threads import cores
+from hydrosim.core.trace import Trace
 from hydrosim.interrupts import Interrupted, deferred_signals, interruptible
-from hydrosim.outputs.trace import Trace
 
 
 def _needs_own_model(scenario: Scenario) -> bool:

@@ -44,9 +44,9 @@ from hydrosim.core.hydraulics import substep_count
 from hydrosim.core.model_cache import build_model  # a copy of the compiled model (hydrosim.core.model_cache)
 from hydrosim.core.scenario import Scenario, power_unit_substeps
 from hydrosim.core.timer import timer_off
+from hydrosim.core.trace import GeomSpec, Trace
 from hydrosim.errors import InputError, RunError
 from hydrosim.interrupts import deferred_signals, interruptible, signal_name
-from hydrosim.outputs.trace import GeomSpec, Trace
 
 _GEOM_TYPES = {
     int(mujoco.mjtGeom.mjGEOM_PLANE): "plane",

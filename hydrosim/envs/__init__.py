@@ -45,11 +45,11 @@ try:
 except ImportError as exc:  # pragma: no cover - the optional extra
     raise ImportError("hydrosim.envs needs gymnasium: pip install 'hydrosim[gym]'") from exc
 
+from hydrosim.core.distributions import parse_distribution
 from hydrosim.core.scenario import Scenario, load
 from hydrosim.core.validate import check_number
 from hydrosim.errors import InputError
 from hydrosim.session import COMMANDS, Session, check_seed, external_joints
-from hydrosim.studies.sweep.spec import parse_distribution
 
 ELBOW_TRACKING = "hydrosim/ElbowTracking-v0"
 THREE_JOINT = "hydrosim/ThreeJoint-v0"

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hydrosim.outputs.trace import Trace
+from hydrosim.core.trace import Trace
 
 __all__ = ["Event", "intervals", "run_summary", "trace_events"]
 

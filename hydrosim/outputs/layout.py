@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hydrosim.outputs.trace import Trace
+from hydrosim.core.trace import Trace
 
 __all__ = ["CONSTANTS", "CONVENTIONS", "INDISTINGUISHABLE_REL", "QUESTIONS", "Limit", "Plot", "Series", "focus_joint",
            "close_text", "identical_runs", "indistinguishable_runs", "is_held", "joint_order", "joint_plots"]

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hydrosim.outputs.trace import Trace
+from hydrosim.core.trace import Trace
 
 __all__ = ["read_parquet", "trace_table", "write_parquet"]
 

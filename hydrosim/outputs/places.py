@@ -9,6 +9,7 @@ the marker :data:`MARKER` (a little JSON); ``--force`` replaces only a directory
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import stat
@@ -25,6 +26,28 @@ SYSTEM_ROOTS = tuple(Path(p) for p in ("/tmp", "/root", "/home", "/mnt", "/media
 #: the file every output directory hydrosim writes holds: ``--force`` replaces only a directory that has it
 MARKER = ".hydrosim-output"
 _MARKER_DOC = '{"written_by": "hydrosim", "marker": 1}\n'
+_held: contextlib.ExitStack | None = None  # the output directories the running command holds (command_scope)
+
+
+@contextlib.contextmanager
+def command_scope():
+    """The scope of one command (the command line's ``main``): every claim :func:`hold` takes inside it is
+    released when it ends."""
+    global _held
+    previous = _held
+    with contextlib.ExitStack() as stack:
+        _held = stack
+        try:
+            yield stack
+        finally:
+            _held = previous
+
+
+def hold(claim) -> None:
+    """Enter the context manager ``claim`` (an output directory's claim) for the rest of the running command
+    (:func:`command_scope`); outside one it is never released before the process ends."""
+    stack = _held if _held is not None else contextlib.ExitStack()
+    stack.enter_context(claim)
 
 
 def _own_trees() -> list[tuple[Path, str, bool]]:

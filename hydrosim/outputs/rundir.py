@@ -25,11 +25,11 @@ from pathlib import Path
 import numpy as np
 
 from hydrosim.core.scenario import Scenario
+from hydrosim.core.trace import Trace
 from hydrosim.errors import InputError
 from hydrosim.outputs.metrics import circuit_metrics, joint_metrics
 from hydrosim.outputs.parquet import read_parquet, trace_table, write_parquet  # noqa: F401  (re-exported)
-from hydrosim.outputs.places import MARKER, refuse_protected, write_marker, written_by_hydrosim
-from hydrosim.outputs.trace import Trace
+from hydrosim.outputs.places import MARKER, hold, refuse_protected, write_marker, written_by_hydrosim
 
 
 def run_metrics(scenario: Scenario, trace: Trace, wall_time_s: float) -> dict:
@@ -488,6 +488,12 @@ def claim_output(path: str | Path, *, force: bool, resume: bool = False, in_plac
             _remove(claim.tmp)
         del _HELD[real]
         _unlock(claim)
+
+
+def claim_for_command(out: str | Path, force: bool) -> None:
+    """Claim the output directory ``out`` (:func:`claim_output`) for the rest of the running command: released
+    when the command line's ``main`` returns (:func:`hydrosim.outputs.places.command_scope`)."""
+    hold(claim_output(out, force=force))
 
 
 @contextlib.contextmanager

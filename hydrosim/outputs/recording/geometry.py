@@ -15,8 +15,8 @@ import pyarrow as pa
 import rerun as rr
 import rerun.blueprint as rrb
 
+from hydrosim.core.trace import GeomSpec, Trace
 from hydrosim.outputs.recording.paths import ArrowBatch, entity_root, part, time_column
-from hydrosim.outputs.trace import GeomSpec, Trace
 
 __all__ = ["GHOST_ALPHA", "POSE_PERIOD_S", "camera_eye", "log_arm", "pose_rows", "site_positions", "tendons",
            "workspace_radius"]

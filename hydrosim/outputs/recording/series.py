@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hydrosim.core.trace import Trace
 from hydrosim.outputs.events import run_summary
 from hydrosim.outputs.layout import (
     CIRCUIT,
@@ -45,7 +46,6 @@ from hydrosim.outputs.recording.paths import (
     time_column,
     tint,
 )
-from hydrosim.outputs.trace import Trace
 
 __all__ = ["DIFF", "JointTab", "as_mapping", "joint_signals", "line_count", "log_trace", "plan", "shared_inputs"]
 

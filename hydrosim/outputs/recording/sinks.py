@@ -33,8 +33,8 @@ import warnings
 from collections.abc import Mapping
 from pathlib import Path
 
+from hydrosim.core.trace import Trace
 from hydrosim.outputs.recording.context import RunContext, run_context
-from hydrosim.outputs.trace import Trace
 
 __all__ = ["LiveViewer", "serve", "start_writer", "stop_writer", "write_recording", "writer_pid"]
 

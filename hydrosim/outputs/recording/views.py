@@ -16,12 +16,12 @@ from collections.abc import Mapping, Sequence
 import rerun.blueprint as rrb
 from rerun.blueprint.encodings import TextLogColumn
 
+from hydrosim.core.trace import Trace
 from hydrosim.outputs.layout import QUESTIONS, TRACKING, focus_joint, identical_runs, joint_order
 from hydrosim.outputs.recording.context import RunContext, run_context
 from hydrosim.outputs.recording.geometry import camera_eye
 from hydrosim.outputs.recording.paths import TIMELINE, entity_root, joint_entity
 from hydrosim.outputs.recording.series import DIFF, as_mapping, line_count, plan, shared_inputs
-from hydrosim.outputs.trace import Trace
 
 __all__ = ["COLOR_NAMES", "LEFT_SHARE", "blueprint", "layout_application_id", "recording_name"]
 

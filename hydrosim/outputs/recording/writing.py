@@ -23,6 +23,7 @@ import numpy as np
 import rerun as rr
 import rerun_bindings
 
+from hydrosim.core.trace import Trace
 from hydrosim.outputs import events as run_events
 from hydrosim.outputs.layout import (
     CONSTANTS,
@@ -37,7 +38,6 @@ from hydrosim.outputs.recording.context import RunContext, run_context
 from hydrosim.outputs.recording.paths import SINGLE_LABEL, entity_root, run_label, time_column
 from hydrosim.outputs.recording.series import as_mapping, log_trace, plan, shared_inputs
 from hydrosim.outputs.recording.views import blueprint, layout_application_id, recording_name
-from hydrosim.outputs.trace import Trace
 
 __all__ = ["contexts_of", "release_streams", "write_here"]
 

@@ -10,8 +10,8 @@ from typing import Any
 
 import numpy as np
 
+from hydrosim.core.trace import Trace
 from hydrosim.outputs.metrics import db
-from hydrosim.outputs.trace import Trace
 from hydrosim.studies.compare import compare_scenarios
 from hydrosim.studies.report.bode import _bode_steps, first_order, fit_first_order
 from hydrosim.studies.report.claims import (

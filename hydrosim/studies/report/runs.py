@@ -15,7 +15,7 @@ from typing import Any
 from hydrosim.api import run_scenario
 from hydrosim.bundled import scenarios_dir
 from hydrosim.core.scenario import Scenario, load
-from hydrosim.outputs.trace import Trace
+from hydrosim.core.trace import Trace
 from hydrosim.studies.compare import MATCHED, compare_scenarios
 from hydrosim.studies.report.bode import _bode_steps, phasor
 from hydrosim.studies.report.claims import DC_OMEGA, TABLE3_OMEGAS

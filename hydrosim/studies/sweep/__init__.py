@@ -6,8 +6,8 @@ One concept per module:
 
 - :mod:`~hydrosim.studies.sweep.spec`: the sweep file (its schema is that module's docstring), its loading
   and validation into a :class:`SweepSpec`;
-- :mod:`~hydrosim.studies.sweep.cases`: the Monte Carlo distributions and the expansion into cases (grid
-  points x seeded draws x controller labels), the case ids;
+- :mod:`~hydrosim.studies.sweep.cases`: the expansion into cases (grid points x seeded draws x controller
+  labels), the case ids (the distributions are :mod:`hydrosim.core.distributions`);
 - :mod:`~hydrosim.studies.sweep.case`: one case in a worker: its scenario and its run;
 - :mod:`~hydrosim.studies.sweep.executors`: the process pool (forkserver) and dask.distributed;
 - :mod:`~hydrosim.studies.sweep.run`: running the cases, checkpoints, Ctrl-C, a broken pool, ``--resume``;
@@ -20,9 +20,10 @@ This package exposes their public names.
 
 from __future__ import annotations
 
+from hydrosim.core.distributions import DISTRIBUTIONS, Distribution
 from hydrosim.core.scenario import set_path as set_key_path  # the key-path setter (its former name here)
 from hydrosim.studies.sweep.case import build_case_scenario, run_case, run_cases
-from hydrosim.studies.sweep.cases import DISTRIBUTIONS, Case, Distribution, case_id
+from hydrosim.studies.sweep.cases import Case, case_id
 from hydrosim.studies.sweep.cli import configure_parser, main, run_sweep_cli
 from hydrosim.studies.sweep.executors import default_workers, process_pool
 from hydrosim.studies.sweep.report import summary_markdown, write_plots, write_report

@@ -1,9 +1,9 @@
-"""The cases of a sweep: the seeded Monte Carlo distributions, the expansion of grid points x draws x
-controller labels into :class:`Case` s, and their ids.
+"""The cases of a sweep: the expansion of grid points x draws x controller labels into :class:`Case` s, and
+their ids.
 
 Cases: for each grid point (in file order, the last axis fastest), for each draw, for each controller
-label. Draws are made once, in the parent: ``numpy.random.default_rng(seed)``, the ``[mc]`` axes in file
-order, each as one vector of ``samples`` draws, then (with ``reseed``) ``samples`` integer seeds; the
+label. Draws are made once, in the parent (:func:`hydrosim.core.distributions.draws`: the ``[mc]`` axes in file
+order, each as one vector of ``samples`` draws, then with ``reseed`` ``samples`` integer seeds); the
 same draws are used at every grid point and for every controller (paired comparisons). A case's id is
 the first 16 hex digits of the sha256 of the canonical JSON of the base scenario document, the
 overrides, the joint, the label, the controller and the case's values.
@@ -14,52 +14,9 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
-
-import numpy as np
-
-if TYPE_CHECKING:
-    from hydrosim.studies.sweep.spec import SweepSpec
-
-DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "sigma"), "loguniform": ("low", "high")}
-
-
-@dataclass(frozen=True)
-class Distribution:
-    """A seeded Monte Carlo distribution of one key path's value."""
-
-    dist: str
-    a: float  # low or mean
-    b: float  # high or sigma
-
-    def draw(self, rng: np.random.Generator, n: int) -> list[float]:
-        if self.dist == "uniform":
-            x = rng.uniform(self.a, self.b, n)
-        elif self.dist == "normal":
-            x = rng.normal(self.a, self.b, n)
-        else:
-            x = np.exp(rng.uniform(math.log(self.a), math.log(self.b), n))
-        return [float(v) for v in x]
-
-    @property
-    def central(self) -> float:
-        """The value the key path is validated with: midpoint, mean or geometric mean."""
-        if self.dist == "uniform":
-            return 0.5 * (self.a + self.b)
-        if self.dist == "normal":
-            return self.a
-        return math.sqrt(self.a * self.b)
-
-    def to_dict(self) -> dict:
-        names = DISTRIBUTIONS[self.dist]
-        return {"dist": self.dist, names[0]: self.a, names[1]: self.b}
-
-    def describe(self) -> str:
-        names = DISTRIBUTIONS[self.dist]
-        return f"{self.dist}({names[0]} = {self.a:g}, {names[1]} = {self.b:g})"
+from typing import Any
 
 
 @dataclass(frozen=True)
@@ -73,8 +30,9 @@ class Case:
     draw: int | None
     values: Mapping[str, Any]  # key path -> value, in axis order
 
-    def payload(self, spec: SweepSpec) -> dict:
-        """What :func:`run_case` gets: plain, picklable data."""
+    def payload(self, spec) -> dict:
+        """What :func:`run_case` gets from ``spec`` (the :class:`~hydrosim.studies.sweep.spec.SweepSpec`): plain,
+        picklable data."""
         return {"id": self.id, "source": spec.scenario_source, "document": spec.base_text,
                 "plant_joints": list(spec.plant_joints), "joint": spec.joint, "controller": self.controller,
                 "pd": self.pd, "overrides": dict(spec.overrides), "values": dict(self.values),
@@ -82,19 +40,9 @@ class Case:
 
 
 
-def draws(spec: SweepSpec) -> list[dict[str, Any]]:
-    """The Monte Carlo values of each draw (one empty dict when there are no draws)."""
-    if not spec.samples:
-        return [{}]
-    rng = np.random.default_rng(spec.seed)
-    columns = {key: d.draw(rng, spec.samples) for key, d in spec.mc.items()}
-    if spec.reseed:
-        columns["seed"] = [int(s) for s in rng.integers(0, 2**31 - 1, spec.samples)]
-    return [{key: col[i] for key, col in columns.items()} for i in range(spec.samples)]
-
-
-def expand(spec: SweepSpec) -> list[Case]:
-    """Every case: for each grid point (the last axis fastest), for each draw, for each controller label."""
+def expand(spec) -> list[Case]:
+    """Every case of ``spec`` (a :class:`~hydrosim.studies.sweep.spec.SweepSpec`): for each grid point (the last
+    axis fastest), for each draw, for each controller label."""
     all_draws = spec.draws()
     grid_points = list(itertools.product(*spec.grid.values()))
     out = []

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
-from hydrosim.studies.sweep.cases import DISTRIBUTIONS, Distribution
+from hydrosim.core.distributions import DISTRIBUTIONS, Distribution
 from hydrosim.studies.sweep.results import RESULTS, _write_text, read_results
 from hydrosim.studies.sweep.spec import DEFAULT_METRICS
 

@@ -68,11 +68,12 @@ from typing import Any
 import tomli_w
 
 from hydrosim.bundled import SCENARIO, lookup
+from hydrosim.core.distributions import Distribution, draws, parse_distribution
 from hydrosim.core.validate import check_choice, check_keys, describe, parse_toml, read_text
 from hydrosim.errors import InputError
 from hydrosim.outputs.metrics import METRIC_KEYS
 from hydrosim.studies.sweep.case import build_case_scenario
-from hydrosim.studies.sweep.cases import DISTRIBUTIONS, Case, Distribution, draws, expand
+from hydrosim.studies.sweep.cases import Case, expand
 
 TOP_KEYS = ("name", "description", "scenario", "joint", "controllers", "matched", "metrics", "seed", "samples",
             "reseed", "overrides", "grid", "mc")
@@ -80,7 +81,6 @@ DEFAULT_METRICS = ("rms_error", "max_abs_error", "u_peak", "u_total_variation_pe
 #: metric names a sweep may choose for summary.md and the plots (also ``actuator_events.<event>``)
 KNOWN_METRICS = (*METRIC_KEYS, "ctrl_in_layer_fraction", "obs_in_layer_fraction", "perturbation.D_true_rms",
                  "perturbation.D_hat_rms_error", "t_end")
-_DIST_ALIASES = {"log-uniform": "loguniform", "log_uniform": "loguniform"}
 MAX_CASES = 1_000_000
 _KEY_RE = re.compile(r"[A-Za-z0-9_\-]+(\.[A-Za-z0-9_\-]+)*")
 
@@ -127,7 +127,7 @@ class SweepSpec:
 
     def draws(self) -> list[dict[str, Any]]:
         """The Monte Carlo values of each draw (one empty dict when there are no draws)."""
-        return draws(self)
+        return draws(self.mc, self.samples, self.seed, self.reseed)
 
     def cases(self) -> list[Case]:
         return expand(self)
@@ -285,21 +285,21 @@ def _axis_ref(key: str, grid) -> str:
 def _string(doc, key, src) -> str:
     value = doc[key]
     if not isinstance(value, str) or not value:
-        raise InputError(src, key, f"expected a non-empty string, got {_describe(value)}")
+        raise InputError(src, key, f"expected a non-empty string, got {describe(value)}")
     return value
 
 
 def _bool(doc, key, src, default) -> bool:
     value = doc.get(key, default)
     if not isinstance(value, bool):
-        raise InputError(src, key, f"expected true or false, got {_describe(value)}")
+        raise InputError(src, key, f"expected true or false, got {describe(value)}")
     return value
 
 
 def _int(doc, key, src, default, minimum) -> int:
     value = doc.get(key, default)
     if isinstance(value, bool) or not isinstance(value, int):
-        raise InputError(src, key, f"expected a whole number, got {_describe(value)}")
+        raise InputError(src, key, f"expected a whole number, got {describe(value)}")
     if value < minimum:
         raise InputError(src, key, f"expected a whole number >= {minimum}, got {value}")
     return value
@@ -308,14 +308,14 @@ def _int(doc, key, src, default, minimum) -> int:
 def _string_list(doc, key, src) -> list[str]:
     value = doc[key]
     if not isinstance(value, list) or not value or not all(isinstance(v, str) and v for v in value):
-        raise InputError(src, key, f"expected a non-empty array of names, got {_describe(value)}")
+        raise InputError(src, key, f"expected a non-empty array of names, got {describe(value)}")
     return list(value)
 
 
 def _table(doc, key, src) -> dict:
     value = doc.get(key, {})
     if not isinstance(value, dict):
-        raise InputError(src, key, f"expected a table, got {_describe(value)}")
+        raise InputError(src, key, f"expected a table, got {describe(value)}")
     return value
 
 
@@ -340,7 +340,7 @@ def _flatten(table: dict, where: str, src: str, leaf, prefix: str = "") -> dict[
 
 def _grid_axis(values, where: str, src: str) -> tuple[tuple, str]:
     if not isinstance(values, list):
-        raise InputError(src, where, f"expected an array of values, got {_describe(values)}")
+        raise InputError(src, where, f"expected an array of values, got {describe(values)}")
     if not values:
         raise InputError(src, where, "expected at least one value (the axis is empty)")
     kinds = set()
@@ -356,7 +356,7 @@ def _grid_axis(values, where: str, src: str) -> tuple[tuple, str]:
         elif isinstance(v, str):
             kinds.add("string")
         else:
-            raise InputError(src, where, f"expected numbers, strings or booleans, got {_describe(v)}")
+            raise InputError(src, where, f"expected numbers, strings or booleans, got {describe(v)}")
     if kinds == {"int", "float"}:
         values, kinds = [float(v) for v in values], {"float"}
     if len(kinds) > 1:
@@ -366,36 +366,3 @@ def _grid_axis(values, where: str, src: str) -> tuple[tuple, str]:
         raise InputError(src, where, f"expected distinct values, {dup!r} is given twice")
     return tuple(values), kinds.pop()
 
-
-def parse_distribution(spec, where: str, src: str) -> Distribution:
-    """A distribution table (``{ dist = "uniform", low = ..., high = ... }``, ``normal``: ``mean``, ``sigma``;
-    ``loguniform``) validated into a :class:`Distribution` (also used by the Gymnasium environments)."""
-    if not isinstance(spec, dict):
-        raise InputError(src, where, f"expected a distribution table {{ dist = \"uniform\", low = ..., high = ... }}, "
-                                     f"got {_describe(spec)}")
-    name = spec.get("dist")
-    if not isinstance(name, str):
-        raise InputError(src, f"{where}.dist", f"expected a distribution name, got {_describe(name)}")
-    name = _DIST_ALIASES.get(name, name)
-    check_choice(name, DISTRIBUTIONS, f"{where}.dist", src, "distribution")
-    params = DISTRIBUTIONS[name]
-    check_keys(spec, ("dist", *params), where, src)
-    vals = []
-    for p in params:
-        if p not in spec:
-            raise InputError(src, f"{where}.{p}", f"missing value (a {name} distribution needs {' and '.join(params)})")
-        v = spec[p]
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise InputError(src, f"{where}.{p}", f"expected a finite number, got {_describe(v)}")
-        vals.append(float(v))
-    a, b = vals
-    if name in ("uniform", "loguniform") and not a < b:
-        raise InputError(src, f"{where}.high", f"expected high > low, got low = {a:g}, high = {b:g}")
-    if name == "loguniform" and not a > 0:
-        raise InputError(src, f"{where}.low", f"expected low > 0 for a log-uniform distribution, got {a:g}")
-    if name == "normal" and not b > 0:
-        raise InputError(src, f"{where}.sigma", f"expected sigma > 0, got {b:g}")
-    return Distribution(name, a, b)
-
-
-_describe = describe
