@@ -262,8 +262,8 @@ def test_an_initial_offset_separates_the_laws_and_the_matched_law_explains_it():
 
 def test_interpolation_on_a_front_is_log_log():
     x, y = [1.0, 10.0, 100.0], [1.0, 0.1, 0.01]
-    assert effort._interp_loglog(x, y, math.sqrt(10.0)) == pytest.approx(10 ** -0.5)
-    assert math.isnan(effort._interp_loglog(x, y, 1000.0))
+    assert effort.interp_loglog(x, y, math.sqrt(10.0)) == pytest.approx(10 ** -0.5)
+    assert math.isnan(effort.interp_loglog(x, y, 1000.0))
     k1, K, Kp = effort.reaching_gain("unit")
     assert k1 == pytest.approx(90.0) and K > k1 ** 2 and Kp == pytest.approx(0.5 * K)
 

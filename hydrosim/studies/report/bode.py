@@ -10,7 +10,7 @@ import math
 import numpy as np
 
 
-def _bode_steps(omega: float) -> tuple[float, float]:
+def bode_steps(omega: float) -> tuple[float, float]:
     """(physics_dt, control_dt) of a frequency-response run: 1e-4 s only where the frequency needs it."""
     return (1e-4 if omega >= 10.0 else 1e-3), (1e-4 if omega >= 100.0 else 1e-3)
 

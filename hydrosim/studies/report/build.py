@@ -22,14 +22,14 @@ from hydrosim.studies.report.claims import (
     SINE_WINDOW,
     Claim,
 )
-from hydrosim.studies.report.claims_pdsmc import _chattering, _surface_bode, _switching_gain
-from hydrosim.studies.report.claims_response import _step, _tracking
-from hydrosim.studies.report.claims_spo import _spo, _spo_laws_bode
-from hydrosim.studies.report.figures import _figures
+from hydrosim.studies.report.claims_pdsmc import chattering_claim, surface_bode_claims, switching_gain_claim
+from hydrosim.studies.report.claims_response import step_claims, tracking_claims
+from hydrosim.studies.report.claims_spo import spo_claim, spo_laws_bode_claims
+from hydrosim.studies.report.figures import write_report_figures
 from hydrosim.studies.report.mapfigs import map_figure, outcome_figure
 from hydrosim.studies.report.maps import HF_CUTOFF_HZ
-from hydrosim.studies.report.markdown import _markdown
-from hydrosim.studies.report.runs import Plan, _Runner
+from hydrosim.studies.report.markdown import claims_markdown
+from hydrosim.studies.report.runs import Plan, Runner
 
 DEFAULT_OUT = Path("runs") / "report"
 
@@ -62,19 +62,19 @@ def generate(out: str | Path = DEFAULT_OUT, quick: bool = False, *, record: bool
     t0 = time.perf_counter()
     with atomic_directory(out) as tmp:
         plan = Plan.make(bool(quick))
-        runner = _Runner(tmp, plan, record)
+        runner = Runner(tmp, plan, record)
         figs: dict = {}
         made: dict[str, Claim] = {}
-        for c in (_chattering(runner, figs), _switching_gain(runner, figs), *_surface_bode(runner, figs),
-                  _spo(runner, figs)):
+        for c in (chattering_claim(runner, figs), switching_gain_claim(runner, figs),
+                  *surface_bode_claims(runner, figs), spo_claim(runner, figs)):
             made[c.id] = c
-        track, lam, sine = _tracking(runner, figs)
-        step, surface = _step(runner, figs)
-        surf_att, err_att = _spo_laws_bode(runner, figs, sine)
+        track, lam, sine = tracking_claims(runner, figs)
+        step, surface = step_claims(runner, figs)
+        surf_att, err_att = spo_laws_bode_claims(runner, figs, sine)
         for c in (surf_att, err_att, step, surface, track, lam):
             made[c.id] = c
         claims = {cid: made[cid] for cid in CLAIM_IDS}
-        _figures(tmp, figs, plan)
+        write_report_figures(tmp, figs, plan)
         audit = run_audit(plan.quick, workers=workers, progress=progress,
                           record_dir=runner.rec_dir if record else None)
         for cid, entry in audit["maps"].items():
@@ -103,7 +103,7 @@ def generate(out: str | Path = DEFAULT_OUT, quick: bool = False, *, record: bool
         doc["meta"]["wall_s"] = round(wall, 1)
         doc = _plain(doc)
         (tmp / "claims.json").write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n", encoding="utf-8")
-        (tmp / "report.md").write_text(_markdown(claims, plan, wall, runner.runs, runner.sim_s, audit=doc),
+        (tmp / "report.md").write_text(claims_markdown(claims, plan, wall, runner.runs, runner.sim_s, audit=doc),
                                        encoding="utf-8")
     return doc
 

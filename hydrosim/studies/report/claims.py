@@ -73,13 +73,13 @@ def classify(paper: bool, matched: bool | None) -> str:
     return "holds_only_unmatched"
 
 
-def _num(x: float, digits: int = 4) -> str:
+def num(x: float, digits: int = 4) -> str:
     if x is None or not math.isfinite(x):
         return "-"
     return f"{x:.{digits}g}"
 
 
-def _finite_evidence(ev: Mapping[str, float]) -> dict[str, float]:
+def finite_evidence(ev: Mapping[str, float]) -> dict[str, float]:
     return {k: float(v) for k, v in ev.items() if v is not None and math.isfinite(float(v))}
 
 
@@ -100,5 +100,5 @@ class Claim:
     evidence_table: list = dataclasses.field(default_factory=list)
 
     def doc(self) -> dict:
-        return {"statement": self.statement, "verdict": self.verdict, "evidence": _finite_evidence(self.evidence),
+        return {"statement": self.statement, "verdict": self.verdict, "evidence": finite_evidence(self.evidence),
                 "scenarios": list(self.scenarios), "gains": self.gains, "note": self.note}

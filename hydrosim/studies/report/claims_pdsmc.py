@@ -13,7 +13,7 @@ import numpy as np
 from hydrosim.core.trace import Trace
 from hydrosim.outputs.metrics import db
 from hydrosim.studies.compare import compare_scenarios
-from hydrosim.studies.report.bode import _bode_steps, first_order, fit_first_order
+from hydrosim.studies.report.bode import bode_steps, first_order, fit_first_order
 from hydrosim.studies.report.claims import (
     AFFECT_DB,
     BODE_TOL_DB,
@@ -24,14 +24,14 @@ from hydrosim.studies.report.claims import (
     MARGIN,
     TABLE3_OMEGAS,
     Claim,
-    _num,
+    num,
 )
 from hydrosim.studies.report.rules import RULES, best_of
-from hydrosim.studies.report.runs import PAPER_DIR, _format_gains, _gains_of, _rel, _Runner
+from hydrosim.studies.report.runs import PAPER_DIR, Runner, format_gains, gains_of, repo
 from hydrosim.studies.report.signals import switch_rate, total_variation_per_s, window
 
 
-def _chattering(runner: _Runner, figs: dict) -> Claim:
+def chattering_claim(runner: Runner, figs: dict) -> Claim:
     configs = {}
     for layer in (False, True):
         name = "table2_step_layer" if layer else "table2_step"
@@ -68,8 +68,8 @@ def _chattering(runner: _Runner, figs: dict) -> Claim:
         ev[f"{tag}_pdsmc_mean_error_rad"] = row["pdsmc"]["e_mean"]
         for label in ("smc", "pdsmc", "smc_matched"):
             x = row[label]
-            table.append((f"{'eps_c = 1' if layer else 'sign (eps_c = 0)'}, Ts = {ts:g} s", label, _num(x["tv"]),
-                          _num(x["switch"]), _num(x["s_p2p"]), _num(x["e_mean"]), _num(x["u_peak"])))
+            table.append((f"{'eps_c = 1' if layer else 'sign (eps_c = 0)'}, Ts = {ts:g} s", label, num(x["tv"]),
+                          num(x["switch"]), num(x["s_p2p"]), num(x["e_mean"]), num(x["u_peak"])))
     sign = configs[(False, 1e-3)][2]
     lay = configs[(True, 1e-3)][2]
     sign4 = configs[(False, 1e-4)][2]
@@ -88,31 +88,31 @@ def _chattering(runner: _Runner, figs: dict) -> Claim:
             f"and the surface's transient). With sign switching (Table 2 as printed) SMC and PDSMC give {same} "
             f"(largest difference {same_sign:.3g} N m): Table 2's gains are {'' if pair else 'not '}a matched pair "
             f"(K'/kd = {g_pd.K / g_pd.kd:g} against K = {g_smc.K:g}, kp/kd = {g_pd.kp / g_pd.kd:g} against "
-            f"c = {g_smc.c:g}); TV(u) {_num(sign['smc']['tv'])} vs {_num(sign['pdsmc']['tv'])} N m/s at Ts = 1e-3 s, "
-            f"{_num(sign4['smc']['tv'])} vs {_num(sign4['pdsmc']['tv'])} at 1e-4 s. With the boundary layer "
+            f"c = {g_smc.c:g}); TV(u) {num(sign['smc']['tv'])} vs {num(sign['pdsmc']['tv'])} N m/s at Ts = 1e-3 s, "
+            f"{num(sign4['smc']['tv'])} vs {num(sign4['pdsmc']['tv'])} at 1e-4 s. With the boundary layer "
             f"eps_c = {g_lay.eps_c:g} for both (unmatched: the PD layer is eps_c/kd = {g_lay.eps_c / g_lay.kd:g} "
-            f"in SMC terms) the switching rates in the window are {_num(lay['smc']['switch'])} and "
-            f"{_num(lay['pdsmc']['switch'])} /s and TV(u) {_num(lay['smc']['tv'], 3)} vs {_num(lay['pdsmc']['tv'], 3)} "
+            f"in SMC terms) the switching rates in the window are {num(lay['smc']['switch'])} and "
+            f"{num(lay['pdsmc']['switch'])} /s and TV(u) {num(lay['smc']['tv'], 3)} vs {num(lay['pdsmc']['tv'], 3)} "
             f"N m/s{' (no switching: the tail of the transient)' if quiet else ''}; the PD law's wider layer "
-            f"multiplies the steady error against D = 500 by {_num(lay['pdsmc']['e_mean'] / lay['smc']['e_mean'], 3)} "
-            f"({_num(lay['pdsmc']['e_mean'], 3)} vs {_num(lay['smc']['e_mean'], 3)} rad). Less chattering needs a "
+            f"multiplies the steady error against D = 500 by {num(lay['pdsmc']['e_mean'] / lay['smc']['e_mean'], 3)} "
+            f"({num(lay['pdsmc']['e_mean'], 3)} vs {num(lay['smc']['e_mean'], 3)} rad). Less chattering needs a "
             f"PD TV(u) smaller by more than {MARGIN:.0%} in one of the four settings, each TV(u) floored at "
             f"{CHATTER_FLOOR:g} of the peak torque (the map's rule: rules.RULES; below the floor neither chatters).")
-    key = (f"TV(u), sign: {_num(sign['smc']['tv'], 3)} vs {_num(sign['pdsmc']['tv'], 3)} N m/s; eps_c = 1: "
-           f"{_num(lay['smc']['tv'], 2)} vs {_num(lay['pdsmc']['tv'], 2)} N m/s"
-           f"{' (no switching)' if quiet else ''}, mean e {_num(lay['smc']['e_mean'], 2)} vs "
-           f"{_num(lay['pdsmc']['e_mean'], 2)} rad")
+    key = (f"TV(u), sign: {num(sign['smc']['tv'], 3)} vs {num(sign['pdsmc']['tv'], 3)} N m/s; eps_c = 1: "
+           f"{num(lay['smc']['tv'], 2)} vs {num(lay['pdsmc']['tv'], 2)} N m/s"
+           f"{' (no switching)' if quiet else ''}, mean e {num(lay['smc']['e_mean'], 2)} vs "
+           f"{num(lay['pdsmc']['e_mean'], 2)} rad")
     return Claim("pdsmc_less_chattering", "PDSMC chatters less than SMC (Sec. 2.3.1a, Figs. 6-7)",
                  "less chattering in output and surface", verdict.verdict, ev,
-                 [_rel(PAPER_DIR / "table2_step.toml"), _rel(PAPER_DIR / "table2_step_layer.toml")], "both", note,
+                 [repo(PAPER_DIR / "table2_step.toml"), repo(PAPER_DIR / "table2_step_layer.toml")], "both", note,
                  key, ("fig06_07_chattering.png",),
-                 {**{f"sign, {k}": v for k, v in _gains_of(configs[(False, 1e-3)][1], "link").items()},
-                  **{f"eps_c = 1, {k}": v for k, v in _gains_of(configs[(True, 1e-3)][1], "link").items()}},
+                 {**{f"sign, {k}": v for k, v in gains_of(configs[(False, 1e-3)][1], "link").items()},
+                  **{f"eps_c = 1, {k}": v for k, v in gains_of(configs[(True, 1e-3)][1], "link").items()}},
                  evidence_table=[("setting", "run", "TV(u) N m/s", "a_sw switches /s", "p-p s/kd rad/s",
                                   "mean e rad", "peak u N m"), *table])
 
 
-def _switching_gain(runner: _Runner, figs: dict) -> Claim:
+def switching_gain_claim(runner: Runner, figs: dict) -> Claim:
     base = runner.load("table2_step")
     d = float(base.data()["joints"]["link"]["disturbance"]["value"])
     kd = float(base.data()["joints"]["link"]["gains_for"]["pdsmc"]["kd"])
@@ -168,29 +168,29 @@ def _switching_gain(runner: _Runner, figs: dict) -> Claim:
         ev["matched_smc_K_rad_s2"] = float(mr.scenario.joint("link").gains.K)
         ev["matched_max_abs_u_difference_Nm"] = matched_check
     verdict = RULES["pdsmc_smaller_switching_gain"](kmin["smc"], kmin["pdsmc"], kd).verdict
-    res = (f"{_num(kmin['smc'])} rad/s^2 for SMC's K and {_num(kmin['pdsmc'])} for PDSMC's K' "
-           f"(ratio {_num(kmin['pdsmc'] / kmin['smc'], 3)})")
+    res = (f"{num(kmin['smc'])} rad/s^2 for SMC's K and {num(kmin['pdsmc'])} for PDSMC's K' "
+           f"(ratio {num(kmin['pdsmc'] / kmin['smc'], 3)})")
     note = (f"Measured by bisection ({runner.plan.bisect_iterations} steps on [0, {hi0:g}] rad/s^2) on Table 2's step "
             f"against D = {d:g} with sign switching, Ts = 1e-3 s: the smallest switching gain that holds the step "
             f"(|e| <= {HOLD_BAND:g} rad over the last 0.5 s) is {res}; Eq. 30's bounds are |psi| = {d:g} and "
             f"kd*|psi| = {kd * d:g}. The printed K' is smaller because it is defined on the kd-scaled surface: the "
-            f"switching acceleration the PD law commands is K'/kd = {_num(kmin['pdsmc'] / kd)} rad/s^2, the same as "
-            f"SMC's K, and so is the torque (peak {_num(ev.get('u_peak_at_Kprime_min_pdsmc_Nm'))} vs "
-            f"{_num(ev.get('u_peak_at_K_min_smc_Nm'))} N m). The matched SMC of the threshold PD design "
-            f"(K = K'/kd = {_num(ev.get('matched_smc_K_rad_s2'))}) gives the PD law's torques (largest difference "
-            f"{_num(matched_check, 3)} N m): what differs is the effective switching gain's name, not its size.")
-    key = (f"K_min {_num(kmin['smc'])} vs K'_min {_num(kmin['pdsmc'])} rad/s^2; K'_min/kd = "
-           f"{_num(kmin['pdsmc'] / kd)}")
+            f"switching acceleration the PD law commands is K'/kd = {num(kmin['pdsmc'] / kd)} rad/s^2, the same as "
+            f"SMC's K, and so is the torque (peak {num(ev.get('u_peak_at_Kprime_min_pdsmc_Nm'))} vs "
+            f"{num(ev.get('u_peak_at_K_min_smc_Nm'))} N m). The matched SMC of the threshold PD design "
+            f"(K = K'/kd = {num(ev.get('matched_smc_K_rad_s2'))}) gives the PD law's torques (largest difference "
+            f"{num(matched_check, 3)} N m): what differs is the effective switching gain's name, not its size.")
+    key = (f"K_min {num(kmin['smc'])} vs K'_min {num(kmin['pdsmc'])} rad/s^2; K'_min/kd = "
+           f"{num(kmin['pdsmc'] / kd)}")
     return Claim("pdsmc_smaller_switching_gain",
                  "PDSMC needs a smaller switching gain K' than SMC's K for the same disturbance (Eq. 30, Table 2)",
-                 "K' = 275 < K = 550 suffices", verdict, ev, [_rel(PAPER_DIR / "table2_step.toml")], "both", note, key,
+                 "K' = 275 < K = 550 suffices", verdict, ev, [repo(PAPER_DIR / "table2_step.toml")], "both", note, key,
                  ("table2_switching_gain.png",),
                  {"smc (swept K)": "K swept, c = 16, eps_c = 0, J = 1, B = 0",
                   "pdsmc (swept K')": "K' swept, kp = 8, kd = 0.5, eps_c = 0, J = 1, B = 0",
                   "smc_matched": "K = K'_min/kd, c = 16, eps_c = 0"})
 
 
-def _surface_bode(runner: _Runner, figs: dict) -> tuple[Claim, Claim]:
+def surface_bode_claims(runner: Runner, figs: dict) -> tuple[Claim, Claim]:
     base = runner.load("fig08_surface_bode")
     series = compare_scenarios(base, "link", ["smc", "pdsmc"], matched=True)
     omegas = tuple(sorted(set(runner.plan.smc_omegas) | set(TABLE3_OMEGAS) | {DC_OMEGA}))
@@ -226,7 +226,7 @@ def _surface_bode(runner: _Runner, figs: dict) -> tuple[Claim, Claim]:
           "break_frequency_smc_matched_rad_s": wb["smc_matched"],
           "analytic_K_over_eps_c_smc": analytic["smc"][1], "analytic_Kprime_over_eps_c_pdsmc": analytic["pdsmc"][1],
           "analytic_K_over_eps_c_smc_matched": analytic["smc_matched"][1],
-          **{f"sampled_loop_pole_{k}_rad_s": -math.log(1.0 - analytic[k][1] * _bode_steps(1e3)[1]) / _bode_steps(1e3)[1]
+          **{f"sampled_loop_pole_{k}_rad_s": -math.log(1.0 - analytic[k][1] * bode_steps(1e3)[1]) / bode_steps(1e3)[1]
              for k in analytic},
           "dc_gain_s_over_kd_smc_db": db(sw["gain"]["smc"][DC_OMEGA]["s_over_kd"]),
           "dc_gain_s_over_kd_pdsmc_db": db(sw["gain"]["pdsmc"][DC_OMEGA]["s_over_kd"]),
@@ -234,25 +234,25 @@ def _surface_bode(runner: _Runner, figs: dict) -> tuple[Claim, Claim]:
           **{f"max_deviation_from_analytic_{k}_db": v for k, v in devs.items()}}
     note = (f"Measured gain of s/psi (psi = D, unit plant) at {len(omegas)} frequencies inside the boundary layer "
             f"eps_c = 1, with a first-order low-pass fitted through the points: break frequency "
-            f"{_num(wb['smc'])} rad/s (SMC, K/eps_c = {analytic['smc'][1]:g}), {_num(wb['pdsmc'])} (PDSMC, "
-            f"K'/eps_c = {analytic['pdsmc'][1]:g}) and {_num(wb['smc_matched'])} for the matched SMC (K = 550, "
-            f"eps_c = eps_c/kd = 2). Every point is within {_num(max(devs.values()), 2)} dB of its analytic transfer "
+            f"{num(wb['smc'])} rad/s (SMC, K/eps_c = {analytic['smc'][1]:g}), {num(wb['pdsmc'])} (PDSMC, "
+            f"K'/eps_c = {analytic['pdsmc'][1]:g}) and {num(wb['smc_matched'])} for the matched SMC (K = 550, "
+            f"eps_c = eps_c/kd = 2). Every point is within {num(max(devs.values()), 2)} dB of its analytic transfer "
             f"function (tolerance {BODE_TOL_DB} dB{'' if agree else ': NOT met'}); the fitted breaks sit a few "
             f"per cent above K/eps_c because the loop is sampled: at Ts = 1e-4 s its pole is -ln(1 - Ts K/eps_c)/Ts = "
-            f"{_num(ev['sampled_loop_pole_smc_rad_s'])} and {_num(ev['sampled_loop_pole_pdsmc_rad_s'])} rad/s. "
+            f"{num(ev['sampled_loop_pole_smc_rad_s'])} and {num(ev['sampled_loop_pole_pdsmc_rad_s'])} rad/s. "
             f"What differs with the paper's gains "
             f"is the boundary layer width: the same eps_c = 1 on the PD surface is a layer twice as wide in SMC terms "
             f"(eps_c/kd = 2), i.e. a softer loop K/eps_c = 275 instead of 550. On the common scale s/kd the PD "
             f"law's lower break comes with a "
             f"{ev['dc_gain_s_over_kd_pdsmc_db'] - ev['dc_gain_s_over_kd_smc_db']:.2f} dB larger low-frequency gain "
-            f"({_num(ev['dc_gain_s_over_kd_pdsmc_db'])} vs {_num(ev['dc_gain_s_over_kd_smc_db'])} dB): it is more "
+            f"({num(ev['dc_gain_s_over_kd_pdsmc_db'])} vs {num(ev['dc_gain_s_over_kd_smc_db'])} dB): it is more "
             f"sensitive to the perturbation at every frequency, not less.")
     c1 = Claim("pdsmc_lower_break_frequency",
                "PDSMC's s/psi is a low-pass with break frequency K'/eps_c below SMC's K/eps_c (Eq. 32, Fig. 8)",
                "break 275 rad/s (PDSMC) vs 550 (SMC)", verdict, ev,
-               [_rel(PAPER_DIR / "fig08_surface_bode.toml")], "both", note,
-               f"break {_num(wb['pdsmc'], 3)} vs {_num(wb['smc'], 3)} rad/s; matched SMC {_num(wb['smc_matched'], 3)}",
-               ("fig08_break_frequency.png",), {k: _format_gains(v) for k, v in gains.items()})
+               [repo(PAPER_DIR / "fig08_surface_bode.toml")], "both", note,
+               f"break {num(wb['pdsmc'], 3)} vs {num(wb['smc'], 3)} rad/s; matched SMC {num(wb['smc_matched'], 3)}",
+               ("fig08_break_frequency.png",), {k: format_gains(v) for k, v in gains.items()})
 
     # ---- Table 3: relative gain to DC at the three frequencies
     pattern = {50.0: (True, True), 300.0: (True, False), 1000.0: (False, False)}
@@ -273,10 +273,10 @@ def _surface_bode(runner: _Runner, figs: dict) -> tuple[Claim, Claim]:
         return "affected" if b else "not affected"
 
     rows = [(f"{w:g} rad/s", f"{word(pattern[w][0])} / {word(pattern[w][1])}",
-             f"{_num(rel['smc'][w], 3)} dB ({word(affected['smc'][w])})",
-             f"{_num(rel['pdsmc'][w], 3)} dB ({word(affected['pdsmc'][w])})",
-             f"{_num(rel['smc_matched'][w], 3)} dB ({word(affected['smc_matched'][w])})",
-             f"{_num(db(sw['gain']['smc'][w]['s_over_kd']), 4)} / {_num(db(sw['gain']['pdsmc'][w]['s_over_kd']), 4)}")
+             f"{num(rel['smc'][w], 3)} dB ({word(affected['smc'][w])})",
+             f"{num(rel['pdsmc'][w], 3)} dB ({word(affected['pdsmc'][w])})",
+             f"{num(rel['smc_matched'][w], 3)} dB ({word(affected['smc_matched'][w])})",
+             f"{num(db(sw['gain']['smc'][w]['s_over_kd']), 4)} / {num(db(sw['gain']['pdsmc'][w]['s_over_kd']), 4)}")
             for w in TABLE3_OMEGAS]
     d300 = db(sw["gain"]["pdsmc"][300.0]["s_over_kd"]) - db(sw["gain"]["smc"][300.0]["s_over_kd"])
     note3 = (f"\"Affects\" = the gain of s/kd to psi at that frequency is within {AFFECT_DB:g} dB of its own DC gain "
@@ -289,12 +289,12 @@ def _surface_bode(runner: _Runner, figs: dict) -> tuple[Claim, Claim]:
     c2 = Claim("table3_frequency_cases",
                "a 50 rad/s disturbance affects both sliding surfaces, 300 rad/s only SMC's, above 550 rad/s neither "
                "(Table 3, Figs. 9-11)", "50: both; 300: SMC only; >550: neither",
-               verdict3, ev3, [_rel(PAPER_DIR / "fig08_surface_bode.toml")],
+               verdict3, ev3, [repo(PAPER_DIR / "fig08_surface_bode.toml")],
                "both", note3,
-               "rel. to DC at 50/300/1000 rad/s: SMC " + "/".join(_num(rel["smc"][w], 2) for w in TABLE3_OMEGAS)
-               + " dB, PDSMC " + "/".join(_num(rel["pdsmc"][w], 2) for w in TABLE3_OMEGAS) + " dB, matched SMC "
-               + "/".join(_num(rel["smc_matched"][w], 2) for w in TABLE3_OMEGAS) + " dB",
-               ("fig09_11_table3.png",), {k: _format_gains(v) for k, v in gains.items()},
+               "rel. to DC at 50/300/1000 rad/s: SMC " + "/".join(num(rel["smc"][w], 2) for w in TABLE3_OMEGAS)
+               + " dB, PDSMC " + "/".join(num(rel["pdsmc"][w], 2) for w in TABLE3_OMEGAS) + " dB, matched SMC "
+               + "/".join(num(rel["smc_matched"][w], 2) for w in TABLE3_OMEGAS) + " dB",
+               ("fig09_11_table3.png",), {k: format_gains(v) for k, v in gains.items()},
                evidence_table=[("case", "paper (SMC / PDSMC)", "SMC, gain rel. DC", "PDSMC", "SMC matched",
                                 "abs. s/kd gain SMC / PDSMC, dB"), *rows])
     return c1, c2

@@ -9,13 +9,13 @@ import numpy as np
 from hydrosim.outputs.metrics import db
 from hydrosim.studies.compare import compare_scenarios
 from hydrosim.studies.report.bode import eq48, eq49, eq50, eq51, eq52, phasor
-from hydrosim.studies.report.claims import BODE_TOL_DB, MARGIN, MARGIN_DB, SINE_WINDOW, Claim, _num
+from hydrosim.studies.report.claims import BODE_TOL_DB, MARGIN, MARGIN_DB, SINE_WINDOW, Claim, num
 from hydrosim.studies.report.rules import RULES
-from hydrosim.studies.report.runs import PAPER_DIR, _format_gains, _rel, _Runner
+from hydrosim.studies.report.runs import PAPER_DIR, Runner, format_gains, repo
 
 
 # ----------------------------------------------------------------------------------- Sec. 2.3.3: SPO
-def _spo(runner: _Runner, figs: dict) -> Claim:
+def spo_claim(runner: Runner, figs: dict) -> Claim:
     unit = runner.load("fig03_spo_bode")
     table1 = runner.load("fig03_spo_bode_table1")
     lam = float(unit.joint("link").gains.lam)
@@ -80,33 +80,33 @@ def _spo(runner: _Runner, figs: dict) -> Claim:
                                                                         * gains["table1_paper_design"].k2]).real)))
     verdict = RULES["spo_estimate_lowpass"](worst, BODE_TOL_DB).verdict
     shown = [w for w in omegas if w in (3.0, 10.0, 30.0)] or list(omegas)
-    meas = "/".join(_num(db(measured["unit_lam30"][w]["psi_hat"]), 3) for w in shown)
-    theo = "/".join(_num(db(eq48(1j * w, lam)), 3) for w in shown)
+    meas = "/".join(num(db(measured["unit_lam30"][w]["psi_hat"]), 3) for w in shown)
+    theo = "/".join(num(db(eq48(1j * w, lam)), 3) for w in shown)
     wmax = max(gap_rows, key=lambda w: abs(gap_rows[w]["measured_db"] - gap_rows[w]["analytic_db"]))
     note = (f"psi_hat over psi = D/J measured through MuJoCo by fitting sin/cos over whole periods: on the unit plant "
             f"(lam = 30 and lam = 50, Fig. 3's two curves) and on Table 1's plant with the plant-aware observer, "
-            f"every point is within {_num(worst, 2)} dB of Eq. 48 (tolerance {BODE_TOL_DB} dB); lam = 30 at "
+            f"every point is within {num(worst, 2)} dB of Eq. 48 (tolerance {BODE_TOL_DB} dB); lam = 30 at "
             f"{'/'.join(f'{w:g}' for w in shown)} rad/s: {meas} dB measured vs {theo} dB. Where the theory does not "
             f"apply: the paper's Eq. 47 observer on Table 1's plant (J = 303, B = 15,355) ignores B/J = {b:.1f} 1/s; "
-            f"psi_hat/(D/J) then has a slow pole at -{_num(ev['table1_paper_design_slow_pole_rad_s'], 3)} rad/s and "
-            f"reads {_num(gap_rows[wmax]['measured_db'], 3)} dB at {wmax:g} rad/s against Eq. 48's "
-            f"{_num(gap_rows[wmax]['analytic_db'], 3)} dB (gap "
-            f"{_num(gap_rows[wmax]['measured_db'] - gap_rows[wmax]['analytic_db'], 3)} dB). "
+            f"psi_hat/(D/J) then has a slow pole at -{num(ev['table1_paper_design_slow_pole_rad_s'], 3)} rad/s and "
+            f"reads {num(gap_rows[wmax]['measured_db'], 3)} dB at {wmax:g} rad/s against Eq. 48's "
+            f"{num(gap_rows[wmax]['analytic_db'], 3)} dB (gap "
+            f"{num(gap_rows[wmax]['measured_db'] - gap_rows[wmax]['analytic_db'], 3)} dB). "
             f"The cause is confirmed two ways: the measured points follow that plant's own transfer function within "
-            f"{_num(devmodel['table1_paper_design'], 2)} dB, and psi_hat over the whole perturbation the observer "
-            f"sees, D/J + (B/J)(x2_hat - x2), is Eq. 48 within {_num(total_dev, 2)} dB: the observer's own velocity "
+            f"{num(devmodel['table1_paper_design'], 2)} dB, and psi_hat over the whole perturbation the observer "
+            f"sees, D/J + (B/J)(x2_hat - x2), is Eq. 48 within {num(total_dev, 2)} dB: the observer's own velocity "
             f"error, fed back through B, is part of its psi. The plant-aware design puts the poles back at -lam.")
     key = (f"lam = 30: {meas} dB vs Eq. 48 {theo} dB; Table 1 plant, paper design: "
-           f"{_num(gap_rows[wmax]['measured_db'], 3)} dB at {wmax:g} rad/s (Eq. 48: "
-           f"{_num(gap_rows[wmax]['analytic_db'], 3)})")
+           f"{num(gap_rows[wmax]['measured_db'], 3)} dB at {wmax:g} rad/s (Eq. 48: "
+           f"{num(gap_rows[wmax]['analytic_db'], 3)})")
     return Claim("spo_estimate_lowpass", "psi_hat/psi = lam^3/(p+lam)^3 (Eq. 48, Fig. 3)",
                  "estimate is a 3rd-order low-pass at lam", verdict, ev,
-                 [_rel(PAPER_DIR / "fig03_spo_bode.toml"), _rel(PAPER_DIR / "fig03_spo_bode_table1.toml")], "paper",
-                 note, key, ("fig03_spo_bode.png",), {k: _format_gains(v) for k, v in gains.items()})
+                 [repo(PAPER_DIR / "fig03_spo_bode.toml"), repo(PAPER_DIR / "fig03_spo_bode_table1.toml")], "paper",
+                 note, key, ("fig03_spo_bode.png",), {k: format_gains(v) for k, v in gains.items()})
 
 
 # ------------------------------------------------------------------- Sec. 2.3.4: SMCSPO vs PDSMCSPO
-def _spo_laws_bode(runner: _Runner, figs: dict, sine: dict) -> tuple[Claim, Claim]:
+def spo_laws_bode_claims(runner: Runner, figs: dict, sine: dict) -> tuple[Claim, Claim]:
     base = runner.load("fig04_05_spo_bode")
     series = compare_scenarios(base, "link", ["smcspo", "pdsmcspo"], matched=True)
     omegas = runner.plan.surface_omegas
@@ -159,18 +159,18 @@ def _spo_laws_bode(runner: _Runner, figs: dict, sine: dict) -> tuple[Claim, Clai
             f"{max(abs(x) for x in skd_m):.3f} dB against the matched SMCSPO): Table 4's two laws have the same "
             f"K/eps_c = lam inside the layer. Every point is within {max(dev_s.values()):.3f} dB of Eqs. 49/50 "
             f"(tolerance {BODE_TOL_DB} dB{'' if agree_s else ': NOT met'}). In the Fig. 15 run (sine tracking, "
-            f"t >= {SINE_WINDOW:g} s) the RMS of s/kd is {_num(rs_['smcspo'])} (SMCSPO) vs {_num(rs_['pdsmcspo'])} "
-            f"(PDSMCSPO) rad/s, the raw s {_num(sine['rms_s']['smcspo'])} vs {_num(sine['rms_s']['pdsmcspo'])}: the "
+            f"t >= {SINE_WINDOW:g} s) the RMS of s/kd is {num(rs_['smcspo'])} (SMCSPO) vs {num(rs_['pdsmcspo'])} "
+            f"(PDSMCSPO) rad/s, the raw s {num(sine['rms_s']['smcspo'])} vs {num(sine['rms_s']['pdsmcspo'])}: the "
             f"paper's 'more attenuation' is the kd scaling of the surface, not a smaller response. 'More' needs the "
             f"PD law's s/kd gain lower by more than {-MARGIN_DB:.3f} dB at every frequency and its RMS s/kd in the "
             f"Fig. 15 run smaller by {MARGIN:.0%}.")
     c1 = Claim("pdsmcspo_surface_attenuation",
                "PDSMCSPO attenuates perturbation on the sliding surface more than SMCSPO (Eqs. 49-50, Figs. 4, 15)",
                "PD surface attenuates psi more", verdict, ev,
-               [_rel(PAPER_DIR / "fig04_05_spo_bode.toml"), _rel(PAPER_DIR / "fig14_sine.toml")], "both", note,
-               f"raw s {_num(min(raw), 3)} dB (= kd); s/kd at most {max(abs(x) for x in skd_p):.3f} dB apart; "
-               f"Fig. 15 RMS s/kd {_num(rs_['smcspo'], 3)} vs {_num(rs_['pdsmcspo'], 3)} rad/s",
-               ("fig04_surface_bode.png", "fig15_sine_surface.png"), {k: _format_gains(v) for k, v in gains.items()})
+               [repo(PAPER_DIR / "fig04_05_spo_bode.toml"), repo(PAPER_DIR / "fig14_sine.toml")], "both", note,
+               f"raw s {num(min(raw), 3)} dB (= kd); s/kd at most {max(abs(x) for x in skd_p):.3f} dB apart; "
+               f"Fig. 15 RMS s/kd {num(rs_['smcspo'], 3)} vs {num(rs_['pdsmcspo'], 3)} rad/s",
+               ("fig04_surface_bode.png", "fig15_sine_surface.png"), {k: format_gains(v) for k, v in gains.items()})
     # ---- error
     e_p, e_m = diff("error", "smcspo"), diff("error", "smcspo_matched")
     re_w = sine["rms_error"]
@@ -192,13 +192,13 @@ def _spo_laws_bode(runner: _Runner, figs: dict, sine: dict) -> tuple[Claim, Clai
               f"({ev_e['eq51_printed_minus_eq52_db']:.3f} dB): "
               f"the paper's own equations give no extra attenuation, so its Fig. 5 cannot follow from them. Judged "
               f"on e (the common scale): 'more' needs PD's |e/psi| lower by more than {-MARGIN_DB:.3f} dB at every "
-              f"frequency. In the Fig. 14 run the windowed RMS error is {_num(re_w['smcspo'])} vs "
-              f"{_num(re_w['pdsmcspo'])} rad (see pdsmcspo_smaller_tracking_error).")
+              f"frequency. In the Fig. 14 run the windowed RMS error is {num(re_w['smcspo'])} vs "
+              f"{num(re_w['pdsmcspo'])} rad (see pdsmcspo_smaller_tracking_error).")
     c2 = Claim("pdsmcspo_error_attenuation",
                "PDSMCSPO attenuates perturbation on the output error more than SMCSPO (Eqs. 51-52, Fig. 5)",
                "PD error attenuates psi more", verdict_e, ev_e,
-               [_rel(PAPER_DIR / "fig04_05_spo_bode.toml")], "both", note_e,
+               [repo(PAPER_DIR / "fig04_05_spo_bode.toml")], "both", note_e,
                f"e/psi, PD minus SMC: at most {ev_e['e_pd_minus_smc_max_abs_db']:.3f} dB apart; "
                "Eq. 51 (corrected) = Eq. 52",
-               ("fig05_error_bode.png",), {k: _format_gains(v) for k, v in gains.items()})
+               ("fig05_error_bode.png",), {k: format_gains(v) for k, v in gains.items()})
     return c1, c2

@@ -63,7 +63,7 @@ def group(quick: bool) -> Group:
                  joint_of=lambda p: CASES[p["case"]][1])
 
 
-def _interp_loglog(x: Sequence[float], y: Sequence[float], x0: float) -> float:
+def interp_loglog(x: Sequence[float], y: Sequence[float], x0: float) -> float:
     """y at x0 on the piecewise log-log line through the points sorted by x; nan outside their range."""
     pts = sorted((a, b) for a, b in zip(x, y, strict=True) if a > 0 and b > 0 and math.isfinite(a) and
                  math.isfinite(b))
@@ -105,7 +105,7 @@ def judge(results: Sequence[tuple[dict, dict]]) -> dict:
                 if "rms_e" not in pd or smc0 is None:
                     row = {"lam": pd["lam"], "verdict": "not_testable", "reason": "a run failed"}
                 else:
-                    at = _interp_loglog([q[k] for q in smc], [q["rms_e"] for q in smc], pd[k])
+                    at = interp_loglog([q[k] for q in smc], [q["rms_e"] for q in smc], pd[k])
                     j: Judgement = smaller_rule(pd["rms_e"], at, None, what="SMCSPO error at PD's effort",
                                                 why="PD's effort is outside SMCSPO's front")
                     row = {"lam": pd["lam"], "pd_effort": pd[k], "smcspo_effort_same_lam": smc0[k],

@@ -354,7 +354,7 @@ def _fig16_17(path: Path, hyd: Mapping, unit: Mapping) -> None:
     _save(fig, path)
 
 
-def _figures(out: Path, figs: dict, plan: Plan) -> None:
+def write_report_figures(out: Path, figs: dict, plan: Plan) -> None:
     _fig03(out / "fig03_spo_bode.png", figs["spo"], plan.spo_omegas)
     _fig04(out / "fig04_surface_bode.png", figs["spo_laws_bode"])
     _fig05(out / "fig05_error_bode.png", figs["spo_laws_bode"])

@@ -19,7 +19,7 @@ from hydrosim.studies.report.claims import (
     SURFACE_BAND,
     TABLE3_OMEGAS,
     Claim,
-    _finite_evidence,
+    finite_evidence,
 )
 from hydrosim.studies.report.runs import Plan
 
@@ -98,7 +98,7 @@ def _md_table(rows: Sequence[Sequence[str]]) -> str:
     return "\n".join(lines)
 
 
-def _markdown(claims: Mapping[str, Claim], plan: Plan, wall: float, runs: int, sim_s: float,
+def claims_markdown(claims: Mapping[str, Claim], plan: Plan, wall: float, runs: int, sim_s: float,
               audit: Mapping | None = None) -> str:
     mode = "quick" if plan.quick else "full"
     cmd = "hydrosim report --quick" if plan.quick else "hydrosim report --out docs/report --force"
@@ -137,7 +137,7 @@ def _markdown(claims: Mapping[str, Claim], plan: Plan, wall: float, runs: int, s
         out += [c.note, ""]
         if c.evidence_table:
             out += [_md_table(c.evidence_table), ""]
-        ev = _finite_evidence(c.evidence)
+        ev = finite_evidence(c.evidence)
         out += ["<details><summary>evidence (claims.json)</summary>", "",
                 _md_table([("name", "value"), *((k, f"{v:.6g}") for k, v in ev.items())]), "", "</details>", ""]
     if audit is not None:

@@ -208,7 +208,7 @@ def _g(x, d=3) -> str:
 
 
 def section(mech: Mapping, table) -> str:
-    from hydrosim.studies.report.bode import _bode_steps
+    from hydrosim.studies.report.bode import bode_steps
 
     c = TABLE2["c"]
     b0 = next(r for r in mech["band"] if r["Ts"] == 1e-3 and r["delay"] == 0)
@@ -243,7 +243,7 @@ def section(mech: Mapping, table) -> str:
                    " / ".join(_g(r.get(f"pdsmc_{w}_rel_db"), 3) for w in ("50", "300", "1000")),
                    " / ".join(_g(r.get(f"smc_matched_{w}_rel_db"), 3) for w in ("50", "300", "1000")),
                    f"`{r['verdict']}`", _g(r["margin"], 3)))
-    steps = ", ".join(f"{_bode_steps(w)[1]:g} s at {w:g} rad/s" for w in (50.0, 300.0, 1000.0))
+    steps = ", ".join(f"{bode_steps(w)[1]:g} s at {w:g} rad/s" for w in (50.0, 300.0, 1000.0))
     return "\n".join([
         "## Mechanisms", "",
         "### The sampled boundary layer", "",

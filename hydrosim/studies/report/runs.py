@@ -1,5 +1,5 @@
 """The runs of the report: the paper's scenarios (``scenarios/paper/``), what a report runs (:class:`Plan`,
-quick or full), and :class:`_Runner`, which runs scenarios, compares laws, sweeps frequencies and writes each
+quick or full), and :class:`Runner`, which runs scenarios, compares laws, sweeps frequencies and writes each
 group's overlaid Rerun recording; with how a scenario and its gains are named in the report.
 """
 
@@ -17,7 +17,7 @@ from hydrosim.bundled import scenarios_dir
 from hydrosim.core.scenario import Scenario, load
 from hydrosim.core.trace import Trace
 from hydrosim.studies.compare import MATCHED, compare_scenarios
-from hydrosim.studies.report.bode import _bode_steps, phasor
+from hydrosim.studies.report.bode import bode_steps, phasor
 from hydrosim.studies.report.claims import DC_OMEGA, TABLE3_OMEGAS
 from hydrosim.studies.report.signals import window
 
@@ -46,7 +46,7 @@ class Plan:
                     2000.0), 4, 0.5, 12)
 
 
-def _rel(path: Path) -> str:
+def repo(path: Path) -> str:
     """A bundled scenario as the repository names it (``scenarios/paper/...``), installed or not."""
     try:
         return "scenarios/" + path.resolve().relative_to(scenarios_dir().resolve()).as_posix()
@@ -54,7 +54,7 @@ def _rel(path: Path) -> str:
         return str(path)
 
 
-def _format_gains(gains) -> str:
+def format_gains(gains) -> str:
     if gains is None:
         return "-"
     parts = []
@@ -74,11 +74,11 @@ def _format_gains(gains) -> str:
     return (f"lam = {lam:g}: " if lam is not None else "") + ", ".join(parts)
 
 
-def _gains_of(results: Mapping, joint: str) -> dict[str, str]:
-    return {label: _format_gains(r.scenario.joint(joint).gains) for label, r in results.items()}
+def gains_of(results: Mapping, joint: str) -> dict[str, str]:
+    return {label: format_gains(r.scenario.joint(joint).gains) for label, r in results.items()}
 
 
-class _Runner:
+class Runner:
     """Runs scenarios, keeps what the figures need and writes each group's overlaid recording."""
 
     def __init__(self, tmp: Path, plan: Plan, record: bool = True):
@@ -133,7 +133,7 @@ class _Runner:
             for omega in omegas:
                 period = 2.0 * math.pi / omega
                 n = max(self.plan.min_periods, math.ceil(self.plan.min_fit_s / period))
-                physics, control = _bode_steps(omega)
+                physics, control = bode_steps(omega)
                 duration = settle + n * period
                 sc = base.replace({"duration": round(duration, 6), "physics_dt": physics,
                                    f"joints.{joint}.control_dt": control,

@@ -25,7 +25,7 @@ def _worker_init() -> None:
     child_init()
 
 
-def _check_options(workers, scheduler, dask_local, executor) -> None:
+def check_options(workers, scheduler, dask_local, executor) -> None:
     if scheduler is not None and dask_local is not None:
         raise InputError("--scheduler", "", "give --scheduler or --dask-local, not both")
     if workers is not None:
@@ -73,7 +73,7 @@ class _Pool(ProcessPoolExecutor):
 
 
 @contextlib.contextmanager
-def _executor(workers, scheduler, dask_local, given, n_cases) -> Iterator[tuple[Executor, str, Any]]:
+def open_executor(workers, scheduler, dask_local, given, n_cases) -> Iterator[tuple[Executor, str, Any]]:
     """Yields (executor, description, cancel): ``cancel()`` drops the pending cases."""
     if given is not None:
         yield given, type(given).__name__, lambda: None

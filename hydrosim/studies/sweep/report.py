@@ -23,7 +23,7 @@ import numpy as np
 import pyarrow as pa
 
 from hydrosim.core.distributions import DISTRIBUTIONS, Distribution
-from hydrosim.studies.sweep.results import RESULTS, _write_text, read_results
+from hydrosim.studies.sweep.results import RESULTS, read_results, write_text_whole
 from hydrosim.studies.sweep.spec import DEFAULT_METRICS
 
 
@@ -146,7 +146,7 @@ def write_report(out: str | Path) -> None:
     """summary.md and plots/ from out/results.parquet (atomically each)."""
     out = Path(out)
     table, meta = read_results(out / RESULTS)
-    _write_text(out / "summary.md", summary_markdown(table, meta))
+    write_text_whole(out / "summary.md", summary_markdown(table, meta))
     plots = out / "plots"
     tmp = Path(tempfile.mkdtemp(prefix=".plots.", suffix=".tmp", dir=out))
     try:

@@ -131,7 +131,7 @@ def read_results(path: str | Path) -> tuple[pa.Table, dict]:
     return table, meta
 
 
-def _write_text(path: Path, text: str) -> None:
+def write_text_whole(path: Path, text: str) -> None:
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     with writing(path):
         try:

@@ -43,9 +43,9 @@ from hydrosim.errors import InputError
 from hydrosim.outputs.rundir import claim_output
 from hydrosim.studies.sweep.case import run_case, run_cases
 from hydrosim.studies.sweep.cases import Case
-from hydrosim.studies.sweep.executors import _check_options, _executor, default_workers, process_pool
+from hydrosim.studies.sweep.executors import check_options, default_workers, open_executor, process_pool
 from hydrosim.studies.sweep.report import write_report
-from hydrosim.studies.sweep.results import RESULTS, STATUSES, WriteError, _write_text, write_results, writing
+from hydrosim.studies.sweep.results import RESULTS, STATUSES, WriteError, write_results, write_text_whole, writing
 from hydrosim.studies.sweep.spec import SweepSpec, load_sweep
 
 CHECKPOINT_S = 30.0
@@ -93,7 +93,7 @@ def run_sweep(path, workers=None, scheduler=None, dask_local=None, out=None, res
     command writing there is refused; all :class:`InputError` before any case runs."""
     t_start = time.perf_counter()
     log = log or (lambda msg: None)
-    _check_options(workers, scheduler, dask_local, executor)
+    check_options(workers, scheduler, dask_local, executor)
     spec = load_sweep(path, allow_code=allow_code)
     out = Path(out) if out is not None else Path("runs") / f"{spec.name}_sweep"
     with claim_output(out, force=force, resume=resume, in_place=True, log=log):
@@ -113,8 +113,8 @@ def _run_claimed(spec: SweepSpec, out: Path, workers, scheduler, dask_local, res
     skipped = len(cases) - len(todo)
     with writing(out):
         out.mkdir(parents=True, exist_ok=True)
-    _write_text(out / "sweep.toml", spec.text)
-    _write_text(out / "base_scenario.toml", spec.base_text)
+    write_text_whole(out / "sweep.toml", spec.text)
+    write_text_whole(out / "base_scenario.toml", spec.base_text)
 
     saver = _Checkpoints(out / RESULTS, spec, cases, rows, checkpoint_s)
     interrupted: int | None = None  # the signal that stopped the sweep
@@ -122,7 +122,7 @@ def _run_claimed(spec: SweepSpec, out: Path, workers, scheduler, dask_local, res
     run_wall = 0.0
     kind = ""
     if todo:
-        with _executor(workers, scheduler, dask_local, executor, len(todo)) as (ex, kind, cancel):
+        with open_executor(workers, scheduler, dask_local, executor, len(todo)) as (ex, kind, cancel):
             log(f"{spec.name}: {len(cases)} cases, {skipped} already done, {len(todo)} to run on {kind}")
             t_run = time.perf_counter()
             futures: dict[Future, list[Case]] = {}
