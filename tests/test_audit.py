@@ -195,6 +195,29 @@ def test_headline_claims_judge_by_the_rules_module_only():
     assert set(rules.RULES) == set(__import__("hydrosim.studies.report.claims", fromlist=["x"]).CLAIM_IDS)
 
 
+def test_the_switching_gain_headline_and_map_share_one_bisection_and_one_hold_criterion():
+    """smallest_holding_gain against a known threshold (k >= 3.7 holds): within hi / 2**n above it, the last
+    holding gain's payload returned; nan when hi fails. Both the headline and the map call it and step_held."""
+    import inspect
+
+    from hydrosim.studies.report import claims_pdsmc
+    from hydrosim.studies.report.claims import smallest_holding_gain
+
+    asked = []
+
+    def holds(k):
+        asked.append(k)
+        return k >= 3.7, f"run at {k}"
+
+    k, what = smallest_holding_gain(holds, 10.0, 12)
+    assert 3.7 <= k <= 3.7 + 10.0 / 2**12 and what == f"run at {k}" and len(asked) == 13
+    k, what = smallest_holding_gain(holds, 1.0, 3)
+    assert math.isnan(k) and what is None
+    for mod in (claims_pdsmc, maps):
+        src = inspect.getsource(mod)
+        assert "smallest_holding_gain(" in src and "step_held(" in src and "<= HOLD_BAND" not in src
+
+
 # --------------------------------------------------------------------------------- the sampled layer's bound
 @pytest.mark.parametrize("c, ts", [(16.0, 1e-3), (16.0, 1e-4), (30.0, 5e-4), (0.0, 1e-3)])
 def test_sampled_layer_bound_agrees_with_the_closed_forms(c, ts):

@@ -13,6 +13,8 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
+import numpy as np
+
 CLAIM_IDS = (
     "pdsmc_less_chattering",
     "pdsmc_smaller_switching_gain",
@@ -57,6 +59,31 @@ CHATTER_FLOOR = 1e-3
 floor: two runs that both sit below it do not chatter, and neither chatters 'less'."""
 HOLD_BAND = 0.05
 """rad: a switching gain "holds the step against D" when |e| <= 0.05 rad over the last 0.5 s of the run."""
+
+
+def step_held(trace, joint: str) -> tuple[bool, float]:
+    """Whether a run holds the step (:data:`HOLD_BAND`: complete, |e| <= 0.05 rad over its last 0.5 s), and that
+    largest |e| (rad): the one criterion of the switching-gain claim's headline and of its map."""
+    last = trace.t >= trace.t[-1] - 0.5 - 1e-12
+    worst = float(np.max(np.abs(trace.col(joint, "error")[last])))
+    return trace.status == "complete" and worst <= HOLD_BAND, worst
+
+
+def smallest_holding_gain(holds, hi: float, iterations: int) -> tuple[float, object]:
+    """The smallest switching gain in (0, ``hi``] for which ``holds(k)`` (-> (held, what)) is true, by
+    ``iterations`` bisections, with the ``what`` of that gain; (nan, None) when ``hi`` itself does not hold."""
+    held, best = holds(hi)
+    if not held:
+        return math.nan, None
+    lo = 0.0
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        held, what = holds(mid)
+        if held:
+            hi, best = mid, what
+        else:
+            lo = mid
+    return hi, best
 
 
 def smaller(a: float, b: float) -> bool:

@@ -25,6 +25,8 @@ from hydrosim.studies.report.claims import (
     TABLE3_OMEGAS,
     Claim,
     num,
+    smallest_holding_gain,
+    step_held,
 )
 from hydrosim.studies.report.rules import RULES, best_of
 from hydrosim.studies.report.runs import PAPER_DIR, Runner, format_gains, gains_of, repo
@@ -116,36 +118,23 @@ def switching_gain_claim(runner: Runner, figs: dict) -> Claim:
     base = runner.load("table2_step")
     d = float(base.data()["joints"]["link"]["disturbance"]["value"])
     kd = float(base.data()["joints"]["link"]["gains_for"]["pdsmc"]["kd"])
-    lo0, hi0 = 0.0, 2.0 * float(base.joint("link").gains.K)
+    hi0 = 2.0 * float(base.joint("link").gains.K)
     traces: dict[str, Trace] = {}
     samples: dict[str, list] = {"smc": [], "pdsmc": []}
 
     def holds(law: str, k: float) -> tuple[bool, Any]:
         sc = base.replace({"joints.link.gains.K": float(k)}, controllers={"link": law})
         r = runner.run(sc)
-        tr = r.trace
-        last = window(tr.t, tr.t[-1] - 0.5)
-        worst = float(np.max(np.abs(tr.col("link", "error")[last])))
+        held, worst = step_held(r.trace, "link")
         samples[law].append((k, worst))
-        traces[f"{law}_K{k:.6g}"] = tr
-        return worst <= HOLD_BAND, r
+        traces[f"{law}_K{k:.6g}"] = r.trace
+        return held, r
 
     kmin, at = {}, {}
     for law in ("smc", "pdsmc"):
-        ok, r = holds(law, hi0)
-        if not ok:
-            kmin[law] = math.nan
-            continue
-        lo, hi, best = lo0, hi0, r
-        for _ in range(runner.plan.bisect_iterations):
-            mid = 0.5 * (lo + hi)
-            ok, r = holds(law, mid)
-            if ok:
-                hi, best = mid, r
-            else:
-                lo = mid
-        kmin[law] = hi
-        at[law] = best
+        kmin[law], best = smallest_holding_gain(lambda k, law=law: holds(law, k), hi0, runner.plan.bisect_iterations)
+        if best is not None:
+            at[law] = best
     runner.record("table2_switching_gain", traces)
     figs["switching_gain"] = {"samples": samples, "kd": kd, "d": d, "band": HOLD_BAND}
     ev = {"K_min_smc_rad_s2": kmin["smc"], "Kprime_min_pdsmc_rad_s2": kmin["pdsmc"],

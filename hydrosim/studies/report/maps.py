@@ -13,7 +13,7 @@ The grid points are cases run in parallel through the sweep package's executor
 call of :func:`run_point` (a top-level function of plain data: scenario name, joint, PD law, key-path
 overrides, the measure) that runs the conventional law, the PD law and the matched conventional law
 (:func:`hydrosim.studies.compare.compare_scenarios`) and returns numbers. Judging is done here, in the
-parent process, from those numbers.
+parent process, from those numbers (:mod:`~hydrosim.studies.report.mapjudge`).
 
 Windows: ``whole`` is the whole run, ``after`` is the claim's own window, the one its headline verdict is
 judged on (:data:`~hydrosim.studies.report.claims.CHATTER_WINDOW` from 0.5 s for chattering,
@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from hydrosim.studies.report.bode import phasor
-from hydrosim.studies.report.claims import CHATTER_WINDOW, HOLD_BAND, SINE_WINDOW, SURFACE_BAND
+from hydrosim.studies.report.claims import CHATTER_WINDOW, SINE_WINDOW, SURFACE_BAND, smallest_holding_gain, step_held
 from hydrosim.studies.report.signals import settle_time, total_variation_per_s, window
 
 HF_CUTOFF_HZ = 50.0
@@ -124,7 +124,7 @@ def _m_chatter(payload) -> dict:
 
 
 def _m_gain(payload) -> dict:
-    """Bisection of the smallest switching gain that holds the step (|e| <= HOLD_BAND over the last 0.5 s)."""
+    """Bisection of the smallest switching gain that holds the step (claims.step_held, the headline's criterion)."""
     from hydrosim.api import run_scenario
     from hydrosim.core.scenario import load
     from hydrosim.studies.report.runs import PAPER_DIR
@@ -134,21 +134,12 @@ def _m_gain(payload) -> dict:
     hi0 = float(payload["opts"]["k_hi"])
 
     def holds(law, k):
-        tr = run_scenario(base.replace({f"joints.{j}.gains.K": float(k)}, controllers={j: law}), record=False).trace
-        last = window(tr.t, tr.t[-1] - 0.5)
-        return tr.status == "complete" and float(np.max(np.abs(tr.col(j, "error")[last]))) <= HOLD_BAND
+        sc = base.replace({f"joints.{j}.gains.K": float(k)}, controllers={j: law})
+        return step_held(run_scenario(sc, record=False).trace, j)
 
-    out = {}
-    for law in (payload["opts"]["conv"], payload["pd"]):
-        if not holds(law, hi0):
-            out[f"{law}.K_min"] = math.nan
-            continue
-        lo, hi = 0.0, hi0
-        for _ in range(int(payload["opts"]["iterations"])):
-            mid = 0.5 * (lo + hi)
-            lo, hi = (lo, mid) if holds(law, mid) else (mid, hi)
-        out[f"{law}.K_min"] = hi
-    return out
+    iterations = int(payload["opts"]["iterations"])
+    return {f"{law}.K_min": smallest_holding_gain(lambda k, law=law: holds(law, k), hi0, iterations)[0]
+            for law in (payload["opts"]["conv"], payload["pd"])}
 
 
 def _bode_point(sc, joint: str, omega: float, ts: float, settle: float, signals: Sequence[str],
