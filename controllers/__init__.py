@@ -12,13 +12,14 @@ turns any of these into the class. A controller class has a ``Gains`` frozen dat
 
 from __future__ import annotations
 
-import difflib
 import importlib
 import warnings
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from importlib import metadata
 from typing import TYPE_CHECKING
+
+from controllers.keys import suggest
 
 if TYPE_CHECKING:
     from .base import Controller
@@ -153,13 +154,6 @@ def _load_plugin(name: str, entries: list[tuple[Plugin, metadata.EntryPoint]]) -
         raise TypeError(f"controller plugin {plugin.entry_point} is not a controller class: it {what} "
                         f"(a controller class has {', '.join(_INTERFACE)})")
     return cls
-
-
-def suggest(name: str, choices) -> str | None:
-    """The known name nearest to ``name`` (case-insensitive), or None."""
-    by_lower = {c.lower(): c for c in reversed(list(choices))}
-    near = difflib.get_close_matches(name.lower(), list(by_lower), n=1, cutoff=0.5)
-    return by_lower[near[0]] if near else None
 
 
 class CodeNotAllowed(PermissionError):

@@ -18,6 +18,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from .keys import check_known
 from .law_layouts import EMPTY
 from .layout import Layout
 
@@ -49,17 +50,8 @@ def gains_from_mapping(cls: type, values: Mapping[str, Any], defaults: Mapping[s
 
     Numbers are checked finite; booleans must be booleans. The dataclass's ``__post_init__`` checks ranges.
     """
-    import difflib
-
-    names = [f.name for f in fields(cls)]
-    kwargs: dict[str, Any] = dict(defaults or {})
-    for key, value in values.items():
-        if key not in names:
-            by_lower = {n.lower(): n for n in names}
-            near = difflib.get_close_matches(key.lower(), list(by_lower), n=1, cutoff=0.5)
-            hint = f" (did you mean '{by_lower[near[0]]}'?)" if near else ""
-            raise GainError(key, f"unknown gain{hint}; valid gains: {', '.join(names)}")
-        kwargs[key] = value
+    check_known(values, [f.name for f in fields(cls)], GainError, "gain")
+    kwargs: dict[str, Any] = {**(defaults or {}), **values}
     for f in fields(cls):
         if f.name not in kwargs:
             continue

@@ -41,6 +41,7 @@ from dataclasses import dataclass, fields
 from typing import Any, ClassVar, NamedTuple
 
 from .base import GainError, check_finite
+from .keys import check_known
 
 J_TABLE1 = 303.0
 """Moment of inertia of the hydraulic link, kg m^2 (Table 1)."""
@@ -249,12 +250,7 @@ class _Gains:
         determines (``cls._derived``) follow from the class's design rule; explicitly given gains override
         the derived ones and are kept exactly. Without ``lam`` each of ``cls._derived`` must be given.
         """
-        names = [f.name for f in fields(cls)]  # type: ignore[arg-type]
-        for key in values:
-            if key not in names:
-                near = difflib.get_close_matches(str(key), names, n=1)
-                hint = f" (did you mean '{near[0]}'?)" if near else ""
-                raise GainError(str(key), f"unknown gain{hint}; valid gains: {', '.join(names)}")
+        check_known(values, [f.name for f in fields(cls)], GainError, "gain")  # type: ignore[arg-type]
         for key, value in values.items():  # check what was given before deriving from it
             _check_value(key, value)
         kwargs: dict[str, Any] = {}

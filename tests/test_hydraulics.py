@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -123,10 +124,43 @@ def test_defaults_are_the_elbow_table():
 
 
 def test_from_mapping_rejects_unknown_key_with_suggestion():
-    with pytest.raises(ValueError, match=r"^supply_presure: unknown parameter; did you mean 'supply_pressure'\?"):
+    known = ", ".join([f.name for f in dataclasses.fields(ValveCylinderParams)] + ["bore_diameter", "rod_diameter"])
+    with pytest.raises(ValueError) as info:
         ValveCylinderParams.from_mapping({"supply_presure": 200e5})
-    with pytest.raises(ValueError, match=r"^zzz: unknown parameter$"):
+    assert str(info.value) == ("supply_presure: unknown parameter (did you mean 'supply_pressure'?); "
+                               f"expected one of: {known}")
+    with pytest.raises(ValueError) as info:
         ValveCylinderParams.from_mapping({"zzz": 1.0})
+    assert str(info.value) == f"zzz: unknown parameter; expected one of: {known}"
+
+
+def test_every_parameter_table_checks_its_keys_with_the_one_check():
+    """Gains (both builders), the valve, the circuit and the scenario's own tables: one message, from
+    controllers.keys.check_known (python-control's keyword check), with the error class of the place."""
+    from controllers.base import GainError, gains_from_mapping
+    from controllers.design import SMCSPOGains
+    from controllers.pid import PIDGains
+    from hydrosim.core.hydraulics.circuit import CircuitParams
+    from hydrosim.core.validate import check_keys
+    from hydrosim.errors import InputError
+
+    def names(cls):
+        return ", ".join(f.name for f in dataclasses.fields(cls))
+
+    cases = [
+        (lambda: gains_from_mapping(PIDGains, {"kpp": 1.0}), GainError, "kpp: unknown gain (did you mean 'kp'?); "
+         f"expected one of: {names(PIDGains)}"),
+        (lambda: SMCSPOGains.from_mapping({"lamm": 30}), GainError, "lamm: unknown gain (did you mean 'lam'?); "
+         f"expected one of: {names(SMCSPOGains)}"),
+        (lambda: CircuitParams.from_mapping({"tank_presure": 1e5}), ValueError, "tank_presure: unknown parameter "
+         f"(did you mean 'tank_pressure'?); expected one of: {names(CircuitParams)}"),
+        (lambda: check_keys({"q": 0, "qdd": 0}, ("q", "qd"), "joints.elbow.initial", "f.toml"), InputError,
+         "f.toml: joints.elbow.initial.qdd: unknown key (did you mean 'qd'?); expected one of: q, qd"),
+    ]
+    for build, error, message in cases:
+        with pytest.raises(error) as info:
+            build()
+        assert str(info.value) == message
 
 
 def test_from_mapping_values_and_diameters():

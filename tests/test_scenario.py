@@ -641,7 +641,7 @@ JOINT_CASES = [
     ("[joints.elbow]\ncontrol_dt = 0.0005", "joints.elbow.control_dt",
      "expected a whole multiple of physics_dt = 0.001 s, got 0.0005 s (0.5 steps)"),
     ("[joints.elbow]\ngains = { kpp = 1.0 }", "joints.elbow.gains.kpp",
-     "unknown gain (did you mean 'kp'?); valid gains: kp, ki, kd, tf, u_max, velocity_feedback"),
+     "unknown gain (did you mean 'kp'?); expected one of: kp, ki, kd, tf, u_max, velocity_feedback"),
     ("[joints.elbow]\ngains = { kp = -1 }", "joints.elbow.gains.kp", "expected >= 0, got -1"),
     ("[joints.elbow]\ngains = { u_max = 0 }", "joints.elbow.gains.u_max", "expected > 0, got 0"),
     ("[joints.elbow]\ngains = { kd = inf }", "joints.elbow.gains.kd", "expected a finite number, got inf"),

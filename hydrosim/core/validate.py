@@ -10,7 +10,7 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-from controllers import suggest
+from controllers.keys import check_known, suggest
 from hydrosim.errors import InputError
 
 _MISSING = object()
@@ -81,12 +81,7 @@ def join(path: str, key: str) -> str:
 
 def check_keys(table: Mapping[str, Any], allowed: Iterable[str], path: str, source: str) -> None:
     """Reject any key of ``table`` not in ``allowed``, suggesting the nearest valid name."""
-    allowed = list(allowed)
-    for key in table:
-        if key not in allowed:
-            near = suggest(str(key), allowed)
-            hint = f" (did you mean '{near}'?)" if near else ""
-            raise InputError(source, join(path, key), f"unknown key{hint}; expected one of: {', '.join(allowed)}")
+    check_known(table, allowed, lambda key, expected: InputError(source, join(path, key), expected))
 
 
 def table(parent: Mapping[str, Any], key: str, path: str, source: str, default=_MISSING) -> dict:

@@ -21,7 +21,6 @@ Nodes and state ``z`` (slots ``Z_*``; pressures gauge, Pa):
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
@@ -30,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from controllers.jit import jitable
+from controllers.keys import check_known
 from hydrosim.core.hydraulics.params import ParamError
 
 #: kinematic viscosity of ISO VG 46 (cSt) at 40 and 100 degC, the two points of the Walther fit
@@ -200,11 +200,7 @@ class CircuitParams:
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any]) -> CircuitParams:
-        names = [f.name for f in fields(cls)]
-        for key in values:
-            if key not in names:
-                close = difflib.get_close_matches(str(key), names, n=1)
-                raise ParamError(key, "unknown parameter" + (f"; did you mean {close[0]!r}?" if close else ""))
+        check_known(values, [f.name for f in fields(cls)], ParamError, "parameter")  # controllers.keys
         kw = {}
         for k, v in values.items():
             if k in ("supply", "pump"):

@@ -9,11 +9,12 @@ is normalised (1 = full opening). The conventions and equations the fields enter
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any
+
+from controllers.keys import check_known
 
 #: 1 L/min in m^3/s.
 LPM = 1e-3 / 60.0
@@ -238,15 +239,10 @@ class ValveCylinderParams:
 
         Besides the fields, ``bore_diameter`` and ``rod_diameter`` (m) are accepted: they set ``bore_area``
         and ``rod_side_area`` (give both diameters or neither; not together with the area fields).
-        An unknown key raises ``ValueError("<key>: unknown parameter ...")`` with a suggestion.
+        An unknown key raises ``ParamError("<key>: unknown parameter ...")`` (:func:`controllers.keys.check_known`).
         """
-        names = [f.name for f in fields(cls)]
         extra = ("bore_diameter", "rod_diameter")
-        for key in values:
-            if key not in names and key not in extra:
-                close = difflib.get_close_matches(str(key), names + list(extra), n=1)
-                hint = f"; did you mean {close[0]!r}?" if close else ""
-                raise ParamError(key, f"unknown parameter{hint}")
+        check_known(values, [*(f.name for f in fields(cls)), *extra], ParamError, "parameter")
         kw = {k: v for k, v in values.items() if k not in extra}
         if any(k in values for k in extra):
             for k in extra:
