@@ -22,7 +22,7 @@ import hydrosim
 from hydrosim.core.hydraulics import ValveCylinder, ValveCylinderParams, hydraulic_rhs
 from hydrosim.core.hydraulics import circuit as hc
 from hydrosim.core.hydraulics import kernel as hk
-from hydrosim.core.hydraulics.physics import _consts, cylinder_force, edge_openings, orifice_flow
+from hydrosim.core.hydraulics.physics import cylinder_force, edge_openings, orifice_flow, valve_consts
 from hydrosim.core.simulation import Simulation
 from hydrosim.errors import InputError
 
@@ -225,7 +225,7 @@ def test_elbow_on_the_power_unit_matches_a_radau_reference(gamma, monkeypatch):
     kc = cp.constants(1)
     cyl = valve.cylinder
     P = cyl.params
-    k0 = _consts(P)
+    k0 = valve_consts(P)
     s_v, c_v = cyl.storage
     ct = c_v[hk._N_CONSTS:]
     rates = np.zeros(hc.NZ)

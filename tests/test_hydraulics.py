@@ -390,7 +390,7 @@ def _command(spec, x0):
 
 def _reference(spec, z0, ts):
     """Radau on [theta, omega, x_v, x_v', p1, p2], segment by segment between command switches."""
-    k = hy._consts(P)
+    k = hy.valve_consts(P)
 
     def rhs(t, z, u):
         th, om, x, w, p1, p2 = z

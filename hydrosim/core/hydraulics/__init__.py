@@ -47,7 +47,6 @@ from hydrosim.core.hydraulics.kernel import _step_entry as _step_entry
 from hydrosim.core.hydraulics.kernel import jit_kernel
 from hydrosim.core.hydraulics.kernel import step_function as step_function
 from hydrosim.core.hydraulics.params import BAR, LPM, ParamError, ValveCylinderParams, cylinder_areas
-from hydrosim.core.hydraulics.physics import _consts as _consts
 from hydrosim.core.hydraulics.physics import (
     bulk_modulus,
     chamber_volumes,
@@ -63,6 +62,7 @@ from hydrosim.core.hydraulics.physics import (
     stop_force,
     valve_flows,
 )
+from hydrosim.core.hydraulics.physics import valve_consts as valve_consts
 
 __all__ = [
     "ParamError",

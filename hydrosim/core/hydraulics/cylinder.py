@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hydrosim.core.hydraulics import kernel as _kernel
-from hydrosim.core.hydraulics.equilibrium import Equilibrium, _steady_pressures, holding_equilibrium
+from hydrosim.core.hydraulics.equilibrium import Equilibrium, holding_equilibrium, steady_pressures
 from hydrosim.core.hydraulics.kernel import (
     _C_AMP,
     _C_DB,
@@ -84,12 +84,12 @@ from hydrosim.core.hydraulics.kernel import (
 )
 from hydrosim.core.hydraulics.params import ParamError, ValveCylinderParams
 from hydrosim.core.hydraulics.physics import (
-    _consts,
-    _friction,
-    _friction_consts,
-    _lambda_bound,
-    _stop,
+    friction_consts,
+    friction_force_at,
+    lambda_bound,
     spool_transition,
+    stop_force_at,
+    valve_consts,
     valve_flows,
 )
 
@@ -101,7 +101,7 @@ def substep_count(p: ValveCylinderParams, dt: float) -> int:
     """The hydraulic sub-steps of one physics step of ``dt`` s: n = ceil(dt/h - 1e-9), h = min(max_substep,
     2/lambda_max) (the stability bound of the stiff pressure equation, docs/valve_cylinder.md). An exact
     integer, however large (the loader bounds the run's total with it before anything is compiled)."""
-    return max(1, math.ceil(dt / min(p.max_substep, 2.0 / _lambda_bound(p)) - 1e-9))
+    return max(1, math.ceil(dt / min(p.max_substep, 2.0 / lambda_bound(p)) - 1e-9))
 
 
 @dataclass
@@ -158,7 +158,7 @@ class ValveCylinder:
                 raise RuntimeError(f"jit=True: {_kernel._jit_error}")
         #: True if :meth:`step` runs the numba-compiled kernel, False on the plain Python path
         self.jit = kernel is not None
-        # the state and constants live in two float64 vectors (slots _S_*; the _Consts fields then the _C_*
+        # the state and constants live in two float64 vectors (slots _S_*; the ValveConsts fields then the _C_*
         # constants) that the compiled sample pipeline steps in place (:attr:`storage`)
         self._s = np.zeros(_S_SIZE)
         self._c = np.array(list(self._k) + consts, dtype=np.float64)
@@ -171,14 +171,14 @@ class ValveCylinder:
     def _compile_params(self, p: ValveCylinderParams, tolerance: float = 1e-3) -> list[float]:
         """Set the derived constants of ``p`` on the instance; return the _C_* constants (a list)."""
         self.params = p
-        self._k = _consts(p)
-        self._fric = _friction_consts(p)
-        self._stop = (p.stroke, p.stop_stiffness, p.stop_damping, p.stop_transition)
+        self._k = valve_consts(p)
+        self._fric = friction_consts(p)
+        self.stop_force_at = (p.stroke, p.stop_stiffness, p.stop_damping, p.stop_transition)
         self._a1, self._a2 = p.bore_area, p.rod_side_area
         self._lim = p.spool_limit
         self._wv, self._zv = p.spool_omega, p.spool_damping
         #: the hydraulic sub-step bound, s: min(max_substep, 2/lambda_max)
-        self.max_substep = min(p.max_substep, 2.0 / _lambda_bound(p))
+        self.max_substep = min(p.max_substep, 2.0 / lambda_bound(p))
         pfloor = -p.atmospheric_pressure + _P_ABS_FLOOR
         # below this absolute pressure (2 sqrt(a pa E), 2.2 bar for the defaults, where beta is 0.8 E) the
         # pressure step is taken in Psi; 0 without air (never)
@@ -186,7 +186,7 @@ class ValveCylinder:
         self._pcav = p.cavitation_pressure - p.atmospheric_pressure
         consts = [0.0] * _C_SIZE
         consts[_C_AMP:_C_FV + 1] = self._fric
-        consts[_C_STROKE:_C_DELTA + 1] = self._stop
+        consts[_C_STROKE:_C_DELTA + 1] = self.stop_force_at
         consts[_C_PFLOOR], consts[_C_SLOW], consts[_C_PCAV] = pfloor, slow, self._pcav
         consts[_C_TOL], consts[_C_PCR] = tolerance, p.transition_pressure
         consts[_C_DB], consts[_C_HYST] = p.dead_band, 0.5 * p.hysteresis
@@ -249,7 +249,7 @@ class ValveCylinder:
         if x_v is None:
             eq = holding_equilibrium(p, y, load_force, v)
         else:
-            p1, p2 = _steady_pressures(p, self._k, float(x_v), v, y)
+            p1, p2 = steady_pressures(p, self._k, float(x_v), v, y)
             eq = Equilibrium(float(x_v), p1, p2)
         s = self._s
         x0 = eq.x0
@@ -315,7 +315,7 @@ class ValveCylinder:
         if n > MAX_SUBSTEPS_PER_STEP:  # the loader refuses such a run first (its sub-step bound)
             raise ValueError(f"max_substep: {n:.3g} hydraulic sub-steps per physics step of {dt:g} s, expected at "
                              f"most {MAX_SUBSTEPS_PER_STEP:g} (max_substep {self.params.max_substep:g} s, stability "
-                             f"bound {2.0 / _lambda_bound(self.params):.3g} s)")
+                             f"bound {2.0 / lambda_bound(self.params):.3g} s)")
         h = dt / n
         s = self._s
         s[_S_N], s[_S_H] = float(n), h
@@ -371,7 +371,7 @@ class ValveCylinder:
         fy, fv, f = self._fcache
         if y == fy and v == fv:
             return f
-        return float(self._s[_S_FH]) - _friction(v, *self._fric) + _stop(y, v, *self._stop)
+        return float(self._s[_S_FH]) - friction_force_at(v, *self._fric) + stop_force_at(y, v, *self.stop_force_at)
 
     @property
     def held_hydraulic_force(self) -> float:
@@ -394,8 +394,8 @@ class ValveCylinder:
         s = self._s
         y, v, x_cmd, fh = float(s[_S_Y]), float(s[_S_V]), float(s[_S_XCMD]), float(s[_S_FH])
         qa, qb = self.flows()
-        ff = _friction(v, *self._fric)
-        fs = _stop(y, v, *self._stop)
+        ff = friction_force_at(v, *self._fric)
+        fs = stop_force_at(y, v, *self.stop_force_at)
         pc = self._pcav
         return {
             "x_v": x_v,

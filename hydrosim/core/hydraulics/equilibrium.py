@@ -17,17 +17,17 @@ import numpy as np
 
 from hydrosim.core.hydraulics.params import ValveCylinderParams
 from hydrosim.core.hydraulics.physics import (
-    _Consts,
-    _consts,
-    _net_flows,
+    ValveConsts,
     bulk_modulus,
     chamber_volumes,
     friction_force,
+    net_flows,
+    valve_consts,
     valve_flows,
 )
 
 
-def _steady_pressures(params: ValveCylinderParams, k: _Consts, x: float, v: float, y: float,
+def steady_pressures(params: ValveCylinderParams, k: ValveConsts, x: float, v: float, y: float,
                       guess: tuple[float, float] | None = None) -> tuple[float, float]:
     """Pressures with zero net chamber flows (p1' = p2' = 0) at spool x and piston velocity v.
 
@@ -37,7 +37,7 @@ def _steady_pressures(params: ValveCylinderParams, k: _Consts, x: float, v: floa
     p1, p2 = guess if guess is not None else (0.5 * (ps + pt), 0.5 * (ps + pt))
     floor = -params.atmospheric_pressure + 1.0
     ci = k.ci
-    f = _net_flows(k, x, p1, p2, v)
+    f = net_flows(k, x, p1, p2, v)
     norm = math.hypot(f[0], f[1])
     for _ in range(200):
         n1, n2, g1, g2 = f
@@ -48,7 +48,7 @@ def _steady_pressures(params: ValveCylinderParams, k: _Consts, x: float, v: floa
         while True:
             q1 = max(p1 + step * d1, floor)
             q2 = max(p2 + step * d2, floor)
-            fn = _net_flows(k, x, q1, q2, v)
+            fn = net_flows(k, x, q1, q2, v)
             nn = math.hypot(fn[0], fn[1])
             if nn < norm or step < 1e-6:
                 break
@@ -82,13 +82,13 @@ def holding_equilibrium(params: ValveCylinderParams, y: float, load_force: float
     [-spool_limit, spool_limit] (60 halvings), the pressures by Newton at each trial spool position.
     Raises ValueError if the force is outside the range reachable with the spool in its range.
     """
-    k = _consts(params)
+    k = valve_consts(params)
     a1, a2 = params.bore_area, params.rod_side_area
     target = load_force + friction_force(params, v)
 
     def force_at(x: float, guess=None):
         try:
-            p1, p2 = _steady_pressures(params, k, x, v, y, guess)
+            p1, p2 = steady_pressures(params, k, x, v, y, guess)
         except ArithmeticError:
             if v == 0.0:
                 raise
@@ -114,7 +114,7 @@ def holding_equilibrium(params: ValveCylinderParams, y: float, load_force: float
         if hi - lo < 1e-14:
             break
     x0 = 0.5 * (lo + hi)
-    p1, p2 = _steady_pressures(params, k, x0, v, y, guess)
+    p1, p2 = steady_pressures(params, k, x0, v, y, guess)
     return Equilibrium(x0, p1, p2)
 
 
@@ -125,12 +125,12 @@ def no_load_speed(params: ValveCylinderParams, x_v: float = 1.0, y: float | None
     speed of the unloaded cylinder (its sign is that of the motion, positive extends).
     """
     y = 0.5 * params.stroke if y is None else y
-    k = _consts(params)
+    k = valve_consts(params)
     a1, a2 = params.bore_area, params.rod_side_area
 
     def force(v: float) -> float:
         try:
-            p1, p2 = _steady_pressures(params, k, x_v, v, y)
+            p1, p2 = steady_pressures(params, k, x_v, v, y)
         except ArithmeticError:
             return -math.inf if v > 0 else math.inf
         return a1 * p1 - a2 * p2 - friction_force(params, v)
@@ -212,13 +212,13 @@ def linearise(params: ValveCylinderParams, y: float, load_force: float = 0.0, ma
     """
     eq = holding_equilibrium(params, y, load_force)
     x0, p1, p2 = eq
-    k = _consts(params)
+    k = valve_consts(params)
     a1, a2 = params.bore_area, params.rod_side_area
     ci, ce = params.cross_leakage, params.external_leakage
     v1, v2 = chamber_volumes(params, y)
     pa, e, air = params.atmospheric_pressure, params.bulk_modulus, params.air_fraction
     beta1, beta2 = bulk_modulus(p1, e, air, pa), bulk_modulus(p2, e, air, pa)
-    n = _net_flows(k, x0, p1, p2, 0.0)
+    n = net_flows(k, x0, p1, p2, 0.0)
     ca, cb = n[2] - ci - ce, n[3] - ci - ce
     hx = 1e-7
     qp = valve_flows(params, x0 + hx, p1, p2)

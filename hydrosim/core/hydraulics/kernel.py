@@ -44,20 +44,20 @@ import time
 import warnings
 from typing import Any
 
+from hydrosim.core.hydraulics.physics import ValveConsts as _Consts
+from hydrosim.core.hydraulics.physics import chamber_flows as _valve_flows
 from hydrosim.core.hydraulics.physics import (
-    _Consts,
-    _friction,
-    _net_flows,
-    _psi_invert,
-    _rates,
-    _stop,
-    _valve_flows,
     compressibility_potential,
     edge_openings,
     orifice_flow,
     orifice_flow_and_slope,
     orifice_flow_slope,
 )
+from hydrosim.core.hydraulics.physics import friction_force_at as _friction
+from hydrosim.core.hydraulics.physics import net_flows as _net_flows
+from hydrosim.core.hydraulics.physics import psi_invert as _psi_invert
+from hydrosim.core.hydraulics.physics import rates_and_jacobian as _rates
+from hydrosim.core.hydraulics.physics import stop_force_at as _stop
 
 #: Floor of the absolute chamber pressure in the discrete scheme, Pa (a safeguard, normally inactive).
 _P_ABS_FLOOR = 1e-3

@@ -88,12 +88,12 @@ def edge_openings(x_v: float, underlap: float, leak: float, limit: float = 1.0) 
 
 def valve_flows(params: ValveCylinderParams, x_v: float, p1: float, p2: float) -> tuple[float, float]:
     """Valve flows (Q_A, Q_B) into chambers A and B, m^3/s (leakages not included)."""
-    return _valve_flows(params.valve_coefficient, params.transition_pressure, params.supply_pressure,
+    return chamber_flows(params.valve_coefficient, params.transition_pressure, params.supply_pressure,
                         params.tank_pressure, params.underlap, params.leakage_opening, params.spool_limit,
                         x_v, p1, p2)
 
 
-def _valve_flows(kv: float, pcr: float, ps: float, pt: float, underlap: float, leak: float, limit: float,
+def chamber_flows(kv: float, pcr: float, ps: float, pt: float, underlap: float, leak: float, limit: float,
                  x_v: float, p1: float, p2: float) -> tuple[float, float]:
     o_pa, o_at, o_pb, o_bt = edge_openings(x_v, underlap, leak, limit)
     qa = orifice_flow(kv, o_pa, ps - p1, pcr) - orifice_flow(kv, o_at, p1 - pt, pcr)
@@ -110,17 +110,17 @@ def chamber_volumes(params: ValveCylinderParams, y: float) -> tuple[float, float
 
 def friction_force(params: ValveCylinderParams, v: float) -> float:
     """Seal friction F_f(v), N, opposing v (Stribeck + Coulomb (tanh) + viscous, Simscape form)."""
-    return _friction(v, *_friction_consts(params))
+    return friction_force_at(v, *friction_consts(params))
 
 
-def _friction_consts(params: ValveCylinderParams) -> tuple[float, float, float, float, float]:
+def friction_consts(params: ValveCylinderParams) -> tuple[float, float, float, float, float]:
     v_st = math.sqrt(2.0) * params.breakaway_velocity
     v_co = params.breakaway_velocity / 10.0
     amp = math.sqrt(2.0 * math.e) * (params.breakaway_friction - params.coulomb_friction)
     return amp, 1.0 / v_st, params.coulomb_friction, 1.0 / v_co, params.viscous_friction
 
 
-def _friction(v: float, amp: float, inv_vst: float, fc: float, inv_vco: float, fv: float) -> float:
+def friction_force_at(v: float, amp: float, inv_vst: float, fc: float, inv_vco: float, fv: float) -> float:
     z = v * inv_vst
     return amp * math.exp(-z * z) * z + fc * math.tanh(v * inv_vco) + fv * v
 
@@ -131,10 +131,10 @@ def stop_force(params: ValveCylinderParams, y: float, v: float) -> float:
     Spring K*penetration plus damping D*v, the damping ramped in linearly over the first ``stop_transition``
     of penetration (the force is continuous at contact), the sum clipped so that it only pushes.
     """
-    return _stop(y, v, params.stroke, params.stop_stiffness, params.stop_damping, params.stop_transition)
+    return stop_force_at(y, v, params.stroke, params.stop_stiffness, params.stop_damping, params.stop_transition)
 
 
-def _stop(y: float, v: float, s: float, k: float, d: float, delta: float) -> float:
+def stop_force_at(y: float, v: float, s: float, k: float, d: float, delta: float) -> float:
     if y < 0.0:
         if -y < delta:
             d *= -y / delta
@@ -154,7 +154,7 @@ def cylinder_force(params: ValveCylinderParams, p1: float, p2: float, y: float, 
             + stop_force(params, y, v))
 
 
-class _Consts(NamedTuple):
+class ValveConsts(NamedTuple):
     kv: float
     pcr2: float
     ps: float
@@ -175,8 +175,8 @@ class _Consts(NamedTuple):
     c2: float  # a*pa*E
 
 
-def _consts(p: ValveCylinderParams) -> _Consts:
-    return _Consts(
+def valve_consts(p: ValveCylinderParams) -> ValveConsts:
+    return ValveConsts(
         p.valve_coefficient, p.transition_pressure ** 2, p.supply_pressure, p.tank_pressure, p.underlap,
         p.leakage_opening, p.spool_limit, p.cross_leakage, p.external_leakage, p.bore_area, p.rod_side_area,
         p.dead_volume_a, p.dead_volume_b + p.rod_side_area * p.stroke, p.min_volume, p.atmospheric_pressure,
@@ -185,55 +185,35 @@ def _consts(p: ValveCylinderParams) -> _Consts:
     )
 
 
-def _net_flows(k: _Consts, x: float, p1: float, p2: float, v: float) -> tuple[float, float, float, float]:
+def net_flows(k: ValveConsts, x: float, p1: float, p2: float, v: float) -> tuple[float, float, float, float]:
     """Net flows into the chambers and their pressure conductances: (n1, n2, g1, g2).
 
     n1 = Q_A - C_i (p1 - p2) - C_e p1 - A1 v, n2 = Q_B + C_i (p1 - p2) - C_e p2 + A2 v (m^3/s);
     g1 = -dQ_A/dp1 + C_i + C_e, g2 = -dQ_B/dp2 + C_i + C_e (m^3/(s Pa)); dn1/dp2 = dn2/dp1 = C_i.
-    The single implementation of the valve and leakage flows.
+    The valve's part is the four edges of :func:`edge_openings` through :func:`orifice_flow_and_slope`, the
+    one orifice law (:func:`chamber_flows` and the kernel's port flows use the same two functions).
     """
     kv, pcr2, ps, pt, u, el, lim, ci, ce, a1, a2, _, _, _, _, _, _, _ = k
-    if x > lim:
-        x = lim
-    elif x < -lim:
-        x = -lim
-    op = x + u
-    op = (op if op > 0.0 else 0.0) + el
-    om = u - x
-    om = (om if om > 0.0 else 0.0) + el
-    # chamber A: P -> A through o_PA, A -> T through o_AT
-    d = ps - p1
-    r = d * d + pcr2
-    c = kv * op * r ** -0.25
-    qa = c * d
-    ga = c * (0.5 * d * d + pcr2) / r
-    d = p1 - pt
-    r = d * d + pcr2
-    c = kv * om * r ** -0.25
-    qa -= c * d
-    ga += c * (0.5 * d * d + pcr2) / r
-    # chamber B: P -> B through o_PB (= o_AT), B -> T through o_BT (= o_PA)
-    d = ps - p2
-    r = d * d + pcr2
-    c = kv * om * r ** -0.25
-    qb = c * d
-    gb = c * (0.5 * d * d + pcr2) / r
-    d = p2 - pt
-    r = d * d + pcr2
-    c = kv * op * r ** -0.25
-    qb -= c * d
-    gb += c * (0.5 * d * d + pcr2) / r
+    o_pa, o_at, o_pb, o_bt = edge_openings(x, u, el, lim)
+    qa, ga = orifice_flow_and_slope(kv, o_pa, ps - p1, pcr2)  # chamber A: P -> A, less A -> T
+    q, g = orifice_flow_and_slope(kv, o_at, p1 - pt, pcr2)
+    qa -= q
+    ga += g
+    qb, gb = orifice_flow_and_slope(kv, o_pb, ps - p2, pcr2)  # chamber B: P -> B, less B -> T
+    q, g = orifice_flow_and_slope(kv, o_bt, p2 - pt, pcr2)
+    qb -= q
+    gb += g
     leak = ci * (p1 - p2)
     return (qa - leak - ce * p1 - a1 * v, qb + leak - ce * p2 + a2 * v, ga + ci + ce, gb + ci + ce)
 
 
-def _rates(k: _Consts, x: float, p1: float, p2: float, y: float, v: float):
+def rates_and_jacobian(k: ValveConsts, x: float, p1: float, p2: float, y: float, v: float):
     """Pressure rates (p1', p2') in Pa/s and their Jacobian d(p1', p2')/d(p1, p2), 1/s.
 
     The single implementation of the chamber equations; returns (f1, f2, j11, j12, j21, j22, b1, b2, d1, d2)
     with b = beta/V (Pa/m^3) and d = -beta/V * g (1/s), the flow-conductance part of the diagonal Jacobian.
     """
-    n1, n2, g1, g2 = _net_flows(k, x, p1, p2, v)
+    n1, n2, g1, g2 = net_flows(k, x, p1, p2, v)
     ci, a1, v01, v02s, vmin, pa, e, c1, c2 = k.ci, k.a1, k.v01, k.v02s, k.vmin, k.pa, k.e, k.c1, k.c2
     a2 = k.a2
     v1 = v01 + a1 * y
@@ -265,22 +245,22 @@ def _rates(k: _Consts, x: float, p1: float, p2: float, y: float, v: float):
 def pressure_rates(params: ValveCylinderParams, x_v: float, p1: float, p2: float, y: float, v: float
                    ) -> tuple[float, float]:
     """Chamber pressure rates (p1', p2'), Pa/s, at spool x_v, pressures p1, p2 (Pa), piston y (m), v (m/s)."""
-    f = _rates(_consts(params), x_v, p1, p2, y, v)
+    f = rates_and_jacobian(valve_consts(params), x_v, p1, p2, y, v)
     return f[0], f[1]
 
 
 def hydraulic_rhs(params: ValveCylinderParams, state, y: float, v: float, x_cmd: float,
-                  _k: _Consts | None = None) -> tuple[float, float, float, float]:
+                  _k: ValveConsts | None = None) -> tuple[float, float, float, float]:
     """Continuous-time right-hand side of the hydraulic state (x_v, x_v', p1, p2).
 
     Returns (x_v', x_v'', p1', p2'); x_cmd is clamped to +-spool_limit. For a reference integrator (the
-    discrete :meth:`ValveCylinder.step` uses the same :func:`_rates`). ``_k`` caches the constants.
+    discrete :meth:`ValveCylinder.step` uses the same :func:`rates_and_jacobian`). ``_k`` caches the constants.
     """
     x, w, p1, p2 = state
     lim = params.spool_limit
     u = lim if x_cmd > lim else (-lim if x_cmd < -lim else x_cmd)
     wv = params.spool_omega
-    f = _rates(_k if _k is not None else _consts(params), x, p1, p2, y, v)
+    f = rates_and_jacobian(_k if _k is not None else valve_consts(params), x, p1, p2, y, v)
     return w, wv * wv * (u - x) - 2.0 * params.spool_damping * wv * w, f[0], f[1]
 
 
@@ -310,7 +290,7 @@ def compressibility_potential(s: float, e: float, c1: float) -> float:
     return s / e - math.log1p(c1 / s) - c1 / e * math.log(s + c1)
 
 
-def _psi_invert(target: float, s: float, e: float, c1: float, c2: float) -> float:
+def psi_invert(target: float, s: float, e: float, c1: float, c2: float) -> float:
     """Absolute pressure s with Psi(s) = target: Newton in ln s from the guess s (> 0)."""
     sig = math.log(s)
     for _ in range(30):
@@ -328,7 +308,7 @@ def _psi_invert(target: float, s: float, e: float, c1: float, c2: float) -> floa
     return s
 
 
-def _lambda_bound(p: ValveCylinderParams) -> float:
+def lambda_bound(p: ValveCylinderParams) -> float:
     """Upper bound of the stiff pressure eigenvalue magnitude, 1/s (E/V0 times the largest conductance)."""
     lim, u, el = p.spool_limit, p.underlap, p.leakage_opening
     # largest total opening of the two edges of one chamber over the spool range
