@@ -216,7 +216,8 @@ def _check_out(out: Path, force: bool) -> None:
 
 
 def _run(args) -> int:
-    from hydrosim.core.scenario import load, parse_controller_swap, parse_override
+    from hydrosim.core.overrides import parse_controller_swap, parse_override
+    from hydrosim.core.scenario import load
 
     overrides = dict(parse_override(s) for s in args.overrides)
     swaps = dict(parse_controller_swap(s) for s in args.swaps)
@@ -298,7 +299,8 @@ def _start_recording_writer() -> None:
 
 
 def _compare(args) -> int:
-    from hydrosim.core.scenario import load, parse_override
+    from hydrosim.core.overrides import parse_override
+    from hydrosim.core.scenario import load
     from hydrosim.studies.compare import closeness_lines, compare, interrupted, metrics_table
 
     overrides = dict(parse_override(s) for s in args.overrides)

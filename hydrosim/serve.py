@@ -491,7 +491,8 @@ def run_serve(args) -> int:
     """The ``serve`` subcommand."""
     import sys
 
-    from hydrosim.core.scenario import load, parse_override
+    from hydrosim.core.overrides import parse_override
+    from hydrosim.core.scenario import load
     from hydrosim.errors import InputError
     from hydrosim.interrupts import Interrupted, deferred_signals, interruptible
     from hydrosim.outputs.rundir import run_metrics, write_run

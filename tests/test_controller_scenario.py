@@ -7,7 +7,7 @@ import pytest
 from tests_support import ROOT
 
 import hydrosim
-from hydrosim.core.scenario import set_path
+from hydrosim.core.overrides import set_path
 from hydrosim.errors import InputError
 from hydrosim.studies import sweep
 from hydrosim.studies.compare import compare_scenarios, controller_scenario

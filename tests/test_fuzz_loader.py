@@ -15,7 +15,8 @@ from hypothesis import strategies as st
 from tests_support import ROOT, key_paths
 
 import hydrosim
-from hydrosim.core.scenario import from_dict, set_path
+from hydrosim.core.overrides import set_path
+from hydrosim.core.scenario import from_dict
 from hydrosim.errors import InputError
 
 SOURCES = [ROOT / "scenarios" / n for n in ("elbow_step.toml", "three_joint_demo.toml", "paper_spo_sine.toml",
@@ -73,7 +74,7 @@ def test_any_top_level_document(doc):
 @settings(max_examples=200, deadline=None)
 @given(key=st.text(min_size=1, max_size=30), raw=st.text(max_size=30))
 def test_any_override_on_the_command_line(key, raw):
-    from hydrosim.core.scenario import parse_override
+    from hydrosim.core.overrides import parse_override
 
     try:
         k, v = parse_override(f"{key}={raw}")

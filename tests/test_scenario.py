@@ -18,6 +18,7 @@ import pytest
 
 from controllers.hold import HoldGains
 from controllers.pid import PID, PIDGains
+from hydrosim.core import overrides as ov
 from hydrosim.core import scenario as sc
 from hydrosim.core.actuators import CylinderActuator, TorqueActuator
 from hydrosim.core.plants import PLANTS
@@ -308,7 +309,7 @@ def test_resolved_document_is_complete():
      ("joints.elbow.reference", {"kind": "step", "amplitude": 0.1})),
 ])
 def test_parse_override(text, expected):
-    key, value = sc.parse_override(text)
+    key, value = ov.parse_override(text)
     assert (key, value) == expected
     assert type(value) is type(expected[1])
 
@@ -316,19 +317,19 @@ def test_parse_override(text, expected):
 @pytest.mark.parametrize("text", ["duration", "=3", "a..b=1", "a b=1", ".a=1"])
 def test_parse_override_rejects_bad_keys(text):
     with pytest.raises(InputError) as info:
-        sc.parse_override(text)
+        ov.parse_override(text)
     assert str(info.value).startswith(f"--set: {text}: expected KEY.PATH=VALUE")
 
 
 def test_parse_controller_swap():
-    assert sc.parse_controller_swap(" elbow = hold ") == ("elbow", "hold")
+    assert ov.parse_controller_swap(" elbow = hold ") == ("elbow", "hold")
     for bad in ("elbow", "=pid", "elbow="):
         with pytest.raises(InputError, match="expected JOINT=CONTROLLER"):
-            sc.parse_controller_swap(bad)
+            ov.parse_controller_swap(bad)
 
 
 def test_load_applies_overrides():
-    overrides = dict(sc.parse_override(t) for t in (
+    overrides = dict(ov.parse_override(t) for t in (
         "joints.elbow.gains.kp=40", "duration=1.5", "joints.base.initial.q=0.2",
         "joints.shoulder.sensor.noise_sd=0.01", "plant.gravity=false"))
     s = sc.load(ELBOW_STEP, overrides=overrides)

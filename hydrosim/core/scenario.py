@@ -56,8 +56,10 @@ import controllers as controller_pkg
 from controllers.base import GainError, gains_from_mapping
 from hydrosim import bundled
 from hydrosim.core.actuators import ACTUATORS, Actuator
+from hydrosim.core.budget import MAX_STEPS, check_footprint
 from hydrosim.core.delay import MAX_COMPUTATION_DELAY
 from hydrosim.core.faults import parse_faults
+from hydrosim.core.overrides import apply_controller_swaps, set_path
 from hydrosim.core.plants import PLANTS, PlantModel
 from hydrosim.core.signals import Constant, Signal, parse_signal, signal_to_dict
 from hydrosim.core.validate import boolean, check_choice, check_keys, check_number, number, read_toml, string, table
@@ -71,12 +73,9 @@ JOINT_KEYS = ("controller", "control_dt", "initial", "gains", "gains_for", "obse
 DEFAULT_KEYS = ("controller", "control_dt", "gains")
 #: relative tolerance when checking that a control period is a whole multiple of the physics step
 _MULTIPLE_RTOL = 1e-9
-#: bounds of what a run may be asked, decided at load (the reliability page, docs/reliability.md, says why):
-#: the physics steps of a run, the memory its arrays will take, angles (initial q, reference) in rad,
-#: initial velocities in rad/s, the smallest quantization step in rad, the smallest inertia J in kg m^2
-MAX_STEPS = 5e7  # (the messages say 5e7)
-MAX_RUN_BYTES = 2 << 30
-MAX_SUBSTEPS = 2e8  # hydraulic valve sub-steps of a run, all valves (the messages say 2e8)
+#: bounds of what a run may be asked, decided at load (the reliability page, docs/reliability.md, says why;
+#: the size of the run itself: hydrosim.core.budget): angles (initial q, reference) in rad, initial velocities
+#: in rad/s, the smallest quantization step in rad, the smallest inertia J in kg m^2
 MAX_ANGLE = 1e3
 MAX_RATE = 1e4
 MIN_QUANTUM = 1e-12
@@ -191,82 +190,6 @@ def load(path: str | Path, overrides: Mapping[str, Any] | None = None,
     for key, value in (overrides or {}).items():
         set_path(doc, key, value, source)
     return from_dict(doc, source, allow_code=allow_code)
-
-
-def parse_override(text: str, source: str = "--set") -> tuple[str, Any]:
-    """Split ``key.path=value``; the value is read as a TOML value, else kept as a string."""
-    key, sep, raw = text.partition("=")
-    key = key.strip()
-    if not sep or not key or not re.fullmatch(r"[A-Za-z0-9_\-]+(\.[A-Za-z0-9_\-]+)*", key):
-        raise InputError(source, text, "expected KEY.PATH=VALUE (e.g. joints.elbow.gains.kp=40)")
-    raw = raw.strip()
-    try:
-        value = tomllib.loads(f"v = {raw}")["v"]
-    except tomllib.TOMLDecodeError:
-        value = raw
-    return key, value
-
-
-def parse_controller_swap(text: str, source: str = "--controller") -> tuple[str, str]:
-    joint, sep, name = text.partition("=")
-    if not sep or not joint.strip() or not name.strip():
-        raise InputError(source, text, "expected JOINT=CONTROLLER (e.g. elbow=pid)")
-    return joint.strip(), name.strip()
-
-
-def set_path(doc: dict, key: str, value: Any, source: str) -> None:
-    """Set ``doc[a][b][c] = value`` for key ``a.b.c``, creating tables on the way; a 0-based integer part
-    indexes an array (``joints.link.disturbance.terms.1.amplitude``). The one key-path setter: ``--set``,
-    :meth:`Scenario.replace` and the sweeps' overrides and axes."""
-    parts = key.split(".")
-    node: Any = doc
-    for i, part in enumerate(parts):
-        here = ".".join(parts[: i + 1])
-        last = i == len(parts) - 1
-        if isinstance(node, list):
-            if not part.isdigit() or int(part) >= len(node):
-                raise InputError(source, here, f"expected an array index 0..{len(node) - 1} in {key}")
-            if last:
-                node[int(part)] = value
-            else:
-                node = node[int(part)]
-        elif isinstance(node, dict):
-            if last:
-                node[part] = value
-            else:
-                child = node.get(part)
-                if child is None:
-                    child = node[part] = {}
-                node = child
-        else:
-            raise InputError(source, ".".join(parts[:i]), f"cannot set {key}: this key is not a table")
-
-
-def apply_controller_swaps(doc: dict, swaps: Mapping[str, str], source: str, joints) -> None:
-    """``joint -> controller``: replace the joint's controller.
-
-    Its gains become the joint's ``gains_for.<controller>`` table if the file has one, else that
-    controller's defaults. The gains of the controller swapped out are kept under ``gains_for``.
-    """
-    for joint, name in swaps.items():
-        check_choice(joint, joints, f"joints.{joint}", source, "joint")
-        jt = doc.setdefault("joints", {}).setdefault(joint, {})
-        if not isinstance(jt, dict):
-            raise InputError(source, f"joints.{joint}", "expected a table")
-        old = jt.get("controller")
-        if old == name:
-            continue
-        gains_for = jt.get("gains_for", {})
-        if not isinstance(gains_for, dict):
-            raise InputError(source, f"joints.{joint}.gains_for", "expected a table of controller gains")
-        if isinstance(old, str) and "gains" in jt and old not in gains_for:
-            gains_for[old] = jt["gains"]
-        jt.pop("gains", None)
-        if name in gains_for:
-            jt["gains"] = gains_for[name]
-        if gains_for:
-            jt["gains_for"] = gains_for
-        jt["controller"] = name
 
 
 def _plant_joints(doc, source) -> tuple[str, ...]:
@@ -482,7 +405,7 @@ def from_dict(doc: Mapping[str, Any], source: str = "<scenario>", *, allow_code:
                 raise InputError(source, f"joints.{j.name}.faults.{i}.kind",
                                  "supply_drop scales a valve's own (ideal) supply; on a power unit "
                                  "([hydraulics] supply = \"power_unit\") the valves see the circuit's supply node")
-    _check_footprint(joint_specs, duration, physics_dt, plant, source, circuit)
+    check_footprint(joint_specs, duration, physics_dt, plant, source, circuit)
     return Scenario(name, duration, physics_dt, int(seed), integrator, plant, MappingProxyType(params),
                     tuple(joint_specs), source, tomli_w.dumps(resolved), _dumps_origin(doc), allow_code, circuit)
 
@@ -514,74 +437,6 @@ def _check_signal(sig: Signal, path: str, source: str, duration: float, dt: floa
     if np.max(np.abs(x)) > bound:
         k = int(np.argmax(np.abs(x)))
         raise InputError(source, path, f"expected values within +-{bound:g} {unit}, got {x[k]:g} at t = {t[k]:g} s")
-
-
-def run_footprint(joints, duration: float, physics_dt: float, n_bodies: int) -> tuple[int, int]:
-    """(physics steps, bytes) a run will hold in memory for its arrays (the trace, references, disturbances,
-    noise), counted from the scenario's joints (an estimate: the outputs then need about as much again)."""
-    base = math.gcd(*(j.steps_per_sample for j in joints))
-    n_rows = max(1, int(round(duration / (base * physics_dt))))
-    n_steps = n_rows * base
-    nj = len(joints)
-    lane = max(4 + len(j.controller_cls.signal_names) + (8 if j.observer_gains is not None else 0)
-               + (len(j.faults) + 1 if j.faults else 0) for j in joints)
-    phys = max(2 + (13 if j.actuator.kind == "servo_valve" else 0) for j in joints)
-    per_row = nj * (lane + phys + 3 + 2) + 7 * n_bodies
-    varying = any(j.disturbance.kind != "constant" for j in joints)
-    return n_steps, 8 * (n_rows * per_row + (n_steps * nj if varying else 0))
-
-
-def _check_footprint(joints, duration, physics_dt, plant, source, circuit=None) -> None:
-    if not joints:
-        return
-    steps, nbytes = run_footprint(joints, duration, physics_dt, len(plant.joints) + 1)
-    if steps > MAX_STEPS:
-        raise InputError(source, "duration", f"expected at most 5e7 physics steps, got {steps:.3g}")
-    if nbytes > MAX_RUN_BYTES:
-        raise InputError(source, "duration", f"the run would hold {nbytes / 2**30:.3g} GiB of arrays in memory "
-                                             f"(at most {MAX_RUN_BYTES / 2**30:g} GiB): shorten the duration or "
-                                             "lengthen physics_dt")
-    _check_substeps(joints, steps, physics_dt, source, circuit)
-
-
-def power_unit_substeps(circuit, valve_counts, physics_dt: float) -> int:
-    """The sub-steps of a physics step on a power unit: every valve and the circuit step together at the finest
-    of the circuit's ``max_substep`` and the valves' own counts (``hydrosim.core.simulation``'s circuit set-up)."""
-    return max([math.ceil(physics_dt / circuit.max_substep - 1e-9), *valve_counts])
-
-
-def _check_substeps(joints, steps: int, physics_dt: float, source: str, circuit=None) -> None:
-    """The hydraulic sub-steps over the run (:func:`~hydrosim.core.hydraulics.substep_count` per physics step,
-    every valve; on a power unit, :func:`power_unit_substeps` for every valve and the circuit): at most
-    :data:`MAX_SUBSTEPS`, the key that sets the count named."""
-    from hydrosim.core.hydraulics import substep_count
-
-    valves = [(j, j.actuator.params["hydraulics"]) for j in joints if j.actuator.kind == "servo_valve"]
-    counts = [(j, p, substep_count(p, physics_dt)) for j, p in valves]
-    if circuit is not None and not circuit.ideal and counts:
-        n = power_unit_substeps(circuit, [c for _, _, c in counts], physics_dt)
-        total = n * (len(counts) + 1) * steps
-        if total > MAX_SUBSTEPS and n > max(c for _, _, c in counts):  # the circuit's max_substep sets it
-            raise InputError(source, "hydraulics.max_substep",
-                             f"expected at most 2e8 hydraulic sub-steps over the run, got {float(total):.3g} ({n:.3g} "
-                             f"per physics step of {physics_dt:g} s for the circuit and each of {len(counts)} "
-                             f"valve(s): max_substep = {circuit.max_substep:g} s); shorten the run or relax it")
-        counts = [(j, p, n) for j, p, _ in counts]
-    total = sum(n for _, _, n in counts) * steps
-    if total <= MAX_SUBSTEPS:
-        return
-    j, p, n = max(counts, key=lambda c: c[2])
-    given = j.actuator.params["values"]
-    if p.max_substep * n <= physics_dt * (1 + 1e-9):  # the sub-step is max_substep's
-        key = "max_substep"
-    else:  # the stability bound 2/lambda_max: stiff oil
-        key = next((k for k in ("bulk_modulus", "dead_volume_a", "dead_volume_b", "transition_pressure", "bleed",
-                                "internal_leakage", "external_leakage", "rated_flow") if k in given), "bulk_modulus")
-    raise InputError(source, f"joints.{j.name}.actuator.{key}",
-                     f"expected at most 2e8 hydraulic sub-steps over the run, got {float(total):.3g} ({n:.3g} per "
-                     f"physics step of {physics_dt:g} s on {j.name}: max_substep = {p.max_substep:g} s"
-                     + ("" if key == "max_substep" else f", {key} = {getattr(p, key):g}")
-                     + f"); shorten the run or relax {key}")
 
 
 def _dumps_origin(doc: Mapping[str, Any]) -> str:

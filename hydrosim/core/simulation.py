@@ -39,10 +39,11 @@ from controllers import kernels
 from controllers.base import Controller, KernelController
 from hydrosim.core import model_cache
 from hydrosim.core import pipeline as pl
+from hydrosim.core.budget import power_unit_substeps
 from hydrosim.core.faults import JointFaults, column_names, pipeline_rows
 from hydrosim.core.hydraulics import substep_count
 from hydrosim.core.model_cache import build_model  # a copy of the compiled model (hydrosim.core.model_cache)
-from hydrosim.core.scenario import Scenario, power_unit_substeps
+from hydrosim.core.scenario import Scenario
 from hydrosim.core.timer import timer_off
 from hydrosim.core.trace import GeomSpec, Trace
 from hydrosim.errors import InputError, RunError

@@ -27,7 +27,8 @@ from pathlib import Path
 from typing import Any
 
 from hydrosim.api import RunResult, run_scenario
-from hydrosim.core.scenario import Scenario, apply_controller_swaps, from_dict, set_path
+from hydrosim.core.overrides import apply_controller_swaps, set_path
+from hydrosim.core.scenario import Scenario, from_dict
 from hydrosim.core.validate import check_choice
 from hydrosim.errors import InputError
 from hydrosim.interrupts import Interrupted, deferred_signals

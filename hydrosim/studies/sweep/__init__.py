@@ -21,7 +21,7 @@ This package exposes their public names.
 from __future__ import annotations
 
 from hydrosim.core.distributions import DISTRIBUTIONS, Distribution
-from hydrosim.core.scenario import set_path as set_key_path  # the key-path setter (its former name here)
+from hydrosim.core.overrides import set_path as set_key_path  # the key-path setter (its former name here)
 from hydrosim.studies.sweep.case import build_case_scenario, run_case, run_cases
 from hydrosim.studies.sweep.cases import Case, case_id
 from hydrosim.studies.sweep.cli import configure_parser, main, run_sweep_cli

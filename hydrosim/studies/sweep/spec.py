@@ -29,7 +29,7 @@ A sweep file (TOML; every key is checked, unknown ones get the nearest valid nam
 
 Key paths are those of ``hydrosim run --set`` (``joints.link.gains.lam``, ``plant.J``,
 ``joints.elbow.actuator.bulk_modulus``, ``joints.link.sensor.noise_sd``), which may index an array with a
-0-based integer (``joints.link.disturbance.terms.1.amplitude``; :func:`hydrosim.core.scenario.set_path`).
+0-based integer (``joints.link.disturbance.terms.1.amplitude``; :func:`hydrosim.core.overrides.set_path`).
 Write them quoted (``"plant.J" = ...``); bare dotted keys are nested TOML tables and are read the same way. In
 ``[overrides]`` a quoted key path sets its value as given (a table value replaces the table), while bare
 nested tables are merged key by key. Grid values are scalars of one type (numbers, strings or booleans),
