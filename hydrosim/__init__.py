@@ -6,8 +6,9 @@ Flow: scenario file -> :func:`load` (validated, immutable :class:`Scenario`) -> 
 Layers (one folder each):
 
 - :mod:`hydrosim.core`: the scenario (format, validation, plants, signals), the components (actuators, the
-  valve-cylinder's hydraulics, faults) and the simulation with its compiled sample pipeline;
-- :mod:`hydrosim.outputs`: what a run gives: the trace, its metrics, trace.parquet, the Rerun recording
+  valve-cylinder's hydraulics, faults), the simulation with its compiled sample pipeline, and its product,
+  the trace (:mod:`hydrosim.core.trace`);
+- :mod:`hydrosim.outputs`: what is written from a trace: its metrics, trace.parquet, the Rerun recording
   and the run directory;
 - :mod:`hydrosim.studies`: what is built from runs: comparisons, identification, sweeps, the paper's report;
 - at the top: the Python API (:mod:`hydrosim.api`), the command line (:mod:`hydrosim.cli`), errors,

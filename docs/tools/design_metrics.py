@@ -9,7 +9,10 @@ What it counts (docs/design.md, "Layers"), read from the sources with :mod:`ast`
   every project function those call (numba compiles the callees too);
 * **lines** of each module, and the largest;
 * **import cycles** between modules (any import, also one inside a function, runs one way or the other), and
-  **layer breaches**: core importing outputs, studies, cli, serve or envs; outputs importing studies or cli.
+  **layer breaches** (:data:`FORBIDDEN`): controllers importing hydrosim; core importing outputs, the plugin or
+  anything above outputs (the API, the step API, studies, validation, the environments, the command line,
+  serve); outputs importing anything above it; the API, the step API and the environments importing studies, the
+  command line or serve; studies importing the command line, serve or the environments.
 
 Package code and benchmarks (``hydrosim/``, ``controllers/``, ``benchmarks/``) are counted apart from ``tests/``.
 ``python docs/tools/design_metrics.py`` writes the file; ``--check`` exits 1 if the file differs from what the
@@ -29,10 +32,16 @@ PACKAGE_DIRS = ("hydrosim", "controllers", "benchmarks")
 TEST_DIRS = ("tests",)
 #: the calls and decorators that make a function compiled code
 JIT_NAMES = {"jit", "njit", "jitable", "register_jitable"}
-#: layer -> the layers it must not import (docs/design.md, "Layers")
+#: layer -> the layers it must not import (docs/design.md, "Layers": each imports only what is below it)
+_ABOVE_OUTPUTS = ("hydrosim.studies", "hydrosim.cli", "hydrosim.serve", "hydrosim.envs", "hydrosim.api",
+                  "hydrosim.session", "hydrosim.batch_session", "hydrosim.validation")
 FORBIDDEN = {
-    "hydrosim.core": ("hydrosim.outputs", "hydrosim.studies", "hydrosim.cli", "hydrosim.serve", "hydrosim.envs"),
-    "hydrosim.outputs": ("hydrosim.studies", "hydrosim.cli"),
+    "controllers": ("hydrosim",),
+    "hydrosim.core": ("hydrosim.outputs", "hydrosim.plugin", *_ABOVE_OUTPUTS),
+    "hydrosim.outputs": _ABOVE_OUTPUTS,
+    **{api: ("hydrosim.studies", "hydrosim.cli", "hydrosim.serve")
+       for api in ("hydrosim.api", "hydrosim.session", "hydrosim.batch_session", "hydrosim.envs")},
+    "hydrosim.studies": ("hydrosim.cli", "hydrosim.serve", "hydrosim.envs"),
 }
 LARGEST_TARGET = 600
 
