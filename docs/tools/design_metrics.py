@@ -4,9 +4,9 @@ What it counts (docs/design.md, "Layers"), read from the sources with :mod:`ast`
 
 * **private imports**: a name that starts with one underscore (not a dunder) taken from another project module,
   either ``from m import _x`` or ``m._x`` read off a project module imported as ``m``;
-* **bare indices**: integer literals used as indices (``x[3]``, ``x[i, 4]``, ``x[-1]``) inside compiled code,
-  i.e. functions marked ``@jitable``/``@jit``/``@njit`` or passed to ``jit``/``njit``/``register_jitable``, and
-  every project function those call (numba compiles the callees too);
+* **bare indices**: integer literals used as indices (``x[3]``, ``x[i, 4]``, ``x[-1]``; not ``x.shape[0]``) in
+  compiled code, i.e. functions marked ``@jitable``/``@jit``/``@njit`` or passed to ``jit``/``njit``/
+  ``register_jitable``, and every project function those call (numba compiles the callees too);
 * **lines** of each module, and the largest;
 * **import cycles** between modules (any import, also one inside a function, runs one way or the other), and
   **layer breaches** (:data:`FORBIDDEN`): controllers importing hydrosim; core importing outputs, the plugin or
@@ -203,7 +203,8 @@ def bare_indices(mods: dict[str, Module]) -> dict[str, int]:
     for module, name in sorted(compiled_functions(mods)):
         n = 0
         for node in ast.walk(mods[module].functions[name]):
-            if isinstance(node, ast.Subscript):
+            if isinstance(node, ast.Subscript) and not (isinstance(node.value, ast.Attribute)
+                                                        and node.value.attr == "shape"):  # x.shape[0]: a size
                 index = node.slice.elts if isinstance(node.slice, ast.Tuple) else [node.slice]
                 n += sum(_literal_int(i) for i in index)
         if n:
