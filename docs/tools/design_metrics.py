@@ -251,7 +251,6 @@ def cycles(mods: dict[str, Module]) -> list[list[str]]:
             if len(group) > 1:
                 groups.append(sorted(group))
 
-    sys.setrecursionlimit(10000)
     for v in sorted(graph):
         if v not in index:
             visit(v)
