@@ -491,7 +491,8 @@ def run_serve(args) -> int:
     """The ``serve`` subcommand."""
     import sys
 
-    from hydrosim.core.scenario import load, parse_override
+    from hydrosim.core.overrides import parse_override
+    from hydrosim.core.scenario import load
     from hydrosim.errors import InputError
     from hydrosim.interrupts import Interrupted, deferred_signals, interruptible
     from hydrosim.outputs.rundir import run_metrics, write_run
@@ -521,9 +522,9 @@ def run_serve(args) -> int:
     out = Path(args.out) if args.out else Path("runs") / f"{scenario.name}_serve"
     sock = open_socket(bind, args.bind)  # before the output place is claimed: a bind error leaves nothing
     with sock:
-        from hydrosim.cli import _check_out
+        from hydrosim.outputs.rundir import claim_for_command
 
-        _check_out(out, args.force)
+        claim_for_command(out, args.force)
         from hydrosim.session import Session
 
         session = Session(scenario, external, command=args.command_kind)
