@@ -72,6 +72,39 @@ class _Watcher:
 _WATCHER: _Watcher | None = None
 
 
+class _Library:
+    """Without :func:`stop_on_signals` (a library caller, in the main thread): the mask keeps stop signals
+    from this thread, but a thread that is not ours (a BLAS pool's, started with them unblocked) can take
+    one, and Python then runs the SIGINT handler in this thread wherever it is, inside a deferred block too
+    (a thread start, a join, a write). So, while a deferred block runs, Python's default SIGINT handler is
+    replaced by one that holds the signal unless an :func:`interruptible` block is open. A handler of the
+    user's own is left alone."""
+
+    def __init__(self):
+        self.holds = 0
+        self.open = 0
+        self.pending: list[int] = []
+        self.hooked = False
+
+    def hook(self) -> None:
+        self.hooked = signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        if self.hooked:
+            signal.signal(signal.SIGINT, self._handler)
+
+    def unhook(self) -> None:
+        if self.hooked and signal.getsignal(signal.SIGINT) == self._handler:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+        self.hooked = False
+
+    def _handler(self, signum, frame):
+        if self.open > 0:
+            raise Interrupted(signum)
+        self.pending.append(int(signum))
+
+
+_LIBRARY = _Library()
+
+
 def _in_main() -> bool:
     return threading.current_thread() is threading.main_thread()
 
@@ -108,10 +141,24 @@ def deferred_signals():
         return
     if w is None:
         old = signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
+        lib, first = _LIBRARY, None
+        outer = lib.holds == 0
+        if outer:
+            lib.hook()
+        lib.holds += 1
+        saved_open, lib.open = lib.open, 0
         try:
             yield
         finally:
+            lib.holds -= 1
+            lib.open = saved_open
+            if lib.pending and (lib.holds == 0 or lib.open > 0):
+                first, lib.pending = lib.pending[0], []
+            if outer:
+                lib.unhook()
             signal.pthread_sigmask(signal.SIG_SETMASK, old)  # a pending signal is delivered now
+        if first is not None:
+            raise Interrupted(first)
         return
     with w.lock:
         w.holds += 1
@@ -139,9 +186,14 @@ def interruptible():
         return
     if w is None:
         old = signal.pthread_sigmask(signal.SIG_UNBLOCK, SIGNALS)
+        lib = _LIBRARY
+        lib.open += 1
         try:
+            if lib.pending:
+                raise Interrupted(lib.pending.pop(0))
             yield
         finally:
+            lib.open -= 1
             signal.pthread_sigmask(signal.SIG_SETMASK, old)
         return
     with w.lock:
@@ -154,6 +206,15 @@ def interruptible():
     finally:
         with w.lock:
             w.open -= 1
+
+
+def held_signals() -> tuple[int, ...]:
+    """The stop signals held so far by the :func:`deferred_signals` blocks running (their numbers)."""
+    w = _WATCHER
+    if w is None:
+        return tuple(_LIBRARY.pending)
+    with w.lock:
+        return tuple(w.pending)
 
 
 def child_signal_defaults() -> None:

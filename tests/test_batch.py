@@ -201,7 +201,9 @@ def test_ctrl_c_stops_every_world_of_a_batch_and_keeps_their_rows():
     batch = Batch(worlds, [{"link": _SignalAt(0.05)}] + [None] * 5, threads=2)
     traces = batch.run()
     assert isinstance(batch.interrupt, KeyboardInterrupt)
-    assert traces[0].status == "complete" and len(traces[0].t) == 200  # the signalling world was at its end
+    # the signalling world ran to its end (a world with a Python law reports progress only every 5,000 rows); its
+    # trace is kept even when the signal lands in the caller between a world's submit and its bookkeeping
+    assert traces[0].status == "complete" and len(traces[0].t) == 200, (traces[0].message, [len(t.t) for t in traces])
     full = round(30.0 / 1e-3)
     assert all(t.status == "partial" and len(t.t) < full for t in traces[1:])
     assert len(traces[-1].t) == 0  # not started: not run

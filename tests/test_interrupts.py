@@ -152,3 +152,41 @@ def test_report_stops_on_a_signal_and_writes_nothing_half(tmp_path):
     assert proc.returncode == 128 + signal.SIGTERM, stderr
     assert "interrupted (SIGTERM)" in stderr and "Traceback" not in stderr, stderr
     assert list(tmp_path.iterdir()) == []  # written whole or not at all: nothing, no temporary directory, no lock
+
+
+def test_a_signal_a_thread_not_ours_takes_is_held_in_a_library_callers_deferred_block():
+    """Without the command line's watcher, a thread started before the block (a BLAS pool's, say) has the stop
+    signals unblocked; when it takes SIGINT, Python runs the handler in the main thread wherever it is. Inside
+    a deferred block (here: starting and joining threads, where a KeyboardInterrupt corrupts the bookkeeping)
+    it is held and raised at the block's end, once."""
+    import threading
+
+    from tests_support import wait_until
+
+    from hydrosim.interrupts import Interrupted, deferred_signals, held_signals, interruptible
+
+    release = threading.Event()
+    foreign = threading.Thread(target=release.wait)
+    foreign.start()  # before the block: its mask lets the signals in
+    done = []
+    try:
+        with pytest.raises(Interrupted) as caught:
+            with deferred_signals():
+                signal.pthread_kill(foreign.ident, signal.SIGINT)
+                wait_until(lambda: held_signals() == (signal.SIGINT,), 10, "the held SIGINT")
+                t = threading.Thread(target=done.append, args=(1,))
+                t.start()
+                t.join()
+                done.append(2)  # the block ran to its end
+        assert done == [1, 2] and caught.value.signum == signal.SIGINT and held_signals() == ()
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # put back after the block
+        with pytest.raises(Interrupted):  # inside, an interruptible part raises a held signal at once
+            with deferred_signals():
+                signal.pthread_kill(foreign.ident, signal.SIGINT)
+                wait_until(lambda: held_signals() == (signal.SIGINT,), 10, "the held SIGINT")
+                with interruptible():
+                    done.append(3)
+        assert done == [1, 2]
+    finally:
+        release.set()
+        foreign.join()

@@ -30,8 +30,8 @@ How it runs (docs/design.md, "Batched worlds"):
 from __future__ import annotations
 
 import signal
+import threading
 from collections.abc import Mapping, Sequence
-from concurrent.futures import ThreadPoolExecutor, wait
 
 from controllers.base import Controller
 from hydrosim.core import model_cache
@@ -41,6 +41,9 @@ from hydrosim.core.simulation import Simulation
 from hydrosim.core.threads import cores
 from hydrosim.core.trace import Trace
 from hydrosim.interrupts import Interrupted, deferred_signals, interruptible
+
+#: how often the caller's thread looks for a stop signal while the worlds run, s
+_POLL_S = 0.05
 
 
 def _needs_own_model(scenario: Scenario) -> bool:
@@ -97,31 +100,67 @@ class Batch:
             run.advance()
         else:
             run.stop("partial", f"interrupted by {type(self._stop).__name__} before this world started")
-        return run.finish()
+        trace = self._traces[i] = run.finish()  # kept by the world itself: no signal in the caller can lose it
+        return trace
 
     def run(self) -> list[Trace]:
         """Run every world to its end (or its first failure); one Trace per world, in order."""
         self._stop = self.interrupt = None
+        n = len(self.simulations)
+        self._traces: list[Trace | None] = [None] * n
+        self._errors: list[BaseException | None] = [None] * n
+        self._next = 0
+        self._lock = threading.Lock()
         with deferred_signals():  # the worker threads inherit the blocked signals: only this one is interrupted
             if self.threads == 1:
                 return self._serial()
-            with ThreadPoolExecutor(self.threads, thread_name_prefix="hydrosim-world") as ex:
-                futures = []
-                try:  # a signal may land anywhere here (a thread of someone else's may have it unblocked)
-                    with interruptible():
-                        for i in range(len(self.simulations)):
-                            futures.append(ex.submit(self._world, i))
-                        wait(futures)
-                except KeyboardInterrupt as exc:
-                    self._stop = self.interrupt = exc
-                    while True:  # the running worlds stop at their next segment; a second signal changes nothing
-                        try:
-                            wait(futures)
-                            break
-                        except KeyboardInterrupt:
-                            continue
-                done = [f.result() for f in futures]
-            return done + [self._world(i) for i in range(len(done), len(self.simulations))]  # not submitted
+            # the threads are started while the stop signals are held (a signal landing inside a pool's start
+            # can lose a started thread), and the caller waits on an event, not on Thread.join: a join that a
+            # KeyboardInterrupt interrupts can mark a running thread as ended (CPython 3.11), so the batch would
+            # take its world for one not started. Each world keeps its own trace in self._traces.
+            self._running = self.threads
+            self._all_done = threading.Event()
+            workers = [threading.Thread(target=self._worker, name=f"hydrosim-world-{w}", daemon=True)
+                       for w in range(self.threads)]
+            for w in workers:
+                w.start()
+            try:
+                with interruptible():
+                    while not self._all_done.wait(_POLL_S):  # a signal taken by a thread not ours (a BLAS
+                        pass  # pool's, created with the signals unblocked) wakes no wait: look every _POLL_S
+            except KeyboardInterrupt as exc:
+                self._stop = self.interrupt = exc
+            while True:  # the running worlds stop at their next segment; a second signal changes nothing
+                try:
+                    self._all_done.wait()
+                    for w in workers:  # each has set its world's trace: only its exit is left
+                        w.join()
+                    break
+                except KeyboardInterrupt:
+                    continue
+            for err in self._errors:
+                if err is not None:
+                    raise err  # a world's error is the batch's
+            return [tr if tr is not None else self._world(i) for i, tr in enumerate(self._traces)]  # not started
+
+    def _worker(self) -> None:
+        """A worker thread: the next world not taken, until none is left or a stop signal came."""
+        try:
+            while self._stop is None:
+                with self._lock:
+                    i = self._next
+                    if i >= len(self.simulations):
+                        break
+                    self._next = i + 1
+                try:
+                    self._world(i)
+                except BaseException as exc:  # noqa: BLE001 (re-raised by run() in the caller's thread)
+                    self._errors[i] = exc
+        finally:
+            with self._lock:
+                self._running -= 1
+                if self._running == 0:
+                    self._all_done.set()
 
     def _serial(self) -> list[Trace]:
         out = []
