@@ -22,11 +22,23 @@ from hydrosim.core.hydraulics.lumped import (
     ros2_step_floor,
     volume_rate,
 )
-from hydrosim.validation.cases import PUMP_CASE, VALVE43_CASE, reference, tustin_second_order
+from hydrosim.core.hydraulics.tlm import MechPort, Port, TLMMass, TLMVolume, orifice_flow_tlm
+from hydrosim.validation.cases import (
+    PUMP_CASE,
+    RELIEF_CASE,
+    VALVE43_CASE,
+    reference,
+    tlm_relief_model,
+    tustin_second_order,
+)
+from hydrosim.validation.cylinder_q import CYLINDER_Q_CASE, tlm_cylinder_q_model
 from hydrosim.validation.rule import judge
+from hydrosim.validation.servo import SERVO_CASE
+from hydrosim.validation.servo_tlm import tlm_servo_model
 from hydrosim.validation.validate import (
     CASES,
     experiments_table,
+    hunting,
     parameter_table,
     relief_table,
     report_markdown,
@@ -148,6 +160,93 @@ def test_the_slide_model_is_the_servo_load():
     data.qpos[0], data.qfrc_applied[0] = 0.3, 50.0
     mujoco.mj_forward(model, data)
     assert math.isclose(data.qacc[0], (50.0 - 100.0 * 0.3) / 100.0, rel_tol=1e-9)
+
+
+# ------------------------------------------------------------------------------------------ TLM components
+@pytest.mark.parametrize("c_1, c_2", [(2e7, 1e7), (1e6, 5e6)])
+def test_the_tlm_orifice_solves_the_square_root_law_between_two_impedances(c_1, c_2):
+    k, z_1, z_2 = 3e-7, 4e9, 1e9
+    q = orifice_flow_tlm(k, c_1, c_2, z_1, z_2)
+    p_1, p_2 = c_1 - z_1 * q, c_2 + z_2 * q  # the ports' pressures with that flow leaving 1, entering 2
+    assert math.isclose(q, k * math.copysign(math.sqrt(abs(p_1 - p_2)), p_1 - p_2), rel_tol=1e-9)
+
+
+@pytest.mark.parametrize("alpha", [0.0, 0.3])
+def test_a_tlm_volume_integrates_its_inflow(alpha):
+    # a constant inflow into one port of a 3-port volume, the others closed: p rises at beta/V q
+    beta, vol, dt, q = 1e9, 1e-3, 1e-4, 1e-4
+    ports = [Port(), Port(), Port()]
+    volume = TLMVolume(vol, beta, dt, ports, alpha=alpha)
+    n = 2000
+    for _ in range(n):
+        volume.step()
+        ports[0].q = q  # the Q side: a flow source at port 0, closed ports 1 and 2
+        for pt in ports:
+            pt.p = pt.c + pt.zc * pt.q
+    rise = beta / vol * q * n * dt
+    assert abs(ports[2].p - 1e5 - rise) < 0.01 * rise
+
+
+def test_a_tlm_mass_under_a_constant_force_follows_the_parabola():
+    end_1, end_2 = MechPort(c=0.0), MechPort(c=-50.0)  # c_1 - c_2 = 50 N pushes port 2 outwards
+    mass = TLMMass(10.0, 1e-3, end_1, end_2)
+    for _ in range(1000):
+        mass.step()
+    # the bilinear transform (trapezoidal) sees the force, 0 before t = 0, start halfway through the first step
+    # (the position then lags the parabola by that half step, to O(dt^2))
+    t = 1.0 - 0.5e-3
+    assert math.isclose(end_2.x, 50.0 / 10.0 / 2.0 * t ** 2, rel_tol=1e-6)
+    assert math.isclose(end_2.v, 50.0 / 10.0 * t, rel_tol=1e-9) and end_1.x == -end_2.x
+
+
+def test_the_tlm_servo_rebuild_reproduces_hopsans_trace_and_its_hunting():
+    run = run_case(SERVO_CASE, 1e-4, tlm_servo_model)
+    for name in ("Position_Sensor#out#Value", "Step#out#Value", "Pressure_Relief_Valve#xv#Value"):
+        assert run["verdicts"][name].passed, (name, run["verdicts"][name])
+    spool = run["verdicts"]["4_3_Servo_Valve#xv#Value"]
+    assert spool.median < 1e-3  # fails only at a few zero crossings (docs/validation.md)
+    pos, stp = "Position_Sensor#out#Value", "Step#out#Value"
+    for w in ((0.3, 0.99), (1.5, 3.0)):
+        a = hunting(run["time"], run["reference"][pos], run["signals"][stp], w)
+        b = hunting(run["time"], run["signals"][pos], run["signals"][stp], w)
+        assert math.isclose(a["rms_error"], b["rms_error"], rel_tol=1e-4)
+        assert a["crossings_per_s"] == b["crossings_per_s"]
+
+
+@pytest.mark.slow  # the Position Servo through MuJoCo twice
+def test_chambers_that_keep_their_vapour_hunt_as_hopsan_does():
+    ref = reference("position_servo")
+    w = (0.3, 0.99)
+    t_ref = np.asarray(ref["time"])
+    hopsan = hunting(t_ref, ref["columns"]["Position_Sensor#out#Value"], ref["columns"]["Step#out#Value"], w)
+    t, held = SERVO_CASE.model(1e-4, duration=1.0)
+    t, void = SERVO_CASE.model(1e-4, duration=1.0, chamber_void=True)
+    rms = {k: hunting(t, v["position"], v["step"], w)["rms_error"] for k, v in (("held", held), ("void", void))}
+    assert abs(rms["void"] / hopsan["rms_error"] - 1) < 0.05 < 0.25 < abs(rms["held"] / hopsan["rms_error"] - 1)
+
+
+def test_the_tlm_relief_rebuild_follows_hopsans_trace_one_step_behind_at_the_start():
+    name = "Turbulent_Orifice#P2#Pressure"
+    as_is = run_case(RELIEF_CASE, 1e-3, tlm_relief_model)["verdicts"][name]
+    earlier = run_case(RELIEF_CASE, 1e-3, tlm_relief_model, advance=1)["verdicts"][name]
+    assert as_is.median < 1e-5 and not as_is.passed and as_is.worst_time < 0.1
+    assert earlier.passed and earlier.median < 1e-5
+
+
+def test_the_tlm_cylinder_q_rebuild_passes_hopsans_rule():
+    run = run_case(CYLINDER_Q_CASE, 1e-3, tlm_cylinder_q_model)
+    for name, v in run["verdicts"].items():
+        assert v.passed and v.worst < 1e-4, (name, v)
+
+
+def test_the_lumped_cylinder_q_and_the_fine_tlm_rebuild_agree():
+    # two independent implementations of the same equations: hydrosim's (ROS2 at 1e-4) and TLM at 1e-5
+    t_a, a = CYLINDER_Q_CASE.model(1e-4, duration=0.2)
+    t_b, b = tlm_cylinder_q_model(1e-5, duration=0.2)
+    ts = np.linspace(0.01, 0.19, 37)  # the first stroke, before the end stop at about 0.21 s
+    for key in ("position", "velocity"):
+        x_a, x_b = np.interp(ts, t_a, a[key]), np.interp(ts, t_b, b[key])
+        assert np.max(np.abs(x_a - x_b)) < 0.01 * np.max(np.abs(x_b)), key
 
 
 # ------------------------------------------------------------------------------------------------ cases

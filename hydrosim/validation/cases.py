@@ -30,6 +30,7 @@ from hydrosim.core.hydraulics.lumped import (
     turbulent_flow,
     volume_rate,
 )
+from hydrosim.core.hydraulics.tlm import Port, ReliefTLM, TLMVolume, Tustin2, orifice_flow_tlm, tank_port
 
 
 @dataclass(frozen=True)
@@ -123,19 +124,10 @@ def _valve43_model(h: float, valve: EdgeValve43 = VALVE43, spool: str = "continu
 
 def tustin_second_order(u, omega: float, delta: float, h: float, x0: float) -> np.ndarray:
     """The output of 1/(1 + 2 delta/omega s + s^2/omega^2) discretised by the bilinear transform at step h
-    (the discretisation Hopsan's ``SecondOrderTransferFunction`` uses), started at rest at x0."""
-    a2, a1 = 1.0 / omega ** 2, 2.0 * delta / omega
-    k = 2.0 / h
-    # s = k (z - 1)/(z + 1): (a2 k^2 (z-1)^2 + a1 k (z^2 - 1) + (z+1)^2) X = (z+1)^2 U
-    d0, d1, d2 = a2 * k * k + a1 * k + 1.0, 2.0 - 2.0 * a2 * k * k, a2 * k * k - a1 * k + 1.0
-    out = np.empty(len(u))
-    x1 = x2 = x0
-    u1 = u2 = u[0]
-    for i, ui in enumerate(u):
-        xi = (ui + 2.0 * u1 + u2 - d1 * x1 - d2 * x2) / d0
-        out[i] = xi
-        x2, x1, u2, u1 = x1, xi, u1, ui
-    return out
+    (the discretisation Hopsan's ``SecondOrderTransferFunction`` uses, :class:`~hydrosim.core.hydraulics.tlm.
+    Tustin2`), started at rest at x0."""
+    tf = Tustin2(h, (1.0, 0.0, 0.0), (1.0, 2.0 * delta / omega, 1.0 / omega ** 2), u0=u[0], y0=x0)
+    return np.array([tf.update(ui) for ui in u])
 
 
 VALVE43_CASE = Case(
@@ -246,6 +238,39 @@ def _relief_model(h: float, relief: ReliefValve = RELIEF):
 
     t, y = integrate(rhs, [1e5, 0.0], 0.0, 1.0, h, floor=np.array([0.0, 0.0]))
     return t, {"p": y[:, 0], "x_relief": y[:, 1]}
+
+
+def tlm_relief_model(h: float, relief: ReliefValve = RELIEF, alpha: float = 0.1, advance: int = 0):
+    """The same case from the TLM components of :mod:`hydrosim.core.hydraulics.tlm`, stepped as Hopsan
+    steps it (the volume, then the flow source, the orifice and the relief valve against its waves); the
+    pressure is the orifice's at the volume, Hopsan's logged variable. Hopsan's clock is a running sum.
+    ``advance`` (steps) shifts the returned trace earlier by that many steps (the last value held): the
+    experiment on the start of Hopsan's trace (docs/validation.md)."""
+    src, orf, rel = Port(), Port(), Port()
+    volume = TLMVolume(1e-3, 1e9, h, [src, orf, rel], alpha=alpha)
+    tank_o, tank_r = tank_port(1e5), tank_port(1e5)
+    valve = ReliefTLM(relief, h)
+    n = int(round(1.0 / h))
+    out = {"p": np.full(n + 1, 1e5), "x_relief": np.zeros(n + 1)}
+    t = 0.0
+    for i in range(1, n + 1):
+        t += h
+        area = 1e-6 - (7e-7 if t >= 0.5 else 0.0)
+        volume.step()
+        src.q = 5e-4
+        src.p = src.c + src.zc * src.q
+        k = 0.67 * area * math.sqrt(2.0 / 890.0)
+        c_v, z_v = orf.c, orf.zc
+        q = orifice_flow_tlm(k, tank_o.c, c_v, tank_o.zc, z_v)  # from the tank into the volume
+        if c_v + z_v * q < 0.0:  # cavitation at the volume: solved again against c = 0, Z_c = 0
+            c_v, z_v = 0.0, 0.0
+            q = orifice_flow_tlm(k, tank_o.c, c_v, tank_o.zc, z_v)
+        orf.q, orf.p = q, max(c_v + z_v * q, 0.0)
+        out["x_relief"][i] = valve.step(rel, tank_r)
+        out["p"][i] = orf.p
+    if advance:
+        out = {k: np.append(v[advance:], np.full(advance, v[-1])) for k, v in out.items()}
+    return h * np.arange(n + 1), out
 
 
 RELIEF_CASE = Case(

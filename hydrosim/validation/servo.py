@@ -63,15 +63,21 @@ def slide_model(h: float, mass: float = MASS, spring: float = SPRING) -> mujoco.
 
 
 def _servo_model(h: float, valve: EdgeValve43 = SERVO_VALVE, relief: ReliefValve = RELIEF, duration: float = 3.0,
-                 jacobian_every: int = JACOBIAN_EVERY, step_time: float = STEP_TIME, command_delay: int = 0):
+                 jacobian_every: int = JACOBIAN_EVERY, step_time: float = STEP_TIME, command_delay: int = 0,
+                 chamber_void: bool = False):
     """The Position Servo for ``duration`` s at step h; ``command_delay`` (steps) holds the valve command
-    back (Hopsan's valve reads its input signal of the step before, docs/validation.md)."""
+    back (Hopsan's valve reads its input signal of the step before, docs/validation.md). ``chamber_void``:
+    a cavitating chamber keeps its oil deficit (the vapour volume, as Hopsan's TLM chamber keeps it in its
+    wave variables): its state p integrates beta/V times the net inflow without a floor, and its pressure
+    is max(p, 0); by default a chamber is held at 0 and the vapour forgotten (:func:`volume_rate`)."""
     model = slide_model(h)
     data = mujoco.MjData(model)
     cyl = CYLINDER
     n = int(round(duration / h))
     z = np.array([0.0, 0.0, P_TANK, P_TANK, P_TANK, 0.0])  # x_v, x_v', p_s, p_1, p_2, x_r (Hopsan's start values)
-    floor = np.array([-np.inf, -np.inf, 0.0, 0.0, 0.0, 0.0])
+    floor = np.array([-np.inf, -np.inf, 0.0, -np.inf, -np.inf, 0.0]) if chamber_void else \
+        np.array([-np.inf, -np.inf, 0.0, 0.0, 0.0, 0.0])
+    p_min = None if chamber_void else 0.0
     out = {k: np.empty(n + 1) for k in ("position", "step", "x_v", "x_relief", "p_supply", "p_1", "p_2")}
     integral, e_prev = 0.0, None
     pending = deque([0.0] * command_delay)
@@ -79,7 +85,7 @@ def _servo_model(h: float, valve: EdgeValve43 = SERVO_VALVE, relief: ReliefValve
     def record(i, t):
         out["position"][i], out["step"][i] = data.qpos[0], reference_signal(t, step_time)
         out["x_v"][i], out["x_relief"][i] = z[0], z[5]
-        out["p_supply"][i], out["p_1"][i], out["p_2"][i] = z[2], z[3], z[4]
+        out["p_supply"][i], out["p_1"][i], out["p_2"][i] = z[2], max(z[3], 0.0), max(z[4], 0.0)
 
     record(0, 0.0)
     for i in range(n):
@@ -94,19 +100,21 @@ def _servo_model(h: float, valve: EdgeValve43 = SERVO_VALVE, relief: ReliefValve
             command = pending.popleft()
 
         def rhs(s, y=y, v=v, command=command):
-            x_v, x_vd, p_s, p_1, p_2, x_r = s
+            x_v, x_vd, p_s, w_1, w_2, x_r = s
+            p_1, p_2 = (max(w_1, 0.0), max(w_2, 0.0)) if chamber_void else (w_1, w_2)
             dx, dxd = valve.spool_rates(x_v, x_vd, command)
             q_p, _, q_a, q_b = valve.flows(x_v, p_s, P_TANK, p_1, p_2)
             q_relief = relief.flow(x_r, p_s, P_TANK)
             q_pump = SERVO_PUMP.flow_cavitating(PUMP_SPEED, P_TANK, p_s, feed_in=math.inf, feed_out=0.0, p_min=0.0)
-            dp_1, dp_2 = cyl.rates(p_1, p_2, q_a, q_b, y, v, p_min=0.0)
+            dp_1, dp_2 = cyl.rates(p_1, p_2, q_a, q_b, y, v, p_min=p_min)
             return np.array([dx, dxd, volume_rate(SUPPLY_BULK, SUPPLY_VOLUME, q_pump - q_relief - q_p, p_s, 0.0),
                              dp_1, dp_2, relief.opening_rate(x_r, p_s, P_TANK)])
 
         if i % jacobian_every == 0:
             jac = fd_jacobian(rhs, z)
         z = ros2_step_floor(rhs, z, h, floor, jac)
-        data.qfrc_applied[0] = cyl.force(z[3], z[4], v)
+        p_1, p_2 = (max(z[3], 0.0), max(z[4], 0.0)) if chamber_void else (z[3], z[4])
+        data.qfrc_applied[0] = cyl.force(p_1, p_2, v)
         mujoco.mj_step(model, data)
         record(i + 1, t + h)
     return h * np.arange(n + 1), out
@@ -134,6 +142,9 @@ SERVO_CASE = Case(
         Param("Cylinder_C", "P1, P2 pressure (start)", "1e5 Pa", "p_1, p_2 at t = 0"),
         Param("Cylinder_C", "(end stops)", "stiff TLM spring past 0 and s_l", "none",
               "the stroke is the joint range; the load stays inside it"),
+        Param("Cylinder_C", "(cavitation)", "chamber waves keep the oil deficit, pressure 0", "p_1, p_2 held at 0",
+              "vapour forgotten; the experiment chamber_void keeps it as Hopsan does"),
+        Param("Cylinder_C", "(TLM alpha)", "0.1 (fixed in the component)", "none", "servo_tlm CYLINDER_ALPHA"),
         Param("Mass", "m", "100 kg", "slide.xml body carriage mass"),
         Param("Mass", "B, k", "0, 0", "joint damping 0; no stiffness of its own"),
         Param("Mass", "x_min, x_max", "0, 1 m", "slide joint range [0, 1] m (MuJoCo's soft limit)"),
@@ -144,7 +155,8 @@ SERVO_CASE = Case(
         Param("Q_type_Fixed_Displacement_Pump_1", "C_lp", "1e-12 (m^3/s)/Pa", "FixedPump.leakage"),
         Param("Hydraulic_Volume_Multi_Port", "V", "0.001 m^3", "supply volume_rate(V)"),
         Param("Hydraulic_Volume_Multi_Port", "Beta_e", "1e9 Pa", "supply volume_rate(bulk)"),
-        Param("Hydraulic_Volume_Multi_Port", "alpha", "0.3", "none", "TLM damping factor, no lumped counterpart"),
+        Param("Hydraulic_Volume_Multi_Port", "alpha", "0.3", "none",
+              "TLM damping factor, no lumped counterpart; servo_tlm VOLUME_ALPHA"),
         Param("Hydraulic_Volume_Multi_Port", "P_high", "2e7 Pa", "none", "a plotting limit"),
         Param("Pressure_Relief_Valve", "p_max", "2e7 Pa", "ReliefValve.p_max"),
         Param("Pressure_Relief_Valve", "tao", "0.001 s", "ReliefValve.tau"),
@@ -152,7 +164,7 @@ SERVO_CASE = Case(
         Param("Pressure_Relief_Valve", "q_nom", "0.01 m^3/s", "ReliefValve.q_nom"),
         Param("Pressure_Relief_Valve", "p_h", "0 Pa", "none", "hysteresis width 0: nothing to model"),
         Param("Pressure_Relief_Valve", "(TLM terms)", "cut-off (1 + b_2/b_1)/tao, wave variable c_1",
-              "none", "terms of the TLM impedance; the lumped poppet uses 1/tau and p_s"),
+              "none", "terms of the TLM impedance; the lumped poppet uses 1/tau and p_s; tlm.ReliefTLM has them"),
         Param("Tank_C, Tank_C_1, Tank_C_2", "p", "1e5 Pa", "P_TANK = 1e5 Pa"),
         Param("Step", "y_0, y_A, t_step", "0.2 m, 0.5 m, 1 s", "reference_signal(t)"),
         Param("GainP", "k", "0.0264249 m/m", "K_P"),

@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -28,12 +29,15 @@ from hydrosim.validation.cases import (
     at_reference,
     hopsan_relief_cutoff,
     reference,
+    tlm_relief_model,
 )
-from hydrosim.validation.rule import judge
+from hydrosim.validation.cylinder_q import CYLINDER_Q_CASE, at_the_stops, tlm_cylinder_q_model
+from hydrosim.validation.rule import judge, relative_errors
 from hydrosim.validation.servo import RELIEF as SERVO_RELIEF
 from hydrosim.validation.servo import SERVO_CASE
+from hydrosim.validation.servo_tlm import tlm_servo_model
 
-CASES: dict[str, Case] = {c.key: c for c in (SERVO_CASE, VALVE43_CASE, PUMP_CASE, RELIEF_CASE)}
+CASES: dict[str, Case] = {c.key: c for c in (SERVO_CASE, VALVE43_CASE, PUMP_CASE, RELIEF_CASE, CYLINDER_Q_CASE)}
 assert tuple(CASES) == CASE_KEYS
 
 
@@ -45,6 +49,10 @@ class Experiment:
     change: str  # what is changed, in words
     step: float
     options: dict = field(default_factory=dict)
+    #: another model of the same case (same signals), instead of the case's own
+    model: Callable | None = None
+    #: also judge this run against hydrosim's at its default step (Hopsan's rule, hydrosim as reference)
+    against_default: bool = False
 
 
 #: the TLM impedance of Hopsan's 3-port volume in the relief case: n beta dt / (2 V (1 - alpha)), Pa s/m^3
@@ -56,11 +64,16 @@ RELIEF_INFLOW = 5e-4
 
 EXPERIMENTS: dict[str, tuple[Experiment, ...]] = {
     "position_servo": (
-        Experiment("half_step", "hydrosim at half its step (h = 5e-5 s)", 5e-5),
+        Experiment("half_step", "hydrosim at half its step (h = 5e-5 s)", 5e-5, against_default=True),
         Experiment("valve_input_delay", "the valve command one step (1e-4 s) late, as Hopsan's valve reads it",
                    1e-4, {"command_delay": 1}),
         Experiment("hopsan_relief_cutoff", "the relief poppet's time constant divided by Hopsan's (1 + b_2/b_1) "
                    "at 21.85 MPa", 1e-4, {"relief": hopsan_relief_cutoff(SERVO_RELIEF, 2.185e7, 1e5, SERVO_VOLUME_ZC)}),
+        Experiment("tlm", "the model rebuilt from TLM components (servo_tlm) and stepped as Hopsan steps it, at "
+                   "Hopsan's step (1e-4 s)", 1e-4, model=tlm_servo_model),
+        Experiment("tlm_fine", "the TLM rebuild at a tenth of Hopsan's step (1e-5 s)", 1e-5, model=tlm_servo_model),
+        Experiment("chamber_void", "hydrosim with cylinder chambers that keep their oil deficit while cavitating "
+                   "(as Hopsan's TLM chambers do) instead of forgetting the vapour", 1e-4, {"chamber_void": True}),
     ),
     "valve43": (
         Experiment("hopsan_step", "hydrosim's ROS2 at Hopsan's step (h = 1e-3 s)", 1e-3),
@@ -75,6 +88,16 @@ EXPERIMENTS: dict[str, tuple[Experiment, ...]] = {
         Experiment("hopsan_step", "hydrosim's ROS2 at Hopsan's step (h = 1e-3 s)", 1e-3),
         Experiment("hopsan_cutoff", "the poppet's time constant divided by Hopsan's (1 + b_2/b_1) at 20.08 MPa",
                    1e-4, {"relief": hopsan_relief_cutoff(RELIEF, 2.0083e7, 1e5, RELIEF_VOLUME_ZC)}),
+        Experiment("tlm", "the case rebuilt from TLM components (tlm_relief_model) at Hopsan's step (1e-3 s)", 1e-3,
+                   model=tlm_relief_model),
+        Experiment("tlm_advanced", "the TLM rebuild's trace one step (1e-3 s) earlier", 1e-3, {"advance": 1},
+                   model=tlm_relief_model),
+    ),
+    "cylinder_q": (
+        Experiment("tlm", "the model rebuilt from TLM components (cylinder_q) and stepped as Hopsan steps it, at "
+                   "Hopsan's step (1e-3 s)", 1e-3, model=tlm_cylinder_q_model),
+        Experiment("tlm_fine", "the TLM rebuild at a hundredth of Hopsan's step (1e-5 s)", 1e-5,
+                   model=tlm_cylinder_q_model, against_default=True),
     ),
 }
 
@@ -84,10 +107,11 @@ SERVO_FIRST_TRANSIENT = (0.0, 0.1)
 HUNTING_WINDOWS = ((0.3, 0.99), (1.5, 3.0))
 
 
-def run_case(case: Case, step: float | None = None, **options) -> dict:
-    """Run ``case`` and judge each of its variables: {"step", "time", "signals", "reference", "verdicts"}."""
+def run_case(case: Case, step: float | None = None, model: Callable | None = None, **options) -> dict:
+    """Run ``case`` (or ``model`` in its place) and judge each of its variables:
+    {"step", "time", "signals", "reference", "verdicts"}."""
     h = case.step if step is None else step
-    t, values = case.model(h, **options)
+    t, values = (case.model if model is None else model)(h, **options)
     ref = reference(case.key)
     t_ref = np.asarray(ref["time"], float)
     sim = at_reference(t, values, t_ref)
@@ -116,6 +140,30 @@ def hunting(t, x, setpoint, window) -> dict:
     crossings = int(np.count_nonzero(np.signbit(e[1:]) != np.signbit(e[:-1])))
     return {"window": list(window), "rms_error": float(np.sqrt(np.mean(e * e))),
             "crossings_per_s": crossings / (window[1] - window[0])}
+
+
+#: below this a chamber counts as cavitating (Pa; a cavitating chamber is at 0 in every model here)
+CAVITATION_PA = 1.0
+
+
+def cavitating_share(t, p, window) -> float:
+    """The share of the samples in ``window`` at which pressure ``p`` is below :data:`CAVITATION_PA`."""
+    keep = (np.asarray(t) >= window[0]) & (np.asarray(t) <= window[1])
+    return float(np.mean(np.asarray(p)[keep] < CAVITATION_PA))
+
+
+def strokes(run: dict) -> dict:
+    """Per variable of the cylinder case: its samples out of tolerance while Hopsan's piston travels between
+    the end stops and while it is at one, and the median error during the travel."""
+    stopped = at_the_stops(run["reference"]["HydraulicCylinderQTest2$Position_Transducer#out#Value"])
+    out = {}
+    for name in run["signals"]:
+        err, tested = relative_errors(run["signals"][name], run["reference"][name])
+        bad = tested & (err > run["verdicts"][name].tolerance)
+        out[name] = {"failing_travelling": int(np.count_nonzero(bad & ~stopped)),
+                     "failing_at_stops": int(np.count_nonzero(bad & stopped)),
+                     "median_travelling": float(np.median(err[tested & ~stopped]))}
+    return out
 
 
 def rise_delay(t, x, step_time: float, level: float = 0.45) -> float:
@@ -172,6 +220,10 @@ def run_all(keys: list[str] | None = None, experiments: bool = False, log=None) 
             pos, stp = "Position_Sensor#out#Value", "Step#out#Value"
             entry["hunting"] = {who: [hunting(run["time"], x, run["signals"][stp], w) for w in HUNTING_WINDOWS]
                                 for who, x in (("hopsan", run["reference"][pos]), ("hydrosim", run["signals"][pos]))}
+            entry["chamber_1_cavitating"] = [cavitating_share(run["time"], run["extra"]["p_1"], w)
+                                             for w in HUNTING_WINDOWS]
+        if key == "cylinder_q":
+            entry["strokes"] = strokes(run)
         if key == "relief_valve":
             name = "Turbulent_Orifice#P2#Pressure"
             entry["first_step"] = {"hopsan_jump": float(run["reference"][name][1] - run["reference"][name][0]),
@@ -182,17 +234,21 @@ def run_all(keys: list[str] | None = None, experiments: bool = False, log=None) 
         for ex in EXPERIMENTS.get(key, ()) if experiments else ():
             if log:
                 log(f"{key}: experiment {ex.name}")
-            other = run_case(case, ex.step, **ex.options)
+            other = run_case(case, ex.step, ex.model, **ex.options)
             options = {k: (dataclasses.asdict(v) if dataclasses.is_dataclass(v) else v) for k, v in ex.options.items()}
             item = {"change": ex.change, "step": ex.step, "options": options,
+                    "model": None if ex.model is None else f"{ex.model.__module__}.{ex.model.__name__}",
                     "passed": all(v.passed for v in other["verdicts"].values()),
                     "variables": {n: v.to_dict() for n, v in other["verdicts"].items()}}
-            if ex.name == "half_step":
-                item["against_default_step"] = self_difference(run, other)
+            if ex.against_default:
+                item["against_default_step"] = self_difference(other, run)
             if key == "position_servo":
                 pos, stp = "Position_Sensor#out#Value", "Step#out#Value"
                 item["hunting"] = [hunting(other["time"], other["signals"][pos], other["signals"][stp], w)
                                    for w in HUNTING_WINDOWS]
+                item["chamber_1_cavitating"] = [cavitating_share(other["time"], other["extra"]["p_1"], w)
+                                                for w in HUNTING_WINDOWS]
+                item["rise_delay"] = rise_delay(other["time"], other["signals"][pos], 1.0)
             entry["experiments"][ex.name] = item
             runs[f"{key}/{ex.name}"] = other
         if key == "position_servo":
@@ -249,19 +305,25 @@ def servo_table(report: dict) -> str:
     for name, v in c["first_transient"]["variables"].items():
         lines.append(f"| `{name}` | {v['failing']} of {v['samples'] - v['exempt']} | {_fmt(v['worst'])} | "
                      f"{_fmt(v['median'])} |")
-    lines += ["", "Hunting about the set point (position error):", "",
-              "| window (s) | Hopsan RMS (m) | hydrosim RMS (m) | Hopsan crossings/s | hydrosim crossings/s |",
-              "|---|---|---|---|---|"]
-    for a, b in zip(c["hunting"]["hopsan"], c["hunting"]["hydrosim"], strict=True):
+    cav = c.get("chamber_1_cavitating")
+    lines += ["", "Hunting about the set point (position error; chamber 1 cavitating: share of the window's samples "
+                  f"with p_1 < {CAVITATION_PA:g} Pa, not in Hopsan's trace):", "",
+              "| window (s) | Hopsan RMS (m) | hydrosim RMS (m) | Hopsan crossings/s | hydrosim crossings/s "
+              "| chamber 1 cavitating |", "|---|---|---|---|---|---|"]
+    for k, (a, b) in enumerate(zip(c["hunting"]["hopsan"], c["hunting"]["hydrosim"], strict=True)):
         lines.append(f"| {a['window'][0]:g} to {a['window'][1]:g} | {a['rms_error']:.3g} | {b['rms_error']:.3g} | "
-                     f"{a['crossings_per_s']:.3g} | {b['crossings_per_s']:.3g} |")
+                     f"{a['crossings_per_s']:.3g} | {b['crossings_per_s']:.3g} | "
+                     f"{'' if cav is None else f'{cav[k]:.3f}'} |")
     for name, ex in c["experiments"].items():
-        for h in ex.get("hunting", ()):
+        for k, h in enumerate(ex.get("hunting", ())):
+            share = ex.get("chamber_1_cavitating")
             lines.append(f"| {h['window'][0]:g} to {h['window'][1]:g}, hydrosim {name} | | {h['rms_error']:.3g} | | "
-                         f"{h['crossings_per_s']:.3g} |")
+                         f"{h['crossings_per_s']:.3g} | {'' if share is None else f'{share[k]:.3f}'} |")
     r = c["rise_delay"]
     lines += ["", f"Rise delay after the step at 1 s (to 0.45 m): Hopsan {r['hopsan'] * 1e3:.1f} ms, hydrosim "
-                  f"{r['hydrosim'] * 1e3:.1f} ms."]
+                  f"{r['hydrosim'] * 1e3:.1f} ms"
+              + "".join(f"; {name} {ex['rise_delay'] * 1e3:.1f} ms" for name, ex in c["experiments"].items()
+                        if "rise_delay" in ex) + "."]
     if "step_phase" in c:
         sp = c["step_phase"]
         lines += ["", "Phase experiment: hydrosim with the step at other times within one hunting period:", "",
