@@ -222,11 +222,12 @@ def render() -> str:
         The model, component by component, from Hopsan's parameters (`hydrosim/validation/servo.py`):
         """), parameter_table(CASES["position_servo"]), "", textwrap.dedent("""\
         What agrees and what does not. The step response has the same shape: rise, overshoot and settling
-        lie on top of each other in the figure, and in the first transient the median error is within the
-        tolerance. Past the first overshoot the loop does not settle: the valve's overlap (0.1 mm on every
+        lie on top of each other in the figure, and in the first transient the position's median error is
+        within the tolerance. Past the first overshoot the loop does not settle: the valve's overlap (0.1 mm on every
         edge) is a dead band, and with integral action the spool hunts across it, in Hopsan and in hydrosim.
         The rule compares the two hunting cycles sample by sample; their phases drift apart, and the spool
-        position, which crosses zero many times a second, fails at almost every sample.
+        position, which crosses zero many times a second, fails at almost every sample. Hopsan's loop hunts
+        larger and slower than hydrosim's; the experiments below find why.
         """), servo_table(report), "", textwrap.dedent(f"""\
         What the experiments show (table "Experiments" below):
 
