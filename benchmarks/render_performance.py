@@ -88,6 +88,9 @@ def render(results: dict) -> str:
     bt = results.get("batch")
     if bt:
         lines += _batch_section(bt)
+    ev = results.get("envs")
+    if ev:
+        lines += _envs_section(ev)
     sv = results.get("serve")
     if sv:
         lines += ["## Real-time serving over localhost", "",
@@ -193,6 +196,30 @@ def _batch_section(bt: dict) -> list[str]:
             f"free: {'met' if b['ratio_2_over_1'] >= 1.7 else 'NOT met'}).",
             f"Others' CPUs meanwhile: {oth['1']:.2f} (1 thread), {oth['2']:.2f} (2 threads); steal {st['1']:.2f}, "
             f"{st['2']:.2f}: two cores were free only where others' use is near 0.", ""]
+
+
+def _envs_section(ev: dict) -> list[str]:
+    r, ld, rs = ev["world_steps_per_s"], ev["load_avg_1m"], ev["reset_ms"]
+    target, reset_target = ev["target_world_steps_per_s"], ev["target_reset_ms"]
+    short = target / r["vector_64"]
+    names = {"single_env": "one `gym.make` env", "vector_8": "native vector env, N = 8",
+             "vector_64": "native vector env, N = 64", "sync_vector_8": "Gymnasium's `SyncVectorEnv`, N = 8"}
+    lines = ["## Gymnasium environments: the native vector env, `reset`", "",
+             f"`python benchmarks/bench_envs.py --out docs/performance/envs.json`: `{ev['env']}` (its default "
+             f"variations), in one process, {ev['repeats']} interleaved repeats, {ev['cpus']} cores.", "",
+             "| loop | world-steps/s | load average (1 min) |", "|---|---:|---:|"]
+    lines += [f"| {names[k]} | {v:,} | {ld[k]:.2f} |" for k, v in r.items()]
+    lines += ["", f"The native vector env at N = 64 runs {ev['vector_64_over_single']:.2f}x one single env per "
+              f"world-step; target >= {target:,} world-steps/s: {'met' if r['vector_64'] >= target else 'NOT met'}"
+              + ("" if r["vector_64"] >= target else f" ({short:.0f}x short)") + ". Its step is one",
+              "`BatchSession.step`, which today steps the worlds one after the other through each world's",
+              "Python step boundary (docs/envs.md, \"Speed\"); the thin compiled boundary of issue 23 is what would",
+              "meet the target.", "",
+              f"`reset` of a built env: {rs['default']:.2f} ms with the default variations (an episode scenario "
+              f"drawn, parsed and built), {rs['deterministic']:.2f} ms for the -Deterministic- env (the built run "
+              f"started again); target <= {reset_target:g} ms: "
+              f"{'met' if max(rs.values()) <= reset_target else 'NOT met'}.", ""]
+    return lines
 
 
 def load_results() -> dict:

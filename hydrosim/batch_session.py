@@ -45,8 +45,10 @@ class BatchSession:
     def __len__(self) -> int:
         return len(self.sessions)
 
-    def reset(self, seed: int | Iterable[int] | None = None, world: int | None = None):
-        """Start every world again (``seed``: one for all, or one per world), or only ``world`` (its seed an int).
+    def reset(self, seed: int | Iterable[int] | None = None, world: int | None = None, *,
+              scenario: Scenario | None = None):
+        """Start every world again (``seed``: one for all, or one per world), or only ``world`` (its seed an int;
+        ``scenario``: that world runs this scenario from now on, e.g. one with other parameters).
         Returns the list of every world's observation (``world`` given: that world's observation)."""
         n = len(self.sessions)
         if world is not None:
@@ -54,26 +56,33 @@ class BatchSession:
                 raise ValueError(f"world: expected 0 .. {n - 1}, got {world!r}")
             if seed is not None and not isinstance(seed, int):
                 raise TypeError("seed: one world takes one int seed")
+            if scenario is not None:
+                old = self.sessions[world]
+                self.sessions[world] = Session(scenario, old.external, command=old.command_kind, record=False)
+                old.close()
             self._last[world] = self.sessions[world].reset(seed)
             return self._last[world]
+        if scenario is not None:
+            raise ValueError("scenario: only with world= (one world's scenario)")
         seeds = [seed] * n if seed is None or isinstance(seed, int) else list(seed)
         if len(seeds) != n:
             raise ValueError(f"seed: expected one per world ({n}), got {len(seeds)}")
         self._last = [s.reset(sd) for s, sd in zip(self.sessions, seeds, strict=True)]
         return list(self._last)
 
-    def step(self, commands: Sequence[Mapping[str, float] | Iterable[float]]) -> list[Observation]:
-        """One command set per world; every running world goes to its next external sample."""
+    def step(self, commands: Sequence[Mapping[str, float] | Iterable[float] | None]) -> list[Observation]:
+        """One command set per world; every running world goes to its next external sample (a world given
+        None instead of commands stays where it is)."""
         if any(o is None for o in self._last):
             raise RuntimeError("reset() first")
         commands = list(commands)
         if len(commands) != len(self.sessions):
             raise ValueError(f"commands: expected one entry per world ({len(self.sessions)}), got {len(commands)}")
         for i, (s, c) in enumerate(zip(self.sessions, commands, strict=True)):  # every world's commands valid
-            if not self._last[i].done:
+            if c is not None and not self._last[i].done:
                 s.check(c)
         for i, (s, c) in enumerate(zip(self.sessions, commands, strict=True)):
-            if not self._last[i].done:
+            if c is not None and not self._last[i].done:
                 self._last[i] = s.step(c)
         return list(self._last)
 

@@ -120,6 +120,7 @@ class Session:
         self.scenario, self.command_kind, self.out, self.record = scenario, command, out, record
         self._sim: Simulation | None = None
         self._run: Run | None = None
+        self._applied: int | None = None
         self.trace: Trace | None = None
         # one call at a time: a step is measured, commanded and advanced whole (threads wait their turn)
         self._lock = threading.RLock()
@@ -137,6 +138,7 @@ class Session:
             if self._sim is None:
                 self._sim = Simulation(self.scenario)
             self.trace = None
+            self._applied = None
             self._run = self._sim.start(external=self.external)
             self._run.advance()
             return self._observe()
@@ -146,6 +148,7 @@ class Session:
         with self._lock:
             run = self._require()
             run.command(self._commands(run, commands))
+            self._applied = run.k
             run.advance()
             return self._observe()
 
@@ -190,6 +193,22 @@ class Session:
                 raise ValueError(f"{name}: expected a finite {unit}, got {x}")
             if not lo <= x <= hi:
                 raise ValueError(f"{name}: expected a {unit} in [{lo:g}, {hi:g}] (the spool's range), got {x:g}")
+
+    def signals(self) -> dict[str, dict[str, float]]:
+        """Per external joint, its trace columns at the sample the last ``step`` applied its commands (what
+        the trace holds at that row: ``u`` the command, ``applied`` the actuator's torque at the joint, N m;
+        a ``servo_valve`` joint's ``p1``, ``p2`` chamber pressures, Pa, ``spool``, ...); {} before a step."""
+        with self._lock:
+            run, k = self._run, self._applied
+            if run is None or k is None or k >= run.prog.n_rows:
+                return {}
+            prog = run.prog
+            out = {}
+            for i, j in prog.external_joints:
+                row = dict(zip(prog.lane_names[i], prog.LANE[i, :, k].tolist(), strict=False))
+                row.update(zip(prog.phys_names[i], prog.PHYS[i, :, k].tolist(), strict=False))
+                out[j.name] = row
+            return out
 
     def stop(self, message: str = "stopped") -> None:
         """End the run at the current sample (status "partial"; the rows before it are kept)."""

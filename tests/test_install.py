@@ -125,3 +125,23 @@ def test_quick_report(installed):
         assert used and all((ROOT / s).is_file() for s in used), used  # named as in the repository
     finally:
         shutil.rmtree(out / "recordings", ignore_errors=True)  # large; not kept in pytest's temp dirs
+
+
+def test_gym_make_finds_the_environments_without_an_import(installed):
+    """Gymnasium 1.4 loads no plugin entry points: the module-qualified id is the form it supports
+    (hydrosim/envs/registration.py); nothing of hydrosim is imported before ``make``."""
+    code = ("import sys, gymnasium as gym\n"
+            "assert 'hydrosim' not in sys.modules\n"
+            "env = gym.make('hydrosim.envs:hydrosim/ElbowTracking-v0', overrides={'duration': 0.01})\n"
+            "obs, _ = env.reset(seed=0)\n"
+            "venv = gym.make_vec('hydrosim.envs:hydrosim/ElbowTracking-v0', 2, vectorization_mode='vector_entry_point',"
+            " overrides={'duration': 0.01})\n"
+            "vobs, _ = venv.reset(seed=0)\n"
+            "import hydrosim.envs\n"
+            "print(hydrosim.envs.__file__, env.spec.max_episode_steps, obs.shape, vobs.shape,"
+            " (vobs[0] == obs).all())\n")
+    proc = _run([installed["py"], "-I", "-c", code], installed["work"], installed["env"])
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    path, steps, *rest = proc.stdout.split()
+    assert Path(path).resolve().is_relative_to(installed["env_dir"])
+    assert steps == "8000" and rest == ["(4,)", "(2,", "4)", "True"]
