@@ -1,12 +1,15 @@
 """A learner's baseline on ``hydrosim/ElbowTracking-v0``: a standard algorithm trained for a stated budget, its
 return and RMS tracking error beside SMCSPO's and a random policy's (not a test; not part of ``make test``).
 
-    python benchmarks/baseline_elbow.py [--algo ars] [--budget 1500000] [--out docs/baselines/elbow_tracking.json]
+    python benchmarks/baseline_elbow.py [--algo ars] [--budget 1000000] [--out docs/baselines/elbow_tracking.json]
     python benchmarks/baseline_elbow.py --algo ppo --budget 1000000    # where stable-baselines3 (torch) is installed
 
 ``ars``: Augmented Random Search (Mania, Guy, Recht 2018, "Simple random search provides a competitive approach
-to reinforcement learning", V2-t): a linear policy a = clip(M (o - mu) / sigma, -1, 1) on the observation
-normalised by its running mean and standard deviation, ``--directions`` random directions per iteration, each
+to reinforcement learning", V2-t's scaling without its centring): a linear policy a = clip(M o / sigma, -1, 1)
+on each joint's error components [e, e_dot] of the observation (``--features all``: the whole observation,
+reference included, which over-fits the short training episodes' stretch of the reference) scaled by their
+running standard deviation (``--center``: o - mu, V2's centring, which turns the position gain into a bias),
+``--directions`` random directions per iteration, each
 evaluated + and - on a pair of worlds of the native vector env (one BatchSession; the pair shares its seed), the
 best ``--top`` directions kept; numpy only. ``ppo``: Stable-Baselines3's PPO with its defaults on the SB3
 adapter (:mod:`hydrosim.envs.sb3`) with VecNormalize (observations and rewards normalised). Training episodes
@@ -93,12 +96,14 @@ class RunningStat:
 
 
 def train_ars(budget: int, train_duration: float, directions: int, top: int, step_size: float, noise: float,
-              seed: int) -> tuple[dict, dict]:
+              seed: int, features: str, center: bool) -> tuple[dict, dict]:
     rng = np.random.default_rng(seed)
     worlds = 2 * directions
     venv = gym.make_vec(envs.ELBOW_TRACKING, worlds, vectorization_mode="vector_entry_point",
                         overrides={"duration": train_duration})
-    n_obs, n_act = venv.single_observation_space.shape[0], venv.single_action_space.shape[0]
+    n_act = venv.single_action_space.shape[0]
+    cols = np.arange(4 * n_act) if features == "all" else np.flatnonzero(np.arange(4 * n_act) % 4 < 2)
+    n_obs = len(cols)
     theta = np.zeros((n_act, n_obs))
     stat = RunningStat(n_obs)
     stat.push(np.zeros(n_obs))
@@ -108,13 +113,15 @@ def train_ars(budget: int, train_duration: float, directions: int, top: int, ste
         thetas = np.concatenate([theta + noise * deltas, theta - noise * deltas])
         ep_seeds = rng.integers(0, 2**31 - 1, directions)
         obs, _ = venv.reset(seed=[int(s) for s in np.concatenate([ep_seeds, ep_seeds])])
-        mu, sd = stat.mean.copy(), stat.std.copy()  # fixed during the rollouts
+        obs = obs[:, cols]
+        mu, sd = (stat.mean.copy() if center else np.zeros(n_obs)), stat.std.copy()  # fixed during the rollouts
         totals, done = np.zeros(worlds), np.zeros(worlds, dtype=bool)
         while not done.all():
             stat.push(obs[~done])
             z = (obs - mu) / sd
             acts = np.clip(np.einsum("wao,wo->wa", thetas, z), -1.0, 1.0).astype(np.float32)
             obs, r, term, trunc, _ = venv.step(acts)
+            obs = obs[:, cols]
             totals += np.where(done, 0.0, r)
             used += int(np.sum(~done))
             done |= term | trunc
@@ -125,12 +132,13 @@ def train_ars(budget: int, train_duration: float, directions: int, top: int, ste
         it += 1
         history.append(round(float(np.mean(totals)), 4))
     venv.close()
-    mu, sd = stat.mean.copy(), stat.std.copy()
+    mu, sd = (stat.mean.copy() if center else np.zeros(n_obs)), stat.std.copy()
 
     def policy_for(env):
-        return lambda obs, info: np.clip(theta @ ((obs - mu) / sd), -1.0, 1.0).astype(np.float32)
+        return lambda obs, info: np.clip(theta @ ((obs[cols] - mu) / sd), -1.0, 1.0).astype(np.float32)
 
-    return {"iterations": it, "world_steps": used, "mean_train_return_per_iteration": history,
+    return {"features": [int(c) for c in cols], "iterations": it, "world_steps": used,
+            "mean_train_return_per_iteration": history,
             "theta": theta.tolist(), "obs_mean": mu.tolist(), "obs_std": sd.tolist()}, evaluate(policy_for)
 
 
@@ -164,19 +172,23 @@ def table(res: dict) -> list[str]:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--algo", choices=("ars", "ppo"), default="ars")
-    p.add_argument("--budget", type=int, default=1_500_000, help="training world-steps")
+    p.add_argument("--budget", type=int, default=1_000_000, help="training world-steps")
     p.add_argument("--train-duration", type=float, default=2.0, help="s, a training episode")
     p.add_argument("--directions", type=int, default=8)
     p.add_argument("--top", type=int, default=4)
-    p.add_argument("--step-size", type=float, default=0.02)
-    p.add_argument("--noise", type=float, default=0.03)
+    p.add_argument("--step-size", type=float, default=0.1)
+    p.add_argument("--noise", type=float, default=0.1)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--features", choices=("errors", "all"), default="errors",
+                   help="ars: the policy's inputs, each joint's [e, e_dot] or the whole observation")
+    p.add_argument("--center", action="store_true", help="ars: subtract the running mean too (V2's centring)")
     p.add_argument("--out")
     args = p.parse_args(argv)
     t0 = time.perf_counter()
     if args.algo == "ars":
         training, trained = train_ars(args.budget, args.train_duration, args.directions, args.top,
-                                      args.step_size, args.noise, args.seed)
+                                      args.step_size, args.noise, args.seed, args.features,
+                                      args.center)
     else:
         training, trained = train_ppo(args.budget, args.train_duration, args.seed)
     res = {"env": envs.ELBOW_TRACKING, "algo": args.algo, "args": vars(args), "training": training,

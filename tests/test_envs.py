@@ -302,3 +302,26 @@ def test_chosen_episodes_are_written_as_run_directories(tmp_path):
 
     metrics = json.loads((run / "metrics.json").read_text())
     assert metrics["joints"]["elbow"]["controller"] == "external"
+
+
+# -- the docs quote generated figures ----------------------------------------------------------------------------
+DOCS = __import__("pathlib").Path(__file__).resolve().parents[1] / "docs"
+
+
+@pytest.mark.parametrize("env_id", list(envs.DEFAULTS))
+def test_docs_envs_quotes_the_default_variation_tables(env_id):
+    from hydrosim.envs.variations import markdown_table
+
+    assert "\n".join(markdown_table(env_id)) in (DOCS / "envs.md").read_text()
+
+
+def test_docs_envs_quotes_the_committed_baseline():
+    import json
+    import sys
+
+    sys.path.insert(0, str(DOCS.parent / "benchmarks"))
+    import baseline_elbow
+
+    res = json.loads((DOCS / "baselines" / "elbow_tracking.json").read_text())
+    assert "\n".join(baseline_elbow.table(res)) in (DOCS / "envs.md").read_text()
+    assert res["smcspo"]["return_mean"] > res["random"]["return_mean"]  # the law tracks, the random policy not
