@@ -255,6 +255,9 @@ def test_rgb_array_frames_show_the_arm_move():
         env.step(np.ones(1, dtype=np.float32))
     assert np.any(env.render() != first)  # the elbow moved
     env.close()
+    made = gymnasium.make(envs.ELBOW_TRACKING, overrides=SHORT, render_mode="rgb_array", width=64, height=48)
+    check_env(made.unwrapped)  # with Gymnasium's render checks
+    made.close()
     with pytest.raises(InputError, match=r"^render_mode: 'human'"):
         envs.HydrosimEnv(render_mode="human")
 
