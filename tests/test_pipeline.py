@@ -132,7 +132,7 @@ def test_the_cases_cover_every_registered_component():
     seen = covered(cases())
     assert set(controllers.REGISTRY) | {"python"} <= seen["laws"]
     assert set(ACTUATORS) <= seen["actuators"]
-    assert set(faults.KINDS) <= seen["faults"]
+    assert set(faults.kinds()) <= seen["faults"]
     assert set(signals.KINDS) <= seen["signals"]
     assert set(INTEGRATORS) <= seen["integrators"]
     assert {"observer", "noise", "quantization", "multirate", "computation_delay"} <= seen["extras"]

@@ -32,8 +32,12 @@ Every random draw comes from ``numpy.random.default_rng([seed, joint_index, 1000
 
 Logging: per joint and fault a trace column ``<joint>/fault_<index>_<kind>``: the fault's value while it is
 active (``value``; ``J_factor`` for nominal_mismatch; 1 for sensor_stuck and valve_stick), 0 when it is
-not; and ``<joint>/faults_active``, the number of active faults. Runs with faults use the plain (Python)
-sample path.
+not; and ``<joint>/faults_active``, the number of active faults. Sensor faults and the torque limit run in the
+compiled sample pipeline; the others are switched between rows.
+
+Each kind is one declaration in the table of :mod:`hydrosim.core.components.fault_kinds` (its code, where it
+acts, its value's bounds, its state, its requirements): this module's validator, the pipeline and the tests read
+that table, and a kind the pipeline cannot run is refused when it is registered.
 """
 
 from __future__ import annotations
@@ -45,23 +49,18 @@ from typing import Any
 
 import numpy as np
 
+from hydrosim.core.components import fault_kinds
+from hydrosim.core.components.edge_faults import PAYLOAD_BODY, has_nominal_plant
+from hydrosim.core.components.fault_kinds import FAULT_SPEC, FAULT_STATE, STAGES, FaultContext
 from hydrosim.core.validate import check_choice, check_keys, number, string
 from hydrosim.errors import InputError
 
-SENSOR_KINDS = ("sensor_noise", "sensor_quantization", "sensor_bias", "sensor_stuck", "sensor_dropout",
-                "sensor_delay")
-ACTUATOR_KINDS = ("torque_limit", "spool_saturation", "supply_drop", "leakage", "valve_stick")
-PLANT_KINDS = ("payload", "friction", "nominal_mismatch")
-KINDS = SENSOR_KINDS + ACTUATOR_KINDS + PLANT_KINDS
-VALVE_ONLY = ("spool_saturation", "supply_drop", "leakage", "valve_stick")
-NO_VALUE = ("sensor_stuck", "valve_stick", "nominal_mismatch")
-PAYLOAD_BODY = "link3"
+__all__ = ["PAYLOAD_BODY", "FaultSpec", "JointFaults", "has_nominal_plant", "kinds", "parse_faults"]
 
 
-def has_nominal_plant(controller_cls: type) -> bool:
-    """True for a law whose parameters include the nominal J and B (a nominal_mismatch fault applies)."""
-    layout = getattr(controller_cls, "params_layout", None)
-    return layout is not None and "J" in layout and "B" in layout
+def kinds() -> tuple[str, ...]:
+    """Every registered fault kind (:mod:`hydrosim.core.components.fault_kinds`), in code order."""
+    return tuple(fault_kinds.table())
 
 
 @dataclass(frozen=True)
@@ -80,20 +79,17 @@ class FaultSpec:
 
     @property
     def log_value(self) -> float:
-        if self.kind in ("sensor_stuck", "valve_stick"):
-            return 1.0
-        if self.kind == "nominal_mismatch":
-            return self.J_factor
-        return self.value
+        return fault_kinds.get(self.kind).logged(self)
 
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {"kind": self.kind, "start": self.start}
         if math.isfinite(self.end):
             out["end"] = self.end
-        if self.kind == "nominal_mismatch":
-            out.update(J_factor=self.J_factor, B_factor=self.B_factor)
-        elif self.kind not in NO_VALUE:
-            out["value"] = int(self.value) if self.kind == "sensor_delay" else self.value
+        decl = fault_kinds.get(self.kind)
+        for key in decl.keys:
+            out[key] = getattr(self, key)
+        if decl.value is not None:
+            out["value"] = int(self.value) if decl.integer else self.value
         return out
 
 
@@ -102,62 +98,37 @@ def parse_faults(value: Any, path: str, source: str, *, joint: str, actuator_kin
     """Validate ``joints.<joint>.faults`` (an array of tables) into FaultSpecs; ``path`` is that key path.
 
     ``hydraulics``: the joint's ValveCylinderParams (servo_valve joints), to check a supply drop against
-    the tank pressure."""
+    the tank pressure. What each kind takes and needs is its declaration's (the table of
+    :mod:`hydrosim.core.components.fault_kinds`)."""
     if not isinstance(value, list):
         raise InputError(source, path, "expected an array of tables ([[joints.<joint>.faults]])")
+    ctx = FaultContext(joint, actuator_kind, controller_cls, plant, hydraulics)
+    table = fault_kinds.table()
     out = []
     for i, t in enumerate(value):
         p = f"{path}[{i}]"
         if not isinstance(t, dict):
             raise InputError(source, p, "expected a table")
         kind = string(t, "kind", p, source)
-        check_choice(kind, KINDS, f"{p}.kind", source, "fault kind")
-        keys = ["kind", "start", "end"]
-        if kind == "nominal_mismatch":
-            keys += ["J_factor", "B_factor"]
-        elif kind not in NO_VALUE:
-            keys.append("value")
+        check_choice(kind, tuple(table), f"{p}.kind", source, "fault kind")
+        decl = table[kind]
+        keys = ["kind", "start", "end", *decl.keys] + (["value"] if decl.value is not None else [])
         check_keys(t, keys, p, source)
         start = number(t, "start", p, source, 0.0, minimum=0.0)
         end = number(t, "end", p, source, math.inf, exclusive_minimum=start) if "end" in t else math.inf
-        if kind in VALVE_ONLY and actuator_kind != "servo_valve":
-            raise InputError(source, f"{p}.kind", f"a {kind} fault needs a servo_valve actuator on joint "
-                                                  f"'{joint}' (it has '{actuator_kind}')")
-        if kind == "payload" and (plant != "arm" or joint != "elbow"):
-            raise InputError(source, f"{p}.kind", "a payload fault needs the arm plant and joint elbow")
-        if kind == "nominal_mismatch" and not has_nominal_plant(controller_cls):
-            raise InputError(source, f"{p}.kind", f"a nominal_mismatch fault needs a law with a nominal J and B "
-                                                  f"(smc, pdsmc, smcspo, pdsmcspo, spo); joint '{joint}' has "
-                                                  f"{getattr(controller_cls, 'name', controller_cls.__name__)}")
-        spec = FaultSpec(kind, start, end)
-        if kind == "nominal_mismatch":
-            spec = dataclasses.replace(spec, J_factor=number(t, "J_factor", p, source, 1.0, exclusive_minimum=0.0),
-                                       B_factor=number(t, "B_factor", p, source, 1.0, exclusive_minimum=0.0))
-        elif kind not in NO_VALUE:
-            spec = dataclasses.replace(spec, value=_value(t, kind, p, source, actuator_kind))
-            if kind == "supply_drop" and hydraulics is not None and not (
-                    spec.value * hydraulics.supply_pressure > hydraulics.tank_pressure):
-                least = hydraulics.tank_pressure / hydraulics.supply_pressure
-                raise InputError(source, f"{p}.value", f"expected a fraction that keeps the supply pressure above "
-                                                       f"the tank pressure (> {least:.4g}), got {spec.value}")
+        why = decl.requires(ctx) if decl.requires is not None else None
+        if why is not None:
+            raise InputError(source, f"{p}.kind", why)
+        extra = {key: number(t, key, p, source, default, exclusive_minimum=0.0) for key, default in decl.keys.items()}
+        spec = FaultSpec(kind, start, end, **extra)
+        if decl.value is not None:
+            v = float(number(t, "value", p, source, **decl.bounds(ctx)))
+            why = decl.check(v, ctx) if decl.check is not None else None
+            if why is not None:
+                raise InputError(source, f"{p}.value", why)
+            spec = dataclasses.replace(spec, value=v)
         out.append(spec)
     return tuple(out)
-
-
-def _value(t, kind: str, p: str, source: str, actuator_kind: str) -> float:
-    if kind == "sensor_bias":
-        return number(t, "value", p, source)
-    if kind == "sensor_dropout":
-        return number(t, "value", p, source, minimum=0.0, maximum=1.0)
-    if kind == "sensor_delay":
-        return float(number(t, "value", p, source, minimum=1, integer=True))
-    if kind in ("spool_saturation", "supply_drop"):
-        return number(t, "value", p, source, exclusive_minimum=0.0, maximum=1.0)
-    if kind == "leakage":
-        return number(t, "value", p, source, minimum=1.0)
-    if kind == "friction":
-        return number(t, "value", p, source, minimum=1.0 if actuator_kind == "servo_valve" else 0.0)
-    return number(t, "value", p, source, exclusive_minimum=0.0)  # noise sd, quantization step, torque, payload
 
 
 def column_names(faults: tuple[FaultSpec, ...]) -> tuple[str, ...]:
@@ -170,26 +141,22 @@ def column_names(faults: tuple[FaultSpec, ...]) -> tuple[str, ...]:
 def pipeline_rows(faults: tuple[FaultSpec, ...], *, seed: int, joint_index: int, n_samples: int):
     """The pipeline's vectors for one joint's faults: (spec rows, state rows, ring size, draws).
 
-    ``spec``: one :data:`~hydrosim.core.pipeline.FAULT_SPEC` row per fault (edge-switched kinds get the code
-    ``F_EDGE``: the pipeline only logs them); ``draws[f]``: the seeded random draws of a noise or dropout
-    fault, one per sample of the joint (a fault uses one draw per active sample, in order), from
-    ``default_rng([seed, joint_index, 1000 + f])``; ``ring``: the history length of each delay fault.
+    ``spec``: one :data:`~hydrosim.core.components.fault_kinds.FAULT_SPEC` row per fault, with its kind's code
+    and stage (an edge-switched kind is only logged by the pipeline); ``draws[f]``: the seeded random draws of
+    a kind that uses them (one per sample of the joint; a fault uses one draw per active sample, in order), from
+    ``default_rng([seed, joint_index, 1000 + f])``; ``ring``: the history length a kind keeps.
     """
-    from hydrosim.core.pipeline import F_EDGE, FAULT_CODES, FAULT_SPEC, FAULT_STATE
-
     spec = np.zeros((len(faults), len(FAULT_SPEC)))
     draws = np.zeros((len(faults), n_samples))
     rings = []
     for f, fault in enumerate(faults):
-        ring = int(fault.value) + 1 if fault.kind == "sensor_delay" else 0
+        decl = fault_kinds.get(fault.kind)
+        ring = decl.ring(fault.value) if decl.ring is not None else 0
         rings.append(ring)
-        spec[f] = FAULT_SPEC.pack(code=FAULT_CODES.get(fault.kind, F_EDGE), start=fault.start, end=fault.end,
+        spec[f] = FAULT_SPEC.pack(code=decl.code, stage=STAGES.index(decl.stage), start=fault.start, end=fault.end,
                                   value=fault.value, log_value=fault.log_value, ring=0.0, ring_size=ring)
-        rng = np.random.default_rng([seed, joint_index, 1000 + f])
-        if fault.kind == "sensor_noise":
-            draws[f] = rng.normal(0.0, fault.value, n_samples)
-        elif fault.kind == "sensor_dropout":
-            draws[f] = rng.random(n_samples)
+        if decl.draws is not None:
+            draws[f] = decl.draws(np.random.default_rng([seed, joint_index, 1000 + f]), fault.value, n_samples)
     return spec, np.zeros((len(faults), len(FAULT_STATE))), rings, draws
 
 
@@ -205,45 +172,52 @@ class JointFaults:
 
     The simulation calls :meth:`reset` before the run's reset (reverting the plant), :meth:`bind` with the
     pipeline's vectors of this joint once they are built, and :meth:`edges` before each row at which a
-    fault window opens or closes (:meth:`edge_times`).
+    fault window opens or closes (:meth:`edge_times`). Each kind's switch
+    (:mod:`hydrosim.core.components.edge_faults`) works on the public attributes below.
     """
 
     def __init__(self, faults: tuple[FaultSpec, ...], *, model, actuator, controller, dof: int):
         self.faults = faults
         self.model, self.actuator, self.dof = model, actuator, dof
         self.valve = getattr(actuator, "kind", "") == "servo_valve"
-        self._jb = None
+        #: (index of J, index of B, nominal J, nominal B) in the law's parameters (nominal_mismatch)
+        self.nominal = None
         if any(f.kind == "nominal_mismatch" for f in faults):
             layout = getattr(controller, "params_layout", None)
             if not has_nominal_plant(type(controller)):
                 raise ValueError("a nominal_mismatch fault needs a law with a nominal J and B")
-            self._jb = (layout.index("J"), layout.index("B"), float(controller.params[layout.index("J")]),
-                        float(controller.params[layout.index("B")]))
-        self._body = -1
+            self.nominal = (layout.index("J"), layout.index("B"), float(controller.params[layout.index("J")]),
+                            float(controller.params[layout.index("B")]))
+        self.payload_body = -1
         if any(f.kind == "payload" for f in faults):
             import mujoco
 
-            self._body = int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, PAYLOAD_BODY))
-            self._mass0 = float(model.body_mass[self._body])
-        self._frictionloss0 = float(model.dof_frictionloss[dof])
-        self._state = self._params = None
+            self.payload_body = int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, PAYLOAD_BODY))
+            self.mass0 = float(model.body_mass[self.payload_body])
+        self.frictionloss0 = float(model.dof_frictionloss[dof])
+        self.state = self.law_params = self.state_layout = None
         self.reset()
 
     def edge_times(self) -> tuple[float, ...]:
         """The times at which an edge-switched fault turns on or off."""
-        from hydrosim.core.pipeline import FAULT_CODES
-
         out = set()
         for f in self.faults:
-            if f.kind not in FAULT_CODES:
+            if fault_kinds.get(f.kind).stage == "edge":
                 out.add(f.start)
                 if math.isfinite(f.end):
                     out.add(f.end)
         return tuple(sorted(out))
 
-    def bind(self, joint_state, law_params) -> None:
-        """This run's pipeline vectors of the joint: its JOINT_STATE row and its law's parameter row."""
-        self._state, self._params = joint_state, law_params
+    def bind(self, joint_state, law_params, state_layout) -> None:
+        """This run's pipeline vectors of the joint: its joint-state row (laid out by ``state_layout``, a
+        :class:`~controllers.layout.Layout`) and its law's parameter row."""
+        self.state, self.law_params, self.state_layout = joint_state, law_params, state_layout
+
+    def get_state(self, name: str) -> float:
+        return float(self.state[self.state_layout.index(name)])
+
+    def set_state(self, name: str, value: float) -> None:
+        self.state[self.state_layout.index(name)] = value
 
     def reset(self) -> None:
         """Revert every fault (the plant's and the valve's parameters)."""
@@ -256,47 +230,13 @@ class JointFaults:
             self._apply(on)
 
     def _apply(self, on: tuple[bool, ...], force: bool = False) -> None:
-        from hydrosim.core.pipeline import S_CAP, S_STUCK, S_STUCKX
-
+        """Call the switch of every edge kind that changed (each switch once, in code order)."""
         was, self._on = self._on, on
-        changed = [i for i in range(len(on)) if force or on[i] != was[i]]
-        kinds = {self.faults[i].kind for i in changed}
-        active = [f for f, a in zip(self.faults, on, strict=True) if a]
-        st = self._state
-        if self.valve and kinds & {"supply_drop", "leakage", "friction"}:
-            h = self.actuator.params["hydraulics"]
-            changes: dict[str, float] = {}
-            for f in active:
-                if f.kind == "supply_drop":
-                    changes["supply_pressure"] = changes.get("supply_pressure", h.supply_pressure) * f.value
-                elif f.kind == "leakage":
-                    for key in ("internal_leakage", "bleed"):
-                        changes[key] = changes.get(key, getattr(h, key)) * f.value
-                elif f.kind == "friction":
-                    for key in ("coulomb_friction", "breakaway_friction", "viscous_friction"):
-                        changes[key] = changes.get(key, getattr(h, key)) * f.value
-            self.actuator.set_hydraulics(dataclasses.replace(h, **changes) if changes else h)
-        if self.valve and "spool_saturation" in kinds and st is not None:
-            caps = [f.value for f in active if f.kind == "spool_saturation"]
-            st[S_CAP] = self.actuator.spool_cap(min(caps) if caps else None)
-        if self.valve and "valve_stick" in kinds and st is not None:
-            stick = any(f.kind == "valve_stick" for f in active)
-            if stick and st[S_STUCK] == 0.0:
-                st[S_STUCKX] = self.actuator.stick_spool()
-                st[S_STUCK] = 1.0
-            elif not stick:
-                st[S_STUCK] = 0.0
-        if not self.valve and "friction" in kinds:
-            self.model.dof_frictionloss[self.dof] = self._frictionloss0 + sum(
-                f.value for f in active if f.kind == "friction")
-        if "payload" in kinds:
-            import mujoco
-
-            self.model.body_mass[self._body] = self._mass0 + sum(f.value for f in active if f.kind == "payload")
-            mujoco.mj_setConst(self.model, mujoco.MjData(self.model))
-        if "nominal_mismatch" in kinds and self._params is not None:
-            jf = math.prod(f.J_factor for f in active if f.kind == "nominal_mismatch")
-            bf = math.prod(f.B_factor for f in active if f.kind == "nominal_mismatch")
-            ij, ib, j0, b0 = self._jb
-            self._params[ij] = j0 * jf
-            self._params[ib] = b0 * bf
+        changed = {self.faults[i].kind for i in range(len(on)) if force or on[i] != was[i]}
+        active = tuple(f for f, a in zip(self.faults, on, strict=True) if a)
+        switches = []
+        for decl in fault_kinds.kinds(stage="edge"):
+            if decl.kind in changed and decl.switch not in switches:
+                switches.append(decl.switch)
+        for switch in switches:
+            switch(self, active)

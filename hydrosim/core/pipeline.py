@@ -36,11 +36,14 @@ import math
 
 import mujoco
 
+import hydrosim.core.components  # noqa: F401 - every family registers its kinds (the table is read below)
 from controllers import kernels
 from controllers.jit import JIT, jitable
 from controllers.kernels import law_update, spo_observe
 from controllers.layout import Layout
 from hydrosim.core import hydraulics
+from hydrosim.core.components import fault_kinds
+from hydrosim.core.components.dispatch import chain
 from hydrosim.core.delay import MAX_COMPUTATION_DELAY
 from hydrosim.core.hydraulics import circuit as hc
 from hydrosim.core.hydraulics.kernel import (
@@ -118,15 +121,15 @@ S_PENDING = JOINT_STATE.index("pending_0")
 VALVE_SIGNALS = ("spool", "spool_cmd", "p1", "p2", "Q_A", "Q_B", "piston_pos", "piston_vel", "force", "moment_arm",
                  "torque", "g", "x0")
 
-# fault kinds handled per sample (sensor faults and the torque limit); the others switch at window edges
-F_NOISE, F_QUANT, F_BIAS, F_STUCK, F_DROPOUT, F_DELAY, F_TORQUE_LIMIT, F_EDGE = 0, 1, 2, 3, 4, 5, 6, 7
-FAULT_CODES = {"sensor_noise": F_NOISE, "sensor_quantization": F_QUANT, "sensor_bias": F_BIAS,
-               "sensor_stuck": F_STUCK, "sensor_dropout": F_DROPOUT, "sensor_delay": F_DELAY,
-               "torque_limit": F_TORQUE_LIMIT}
-FAULT_SPEC = Layout("fault.spec", ("code", "start", "end", "value", "log_value", "ring", "ring_size"))
-F_CODE, F_START, F_END, F_VALUE, F_LOG, F_RING, F_RSIZE = FAULT_SPEC.indices
-FAULT_STATE = Layout("fault.state", ("stage", "has_stage", "count", "write", "draw"))
-FS_STAGE, FS_HAS, FS_COUNT, FS_WRITE, FS_DRAW = FAULT_STATE.indices
+# faults: the one table of kinds (hydrosim.core.components.fault_kinds); the per-sample ones are dispatched by
+# code through chains composed here from their declarations, after which the table is closed
+FAULT_SPEC, FAULT_STATE = fault_kinds.FAULT_SPEC, fault_kinds.FAULT_STATE
+F_CODE, F_STAGE, F_START, F_END, F_LOG = (FAULT_SPEC.index(n) for n in ("code", "stage", "start", "end", "log_value"))
+F_RING = FAULT_SPEC.index("ring")
+STAGE_MEASUREMENT, STAGE_COMMAND = fault_kinds.STAGE_MEASUREMENT, fault_kinds.STAGE_COMMAND
+measurement_fault = chain([(k.code, k.per_sample) for k in fault_kinds.kinds(stage="measurement")], 6)
+command_fault = chain([(k.code, k.per_sample) for k in fault_kinds.kinds(stage="command")], 4)
+fault_kinds.freeze("the compiled pipeline composed its dispatchers from it")
 
 # what advance() returns (code, row, joint)
 DONE, NEED_PYTHON, NON_FINITE, DIVERGED, VALVE_DIVERGED, CIRCUIT_DIVERGED = 0, 1, 2, 3, 4, 5
@@ -139,65 +142,23 @@ _W0, _W1, _W2, _W3 = UNSTABLE_WARNINGS
 # -- the pieces -------------------------------------------------------------------------------------
 @jitable
 def sensor_faults(t, y, first, n, FS, FST, RING, DRAW):
-    """The measurement after the joint's sensor faults (in the file's order), at a sample at time t."""
+    """The measurement after the joint's measurement-stage faults (in the file's order), at a sample at time t."""
     for f in range(first, first + n):
-        code = FS[f, F_CODE]
-        if code >= F_TORQUE_LIMIT:
+        if FS[f, F_STAGE] != STAGE_MEASUREMENT:
             continue
         on = FS[f, F_START] <= t < FS[f, F_END]
-        if code == F_DELAY:  # y[k] = input[k - n]: a ring of the last n + 1 inputs
-            base = int(FS[f, F_RING])
-            size = int(FS[f, F_RSIZE])
-            w = int(FST[f, FS_WRITE])
-            RING[base + w] = y
-            w = (w + 1) % size
-            FST[f, FS_WRITE] = w
-            count = FST[f, FS_COUNT] + 1.0
-            if count > size:
-                count = float(size)
-            FST[f, FS_COUNT] = count
-            if on:
-                y = RING[base] if count < size else RING[base + w]
-            continue
-        if not on:
-            if code == F_STUCK:
-                FST[f, FS_HAS] = 0.0
-            elif code == F_DROPOUT:
-                FST[f, FS_STAGE] = y
-                FST[f, FS_HAS] = 1.0
-            continue
-        if code == F_BIAS:
-            y = y + FS[f, F_VALUE]
-        elif code == F_NOISE:
-            d = int(FST[f, FS_DRAW])
-            y = y + DRAW[f, d]
-            FST[f, FS_DRAW] = d + 1
-        elif code == F_QUANT:
-            q = FS[f, F_VALUE]
-            y = q * round(y / q)
-        elif code == F_STUCK:
-            if FST[f, FS_HAS] == 0.0:
-                FST[f, FS_STAGE] = y
-                FST[f, FS_HAS] = 1.0
-            y = FST[f, FS_STAGE]
-        elif code == F_DROPOUT:
-            d = int(FST[f, FS_DRAW])
-            drop = DRAW[f, d] < FS[f, F_VALUE]
-            FST[f, FS_DRAW] = d + 1
-            if drop and FST[f, FS_HAS] != 0.0:
-                y = FST[f, FS_STAGE]
-            FST[f, FS_STAGE] = y
-            FST[f, FS_HAS] = 1.0
+        y = measurement_fault(FS[f, F_CODE], on, y, FS[f], FST[f], RING, DRAW[f])
     return y
 
 
 @jitable
-def torque_limits(t, u, first, n, FS):
-    """The command after the joint's active torque-limit faults."""
+def torque_limits(t, u, first, n, FS, FST):
+    """The command after the joint's command-stage faults (the torque limit), in the file's order."""
     for f in range(first, first + n):
-        if FS[f, F_CODE] == F_TORQUE_LIMIT and FS[f, F_START] <= t < FS[f, F_END]:
-            lim = FS[f, F_VALUE]
-            u = -lim if u < -lim else (lim if u > lim else u)
+        if FS[f, F_STAGE] != STAGE_COMMAND:
+            continue
+        on = FS[f, F_START] <= t < FS[f, F_END]
+        u = command_fault(FS[f, F_CODE], on, u, FS[f], FST[f])
     return u
 
 
@@ -482,7 +443,7 @@ def begin_row(k, t, JS, ST, NOISE, FS, FST, RING, DRAW, LANE, BPOS, BQUAT, qpos,
 
 
 @jitable
-def sample_laws(k, t, JS, ST, P, X, SIG, PO, XO, SIGO, REF, FS, LANE, qvel, ctrl):
+def sample_laws(k, t, JS, ST, P, X, SIG, PO, XO, SIGO, REF, FS, FST, LANE, qvel, ctrl):
     """The due joints' laws, observers, fault values and commands at row k; -1, or the joint with a
     non-finite command."""
     for i in range(JS.shape[0]):
@@ -503,7 +464,7 @@ def sample_laws(k, t, JS, ST, P, X, SIG, PO, XO, SIGO, REF, FS, LANE, qvel, ctrl
             return i
         nf = int(JS[i, J_NFAULT])
         first = int(JS[i, J_FAULT0])
-        ua = torque_limits(t, u, first, nf, FS) if nf > 0 else u
+        ua = torque_limits(t, u, first, nf, FS, FST) if nf > 0 else u
         delay = int(JS[i, J_DELAY])
         if delay != 0:  # a computational delay of d samples: this sample applies the command of sample k - d
             w = int(ST[i, S_PENDING_WRITE])
@@ -555,7 +516,7 @@ def advance(k, k_end, resume, m_ptr, d_ptr, rk4, base, dt, t_rows, JS, ST, P, X,
                 result[2] = -1
                 return NEED_PYTHON
         resume = 0
-        bad = sample_laws(k, t, JS, ST, P, X, SIG, PO, XO, SIGO, REF, FS, LANE, qvel, ctrl)
+        bad = sample_laws(k, t, JS, ST, P, X, SIG, PO, XO, SIGO, REF, FS, FST, LANE, qvel, ctrl)
         if bad >= 0:
             result[0] = NON_FINITE
             result[1] = k

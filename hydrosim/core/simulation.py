@@ -530,7 +530,7 @@ class Program:
             st.update(state)
             self.ST[i] = pl.JOINT_STATE.pack(st)
             if j.name in sim.faults:
-                sim.faults[j.name].bind(self.ST[i], self.P[i])
+                sim.faults[j.name].bind(self.ST[i], self.P[i], pl.JOINT_STATE)
         self.result = np.zeros(3, dtype=np.int64)
         self.rk4 = sc.integrator == "rk4"
         self._mujoco = (m._address, d._address)
