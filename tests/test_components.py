@@ -177,7 +177,7 @@ def test_a_measurement_fault_is_dispatched_whatever_its_code(monkeypatch):
         return y + 1.0 if on else y
 
     kinds = [(k.code, k.per_sample) for k in fault_kinds.kinds(stage="measurement")] + [(20, plus_one)]
-    monkeypatch.setattr(pipeline, "measurement_fault", chain(kinds, 6))
+    monkeypatch.setattr(pipeline, "measurement_fault", chain(kinds, 6, default=1))
     fs = np.zeros((2, len(pipeline.FAULT_SPEC)))
     fs[0] = pipeline.FAULT_SPEC.pack(code=20, stage=fault_kinds.STAGE_MEASUREMENT, start=0.0, end=1.0, value=0.0,
                                      log_value=1.0, ring=0.0, ring_size=0.0)
@@ -190,7 +190,7 @@ def test_a_measurement_fault_is_dispatched_whatever_its_code(monkeypatch):
 
 
 def test_a_code_no_kind_has_is_an_error():
-    link = chain([(0, lambda on, y, spec, state: y)], 4)
+    link = chain([(0, lambda on, y, spec, state: y)], 4, default=1)
     assert link(0.0, True, 2.0, None, None) == 2.0
     with pytest.raises(ValueError, match="no registered kind"):
         link(7.0, True, 2.0, None, None)
@@ -212,3 +212,49 @@ def test_the_validator_reads_the_table():
         doc["joints"]["link"]["faults"] = [bad]
         with pytest.raises(hydrosim.InputError, match=r"faults\[0\]"):
             hydrosim.from_dict(doc)
+
+
+def test_an_actuator_kind_the_pipeline_cannot_run_is_refused():
+    from hydrosim.core.actuators import base, torque
+
+    decl = torque.DECLARATION
+    before = base.kinds()
+    torque2 = type("Torque2", (torque.TorqueActuator,), {"kind": "torque2"})
+    for changes, why in (({"command": None}, "command function is missing"),
+                         ({"code": 1}, "code 1 is taken"),
+                         ({"kind": "torque"}, "registered already"),
+                         ({"record": torque.command}, "records them"),
+                         ({"kind": "fake", "code": 9}, "cls must be its Actuator subclass"),
+                         ({"kind": "torque2", "code": 9, "cls": torque2},
+                          "the table is closed")):
+        with pytest.raises(ValueError, match=why):
+            base.register(dataclasses.replace(decl, **changes))
+    assert base.kinds() == before
+    assert [k.kind for k in before] == list(ACTUATORS)
+
+
+def test_the_composed_pipeline_is_cached_a_second_process_compiles_nothing():
+    """The dispatch chains are inlined into the cached loop: a new process loads it and compiles nothing."""
+    import subprocess
+    import sys
+
+    code = ("import hydrosim; from hydrosim.core import pipeline as pl; "
+            "hydrosim.run(hydrosim.from_dict({'name': 'c', 'duration': 0.01, 'physics_dt': 1e-3, "
+            "'plant': {'model': 'mass_damper', 'J': 1.0, 'B': 0.5}, 'joints': {'link': {'controller': 'pid'}}})); "
+            "s = getattr(pl.advance, 'stats', None); "
+            "print(0 if s is None else sum(s.cache_misses.values()), 0 if s is None else sum(s.cache_hits.values()))")
+    md_run({"controller": "pid", "gains": {"kp": 40.0}})  # this process has compiled (or loaded) the loop: its cache entry exists
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT,
+                         timeout=600).stdout.split()
+    if pipeline.JIT:
+        assert out == ["0", "1"]
+
+
+def test_no_component_imports_the_pipeline():
+    import ast
+
+    for path in sorted((ROOT / "hydrosim" / "core").glob("[ac]*/*.py")) + [ROOT / "hydrosim/core/faults.py"]:
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import)
+                     else [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+            assert not any(n.startswith("hydrosim.core.pipeline") for n in names), path

@@ -41,7 +41,10 @@ from controllers import kernels
 from controllers.jit import JIT, jitable
 from controllers.kernels import law_update, spo_observe
 from controllers.layout import Layout
-from hydrosim.core import hydraulics
+from hydrosim.core.actuators import base as actuator_base
+from hydrosim.core.actuators.servo_valve import P_CTRL as VALVE_CTRL
+from hydrosim.core.actuators.servo_valve import S_FORCE as VALVE_FORCE
+from hydrosim.core.actuators.servo_valve import V_DIVERGED, valve_start
 from hydrosim.core.components import fault_kinds
 from hydrosim.core.components.dispatch import chain
 from hydrosim.core.delay import MAX_COMPUTATION_DELAY
@@ -90,36 +93,40 @@ def _mujoco_functions():
 
 
 mj_step1, mj_step2, mj_step = _mujoco_functions()
-valve_step = hydraulics.step_function()
 
 # -- layouts ------------------------------------------------------------------------------------------
-ACT_TORQUE, ACT_SERVO, ACT_CYLINDER, ACT_VALVE = 0, 1, 2, 3
 LAW_PYTHON = -1  # the law is Python code: the loop returns to its caller at the joint's samples
 
-#: per joint, fixed for the run (ids are stored as floats)
+#: per joint, fixed for the run (ids are stored as floats); ``actuator``: its kind's code, ``coupled``: 1 where
+#: the kind is stepped by the hydraulic coupling on a power unit; the actuator's own parameters are its kind's
+#: row of ``AP`` (hydrosim.core.actuators)
 JOINT_SPEC = Layout("joint.spec", (
-    "law", "qadr", "dof", "every", "observer", "actuator", "ctrl", "jac", "tendon", "quantization", "noise",
-    "limit", "current_loop", "current_gain", "area", "retracted", "g", "x0", "spool_limit", "varying_disturbance",
+    "law", "qadr", "dof", "every", "observer", "actuator", "coupled", "quantization", "noise", "varying_disturbance",
     "n_signals", "n_observer", "lane_observer", "lane_faults", "n_faults", "first_fault", "width", "n_phys", "delay"))
-(J_LAW, J_QADR, J_DOF, J_EVERY, J_OBS, J_ACT, J_CTRL, J_JAC, J_TENDON, J_QUANT, J_NOISE, J_LIMIT, J_LOOP, J_GAIN,
- J_AREA, J_RETRACTED, J_G, J_X0, J_SPOOL, J_VARY, J_NSIG, J_NOBS, J_LOBS, J_LFAULT, J_NFAULT, J_FAULT0, J_WIDTH,
- J_NPHYS, J_DELAY) = JOINT_SPEC.indices
+(J_LAW, J_QADR, J_DOF, J_EVERY, J_OBS, J_ACT, J_COUPLED, J_QUANT, J_NOISE, J_VARY, J_NSIG, J_NOBS, J_LOBS, J_LFAULT,
+ J_NFAULT, J_FAULT0, J_WIDTH, J_NPHYS, J_DELAY) = JOINT_SPEC.indices
 
 #: per joint, changing during the run; ``pending_<n>``: the ring of the commands waiting out the joint's
 #: computational delay of d <= MAX_COMPUTATION_DELAY samples (hydrosim.core.delay): slot
 #: ``pending_<pending_write>`` holds the oldest (computed d samples ago), applied at this sample, and takes this
-#: sample's command; the ring starts at 0 N m
+#: sample's command; the ring starts at 0 N m. The actuator's own state is its kind's row of ``AS``.
 JOINT_STATE = Layout("joint.state", (
-    "y", "u_ext", "held", "cmd", "tau", "x_cmd", "cap", "stuck", "stuck_x", "rec_x", "rec_p1", "rec_p2", "rec_qa",
-    "rec_qb", "rec_y", "rec_v", "rec_r", "force", "pending_write",
-    *(f"pending_{n}" for n in range(MAX_COMPUTATION_DELAY))))
-(S_Y, S_UEXT, S_HELD, S_CMD, S_TAU, S_XCMD, S_CAP, S_STUCK, S_STUCKX, S_RX, S_RP1, S_RP2, S_RQA, S_RQB, S_RY, S_RV,
- S_RR, S_FORCE, S_PENDING_WRITE) = JOINT_STATE.indices[:19]
+    "y", "u_ext", "held", "pending_write", *(f"pending_{n}" for n in range(MAX_COMPUTATION_DELAY))))
+S_Y, S_UEXT, S_HELD, S_PENDING_WRITE = (JOINT_STATE.index(n) for n in ("y", "u_ext", "held", "pending_write"))
 S_PENDING = JOINT_STATE.index("pending_0")
 
-#: the valve's signals logged per row, in this order (trace columns <joint>/<name>)
-VALVE_SIGNALS = ("spool", "spool_cmd", "p1", "p2", "Q_A", "Q_B", "piston_pos", "piston_vel", "force", "moment_arm",
-                 "torque", "g", "x0")
+#: the pipeline's own signals of the physics row (``PHYS[i]``), then the actuator's (its kind's ``signals``)
+PHYS_BASE = Layout("phys", ("applied", "qdd"))
+PH_APPLIED, PH_QDD = PHYS_BASE.indices
+N_PHYS_BASE = len(PHYS_BASE)
+
+# actuators: the kinds' compiled functions, dispatched by code (hydrosim.core.actuators.base); then closed
+ACTUATOR_KINDS = actuator_base.kinds()
+actuator_command = chain([(k.code, k.command) for k in ACTUATOR_KINDS], 4, default=None)
+actuator_step = chain([(k.code, k.step) for k in ACTUATOR_KINDS], 9, default=None)
+actuator_after = chain([(k.code, k.after) for k in ACTUATOR_KINDS], 2, default=None)
+actuator_record = chain([(k.code, k.record) for k in ACTUATOR_KINDS], 3, default=None)
+actuator_base.freeze("the compiled pipeline composed its dispatch from it")
 
 # faults: the one table of kinds (hydrosim.core.components.fault_kinds); the per-sample ones are dispatched by
 # code through chains composed here from their declarations, after which the table is closed
@@ -127,8 +134,8 @@ FAULT_SPEC, FAULT_STATE = fault_kinds.FAULT_SPEC, fault_kinds.FAULT_STATE
 F_CODE, F_STAGE, F_START, F_END, F_LOG = (FAULT_SPEC.index(n) for n in ("code", "stage", "start", "end", "log_value"))
 F_RING = FAULT_SPEC.index("ring")
 STAGE_MEASUREMENT, STAGE_COMMAND = fault_kinds.STAGE_MEASUREMENT, fault_kinds.STAGE_COMMAND
-measurement_fault = chain([(k.code, k.per_sample) for k in fault_kinds.kinds(stage="measurement")], 6)
-command_fault = chain([(k.code, k.per_sample) for k in fault_kinds.kinds(stage="command")], 4)
+measurement_fault = chain([(k.code, k.per_sample) for k in fault_kinds.kinds(stage="measurement")], 6, default=1)
+command_fault = chain([(k.code, k.per_sample) for k in fault_kinds.kinds(stage="command")], 4, default=1)
 fault_kinds.freeze("the compiled pipeline composed its dispatchers from it")
 
 # what advance() returns (code, row, joint)
@@ -163,72 +170,6 @@ def torque_limits(t, u, first, n, FS, FST):
 
 
 @jitable
-def command_actuator(i, JS, ST, u, ctrl):
-    """Joint i's actuator takes the held command u (N m) at a sample."""
-    kind = JS[i, J_ACT]
-    if kind == ACT_TORQUE:
-        ctrl[int(JS[i, J_CTRL])] = u  # MuJoCo's ctrlrange implements the optional limit
-    elif kind == ACT_SERVO:
-        lim = JS[i, J_LIMIT]
-        cmd = -lim if u < -lim else (lim if u > lim else u)
-        ST[i, S_CMD] = cmd
-        if JS[i, J_LOOP] == 0.0:
-            ctrl[int(JS[i, J_CTRL])] = cmd
-    elif kind == ACT_VALVE:  # the equivalent torque becomes a spool command about the linearisation
-        x_cmd = JS[i, J_X0] + u / JS[i, J_G]
-        cap = ST[i, S_CAP]
-        if x_cmd > cap:
-            x_cmd = cap
-        elif x_cmd < -cap:
-            x_cmd = -cap
-        ST[i, S_XCMD] = x_cmd
-
-
-@jitable
-def valve_start(i, JS, ST, VS, ten_length, ten_velocity, ten_J):
-    """Joint i's valve at the start of a physics step: its piston state (y, v) and the spool command it
-    takes, with the state the row logs (piston, moment arm, spool, pressures and flows before the step)."""
-    S = ST[i]
-    vs = VS[i]
-    tendon = int(JS[i, J_TENDON])
-    y = ten_length[tendon] - JS[i, J_RETRACTED]
-    v = ten_velocity[tendon]
-    S[S_RY] = y
-    S[S_RV] = v
-    S[S_RR] = ten_J[int(JS[i, J_JAC])]
-    S[S_RX] = vs[hydraulics._S_X]
-    S[S_RP1] = vs[hydraulics._S_P1]
-    S[S_RP2] = vs[hydraulics._S_P2]
-    S[S_RQA] = vs[hydraulics._S_QA]
-    S[S_RQB] = vs[hydraulics._S_QB]
-    x_cmd = S[S_STUCKX] if S[S_STUCK] != 0.0 else S[S_XCMD]
-    return y, v, x_cmd
-
-
-@jitable
-def actuate_step(i, JS, ST, VS, VC, dt, ctrl, ten_length, ten_velocity, ten_J):
-    """Joint i's actuator at the start of a physics step (state x at that instant); False if it diverged."""
-    kind = JS[i, J_ACT]
-    if kind == ACT_SERVO:
-        if JS[i, J_LOOP] != 0.0:
-            ctrl[int(JS[i, J_CTRL])] = ST[i, S_TAU]
-    elif kind == ACT_CYLINDER:
-        r = ten_J[int(JS[i, J_JAC])]
-        ctrl[int(JS[i, J_CTRL])] = ST[i, S_HELD] / (r * JS[i, J_AREA]) if r != 0.0 else 0.0
-    elif kind == ACT_VALVE:
-        S = ST[i]
-        vs = VS[i]
-        y, v, x_cmd = valve_start(i, JS, ST, VS, ten_length, ten_velocity, ten_J)
-        out = valve_step(vs, VC[i], dt, y, v, x_cmd)
-        force = out[0]
-        if force != force and vs[hydraulics._S_DIVERGED] != 0.0:
-            return False
-        S[S_FORCE] = force
-        ctrl[int(JS[i, J_CTRL])] = force
-    return True
-
-
-@jitable
 def record_circuit(k, CS, CC, CREC):
     """The circuit's signals (hydrosim.core.hydraulics.circuit.SIGNALS) at the start of row k."""
     qpump, qrel, qacc, _t, _a = hc.element_flows(CS, CC)
@@ -248,21 +189,21 @@ def record_circuit(k, CS, CC, CREC):
 
 
 @jitable
-def circuit_step(JS, ST, VS, VC, CS, CC, CW, W, dt, ctrl, ten_length, ten_velocity, ten_J):
+def circuit_step(coupled, AP, AS, VS, VC, CS, CC, CW, W, dt, ctrl, ten_length, ten_velocity, ten_J):
     """Every valve-driven joint and the circuit over one physics step, coupled at each sub-step: each valve
     takes its sub-step at the supply and return pressures of the sub-step's start, hands its P- and T-port
     flows (and their slopes in those pressures) to the circuit, whose linearly implicit step follows.
     Returns -1, the joint whose valve diverged, or nj if the circuit did."""
-    nj = JS.shape[0]
+    nj = coupled.shape[0]
     n = int(CC[hc.K_NSUB])
     h = dt / n
     ps, pt = CS[hc.Z_PS], CS[hc.Z_PR]
     for i in range(nj):
-        if JS[i, J_ACT] != ACT_VALVE:
+        if coupled[i] == 0.0:
             continue
         vs = VS[i]
         c = VC[i]
-        y, v, x_cmd = valve_start(i, JS, ST, VS, ten_length, ten_velocity, ten_J)
+        y, v, x_cmd = valve_start(AP[i], AS[i], vs, ten_length, ten_velocity, ten_J)
         u, vf, ym = _step_begin(vs, _consts_at(c, ps, pt), c[_N_CONSTS:], dt, y, v, x_cmd)
         w = CW[i]
         w[0] = u
@@ -281,7 +222,7 @@ def circuit_step(JS, ST, VS, VC, CS, CC, CW, W, dt, ctrl, ten_length, ten_veloci
         qp = gp = qt = gt = 0.0
         d00 = d01 = d10 = d11 = r0 = r1 = 0.0
         for i in range(nj):
-            if JS[i, J_ACT] != ACT_VALVE:
+            if coupled[i] == 0.0:
                 continue
             vs = VS[i]
             c = VC[i]
@@ -324,7 +265,7 @@ def circuit_step(JS, ST, VS, VC, CS, CC, CW, W, dt, ctrl, ten_length, ten_veloci
         hc.circuit_substep(CS, CC, h, qp, gp, qt, gt, W, sub == 0, d00, d01, d10, d11, r0, r1)
         dps, dpr = CS[hc.Z_PS] - ps, CS[hc.Z_PR] - pt
         for i in range(nj):
-            if JS[i, J_ACT] != ACT_VALVE:
+            if coupled[i] == 0.0:
                 continue
             w = CW[i]
             pfloor = VC[i, _N_CONSTS + _C_PFLOOR]
@@ -336,7 +277,7 @@ def circuit_step(JS, ST, VS, VC, CS, CC, CW, W, dt, ctrl, ten_length, ten_veloci
     qp = qt = 0.0
     bad = -1
     for i in range(nj):
-        if JS[i, J_ACT] != ACT_VALVE:
+        if coupled[i] == 0.0:
             continue
         vs = VS[i]
         c = VC[i]
@@ -345,12 +286,12 @@ def circuit_step(JS, ST, VS, VC, CS, CC, CW, W, dt, ctrl, ten_length, ten_veloci
         ct = c[_N_CONSTS:]
         out = _step_end(vs, k, ct, w[7], w[8], w[9], w[3], w[4], w[5], w[6])
         force = out[0]
-        if force != force and vs[hydraulics._S_DIVERGED] != 0.0:
+        if force != force and vs[V_DIVERGED] != 0.0:
             if bad < 0:
                 bad = i
             continue
-        ST[i, S_FORCE] = force
-        ctrl[int(JS[i, J_CTRL])] = force
+        AS[i, VALVE_FORCE] = force
+        ctrl[int(AP[i, VALVE_CTRL])] = force
         flows = _port_slopes(k, ct, _edge_position(vs, ct, out[1]), out[3], out[4])
         qp += flows[0]
         qt += flows[1]
@@ -377,35 +318,13 @@ def circuit_step(JS, ST, VS, VC, CS, CC, CW, W, dt, ctrl, ten_length, ten_veloci
 
 
 @jitable
-def after_step(i, JS, ST):
-    """Joint i's actuator state over the physics step just taken (the current loop)."""
-    if JS[i, J_ACT] == ACT_SERVO and JS[i, J_LOOP] != 0.0:
-        ST[i, S_TAU] += JS[i, J_GAIN] * (ST[i, S_CMD] - ST[i, S_TAU])
-
-
-@jitable
-def record_phys(i, k, JS, ST, PHYS, qfrc_actuator, qacc):
+def record_phys(i, k, JS, AP, AS, PHYS, qfrc_actuator, qacc):
     """applied, qdd and the actuator's signals of joint i in the first physics step of row k."""
     dof = int(JS[i, J_DOF])
-    PHYS[i, 0, k] = qfrc_actuator[dof]
-    PHYS[i, 1, k] = qacc[dof]
-    if JS[i, J_ACT] == ACT_VALVE:
-        S = ST[i]
-        lim = JS[i, J_SPOOL]
-        xc = S[S_XCMD]
-        PHYS[i, 2, k] = S[S_RX]
-        PHYS[i, 3, k] = -lim if xc < -lim else (lim if xc > lim else xc)
-        PHYS[i, 4, k] = S[S_RP1]
-        PHYS[i, 5, k] = S[S_RP2]
-        PHYS[i, 6, k] = S[S_RQA]
-        PHYS[i, 7, k] = S[S_RQB]
-        PHYS[i, 8, k] = S[S_RY]
-        PHYS[i, 9, k] = S[S_RV]
-        PHYS[i, 10, k] = S[S_FORCE]
-        PHYS[i, 11, k] = S[S_RR]
-        PHYS[i, 12, k] = S[S_RR] * S[S_FORCE]
-        PHYS[i, 13, k] = JS[i, J_G]
-        PHYS[i, 14, k] = JS[i, J_X0]
+    PHYS[i, PH_APPLIED, k] = qfrc_actuator[dof]
+    PHYS[i, PH_QDD, k] = qacc[dof]
+    if JS[i, J_NPHYS] > N_PHYS_BASE:
+        actuator_record(JS[i, J_ACT], AP[i], AS[i], PHYS[i, N_PHYS_BASE:, k])
 
 
 @jitable
@@ -443,7 +362,7 @@ def begin_row(k, t, JS, ST, NOISE, FS, FST, RING, DRAW, LANE, BPOS, BQUAT, qpos,
 
 
 @jitable
-def sample_laws(k, t, JS, ST, P, X, SIG, PO, XO, SIGO, REF, FS, FST, LANE, qvel, ctrl):
+def sample_laws(k, t, JS, ST, AP, AS, P, X, SIG, PO, XO, SIGO, REF, FS, FST, LANE, qvel, ctrl):
     """The due joints' laws, observers, fault values and commands at row k; -1, or the joint with a
     non-finite command."""
     for i in range(JS.shape[0]):
@@ -489,13 +408,13 @@ def sample_laws(k, t, JS, ST, P, X, SIG, PO, XO, SIGO, REF, FS, FST, LANE, qvel,
                 else:
                     LANE[i, base + f, k] = 0.0
             LANE[i, base + nf, k] = active
-        command_actuator(i, JS, ST, ua, ctrl)
+        actuator_command(JS[i, J_ACT], AP[i], AS[i], ua, ctrl)
     return -1
 
 
 @jit_nogil  # releases the GIL: a batch runs worlds in threads (hydrosim.core.threads)
-def advance(k, k_end, resume, m_ptr, d_ptr, rk4, base, dt, t_rows, JS, ST, P, X, SIG, PO, XO, SIGO, VS, VC, CS, CC, CW,
-            CWORK, CREC, REF,
+def advance(k, k_end, resume, m_ptr, d_ptr, rk4, base, dt, t_rows, JS, ST, AP, AS, P, X, SIG, PO, XO, SIGO, VS, VC,
+            CS, CC, CW, CWORK, CREC, REF,
             NOISE, DIST, FS, FST, RING, DRAW, LANE, PHYS, BPOS, BQUAT, qpos, qvel, ctrl, qfrc_applied,
             qfrc_actuator, qacc, xpos, xquat, ten_length, ten_velocity, ten_J, warning_number, result):
     """Run rows k .. k_end - 1; ``resume`` continues row k after the caller supplied its Python laws.
@@ -516,7 +435,7 @@ def advance(k, k_end, resume, m_ptr, d_ptr, rk4, base, dt, t_rows, JS, ST, P, X,
                 result[2] = -1
                 return NEED_PYTHON
         resume = 0
-        bad = sample_laws(k, t, JS, ST, P, X, SIG, PO, XO, SIGO, REF, FS, FST, LANE, qvel, ctrl)
+        bad = sample_laws(k, t, JS, ST, AP, AS, P, X, SIG, PO, XO, SIGO, REF, FS, FST, LANE, qvel, ctrl)
         if bad >= 0:
             result[0] = NON_FINITE
             result[1] = k
@@ -529,18 +448,20 @@ def advance(k, k_end, resume, m_ptr, d_ptr, rk4, base, dt, t_rows, JS, ST, P, X,
             if circ:
                 if s == 0:
                     record_circuit(k, CS, CC, CREC)
-                bad = circuit_step(JS, ST, VS, VC, CS, CC, CW, CWORK, dt, ctrl, ten_length, ten_velocity, ten_J)
+                bad = circuit_step(JS[:, J_COUPLED], AP, AS, VS, VC, CS, CC, CW, CWORK, dt, ctrl, ten_length,
+                                  ten_velocity, ten_J)
                 if bad >= 0:
                     result[0] = VALVE_DIVERGED if bad < nj else CIRCUIT_DIVERGED
                     result[1] = k
                     result[2] = bad if bad < nj else -1
                     return result[0]
             for i in range(nj):
-                if circ and JS[i, J_ACT] == ACT_VALVE:
+                if circ and JS[i, J_COUPLED] != 0.0:  # stepped with the circuit above
                     if JS[i, J_VARY] != 0.0:
                         qfrc_applied[int(JS[i, J_DOF])] = DIST[i, step]
                     continue
-                if not actuate_step(i, JS, ST, VS, VC, dt, ctrl, ten_length, ten_velocity, ten_J):
+                if not actuator_step(JS[i, J_ACT], AP[i], AS[i], VS[i], VC[i], dt, ctrl, ten_length, ten_velocity,
+                                     ten_J):
                     result[0] = VALVE_DIVERGED
                     result[1] = k
                     result[2] = i
@@ -553,9 +474,9 @@ def advance(k, k_end, resume, m_ptr, d_ptr, rk4, base, dt, t_rows, JS, ST, P, X,
                 mj_step2(m_ptr, d_ptr)
             if s == 0:
                 for i in range(nj):
-                    record_phys(i, k, JS, ST, PHYS, qfrc_actuator, qacc)
+                    record_phys(i, k, JS, AP, AS, PHYS, qfrc_actuator, qacc)
             for i in range(nj):
-                after_step(i, JS, ST)
+                actuator_after(JS[i, J_ACT], AP[i], AS[i])
         if (warning_number[_W0] > 0 or warning_number[_W1] > 0 or warning_number[_W2] > 0
                 or warning_number[_W3] > 0):
             result[0] = DIVERGED

@@ -39,6 +39,7 @@ from controllers import kernels
 from controllers.base import Controller, KernelController
 from hydrosim.core import model_cache
 from hydrosim.core import pipeline as pl
+from hydrosim.core.actuators import base as actuator_base
 from hydrosim.core.faults import JointFaults, column_names, pipeline_rows
 from hydrosim.core.hydraulics import substep_count
 from hydrosim.core.model_cache import build_model  # a copy of the compiled model (hydrosim.core.model_cache)
@@ -494,7 +495,7 @@ class Program:
             self.lane_names.append(("q", "qd", "y", "u") + own_signals[i]
                                    + tuple(OBSERVER_PREFIX + n for n in (obs.signal_names if obs else ()))
                                    + column_names(j.faults))
-            self.phys_names.append(("applied", "qdd") + (pl.VALVE_SIGNALS if acts[i].kind == "servo_valve" else ()))
+            self.phys_names.append(pl.PHYS_BASE.names + tuple(acts[i].signal_names))
         width = max(len(n) for n in self.lane_names)
         # column-major per joint (joint, signal, row): the trace's columns are contiguous slices
         self.LANE = np.zeros((nj, width, n_rows))
@@ -502,9 +503,12 @@ class Program:
         self.BPOS = np.zeros((n_rows, m.nbody - 1, 3))
         self.BQUAT = np.zeros((n_rows, m.nbody - 1, 4))
 
-        # per-joint spec and state
+        # per-joint spec and state; each actuator's parameters and state, laid out by its kind's declaration
         self.JS = np.zeros((nj, len(pl.JOINT_SPEC)))
         self.ST = np.zeros((nj, len(pl.JOINT_STATE)))
+        decls = [actuator_base.declaration(a.kind) for a in acts]
+        self.AP = np.zeros((nj, max([1] + [len(dc.params) for dc in decls])))
+        self.AS = np.zeros((nj, max([1] + [len(dc.state) for dc in decls])))
         valves = {i: a.cylinder for i, a in enumerate(acts) if a.kind == "servo_valve"}
         vs = max([1] + [c.storage[0].size for c in valves.values()])
         vc = max([1] + [c.storage[1].size for c in valves.values()])
@@ -513,24 +517,23 @@ class Program:
         for i, cyl in valves.items():
             cyl.use_storage(self.VS[i], self.VC[i])
         for i, j in enumerate(joints):
-            spec, state = acts[i].declare()
+            params, state = acts[i].declare()
+            dc = decls[i]
+            self.AP[i, : len(dc.params)] = dc.params.pack(params)
+            self.AS[i, : len(dc.state)] = dc.state.pack(state)
             obs = observers[i]
             n_obs = len(obs.signal_names) if obs else 0
-            full = {n: 0.0 for n in pl.JOINT_SPEC.names}
-            full.update(
+            self.JS[i] = pl.JOINT_SPEC.pack(
                 law=pl.LAW_PYTHON if laws[i] is None else laws[i], qadr=sim._qadr[j.name], dof=sim._dof[j.name],
-                every=every[i], observer=1.0 if obs else 0.0, quantization=j.sensor.quantization,
-                noise=1.0 if j.sensor.noise_sd > 0 else 0.0, varying_disturbance=1.0 if varying[i] else 0.0,
-                n_signals=self.n_signals[i], n_observer=n_obs, lane_observer=4 + self.n_signals[i],
-                lane_faults=4 + self.n_signals[i] + n_obs, n_faults=len(j.faults), first_fault=first[i],
-                width=len(self.lane_names[i]), n_phys=len(self.phys_names[i]), delay=j.computation_delay)
-            full.update(spec)
-            self.JS[i] = pl.JOINT_SPEC.pack(full)
-            st = {n: 0.0 for n in pl.JOINT_STATE.names}
-            st.update(state)
-            self.ST[i] = pl.JOINT_STATE.pack(st)
+                every=every[i], observer=1.0 if obs else 0.0, actuator=dc.code, coupled=1.0 if dc.coupled else 0.0,
+                quantization=j.sensor.quantization, noise=1.0 if j.sensor.noise_sd > 0 else 0.0,
+                varying_disturbance=1.0 if varying[i] else 0.0, n_signals=self.n_signals[i], n_observer=n_obs,
+                lane_observer=4 + self.n_signals[i], lane_faults=4 + self.n_signals[i] + n_obs,
+                n_faults=len(j.faults), first_fault=first[i], width=len(self.lane_names[i]),
+                n_phys=len(self.phys_names[i]), delay=j.computation_delay)
+            self.ST[i] = pl.JOINT_STATE.zeros()
             if j.name in sim.faults:
-                sim.faults[j.name].bind(self.ST[i], self.P[i], pl.JOINT_STATE)
+                sim.faults[j.name].bind(self.AS[i], self.P[i], dc.state)
         self.result = np.zeros(3, dtype=np.int64)
         self.rk4 = sc.integrator == "rk4"
         self._mujoco = (m._address, d._address)
@@ -656,7 +659,8 @@ class Program:
     def advance(self, k: int, k_end: int, resume: int) -> int:
         m_ptr, d_ptr = self._mujoco
         return int(pl.advance(k, k_end, resume, m_ptr, d_ptr, self.rk4, self.base, self.sim.scenario.physics_dt,
-                              self.t, self.JS, self.ST, self.P, self.X, self.SIG, self.PO, self.XO, self.SIGO,
+                              self.t, self.JS, self.ST, self.AP, self.AS, self.P, self.X, self.SIG, self.PO, self.XO,
+                              self.SIGO,
                               self.VS, self.VC, self.CS, self.CC, self.CW, self.CWORK, self.CREC, self.REF,
                               self.NOISE, self.DIST, self.FS, self.FST, self.RING,
                               self.DRAW, self.LANE, self.PHYS, self.BPOS, self.BQUAT, *self._views, self.result))
@@ -675,15 +679,18 @@ class Program:
             return RunError("diverged", "circuit", float(self.t[k]), "hydraulic circuit state diverged")
         if code == pl.VALVE_DIVERGED:  # the cylinder's storage is the pipeline's row: it says what happened
             return RunError("diverged", joints[i].name, float(self.t[k]),
-                            sim.actuators[joints[i].name].cylinder.divergence())
+                            sim.actuators[joints[i].name].divergence())
         # MuJoCo resets a state that became non-finite or huge (so its time and state say nothing any more)
         # and counts a warning: the run diverged in row k, whose physics steps start at t_k. The joint is
         # the one MuJoCo names (the warning's dof, qpos address or actuator), else the fastest at t_k.
         w = next(w for w in pl.UNSTABLE_WARNINGS if d.warning.number[w] > 0)
         info = int(d.warning[w].lastinfo)
-        column = {int(mujoco.mjtWarning.mjWARN_BADQPOS): pl.J_QADR,
-                  int(mujoco.mjtWarning.mjWARN_BADCTRL): pl.J_CTRL}.get(w, pl.J_DOF)
-        named = [i for i in range(len(joints)) if int(self.JS[i, column]) == info]
+        if w == int(mujoco.mjtWarning.mjWARN_BADCTRL):
+            ids = [sim.actuators[j.name].ctrl_id for j in joints]
+        else:
+            column = pl.J_QADR if w == int(mujoco.mjtWarning.mjWARN_BADQPOS) else pl.J_DOF
+            ids = [int(self.JS[i, column]) for i in range(len(joints))]
+        named = [i for i in range(len(joints)) if ids[i] == info]
         qd = self.LANE[:, 1, k]
         worst = named[0] if named else int(np.argmax(np.where(np.isfinite(qd), np.abs(qd), np.inf)))
         return RunError("diverged", joints[worst].name, float(self.t[k]),
