@@ -42,6 +42,7 @@ from controllers import kernels  # noqa: E402
 from controllers.base import Controller  # noqa: E402
 from controllers.jit import JIT, jit  # noqa: E402
 from hydrosim.core import pipeline  # noqa: E402
+from hydrosim.core.actuators import servo_valve  # noqa: E402
 from hydrosim.core.simulation import Simulation, build_model  # noqa: E402
 from hydrosim.core.timer import timer_off  # noqa: E402
 
@@ -106,7 +107,7 @@ def _mujoco_only(m_ptr, d_ptr, n):
 def _valve_only(VS, VC, dt, y, v, x):
     f = 0.0
     for k in range(y.shape[0]):
-        f += pipeline.valve_step(VS, VC, dt, y[k], v[k], x[k])[0]
+        f += servo_valve.valve_step(VS, VC, dt, y[k], v[k], x[k])[0]
     return f
 
 

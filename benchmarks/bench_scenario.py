@@ -41,7 +41,7 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     for name in args.scenario or DEFAULT:
         path = Path(name) if Path(name).is_file() else ROOT / name
-        plants._model_info.cache_clear()
+        plants.clear_model_info_cache()
         t0 = time.perf_counter()
         sc = load(path)
         first_ms = (time.perf_counter() - t0) * 1e3

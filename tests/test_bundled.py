@@ -216,7 +216,7 @@ def test_the_scenario_layer_never_compiles_a_model(monkeypatch):
     def refuse(*args, **kwargs):
         raise AssertionError("the scenario layer compiled a model")
 
-    plants._model_info.cache_clear()  # parse again under the patch
+    plants.clear_model_info_cache()  # parse again under the patch
     monkeypatch.setattr(mujoco.MjSpec, "compile", refuse)
     for name in ("from_xml_path", "from_xml_string", "from_binary_path"):
         monkeypatch.setattr(mujoco.MjModel, name, staticmethod(refuse))

@@ -227,7 +227,7 @@ def test_elbow_on_the_power_unit_matches_a_radau_reference(gamma, monkeypatch):
     P = cyl.params
     k0 = _consts(P)
     s_v, c_v = cyl.storage
-    ct = c_v[hk._N_CONSTS:]
+    ct = c_v[hk.N_CONSTS:]
     rates = np.zeros(hc.NZ)
     zc = np.zeros(hc.NZ)
 
@@ -239,7 +239,7 @@ def test_elbow_on_the_power_unit_matches_a_radau_reference(gamma, monkeypatch):
         y, r = geometry(th)
         v = r * om
         dx, dw, dp1, dp2 = hydraulic_rhs(P, (x, w, p1, p2), y, v, u, k)
-        qp, qt, *_slopes = hk._port_slopes(k, ct, x, p1, p2)  # no dead band, no hysteresis here
+        qp, qt, *_slopes = hk.port_slopes(k, ct, x, p1, p2)  # no dead band, no hysteresis here
         hc.circuit_rates(zc, kc, qp, 0.0, ps, qt, 0.0, pr, rates)
         f = cylinder_force(P, p1, p2, y, v)
         return [om, (r * f - MGL * math.sin(th)) / J, dx, dw, dp1, dp2, *rates]
@@ -316,9 +316,9 @@ def test_dead_band_shifts_the_openings_and_hysteresis_is_a_play():
     p = ValveCylinderParams.elbow(underlap=0.0, dead_band=db)
     cyl = ValveCylinder(p, jit=False)
     s, c = cyl.storage
-    ct = c[hk._N_CONSTS:]
+    ct = c[hk.N_CONSTS:]
     for x in (-0.5, -0.06, -0.03, 0.0, 0.02, 0.049, 0.07, 0.8):
-        xo = hk._open_position(s, ct, x)
+        xo = hk.open_position(s, ct, x)
         assert xo == pytest.approx(0.0 if abs(x) <= db else x - math.copysign(db, x), abs=1e-15)
         # inside the band every metering edge is at its leakage opening
         o = edge_openings(xo, p.underlap, p.leakage_opening)
@@ -332,10 +332,10 @@ def test_dead_band_shifts_the_openings_and_hysteresis_is_a_play():
     hyst = 0.02
     cyl = ValveCylinder(ValveCylinderParams.elbow(hysteresis=hyst), jit=False)
     s, c = cyl.storage
-    ct = c[hk._N_CONSTS:]
-    s[hk._S_XP] = 0.0
+    ct = c[hk.N_CONSTS:]
+    s[hk.VS_XP] = 0.0
     path = np.concatenate([np.linspace(0, 0.1, 11), np.linspace(0.1, -0.1, 21), np.linspace(-0.1, 0.05, 16)])
-    follow = [hk._open_position(s, ct, x) for x in path]
+    follow = [hk.open_position(s, ct, x) for x in path]
     # the play: the output lags the input by half the width while it moves, and holds when it turns back
     np.testing.assert_allclose(follow[1:11], path[1:11] - hyst / 2, atol=1e-15)
     assert follow[11] == follow[10]  # turned back by 0.01 < the width: holds

@@ -243,7 +243,7 @@ def test_the_composed_pipeline_is_cached_a_second_process_compiles_nothing():
             "'plant': {'model': 'mass_damper', 'J': 1.0, 'B': 0.5}, 'joints': {'link': {'controller': 'pid'}}})); "
             "s = getattr(pl.advance, 'stats', None); "
             "print(0 if s is None else sum(s.cache_misses.values()), 0 if s is None else sum(s.cache_hits.values()))")
-    md_run({"controller": "pid", "gains": {"kp": 40.0}})  # this process has compiled (or loaded) the loop: its cache entry exists
+    md_run({"controller": "pid", "gains": {"kp": 40.0}})  # this process compiled (or loaded) the loop: it is cached
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT,
                          timeout=600).stdout.split()
     if pipeline.JIT:

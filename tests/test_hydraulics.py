@@ -509,11 +509,11 @@ def test_jitted_kernel_agrees_with_the_plain_one(kind):
 
 def test_kernel_selection(monkeypatch):
     # the kernel's Python functions stay plain Python functions (register_jitable returns them unchanged)
-    for f in hy._KERNEL_CALLEES + (hy._step_entry,):
+    for f in hy.KERNEL_CALLEES + (hy.step_entry,):
         assert type(f).__name__ == "function"
     kernel = hy.jit_kernel()
     if kernel is not None:
-        assert kernel.py_func is hy._step_entry
+        assert kernel.py_func is hy.step_entry
         monkeypatch.delenv("HYDROSIM_NO_JIT", raising=False)
         assert ValveCylinder(P).jit
         monkeypatch.setenv("HYDROSIM_NO_JIT", "1")
@@ -617,5 +617,5 @@ def test_a_divergence_is_described_once_for_the_class_and_the_pipeline():
     c = ValveCylinder(P)
     assert c.divergence() is None
     s, _ = c.storage  # what the pipeline steps in place: its divergence flag is read through the cylinder
-    s[kernel._S_DIVERGED], s[kernel._S_DP1], s[kernel._S_DP2] = 1.0, math.nan, -math.inf
+    s[kernel.VS_DIVERGED], s[kernel.VS_DP1], s[kernel.VS_DP2] = 1.0, math.nan, -math.inf
     assert c.divergence() == "hydraulic state diverged (p1 = nan, p2 = -inf)"

@@ -1,32 +1,34 @@
 """The sample pipeline: one compiled loop that runs every row of a simulation, whatever its components.
 
-One implementation of each per-sample and per-step piece: sensors (noise, quantization, sensor faults),
-the laws (:func:`controllers.kernels.law_update`), an attached observer, the torque-limit fault, every
-actuator (torque, servo motor with its current loop, MuJoCo's cylinder with the moment arm, the
-valve-cylinder with its sub-steps), disturbances, the physics step itself (MuJoCo's C functions
-``mj_step1``/``mj_step2``, called through ctypes) and the trace rows. It is compiled by numba when it is
-there (:mod:`controllers.jit`); with ``HYDROSIM_NO_JIT=1`` the same functions run as Python.
+The loop composes the components' declarations and dispatches by code; it holds no component's physics:
+sensors (noise, quantization, then the measurement-stage faults of :mod:`hydrosim.core.components`), the laws
+(:func:`controllers.kernels.law_update`), an attached observer, the command-stage faults (the torque limit),
+the actuators (each kind's compiled functions, :mod:`hydrosim.core.actuators`), disturbances, the physics step
+itself (MuJoCo's C functions ``mj_step1``/``mj_step2``, called through ctypes) and the trace rows. On a power
+unit (``[hydraulics]``) the coupled actuators (the valves) and the circuit are stepped together by the public
+hydraulic coupling (:mod:`hydrosim.core.hydraulics.coupling`). It is compiled by numba when it is there
+(:mod:`controllers.jit`); with ``HYDROSIM_NO_JIT=1`` the same functions run as Python.
 
 How a row works (dm_control's explicit control step; the row of sample k holds the state at t_k):
 
 1. ``mj_step1`` computes the position- and velocity-dependent quantities at x(t_k) (body poses, the
    tendons' lengths, velocities and Jacobian).
 2. :func:`begin_row`: q, qd and the body poses are logged; each joint whose controller is due measures
-   (noise, quantization, sensor faults, in that order); a joint not due holds its last sample's values.
+   (noise, quantization, measurement faults, in that order); a joint not due holds its last sample's values.
    If a due joint's law is Python code (a user's controller object, or a command from outside), the loop
    returns to its caller, which computes the command and resumes the row.
-3. :func:`finish_row`: the compiled laws run, the torque-limit fault clips, the observer is told the
-   command, the actuators take it. Then every physics step of the row: the per-step actuators (current
-   loop, moment arm, valve-cylinder), the disturbance held over the step, ``mj_step2`` (or ``mj_step``
-   for RK4), and after the row's first step its ``applied`` torque, ``qdd`` and actuator signals. On a power
-   unit (``[hydraulics]``) the valve-driven joints and the circuit are stepped together by
-   :func:`circuit_step`, coupled at every sub-step (docs/hydraulics.md), and the circuit's signals logged.
+3. :func:`sample_laws`: the compiled laws run, the command faults act, the observer is told the command, each
+   actuator's ``command`` takes it. Then every physics step of the row: each actuator's ``step`` (on a power
+   unit the coupling's :func:`~hydrosim.core.hydraulics.coupling.circuit_step` for the coupled ones), the
+   disturbance held over the step, ``mj_step2`` (or ``mj_step`` for RK4), after the row's first step its
+   ``applied`` torque, ``qdd`` and each actuator's ``record``, and each actuator's ``after``.
 4. MuJoCo's instability warnings stop the run (status "diverged").
 
-The caller (:class:`hydrosim.core.simulation.Simulation`) builds the arrays, switches actuator and plant faults
-at their window edges between rows (rare events, in Python), and calls :func:`advance` over segments of
-rows. All vectors are laid out by the :class:`~controllers.layout.Layout` objects below (``JOINT_SPEC``,
-``JOINT_STATE``, ``FAULT_SPEC``, ``FAULT_STATE``).
+The caller (:class:`hydrosim.core.simulation.Simulation`) builds the arrays, switches edge faults at their
+window edges between rows (rare events, in Python), and calls :func:`advance` over segments of rows. Every
+vector is laid out by a :class:`~controllers.layout.Layout`: the joint's own ones below (``JOINT_SPEC``,
+``JOINT_STATE``, ``PHYS_BASE``), each actuator kind's params, state and signals, the faults' (``FAULT_SPEC``,
+``FAULT_STATE``), the valve's, the circuit's and the coupling's.
 """
 
 from __future__ import annotations
@@ -42,27 +44,11 @@ from controllers.jit import JIT, jitable
 from controllers.kernels import law_update, spo_observe
 from controllers.layout import Layout
 from hydrosim.core.actuators import base as actuator_base
-from hydrosim.core.actuators.servo_valve import P_CTRL as VALVE_CTRL
-from hydrosim.core.actuators.servo_valve import S_FORCE as VALVE_FORCE
-from hydrosim.core.actuators.servo_valve import V_DIVERGED, valve_start
 from hydrosim.core.components import fault_kinds
 from hydrosim.core.components.dispatch import chain
 from hydrosim.core.delay import MAX_COMPUTATION_DELAY
 from hydrosim.core.hydraulics import circuit as hc
-from hydrosim.core.hydraulics.kernel import (
-    _C_PFLOOR,
-    _N_CONSTS,
-    _S_P1,
-    _S_P2,
-    _S_W,
-    _S_X,
-    _consts_at,
-    _edge_position,
-    _port_slopes,
-    _step_begin,
-    _step_end,
-    _substep,
-)
+from hydrosim.core.hydraulics.coupling import circuit_step, record_circuit
 from hydrosim.core.threads import jit_nogil
 from hydrosim.core.timer import mujoco_library
 
@@ -167,154 +153,6 @@ def torque_limits(t, u, first, n, FS, FST):
         on = FS[f, F_START] <= t < FS[f, F_END]
         u = command_fault(FS[f, F_CODE], on, u, FS[f], FST[f])
     return u
-
-
-@jitable
-def record_circuit(k, CS, CC, CREC):
-    """The circuit's signals (hydrosim.core.hydraulics.circuit.SIGNALS) at the start of row k."""
-    qpump, qrel, qacc, _t, _a = hc.element_flows(CS, CC)
-    CREC[0, k] = CS[hc.Z_PS]
-    CREC[1, k] = CS[hc.Z_PR]
-    CREC[2, k] = CS[hc.Z_PU]
-    CREC[3, k] = qpump
-    CREC[4, k] = qrel
-    CREC[5, k] = qacc
-    CREC[6, k] = CS[hc.Z_QL]
-    CREC[7, k] = CS[hc.C_QP]
-    CREC[8, k] = CS[hc.C_QT]
-    CREC[9, k] = (CS[hc.Z_PR] - CC[hc.K_PT]) / CC[hc.K_RRT]
-    CREC[10, k] = hc.gas_pressure(CS[hc.Z_VG], CC) if CC[hc.K_V0] > 0.0 else math.nan
-    CREC[11, k] = CS[hc.Z_VG] if CC[hc.K_V0] > 0.0 else 0.0
-    CREC[12, k] = CS[hc.Z_A]
-
-
-@jitable
-def circuit_step(coupled, AP, AS, VS, VC, CS, CC, CW, W, dt, ctrl, ten_length, ten_velocity, ten_J):
-    """Every valve-driven joint and the circuit over one physics step, coupled at each sub-step: each valve
-    takes its sub-step at the supply and return pressures of the sub-step's start, hands its P- and T-port
-    flows (and their slopes in those pressures) to the circuit, whose linearly implicit step follows.
-    Returns -1, the joint whose valve diverged, or nj if the circuit did."""
-    nj = coupled.shape[0]
-    n = int(CC[hc.K_NSUB])
-    h = dt / n
-    ps, pt = CS[hc.Z_PS], CS[hc.Z_PR]
-    for i in range(nj):
-        if coupled[i] == 0.0:
-            continue
-        vs = VS[i]
-        c = VC[i]
-        y, v, x_cmd = valve_start(AP[i], AS[i], vs, ten_length, ten_velocity, ten_J)
-        u, vf, ym = _step_begin(vs, _consts_at(c, ps, pt), c[_N_CONSTS:], dt, y, v, x_cmd)
-        w = CW[i]
-        w[0] = u
-        w[1] = vf
-        w[2] = ym
-        w[3] = vs[_S_X]
-        w[4] = vs[_S_W]
-        w[5] = vs[_S_P1]
-        w[6] = vs[_S_P2]
-        w[7] = y
-        w[8] = v
-        w[9] = x_cmd
-    hh = 0.5 * h
-    for sub in range(n):
-        ps, pt = CS[hc.Z_PS], CS[hc.Z_PR]
-        qp = gp = qt = gt = 0.0
-        d00 = d01 = d10 = d11 = r0 = r1 = 0.0
-        for i in range(nj):
-            if coupled[i] == 0.0:
-                continue
-            vs = VS[i]
-            c = VC[i]
-            w = CW[i]
-            k = _consts_at(c, ps, pt)
-            ct = c[_N_CONSTS:]
-            p1n, p2n = w[5], w[6]
-            x, xd, q1, q2, xo, a11, a12, a21, a22, det, b1, b2, psi1, psi2 = _substep(
-                vs, k, ct, w[0], w[1], w[2], w[3], w[4], p1n, p2n)
-            w[3], w[4] = x, xd
-            w[2] += w[8] * h
-            # the valve's flows and edge slopes at the sub-step's start (the point its step is linearised at)
-            qpv, qtv, spa, sat, spb, sbt = _port_slopes(k, ct, xo, p1n, p2n)
-            qp += qpv
-            qt += qtv
-            gp += spa + spb
-            gt -= sat + sbt
-            # M = A^-1 B: how the chambers' step follows the supply and return pressures' increments
-            # (B = d(p1', p2')/d(p_S, p_R); a chamber stepped in Psi is left out)
-            e11, e12 = b1 * spa, b1 * sat
-            e21, e22 = b2 * spb, b2 * sbt
-            if psi1 != 0.0:
-                e11 = e12 = 0.0
-            if psi2 != 0.0:
-                e21 = e22 = 0.0
-            inv = det / h
-            m11 = inv * (a22 * e11 + a12 * e21)
-            m12 = inv * (a22 * e12 + a12 * e22)
-            m21 = inv * (a21 * e11 + a11 * e21)
-            m22 = inv * (a21 * e12 + a11 * e22)
-            w[5], w[6] = q1, q2
-            w[10], w[11], w[12], w[13] = m11, m12, m21, m22
-            # the circuit's rows see the chambers through the edges: C = [[s_PA, s_PB], [s_AT, s_BT]]
-            d00 += spa * m11 + spb * m21
-            d01 += spa * m12 + spb * m22
-            d10 += sat * m11 + sbt * m21
-            d11 += sat * m12 + sbt * m22
-            r0 += spa * (q1 - p1n) + spb * (q2 - p2n)
-            r1 += sat * (q1 - p1n) + sbt * (q2 - p2n)
-        hc.circuit_substep(CS, CC, h, qp, gp, qt, gt, W, sub == 0, d00, d01, d10, d11, r0, r1)
-        dps, dpr = CS[hc.Z_PS] - ps, CS[hc.Z_PR] - pt
-        for i in range(nj):
-            if coupled[i] == 0.0:
-                continue
-            w = CW[i]
-            pfloor = VC[i, _N_CONSTS + _C_PFLOOR]
-            q1 = w[5] + hh * (w[10] * dps + w[11] * dpr)
-            q2 = w[6] + hh * (w[12] * dps + w[13] * dpr)
-            w[5] = q1 if q1 > pfloor else pfloor
-            w[6] = q2 if q2 > pfloor else pfloor
-    ps, pt = CS[hc.Z_PS], CS[hc.Z_PR]
-    qp = qt = 0.0
-    bad = -1
-    for i in range(nj):
-        if coupled[i] == 0.0:
-            continue
-        vs = VS[i]
-        c = VC[i]
-        w = CW[i]
-        k = _consts_at(c, ps, pt)
-        ct = c[_N_CONSTS:]
-        out = _step_end(vs, k, ct, w[7], w[8], w[9], w[3], w[4], w[5], w[6])
-        force = out[0]
-        if force != force and vs[V_DIVERGED] != 0.0:
-            if bad < 0:
-                bad = i
-            continue
-        AS[i, VALVE_FORCE] = force
-        ctrl[int(AP[i, VALVE_CTRL])] = force
-        flows = _port_slopes(k, ct, _edge_position(vs, ct, out[1]), out[3], out[4])
-        qp += flows[0]
-        qt += flows[1]
-    if bad >= 0:
-        return bad
-    for j in range(hc.NZ):
-        if not math.isfinite(CS[j]):
-            CS[hc.C_DIVERGED] = 1.0
-            return nj
-    CS[hc.C_QP] = qp
-    CS[hc.C_QT] = qt
-    qpump, qrel, qacc, _t, _a = hc.element_flows(CS, CC)
-    CS[hc.C_QPUMP] = qpump
-    CS[hc.C_QRELIEF] = qrel
-    CS[hc.C_QACC] = qacc
-    CS[hc.C_STEPS] += 1.0
-    if qrel > 0.0:
-        CS[hc.C_RELIEF_STEPS] += 1.0
-    if CC[hc.K_V0] > 0.0 and CC[hc.K_V0] - CS[hc.Z_VG] < CC[hc.K_VEPS]:
-        CS[hc.C_EMPTY_STEPS] += 1.0
-    if (CC[hc.K_PUMP] != 0.0 and CS[hc.Z_A] >= 0.999) or (CC[hc.K_PUMP] == 0.0 and qrel <= 0.0):
-        CS[hc.C_LIMIT_STEPS] += 1.0
-    return -1
 
 
 @jitable

@@ -51,6 +51,11 @@ def model_info(xml: Path) -> ModelInfo:
     return _model_info(str(xml), stamp)
 
 
+def clear_model_info_cache() -> None:
+    """Forget every parsed model (the next :func:`model_info` parses again)."""
+    _model_info.cache_clear()
+
+
 @lru_cache(maxsize=16)
 def _model_info(xml: str, stamp: tuple) -> ModelInfo:
     del stamp  # part of the cache key only

@@ -41,7 +41,8 @@ from hydrosim.core import model_cache
 from hydrosim.core import pipeline as pl
 from hydrosim.core.actuators import base as actuator_base
 from hydrosim.core.faults import JointFaults, column_names, pipeline_rows
-from hydrosim.core.hydraulics import substep_count
+from hydrosim.core.hydraulics import circuit as hc
+from hydrosim.core.hydraulics import coupling, substep_count
 from hydrosim.core.model_cache import build_model  # a copy of the compiled model (hydrosim.core.model_cache)
 from hydrosim.core.scenario import Scenario, power_unit_substeps
 from hydrosim.core.timer import timer_off
@@ -582,66 +583,23 @@ class Program:
         return out
 
     def _circuit_setup(self, sc, m, d, acts, dt) -> None:
-        """The circuit's arrays (``CS`` state, ``CC`` constants, scratch, ``CREC`` signals per row) and, on a
-        power unit, its initial state at rest with the valves' initial flows; every valve then sub-steps with
-        the circuit's common sub-step."""
-        from hydrosim.core.hydraulics import circuit as hc
-        from hydrosim.core.hydraulics import kernel as hk
-        from hydrosim.core.hydraulics.physics import spool_transition
-
+        """The circuit's arrays (``CS`` state, ``CC`` constants, the coupling's work ``CW`` and scratch, ``CREC``
+        signals per row) and, on a power unit, its state at rest with the valves' initial flows
+        (:func:`hydrosim.core.hydraulics.coupling.at_rest`)."""
         hp = sc.hydraulics
-        nj = len(acts)
-        self.CW = np.zeros((nj, 14))
+        self.CW = np.zeros((len(acts), len(coupling.COUPLING_WORK)))
         self.CWORK = np.zeros((hc.WORK_ROWS, hc.NZ))
         self.circuit = None if hp is None or hp.ideal else hp
         if self.circuit is None:
             self.CS, self.CC, self.CREC = np.zeros(hc.C_SIZE), np.zeros(hc.K_SIZE), np.zeros((len(hc.SIGNALS), 1))
             return
-        valves = [a for a in acts if a.kind == "servo_valve"]
-        n_sub = power_unit_substeps(hp, [math.ceil(dt / a.cylinder.max_substep - 1e-9) for a in valves], dt)
-        k = hp.constants(n_sub)
-        pu = hp.compensator_pressure if hp.pump == "compensated" else hp.relief_cracking_pressure
-        ps, pr = pu, hp.tank_pressure
-        qp = qt = 0.0
-        last = math.inf
-        for _ in range(12):  # the valves' flows at rest depend on the supply, the supply on them
-            if abs(ps - last) < 1.0:  # Pa: converged
-                break
-            last = ps
-            qp = qt = 0.0
-            for a in valves:
-                a.supply = (ps, pr)
-                a.reset(m, d)
-                cyl = a.cylinder
-                c = cyl.storage[1]
-                x, _w, p1, p2 = cyl.state
-                ct = c[hk._N_CONSTS:]
-                f = hk._port_slopes(hk._consts_at(c, ps, pr), ct, hk._edge_position(cyl.storage[0], ct, x), p1, p2)
-                qp += f[0]
-                qt += f[1]
-            # the valves' demand scales with the orifices' pressure drop, sqrt(p - p_R)
-            pu = hc.static_pressure(hp, lambda p, q=qp, p0=ps - pr, pr=pr: q * math.sqrt(max(p - pr, 0.0) / p0))
-            ps = pu - k[hc.K_RL] * qp
-            pr = hp.tank_pressure + k[hc.K_RRT] * (qt + k[hc.K_KRV] * max(pu - hp.relief_cracking_pressure, 0.0))
-            if not ps > pr + 1e5:
-                raise InputError(sc.source, "hydraulics.supply", f"the power unit cannot hold the valves at rest: "
-                                 f"{qp:.4g} m^3/s leaves {ps:.4g} Pa at the supply (raise the pump's flow)")
-        self.CS = hc.initial_state(hp, pu, pr, qp)
-        self.CS[hc.C_QP], self.CS[hc.C_QT] = qp, qt
-        self.CC = k
+        valves = [a for a in acts if actuator_base.declaration(a.kind).coupled]
+        self.CS, self.CC = coupling.at_rest(hp, valves, m, d, dt, sc.source)
         self.CREC = np.full((len(hc.SIGNALS), self.n_rows), np.nan)
-        h = dt / n_sub
-        for a in valves:  # one sub-step for the valves and the circuit
-            s = a.cylinder.storage[0]
-            s[hk._S_N], s[hk._S_H] = float(n_sub), h
-            s[hk._S_F11], s[hk._S_F12], s[hk._S_F21], s[hk._S_F22] = spool_transition(
-                a.cylinder.params.spool_omega, a.cylinder.params.spool_damping, h)
 
     def circuit_events(self) -> dict[str, float]:
         """The circuit's event counters: steps, and the time (s) with the relief open, the accumulator empty and
         the pump at its flow limit (compensated: full displacement; fixed: all its flow to the valves)."""
-        from hydrosim.core.hydraulics import circuit as hc
-
         if self.circuit is None:
             return {}
         dt = self.sim.scenario.physics_dt
@@ -725,9 +683,7 @@ class Program:
             for name in self.lane_names[i][4:] + self.phys_names[i][2:]:
                 out[f"{j.name}/{name}"] = np.ascontiguousarray(given[name])
         if self.circuit is not None:
-            from hydrosim.core.hydraulics.circuit import SIGNALS
-
-            for c, name in enumerate(SIGNALS):
+            for c, name in enumerate(hc.SIGNALS):
                 out[f"circuit/{name}"] = self.CREC[c, start:stop].copy()
         events = {name: a.events() for name, a in sim.actuators.items() if a.events()}
         if self.circuit is not None:

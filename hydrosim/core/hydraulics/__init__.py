@@ -12,20 +12,24 @@ One concept per module:
   elbow and shoulder sets) and the units :data:`LPM`, :data:`BAR`;
 - :mod:`~hydrosim.core.hydraulics.physics`: the conventions, the equations and their pure pieces (orifice,
   bulk modulus, edge openings, flows, friction, stops, pressure rates and Jacobian, spool transition);
-- :mod:`~hydrosim.core.hydraulics.kernel`: the discrete step (integration scheme, state and constant slots
-  ``_S_*``/``_C_*``, the numba build :func:`jit_kernel`, :func:`step_function` for the sample pipeline);
+- :mod:`~hydrosim.core.hydraulics.kernel`: the discrete step (integration scheme, the state and constant
+  layouts ``VALVE_STATE``/``VALVE_CONSTANTS`` and their slots ``VS_*``/``VC_*``, the numba build
+  :func:`jit_kernel`, :func:`step_function` for the sample pipeline);
 - :mod:`~hydrosim.core.hydraulics.equilibrium`: holding equilibrium, no-load speed, linearisation and the
   hydraulic mode;
 - :mod:`~hydrosim.core.hydraulics.cylinder`: the stateful :class:`ValveCylinder`, its coupling to the host's
   mechanics, and :class:`EventCounts`;
 - :mod:`~hydrosim.core.hydraulics.circuit`: the power unit and the lines the valves share (``[hydraulics]``:
   pump, relief valve, accumulator, supply and return nodes, oil viscosity), stepped with the valves by
-  :func:`hydrosim.core.pipeline.circuit_step` (docs/hydraulics.md).
+  :func:`hydrosim.core.hydraulics.coupling.circuit_step` (docs/hydraulics.md);
+- :mod:`~hydrosim.core.hydraulics.coupling`: the valves and the circuit stepped together, and their state at
+  rest (what the sample pipeline calls on a power unit).
 
-The names below are re-exported here (``hydrosim.core.hydraulics.<name>``), as are the state slots the
-compiled sample pipeline and the simulation read. The kernel's mutable globals (``_jit_kernel``,
-``_jit_error``, ``jit_setup_seconds``) live in :mod:`~hydrosim.core.hydraulics.kernel`: reading them here
-gives their current value; to change them, set them on that module.
+The names below are re-exported here (``hydrosim.core.hydraulics.<name>``); the state and constant slots are
+the kernel's public layouts (``VALVE_STATE``, ``VALVE_CONSTANTS``, ``STATE_SLOTS``). The kernel's mutable
+globals (``_jit_kernel``, ``_jit_error``, ``jit_setup_seconds``) live in
+:mod:`~hydrosim.core.hydraulics.kernel`: reading them here gives their current value; to change them, set them
+on that module.
 """
 
 from __future__ import annotations
@@ -35,16 +39,11 @@ from hydrosim.core.hydraulics.cylinder import MAX_SUBSTEPS_PER_STEP, ValveCylind
 from hydrosim.core.hydraulics.cylinder import EventCounts as EventCounts
 from hydrosim.core.hydraulics.equilibrium import Equilibrium as Equilibrium
 from hydrosim.core.hydraulics.equilibrium import Linearisation, holding_equilibrium, linearise, no_load_speed
-from hydrosim.core.hydraulics.kernel import _KERNEL_CALLEES as _KERNEL_CALLEES
-from hydrosim.core.hydraulics.kernel import _S_DIVERGED as _S_DIVERGED
-from hydrosim.core.hydraulics.kernel import _S_P1 as _S_P1
-from hydrosim.core.hydraulics.kernel import _S_P2 as _S_P2
-from hydrosim.core.hydraulics.kernel import _S_QA as _S_QA
-from hydrosim.core.hydraulics.kernel import _S_QB as _S_QB
-from hydrosim.core.hydraulics.kernel import _S_X as _S_X
-from hydrosim.core.hydraulics.kernel import _step_core as _step_core
-from hydrosim.core.hydraulics.kernel import _step_entry as _step_entry
+from hydrosim.core.hydraulics.kernel import KERNEL_CALLEES as KERNEL_CALLEES
+from hydrosim.core.hydraulics.kernel import STATE_SLOTS as STATE_SLOTS
 from hydrosim.core.hydraulics.kernel import jit_kernel
+from hydrosim.core.hydraulics.kernel import step_core as step_core
+from hydrosim.core.hydraulics.kernel import step_entry as step_entry
 from hydrosim.core.hydraulics.kernel import step_function as step_function
 from hydrosim.core.hydraulics.params import BAR, LPM, ParamError, ValveCylinderParams, cylinder_areas
 from hydrosim.core.hydraulics.physics import _consts as _consts

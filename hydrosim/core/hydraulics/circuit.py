@@ -3,7 +3,7 @@
 Parameters (:class:`CircuitParams`, the scenario's ``[hydraulics]`` table), oil viscosity from the
 temperature (:func:`walther_viscosity`), the node equations (:func:`circuit_rates`) and the discrete step
 (:func:`circuit_substep`), all on floats and float64 vectors in the subset numba compiles. The sample
-pipeline (:func:`hydrosim.core.pipeline.circuit_step`) interleaves it with the valves' sub-steps. The
+pipeline (:func:`hydrosim.core.hydraulics.coupling.circuit_step`) interleaves it with the valves' sub-steps. The
 equations and the scheme are in docs/hydraulics.md.
 
 Nodes and state ``z`` (slots ``Z_*``; pressures gauge, Pa):
@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from controllers.jit import jitable
+from controllers.layout import Layout
 from hydrosim.core.hydraulics.params import ParamError
 
 #: kinematic viscosity of ISO VG 46 (cSt) at 40 and 100 degC, the two points of the Walther fit
@@ -37,24 +38,36 @@ VG46 = ((313.15, 46.0), (373.15, 6.8))
 #: degrees Celsius to kelvin
 KELVIN = 273.15
 
-# state slots
-Z_PU, Z_QL, Z_PS, Z_PR, Z_VG, Z_A, Z_R = 0, 1, 2, 3, 4, 5, 6
-NZ = 7
-# after the state: the flows at the end of the last sub-step (m^3/s) and the event counters (steps)
-C_QPUMP, C_QRELIEF, C_QACC, C_QP, C_QT, C_QRT = 7, 8, 9, 10, 11, 12
-C_STEPS, C_RELIEF_STEPS, C_EMPTY_STEPS, C_LIMIT_STEPS, C_DIVERGED = 13, 14, 15, 16, 17
-C_SIZE = 18
+#: the circuit's state (the pump node's pressure, the line's flow, the supply and return pressures, the gas
+#: volume, the swash plate, the relief's flow), then the flows at the end of the last sub-step (m^3/s) and the
+#: event counters (steps)
+CIRCUIT_STATE = Layout("circuit.state", (
+    "p_pump", "Q_line", "p_supply", "p_return", "V_gas", "swash", "Q_relief_state",
+    "Q_pump", "Q_relief", "Q_acc", "Q_valves_P", "Q_valves_T", "Q_return_tank",
+    "steps", "relief_steps", "empty_steps", "limit_steps", "diverged"))
+(Z_PU, Z_QL, Z_PS, Z_PR, Z_VG, Z_A, Z_R, C_QPUMP, C_QRELIEF, C_QACC, C_QP, C_QT, C_QRT, C_STEPS, C_RELIEF_STEPS,
+ C_EMPTY_STEPS, C_LIMIT_STEPS, C_DIVERGED) = CIRCUIT_STATE.indices
+NZ = CIRCUIT_STATE.index("Q_pump")  # the integrated state: the slots before the records
+C_SIZE = len(CIRCUIT_STATE)
 
-# constants
+#: the circuit's constants (:meth:`CircuitParams.constants`)
+CIRCUIT_CONSTANTS = Layout("circuit.constants", (
+    "on", "pump", "q_fixed", "q_max", "p_comp", "dp_comp", "t_swash", "c_pump", "p_crack", "k_relief", "t_relief",
+    "v0", "p0_abs", "n_poly", "k_acc", "v_eps", "v_pump", "v_supply", "v_return", "line_inertance",
+    "line_resistance", "return_resistance", "p_tank", "bulk_modulus", "c1", "c2", "p_atm", "inv_kh", "gamma",
+    "n_sub"))
 (K_ON, K_PUMP, K_QFIX, K_QMAX, K_PC, K_DPC, K_TSW, K_CPUMP, K_PCRACK, K_KRV, K_TRV, K_V0, K_P0ABS, K_NPOLY, K_KACC,
- K_VEPS, K_VU, K_VS, K_VR, K_IL, K_RL, K_RRT, K_PT, K_E, K_C1, K_C2, K_PA, K_INVKH, K_GAMMA, K_NSUB) = range(30)
-K_SIZE = 30
+ K_VEPS, K_VU, K_VS, K_VR, K_IL, K_RL, K_RRT, K_PT, K_E, K_C1, K_C2, K_PA, K_INVKH, K_GAMMA,
+ K_NSUB) = CIRCUIT_CONSTANTS.indices
+K_SIZE = len(CIRCUIT_CONSTANTS)
 
 #: rows of the circuit's scratch array
 WORK_ROWS = 2 * NZ + 4
 #: the circuit's signals logged per row (trace columns circuit/<name>)
 SIGNALS = ("p_supply", "p_return", "p_pump", "Q_pump", "Q_relief", "Q_acc", "Q_line", "Q_valves_P", "Q_valves_T",
            "Q_tank", "p_acc", "V_gas", "swash")
+#: their rows of the pipeline's record (``CREC``)
+SIGNAL_ROWS = Layout("circuit.signals", SIGNALS)
 
 
 def walther_constants(points=VG46) -> tuple[float, float]:

@@ -35,52 +35,52 @@ from dataclasses import dataclass
 import numpy as np
 
 from hydrosim.core.hydraulics import kernel as _kernel
-from hydrosim.core.hydraulics.equilibrium import Equilibrium, _steady_pressures, holding_equilibrium
+from hydrosim.core.hydraulics.equilibrium import Equilibrium, holding_equilibrium, steady_pressures
 from hydrosim.core.hydraulics.kernel import (
-    _C_AMP,
-    _C_DB,
-    _C_DELTA,
-    _C_FV,
-    _C_HYST,
-    _C_PCAV,
-    _C_PCR,
-    _C_PFLOOR,
-    _C_SIZE,
-    _C_SLOW,
-    _C_STROKE,
-    _C_TOL,
-    _N_CONSTS,
-    _P_ABS_FLOOR,
-    _S_CAV,
-    _S_CONTACT,
-    _S_DIVERGED,
-    _S_DP1,
-    _S_DP2,
-    _S_F11,
-    _S_F12,
-    _S_F21,
-    _S_F22,
-    _S_FH,
-    _S_H,
-    _S_HAS_PRED,
-    _S_HITS,
-    _S_N,
-    _S_P1,
-    _S_P2,
-    _S_QA,
-    _S_QB,
-    _S_SAT,
-    _S_SIZE,
-    _S_STEPS,
-    _S_V,
-    _S_W,
-    _S_X,
-    _S_XCMD,
-    _S_XP,
-    _S_Y,
-    _jit_disabled_by_env,
-    _step_entry,
+    N_CONSTS,
+    P_ABS_FLOOR,
+    VC_AMP,
+    VC_DB,
+    VC_DELTA,
+    VC_FV,
+    VC_HYST,
+    VC_PCAV,
+    VC_PCR,
+    VC_PFLOOR,
+    VC_SIZE,
+    VC_SLOW,
+    VC_STROKE,
+    VC_TOL,
+    VS_CAV,
+    VS_CONTACT,
+    VS_DIVERGED,
+    VS_DP1,
+    VS_DP2,
+    VS_F11,
+    VS_F12,
+    VS_F21,
+    VS_F22,
+    VS_FH,
+    VS_H,
+    VS_HAS_PRED,
+    VS_HITS,
+    VS_N,
+    VS_P1,
+    VS_P2,
+    VS_QA,
+    VS_QB,
+    VS_SAT,
+    VS_SIZE,
+    VS_STEPS,
+    VS_V,
+    VS_W,
+    VS_X,
+    VS_XCMD,
+    VS_XP,
+    VS_Y,
+    jit_disabled_by_env,
     jit_kernel,
+    step_entry,
 )
 from hydrosim.core.hydraulics.params import ParamError, ValveCylinderParams
 from hydrosim.core.hydraulics.physics import (
@@ -138,38 +138,38 @@ class ValveCylinder:
 
     ``jit``: run :meth:`step` through the numba-compiled kernel (True; RuntimeError if numba is missing),
     the plain Python one (False) or the compiled one when numba imports and HYDROSIM_NO_JIT is not set
-    (None, the default). Both run the same functions (:func:`_step_core`) and agree to rounding;
+    (None, the default). Both run the same functions (:func:`step_core`) and agree to rounding;
     :attr:`jit` tells which one this instance uses.
     """
 
-    x_v = _state_slot(_S_X, "Spool position (normalised).")
-    x_v_dot = _state_slot(_S_W, "Spool velocity, 1/s.")
-    p1 = _state_slot(_S_P1, "Bore-side pressure, Pa gauge.")
-    p2 = _state_slot(_S_P2, "Rod-side pressure, Pa gauge.")
+    x_v = _state_slot(VS_X, "Spool position (normalised).")
+    x_v_dot = _state_slot(VS_W, "Spool velocity, 1/s.")
+    p1 = _state_slot(VS_P1, "Bore-side pressure, Pa gauge.")
+    p2 = _state_slot(VS_P2, "Rod-side pressure, Pa gauge.")
 
     def __init__(self, params: ValveCylinderParams | None = None, y: float | None = None,
                  load_force: float = 0.0, *, jit: bool | None = None):
         p = params if params is not None else ValveCylinderParams()
         consts = self._compile_params(p)
         kernel = None
-        if jit or (jit is None and not _jit_disabled_by_env()):
+        if jit or (jit is None and not jit_disabled_by_env()):
             kernel = jit_kernel()
             if kernel is None and jit:
-                raise RuntimeError(f"jit=True: {_kernel._jit_error}")
+                raise RuntimeError(f"jit=True: {_kernel.jit_error()}")
         #: True if :meth:`step` runs the numba-compiled kernel, False on the plain Python path
         self.jit = kernel is not None
-        # the state and constants live in two float64 vectors (slots _S_*; the _Consts fields then the _C_*
+        # the state and constants live in two float64 vectors (slots VS_*; the _Consts fields then the VC_*
         # constants) that the compiled sample pipeline steps in place (:attr:`storage`)
-        self._s = np.zeros(_S_SIZE)
+        self._s = np.zeros(VS_SIZE)
         self._c = np.array(list(self._k) + consts, dtype=np.float64)
-        self._tol_slot = _N_CONSTS + _C_TOL
-        self._run = functools.partial(kernel if kernel is not None else _step_entry, self._s, self._c)
+        self._tol_slot = N_CONSTS + VC_TOL
+        self._run = functools.partial(kernel if kernel is not None else step_entry, self._s, self._c)
         self._dt = None  # the step the plan in self._s is for
         self._fcache = (None, None, None)  # (y, v, force(y, v)) of the last step
         self.reset(0.5 * p.stroke if y is None else y, load_force=load_force)
 
     def _compile_params(self, p: ValveCylinderParams, tolerance: float = 1e-3) -> list[float]:
-        """Set the derived constants of ``p`` on the instance; return the _C_* constants (a list)."""
+        """Set the derived constants of ``p`` on the instance; return the VC_* constants (a list)."""
         self.params = p
         self._k = _consts(p)
         self._fric = _friction_consts(p)
@@ -179,17 +179,17 @@ class ValveCylinder:
         self._wv, self._zv = p.spool_omega, p.spool_damping
         #: the hydraulic sub-step bound, s: min(max_substep, 2/lambda_max)
         self.max_substep = min(p.max_substep, 2.0 / _lambda_bound(p))
-        pfloor = -p.atmospheric_pressure + _P_ABS_FLOOR
+        pfloor = -p.atmospheric_pressure + P_ABS_FLOOR
         # below this absolute pressure (2 sqrt(a pa E), 2.2 bar for the defaults, where beta is 0.8 E) the
         # pressure step is taken in Psi; 0 without air (never)
         slow = 2.0 * math.sqrt(self._k.c2)
         self._pcav = p.cavitation_pressure - p.atmospheric_pressure
-        consts = [0.0] * _C_SIZE
-        consts[_C_AMP:_C_FV + 1] = self._fric
-        consts[_C_STROKE:_C_DELTA + 1] = self._stop
-        consts[_C_PFLOOR], consts[_C_SLOW], consts[_C_PCAV] = pfloor, slow, self._pcav
-        consts[_C_TOL], consts[_C_PCR] = tolerance, p.transition_pressure
-        consts[_C_DB], consts[_C_HYST] = p.dead_band, 0.5 * p.hysteresis
+        consts = [0.0] * VC_SIZE
+        consts[VC_AMP:VC_FV + 1] = self._fric
+        consts[VC_STROKE:VC_DELTA + 1] = self._stop
+        consts[VC_PFLOOR], consts[VC_SLOW], consts[VC_PCAV] = pfloor, slow, self._pcav
+        consts[VC_TOL], consts[VC_PCR] = tolerance, p.transition_pressure
+        consts[VC_DB], consts[VC_HYST] = p.dead_band, 0.5 * p.hysteresis
         return consts
 
     def set_params(self, params: ValveCylinderParams) -> None:
@@ -207,7 +207,7 @@ class ValveCylinder:
     @property
     def storage(self) -> tuple[np.ndarray, np.ndarray]:
         """(state, constants): the two float64 vectors one step works on in place
-        (:func:`~hydrosim.core.hydraulics.kernel._step_entry`).
+        (:func:`~hydrosim.core.hydraulics.kernel.step_entry`).
 
         The sample pipeline (:mod:`hydrosim.core.pipeline`) steps the cylinder through them; :meth:`plan` must
         have been called for the physics step first. Changing the parameters (:meth:`set_params`) rewrites
@@ -249,7 +249,7 @@ class ValveCylinder:
         if x_v is None:
             eq = holding_equilibrium(p, y, load_force, v)
         else:
-            p1, p2 = _steady_pressures(p, self._k, float(x_v), v, y)
+            p1, p2 = steady_pressures(p, self._k, float(x_v), v, y)
             eq = Equilibrium(float(x_v), p1, p2)
         s = self._s
         x0 = eq.x0
@@ -259,54 +259,54 @@ class ValveCylinder:
                 raise ParamError("dead_band", f"expected a dead band that leaves the holding spool position inside "
                                               f"the spool range: |x0| + dead_band = {abs(eq.x0):.4g} + "
                                               f"{p.dead_band:g} = {abs(x0):.4g} > spool_limit {p.spool_limit:g}")
-        s[_S_X], s[_S_W], s[_S_P1], s[_S_P2] = x0, 0.0, eq.p1, eq.p2
-        s[_S_XP] = x0
-        s[_S_STEPS] = s[_S_SAT] = s[_S_CAV] = s[_S_HITS] = 0.0
-        s[_S_Y], s[_S_V], s[_S_XCMD] = float(y), float(v), x0
-        s[_S_CONTACT] = 0.0 if 0.0 <= y <= p.stroke else 1.0
-        s[_S_HAS_PRED] = s[_S_DIVERGED] = 0.0
-        s[_S_FH] = self._a1 * eq.p1 - self._a2 * eq.p2
+        s[VS_X], s[VS_W], s[VS_P1], s[VS_P2] = x0, 0.0, eq.p1, eq.p2
+        s[VS_XP] = x0
+        s[VS_STEPS] = s[VS_SAT] = s[VS_CAV] = s[VS_HITS] = 0.0
+        s[VS_Y], s[VS_V], s[VS_XCMD] = float(y), float(v), x0
+        s[VS_CONTACT] = 0.0 if 0.0 <= y <= p.stroke else 1.0
+        s[VS_HAS_PRED] = s[VS_DIVERGED] = 0.0
+        s[VS_FH] = self._a1 * eq.p1 - self._a2 * eq.p2
         self._refresh_flows()
         return eq
 
     def _refresh_flows(self) -> None:
         """After the state was set from outside the kernel: the valve flows, the outputs, no cached force."""
         s = self._s
-        x, p1, p2 = float(s[_S_X]), float(s[_S_P1]), float(s[_S_P2])
+        x, p1, p2 = float(s[VS_X]), float(s[VS_P1]), float(s[VS_P2])
         if self.params.hysteresis > 0.0:
-            x = float(s[_S_XP])
+            x = float(s[VS_XP])
         db = self.params.dead_band
         if db > 0.0:
             x = x - db if x > db else (x + db if x < -db else 0.0)
         qa, qb = valve_flows(self.params, x, p1, p2)
-        s[_S_QA], s[_S_QB] = qa, qb
+        s[VS_QA], s[VS_QB] = qa, qb
         self._fcache = (None, None, None)
 
     @property
     def state(self) -> tuple[float, float, float, float]:
         """(x_v, x_v', p1, p2)."""
         s = self._s
-        return float(s[_S_X]), float(s[_S_W]), float(s[_S_P1]), float(s[_S_P2])
+        return float(s[VS_X]), float(s[VS_W]), float(s[VS_P1]), float(s[VS_P2])
 
     def set_state(self, x_v: float, x_v_dot: float, p1: float, p2: float) -> None:
         """Set the hydraulic state (normalised, 1/s, Pa gauge, Pa gauge); the held force follows it."""
         s = self._s
-        s[_S_X], s[_S_W], s[_S_P1], s[_S_P2] = float(x_v), float(x_v_dot), float(p1), float(p2)
-        s[_S_FH] = self._a1 * float(p1) - self._a2 * float(p2)
-        s[_S_HAS_PRED] = 0.0
+        s[VS_X], s[VS_W], s[VS_P1], s[VS_P2] = float(x_v), float(x_v_dot), float(p1), float(p2)
+        s[VS_FH] = self._a1 * float(p1) - self._a2 * float(p2)
+        s[VS_HAS_PRED] = 0.0
         self._refresh_flows()
 
     @property
     def counts(self) -> EventCounts:
         """The event counters (a snapshot: read it again after further steps)."""
         s = self._s
-        return EventCounts(int(s[_S_STEPS]), int(s[_S_SAT]), int(s[_S_CAV]), int(s[_S_HITS]))
+        return EventCounts(int(s[VS_STEPS]), int(s[VS_SAT]), int(s[VS_CAV]), int(s[VS_HITS]))
 
     @counts.setter
     def counts(self, value: EventCounts) -> None:
         s = self._s
-        s[_S_STEPS], s[_S_SAT] = float(value.steps), float(value.saturated_steps)
-        s[_S_CAV], s[_S_HITS] = float(value.cavitation_steps), float(value.stop_hits)
+        s[VS_STEPS], s[VS_SAT] = float(value.steps), float(value.saturated_steps)
+        s[VS_CAV], s[VS_HITS] = float(value.cavitation_steps), float(value.stop_hits)
 
     def _set_plan(self, dt: float) -> None:
         if not (dt > 0.0 and math.isfinite(dt)):
@@ -318,15 +318,15 @@ class ValveCylinder:
                              f"bound {2.0 / _lambda_bound(self.params):.3g} s)")
         h = dt / n
         s = self._s
-        s[_S_N], s[_S_H] = float(n), h
-        s[_S_F11], s[_S_F12], s[_S_F21], s[_S_F22] = spool_transition(self._wv, self._zv, h)
+        s[VS_N], s[VS_H] = float(n), h
+        s[VS_F11], s[VS_F12], s[VS_F21], s[VS_F22] = spool_transition(self._wv, self._zv, h)
         self._dt = dt
 
     def step(self, dt: float, y: float, v: float, x_cmd: float) -> None:
         """Advance the hydraulic state over dt (s) with y (m), v (m/s) at the start of the step.
 
         The piston moves as y + v*tau inside the step; the command x_cmd (normalised) is clamped to
-        +-spool_limit and held. Updates the event counters. The work is :func:`_step_core` (compiled by
+        +-spool_limit and held. Updates the event counters. The work is :func:`step_core` (compiled by
         numba when :attr:`jit`), which also evaluates :meth:`force` at this y, v and the valve flows.
         """
         if dt != self._dt:
@@ -339,9 +339,9 @@ class ValveCylinder:
             with np.errstate(all="ignore"):
                 out = self._run(dt, y, v, x_cmd)
         f = out[0]
-        if f != f and self._s[_S_DIVERGED]:
+        if f != f and self._s[VS_DIVERGED]:
             message = self.divergence()
-            self._s[_S_DIVERGED] = 0.0
+            self._s[VS_DIVERGED] = 0.0
             raise ArithmeticError(message)
         self._fcache = (y, v, f)
 
@@ -349,13 +349,13 @@ class ValveCylinder:
         """Why the last step diverged (the non-finite pressures it reached; the state is left as it was), or
         None. The sample pipeline reads it when its step of this cylinder reports a divergence."""
         s = self._s
-        if not s[_S_DIVERGED]:
+        if not s[VS_DIVERGED]:
             return None
-        return f"hydraulic state diverged (p1 = {float(s[_S_DP1])!r}, p2 = {float(s[_S_DP2])!r})"
+        return f"hydraulic state diverged (p1 = {float(s[VS_DP1])!r}, p2 = {float(s[VS_DP2])!r})"
 
     def resync(self) -> None:
         """Forget the predicted piston position (call after moving the piston outside the dynamics)."""
-        self._s[_S_HAS_PRED] = 0.0
+        self._s[VS_HAS_PRED] = 0.0
 
     # -- outputs ---------------------------------------------------------------------------------
     def force(self, y: float, v: float) -> float:
@@ -371,16 +371,16 @@ class ValveCylinder:
         fy, fv, f = self._fcache
         if y == fy and v == fv:
             return f
-        return float(self._s[_S_FH]) - _friction(v, *self._fric) + _stop(y, v, *self._stop)
+        return float(self._s[VS_FH]) - _friction(v, *self._fric) + _stop(y, v, *self._stop)
 
     @property
     def held_hydraulic_force(self) -> float:
         """A1 p1 - A2 p2 at the start of the last step (what :meth:`force` applies), N."""
-        return float(self._s[_S_FH])
+        return float(self._s[VS_FH])
 
     def flows(self) -> tuple[float, float]:
         """Valve flows (Q_A, Q_B) into the chambers at the current spool and pressures, m^3/s."""
-        return float(self._s[_S_QA]), float(self._s[_S_QB])
+        return float(self._s[VS_QA]), float(self._s[VS_QB])
 
     def signals(self) -> dict[str, float | bool]:
         """Signals after the last :meth:`step` (friction and stop at its y, v).
@@ -392,7 +392,7 @@ class ValveCylinder:
         """
         x_v, x_v_dot, p1, p2 = self.state
         s = self._s
-        y, v, x_cmd, fh = float(s[_S_Y]), float(s[_S_V]), float(s[_S_XCMD]), float(s[_S_FH])
+        y, v, x_cmd, fh = float(s[VS_Y]), float(s[VS_V]), float(s[VS_XCMD]), float(s[VS_FH])
         qa, qb = self.flows()
         ff = _friction(v, *self._fric)
         fs = _stop(y, v, *self._stop)

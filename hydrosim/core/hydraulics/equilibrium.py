@@ -27,7 +27,7 @@ from hydrosim.core.hydraulics.physics import (
 )
 
 
-def _steady_pressures(params: ValveCylinderParams, k: _Consts, x: float, v: float, y: float,
+def steady_pressures(params: ValveCylinderParams, k: _Consts, x: float, v: float, y: float,
                       guess: tuple[float, float] | None = None) -> tuple[float, float]:
     """Pressures with zero net chamber flows (p1' = p2' = 0) at spool x and piston velocity v.
 
@@ -88,7 +88,7 @@ def holding_equilibrium(params: ValveCylinderParams, y: float, load_force: float
 
     def force_at(x: float, guess=None):
         try:
-            p1, p2 = _steady_pressures(params, k, x, v, y, guess)
+            p1, p2 = steady_pressures(params, k, x, v, y, guess)
         except ArithmeticError:
             if v == 0.0:
                 raise
@@ -114,7 +114,7 @@ def holding_equilibrium(params: ValveCylinderParams, y: float, load_force: float
         if hi - lo < 1e-14:
             break
     x0 = 0.5 * (lo + hi)
-    p1, p2 = _steady_pressures(params, k, x0, v, y, guess)
+    p1, p2 = steady_pressures(params, k, x0, v, y, guess)
     return Equilibrium(x0, p1, p2)
 
 
@@ -130,7 +130,7 @@ def no_load_speed(params: ValveCylinderParams, x_v: float = 1.0, y: float | None
 
     def force(v: float) -> float:
         try:
-            p1, p2 = _steady_pressures(params, k, x_v, v, y)
+            p1, p2 = steady_pressures(params, k, x_v, v, y)
         except ArithmeticError:
             return -math.inf if v > 0 else math.inf
         return a1 * p1 - a2 * p2 - friction_force(params, v)

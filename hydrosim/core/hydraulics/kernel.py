@@ -1,7 +1,7 @@
 """The discrete step kernel of the valve-cylinder: the whole of :meth:`ValveCylinder.step` (and the force it
-applies) as one function on floats, :func:`_step_core`, its jitted entry :func:`_step_entry`, the slots of the
-state vector (``_S_*``) and of the constants (``_C_*``), and the numba build (:func:`jit_kernel`,
-:func:`step_function`).
+applies) as one function on floats, :func:`step_core`, its jitted entry :func:`step_entry`, the slots of the
+state vector (:data:`VALVE_STATE`, slots ``VS_*``) and of the constants (:data:`VALVE_CONSTANTS`, slots
+``VC_*``), and the numba build (:func:`jit_kernel`, :func:`step_function`).
 
 Integration (:meth:`ValveCylinder.step`)
 ---------------------------------------
@@ -26,7 +26,7 @@ Per sub-step:
 Implementation and cost
 -----------------------
 The whole of a step (spool, pressures, the Psi branch, the bookkeeping and counters, the valve flows and
-the force to apply) is one function on floats, :func:`_step_core`, written in the subset numba compiles.
+the force to apply) is one function on floats, :func:`step_core`, written in the subset numba compiles.
 With numba (a dependency of the package) :class:`ValveCylinder` runs
 ``numba.njit`` of that same function (compiled once per version of the sources, then loaded from the
 cache directory of :mod:`controllers.jit`), otherwise
@@ -44,6 +44,7 @@ import time
 import warnings
 from typing import Any
 
+from controllers.layout import Layout
 from hydrosim.core.hydraulics.physics import (
     _Consts,
     _friction,
@@ -60,52 +61,56 @@ from hydrosim.core.hydraulics.physics import (
 )
 
 #: Floor of the absolute chamber pressure in the discrete scheme, Pa (a safeguard, normally inactive).
-_P_ABS_FLOOR = 1e-3
+P_ABS_FLOOR = 1e-3
 
 # Plain Python on floats, tuples and an indexable state, written in the subset numba compiles. The
 # plain path runs these functions as they are; the fast path compiles THE SAME functions with numba
 # (optional: ``pip install hydrosim[fast]``; HYDROSIM_NO_JIT=1 forces the plain path). The callees are
 # registered with ``numba.extending.register_jitable`` (which leaves them plain Python functions) and
-# the entry point is ``numba.njit(_step_entry)``, compiled on the first ValveCylinder and cached in the
+# the entry point is ``numba.njit(step_entry)``, compiled on the first ValveCylinder and cached in the
 # directory of controllers.jit (named after a hash of the sources: never stale).
 
-# slots of the per-cylinder state vector (a list of floats on the plain path, a float64 array when jitted)
-_S_X, _S_W, _S_P1, _S_P2 = 0, 1, 2, 3       # hydraulic state x_v, x_v' (1/s), p1, p2 (Pa gauge)
-_S_FH = 4                                   # A1 p1 - A2 p2 at the start of the last step (held by force())
-_S_YPRED, _S_HAS_PRED = 5, 6                # piston position the last step predicted; 1.0 if there is one
-_S_CONTACT = 7                              # 1.0 while in end-stop contact (at the last step)
-_S_Y, _S_V, _S_XCMD = 8, 9, 10              # y, v, x_cmd of the last step (or the reset)
-_S_STEPS, _S_SAT, _S_CAV, _S_HITS = 11, 12, 13, 14  # EventCounts, as floats
-_S_QA, _S_QB = 15, 16                       # valve flows at the current state
-_S_N, _S_H, _S_F11, _S_F12, _S_F21, _S_F22 = 17, 18, 19, 20, 21, 22  # plan: sub-steps, h, spool exp(A h)
-_S_FORCE = 23                               # force(y, v) at the y, v of the last step
-_S_DIVERGED, _S_DP1, _S_DP2 = 24, 25, 26    # 1.0 (and the non-finite p1, p2) when the last step diverged
-_S_XP = 27                                  # the play's output (hysteresis): the spool position the edges follow
-_S_SIZE = 28
+#: the per-cylinder state vector (a list of floats on the plain path, a float64 array when jitted): the hydraulic
+#: state x_v, x_v' (1/s), p1, p2 (Pa gauge); A1 p1 - A2 p2 at the start of the last step (held by force()); the
+#: piston position the last step predicted and 1.0 if there is one; 1.0 while in end-stop contact; y, v, x_cmd of
+#: the last step (or the reset); the EventCounts as floats; the valve flows at the current state; the plan
+#: (sub-steps, h, the spool's exp(A h)); force(y, v) at the y, v of the last step; 1.0 (and the non-finite p1,
+#: p2) when the last step diverged; the play's output (hysteresis: the spool position the edges follow)
+VALVE_STATE = Layout("valve.state", (
+    "spool", "spool_velocity", "p1", "p2", "held_force", "y_pred", "has_pred", "contact", "y", "v", "x_cmd",
+    "steps", "saturated_steps", "cavitation_steps", "stop_hits", "Q_A", "Q_B", "n_sub", "h", "f11", "f12", "f21",
+    "f22", "force", "diverged", "diverged_p1", "diverged_p2", "play"))
+(VS_X, VS_W, VS_P1, VS_P2, VS_FH, VS_YPRED, VS_HAS_PRED, VS_CONTACT, VS_Y, VS_V, VS_XCMD, VS_STEPS, VS_SAT, VS_CAV,
+ VS_HITS, VS_QA, VS_QB, VS_N, VS_H, VS_F11, VS_F12, VS_F21, VS_F22, VS_FORCE, VS_DIVERGED, VS_DP1, VS_DP2,
+ VS_XP) = VALVE_STATE.indices
+VS_SIZE = len(VALVE_STATE)
 
-# slots of the constants after the 18 _Consts fields (a tuple on the plain path, in the jitted path's array)
-_C_AMP, _C_INV_VST, _C_FC, _C_INV_VCO, _C_FV = 0, 1, 2, 3, 4   # friction (_friction_consts)
-_C_STROKE, _C_K, _C_D, _C_DELTA = 5, 6, 7, 8                    # end stops (_stop)
-_C_PFLOOR, _C_SLOW, _C_PCAV, _C_TOL, _C_PCR = 9, 10, 11, 12, 13
-_C_DB, _C_HYST = 14, 15                                         # dead band, half the hysteresis width
-_C_SIZE = 16
-_N_CONSTS = len(_Consts._fields)
-_K_A1, _K_A2 = _Consts._fields.index("a1"), _Consts._fields.index("a2")  # their slots in the full constants vector
+#: the constants after the _Consts fields (a tuple on the plain path, in the jitted path's array): friction
+#: (_friction_consts), end stops (_stop), the pressure floor, the slow-chamber bound, the cavitation pressure, the
+#: sub-step tolerance, the transition pressure, the dead band and half the hysteresis width
+VALVE_CONSTANTS = Layout("valve.constants", (
+    "friction_amp", "friction_inv_vst", "friction_fc", "friction_inv_vco", "friction_fv", "stroke", "stop_k",
+    "stop_d", "stop_delta", "p_floor", "slow", "p_cav", "tolerance", "p_cr", "dead_band", "half_hysteresis"))
+(VC_AMP, VC_INV_VST, VC_FC, VC_INV_VCO, VC_FV, VC_STROKE, VC_K, VC_D, VC_DELTA, VC_PFLOOR, VC_SLOW, VC_PCAV, VC_TOL,
+ VC_PCR, VC_DB, VC_HYST) = VALVE_CONSTANTS.indices
+VC_SIZE = len(VALVE_CONSTANTS)
+N_CONSTS = len(_Consts._fields)
+K_A1, K_A2 = _Consts._fields.index("a1"), _Consts._fields.index("a2")  # their slots in the full constants vector
 
 
-def _open_position(s, c, x: float) -> float:
-    """The spool position the metering edges see: x through the play (hysteresis, state s[_S_XP]) and the
+def open_position(s, c, x: float) -> float:
+    """The spool position the metering edges see: x through the play (hysteresis, state s[VS_XP]) and the
     dead band; x itself when both are off (bit for bit)."""
-    hw = c[_C_HYST]
+    hw = c[VC_HYST]
     if hw > 0.0:
-        xp = s[_S_XP]
+        xp = s[VS_XP]
         if x - xp > hw:
             xp = x - hw
         elif xp - x > hw:
             xp = x + hw
-        s[_S_XP] = xp
+        s[VS_XP] = xp
         x = xp
-    db = c[_C_DB]
+    db = c[VC_DB]
     if db > 0.0:
         if x > db:
             x = x - db
@@ -116,48 +121,48 @@ def _open_position(s, c, x: float) -> float:
     return x
 
 
-def _step_begin(s, k: _Consts, c, dt: float, y: float, v: float, x_cmd: float) -> tuple[float, float, float]:
+def step_begin(s, k: _Consts, c, dt: float, y: float, v: float, x_cmd: float) -> tuple[float, float, float]:
     """The start of a step: the clamped command u (and the saturation counter), the flow velocity vf with the
     displacement bookkeeping, the piston position at the first sub-step's midpoint. Returns (u, vf, ym)."""
     lim = k.lim
     if x_cmd > lim:
         u = lim
-        s[_S_SAT] += 1.0
+        s[VS_SAT] += 1.0
     elif x_cmd < -lim:
         u = -lim
-        s[_S_SAT] += 1.0
+        s[VS_SAT] += 1.0
     else:
         u = x_cmd
     # displacement bookkeeping: the previous step assumed the piston ends at y_pred; the mechanics
     # moved it to y. Feeding the difference back as flow makes the oil column see the displacement
     # the mechanics made (otherwise it lags one step: y_{n+1} = y_n + dt v_{n+1} in MuJoCo's Euler).
     vf = v
-    if s[_S_HAS_PRED] != 0.0:
-        miss = y - s[_S_YPRED]
-        tol = c[_C_TOL]
+    if s[VS_HAS_PRED] != 0.0:
+        miss = y - s[VS_YPRED]
+        tol = c[VC_TOL]
         if -tol <= miss <= tol:
             vf = v + miss / dt
-    s[_S_YPRED] = y + v * dt
-    s[_S_HAS_PRED] = 1.0
-    return u, vf, y + v * (0.5 * s[_S_H])
+    s[VS_YPRED] = y + v * dt
+    s[VS_HAS_PRED] = 1.0
+    return u, vf, y + v * (0.5 * s[VS_H])
 
 
-def _substep(s, k: _Consts, c, u: float, vf: float, ym: float, x: float, w: float, p1: float, p2: float):
-    """One hydraulic sub-step (h = s[_S_H]) of the spool and the chamber pressures at the supply and tank
+def substep(s, k: _Consts, c, u: float, vf: float, ym: float, x: float, w: float, p1: float, p2: float):
+    """One hydraulic sub-step (h = s[VS_H]) of the spool and the chamber pressures at the supply and tank
     pressures of ``k``; the piston at ym (the sub-step's midpoint), flow velocity vf.
 
     Returns (x, w, p1, p2, xo, a11, a12, a21, a22, det, b1, b2, psi1, psi2): the new state, then what the
     circuit's coupling needs: the opening position xo the edges saw, the step's matrix
     A = [[a11, -a12], [-a21, a22]] (det its determinant over h), beta/V of each chamber and 1.0 for a
     chamber stepped in Psi (near vacuum; not linear in the supply)."""
-    h = s[_S_H]
+    h = s[VS_H]
     hh = 0.5 * h
-    pfloor = c[_C_PFLOOR]
-    pa, e, c1, c2, slow = k.pa, k.e, k.c1, k.c2, c[_C_SLOW]
+    pfloor = c[VC_PFLOOR]
+    pa, e, c1, c2, slow = k.pa, k.e, k.c1, k.c2, c[VC_SLOW]
     dx = x - u
-    xn = u + s[_S_F11] * dx + s[_S_F12] * w
-    w = s[_S_F21] * dx + s[_S_F22] * w
-    xo = _open_position(s, c, 0.5 * (x + xn))
+    xn = u + s[VS_F11] * dx + s[VS_F12] * w
+    w = s[VS_F21] * dx + s[VS_F22] * w
+    xo = open_position(s, c, 0.5 * (x + xn))
     f1, f2, j11, j12, j21, j22, b1, b2, d1, d2 = _rates(k, xo, p1, p2, ym, vf)
     x = xn
     if j11 > 0.0:
@@ -191,91 +196,91 @@ def _substep(s, k: _Consts, c, u: float, vf: float, ym: float, x: float, w: floa
     return x, w, p1, p2, xo, a11, a12, a21, a22, det, b1, b2, psi1, psi2
 
 
-def _step_end(s, k: _Consts, c, y: float, v: float, x_cmd: float, x: float, w: float, p1: float, p2: float
+def step_end(s, k: _Consts, c, y: float, v: float, x_cmd: float, x: float, w: float, p1: float, p2: float
               ) -> tuple[float, float, float, float, float, float, float]:
     """The end of a step: commit the state (or flag a divergence), the counters, the flows and the force;
-    returns what :func:`_step_core` returns."""
+    returns what :func:`step_core` returns."""
     if not (math.isfinite(p1) and math.isfinite(p2)):
-        s[_S_DIVERGED] = 1.0
-        s[_S_DP1] = p1
-        s[_S_DP2] = p2
-        return math.nan, s[_S_X], s[_S_W], s[_S_P1], s[_S_P2], s[_S_QA], s[_S_QB]
+        s[VS_DIVERGED] = 1.0
+        s[VS_DP1] = p1
+        s[VS_DP2] = p2
+        return math.nan, s[VS_X], s[VS_W], s[VS_P1], s[VS_P2], s[VS_QA], s[VS_QB]
     # the hydraulic force held over this physics step: the pressures at its start (see force())
-    fh = k.a1 * s[_S_P1] - k.a2 * s[_S_P2]
-    s[_S_FH] = fh
-    s[_S_X] = x
-    s[_S_W] = w
-    s[_S_P1] = p1
-    s[_S_P2] = p2
-    s[_S_Y] = y
-    s[_S_V] = v
-    s[_S_XCMD] = x_cmd
-    s[_S_STEPS] += 1.0
-    pc = c[_C_PCAV]
+    fh = k.a1 * s[VS_P1] - k.a2 * s[VS_P2]
+    s[VS_FH] = fh
+    s[VS_X] = x
+    s[VS_W] = w
+    s[VS_P1] = p1
+    s[VS_P2] = p2
+    s[VS_Y] = y
+    s[VS_V] = v
+    s[VS_XCMD] = x_cmd
+    s[VS_STEPS] += 1.0
+    pc = c[VC_PCAV]
     if p1 < pc or p2 < pc:
-        s[_S_CAV] += 1.0
-    contact = y < 0.0 or y > c[_C_STROKE]
-    if contact and s[_S_CONTACT] == 0.0:
-        s[_S_HITS] += 1.0
-    s[_S_CONTACT] = 1.0 if contact else 0.0
+        s[VS_CAV] += 1.0
+    contact = y < 0.0 or y > c[VC_STROKE]
+    if contact and s[VS_CONTACT] == 0.0:
+        s[VS_HITS] += 1.0
+    s[VS_CONTACT] = 1.0 if contact else 0.0
     # outputs: the valve flows at the new state, the force to apply over this step
-    xo = _edge_position(s, c, x)
-    qa, qb = _valve_flows(k.kv, c[_C_PCR], k.ps, k.pt, k.u, k.el, k.lim, xo, p1, p2)
-    s[_S_QA] = qa
-    s[_S_QB] = qb
+    xo = edge_position(s, c, x)
+    qa, qb = _valve_flows(k.kv, c[VC_PCR], k.ps, k.pt, k.u, k.el, k.lim, xo, p1, p2)
+    s[VS_QA] = qa
+    s[VS_QB] = qb
     f = _applied_force(c, fh, y, v)
-    s[_S_FORCE] = f
+    s[VS_FORCE] = f
     return f, x, w, p1, p2, qa, qb
 
 
 def _applied_force(c, fh: float, y: float, v: float) -> float:
     """The force a step applies: the held hydraulic force fh (A1 p1 - A2 p2 at the step's start) minus the
-    friction at v plus the end stop at y, v (``c`` the _C_* constants)."""
-    return (fh - _friction(v, c[_C_AMP], c[_C_INV_VST], c[_C_FC], c[_C_INV_VCO], c[_C_FV])
-            + _stop(y, v, c[_C_STROKE], c[_C_K], c[_C_D], c[_C_DELTA]))
+    friction at v plus the end stop at y, v (``c`` the VC_* constants)."""
+    return (fh - _friction(v, c[VC_AMP], c[VC_INV_VST], c[VC_FC], c[VC_INV_VCO], c[VC_FV])
+            + _stop(y, v, c[VC_STROKE], c[VC_K], c[VC_D], c[VC_DELTA]))
 
 
-def _step_core(s, k: _Consts, c, dt: float, y: float, v: float, x_cmd: float
+def step_core(s, k: _Consts, c, dt: float, y: float, v: float, x_cmd: float
                ) -> tuple[float, float, float, float, float, float, float]:
-    """One :meth:`ValveCylinder.step` on the state vector ``s`` (slots _S_*).
+    """One :meth:`ValveCylinder.step` on the state vector ``s`` (slots VS_*).
 
-    ``k`` the chamber constants, ``c`` the other constants (slots _C_*); the plan (n, h, spool transition)
+    ``k`` the chamber constants, ``c`` the other constants (slots VC_*); the plan (n, h, spool transition)
     is in ``s``; x_cmd is not NaN (checked by the caller). Returns (force(y, v), x_v, x_v', p1, p2, Q_A,
     Q_B) after the step (the outputs the host reads, without indexing ``s``). On a non-finite result the
     state is left as it was (but y_pred and the saturation counter, as before the check),
-    s[_S_DIVERGED] = 1 and the force returned is nan. The pieces (:func:`_step_begin`, :func:`_substep`,
-    :func:`_step_end`) are what the hydraulic circuit (:mod:`hydrosim.core.hydraulics.circuit`) interleaves
+    s[VS_DIVERGED] = 1 and the force returned is nan. The pieces (:func:`step_begin`, :func:`substep`,
+    :func:`step_end`) are what the hydraulic circuit (:mod:`hydrosim.core.hydraulics.circuit`) interleaves
     with its node pressures at every sub-step.
     """
-    n = int(s[_S_N])
-    u, vf, ym = _step_begin(s, k, c, dt, y, v, x_cmd)
-    dy = v * s[_S_H]
-    x, w, p1, p2 = s[_S_X], s[_S_W], s[_S_P1], s[_S_P2]
+    n = int(s[VS_N])
+    u, vf, ym = step_begin(s, k, c, dt, y, v, x_cmd)
+    dy = v * s[VS_H]
+    x, w, p1, p2 = s[VS_X], s[VS_W], s[VS_P1], s[VS_P2]
     for _ in range(n):
-        x, w, p1, p2, _xo, _a11, _a12, _a21, _a22, _det, _b1, _b2, _s1, _s2 = _substep(s, k, c, u, vf, ym, x, w, p1, p2)
+        x, w, p1, p2, _xo, _a11, _a12, _a21, _a22, _det, _b1, _b2, _s1, _s2 = substep(s, k, c, u, vf, ym, x, w, p1, p2)
         ym += dy
-    return _step_end(s, k, c, y, v, x_cmd, x, w, p1, p2)
+    return step_end(s, k, c, y, v, x_cmd, x, w, p1, p2)
 
 
-def _consts_at(c, ps: float, pt: float) -> _Consts:
+def consts_at(c, ps: float, pt: float) -> _Consts:
     """The chamber constants of the constants vector ``c`` with the supply and tank pressures ps, pt (Pa)."""
     return _Consts(c[0], c[1], ps, pt, c[4], c[5], c[6], c[7], c[8], c[9], c[10], c[11], c[12], c[13], c[14],
                    c[15], c[16], c[17])
 
 
-def _edge_position(s, c, x: float) -> float:
+def edge_position(s, c, x: float) -> float:
     """The opening position the edges see at spool x after a step: the play's output (not advanced) and the
     dead band."""
     xo = x
-    if c[_C_HYST] > 0.0:
-        xo = s[_S_XP]
-    if c[_C_DB] > 0.0:
-        db = c[_C_DB]
+    if c[VC_HYST] > 0.0:
+        xo = s[VS_XP]
+    if c[VC_DB] > 0.0:
+        db = c[VC_DB]
         xo = xo - db if xo > db else (xo + db if xo < -db else 0.0)
     return xo
 
 
-def _port_slopes(k: _Consts, c, xo: float, p1: float, p2: float) -> tuple[float, float, float, float, float, float]:
+def port_slopes(k: _Consts, c, xo: float, p1: float, p2: float) -> tuple[float, float, float, float, float, float]:
     """At opening position xo (after play and dead band) and chamber pressures p1, p2: the P-port flow, the
     T-port flow and the four edges' orifice slopes (s_PA, s_AT, s_PB, s_BT), m^3/(s Pa)."""
     o_pa, o_at, o_pb, o_bt = edge_openings(xo, k.u, k.el, k.lim)
@@ -287,51 +292,56 @@ def _port_slopes(k: _Consts, c, xo: float, p1: float, p2: float) -> tuple[float,
     return q_pa + q_pb, q_at + q_bt, s_pa, s_at, s_pb, s_bt
 
 
-def _step_entry(s, c, dt: float, y: float, v: float, x_cmd: float
+def step_entry(s, c, dt: float, y: float, v: float, x_cmd: float
                 ) -> tuple[float, float, float, float, float, float, float]:
-    """The jitted entry: ``c`` is the _Consts fields followed by the _C_* constants (one float64 array)."""
+    """The jitted entry: ``c`` is the _Consts fields followed by the VC_* constants (one float64 array)."""
     k = _Consts(c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8], c[9], c[10], c[11], c[12], c[13], c[14],
                 c[15], c[16], c[17])
-    return _step_core(s, k, c[_N_CONSTS:], dt, y, v, x_cmd)
+    return step_core(s, k, c[N_CONSTS:], dt, y, v, x_cmd)
 
 
 def force_entry(s, c, y: float, v: float) -> float:
     """The force the next step from state ``s`` applies at piston y (m), v (m/s), N, without stepping: what
-    :func:`_step_entry` returns as its force for the same s, c, y, v (the same operations, so the same bits).
-    ``s`` and ``c`` as for :func:`_step_entry` (state slots, then the _Consts fields and the _C_* constants).
+    :func:`step_entry` returns as its force for the same s, c, y, v (the same operations, so the same bits).
+    ``s`` and ``c`` as for :func:`step_entry` (state slots, then the _Consts fields and the VC_* constants).
     For hosts that apply the force and advance the state in two calls (the MuJoCo plugin, docs/plugin.md)."""
-    fh = c[_K_A1] * s[_S_P1] - c[_K_A2] * s[_S_P2]
-    return _applied_force(c[_N_CONSTS:], fh, y, v)
+    fh = c[K_A1] * s[VS_P1] - c[K_A2] * s[VS_P2]
+    return _applied_force(c[N_CONSTS:], fh, y, v)
 
 
 #: public names of the state slots hosts outside this package read (docs/plugin.md): name -> index in ``s``
-STATE_SLOTS = {"spool": _S_X, "spool_velocity": _S_W, "p1": _S_P1, "p2": _S_P2, "Q_A": _S_QA, "Q_B": _S_QB,
-               "held_force": _S_FH, "diverged": _S_DIVERGED, "steps": _S_STEPS, "saturated_steps": _S_SAT,
-               "cavitation_steps": _S_CAV, "stop_hits": _S_HITS}
+STATE_SLOTS = {"spool": VS_X, "spool_velocity": VS_W, "p1": VS_P1, "p2": VS_P2, "Q_A": VS_QA, "Q_B": VS_QB,
+               "held_force": VS_FH, "diverged": VS_DIVERGED, "steps": VS_STEPS, "saturated_steps": VS_SAT,
+               "cavitation_steps": VS_CAV, "stop_hits": VS_HITS}
 #: length of the state vector ``s``
-STATE_SIZE = _S_SIZE
+STATE_SIZE = VS_SIZE
 
 #: the functions the kernel calls (compiled by numba as they are)
-_KERNEL_CALLEES = (edge_openings, orifice_flow, _valve_flows, _friction, _stop, _net_flows, _rates,
-                   compressibility_potential, _psi_invert, _open_position, _edge_position, _step_begin, _substep,
-                   _step_end, _step_core, orifice_flow_slope, _consts_at, orifice_flow_and_slope, _port_slopes,
+KERNEL_CALLEES = (edge_openings, orifice_flow, _valve_flows, _friction, _stop, _net_flows, _rates,
+                   compressibility_potential, _psi_invert, open_position, edge_position, step_begin, substep,
+                   step_end, step_core, orifice_flow_slope, consts_at, orifice_flow_and_slope, port_slopes,
                    _applied_force)
 _SIG = "UniTuple(float64, 7)(float64[::1], float64[::1], float64, float64, float64, float64)"
-_jit_kernel: Any = None          # the compiled _step_entry, once built
+_jit_kernel: Any = None          # the compiled step_entry, once built
 _jit_error: str | None = None    # why the jitted path is unavailable (None: not tried yet or available)
 #: seconds spent making the jitted kernel in this process (import numba, compile or load the cache)
 jit_setup_seconds: float = 0.0
 
 
-def _jit_disabled_by_env() -> bool:
+def jit_disabled_by_env() -> bool:
     """HYDROSIM_NO_JIT set to anything non-empty (as for controllers/kernels.py): the plain path."""
     return bool(os.environ.get("HYDROSIM_NO_JIT"))
 
 
+def jit_error() -> str | None:
+    """Why the compiled kernel is unavailable (None: not tried yet, or available)."""
+    return _jit_error
+
+
 def step_function():
-    """The valve-cylinder step the sample pipeline calls: the compiled kernel, or :func:`_step_entry` as Python."""
+    """The valve-cylinder step the sample pipeline calls: the compiled kernel, or :func:`step_entry` as Python."""
     kernel = jit_kernel()
-    return kernel if kernel is not None else _step_entry
+    return kernel if kernel is not None else step_entry
 
 
 def jit_kernel():
@@ -349,12 +359,12 @@ def jit_kernel():
         import numba
         from numba.extending import register_jitable
 
-        for f in _KERNEL_CALLEES:
+        for f in KERNEL_CALLEES:
             register_jitable(f)
         try:
-            kernel = project_jit.njit(_step_entry, _SIG, module=__name__)
+            kernel = project_jit.njit(step_entry, _SIG, module=__name__)
         except RuntimeError:  # no writable cache location
-            kernel = numba.njit(_SIG)(_step_entry)
+            kernel = numba.njit(_SIG)(step_entry)
     except Exception as exc:  # noqa: BLE001 - fall back to the plain path, but say so
         _jit_error = f"numba could not compile the valve-cylinder kernel: {exc}"
         warnings.warn(f"{_jit_error}; using the plain Python path", RuntimeWarning, stacklevel=3)
