@@ -43,6 +43,7 @@ from controllers.base import Controller  # noqa: E402
 from controllers.jit import JIT, jit  # noqa: E402
 from hydrosim.core import pipeline  # noqa: E402
 from hydrosim.core.actuators import servo_valve  # noqa: E402
+from hydrosim.core.hydraulics.kernel import O_FORCE  # noqa: E402
 from hydrosim.core.simulation import Simulation, build_model  # noqa: E402
 from hydrosim.core.timer import timer_off  # noqa: E402
 
@@ -107,7 +108,7 @@ def _mujoco_only(m_ptr, d_ptr, n):
 def _valve_only(VS, VC, dt, y, v, x):
     f = 0.0
     for k in range(y.shape[0]):
-        f += servo_valve.valve_step(VS, VC, dt, y[k], v[k], x[k])[0]
+        f += servo_valve.valve_step(VS, VC, dt, y[k], v[k], x[k])[O_FORCE]
     return f
 
 

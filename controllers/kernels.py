@@ -34,9 +34,17 @@ from .law_layouts import (  # noqa: F401 - re-exported: kernels.PID_PARAMS etc. 
     F_KD,
     F_KP,
     F_KSW,
+    FG_ASW,
+    FG_LAYER,
+    FG_S,
+    FG_S_KD,
     FULL_STATE,
     FULL_STATE_PARAMS,
     FULL_STATE_SIGNALS,
+    G_DTERM,
+    G_ITERM,
+    G_PTERM,
+    G_SAT,
     GIN,
     GOUT,
     HOLD,
@@ -50,6 +58,20 @@ from .law_layouts import (  # noqa: F401 - re-exported: kernels.PID_PARAMS etc. 
     OBSERVER,
     OBSERVER_PARAMS,
     OBSERVER_SIGNALS,
+    OG_ASW,
+    OG_CTRL_LAYER,
+    OG_D,
+    OG_OBS_LAYER,
+    OG_PSI,
+    OG_S,
+    OG_S_HAT,
+    OG_S_HAT_KD,
+    OG_S_KD,
+    OG_UBAR,
+    OG_X1,
+    OG_X1_ERR,
+    OG_X2,
+    OG_X3,
     P_KD,
     P_KI,
     P_KP,
@@ -71,10 +93,21 @@ from .law_layouts import (  # noqa: F401 - re-exported: kernels.PID_PARAMS etc. 
     S_K2,
     S_PR11,
     S_TS,
+    SG_D,
+    SG_OBS_LAYER,
+    SG_PSI,
+    SG_UBAR,
+    SG_X1,
+    SG_X1_ERR,
+    SG_X2,
+    SG_X3,
     SPO,
     SPO_PARAMS,
     SPO_SIGNALS,
     SPO_STATE,
+    X1_HAT,
+    X2_HAT,
+    X3_HAT,
     X_D,
     X_EPREV,
     X_HASPREV,
@@ -118,10 +151,10 @@ def _pid_law(p, x, sig, y, xd, xd_dot, y_dot):
             u = pt + ki * integral + d
         u = max(-u_max, min(u_max, u))
     x[X_INT] = integral
-    sig[0] = pt
-    sig[1] = ki * integral
-    sig[2] = d
-    sig[3] = saturated
+    sig[G_PTERM] = pt
+    sig[G_ITERM] = ki * integral
+    sig[G_DTERM] = d
+    sig[G_SAT] = saturated
     return u
 
 
@@ -135,10 +168,10 @@ def _full_state_law(p, sig, y, xd, xd_dot, xd_ddot, y_dot):
     s = kd * e_dot + kp * e
     a_sw = -k_sw * sat_layer(s, eps_c)
     u = j * (a_sw + xd_ddot - c * e_dot) + b * y_dot
-    sig[0] = s
-    sig[1] = s / kd
-    sig[2] = 1.0 if abs(s) <= eps_c else 0.0
-    sig[3] = a_sw
+    sig[FG_S] = s
+    sig[FG_S_KD] = s / kd
+    sig[FG_LAYER] = 1.0 if abs(s) <= eps_c else 0.0
+    sig[FG_ASW] = a_sw
     return u
 
 
@@ -163,13 +196,13 @@ def _spo_advance(x, ts, k2, alpha3, x1_hat_dot, sigma, psi_hat, ubar, printed_eq
     ``printed_eq11`` = 0.0 (the default of every parameter vector): Eq. 11 corrected, x2_hat' has
     + psi_hat (as Eq. 5); 1.0: Eq. 11 as printed, without it (docs/paper.md, "Eq. 11").
     """
-    x2 = x[1]
-    x[0] += ts * x1_hat_dot
+    x2 = x[X2_HAT]
+    x[X1_HAT] += ts * x1_hat_dot
     if printed_eq11 == 0.0:
-        x[1] = x2 + ts * (-k2 * sigma + alpha3 * ubar + psi_hat)
+        x[X2_HAT] = x2 + ts * (-k2 * sigma + alpha3 * ubar + psi_hat)
     else:
-        x[1] = x2 + ts * (-k2 * sigma + alpha3 * ubar)
-    x[2] += ts * alpha3 * alpha3 * (alpha3 * x2 + ubar - x[2])
+        x[X2_HAT] = x2 + ts * (-k2 * sigma + alpha3 * ubar)
+    x[X3_HAT] += ts * alpha3 * alpha3 * (alpha3 * x2 + ubar - x[X3_HAT])
 
 
 spo_advance = jit(_spo_advance)
@@ -177,8 +210,8 @@ spo_advance = jit(_spo_advance)
 
 def _observer_law(p, x, sig, y, xd, xd_dot, xd_ddot, y_dot):
     kp, kd, c, alpha3 = p[KP], p[KD], p[C], p[A3]
-    x1_hat, x2_hat = x[0], x[1]
-    x1_err, sigma, inside, psi_hat, x1_hat_dot = spo_innovation(x1_hat, x2_hat, x[2], y, p[K1], alpha3, p[EPS0])
+    x1_hat, x2_hat = x[X1_HAT], x[X2_HAT]
+    x1_err, sigma, inside, psi_hat, x1_hat_dot = spo_innovation(x1_hat, x2_hat, x[X3_HAT], y, p[K1], alpha3, p[EPS0])
     s_hat = kd * (x1_hat_dot - xd_dot) + kp * (x1_hat - xd)
     a_sw = -p[KSW] * sat_layer(s_hat, p[EPSC])
     if p[PR24] != 0.0:  # Eqs. 24/40 as printed: x1_err*{...}, linear at every x1_err (docs/paper.md, "Eq. 24")
@@ -188,20 +221,20 @@ def _observer_law(p, x, sig, y, xd, xd_dot, xd_ddot, y_dot):
     ubar = a / alpha3
     u = p[J_] * a + p[B_] * x2_hat
     s = kd * (y_dot - xd_dot) + kp * (y - xd)
-    sig[0] = s
-    sig[1] = s_hat
-    sig[2] = s / kd
-    sig[3] = s_hat / kd
-    sig[4] = psi_hat
-    sig[5] = p[J_] * psi_hat
-    sig[6] = x1_hat
-    sig[7] = x2_hat
-    sig[8] = x[2]
-    sig[9] = x1_err
-    sig[10] = inside
-    sig[11] = 1.0 if abs(s_hat) <= p[EPSC] else 0.0
-    sig[12] = ubar
-    sig[13] = a_sw
+    sig[OG_S] = s
+    sig[OG_S_HAT] = s_hat
+    sig[OG_S_KD] = s / kd
+    sig[OG_S_HAT_KD] = s_hat / kd
+    sig[OG_PSI] = psi_hat
+    sig[OG_D] = p[J_] * psi_hat
+    sig[OG_X1] = x1_hat
+    sig[OG_X2] = x2_hat
+    sig[OG_X3] = x[X3_HAT]
+    sig[OG_X1_ERR] = x1_err
+    sig[OG_OBS_LAYER] = inside
+    sig[OG_CTRL_LAYER] = 1.0 if abs(s_hat) <= p[EPSC] else 0.0
+    sig[OG_UBAR] = ubar
+    sig[OG_ASW] = a_sw
     spo_advance(x, p[DT], p[K2], alpha3, x1_hat_dot, sigma, psi_hat, ubar, p[PR11])
     return u
 
@@ -212,16 +245,16 @@ observer_law = jit(_observer_law)
 def _spo_observe(p, x, sig, y, torque, told):
     """The SPO alone: observe y with the torque held from this sample on (``told`` = 0: unknown, ubar = 0)."""
     j, b, k1, k2, alpha3, eps0, ts = p[S_J], p[S_B], p[S_K1], p[S_K2], p[S_A3], p[S_EPS0], p[S_TS]
-    x1_err, sigma, inside, psi_hat, x1_hat_dot = spo_innovation(x[0], x[1], x[2], y, k1, alpha3, eps0)
-    ubar = (torque - b * x[1]) / (j * alpha3) if told != 0.0 else 0.0
-    sig[0] = psi_hat
-    sig[1] = j * psi_hat
-    sig[2] = x[0]
-    sig[3] = x[1]
-    sig[4] = x[2]
-    sig[5] = x1_err
-    sig[6] = inside
-    sig[7] = ubar
+    x1_err, sigma, inside, psi_hat, x1_hat_dot = spo_innovation(x[X1_HAT], x[X2_HAT], x[X3_HAT], y, k1, alpha3, eps0)
+    ubar = (torque - b * x[X2_HAT]) / (j * alpha3) if told != 0.0 else 0.0
+    sig[SG_PSI] = psi_hat
+    sig[SG_D] = j * psi_hat
+    sig[SG_X1] = x[X1_HAT]
+    sig[SG_X2] = x[X2_HAT]
+    sig[SG_X3] = x[X3_HAT]
+    sig[SG_X1_ERR] = x1_err
+    sig[SG_OBS_LAYER] = inside
+    sig[SG_UBAR] = ubar
     spo_advance(x, ts, k2, alpha3, x1_hat_dot, sigma, psi_hat, ubar, p[S_PR11])
     return 0.0
 

@@ -258,3 +258,19 @@ def test_no_component_imports_the_pipeline():
             names = ([a.name for a in node.names] if isinstance(node, ast.Import)
                      else [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
             assert not any(n.startswith("hydrosim.core.pipeline") for n in names), path
+
+
+@pytest.mark.parametrize("name", ["elbow_hydraulic_sine", "circuit/elbow_relief_stall", "faults/sensor_faults",
+                                  "three_joint_demo", "paper_spo_sine"])
+def test_a_runs_memory_footprint_is_computed_from_the_layouts(name):
+    """footprint() (layouts and scenario, nothing built) is the bytes of every array the run then allocates."""
+    from hydrosim.core.program import Program, footprint
+
+    sc = hydrosim.load(name, {"duration": 0.3})
+    sim = Simulation(sc)
+    expected = footprint(sim)
+    sim.start()  # reset and build the run's arrays (not advanced)
+    prog = sim.program
+    got = {a: getattr(prog, a).nbytes for a in Program.ARRAYS}
+    assert {a: expected[a] for a in Program.ARRAYS} == got
+    assert expected["total"] == sum(got.values()) > 0

@@ -180,7 +180,7 @@ def test_an_unknown_law_identifier_is_an_error():
 
 
 def test_a_subclass_that_overrides_update_runs_as_python():
-    from hydrosim.core.simulation import compiled_law
+    from hydrosim.core.program import compiled_law
 
     class MyPID(controllers.PID):
         def update(self, t, y, xd, xd_dot, xd_ddot, y_dot=0.0):

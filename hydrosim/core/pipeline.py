@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+from collections import namedtuple
 
 import mujoco
 
@@ -124,7 +125,30 @@ measurement_fault = chain([(k.code, k.per_sample) for k in fault_kinds.kinds(sta
 command_fault = chain([(k.code, k.per_sample) for k in fault_kinds.kinds(stage="command")], 4, default=1)
 fault_kinds.freeze("the compiled pipeline composed its dispatchers from it")
 
-# what advance() returns (code, row, joint)
+#: the arrays advance() works on, in named bundles (numba takes tuples of arrays): MuJoCo's (the model's and the
+#: data's addresses, then the data's arrays the loop reads and writes), the joints' (JOINT_SPEC and JOINT_STATE
+#: rows, the actuators' params and state rows, the valve-cylinders' storage), the laws' and observers' vectors,
+#: the inputs (row times, references, sensor noise, disturbances), the faults', the circuit's and the records
+MuJoCo = namedtuple("MuJoCo", ("model", "data", "qpos", "qvel", "ctrl", "qfrc_applied", "qfrc_actuator", "qacc",
+                               "xpos", "xquat", "ten_length", "ten_velocity", "ten_J", "warning_number"))
+Joints = namedtuple("Joints", ("spec", "state", "actuator_params", "actuator_state", "store", "consts"))
+Laws = namedtuple("Laws", ("params", "state", "signals", "observer_params", "observer_state", "observer_signals"))
+Inputs = namedtuple("Inputs", ("t", "reference", "noise", "disturbance"))
+Faults = namedtuple("Faults", ("spec", "state", "ring", "draws"))
+Circuit = namedtuple("Circuit", ("state", "consts", "work", "scratch", "record"))
+Records = namedtuple("Records", ("lanes", "phys", "body_pos", "body_quat", "result"))
+
+#: the rows of a joint's reference (``REF[i]``): x, x', x''
+REF_ROWS = Layout("reference", ("x", "xd", "xdd"))
+REF_X, REF_XD, REF_XDD = REF_ROWS.indices
+#: a joint's own lanes of the trace (``LANE[i]``), then its law's signals, its observer's, its faults'
+LANE_BASE = Layout("lane", ("q", "qd", "y", "u"))
+L_Q, L_QD, L_Y, L_U = LANE_BASE.indices
+N_LANE_BASE = len(LANE_BASE)
+#: what advance() writes into ``records.result``
+RESULT = Layout("result", ("code", "row", "joint"))
+R_CODE, R_ROW, R_JOINT = RESULT.indices
+# the codes advance() returns
 DONE, NEED_PYTHON, NON_FINITE, DIVERGED, VALVE_DIVERGED, CIRCUIT_DIVERGED = 0, 1, 2, 3, 4, 5
 
 UNSTABLE_WARNINGS = tuple(int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
@@ -172,11 +196,11 @@ def begin_row(k, t, JS, ST, NOISE, FS, FST, RING, DRAW, LANE, BPOS, BQUAT, qpos,
     for i in range(JS.shape[0]):
         q = qpos[int(JS[i, J_QADR])]
         qd = qvel[int(JS[i, J_DOF])]
-        LANE[i, 0, k] = q
-        LANE[i, 1, k] = qd
+        LANE[i, L_Q, k] = q
+        LANE[i, L_QD, k] = qd
         every = int(JS[i, J_EVERY])
         if k % every != 0:
-            for c in range(2, int(JS[i, J_WIDTH])):
+            for c in range(L_Y, int(JS[i, J_WIDTH])):
                 LANE[i, c, k] = LANE[i, c, k - 1]
             continue
         y = q
@@ -212,11 +236,11 @@ def sample_laws(k, t, JS, ST, AP, AS, P, X, SIG, PO, XO, SIGO, REF, FS, FST, LAN
         if law == LAW_PYTHON:
             u = ST[i, S_UEXT]  # the caller wrote the command and the law's signals
         else:
-            u = law_update(law, P[i], X[i], SIG[i], y, REF[i, 0, k], REF[i, 1, k], REF[i, 2, k],
+            u = law_update(law, P[i], X[i], SIG[i], y, REF[i, REF_X, k], REF[i, REF_XD, k], REF[i, REF_XDD, k],
                            qvel[int(JS[i, J_DOF])])
             for c in range(nsig):
-                LANE[i, 4 + c, k] = SIG[i, c]
-        LANE[i, 3, k] = u
+                LANE[i, N_LANE_BASE + c, k] = SIG[i, c]
+        LANE[i, L_U, k] = u
         if not math.isfinite(u):
             return i
         nf = int(JS[i, J_NFAULT])
@@ -230,7 +254,7 @@ def sample_laws(k, t, JS, ST, AP, AS, P, X, SIG, PO, XO, SIGO, REF, FS, FST, LAN
             ST[i, S_PENDING_WRITE] = float((w + 1) % delay)
             ua = late
         ST[i, S_HELD] = ua
-        LANE[i, 2, k] = y
+        LANE[i, L_Y, k] = y
         if JS[i, J_OBS] != 0.0:
             spo_observe(PO[i], XO[i], SIGO[i], y, u, 1.0)
             base = int(JS[i, J_LOBS])
@@ -251,16 +275,25 @@ def sample_laws(k, t, JS, ST, AP, AS, P, X, SIG, PO, XO, SIGO, REF, FS, FST, LAN
 
 
 @jit_nogil  # releases the GIL: a batch runs worlds in threads (hydrosim.core.threads)
-def advance(k, k_end, resume, m_ptr, d_ptr, rk4, base, dt, t_rows, JS, ST, AP, AS, P, X, SIG, PO, XO, SIGO, VS, VC,
-            CS, CC, CW, CWORK, CREC, REF,
-            NOISE, DIST, FS, FST, RING, DRAW, LANE, PHYS, BPOS, BQUAT, qpos, qvel, ctrl, qfrc_applied,
-            qfrc_actuator, qacc, xpos, xquat, ten_length, ten_velocity, ten_J, warning_number, result):
+def advance(k, k_end, resume, rk4, base, dt, mj, joints, laws, inputs, faults, circuit, records):
     """Run rows k .. k_end - 1; ``resume`` continues row k after the caller supplied its Python laws.
 
-    Writes (code, row, joint) into ``result`` and returns the code: DONE (row = k_end), NEED_PYTHON (row
+    ``rk4``: MuJoCo's RK4 integrator (``mj_step`` after ``mj_step1``); ``base``: physics steps per row;
+    ``dt``: the physics step, s; the arrays come in the named bundles :class:`MuJoCo`, :class:`Joints`,
+    :class:`Laws`, :class:`Inputs`, :class:`Faults`, :class:`Circuit`, :class:`Records`. Writes (code, row,
+    joint) into ``records.result`` (:data:`RESULT`) and returns the code: DONE (row = k_end), NEED_PYTHON (row
     k measured: the caller computes the Python laws' commands into JOINT_STATE ``u_ext`` and resumes),
-    NON_FINITE (a law's command), DIVERGED (a MuJoCo instability warning after row k), VALVE_DIVERGED.
+    NON_FINITE (a law's command), DIVERGED (a MuJoCo instability warning after row k), VALVE_DIVERGED (an
+    actuator's step), CIRCUIT_DIVERGED.
     """
+    m_ptr, d_ptr, qpos, qvel, ctrl, qfrc_applied, qfrc_actuator, qacc, xpos, xquat = mj[:10]
+    ten_length, ten_velocity, ten_J, warning_number = mj[10:]
+    JS, ST, AP, AS, VS, VC = joints
+    P, X, SIG, PO, XO, SIGO = laws
+    t_rows, REF, NOISE, DIST = inputs
+    FS, FST, RING, DRAW = faults
+    CS, CC, CW, CWORK, CREC = circuit
+    LANE, PHYS, BPOS, BQUAT, result = records
     nj = JS.shape[0]
     circ = CC[hc.K_ON] != 0.0
     while k < k_end:
@@ -268,16 +301,16 @@ def advance(k, k_end, resume, m_ptr, d_ptr, rk4, base, dt, t_rows, JS, ST, AP, A
         if resume == 0:
             mj_step1(m_ptr, d_ptr)
             if begin_row(k, t, JS, ST, NOISE, FS, FST, RING, DRAW, LANE, BPOS, BQUAT, qpos, qvel, xpos, xquat):
-                result[0] = NEED_PYTHON
-                result[1] = k
-                result[2] = -1
+                result[R_CODE] = NEED_PYTHON
+                result[R_ROW] = k
+                result[R_JOINT] = -1
                 return NEED_PYTHON
         resume = 0
         bad = sample_laws(k, t, JS, ST, AP, AS, P, X, SIG, PO, XO, SIGO, REF, FS, FST, LANE, qvel, ctrl)
         if bad >= 0:
-            result[0] = NON_FINITE
-            result[1] = k
-            result[2] = bad
+            result[R_CODE] = NON_FINITE
+            result[R_ROW] = k
+            result[R_JOINT] = bad
             return NON_FINITE
         for s in range(base):
             if s > 0:
@@ -289,10 +322,10 @@ def advance(k, k_end, resume, m_ptr, d_ptr, rk4, base, dt, t_rows, JS, ST, AP, A
                 bad = circuit_step(JS[:, J_COUPLED], AP, AS, VS, VC, CS, CC, CW, CWORK, dt, ctrl, ten_length,
                                   ten_velocity, ten_J)
                 if bad >= 0:
-                    result[0] = VALVE_DIVERGED if bad < nj else CIRCUIT_DIVERGED
-                    result[1] = k
-                    result[2] = bad if bad < nj else -1
-                    return result[0]
+                    result[R_CODE] = VALVE_DIVERGED if bad < nj else CIRCUIT_DIVERGED
+                    result[R_ROW] = k
+                    result[R_JOINT] = bad if bad < nj else -1
+                    return result[R_CODE]
             for i in range(nj):
                 if circ and JS[i, J_COUPLED] != 0.0:  # stepped with the circuit above
                     if JS[i, J_VARY] != 0.0:
@@ -300,9 +333,9 @@ def advance(k, k_end, resume, m_ptr, d_ptr, rk4, base, dt, t_rows, JS, ST, AP, A
                     continue
                 if not actuator_step(JS[i, J_ACT], AP[i], AS[i], VS[i], VC[i], dt, ctrl, ten_length, ten_velocity,
                                      ten_J):
-                    result[0] = VALVE_DIVERGED
-                    result[1] = k
-                    result[2] = i
+                    result[R_CODE] = VALVE_DIVERGED
+                    result[R_ROW] = k
+                    result[R_JOINT] = i
                     return VALVE_DIVERGED
                 if JS[i, J_VARY] != 0.0:
                     qfrc_applied[int(JS[i, J_DOF])] = DIST[i, step]
@@ -317,14 +350,14 @@ def advance(k, k_end, resume, m_ptr, d_ptr, rk4, base, dt, t_rows, JS, ST, AP, A
                 actuator_after(JS[i, J_ACT], AP[i], AS[i])
         if (warning_number[_W0] > 0 or warning_number[_W1] > 0 or warning_number[_W2] > 0
                 or warning_number[_W3] > 0):
-            result[0] = DIVERGED
-            result[1] = k
-            result[2] = -1
+            result[R_CODE] = DIVERGED
+            result[R_ROW] = k
+            result[R_JOINT] = -1
             return DIVERGED
         k += 1
-    result[0] = DONE
-    result[1] = k
-    result[2] = -1
+    result[R_CODE] = DONE
+    result[R_ROW] = k
+    result[R_JOINT] = -1
     return DONE
 
 

@@ -29,21 +29,18 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Mapping
-from functools import reduce
 
 import mujoco
 import numpy as np
 
 import controllers as controllers_pkg
-from controllers import kernels
-from controllers.base import Controller, KernelController
+from controllers.base import Controller
 from hydrosim.core import model_cache
 from hydrosim.core import pipeline as pl
-from hydrosim.core.actuators import base as actuator_base
-from hydrosim.core.faults import JointFaults, column_names, pipeline_rows
-from hydrosim.core.hydraulics import circuit as hc
-from hydrosim.core.hydraulics import coupling, substep_count
+from hydrosim.core.faults import JointFaults
+from hydrosim.core.hydraulics import substep_count
 from hydrosim.core.model_cache import build_model  # a copy of the compiled model (hydrosim.core.model_cache)
+from hydrosim.core.program import Program
 from hydrosim.core.scenario import Scenario, power_unit_substeps
 from hydrosim.core.timer import timer_off
 from hydrosim.errors import InputError, RunError
@@ -58,8 +55,6 @@ _GEOM_TYPES = {
     int(mujoco.mjtGeom.mjGEOM_CYLINDER): "cylinder",
     int(mujoco.mjtGeom.mjGEOM_BOX): "box",
 }
-BASE_SIGNALS = ("q", "qd", "qdd", "ref", "ref_d", "ref_dd", "error", "y", "u", "applied", "disturbance")
-OBSERVER_PREFIX = "obs_"
 #: rows per call of the compiled loop at most (a Ctrl-C is seen between calls: every ~5,000 physics steps)
 _SEGMENT_ROWS = 5000
 #: hydraulic sub-steps per call at most (fewer rows when the valves take many sub-steps a physics step, so
@@ -117,26 +112,6 @@ def _tendon_geometry(model: mujoco.MjModel) -> list[GeomSpec]:
                                 tuple(float(x) for x in model.site_quat[s]),
                                 tuple(float(x) for x in model.site_rgba[s])))
     return out
-
-
-def compiled_law(controller: Controller) -> int | None:
-    """The pipeline's law identifier of a bundled law object, or None for Python code (the object's
-    ``update`` is called at each of its samples): a :class:`KernelController` whose class names a law of
-    :data:`controllers.kernels.LAWS` and does not override the ``update`` of the class that declares it."""
-    if not isinstance(controller, KernelController):
-        return None
-    mro = type(controller).__mro__
-    owner = next((c for c in mro if "kernel" in c.__dict__), None)
-    if owner is None or owner.__dict__["kernel"] not in kernels.LAWS:
-        return None
-    for c in mro:
-        if c is owner:
-            break
-        if "update" in c.__dict__:
-            return None
-    if owner.update is not type(controller).update:
-        return None
-    return kernels.LAWS[owner.__dict__["kernel"]]
 
 
 def _build_controller(joint, source: str) -> Controller:
@@ -275,7 +250,7 @@ class Simulation:
             values = tuple(ctrl.signals.values())
             if len(values) != prog.n_signals[i]:
                 raise RunError("failed", j.name, tk, f"controller {name} changed its signal names")
-            prog.LANE[i, 4: 4 + len(values), k] = values
+            prog.LANE[i, pl.N_LANE_BASE: pl.N_LANE_BASE + len(values), k] = values
             prog.ST[i, pl.S_UEXT] = u
 
 
@@ -341,7 +316,7 @@ class Run:
                     if self.on_chunk is not None:
                         stop = min(stop, self.chunk_start + self.chunk_rows)
                     code = prog.advance(k, max(stop, k + 1) if self.resume else stop, self.resume)
-                    self.k = k = int(prog.result[1])
+                    self.k = k = int(prog.result[pl.R_ROW])
                     self.resume = 0
                     if code == pl.NEED_PYTHON:
                         sim._python_laws(prog, k)
@@ -397,305 +372,6 @@ class Run:
         if self.on_chunk is not None and self.done_rows > self.chunk_start:
             self.on_chunk(trace.rows(self.chunk_start, self.done_rows))
         return trace
-
-
-class Program:
-    """The pipeline's arrays for one run of a Simulation, and the trace read back from them."""
-
-    def __init__(self, sim: Simulation, external: tuple[str, ...] = ()):
-        sc, m, d = sim.scenario, sim.model, sim.data
-        for name in external:
-            sc.joint(name)  # KeyError for an unknown joint
-        self.external = tuple(j.name for j in sc.joints if j.name in external)
-        self.sim = sim
-        joints = sc.joints
-        nj = len(joints)
-        dt = sc.physics_dt
-        self.base = base = reduce(math.gcd, (j.steps_per_sample for j in joints))
-        self.n_rows = n_rows = max(1, int(round(sc.duration / (base * dt))))
-        n_steps = n_rows * base
-        self.t = t = np.arange(n_rows) * (base * dt)
-        t_steps = np.arange(n_steps) * dt
-        self.every = every = [j.steps_per_sample // base for j in joints]
-        ctrls = [sim.controllers[j.name] for j in joints]
-        observers = [sim.observers.get(j.name) for j in joints]
-        acts = [sim.actuators[j.name] for j in joints]
-        try:
-            for a in acts:
-                a.reset(m, d)
-            self._circuit_setup(sc, m, d, acts, dt)  # (resets the valves again at the circuit's pressures)
-        except InputError as exc:  # a start the actuator cannot hold (bad input): name the scenario's file
-            raise InputError(exc.source or sc.source, exc.key, exc.expected) from None
-
-        # references per row, disturbances per physics step (constant ones set once)
-        self.REF = np.zeros((nj, 3, n_rows))
-        for i, j in enumerate(joints):
-            self.REF[i] = np.array(j.reference.value(t), dtype=float)
-        varying = [j.disturbance.kind != "constant" for j in joints]
-        self.DIST = np.zeros((nj, n_steps if any(varying) else 1))
-        for i, j in enumerate(joints):
-            if varying[i]:
-                self.DIST[i] = j.disturbance.value(t_steps)[0]
-            else:
-                d.qfrc_applied[sim._dof[j.name]] = j.disturbance.value(0.0)[0]
-        n_noise = max(n_rows // e + 1 for e in every)
-        self.NOISE = np.zeros((nj, n_noise))
-        for i, j in enumerate(joints):
-            if j.sensor.noise_sd > 0:
-                draws = np.random.default_rng([sc.seed, i]).normal(0.0, j.sensor.noise_sd, n_rows // every[i] + 1)
-                self.NOISE[i, : len(draws)] = draws
-
-        # laws: bundled ones run compiled on copies of their vectors; others are called from Python
-        laws = [None if j.name in self.external else compiled_law(c) for j, c in zip(joints, ctrls, strict=True)]
-        self.python_joints = [(i, j) for i, j in enumerate(joints) if laws[i] is None and j.name not in external]
-        self.external_joints = [(i, j) for i, j in enumerate(joints) if j.name in self.external]
-        own_signals = [() if j.name in self.external else tuple(c.signal_names) for j, c in zip(joints, ctrls,
-                                                                                                 strict=True)]
-        self.n_signals = [len(n) for n in own_signals]
-
-        def block(vectors):
-            out = np.zeros((nj, max([1] + [len(v) for v in vectors])))
-            for i, v in enumerate(vectors):
-                out[i, : len(v)] = v
-            return out
-
-        empty = np.zeros(0)
-        self.P = block([c.params if laws[i] is not None else empty for i, c in enumerate(ctrls)])
-        self.X = block([c.state if laws[i] is not None else empty for i, c in enumerate(ctrls)])
-        self.SIG = block([c.signal_values if laws[i] is not None else empty for i, c in enumerate(ctrls)])
-        self.PO = block([o.params if o is not None else empty for o in observers])
-        self.XO = block([o.state if o is not None else empty for o in observers])
-        self.SIGO = block([o.signal_values if o is not None else empty for o in observers])
-
-        # faults
-        fault_rows = [pipeline_rows(j.faults, seed=sc.seed, joint_index=i, n_samples=n_rows // every[i] + 1)
-                      for i, j in enumerate(joints)]
-        nf = sum(len(j.faults) for j in joints)
-        self.FS = np.zeros((max(1, nf), len(pl.FAULT_SPEC)))
-        self.FST = np.zeros((max(1, nf), len(pl.FAULT_STATE)))
-        self.DRAW = np.zeros((max(1, nf), max([1] + [r[3].shape[1] for r in fault_rows if len(r[0])])))
-        ring_total = sum(sum(r[2]) for r in fault_rows)
-        self.RING = np.zeros(max(1, ring_total))
-        first, ring = [], 0
-        f0 = 0
-        for spec, _state, rings, draws in fault_rows:
-            first.append(f0)
-            for f in range(len(spec)):
-                spec[f, pl.F_RING] = ring
-                ring += rings[f]
-            if len(spec):
-                self.FS[f0: f0 + len(spec)] = spec
-                self.DRAW[f0: f0 + len(spec), : draws.shape[1]] = draws
-            f0 += len(spec)
-
-        # the trace's lanes: q, qd, y, u, the law's signals, the observer's, the faults'; phys: applied,
-        # qdd, the actuator's signals
-        self.lane_names, self.phys_names = [], []
-        for i, j in enumerate(joints):
-            obs = observers[i]
-            self.lane_names.append(("q", "qd", "y", "u") + own_signals[i]
-                                   + tuple(OBSERVER_PREFIX + n for n in (obs.signal_names if obs else ()))
-                                   + column_names(j.faults))
-            self.phys_names.append(pl.PHYS_BASE.names + tuple(acts[i].signal_names))
-        width = max(len(n) for n in self.lane_names)
-        # column-major per joint (joint, signal, row): the trace's columns are contiguous slices
-        self.LANE = np.zeros((nj, width, n_rows))
-        self.PHYS = np.zeros((nj, max(len(n) for n in self.phys_names), n_rows))
-        self.BPOS = np.zeros((n_rows, m.nbody - 1, 3))
-        self.BQUAT = np.zeros((n_rows, m.nbody - 1, 4))
-
-        # per-joint spec and state; each actuator's parameters and state, laid out by its kind's declaration
-        self.JS = np.zeros((nj, len(pl.JOINT_SPEC)))
-        self.ST = np.zeros((nj, len(pl.JOINT_STATE)))
-        decls = [actuator_base.declaration(a.kind) for a in acts]
-        self.AP = np.zeros((nj, max([1] + [len(dc.params) for dc in decls])))
-        self.AS = np.zeros((nj, max([1] + [len(dc.state) for dc in decls])))
-        valves = {i: a.cylinder for i, a in enumerate(acts) if a.kind == "servo_valve"}
-        vs = max([1] + [c.storage[0].size for c in valves.values()])
-        vc = max([1] + [c.storage[1].size for c in valves.values()])
-        self.VS = np.zeros((nj, vs))
-        self.VC = np.zeros((nj, vc))
-        for i, cyl in valves.items():
-            cyl.use_storage(self.VS[i], self.VC[i])
-        for i, j in enumerate(joints):
-            params, state = acts[i].declare()
-            dc = decls[i]
-            self.AP[i, : len(dc.params)] = dc.params.pack(params)
-            self.AS[i, : len(dc.state)] = dc.state.pack(state)
-            obs = observers[i]
-            n_obs = len(obs.signal_names) if obs else 0
-            self.JS[i] = pl.JOINT_SPEC.pack(
-                law=pl.LAW_PYTHON if laws[i] is None else laws[i], qadr=sim._qadr[j.name], dof=sim._dof[j.name],
-                every=every[i], observer=1.0 if obs else 0.0, actuator=dc.code, coupled=1.0 if dc.coupled else 0.0,
-                quantization=j.sensor.quantization, noise=1.0 if j.sensor.noise_sd > 0 else 0.0,
-                varying_disturbance=1.0 if varying[i] else 0.0, n_signals=self.n_signals[i], n_observer=n_obs,
-                lane_observer=4 + self.n_signals[i], lane_faults=4 + self.n_signals[i] + n_obs,
-                n_faults=len(j.faults), first_fault=first[i], width=len(self.lane_names[i]),
-                n_phys=len(self.phys_names[i]), delay=j.computation_delay)
-            self.ST[i] = pl.JOINT_STATE.zeros()
-            if j.name in sim.faults:
-                sim.faults[j.name].bind(self.AS[i], self.P[i], dc.state)
-        self.result = np.zeros(3, dtype=np.int64)
-        self.rk4 = sc.integrator == "rk4"
-        self._mujoco = (m._address, d._address)
-        self._views = (d.qpos, d.qvel, d.ctrl, d.qfrc_applied, d.qfrc_actuator, d.qacc, d.xpos, d.xquat,
-                       d.ten_length, d.ten_velocity, d.ten_J, d.warning.number)
-        self._ctrls, self._observers, self._laws = ctrls, observers, laws
-
-    def external_due(self, k: int) -> bool:
-        """Whether an external joint has a sample at row k."""
-        return any(k % self.every[i] == 0 for i, _ in self.external_joints)
-
-    def due_external(self, k: int) -> list[str]:
-        """The external joints with a sample at row k."""
-        return [j.name for i, j in self.external_joints if k % self.every[i] == 0]
-
-    def set_external(self, k: int, commands: Mapping[str, float]) -> None:
-        """The commands (N m) of the external joints due at row k (checked: known joints, every due one,
-        finite numbers); nothing is changed when they are not valid."""
-        due = self.due_external(k)
-        unknown = sorted(set(commands) - {j.name for _, j in self.external_joints})
-        if unknown:
-            raise KeyError(f"not external joints: {', '.join(unknown)} (external: {', '.join(self.external)})")
-        missing = [j for j in due if j not in commands]
-        if missing:
-            raise KeyError(f"no command for the external joint(s) due at this sample: {', '.join(missing)}")
-        values = {}
-        for name in due:
-            v = commands[name]
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
-                raise TypeError(f"{name}: expected a number (N m), got {type(v).__name__}")
-            if not math.isfinite(float(v)):
-                raise ValueError(f"{name}: expected a finite command (N m), got {float(v)}")
-            values[name] = float(v)
-        index = {j.name: i for i, j in self.external_joints}
-        for name, v in values.items():
-            self.ST[index[name], pl.S_UEXT] = v
-
-    def measurement(self, k: int) -> dict[str, tuple[float, float, float, float, float]]:
-        """Per due external joint at row k: (y, y_dot, ref, ref_d, ref_dd) (rad, rad/s, rad, rad/s, rad/s^2)."""
-        d = self.sim.data
-        out = {}
-        for i, j in self.external_joints:
-            if k % self.every[i] == 0:
-                out[j.name] = (float(self.ST[i, pl.S_Y]), float(d.qvel[self.sim._dof[j.name]]),
-                               *(float(v) for v in self.REF[i, :, k]))
-        return out
-
-    def _circuit_setup(self, sc, m, d, acts, dt) -> None:
-        """The circuit's arrays (``CS`` state, ``CC`` constants, the coupling's work ``CW`` and scratch, ``CREC``
-        signals per row) and, on a power unit, its state at rest with the valves' initial flows
-        (:func:`hydrosim.core.hydraulics.coupling.at_rest`)."""
-        hp = sc.hydraulics
-        self.CW = np.zeros((len(acts), len(coupling.COUPLING_WORK)))
-        self.CWORK = np.zeros((hc.WORK_ROWS, hc.NZ))
-        self.circuit = None if hp is None or hp.ideal else hp
-        if self.circuit is None:
-            self.CS, self.CC, self.CREC = np.zeros(hc.C_SIZE), np.zeros(hc.K_SIZE), np.zeros((len(hc.SIGNALS), 1))
-            return
-        valves = [a for a in acts if actuator_base.declaration(a.kind).coupled]
-        self.CS, self.CC = coupling.at_rest(hp, valves, m, d, dt, sc.source)
-        self.CREC = np.full((len(hc.SIGNALS), self.n_rows), np.nan)
-
-    def circuit_events(self) -> dict[str, float]:
-        """The circuit's event counters: steps, and the time (s) with the relief open, the accumulator empty and
-        the pump at its flow limit (compensated: full displacement; fixed: all its flow to the valves)."""
-        if self.circuit is None:
-            return {}
-        dt = self.sim.scenario.physics_dt
-        cs = self.CS
-        return {"steps": int(cs[hc.C_STEPS]), "relief_open_s": float(cs[hc.C_RELIEF_STEPS] * dt),
-                "accumulator_empty_s": float(cs[hc.C_EMPTY_STEPS] * dt),
-                "pump_at_flow_limit_s": float(cs[hc.C_LIMIT_STEPS] * dt)}
-
-    def law_params(self, joint: str) -> dict[str, float]:
-        """The run's parameters of a joint's compiled law, by name (a nominal_mismatch fault changes J, B)."""
-        i = self.sim.scenario.joint_names.index(joint)
-        layout = self._ctrls[i].params_layout
-        return layout.unpack(self.P[i, : len(layout)])
-
-    def advance(self, k: int, k_end: int, resume: int) -> int:
-        m_ptr, d_ptr = self._mujoco
-        return int(pl.advance(k, k_end, resume, m_ptr, d_ptr, self.rk4, self.base, self.sim.scenario.physics_dt,
-                              self.t, self.JS, self.ST, self.AP, self.AS, self.P, self.X, self.SIG, self.PO, self.XO,
-                              self.SIGO,
-                              self.VS, self.VC, self.CS, self.CC, self.CW, self.CWORK, self.CREC, self.REF,
-                              self.NOISE, self.DIST, self.FS, self.FST, self.RING,
-                              self.DRAW, self.LANE, self.PHYS, self.BPOS, self.BQUAT, *self._views, self.result))
-
-    def failure(self, code: int) -> RunError:
-        """The RunError of a stop reported by the pipeline."""
-        sim = self.sim
-        joints = sim.scenario.joints
-        k, i = int(self.result[1]), int(self.result[2])
-        d = sim.data
-        if code == pl.NON_FINITE:
-            u = self.LANE[i, 3, k]
-            return RunError("failed", joints[i].name, float(self.t[k]),
-                            f"controller {sim.controller_names[joints[i].name]} returned a torque of {u}")
-        if code == pl.CIRCUIT_DIVERGED:
-            return RunError("diverged", "circuit", float(self.t[k]), "hydraulic circuit state diverged")
-        if code == pl.VALVE_DIVERGED:  # the cylinder's storage is the pipeline's row: it says what happened
-            return RunError("diverged", joints[i].name, float(self.t[k]),
-                            sim.actuators[joints[i].name].divergence())
-        # MuJoCo resets a state that became non-finite or huge (so its time and state say nothing any more)
-        # and counts a warning: the run diverged in row k, whose physics steps start at t_k. The joint is
-        # the one MuJoCo names (the warning's dof, qpos address or actuator), else the fastest at t_k.
-        w = next(w for w in pl.UNSTABLE_WARNINGS if d.warning.number[w] > 0)
-        info = int(d.warning[w].lastinfo)
-        if w == int(mujoco.mjtWarning.mjWARN_BADCTRL):
-            ids = [sim.actuators[j.name].ctrl_id for j in joints]
-        else:
-            column = pl.J_QADR if w == int(mujoco.mjtWarning.mjWARN_BADQPOS) else pl.J_DOF
-            ids = [int(self.JS[i, column]) for i in range(len(joints))]
-        named = [i for i in range(len(joints)) if ids[i] == info]
-        qd = self.LANE[:, 1, k]
-        worst = named[0] if named else int(np.argmax(np.where(np.isfinite(qd), np.abs(qd), np.inf)))
-        return RunError("diverged", joints[worst].name, float(self.t[k]),
-                        f"MuJoCo warning {mujoco.mjtWarning(w).name} in the physics step from this sample")
-
-    def finish(self) -> None:
-        """Hand the laws' and observers' final state and signals back to their objects."""
-        for i, c in enumerate(self._ctrls):
-            if self._laws[i] is not None:
-                c.state[:] = self.X[i, : c.state.size]
-                c.signal_values[:] = self.SIG[i, : c.signal_values.size]
-        for i, o in enumerate(self._observers):
-            if o is not None:
-                o.state[:] = self.XO[i, : o.state.size]
-                o.signal_values[:] = self.SIGO[i, : o.signal_values.size]
-
-    def trace(self, start: int, stop: int, status: str, message: str) -> Trace:
-        """The rows [start, stop) as a Trace; columns in the order of BASE_SIGNALS then each joint's own."""
-        sim = self.sim
-        sc, m = sim.scenario, sim.model
-        t = self.t
-        out = {}
-        for i, j in enumerate(sc.joints):
-            lane, ph = self.LANE[i, :, start:stop], self.PHYS[i, :, start:stop]
-            given = {name: lane[c] for c, name in enumerate(self.lane_names[i])}
-            given.update({name: ph[c] for c, name in enumerate(self.phys_names[i])})
-            x, xd, xdd = (self.REF[i, r, start:stop] for r in range(3))
-            given.update(ref=x, ref_d=xd, ref_dd=xdd, error=given["q"] - x,
-                         disturbance=j.disturbance.value(t[start:stop])[0])
-            for name in BASE_SIGNALS:
-                out[f"{j.name}/{name}"] = np.ascontiguousarray(given.pop(name))
-            for name in self.lane_names[i][4:] + self.phys_names[i][2:]:
-                out[f"{j.name}/{name}"] = np.ascontiguousarray(given[name])
-        if self.circuit is not None:
-            for c, name in enumerate(hc.SIGNALS):
-                out[f"circuit/{name}"] = self.CREC[c, start:stop].copy()
-        events = {name: a.events() for name, a in sim.actuators.items() if a.events()}
-        if self.circuit is not None:
-            events["circuit"] = self.circuit_events()
-        return Trace(
-            scenario=sc.name, t=t[start:stop].copy(), columns=out, joints=sc.joint_names,
-            controllers={j: ("external" if j in self.external else c) for j, c in sim.controller_names.items()},
-            body_names=tuple(m.body(b).name for b in range(1, m.nbody)),
-            body_pos=self.BPOS[start:stop].copy(), body_quat=self.BQUAT[start:stop].copy(),
-            geometry=sim.geometry, status=status, message=message, warnings=tuple(sim.warnings()),
-            events=events,
-        )
 
 
 def run(scenario: Scenario, controllers: Mapping[str, Controller] | None = None, **kwargs) -> Trace:

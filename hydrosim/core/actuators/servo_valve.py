@@ -23,7 +23,7 @@ from hydrosim.core.actuators.base import (
     no_after,
     register,
 )
-from hydrosim.core.hydraulics.kernel import STATE_SLOTS
+from hydrosim.core.hydraulics.kernel import O_FORCE, STATE_SLOTS
 from hydrosim.core.validate import string
 from hydrosim.errors import InputError
 
@@ -262,7 +262,7 @@ def step(p, s, vs, vc, dt, ctrl, ten_length, ten_velocity, ten_J):
     """One valve-cylinder step at its own supply; its force along the tendon. False if it diverged."""
     y, v, x_cmd = valve_start(p, s, vs, ten_length, ten_velocity, ten_J)
     out = valve_step(vs, vc, dt, y, v, x_cmd)
-    force = out[0]
+    force = out[O_FORCE]
     if force != force and vs[V_DIVERGED] != 0.0:
         return False
     s[S_FORCE] = force

@@ -61,8 +61,14 @@ CIRCUIT_CONSTANTS = Layout("circuit.constants", (
  K_NSUB) = CIRCUIT_CONSTANTS.indices
 K_SIZE = len(CIRCUIT_CONSTANTS)
 
-#: rows of the circuit's scratch array
-WORK_ROWS = 2 * NZ + 4
+#: rows of the circuit's scratch array (columns: the NZ state slots): the step's matrix (I - h gamma J, one row per
+#: state slot), the rates f, f at the perturbed state, the perturbed state, J (one row per slot), and the
+#: valves' conductances gp, gt J was evaluated with (columns G_P, G_T)
+CIRCUIT_WORK = Layout("circuit.work", (*(f"matrix_{r}" for r in range(NZ)), "f", "fp", "zp",
+                                       *(f"jacobian_{r}" for r in range(NZ)), "conductances"))
+W_F, W_FP, W_ZP, W_J, W_G = (CIRCUIT_WORK.index(n) for n in ("f", "fp", "zp", "jacobian_0", "conductances"))
+G_P, G_T = 0, 1
+WORK_ROWS = len(CIRCUIT_WORK)
 #: the circuit's signals logged per row (trace columns circuit/<name>)
 SIGNALS = ("p_supply", "p_return", "p_pump", "Q_pump", "Q_relief", "Q_acc", "Q_line", "Q_valves_P", "Q_valves_T",
            "Q_tank", "p_acc", "V_gas", "swash")
@@ -410,10 +416,10 @@ def circuit_substep(z, k, h, qp, gp, qt, gt, W, fresh, d00=0.0, d01=0.0, d10=0.0
     circuit_step; C the edge slopes, without the nodes' beta/V, which are applied here).
     Pressures are floored just above vacuum, the gas volume kept in (0, V_0], a in [0, 1]."""
     ps0, pt0 = z[Z_PS], z[Z_PR]
-    f = W[NZ]
-    fp = W[NZ + 1]
-    zp = W[NZ + 2]
-    J = W[NZ + 3: 2 * NZ + 3]
+    f = W[W_F]
+    fp = W[W_FP]
+    zp = W[W_ZP]
+    J = W[W_J: W_J + NZ]
     circuit_rates(z, k, qp, gp, ps0, qt, gt, pt0, f)
     if fresh:
         for j in range(NZ):
@@ -436,14 +442,14 @@ def circuit_substep(z, k, h, qp, gp, qt, gt, W, fresh, d00=0.0, d01=0.0, d10=0.0
             zp[j] = zj
             for r in range(NZ):
                 J[r, j] = (fp[r] - f[r]) / dz
-        W[2 * NZ + 3, 0] = gp
-        W[2 * NZ + 3, 1] = gt
+        W[W_G, G_P] = gp
+        W[W_G, G_T] = gt
     else:  # the valves' conductances of this sub-step
         e, c1, c2, pa, ik = k[K_E], k[K_C1], k[K_C2], k[K_PA], k[K_INVKH]
-        J[Z_PS, Z_PS] -= effective_bulk_modulus(ps0, e, c1, c2, pa, ik) / k[K_VS] * (gp - W[2 * NZ + 3, 0])
-        J[Z_PR, Z_PR] += effective_bulk_modulus(pt0, e, c1, c2, pa, ik) / k[K_VR] * (gt - W[2 * NZ + 3, 1])
-        W[2 * NZ + 3, 0] = gp
-        W[2 * NZ + 3, 1] = gt
+        J[Z_PS, Z_PS] -= effective_bulk_modulus(ps0, e, c1, c2, pa, ik) / k[K_VS] * (gp - W[W_G, G_P])
+        J[Z_PR, Z_PR] += effective_bulk_modulus(pt0, e, c1, c2, pa, ik) / k[K_VR] * (gt - W[W_G, G_T])
+        W[W_G, G_P] = gp
+        W[W_G, G_T] = gt
     g = k[K_GAMMA] * h
     for r in range(NZ):
         for j in range(NZ):

@@ -20,6 +20,10 @@ from hydrosim.core.actuators.servo_valve import P_CTRL, S_FORCE, valve_start
 from hydrosim.core.hydraulics import circuit as hc
 from hydrosim.core.hydraulics.kernel import (
     N_CONSTS,
+    O_FORCE,
+    O_P1,
+    O_P2,
+    O_SPOOL,
     VC_PFLOOR,
     VS_DIVERGED,
     VS_F11,
@@ -169,16 +173,16 @@ def circuit_step(coupled, AP, AS, VS, VC, CS, CC, CW, W, dt, ctrl, ten_length, t
         k = consts_at(c, ps, pt)
         ct = c[N_CONSTS:]
         out = step_end(vs, k, ct, w[CW_Y], w[CW_V], w[CW_XCMD], w[CW_X], w[CW_XD], w[CW_P1], w[CW_P2])
-        force = out[0]
+        force = out[O_FORCE]
         if force != force and vs[VS_DIVERGED] != 0.0:
             if bad < 0:
                 bad = i
             continue
         AS[i, S_FORCE] = force
         ctrl[int(AP[i, P_CTRL])] = force
-        flows = port_slopes(k, ct, edge_position(vs, ct, out[1]), out[3], out[4])
-        qp += flows[0]
-        qt += flows[1]
+        qpv, qtv, _spa, _sat, _spb, _sbt = port_slopes(k, ct, edge_position(vs, ct, out[O_SPOOL]), out[O_P1], out[O_P2])
+        qp += qpv
+        qt += qtv
     if bad >= 0:
         return bad
     for j in range(hc.NZ):
@@ -225,12 +229,13 @@ def at_rest(hp, valves, model, data, dt: float, source: str) -> tuple[np.ndarray
             a.supply = (ps, pr)
             a.reset(model, data)
             cyl = a.cylinder
-            c = cyl.storage[1]
+            store, c = cyl.storage
             x, _w, p1, p2 = cyl.state
             ct = c[N_CONSTS:]
-            f = port_slopes(consts_at(c, ps, pr), ct, edge_position(cyl.storage[0], ct, x), p1, p2)
-            qp += f[0]
-            qt += f[1]
+            qpv, qtv, _spa, _sat, _spb, _sbt = port_slopes(consts_at(c, ps, pr), ct, edge_position(store, ct, x),
+                                                           p1, p2)
+            qp += qpv
+            qt += qtv
         # the valves' demand scales with the orifices' pressure drop, sqrt(p - p_R)
         pu = hc.static_pressure(hp, lambda p, q=qp, p0=ps - pr, pr=pr: q * math.sqrt(max(p - pr, 0.0) / p0))
         ps = pu - k[hc.K_RL] * qp
@@ -242,7 +247,7 @@ def at_rest(hp, valves, model, data, dt: float, source: str) -> tuple[np.ndarray
     state[hc.C_QP], state[hc.C_QT] = qp, qt
     h = dt / n_sub
     for a in valves:  # one sub-step for the valves and the circuit
-        s = a.cylinder.storage[0]
+        s, _consts = a.cylinder.storage
         s[VS_N], s[VS_H] = float(n_sub), h
         s[VS_F11], s[VS_F12], s[VS_F21], s[VS_F22] = spool_transition(
             a.cylinder.params.spool_omega, a.cylinder.params.spool_damping, h)

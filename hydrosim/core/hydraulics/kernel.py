@@ -94,8 +94,14 @@ VALVE_CONSTANTS = Layout("valve.constants", (
 (VC_AMP, VC_INV_VST, VC_FC, VC_INV_VCO, VC_FV, VC_STROKE, VC_K, VC_D, VC_DELTA, VC_PFLOOR, VC_SLOW, VC_PCAV, VC_TOL,
  VC_PCR, VC_DB, VC_HYST) = VALVE_CONSTANTS.indices
 VC_SIZE = len(VALVE_CONSTANTS)
-N_CONSTS = len(_Consts._fields)
-K_A1, K_A2 = _Consts._fields.index("a1"), _Consts._fields.index("a2")  # their slots in the full constants vector
+#: the chamber constants (the _Consts fields) at the head of a cylinder's constants vector, before the VC_* ones
+CHAMBER_CONSTANTS = Layout("valve.chamber_constants", _Consts._fields)
+(KC_KV, KC_PCR2, KC_PS, KC_PT, KC_U, KC_EL, KC_LIM, KC_CI, KC_CE, KC_A1, KC_A2, KC_V01, KC_V02S, KC_VMIN, KC_PA, KC_E,
+ KC_C1, KC_C2) = CHAMBER_CONSTANTS.indices
+N_CONSTS = len(CHAMBER_CONSTANTS)
+#: what one step returns (:func:`step_entry`, :func:`step_core`, :func:`step_end`)
+STEP_OUTPUT = Layout("valve.step_output", ("force", "spool", "spool_velocity", "p1", "p2", "Q_A", "Q_B"))
+O_FORCE, O_SPOOL, O_SPOOL_VELOCITY, O_P1, O_P2, O_QA, O_QB = STEP_OUTPUT.indices
 
 
 def open_position(s, c, x: float) -> float:
@@ -264,8 +270,8 @@ def step_core(s, k: _Consts, c, dt: float, y: float, v: float, x_cmd: float
 
 def consts_at(c, ps: float, pt: float) -> _Consts:
     """The chamber constants of the constants vector ``c`` with the supply and tank pressures ps, pt (Pa)."""
-    return _Consts(c[0], c[1], ps, pt, c[4], c[5], c[6], c[7], c[8], c[9], c[10], c[11], c[12], c[13], c[14],
-                   c[15], c[16], c[17])
+    return _Consts(c[KC_KV], c[KC_PCR2], ps, pt, c[KC_U], c[KC_EL], c[KC_LIM], c[KC_CI], c[KC_CE], c[KC_A1],
+                   c[KC_A2], c[KC_V01], c[KC_V02S], c[KC_VMIN], c[KC_PA], c[KC_E], c[KC_C1], c[KC_C2])
 
 
 def edge_position(s, c, x: float) -> float:
@@ -295,8 +301,7 @@ def port_slopes(k: _Consts, c, xo: float, p1: float, p2: float) -> tuple[float, 
 def step_entry(s, c, dt: float, y: float, v: float, x_cmd: float
                 ) -> tuple[float, float, float, float, float, float, float]:
     """The jitted entry: ``c`` is the _Consts fields followed by the VC_* constants (one float64 array)."""
-    k = _Consts(c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8], c[9], c[10], c[11], c[12], c[13], c[14],
-                c[15], c[16], c[17])
+    k = consts_at(c, c[KC_PS], c[KC_PT])
     return step_core(s, k, c[N_CONSTS:], dt, y, v, x_cmd)
 
 
@@ -305,7 +310,7 @@ def force_entry(s, c, y: float, v: float) -> float:
     :func:`step_entry` returns as its force for the same s, c, y, v (the same operations, so the same bits).
     ``s`` and ``c`` as for :func:`step_entry` (state slots, then the _Consts fields and the VC_* constants).
     For hosts that apply the force and advance the state in two calls (the MuJoCo plugin, docs/plugin.md)."""
-    fh = c[K_A1] * s[VS_P1] - c[K_A2] * s[VS_P2]
+    fh = c[KC_A1] * s[VS_P1] - c[KC_A2] * s[VS_P2]
     return _applied_force(c[N_CONSTS:], fh, y, v)
 
 
