@@ -128,8 +128,13 @@ def differs(a, b) -> bool:
 
 def test_every_law_gives_its_own_run():
     """Every law changes the run: its command, or (the spo observer run as a law: zero torque) its signals."""
-    gains = {"hold": {}, "pid": {"kp": 40.0, "kd": 2.0}}
-    runs = {law: md_run({"controller": law, "gains": gains.get(law, MODEL_GAINS)}) for law in controllers.REGISTRY}
+    def gains(law):  # the model-based laws derive theirs from lam, J, B; pid's defaults command 0 N m
+        if law == "pid":
+            return {"kp": 40.0, "kd": 2.0}
+        fields = {f.name for f in dataclasses.fields(controllers.REGISTRY[law].Gains)}
+        return MODEL_GAINS if "J" in fields else {}
+
+    runs = {law: md_run({"controller": law, "gains": gains(law)}) for law in controllers.REGISTRY}
     for a, b in itertools.combinations(runs, 2):
         assert differs(runs[a], runs[b]), (a, b)
 
@@ -274,3 +279,24 @@ def test_a_runs_memory_footprint_is_computed_from_the_layouts(name):
     got = {a: getattr(prog, a).nbytes for a in Program.ARRAYS}
     assert {a: expected[a] for a in Program.ARRAYS} == got
     assert expected["total"] == sum(got.values()) > 0
+
+
+@pytest.mark.parametrize("names", [("error",), ("u",), ("a", "a")])
+def test_a_controller_whose_signals_clash_with_the_traces_columns_is_bad_input(names):
+    """A law's signals are trace columns <joint>/<name>: one named like the joint's own columns (or twice) is
+    refused before the run (it once broke the trace's assembly with a KeyError)."""
+    from controllers.base import Controller
+
+    class Clashing(Controller):
+        name = "clashing"
+        signal_names = names
+
+        def reset(self, t0, y0, y_dot0=0.0):
+            pass
+
+        def update(self, t, y, xd, xd_dot, xd_ddot, y_dot=0.0):
+            return 0.0
+
+    sc = hydrosim.from_dict(md_doc({"controller": "pid", "gains": {"kp": 1.0}}, duration=0.01))
+    with pytest.raises(hydrosim.InputError, match=r"controllers\.link: expected a controller whose signal names"):
+        Simulation(sc, {"link": Clashing()})

@@ -40,7 +40,7 @@ from hydrosim.core import pipeline as pl
 from hydrosim.core.faults import JointFaults
 from hydrosim.core.hydraulics import substep_count
 from hydrosim.core.model_cache import build_model  # a copy of the compiled model (hydrosim.core.model_cache)
-from hydrosim.core.program import Program
+from hydrosim.core.program import BASE_SIGNALS, Program
 from hydrosim.core.scenario import Scenario, power_unit_substeps
 from hydrosim.core.timer import timer_off
 from hydrosim.errors import InputError, RunError
@@ -146,6 +146,14 @@ class Simulation:
         self.controllers: dict[str, Controller] = {
             j.name: given[j.name] if j.name in given else _build_controller(j, scenario.source)
             for j in scenario.joints}
+        for j in scenario.joints:  # a law's signals become trace columns <joint>/<name>, beside the joint's own
+            names = tuple(getattr(self.controllers[j.name], "signal_names", ()))
+            clash = sorted(set(names) & set(BASE_SIGNALS)) or sorted({n for n in names if names.count(n) > 1})
+            if clash:
+                source, key = ("controllers", f"controllers.{j.name}") if j.name in given else (
+                    scenario.source, f"joints.{j.name}.controller")
+                raise InputError(source, key, f"expected a controller whose signal names are unique and not the "
+                                              f"trace's own columns ({', '.join(BASE_SIGNALS)}); got {clash[0]!r}")
         self.observers: dict[str, Controller] = {
             j.name: controllers_pkg.REGISTRY["spo"](j.observer_gains, j.control_dt)
             for j in scenario.joints if j.observer_gains is not None}
