@@ -10,7 +10,6 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from functools import reduce
-from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
@@ -24,14 +23,11 @@ from hydrosim.core.faults import column_names, pipeline_rows
 from hydrosim.core.hydraulics import circuit as hc
 from hydrosim.core.hydraulics import coupling
 from hydrosim.core.hydraulics.kernel import N_CONSTS, VALVE_CONSTANTS, VALVE_STATE
+from hydrosim.core.trace import Trace
 from hydrosim.errors import InputError, RunError
-from hydrosim.outputs.trace import Trace
 
 BASE_SIGNALS = ("q", "qd", "qdd", "ref", "ref_d", "ref_dd", "error", "y", "u", "applied", "disturbance")
 OBSERVER_PREFIX = "obs_"
-
-if TYPE_CHECKING:
-    from hydrosim.core.simulation import Simulation
 
 
 def compiled_law(controller: Controller) -> int | None:
@@ -58,7 +54,7 @@ def compiled_law(controller: Controller) -> int | None:
 class Program:
     """The pipeline's arrays for one run of a Simulation, and the trace read back from them."""
 
-    def __init__(self, sim: Simulation, external: tuple[str, ...] = ()):
+    def __init__(self, sim, external: tuple[str, ...] = ()):  # sim: a hydrosim.core.simulation.Simulation
         sc, m, d = sim.scenario, sim.model, sim.data
         for name in external:
             sc.joint(name)  # KeyError for an unknown joint
@@ -360,9 +356,10 @@ class Program:
               "PHYS", "BPOS", "BQUAT", "JS", "ST", "AP", "AS", "VS", "VC", "CS", "CC", "CW", "CWORK", "CREC", "result")
 
 
-def footprint(sim: Simulation, external: tuple[str, ...] = ()) -> dict[str, int]:
-    """Bytes of each array a run of ``sim`` holds (:data:`Program.ARRAYS`), computed from the layouts of the
-    pipeline and of the run's components and from the scenario, without building them; ``"total"``: their sum."""
+def footprint(sim, external: tuple[str, ...] = ()) -> dict[str, int]:
+    """Bytes of each array a run of ``sim`` (a :class:`~hydrosim.core.simulation.Simulation`) holds
+    (:data:`Program.ARRAYS`), computed from the layouts of the pipeline and of the run's components and from the
+    scenario, without building them; ``"total"``: their sum."""
     sc, m = sim.scenario, sim.model
     joints = sc.joints
     nj, dt = len(joints), sc.physics_dt

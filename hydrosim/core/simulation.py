@@ -37,15 +37,16 @@ import controllers as controllers_pkg
 from controllers.base import Controller
 from hydrosim.core import model_cache
 from hydrosim.core import pipeline as pl
+from hydrosim.core.budget import power_unit_substeps
 from hydrosim.core.faults import JointFaults
 from hydrosim.core.hydraulics import substep_count
 from hydrosim.core.model_cache import build_model  # a copy of the compiled model (hydrosim.core.model_cache)
 from hydrosim.core.program import BASE_SIGNALS, Program
-from hydrosim.core.scenario import Scenario, power_unit_substeps
+from hydrosim.core.scenario import Scenario
 from hydrosim.core.timer import timer_off
+from hydrosim.core.trace import GeomSpec, Trace
 from hydrosim.errors import InputError, RunError
 from hydrosim.interrupts import deferred_signals, interruptible, signal_name
-from hydrosim.outputs.trace import GeomSpec, Trace
 
 _GEOM_TYPES = {
     int(mujoco.mjtGeom.mjGEOM_PLANE): "plane",

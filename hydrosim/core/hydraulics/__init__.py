@@ -46,7 +46,6 @@ from hydrosim.core.hydraulics.kernel import step_core as step_core
 from hydrosim.core.hydraulics.kernel import step_entry as step_entry
 from hydrosim.core.hydraulics.kernel import step_function as step_function
 from hydrosim.core.hydraulics.params import BAR, LPM, ParamError, ValveCylinderParams, cylinder_areas
-from hydrosim.core.hydraulics.physics import _consts as _consts
 from hydrosim.core.hydraulics.physics import (
     bulk_modulus,
     chamber_volumes,
@@ -62,6 +61,7 @@ from hydrosim.core.hydraulics.physics import (
     stop_force,
     valve_flows,
 )
+from hydrosim.core.hydraulics.physics import valve_consts as valve_consts
 
 __all__ = [
     "ParamError",

@@ -17,6 +17,7 @@ import numpy as np
 from controllers.jit import jitable
 from controllers.layout import Layout
 from hydrosim.core.actuators.servo_valve import P_CTRL, S_FORCE, valve_start
+from hydrosim.core.budget import power_unit_substeps
 from hydrosim.core.hydraulics import circuit as hc
 from hydrosim.core.hydraulics.kernel import (
     N_CONSTS,
@@ -212,8 +213,6 @@ def at_rest(hp, valves, model, data, dt: float, source: str) -> tuple[np.ndarray
     ``valves`` (bound, of one run) at their initial flows; each valve is reset at those pressures and sub-steps
     with the circuit's common sub-step from then on. InputError (naming ``source``) if the power unit cannot hold
     the valves at rest."""
-    from hydrosim.core.scenario import power_unit_substeps
-
     n_sub = power_unit_substeps(hp, [math.ceil(dt / a.cylinder.max_substep - 1e-9) for a in valves], dt)
     k = hp.constants(n_sub)
     pu = hp.compensator_pressure if hp.pump == "compensated" else hp.relief_cracking_pressure

@@ -13,6 +13,8 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
+import numpy as np
+
 CLAIM_IDS = (
     "pdsmc_less_chattering",
     "pdsmc_smaller_switching_gain",
@@ -59,6 +61,31 @@ HOLD_BAND = 0.05
 """rad: a switching gain "holds the step against D" when |e| <= 0.05 rad over the last 0.5 s of the run."""
 
 
+def step_held(trace, joint: str) -> tuple[bool, float]:
+    """Whether a run holds the step (:data:`HOLD_BAND`: complete, |e| <= 0.05 rad over its last 0.5 s), and that
+    largest |e| (rad): the one criterion of the switching-gain claim's headline and of its map."""
+    last = trace.t >= trace.t[-1] - 0.5 - 1e-12
+    worst = float(np.max(np.abs(trace.col(joint, "error")[last])))
+    return trace.status == "complete" and worst <= HOLD_BAND, worst
+
+
+def smallest_holding_gain(holds, hi: float, iterations: int) -> tuple[float, object]:
+    """The smallest switching gain in (0, ``hi``] for which ``holds(k)`` (-> (held, what)) is true, by
+    ``iterations`` bisections, with the ``what`` of that gain; (nan, None) when ``hi`` itself does not hold."""
+    held, best = holds(hi)
+    if not held:
+        return math.nan, None
+    lo = 0.0
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        held, what = holds(mid)
+        if held:
+            hi, best = mid, what
+        else:
+            lo = mid
+    return hi, best
+
+
 def smaller(a: float, b: float) -> bool:
     """a < b by more than the margin (a < (1 - MARGIN) b)."""
     return bool(a < (1.0 - MARGIN) * b)
@@ -73,13 +100,13 @@ def classify(paper: bool, matched: bool | None) -> str:
     return "holds_only_unmatched"
 
 
-def _num(x: float, digits: int = 4) -> str:
+def num(x: float, digits: int = 4) -> str:
     if x is None or not math.isfinite(x):
         return "-"
     return f"{x:.{digits}g}"
 
 
-def _finite_evidence(ev: Mapping[str, float]) -> dict[str, float]:
+def finite_evidence(ev: Mapping[str, float]) -> dict[str, float]:
     return {k: float(v) for k, v in ev.items() if v is not None and math.isfinite(float(v))}
 
 
@@ -100,5 +127,5 @@ class Claim:
     evidence_table: list = dataclasses.field(default_factory=list)
 
     def doc(self) -> dict:
-        return {"statement": self.statement, "verdict": self.verdict, "evidence": _finite_evidence(self.evidence),
+        return {"statement": self.statement, "verdict": self.verdict, "evidence": finite_evidence(self.evidence),
                 "scenarios": list(self.scenarios), "gains": self.gains, "note": self.note}
