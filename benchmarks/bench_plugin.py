@@ -71,7 +71,7 @@ def _valve_only(AP, AS, VS, VC, dt, ctrl, length, velocity, ten_J):
     velocities."""
     f = 0.0
     for k in range(length.shape[0]):
-        pipeline.actuator_step(VALVE_CODE, AP[JOINT], AS[JOINT], VS[JOINT], VC[JOINT], dt, ctrl, length[k:k + 1],
+        pipeline.actuator_step(VALVE_CODE, JOINT, AP, AS, VS, VC, dt, ctrl, length[k:k + 1],
                                velocity[k:k + 1], ten_J)
         f += ctrl[CTRL]
     return f
@@ -82,8 +82,7 @@ def _pipeline_loop(m_ptr, d_ptr, n, AP, AS, VS, VC, dt, ctrl, ten_length, ten_ve
     """The pipeline's physics steps of one valve joint: mj_step1, the valve's step, mj_step2 (as in advance())."""
     for _ in range(n):
         pipeline.mj_step1(m_ptr, d_ptr)
-        pipeline.actuator_step(VALVE_CODE, AP[JOINT], AS[JOINT], VS[JOINT], VC[JOINT], dt, ctrl, ten_length,
-                               ten_velocity, ten_J)
+        pipeline.actuator_step(VALVE_CODE, JOINT, AP, AS, VS, VC, dt, ctrl, ten_length, ten_velocity, ten_J)
         pipeline.mj_step2(m_ptr, d_ptr)
 
 

@@ -258,7 +258,8 @@ def _numba():
     from numba.extending import register_jitable
 
     while _pending:
-        register_jitable(_pending.pop(0))
+        fn, options = _pending.pop(0)
+        register_jitable(**options)(fn) if options else register_jitable(fn)
     return numba
 
 
@@ -284,20 +285,25 @@ def jit(fn):
     return njit(fn)
 
 
-def jitable(fn):
+def jitable(fn=None, *, inline: bool = False):
     """Mark ``fn`` as callable from compiled code (numba's ``register_jitable``); it stays a Python function.
 
     Registered when numba is first imported (always before anything is compiled), so that importing a module of
-    such functions does not import the compiler.
+    such functions does not import the compiler. ``inline=True`` (as ``@jitable(inline=True)`` or
+    ``jitable(fn, inline=True)``): numba inlines it into its callers (``inline="always"``), for small dispatch
+    functions on a hot path (the same operations, so the same numbers).
     """
+    if fn is None:
+        return lambda f: jitable(f, inline=inline)
     if JIT:
         import sys
 
+        options = {"inline": "always"} if inline else {}
         if "numba" in sys.modules:
             from numba.extending import register_jitable
 
             _numba()
-            register_jitable(fn)
+            register_jitable(**options)(fn) if options else register_jitable(fn)
         else:
-            _pending.append(fn)
+            _pending.append((fn, options))
     return fn

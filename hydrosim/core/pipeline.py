@@ -109,14 +109,14 @@ N_PHYS_BASE = len(PHYS_BASE)
 
 # actuators: the kinds' compiled functions, dispatched by code (hydrosim.core.actuators.base); then closed
 ACTUATOR_KINDS = actuator_base.kinds()
-actuator_command = chain([(k.code, k.command) for k in ACTUATOR_KINDS], 4, default=None)
-actuator_step = chain([(k.code, k.step) for k in ACTUATOR_KINDS], 9, default=None)
-actuator_after = chain([(k.code, k.after) for k in ACTUATOR_KINDS], 2, default=None)
-actuator_record = chain([(k.code, k.record) for k in ACTUATOR_KINDS], 3, default=None)
+actuator_command = chain([(k.code, k.command) for k in ACTUATOR_KINDS], 5, default=None)
+actuator_step = chain([(k.code, k.step) for k in ACTUATOR_KINDS], 10, default=None)
+actuator_after = chain([(k.code, k.after) for k in ACTUATOR_KINDS], 3, default=None)
+actuator_record = chain([(k.code, k.record) for k in ACTUATOR_KINDS], 6, default=None)
 actuator_base.freeze("the compiled pipeline composed its dispatch from it")
 
 # faults: the one table of kinds (hydrosim.core.components.fault_kinds); the per-sample ones are dispatched by
-# code through chains composed here from their declarations, after which the table is closed
+# code by dispatch functions generated here from their declarations, after which the table is closed
 FAULT_SPEC, FAULT_STATE = fault_kinds.FAULT_SPEC, fault_kinds.FAULT_STATE
 F_CODE, F_STAGE, F_START, F_END, F_LOG = (FAULT_SPEC.index(n) for n in ("code", "stage", "start", "end", "log_value"))
 F_RING = FAULT_SPEC.index("ring")
@@ -186,7 +186,7 @@ def record_phys(i, k, JS, AP, AS, PHYS, qfrc_actuator, qacc):
     PHYS[i, PH_APPLIED, k] = qfrc_actuator[dof]
     PHYS[i, PH_QDD, k] = qacc[dof]
     if JS[i, J_NPHYS] > N_PHYS_BASE:
-        actuator_record(JS[i, J_ACT], AP[i], AS[i], PHYS[i, N_PHYS_BASE:, k])
+        actuator_record(JS[i, J_ACT], i, AP, AS, PHYS, k, N_PHYS_BASE)
 
 
 @jitable
@@ -270,7 +270,7 @@ def sample_laws(k, t, JS, ST, AP, AS, P, X, SIG, PO, XO, SIGO, REF, FS, FST, LAN
                 else:
                     LANE[i, base + f, k] = 0.0
             LANE[i, base + nf, k] = active
-        actuator_command(JS[i, J_ACT], AP[i], AS[i], ua, ctrl)
+        actuator_command(JS[i, J_ACT], i, AP, AS, ua, ctrl)
     return -1
 
 
@@ -319,7 +319,7 @@ def advance(k, k_end, resume, rk4, base, dt, mj, joints, laws, inputs, faults, c
             if circ:
                 if s == 0:
                     record_circuit(k, CS, CC, CREC)
-                bad = circuit_step(JS[:, J_COUPLED], AP, AS, VS, VC, CS, CC, CW, CWORK, dt, ctrl, ten_length,
+                bad = circuit_step(JS, J_COUPLED, AP, AS, VS, VC, CS, CC, CW, CWORK, dt, ctrl, ten_length,
                                   ten_velocity, ten_J)
                 if bad >= 0:
                     result[R_CODE] = VALVE_DIVERGED if bad < nj else CIRCUIT_DIVERGED
@@ -331,8 +331,7 @@ def advance(k, k_end, resume, rk4, base, dt, mj, joints, laws, inputs, faults, c
                     if JS[i, J_VARY] != 0.0:
                         qfrc_applied[int(JS[i, J_DOF])] = DIST[i, step]
                     continue
-                if not actuator_step(JS[i, J_ACT], AP[i], AS[i], VS[i], VC[i], dt, ctrl, ten_length, ten_velocity,
-                                     ten_J):
+                if not actuator_step(JS[i, J_ACT], i, AP, AS, VS, VC, dt, ctrl, ten_length, ten_velocity, ten_J):
                     result[R_CODE] = VALVE_DIVERGED
                     result[R_ROW] = k
                     result[R_JOINT] = i
@@ -347,7 +346,7 @@ def advance(k, k_end, resume, rk4, base, dt, mj, joints, laws, inputs, faults, c
                 for i in range(nj):
                     record_phys(i, k, JS, AP, AS, PHYS, qfrc_actuator, qacc)
             for i in range(nj):
-                actuator_after(JS[i, J_ACT], AP[i], AS[i])
+                actuator_after(JS[i, J_ACT], i, AP, AS)
         if (warning_number[_W0] > 0 or warning_number[_W1] > 0 or warning_number[_W2] > 0
                 or warning_number[_W3] > 0):
             result[R_CODE] = DIVERGED

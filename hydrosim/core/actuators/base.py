@@ -4,13 +4,16 @@ An actuator kind is one module of :mod:`hydrosim.core.actuators`: its :class:`Ac
 :class:`ActuatorKind` declaration registered with :func:`register`. The declaration is what the sample pipeline
 reads: the kind's ``code``, its named ``params`` and ``state`` layouts (one row each per joint, packed from
 :meth:`Actuator.declare`), the ``signals`` it logs per row, and its compiled functions, with these signatures
-(``p``, ``s``: the joint's params and state rows; each returns True, or False when the actuator diverged):
+(``i``: the joint's row in ``AP``/``AS``, the run's actuator params and state, each row laid out by the joint's
+kind; rows, not views of them, so that a step creates no array: each returns True, or False when the actuator
+diverged):
 
-- ``command(p, s, u, ctrl)``: at each of the joint's samples, the held command u (N m);
-- ``step(p, s, store, consts, dt, ctrl, ten_length, ten_velocity, ten_J)``: at the start of each physics step
-  (``store``/``consts``: the kind's own storage vectors, e.g. the valve-cylinder's);
-- ``after(p, s)``: after each physics step;
-- ``record(p, s, out)``: the kind's signals of the row into ``out`` (in ``signals`` order).
+- ``command(i, AP, AS, u, ctrl)``: at each of the joint's samples, the held command u (N m);
+- ``step(i, AP, AS, VS, VC, dt, ctrl, ten_length, ten_velocity, ten_J)``: at the start of each physics step
+  (``VS``/``VC``: the kinds' own storage rows, e.g. the valve-cylinder's state and constants);
+- ``after(i, AP, AS)``: after each physics step;
+- ``record(i, AP, AS, PHYS, k, first)``: the kind's signals of row k into ``PHYS[i, first + <signal>, k]`` (in
+  ``signals`` order).
 
 ``coupled``: on a power unit, the kind's per-step work is the hydraulic coupling's
 (:mod:`hydrosim.core.hydraulics.coupling`), not ``step``. A kind the pipeline cannot run (a function missing,
@@ -122,19 +125,19 @@ class ActuatorKind:
 
 
 @jitable
-def no_step(p, s, store, consts, dt, ctrl, ten_length, ten_velocity, ten_J):
+def no_step(i, AP, AS, VS, VC, dt, ctrl, ten_length, ten_velocity, ten_J):
     """No per-step work."""
     return True
 
 
 @jitable
-def no_after(p, s):
+def no_after(i, AP, AS):
     """Nothing after a physics step."""
     return True
 
 
 @jitable
-def no_record(p, s, out):
+def no_record(i, AP, AS, PHYS, k, first):
     """No signals."""
     return True
 

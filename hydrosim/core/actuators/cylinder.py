@@ -74,17 +74,17 @@ class CylinderActuator(Actuator):
 
 
 @jitable
-def command(p, s, u, ctrl):
+def command(i, AP, AS, u, ctrl):
     """The held command, mapped to a pressure at each physics step."""
-    s[S_HELD] = u
+    AS[i, S_HELD] = u
     return True
 
 
 @jitable
-def step(p, s, store, consts, dt, ctrl, ten_length, ten_velocity, ten_J):
+def step(i, AP, AS, VS, VC, dt, ctrl, ten_length, ten_velocity, ten_J):
     """p = u / (r(q) A) at the start of the step (0 where the moment arm vanishes)."""
-    r = ten_J[int(p[P_JAC])]
-    ctrl[int(p[P_CTRL])] = s[S_HELD] / (r * p[P_AREA]) if r != 0.0 else 0.0
+    r = ten_J[int(AP[i, P_JAC])]
+    ctrl[int(AP[i, P_CTRL])] = AS[i, S_HELD] / (r * AP[i, P_AREA]) if r != 0.0 else 0.0
     return True
 
 

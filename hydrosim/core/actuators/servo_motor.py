@@ -53,29 +53,29 @@ class ServoMotorActuator(Actuator):
 
 
 @jitable
-def command(p, s, u, ctrl):
+def command(i, AP, AS, u, ctrl):
     """The command clipped to the limit; without a current loop it is the torque at once."""
-    lim = p[P_LIMIT]
+    lim = AP[i, P_LIMIT]
     cmd = -lim if u < -lim else (lim if u > lim else u)
-    s[S_CMD] = cmd
-    if p[P_LOOP] == 0.0:
-        ctrl[int(p[P_CTRL])] = cmd
+    AS[i, S_CMD] = cmd
+    if AP[i, P_LOOP] == 0.0:
+        ctrl[int(AP[i, P_CTRL])] = cmd
     return True
 
 
 @jitable
-def step(p, s, store, consts, dt, ctrl, ten_length, ten_velocity, ten_J):
+def step(i, AP, AS, VS, VC, dt, ctrl, ten_length, ten_velocity, ten_J):
     """The current loop's torque, held over the physics step."""
-    if p[P_LOOP] != 0.0:
-        ctrl[int(p[P_CTRL])] = s[S_TAU]
+    if AP[i, P_LOOP] != 0.0:
+        ctrl[int(AP[i, P_CTRL])] = AS[i, S_TAU]
     return True
 
 
 @jitable
-def after(p, s):
+def after(i, AP, AS):
     """The current loop over the step just taken: tau += (1 - exp(-dt/T)) (cmd - tau)."""
-    if p[P_LOOP] != 0.0:
-        s[S_TAU] += p[P_GAIN] * (s[S_CMD] - s[S_TAU])
+    if AP[i, P_LOOP] != 0.0:
+        AS[i, S_TAU] += AP[i, P_GAIN] * (AS[i, S_CMD] - AS[i, S_TAU])
     return True
 
 

@@ -226,68 +226,74 @@ class ServoValveActuator(Actuator):
 
 
 @jitable
-def command(p, s, u, ctrl):
+def command(i, AP, AS, u, ctrl):
     """The equivalent torque becomes a spool command about the linearisation, within the cap."""
-    x_cmd = p[P_X0] + u / p[P_G]
-    cap = s[S_CAP]
+    x_cmd = AP[i, P_X0] + u / AP[i, P_G]
+    cap = AS[i, S_CAP]
     if x_cmd > cap:
         x_cmd = cap
     elif x_cmd < -cap:
         x_cmd = -cap
-    s[S_XCMD] = x_cmd
+    AS[i, S_XCMD] = x_cmd
     return True
 
 
 @jitable
-def valve_start(p, s, vs, ten_length, ten_velocity, ten_J):
-    """The valve at the start of a physics step: its piston state (y, v) and the spool command it takes, with
-    the state the row logs (piston, moment arm, spool, pressures and flows before the step)."""
-    tendon = int(p[P_TENDON])
-    y = ten_length[tendon] - p[P_RETRACTED]
+def valve_start(i, AP, AS, VS, ten_length, ten_velocity, ten_J):
+    """Joint i's valve at the start of a physics step: its piston state (y, v) and the spool command it takes,
+    with the state the row logs (piston, moment arm, spool, pressures and flows before the step)."""
+    S = AS[i]
+    vs = VS[i]
+    tendon = int(AP[i, P_TENDON])
+    y = ten_length[tendon] - AP[i, P_RETRACTED]
     v = ten_velocity[tendon]
-    s[S_RY] = y
-    s[S_RV] = v
-    s[S_RR] = ten_J[int(p[P_JAC])]
-    s[S_RX] = vs[V_SPOOL]
-    s[S_RP1] = vs[V_P1]
-    s[S_RP2] = vs[V_P2]
-    s[S_RQA] = vs[V_QA]
-    s[S_RQB] = vs[V_QB]
-    x_cmd = s[S_STUCKX] if s[S_STUCK] != 0.0 else s[S_XCMD]
+    S[S_RY] = y
+    S[S_RV] = v
+    S[S_RR] = ten_J[int(AP[i, P_JAC])]
+    S[S_RX] = vs[V_SPOOL]
+    S[S_RP1] = vs[V_P1]
+    S[S_RP2] = vs[V_P2]
+    S[S_RQA] = vs[V_QA]
+    S[S_RQB] = vs[V_QB]
+    x_cmd = S[S_STUCKX] if S[S_STUCK] != 0.0 else S[S_XCMD]
     return y, v, x_cmd
 
 
 @jitable
-def step(p, s, vs, vc, dt, ctrl, ten_length, ten_velocity, ten_J):
+def step(i, AP, AS, VS, VC, dt, ctrl, ten_length, ten_velocity, ten_J):
     """One valve-cylinder step at its own supply; its force along the tendon. False if it diverged."""
-    y, v, x_cmd = valve_start(p, s, vs, ten_length, ten_velocity, ten_J)
-    out = valve_step(vs, vc, dt, y, v, x_cmd)
+    S = AS[i]
+    vs = VS[i]
+    y, v, x_cmd = valve_start(i, AP, AS, VS, ten_length, ten_velocity, ten_J)
+    out = valve_step(vs, VC[i], dt, y, v, x_cmd)
     force = out[O_FORCE]
     if force != force and vs[V_DIVERGED] != 0.0:
         return False
-    s[S_FORCE] = force
-    ctrl[int(p[P_CTRL])] = force
+    S[S_FORCE] = force
+    ctrl[int(AP[i, P_CTRL])] = force
     return True
 
 
 @jitable
-def record(p, s, out):
-    """The row's signals (SIGNALS): the state before the row's first step, the clipped spool command."""
-    lim = p[P_SPOOL_LIMIT]
-    xc = s[S_XCMD]
-    out[G_SPOOL] = s[S_RX]
-    out[G_SPOOL_CMD] = -lim if xc < -lim else (lim if xc > lim else xc)
-    out[G_P1] = s[S_RP1]
-    out[G_P2] = s[S_RP2]
-    out[G_QA] = s[S_RQA]
-    out[G_QB] = s[S_RQB]
-    out[G_PISTON_POS] = s[S_RY]
-    out[G_PISTON_VEL] = s[S_RV]
-    out[G_FORCE] = s[S_FORCE]
-    out[G_MOMENT_ARM] = s[S_RR]
-    out[G_TORQUE] = s[S_RR] * s[S_FORCE]
-    out[G_G] = p[P_G]
-    out[G_X0] = p[P_X0]
+def record(i, AP, AS, PHYS, k, first):
+    """Row k's signals (SIGNALS, from PHYS[i, first]): the state before the row's first step, the clipped spool
+    command."""
+    S = AS[i]
+    lim = AP[i, P_SPOOL_LIMIT]
+    xc = S[S_XCMD]
+    PHYS[i, first + G_SPOOL, k] = S[S_RX]
+    PHYS[i, first + G_SPOOL_CMD, k] = -lim if xc < -lim else (lim if xc > lim else xc)
+    PHYS[i, first + G_P1, k] = S[S_RP1]
+    PHYS[i, first + G_P2, k] = S[S_RP2]
+    PHYS[i, first + G_QA, k] = S[S_RQA]
+    PHYS[i, first + G_QB, k] = S[S_RQB]
+    PHYS[i, first + G_PISTON_POS, k] = S[S_RY]
+    PHYS[i, first + G_PISTON_VEL, k] = S[S_RV]
+    PHYS[i, first + G_FORCE, k] = S[S_FORCE]
+    PHYS[i, first + G_MOMENT_ARM, k] = S[S_RR]
+    PHYS[i, first + G_TORQUE, k] = S[S_RR] * S[S_FORCE]
+    PHYS[i, first + G_G, k] = AP[i, P_G]
+    PHYS[i, first + G_X0, k] = AP[i, P_X0]
     return True
 
 

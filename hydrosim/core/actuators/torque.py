@@ -49,9 +49,9 @@ class TorqueActuator(Actuator):
 
 
 @jitable
-def command(p, s, u, ctrl):
+def command(i, AP, AS, u, ctrl):
     """ctrl = u: MuJoCo's ctrlrange implements the optional limit."""
-    ctrl[int(p[P_CTRL])] = u
+    ctrl[int(AP[i, P_CTRL])] = u
     return True
 
 

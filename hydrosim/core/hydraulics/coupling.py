@@ -78,21 +78,22 @@ def record_circuit(k, CS, CC, CREC):
 
 
 @jitable
-def circuit_step(coupled, AP, AS, VS, VC, CS, CC, CW, W, dt, ctrl, ten_length, ten_velocity, ten_J):
+def circuit_step(JS, coupled, AP, AS, VS, VC, CS, CC, CW, W, dt, ctrl, ten_length, ten_velocity, ten_J):
     """Every valve-driven joint and the circuit over one physics step, coupled at each sub-step: each valve
     takes its sub-step at the supply and return pressures of the sub-step's start, hands its P- and T-port
     flows (and their slopes in those pressures) to the circuit, whose linearly implicit step follows.
-    Returns -1, the joint whose valve diverged, or nj if the circuit did."""
-    nj = coupled.shape[0]
+    ``JS[i, coupled]`` is nonzero for the joints stepped here. Returns -1, the joint whose valve diverged, or nj
+    if the circuit did."""
+    nj = JS.shape[0]
     n = int(CC[hc.K_NSUB])
     h = dt / n
     ps, pt = CS[hc.Z_PS], CS[hc.Z_PR]
     for i in range(nj):
-        if coupled[i] == 0.0:
+        if JS[i, coupled] == 0.0:
             continue
         vs = VS[i]
         c = VC[i]
-        y, v, x_cmd = valve_start(AP[i], AS[i], vs, ten_length, ten_velocity, ten_J)
+        y, v, x_cmd = valve_start(i, AP, AS, VS, ten_length, ten_velocity, ten_J)
         u, vf, ym = step_begin(vs, consts_at(c, ps, pt), c[N_CONSTS:], dt, y, v, x_cmd)
         w = CW[i]
         w[CW_U] = u
@@ -111,7 +112,7 @@ def circuit_step(coupled, AP, AS, VS, VC, CS, CC, CW, W, dt, ctrl, ten_length, t
         qp = gp = qt = gt = 0.0
         d00 = d01 = d10 = d11 = r0 = r1 = 0.0
         for i in range(nj):
-            if coupled[i] == 0.0:
+            if JS[i, coupled] == 0.0:
                 continue
             vs = VS[i]
             c = VC[i]
@@ -154,7 +155,7 @@ def circuit_step(coupled, AP, AS, VS, VC, CS, CC, CW, W, dt, ctrl, ten_length, t
         hc.circuit_substep(CS, CC, h, qp, gp, qt, gt, W, sub == 0, d00, d01, d10, d11, r0, r1)
         dps, dpr = CS[hc.Z_PS] - ps, CS[hc.Z_PR] - pt
         for i in range(nj):
-            if coupled[i] == 0.0:
+            if JS[i, coupled] == 0.0:
                 continue
             w = CW[i]
             pfloor = VC[i, N_CONSTS + VC_PFLOOR]
@@ -166,7 +167,7 @@ def circuit_step(coupled, AP, AS, VS, VC, CS, CC, CW, W, dt, ctrl, ten_length, t
     qp = qt = 0.0
     bad = -1
     for i in range(nj):
-        if coupled[i] == 0.0:
+        if JS[i, coupled] == 0.0:
             continue
         vs = VS[i]
         c = VC[i]
