@@ -29,7 +29,6 @@ def _tool():
 tool = _tool()
 #: the modules whose private imports are issue 22's other half (the hydraulics coupling: kernel.py's slots and
 #: step functions, plants._model_info); nothing else may read another module's underscore names
-PENDING = ("hydrosim.core.hydraulics.kernel.", "hydrosim.core.hydraulics._", "hydrosim.core.plants._")
 
 
 @pytest.fixture(scope="module")
@@ -45,10 +44,8 @@ def test_core_and_outputs_import_nothing_above_them(metrics):
     assert metrics["package"]["layer_breaches"] == []
 
 
-def test_no_private_imports_but_the_pending_hydraulics_ones(metrics):
-    left = [entry for entry in metrics["package"]["private_imports"]["list"]
-            if not entry.split(": ", 1)[1].startswith(PENDING)]
-    assert left == []
+def test_no_private_imports(metrics):
+    assert metrics["package"]["private_imports"]["list"] == []
 
 
 def test_the_committed_metrics_are_fresh(metrics):

@@ -132,7 +132,7 @@ def test_the_cases_cover_every_registered_component():
     seen = covered(cases())
     assert set(controllers.REGISTRY) | {"python"} <= seen["laws"]
     assert set(ACTUATORS) <= seen["actuators"]
-    assert set(faults.KINDS) <= seen["faults"]
+    assert set(faults.kinds()) <= seen["faults"]
     assert set(signals.KINDS) <= seen["signals"]
     assert set(INTEGRATORS) <= seen["integrators"]
     assert {"observer", "noise", "quantization", "multirate", "computation_delay"} <= seen["extras"]
@@ -180,7 +180,7 @@ def test_an_unknown_law_identifier_is_an_error():
 
 
 def test_a_subclass_that_overrides_update_runs_as_python():
-    from hydrosim.core.simulation import compiled_law
+    from hydrosim.core.program import compiled_law
 
     class MyPID(controllers.PID):
         def update(self, t, y, xd, xd_dot, xd_ddot, y_dot=0.0):

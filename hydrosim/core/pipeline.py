@@ -1,62 +1,55 @@
 """The sample pipeline: one compiled loop that runs every row of a simulation, whatever its components.
 
-One implementation of each per-sample and per-step piece: sensors (noise, quantization, sensor faults),
-the laws (:func:`controllers.kernels.law_update`), an attached observer, the torque-limit fault, every
-actuator (torque, servo motor with its current loop, MuJoCo's cylinder with the moment arm, the
-valve-cylinder with its sub-steps), disturbances, the physics step itself (MuJoCo's C functions
-``mj_step1``/``mj_step2``, called through ctypes) and the trace rows. It is compiled by numba when it is
-there (:mod:`controllers.jit`); with ``HYDROSIM_NO_JIT=1`` the same functions run as Python.
+The loop composes the components' declarations and dispatches by code; it holds no component's physics:
+sensors (noise, quantization, then the measurement-stage faults of :mod:`hydrosim.core.components`), the laws
+(:func:`controllers.kernels.law_update`), an attached observer, the command-stage faults (the torque limit),
+the actuators (each kind's compiled functions, :mod:`hydrosim.core.actuators`), disturbances, the physics step
+itself (MuJoCo's C functions ``mj_step1``/``mj_step2``, called through ctypes) and the trace rows. On a power
+unit (``[hydraulics]``) the coupled actuators (the valves) and the circuit are stepped together by the public
+hydraulic coupling (:mod:`hydrosim.core.hydraulics.coupling`). It is compiled by numba when it is there
+(:mod:`controllers.jit`); with ``HYDROSIM_NO_JIT=1`` the same functions run as Python.
 
 How a row works (dm_control's explicit control step; the row of sample k holds the state at t_k):
 
 1. ``mj_step1`` computes the position- and velocity-dependent quantities at x(t_k) (body poses, the
    tendons' lengths, velocities and Jacobian).
 2. :func:`begin_row`: q, qd and the body poses are logged; each joint whose controller is due measures
-   (noise, quantization, sensor faults, in that order); a joint not due holds its last sample's values.
+   (noise, quantization, measurement faults, in that order); a joint not due holds its last sample's values.
    If a due joint's law is Python code (a user's controller object, or a command from outside), the loop
    returns to its caller, which computes the command and resumes the row.
-3. :func:`finish_row`: the compiled laws run, the torque-limit fault clips, the observer is told the
-   command, the actuators take it. Then every physics step of the row: the per-step actuators (current
-   loop, moment arm, valve-cylinder), the disturbance held over the step, ``mj_step2`` (or ``mj_step``
-   for RK4), and after the row's first step its ``applied`` torque, ``qdd`` and actuator signals. On a power
-   unit (``[hydraulics]``) the valve-driven joints and the circuit are stepped together by
-   :func:`circuit_step`, coupled at every sub-step (docs/hydraulics.md), and the circuit's signals logged.
+3. :func:`sample_laws`: the compiled laws run, the command faults act, the observer is told the command, each
+   actuator's ``command`` takes it. Then every physics step of the row: each actuator's ``step`` (on a power
+   unit the coupling's :func:`~hydrosim.core.hydraulics.coupling.circuit_step` for the coupled ones), the
+   disturbance held over the step, ``mj_step2`` (or ``mj_step`` for RK4), after the row's first step its
+   ``applied`` torque, ``qdd`` and each actuator's ``record``, and each actuator's ``after``.
 4. MuJoCo's instability warnings stop the run (status "diverged").
 
-The caller (:class:`hydrosim.core.simulation.Simulation`) builds the arrays, switches actuator and plant faults
-at their window edges between rows (rare events, in Python), and calls :func:`advance` over segments of
-rows. All vectors are laid out by the :class:`~controllers.layout.Layout` objects below (``JOINT_SPEC``,
-``JOINT_STATE``, ``FAULT_SPEC``, ``FAULT_STATE``).
+The caller (:class:`hydrosim.core.simulation.Simulation`) builds the arrays, switches edge faults at their
+window edges between rows (rare events, in Python), and calls :func:`advance` over segments of rows. Every
+vector is laid out by a :class:`~controllers.layout.Layout`: the joint's own ones below (``JOINT_SPEC``,
+``JOINT_STATE``, ``PHYS_BASE``), each actuator kind's params, state and signals, the faults' (``FAULT_SPEC``,
+``FAULT_STATE``), the valve's, the circuit's and the coupling's.
 """
 
 from __future__ import annotations
 
 import ctypes
 import math
+from collections import namedtuple
 
 import mujoco
 
+import hydrosim.core.components  # noqa: F401 - every family registers its kinds (the table is read below)
 from controllers import kernels
 from controllers.jit import JIT, jitable
 from controllers.kernels import law_update, spo_observe
 from controllers.layout import Layout
-from hydrosim.core import hydraulics
+from hydrosim.core.actuators import base as actuator_base
+from hydrosim.core.components import fault_kinds
+from hydrosim.core.components.dispatch import chain
 from hydrosim.core.delay import MAX_COMPUTATION_DELAY
 from hydrosim.core.hydraulics import circuit as hc
-from hydrosim.core.hydraulics.kernel import (
-    _C_PFLOOR,
-    _N_CONSTS,
-    _S_P1,
-    _S_P2,
-    _S_W,
-    _S_X,
-    _consts_at,
-    _edge_position,
-    _port_slopes,
-    _step_begin,
-    _step_end,
-    _substep,
-)
+from hydrosim.core.hydraulics.coupling import circuit_step, record_circuit
 from hydrosim.core.threads import jit_nogil
 from hydrosim.core.timer import mujoco_library
 
@@ -87,48 +80,75 @@ def _mujoco_functions():
 
 
 mj_step1, mj_step2, mj_step = _mujoco_functions()
-valve_step = hydraulics.step_function()
 
 # -- layouts ------------------------------------------------------------------------------------------
-ACT_TORQUE, ACT_SERVO, ACT_CYLINDER, ACT_VALVE = 0, 1, 2, 3
 LAW_PYTHON = -1  # the law is Python code: the loop returns to its caller at the joint's samples
 
-#: per joint, fixed for the run (ids are stored as floats)
+#: per joint, fixed for the run (ids are stored as floats); ``actuator``: its kind's code, ``coupled``: 1 where
+#: the kind is stepped by the hydraulic coupling on a power unit; the actuator's own parameters are its kind's
+#: row of ``AP`` (hydrosim.core.actuators)
 JOINT_SPEC = Layout("joint.spec", (
-    "law", "qadr", "dof", "every", "observer", "actuator", "ctrl", "jac", "tendon", "quantization", "noise",
-    "limit", "current_loop", "current_gain", "area", "retracted", "g", "x0", "spool_limit", "varying_disturbance",
+    "law", "qadr", "dof", "every", "observer", "actuator", "coupled", "quantization", "noise", "varying_disturbance",
     "n_signals", "n_observer", "lane_observer", "lane_faults", "n_faults", "first_fault", "width", "n_phys", "delay"))
-(J_LAW, J_QADR, J_DOF, J_EVERY, J_OBS, J_ACT, J_CTRL, J_JAC, J_TENDON, J_QUANT, J_NOISE, J_LIMIT, J_LOOP, J_GAIN,
- J_AREA, J_RETRACTED, J_G, J_X0, J_SPOOL, J_VARY, J_NSIG, J_NOBS, J_LOBS, J_LFAULT, J_NFAULT, J_FAULT0, J_WIDTH,
- J_NPHYS, J_DELAY) = JOINT_SPEC.indices
+(J_LAW, J_QADR, J_DOF, J_EVERY, J_OBS, J_ACT, J_COUPLED, J_QUANT, J_NOISE, J_VARY, J_NSIG, J_NOBS, J_LOBS, J_LFAULT,
+ J_NFAULT, J_FAULT0, J_WIDTH, J_NPHYS, J_DELAY) = JOINT_SPEC.indices
 
 #: per joint, changing during the run; ``pending_<n>``: the ring of the commands waiting out the joint's
 #: computational delay of d <= MAX_COMPUTATION_DELAY samples (hydrosim.core.delay): slot
 #: ``pending_<pending_write>`` holds the oldest (computed d samples ago), applied at this sample, and takes this
-#: sample's command; the ring starts at 0 N m
+#: sample's command; the ring starts at 0 N m. The actuator's own state is its kind's row of ``AS``.
 JOINT_STATE = Layout("joint.state", (
-    "y", "u_ext", "held", "cmd", "tau", "x_cmd", "cap", "stuck", "stuck_x", "rec_x", "rec_p1", "rec_p2", "rec_qa",
-    "rec_qb", "rec_y", "rec_v", "rec_r", "force", "pending_write",
-    *(f"pending_{n}" for n in range(MAX_COMPUTATION_DELAY))))
-(S_Y, S_UEXT, S_HELD, S_CMD, S_TAU, S_XCMD, S_CAP, S_STUCK, S_STUCKX, S_RX, S_RP1, S_RP2, S_RQA, S_RQB, S_RY, S_RV,
- S_RR, S_FORCE, S_PENDING_WRITE) = JOINT_STATE.indices[:19]
+    "y", "u_ext", "held", "pending_write", *(f"pending_{n}" for n in range(MAX_COMPUTATION_DELAY))))
+S_Y, S_UEXT, S_HELD, S_PENDING_WRITE = (JOINT_STATE.index(n) for n in ("y", "u_ext", "held", "pending_write"))
 S_PENDING = JOINT_STATE.index("pending_0")
 
-#: the valve's signals logged per row, in this order (trace columns <joint>/<name>)
-VALVE_SIGNALS = ("spool", "spool_cmd", "p1", "p2", "Q_A", "Q_B", "piston_pos", "piston_vel", "force", "moment_arm",
-                 "torque", "g", "x0")
+#: the pipeline's own signals of the physics row (``PHYS[i]``), then the actuator's (its kind's ``signals``)
+PHYS_BASE = Layout("phys", ("applied", "qdd"))
+PH_APPLIED, PH_QDD = PHYS_BASE.indices
+N_PHYS_BASE = len(PHYS_BASE)
 
-# fault kinds handled per sample (sensor faults and the torque limit); the others switch at window edges
-F_NOISE, F_QUANT, F_BIAS, F_STUCK, F_DROPOUT, F_DELAY, F_TORQUE_LIMIT, F_EDGE = 0, 1, 2, 3, 4, 5, 6, 7
-FAULT_CODES = {"sensor_noise": F_NOISE, "sensor_quantization": F_QUANT, "sensor_bias": F_BIAS,
-               "sensor_stuck": F_STUCK, "sensor_dropout": F_DROPOUT, "sensor_delay": F_DELAY,
-               "torque_limit": F_TORQUE_LIMIT}
-FAULT_SPEC = Layout("fault.spec", ("code", "start", "end", "value", "log_value", "ring", "ring_size"))
-F_CODE, F_START, F_END, F_VALUE, F_LOG, F_RING, F_RSIZE = FAULT_SPEC.indices
-FAULT_STATE = Layout("fault.state", ("stage", "has_stage", "count", "write", "draw"))
-FS_STAGE, FS_HAS, FS_COUNT, FS_WRITE, FS_DRAW = FAULT_STATE.indices
+# actuators: the kinds' compiled functions, dispatched by code (hydrosim.core.actuators.base); then closed
+ACTUATOR_KINDS = actuator_base.kinds()
+actuator_command = chain([(k.code, k.command) for k in ACTUATOR_KINDS], 5, default=None)
+actuator_step = chain([(k.code, k.step) for k in ACTUATOR_KINDS], 10, default=None)
+actuator_after = chain([(k.code, k.after) for k in ACTUATOR_KINDS], 3, default=None)
+actuator_record = chain([(k.code, k.record) for k in ACTUATOR_KINDS], 6, default=None)
+actuator_base.freeze("the compiled pipeline composed its dispatch from it")
 
-# what advance() returns (code, row, joint)
+# faults: the one table of kinds (hydrosim.core.components.fault_kinds); the per-sample ones are dispatched by
+# code by dispatch functions generated here from their declarations, after which the table is closed
+FAULT_SPEC, FAULT_STATE = fault_kinds.FAULT_SPEC, fault_kinds.FAULT_STATE
+F_CODE, F_STAGE, F_START, F_END, F_LOG = (FAULT_SPEC.index(n) for n in ("code", "stage", "start", "end", "log_value"))
+F_RING = FAULT_SPEC.index("ring")
+STAGE_MEASUREMENT, STAGE_COMMAND = fault_kinds.STAGE_MEASUREMENT, fault_kinds.STAGE_COMMAND
+measurement_fault = chain([(k.code, k.per_sample) for k in fault_kinds.kinds(stage="measurement")], 6, default=1)
+command_fault = chain([(k.code, k.per_sample) for k in fault_kinds.kinds(stage="command")], 4, default=1)
+fault_kinds.freeze("the compiled pipeline composed its dispatchers from it")
+
+#: the arrays advance() works on, in named bundles (numba takes tuples of arrays): MuJoCo's (the model's and the
+#: data's addresses, then the data's arrays the loop reads and writes), the joints' (JOINT_SPEC and JOINT_STATE
+#: rows, the actuators' params and state rows, the valve-cylinders' storage), the laws' and observers' vectors,
+#: the inputs (row times, references, sensor noise, disturbances), the faults', the circuit's and the records
+MuJoCo = namedtuple("MuJoCo", ("model", "data", "qpos", "qvel", "ctrl", "qfrc_applied", "qfrc_actuator", "qacc",
+                               "xpos", "xquat", "ten_length", "ten_velocity", "ten_J", "warning_number"))
+Joints = namedtuple("Joints", ("spec", "state", "actuator_params", "actuator_state", "store", "consts"))
+Laws = namedtuple("Laws", ("params", "state", "signals", "observer_params", "observer_state", "observer_signals"))
+Inputs = namedtuple("Inputs", ("t", "reference", "noise", "disturbance"))
+Faults = namedtuple("Faults", ("spec", "state", "ring", "draws"))
+Circuit = namedtuple("Circuit", ("state", "consts", "work", "scratch", "record"))
+Records = namedtuple("Records", ("lanes", "phys", "body_pos", "body_quat", "result"))
+
+#: the rows of a joint's reference (``REF[i]``): x, x', x''
+REF_ROWS = Layout("reference", ("x", "xd", "xdd"))
+REF_X, REF_XD, REF_XDD = REF_ROWS.indices
+#: a joint's own lanes of the trace (``LANE[i]``), then its law's signals, its observer's, its faults'
+LANE_BASE = Layout("lane", ("q", "qd", "y", "u"))
+L_Q, L_QD, L_Y, L_U = LANE_BASE.indices
+N_LANE_BASE = len(LANE_BASE)
+#: what advance() writes into ``records.result``
+RESULT = Layout("result", ("code", "row", "joint"))
+R_CODE, R_ROW, R_JOINT = RESULT.indices
+# the codes advance() returns
 DONE, NEED_PYTHON, NON_FINITE, DIVERGED, VALVE_DIVERGED, CIRCUIT_DIVERGED = 0, 1, 2, 3, 4, 5
 
 UNSTABLE_WARNINGS = tuple(int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
@@ -139,312 +159,34 @@ _W0, _W1, _W2, _W3 = UNSTABLE_WARNINGS
 # -- the pieces -------------------------------------------------------------------------------------
 @jitable
 def sensor_faults(t, y, first, n, FS, FST, RING, DRAW):
-    """The measurement after the joint's sensor faults (in the file's order), at a sample at time t."""
+    """The measurement after the joint's measurement-stage faults (in the file's order), at a sample at time t."""
     for f in range(first, first + n):
-        code = FS[f, F_CODE]
-        if code >= F_TORQUE_LIMIT:
+        if FS[f, F_STAGE] != STAGE_MEASUREMENT:
             continue
         on = FS[f, F_START] <= t < FS[f, F_END]
-        if code == F_DELAY:  # y[k] = input[k - n]: a ring of the last n + 1 inputs
-            base = int(FS[f, F_RING])
-            size = int(FS[f, F_RSIZE])
-            w = int(FST[f, FS_WRITE])
-            RING[base + w] = y
-            w = (w + 1) % size
-            FST[f, FS_WRITE] = w
-            count = FST[f, FS_COUNT] + 1.0
-            if count > size:
-                count = float(size)
-            FST[f, FS_COUNT] = count
-            if on:
-                y = RING[base] if count < size else RING[base + w]
-            continue
-        if not on:
-            if code == F_STUCK:
-                FST[f, FS_HAS] = 0.0
-            elif code == F_DROPOUT:
-                FST[f, FS_STAGE] = y
-                FST[f, FS_HAS] = 1.0
-            continue
-        if code == F_BIAS:
-            y = y + FS[f, F_VALUE]
-        elif code == F_NOISE:
-            d = int(FST[f, FS_DRAW])
-            y = y + DRAW[f, d]
-            FST[f, FS_DRAW] = d + 1
-        elif code == F_QUANT:
-            q = FS[f, F_VALUE]
-            y = q * round(y / q)
-        elif code == F_STUCK:
-            if FST[f, FS_HAS] == 0.0:
-                FST[f, FS_STAGE] = y
-                FST[f, FS_HAS] = 1.0
-            y = FST[f, FS_STAGE]
-        elif code == F_DROPOUT:
-            d = int(FST[f, FS_DRAW])
-            drop = DRAW[f, d] < FS[f, F_VALUE]
-            FST[f, FS_DRAW] = d + 1
-            if drop and FST[f, FS_HAS] != 0.0:
-                y = FST[f, FS_STAGE]
-            FST[f, FS_STAGE] = y
-            FST[f, FS_HAS] = 1.0
+        y = measurement_fault(FS[f, F_CODE], on, y, FS[f], FST[f], RING, DRAW[f])
     return y
 
 
 @jitable
-def torque_limits(t, u, first, n, FS):
-    """The command after the joint's active torque-limit faults."""
+def torque_limits(t, u, first, n, FS, FST):
+    """The command after the joint's command-stage faults (the torque limit), in the file's order."""
     for f in range(first, first + n):
-        if FS[f, F_CODE] == F_TORQUE_LIMIT and FS[f, F_START] <= t < FS[f, F_END]:
-            lim = FS[f, F_VALUE]
-            u = -lim if u < -lim else (lim if u > lim else u)
+        if FS[f, F_STAGE] != STAGE_COMMAND:
+            continue
+        on = FS[f, F_START] <= t < FS[f, F_END]
+        u = command_fault(FS[f, F_CODE], on, u, FS[f], FST[f])
     return u
 
 
 @jitable
-def command_actuator(i, JS, ST, u, ctrl):
-    """Joint i's actuator takes the held command u (N m) at a sample."""
-    kind = JS[i, J_ACT]
-    if kind == ACT_TORQUE:
-        ctrl[int(JS[i, J_CTRL])] = u  # MuJoCo's ctrlrange implements the optional limit
-    elif kind == ACT_SERVO:
-        lim = JS[i, J_LIMIT]
-        cmd = -lim if u < -lim else (lim if u > lim else u)
-        ST[i, S_CMD] = cmd
-        if JS[i, J_LOOP] == 0.0:
-            ctrl[int(JS[i, J_CTRL])] = cmd
-    elif kind == ACT_VALVE:  # the equivalent torque becomes a spool command about the linearisation
-        x_cmd = JS[i, J_X0] + u / JS[i, J_G]
-        cap = ST[i, S_CAP]
-        if x_cmd > cap:
-            x_cmd = cap
-        elif x_cmd < -cap:
-            x_cmd = -cap
-        ST[i, S_XCMD] = x_cmd
-
-
-@jitable
-def valve_start(i, JS, ST, VS, ten_length, ten_velocity, ten_J):
-    """Joint i's valve at the start of a physics step: its piston state (y, v) and the spool command it
-    takes, with the state the row logs (piston, moment arm, spool, pressures and flows before the step)."""
-    S = ST[i]
-    vs = VS[i]
-    tendon = int(JS[i, J_TENDON])
-    y = ten_length[tendon] - JS[i, J_RETRACTED]
-    v = ten_velocity[tendon]
-    S[S_RY] = y
-    S[S_RV] = v
-    S[S_RR] = ten_J[int(JS[i, J_JAC])]
-    S[S_RX] = vs[hydraulics._S_X]
-    S[S_RP1] = vs[hydraulics._S_P1]
-    S[S_RP2] = vs[hydraulics._S_P2]
-    S[S_RQA] = vs[hydraulics._S_QA]
-    S[S_RQB] = vs[hydraulics._S_QB]
-    x_cmd = S[S_STUCKX] if S[S_STUCK] != 0.0 else S[S_XCMD]
-    return y, v, x_cmd
-
-
-@jitable
-def actuate_step(i, JS, ST, VS, VC, dt, ctrl, ten_length, ten_velocity, ten_J):
-    """Joint i's actuator at the start of a physics step (state x at that instant); False if it diverged."""
-    kind = JS[i, J_ACT]
-    if kind == ACT_SERVO:
-        if JS[i, J_LOOP] != 0.0:
-            ctrl[int(JS[i, J_CTRL])] = ST[i, S_TAU]
-    elif kind == ACT_CYLINDER:
-        r = ten_J[int(JS[i, J_JAC])]
-        ctrl[int(JS[i, J_CTRL])] = ST[i, S_HELD] / (r * JS[i, J_AREA]) if r != 0.0 else 0.0
-    elif kind == ACT_VALVE:
-        S = ST[i]
-        vs = VS[i]
-        y, v, x_cmd = valve_start(i, JS, ST, VS, ten_length, ten_velocity, ten_J)
-        out = valve_step(vs, VC[i], dt, y, v, x_cmd)
-        force = out[0]
-        if force != force and vs[hydraulics._S_DIVERGED] != 0.0:
-            return False
-        S[S_FORCE] = force
-        ctrl[int(JS[i, J_CTRL])] = force
-    return True
-
-
-@jitable
-def record_circuit(k, CS, CC, CREC):
-    """The circuit's signals (hydrosim.core.hydraulics.circuit.SIGNALS) at the start of row k."""
-    qpump, qrel, qacc, _t, _a = hc.element_flows(CS, CC)
-    CREC[0, k] = CS[hc.Z_PS]
-    CREC[1, k] = CS[hc.Z_PR]
-    CREC[2, k] = CS[hc.Z_PU]
-    CREC[3, k] = qpump
-    CREC[4, k] = qrel
-    CREC[5, k] = qacc
-    CREC[6, k] = CS[hc.Z_QL]
-    CREC[7, k] = CS[hc.C_QP]
-    CREC[8, k] = CS[hc.C_QT]
-    CREC[9, k] = (CS[hc.Z_PR] - CC[hc.K_PT]) / CC[hc.K_RRT]
-    CREC[10, k] = hc.gas_pressure(CS[hc.Z_VG], CC) if CC[hc.K_V0] > 0.0 else math.nan
-    CREC[11, k] = CS[hc.Z_VG] if CC[hc.K_V0] > 0.0 else 0.0
-    CREC[12, k] = CS[hc.Z_A]
-
-
-@jitable
-def circuit_step(JS, ST, VS, VC, CS, CC, CW, W, dt, ctrl, ten_length, ten_velocity, ten_J):
-    """Every valve-driven joint and the circuit over one physics step, coupled at each sub-step: each valve
-    takes its sub-step at the supply and return pressures of the sub-step's start, hands its P- and T-port
-    flows (and their slopes in those pressures) to the circuit, whose linearly implicit step follows.
-    Returns -1, the joint whose valve diverged, or nj if the circuit did."""
-    nj = JS.shape[0]
-    n = int(CC[hc.K_NSUB])
-    h = dt / n
-    ps, pt = CS[hc.Z_PS], CS[hc.Z_PR]
-    for i in range(nj):
-        if JS[i, J_ACT] != ACT_VALVE:
-            continue
-        vs = VS[i]
-        c = VC[i]
-        y, v, x_cmd = valve_start(i, JS, ST, VS, ten_length, ten_velocity, ten_J)
-        u, vf, ym = _step_begin(vs, _consts_at(c, ps, pt), c[_N_CONSTS:], dt, y, v, x_cmd)
-        w = CW[i]
-        w[0] = u
-        w[1] = vf
-        w[2] = ym
-        w[3] = vs[_S_X]
-        w[4] = vs[_S_W]
-        w[5] = vs[_S_P1]
-        w[6] = vs[_S_P2]
-        w[7] = y
-        w[8] = v
-        w[9] = x_cmd
-    hh = 0.5 * h
-    for sub in range(n):
-        ps, pt = CS[hc.Z_PS], CS[hc.Z_PR]
-        qp = gp = qt = gt = 0.0
-        d00 = d01 = d10 = d11 = r0 = r1 = 0.0
-        for i in range(nj):
-            if JS[i, J_ACT] != ACT_VALVE:
-                continue
-            vs = VS[i]
-            c = VC[i]
-            w = CW[i]
-            k = _consts_at(c, ps, pt)
-            ct = c[_N_CONSTS:]
-            p1n, p2n = w[5], w[6]
-            x, xd, q1, q2, xo, a11, a12, a21, a22, det, b1, b2, psi1, psi2 = _substep(
-                vs, k, ct, w[0], w[1], w[2], w[3], w[4], p1n, p2n)
-            w[3], w[4] = x, xd
-            w[2] += w[8] * h
-            # the valve's flows and edge slopes at the sub-step's start (the point its step is linearised at)
-            qpv, qtv, spa, sat, spb, sbt = _port_slopes(k, ct, xo, p1n, p2n)
-            qp += qpv
-            qt += qtv
-            gp += spa + spb
-            gt -= sat + sbt
-            # M = A^-1 B: how the chambers' step follows the supply and return pressures' increments
-            # (B = d(p1', p2')/d(p_S, p_R); a chamber stepped in Psi is left out)
-            e11, e12 = b1 * spa, b1 * sat
-            e21, e22 = b2 * spb, b2 * sbt
-            if psi1 != 0.0:
-                e11 = e12 = 0.0
-            if psi2 != 0.0:
-                e21 = e22 = 0.0
-            inv = det / h
-            m11 = inv * (a22 * e11 + a12 * e21)
-            m12 = inv * (a22 * e12 + a12 * e22)
-            m21 = inv * (a21 * e11 + a11 * e21)
-            m22 = inv * (a21 * e12 + a11 * e22)
-            w[5], w[6] = q1, q2
-            w[10], w[11], w[12], w[13] = m11, m12, m21, m22
-            # the circuit's rows see the chambers through the edges: C = [[s_PA, s_PB], [s_AT, s_BT]]
-            d00 += spa * m11 + spb * m21
-            d01 += spa * m12 + spb * m22
-            d10 += sat * m11 + sbt * m21
-            d11 += sat * m12 + sbt * m22
-            r0 += spa * (q1 - p1n) + spb * (q2 - p2n)
-            r1 += sat * (q1 - p1n) + sbt * (q2 - p2n)
-        hc.circuit_substep(CS, CC, h, qp, gp, qt, gt, W, sub == 0, d00, d01, d10, d11, r0, r1)
-        dps, dpr = CS[hc.Z_PS] - ps, CS[hc.Z_PR] - pt
-        for i in range(nj):
-            if JS[i, J_ACT] != ACT_VALVE:
-                continue
-            w = CW[i]
-            pfloor = VC[i, _N_CONSTS + _C_PFLOOR]
-            q1 = w[5] + hh * (w[10] * dps + w[11] * dpr)
-            q2 = w[6] + hh * (w[12] * dps + w[13] * dpr)
-            w[5] = q1 if q1 > pfloor else pfloor
-            w[6] = q2 if q2 > pfloor else pfloor
-    ps, pt = CS[hc.Z_PS], CS[hc.Z_PR]
-    qp = qt = 0.0
-    bad = -1
-    for i in range(nj):
-        if JS[i, J_ACT] != ACT_VALVE:
-            continue
-        vs = VS[i]
-        c = VC[i]
-        w = CW[i]
-        k = _consts_at(c, ps, pt)
-        ct = c[_N_CONSTS:]
-        out = _step_end(vs, k, ct, w[7], w[8], w[9], w[3], w[4], w[5], w[6])
-        force = out[0]
-        if force != force and vs[hydraulics._S_DIVERGED] != 0.0:
-            if bad < 0:
-                bad = i
-            continue
-        ST[i, S_FORCE] = force
-        ctrl[int(JS[i, J_CTRL])] = force
-        flows = _port_slopes(k, ct, _edge_position(vs, ct, out[1]), out[3], out[4])
-        qp += flows[0]
-        qt += flows[1]
-    if bad >= 0:
-        return bad
-    for j in range(hc.NZ):
-        if not math.isfinite(CS[j]):
-            CS[hc.C_DIVERGED] = 1.0
-            return nj
-    CS[hc.C_QP] = qp
-    CS[hc.C_QT] = qt
-    qpump, qrel, qacc, _t, _a = hc.element_flows(CS, CC)
-    CS[hc.C_QPUMP] = qpump
-    CS[hc.C_QRELIEF] = qrel
-    CS[hc.C_QACC] = qacc
-    CS[hc.C_STEPS] += 1.0
-    if qrel > 0.0:
-        CS[hc.C_RELIEF_STEPS] += 1.0
-    if CC[hc.K_V0] > 0.0 and CC[hc.K_V0] - CS[hc.Z_VG] < CC[hc.K_VEPS]:
-        CS[hc.C_EMPTY_STEPS] += 1.0
-    if (CC[hc.K_PUMP] != 0.0 and CS[hc.Z_A] >= 0.999) or (CC[hc.K_PUMP] == 0.0 and qrel <= 0.0):
-        CS[hc.C_LIMIT_STEPS] += 1.0
-    return -1
-
-
-@jitable
-def after_step(i, JS, ST):
-    """Joint i's actuator state over the physics step just taken (the current loop)."""
-    if JS[i, J_ACT] == ACT_SERVO and JS[i, J_LOOP] != 0.0:
-        ST[i, S_TAU] += JS[i, J_GAIN] * (ST[i, S_CMD] - ST[i, S_TAU])
-
-
-@jitable
-def record_phys(i, k, JS, ST, PHYS, qfrc_actuator, qacc):
+def record_phys(i, k, JS, AP, AS, PHYS, qfrc_actuator, qacc):
     """applied, qdd and the actuator's signals of joint i in the first physics step of row k."""
     dof = int(JS[i, J_DOF])
-    PHYS[i, 0, k] = qfrc_actuator[dof]
-    PHYS[i, 1, k] = qacc[dof]
-    if JS[i, J_ACT] == ACT_VALVE:
-        S = ST[i]
-        lim = JS[i, J_SPOOL]
-        xc = S[S_XCMD]
-        PHYS[i, 2, k] = S[S_RX]
-        PHYS[i, 3, k] = -lim if xc < -lim else (lim if xc > lim else xc)
-        PHYS[i, 4, k] = S[S_RP1]
-        PHYS[i, 5, k] = S[S_RP2]
-        PHYS[i, 6, k] = S[S_RQA]
-        PHYS[i, 7, k] = S[S_RQB]
-        PHYS[i, 8, k] = S[S_RY]
-        PHYS[i, 9, k] = S[S_RV]
-        PHYS[i, 10, k] = S[S_FORCE]
-        PHYS[i, 11, k] = S[S_RR]
-        PHYS[i, 12, k] = S[S_RR] * S[S_FORCE]
-        PHYS[i, 13, k] = JS[i, J_G]
-        PHYS[i, 14, k] = JS[i, J_X0]
+    PHYS[i, PH_APPLIED, k] = qfrc_actuator[dof]
+    PHYS[i, PH_QDD, k] = qacc[dof]
+    if JS[i, J_NPHYS] > N_PHYS_BASE:
+        actuator_record(JS[i, J_ACT], i, AP, AS, PHYS, k, N_PHYS_BASE)
 
 
 @jitable
@@ -454,11 +196,11 @@ def begin_row(k, t, JS, ST, NOISE, FS, FST, RING, DRAW, LANE, BPOS, BQUAT, qpos,
     for i in range(JS.shape[0]):
         q = qpos[int(JS[i, J_QADR])]
         qd = qvel[int(JS[i, J_DOF])]
-        LANE[i, 0, k] = q
-        LANE[i, 1, k] = qd
+        LANE[i, L_Q, k] = q
+        LANE[i, L_QD, k] = qd
         every = int(JS[i, J_EVERY])
         if k % every != 0:
-            for c in range(2, int(JS[i, J_WIDTH])):
+            for c in range(L_Y, int(JS[i, J_WIDTH])):
                 LANE[i, c, k] = LANE[i, c, k - 1]
             continue
         y = q
@@ -482,7 +224,7 @@ def begin_row(k, t, JS, ST, NOISE, FS, FST, RING, DRAW, LANE, BPOS, BQUAT, qpos,
 
 
 @jitable
-def sample_laws(k, t, JS, ST, P, X, SIG, PO, XO, SIGO, REF, FS, LANE, qvel, ctrl):
+def sample_laws(k, t, JS, ST, AP, AS, P, X, SIG, PO, XO, SIGO, REF, FS, FST, LANE, qvel, ctrl):
     """The due joints' laws, observers, fault values and commands at row k; -1, or the joint with a
     non-finite command."""
     for i in range(JS.shape[0]):
@@ -494,16 +236,16 @@ def sample_laws(k, t, JS, ST, P, X, SIG, PO, XO, SIGO, REF, FS, LANE, qvel, ctrl
         if law == LAW_PYTHON:
             u = ST[i, S_UEXT]  # the caller wrote the command and the law's signals
         else:
-            u = law_update(law, P[i], X[i], SIG[i], y, REF[i, 0, k], REF[i, 1, k], REF[i, 2, k],
+            u = law_update(law, P[i], X[i], SIG[i], y, REF[i, REF_X, k], REF[i, REF_XD, k], REF[i, REF_XDD, k],
                            qvel[int(JS[i, J_DOF])])
             for c in range(nsig):
-                LANE[i, 4 + c, k] = SIG[i, c]
-        LANE[i, 3, k] = u
+                LANE[i, N_LANE_BASE + c, k] = SIG[i, c]
+        LANE[i, L_U, k] = u
         if not math.isfinite(u):
             return i
         nf = int(JS[i, J_NFAULT])
         first = int(JS[i, J_FAULT0])
-        ua = torque_limits(t, u, first, nf, FS) if nf > 0 else u
+        ua = torque_limits(t, u, first, nf, FS, FST) if nf > 0 else u
         delay = int(JS[i, J_DELAY])
         if delay != 0:  # a computational delay of d samples: this sample applies the command of sample k - d
             w = int(ST[i, S_PENDING_WRITE])
@@ -512,7 +254,7 @@ def sample_laws(k, t, JS, ST, P, X, SIG, PO, XO, SIGO, REF, FS, LANE, qvel, ctrl
             ST[i, S_PENDING_WRITE] = float((w + 1) % delay)
             ua = late
         ST[i, S_HELD] = ua
-        LANE[i, 2, k] = y
+        LANE[i, L_Y, k] = y
         if JS[i, J_OBS] != 0.0:
             spo_observe(PO[i], XO[i], SIGO[i], y, u, 1.0)
             base = int(JS[i, J_LOBS])
@@ -528,21 +270,30 @@ def sample_laws(k, t, JS, ST, P, X, SIG, PO, XO, SIGO, REF, FS, LANE, qvel, ctrl
                 else:
                     LANE[i, base + f, k] = 0.0
             LANE[i, base + nf, k] = active
-        command_actuator(i, JS, ST, ua, ctrl)
+        actuator_command(JS[i, J_ACT], i, AP, AS, ua, ctrl)
     return -1
 
 
 @jit_nogil  # releases the GIL: a batch runs worlds in threads (hydrosim.core.threads)
-def advance(k, k_end, resume, m_ptr, d_ptr, rk4, base, dt, t_rows, JS, ST, P, X, SIG, PO, XO, SIGO, VS, VC, CS, CC, CW,
-            CWORK, CREC, REF,
-            NOISE, DIST, FS, FST, RING, DRAW, LANE, PHYS, BPOS, BQUAT, qpos, qvel, ctrl, qfrc_applied,
-            qfrc_actuator, qacc, xpos, xquat, ten_length, ten_velocity, ten_J, warning_number, result):
+def advance(k, k_end, resume, rk4, base, dt, mj, joints, laws, inputs, faults, circuit, records):
     """Run rows k .. k_end - 1; ``resume`` continues row k after the caller supplied its Python laws.
 
-    Writes (code, row, joint) into ``result`` and returns the code: DONE (row = k_end), NEED_PYTHON (row
+    ``rk4``: MuJoCo's RK4 integrator (``mj_step`` after ``mj_step1``); ``base``: physics steps per row;
+    ``dt``: the physics step, s; the arrays come in the named bundles :class:`MuJoCo`, :class:`Joints`,
+    :class:`Laws`, :class:`Inputs`, :class:`Faults`, :class:`Circuit`, :class:`Records`. Writes (code, row,
+    joint) into ``records.result`` (:data:`RESULT`) and returns the code: DONE (row = k_end), NEED_PYTHON (row
     k measured: the caller computes the Python laws' commands into JOINT_STATE ``u_ext`` and resumes),
-    NON_FINITE (a law's command), DIVERGED (a MuJoCo instability warning after row k), VALVE_DIVERGED.
+    NON_FINITE (a law's command), DIVERGED (a MuJoCo instability warning after row k), VALVE_DIVERGED (an
+    actuator's step), CIRCUIT_DIVERGED.
     """
+    m_ptr, d_ptr, qpos, qvel, ctrl, qfrc_applied, qfrc_actuator, qacc, xpos, xquat = mj[:10]
+    ten_length, ten_velocity, ten_J, warning_number = mj[10:]
+    JS, ST, AP, AS, VS, VC = joints
+    P, X, SIG, PO, XO, SIGO = laws
+    t_rows, REF, NOISE, DIST = inputs
+    FS, FST, RING, DRAW = faults
+    CS, CC, CW, CWORK, CREC = circuit
+    LANE, PHYS, BPOS, BQUAT, result = records
     nj = JS.shape[0]
     circ = CC[hc.K_ON] != 0.0
     while k < k_end:
@@ -550,16 +301,16 @@ def advance(k, k_end, resume, m_ptr, d_ptr, rk4, base, dt, t_rows, JS, ST, P, X,
         if resume == 0:
             mj_step1(m_ptr, d_ptr)
             if begin_row(k, t, JS, ST, NOISE, FS, FST, RING, DRAW, LANE, BPOS, BQUAT, qpos, qvel, xpos, xquat):
-                result[0] = NEED_PYTHON
-                result[1] = k
-                result[2] = -1
+                result[R_CODE] = NEED_PYTHON
+                result[R_ROW] = k
+                result[R_JOINT] = -1
                 return NEED_PYTHON
         resume = 0
-        bad = sample_laws(k, t, JS, ST, P, X, SIG, PO, XO, SIGO, REF, FS, LANE, qvel, ctrl)
+        bad = sample_laws(k, t, JS, ST, AP, AS, P, X, SIG, PO, XO, SIGO, REF, FS, FST, LANE, qvel, ctrl)
         if bad >= 0:
-            result[0] = NON_FINITE
-            result[1] = k
-            result[2] = bad
+            result[R_CODE] = NON_FINITE
+            result[R_ROW] = k
+            result[R_JOINT] = bad
             return NON_FINITE
         for s in range(base):
             if s > 0:
@@ -568,21 +319,22 @@ def advance(k, k_end, resume, m_ptr, d_ptr, rk4, base, dt, t_rows, JS, ST, P, X,
             if circ:
                 if s == 0:
                     record_circuit(k, CS, CC, CREC)
-                bad = circuit_step(JS, ST, VS, VC, CS, CC, CW, CWORK, dt, ctrl, ten_length, ten_velocity, ten_J)
+                bad = circuit_step(JS, J_COUPLED, AP, AS, VS, VC, CS, CC, CW, CWORK, dt, ctrl, ten_length,
+                                  ten_velocity, ten_J)
                 if bad >= 0:
-                    result[0] = VALVE_DIVERGED if bad < nj else CIRCUIT_DIVERGED
-                    result[1] = k
-                    result[2] = bad if bad < nj else -1
-                    return result[0]
+                    result[R_CODE] = VALVE_DIVERGED if bad < nj else CIRCUIT_DIVERGED
+                    result[R_ROW] = k
+                    result[R_JOINT] = bad if bad < nj else -1
+                    return result[R_CODE]
             for i in range(nj):
-                if circ and JS[i, J_ACT] == ACT_VALVE:
+                if circ and JS[i, J_COUPLED] != 0.0:  # stepped with the circuit above
                     if JS[i, J_VARY] != 0.0:
                         qfrc_applied[int(JS[i, J_DOF])] = DIST[i, step]
                     continue
-                if not actuate_step(i, JS, ST, VS, VC, dt, ctrl, ten_length, ten_velocity, ten_J):
-                    result[0] = VALVE_DIVERGED
-                    result[1] = k
-                    result[2] = i
+                if not actuator_step(JS[i, J_ACT], i, AP, AS, VS, VC, dt, ctrl, ten_length, ten_velocity, ten_J):
+                    result[R_CODE] = VALVE_DIVERGED
+                    result[R_ROW] = k
+                    result[R_JOINT] = i
                     return VALVE_DIVERGED
                 if JS[i, J_VARY] != 0.0:
                     qfrc_applied[int(JS[i, J_DOF])] = DIST[i, step]
@@ -592,19 +344,19 @@ def advance(k, k_end, resume, m_ptr, d_ptr, rk4, base, dt, t_rows, JS, ST, P, X,
                 mj_step2(m_ptr, d_ptr)
             if s == 0:
                 for i in range(nj):
-                    record_phys(i, k, JS, ST, PHYS, qfrc_actuator, qacc)
+                    record_phys(i, k, JS, AP, AS, PHYS, qfrc_actuator, qacc)
             for i in range(nj):
-                after_step(i, JS, ST)
+                actuator_after(JS[i, J_ACT], i, AP, AS)
         if (warning_number[_W0] > 0 or warning_number[_W1] > 0 or warning_number[_W2] > 0
                 or warning_number[_W3] > 0):
-            result[0] = DIVERGED
-            result[1] = k
-            result[2] = -1
+            result[R_CODE] = DIVERGED
+            result[R_ROW] = k
+            result[R_JOINT] = -1
             return DIVERGED
         k += 1
-    result[0] = DONE
-    result[1] = k
-    result[2] = -1
+    result[R_CODE] = DONE
+    result[R_ROW] = k
+    result[R_JOINT] = -1
     return DONE
 
 
