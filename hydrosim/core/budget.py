@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 
+from hydrosim.core.rows import BODY_POSE, LANE_BASE, PHYS_BASE, REF_ROWS
 from hydrosim.errors import InputError
 
 MAX_STEPS = 5e7  # (the messages say 5e7)
@@ -15,15 +16,22 @@ MAX_SUBSTEPS = 2e8  # hydraulic valve sub-steps of a run, all valves (the messag
 
 def run_footprint(joints, duration: float, physics_dt: float, n_bodies: int) -> tuple[int, int]:
     """(physics steps, bytes) a run will hold in memory for its arrays (the trace, references, disturbances,
-    noise), counted from the scenario's joints (an estimate: the outputs then need about as much again)."""
+    noise), counted from the scenario's joints with the pipeline's row layouts (:mod:`hydrosim.core.rows`), the
+    laws' and actuator kinds' signals and the faults' columns, before anything is built (an estimate:
+    :func:`hydrosim.core.program.footprint` is exact for a built run; the outputs then need about as much again)."""
+    from controllers.law_layouts import SPO_SIGNALS
+    from hydrosim.core.actuators.base import declaration
+    from hydrosim.core.faults import column_names
+
     base = math.gcd(*(j.steps_per_sample for j in joints))
     n_rows = max(1, int(round(duration / (base * physics_dt))))
     n_steps = n_rows * base
     nj = len(joints)
-    lane = max(4 + len(j.controller_cls.signal_names) + (8 if j.observer_gains is not None else 0)
-               + (len(j.faults) + 1 if j.faults else 0) for j in joints)
-    phys = max(2 + (13 if j.actuator.kind == "servo_valve" else 0) for j in joints)
-    per_row = nj * (lane + phys + 3 + 2) + 7 * n_bodies
+    lane = max(len(LANE_BASE) + len(j.controller_cls.signal_names)
+               + (len(SPO_SIGNALS) if j.observer_gains is not None else 0) + len(column_names(j.faults))
+               for j in joints)
+    phys = max(len(PHYS_BASE) + len(declaration(j.actuator.kind).signals or ()) for j in joints)
+    per_row = nj * (lane + phys + len(REF_ROWS) + 2) + len(BODY_POSE) * n_bodies  # + its noise and fault draws
     varying = any(j.disturbance.kind != "constant" for j in joints)
     return n_steps, 8 * (n_rows * per_row + (n_steps * nj if varying else 0))
 

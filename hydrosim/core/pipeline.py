@@ -50,6 +50,7 @@ from hydrosim.core.components.dispatch import chain
 from hydrosim.core.delay import MAX_COMPUTATION_DELAY
 from hydrosim.core.hydraulics import circuit as hc
 from hydrosim.core.hydraulics.coupling import circuit_step, record_circuit
+from hydrosim.core.rows import LANE_BASE, PHYS_BASE, REF_ROWS
 from hydrosim.core.threads import jit_nogil
 from hydrosim.core.timer import mujoco_library
 
@@ -103,7 +104,6 @@ S_Y, S_UEXT, S_HELD, S_PENDING_WRITE = (JOINT_STATE.index(n) for n in ("y", "u_e
 S_PENDING = JOINT_STATE.index("pending_0")
 
 #: the pipeline's own signals of the physics row (``PHYS[i]``), then the actuator's (its kind's ``signals``)
-PHYS_BASE = Layout("phys", ("applied", "qdd"))
 PH_APPLIED, PH_QDD = PHYS_BASE.indices
 N_PHYS_BASE = len(PHYS_BASE)
 
@@ -139,10 +139,8 @@ Circuit = namedtuple("Circuit", ("state", "consts", "work", "scratch", "record")
 Records = namedtuple("Records", ("lanes", "phys", "body_pos", "body_quat", "result"))
 
 #: the rows of a joint's reference (``REF[i]``): x, x', x''
-REF_ROWS = Layout("reference", ("x", "xd", "xdd"))
 REF_X, REF_XD, REF_XDD = REF_ROWS.indices
 #: a joint's own lanes of the trace (``LANE[i]``), then its law's signals, its observer's, its faults'
-LANE_BASE = Layout("lane", ("q", "qd", "y", "u"))
 L_Q, L_QD, L_Y, L_U = LANE_BASE.indices
 N_LANE_BASE = len(LANE_BASE)
 #: what advance() writes into ``records.result``
