@@ -11,7 +11,8 @@ wall times (s) of :func:`hydrosim.run_scenario`:
 
 Sizes (deterministic): recording.rrd and trace.parquet of the run directory and their ratio. With ``--cli``,
 also the whole command line in a fresh process (``hydrosim run``, with and without ``--no-record``) for every
-scenario; always for the README's demo (``cli`` in the JSON file: target <= +15 %).
+scenario; always for the README's demo (``cli`` in the JSON file: target <= +15 %), with the CPU time of the command
+and its children and the medians of its phases (benchmarks/cli_phases.py, interleaved repeats of their own).
 
 ``per_value`` (the demo's trace): the in-process cost per logged value of
 :func:`hydrosim.outputs.recording.writing.write_here` against Rerun's own ``send_columns`` of the same arrays
@@ -43,6 +44,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(1, str(ROOT / "benchmarks"))
 
 import hydrosim  # noqa: E402
 from hydrosim.outputs.recording import write_recording  # noqa: E402
@@ -183,16 +185,48 @@ def per_value(repeats: int) -> dict:
             "whole_ratio": med["whole_ours"] / med["whole_rerun"]}
 
 
+def _command_cpu(args: list[str]) -> tuple[float, float, str]:
+    """(wall s, CPU s of the command and the children it waited for, e.g. the recording's writer, stderr)."""
+    import resource
+
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    proc = subprocess.run(args, check=True, capture_output=True, cwd=ROOT, text=True)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime), proc.stderr
+
+
 def cli_cost(path: str, repeats: int) -> dict:
+    """The whole command, with and without ``--no-record``, interleaved; then the same through
+    benchmarks/cli_phases.py (interleaved again): the medians of each phase, of the wall time and of the CPU time
+    of the command with its children (the recording's writer)."""
+    from cli_phases import PHASES, durations
+
     exe = [sys.executable, "-m", "hydrosim.cli", "run", str(ROOT / path), "--force", "--out"]
+    probe = [sys.executable, str(ROOT / "benchmarks" / "cli_phases.py"), "run", str(ROOT / path), "--force", "--out"]
     _process([*exe, tempfile.mkdtemp() + "/r"])  # warm caches
-    times: dict[str, list[float]] = {"rec": [], "no_rec": []}
+    kinds = {"rec": [], "no_rec": ["--no-record"]}
+    times: dict[str, list[float]] = {k: [] for k in kinds}
+    cpu: dict[str, list[float]] = {k: [] for k in kinds}
+    phases: dict[str, dict[str, list[float]]] = {k: {name: [] for name, _, _ in PHASES} for k in kinds}
     for _ in range(repeats):
-        times["rec"].append(_process([*exe, tempfile.mkdtemp() + "/r"]))
-        times["no_rec"].append(_process([*exe, tempfile.mkdtemp() + "/r", "--no-record"]))
+        for kind, extra in kinds.items():
+            wall, used, _ = _command_cpu([*exe, tempfile.mkdtemp() + "/r", *extra])
+            times[kind].append(wall)
+            cpu[kind].append(used)
+    for _ in range(repeats):
+        for kind, extra in kinds.items():
+            wall, _, err = _command_cpu([*probe, tempfile.mkdtemp() + "/r", *extra])
+            found = json.loads(next(line for line in err.splitlines() if line.startswith("PHASES "))[7:])
+            for name, value in durations(found).items():
+                phases[kind][name].append(value)
+            phases[kind].setdefault("interpreter start and end", []).append(wall - found["exit"])
     med = {k: statistics.median(v) for k, v in times.items()}
     return {"scenario": path, "repeats": repeats, "median_s": med,
-            "overhead_pct": 100.0 * (med["rec"] - med["no_rec"]) / med["no_rec"]}
+            "cpu_s": {k: statistics.median(v) for k, v in cpu.items()},
+            "overhead_pct": 100.0 * (med["rec"] - med["no_rec"]) / med["no_rec"],
+            "phases_s": {k: {name: statistics.median(v) for name, v in ph.items()} for k, ph in phases.items()}}
 
 
 def main(argv=None) -> int:
@@ -216,7 +250,11 @@ def main(argv=None) -> int:
         rows.append(r)
     cli = cli_cost(DEMO, args.repeats)
     print(f"hydrosim run {DEMO}: {cli['median_s']['rec']:.2f} s with the recording, {cli['median_s']['no_rec']:.2f} s "
-          f"with --no-record ({cli['overhead_pct']:+.1f}%; target <= +15%)", flush=True)
+          f"with --no-record ({cli['overhead_pct']:+.1f}%; target <= +15%); CPU {cli['cpu_s']['rec']:.2f} s vs "
+          f"{cli['cpu_s']['no_rec']:.2f} s", flush=True)
+    print(f"  {'phase (medians, s)':40s} {'rec':>7s} {'no_rec':>7s}")
+    for name, value in cli["phases_s"]["rec"].items():
+        print(f"  {name:40s} {value:7.3f} {cli['phases_s']['no_rec'][name]:7.3f}")
     pv = per_value(args.repeats)
     print(f"per logged value ({pv['values']['whole']:,} values): {pv['ns_per_value']['ours']:.1f} ns (write_here) vs "
           f"{pv['ns_per_value']['rerun']:.1f} ns (Rerun's send_columns), ratio {pv['ratio']:.2f} (target <= 1.5); "

@@ -119,6 +119,32 @@ def test_failed_write_leaves_previous_run_untouched(tmp_path, monkeypatch):
     assert [p.name for p in tmp_path.iterdir()] == ["run"]  # no temporary directory left behind
 
 
+def test_a_failed_write_waits_for_the_recording_before_the_directory_goes(tmp_path, monkeypatch):
+    """The recording is written by its writer process while trace.parquet is written here: when the parquet
+    fails, the recording is complete (under its name, no temporary file) before the directory is removed, in its
+    place and in the system's temporary directory tried next; nothing is left."""
+    sc = hydrosim.load(ELBOW_STEP, {"duration": 0.2})
+    trace = hydrosim.run(sc)
+    seen = []
+    files = rundir.write_run_files
+
+    def listed(directory, *args, **kwargs):
+        try:
+            files(directory, *args, **kwargs)
+        finally:
+            seen.append(sorted(p.name for p in directory.iterdir()))
+
+    def broken(*args, **kwargs):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(rundir, "write_run_files", listed)
+    monkeypatch.setattr(rundir, "write_parquet", broken)
+    with pytest.raises(rundir.OutputWriteError, match="disk full.*could not be kept elsewhere either"):
+        write_run(tmp_path / "run", sc, trace, run_metrics(sc, trace, 0.0))
+    assert seen == [["recording.rrd", "scenario.toml"]] * 2
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_partial_run_outputs_are_complete_and_marked(tmp_path):
     from tests_support import RaisingController
 

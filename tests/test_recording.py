@@ -476,3 +476,37 @@ def test_errors_in_the_writer_are_raised_here(tmp_path, trace):
         write_recording(tmp_path / "run.rrd", bad)
     assert os.listdir(tmp_path) == []
     assert recording.writer_pid() is not None  # and the writer still runs
+
+
+def test_recordings_in_flight_are_matched_to_their_replies(tmp_path, trace):
+    """begin_recording sends a recording and returns; the writer's replies come back in the order sent, whichever
+    result() is asked for first: each id is its own file's, each error its own recording's."""
+    other = make_trace(300, phase=1.0)
+    pending = [recording.begin_recording(tmp_path / "a.rrd", trace),
+               recording.begin_recording(tmp_path / "missing" / "b.rrd", trace),
+               recording.begin_recording(tmp_path / "c.rrd", other)]
+    c = pending[2].result()  # the last first: the earlier replies are read on the way and kept
+    with pytest.raises(FileNotFoundError):
+        pending[1].result()
+    a = pending[0].result()
+    assert pending[0].result() == a and a != c  # asked again: the same
+    assert sorted(os.listdir(tmp_path)) == ["a.rrd", "c.rrd"]
+    for name, rid, tr in (("a.rrd", a, trace), ("c.rrd", c, other)):
+        (entry,) = _reader(tmp_path / name).recordings()
+        assert entry.recording_id == rid
+        assert properties(tmp_path / name)["scenario"]["samples"] == [len(tr)]
+
+
+def test_stopping_the_writer_keeps_the_replies_in_flight(tmp_path, trace, monkeypatch):
+    """stop_writer lets the writer finish what it was sent and keeps the replies: result() then neither waits for
+    a writer nor writes the recording again here."""
+    def not_here(*args, **kwargs):
+        raise AssertionError("written again in this process")
+
+    pending = recording.begin_recording(tmp_path / "a.rrd", trace)
+    recording.stop_writer()
+    assert recording.writer_pid() is None
+    monkeypatch.setattr(recording.writing, "write_here", not_here)
+    rid = pending.result()
+    assert _reader(tmp_path / "a.rrd").recordings()[0].recording_id == rid
+    assert recording.writer_pid() is None and os.listdir(tmp_path) == ["a.rrd"]

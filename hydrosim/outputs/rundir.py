@@ -145,14 +145,23 @@ def write_json(path: str | Path, doc: dict) -> None:
 
 def write_run_files(directory: Path, scenario: Scenario, trace: Trace, metrics: dict, *, record: bool) -> None:
     """scenario.toml, trace.parquet, (recording.rrd) and metrics.json into an existing ``directory``, in this
-    process, from the final trace (the one way a run directory is written: see :func:`write_run`)."""
-    (directory / "scenario.toml").write_text(scenario.document, encoding="utf-8")
-    write_parquet(trace, directory / "trace.parquet")
+    process, from the final trace (the one way a run directory is written: see :func:`write_run`). The recording
+    is sent to its writer process first and written there while this process writes the other files; it is
+    waited for before this returns (or raises), so the directory is complete (or left to be removed) then."""
+    pending = None
     if record:
-        from hydrosim.outputs.recording import write_recording  # imports Rerun (~0.45 s): only when recording
+        from hydrosim.outputs.recording import begin_recording  # the writer process (Rerun is not imported here)
 
-        metrics = dict(metrics, recording_id=write_recording(directory / "recording.rrd", trace,
-                                                             scenarios=scenario))
+        pending = begin_recording(directory / "recording.rrd", trace, scenarios=scenario)
+    try:
+        (directory / "scenario.toml").write_text(scenario.document, encoding="utf-8")
+        write_parquet(trace, directory / "trace.parquet")
+    except BaseException:
+        if pending is not None:
+            pending.wait()  # the writer is done in the directory before it is removed; this error is the one raised
+        raise
+    if pending is not None:
+        metrics = dict(metrics, recording_id=pending.result())
     write_json(directory / "metrics.json", metrics)
 
 

@@ -36,7 +36,8 @@ _NAMES = {
     "log_trace": "series", "plan": "series", "shared_inputs": "series",
     "blueprint": "views", "layout_application_id": "views", "recording_name": "views",
     "write_here": "writing", "release_streams": "writing",
-    "write_recording": "sinks", "start_writer": "sinks", "stop_writer": "sinks", "writer_pid": "sinks",
+    "write_recording": "sinks", "begin_recording": "sinks", "PendingRecording": "sinks", "start_writer": "sinks",
+    "stop_writer": "sinks", "writer_pid": "sinks",
     "LiveViewer": "sinks",
     "RunContext": "context", "run_context": "context",
 }

@@ -13,10 +13,15 @@ fresh one after :data:`WRITER_RECORDINGS` recordings, which bounds its own. It a
 
 The writer receives the traces and their :class:`RunContext` (pickled over a pipe) and writes with
 :func:`hydrosim.outputs.recording.writing.write_here`, the same code as in process; errors and warnings come back
-and are raised and warned here. It runs in a session of its own (a Ctrl-C at the terminal does not reach it:
-this process decides), with the stop signals ignored, and ends when this process closes its pipe (at exit, or
-:func:`stop_writer`). If it cannot start or has died, the recording is written here instead. This module does not
-import Rerun until a recording is written here or a live view starts.
+and are raised and warned here. :func:`begin_recording` sends a recording and returns at once, so that the caller
+writes its other files while the writer writes this one (:meth:`PendingRecording.result` waits for it; replies
+come back in the order the recordings were sent). It runs in a session of its own (a Ctrl-C at the terminal does
+not reach it: this process decides), with the stop signals ignored, and ends when this process closes its pipe
+(at exit, or :func:`stop_writer`): it has then replied for every recording (each file complete and in place), so
+it leaves with ``os._exit`` (no interpreter teardown, ~0.1 s with Rerun loaded, which this process would wait
+for); a writer never sent a recording (the command stopped on bad input) is killed. If it cannot start or has
+died, the recording is written here instead. This module does not import Rerun until a recording is written here
+or a live view starts.
 """
 
 from __future__ import annotations
@@ -36,12 +41,15 @@ from pathlib import Path
 from hydrosim.core.trace import Trace
 from hydrosim.outputs.recording.context import RunContext, run_context
 
-__all__ = ["LiveViewer", "serve", "start_writer", "stop_writer", "write_recording", "writer_pid"]
+__all__ = ["LiveViewer", "PendingRecording", "begin_recording", "serve", "start_writer", "stop_writer",
+           "write_recording", "writer_pid"]
 
 _HEADER = struct.Struct("<Q")
 _lock = threading.RLock()
 _writer: subprocess.Popen | None = None
 _written = 0  # recordings written by the current writer
+_sent = 0  # recordings sent to the current writer
+_pending: list[PendingRecording] = []  # sent to the current writer, no reply read yet (in the order sent)
 _owner = 0  # the process that started it (a forked child starts its own: the pipes are its parent's)
 #: recordings a writer process writes before it is replaced (each leaves 2 of Rerun's threads in it)
 WRITER_RECORDINGS = 25
@@ -75,11 +83,12 @@ def _receive(stream):
 
 def start_writer() -> None:
     """Start the writer process (it imports Rerun at once), unless it runs. Idempotent."""
-    global _writer, _written, _owner
+    global _writer, _written, _sent, _owner
     with _lock:
         if _writer is not None and _owner == os.getpid() and _writer.poll() is None:
             return
-        _written, _owner = 0, os.getpid()
+        _lose_pending()  # a dead writer's (a forked child's are its parent's)
+        _written, _sent, _owner = 0, 0, os.getpid()
         root = str(Path(__file__).resolve().parents[3])  # the directory holding the hydrosim package
         code = f"import sys; sys.path.insert(0, {root!r}); from hydrosim.outputs.recording.sinks import serve; serve()"
         from hydrosim.children import child_environ  # PYTHONSAFEPATH: `-c` puts no current directory on sys.path
@@ -95,45 +104,131 @@ def writer_pid() -> int | None:
 
 
 def stop_writer(timeout_s: float = 10.0) -> None:
-    """Close the writer's pipe and wait for it to end (it finishes the recording it is writing first)."""
+    """Close the writer's pipe and wait for it to end: it finishes the recordings sent to it first, and their
+    replies are kept for their :meth:`PendingRecording.result`; a writer never sent a recording is killed (it may
+    still be importing Rerun, and has nothing to finish). One that has not ended after ``timeout_s`` is killed (what
+    it had not replied for is then written here)."""
     global _writer
     with _lock:
         w, _writer = _writer, None
-    if w is None or _owner != os.getpid():
-        return
-    try:
-        w.stdin.close()
-    except OSError:
-        pass
-    try:
-        w.wait(timeout=timeout_s)
-    except subprocess.TimeoutExpired:
-        w.kill()
-        w.wait()
-    if w.stdout is not None:
-        w.stdout.close()
+        if w is None or _owner != os.getpid():
+            _lose_pending()
+            return
+        try:
+            w.stdin.close()
+        except OSError:
+            pass
+        if _sent == 0:
+            w.kill()
+        try:
+            w.wait(timeout=timeout_s)  # its replies (a few hundred bytes each) wait in the pipe
+        except subprocess.TimeoutExpired:
+            w.kill()
+            w.wait()
+        if _pending:
+            _read_replies(_pending[-1])
+        _lose_pending()
+        if w.stdout is not None:
+            w.stdout.close()
 
 
 atexit.register(stop_writer)
 
 
-def _write_in_writer(job) -> tuple[bool, object]:
-    """(True, reply) from the writer (started if need be), or (False, None) when it cannot run."""
+class PendingRecording:
+    """A recording sent to the writer (or to be written here): :meth:`result` waits for it."""
+
+    def __init__(self, path: str, job: tuple, writer: subprocess.Popen | None) -> None:
+        self._path, self._job, self._writer = path, job, writer
+        self._reply: tuple | None = None  # (ok, recording id or exception, [(warning, category)])
+        self._done: str | None = None
+
+    def result(self) -> str:
+        """Wait for the recording to be written and return its recording id; raise what writing it raised
+        (and warn what it warned). Idempotent."""
+        if self._done is not None:
+            return self._done
+        with _lock:
+            if self._reply is None and self._writer is not None:
+                _read_replies(self)
+            if not _pending and _written >= WRITER_RECORDINGS and writer_pid() is not None:
+                stop_writer()  # a fresh writer (it loads Rerun meanwhile)
+                start_writer()
+        if self._reply is None:  # the writer could not run or was lost: written here
+            from hydrosim.outputs.recording.writing import write_here
+
+            _path, traces, contexts, application_id, focus = self._job
+            self._done = write_here(self._path, traces, application_id=application_id, scenarios=contexts,
+                                    focus=focus)
+            return self._done
+        ok, value, caught = self._reply
+        self._reply = (ok, value, [])
+        for message, category in caught:
+            warnings.warn(message, category, stacklevel=3)
+        if not ok:
+            raise value
+        self._done = value
+        return value
+
+    def wait(self) -> None:
+        """Wait for the writer to be done with the recording, whatever came of it (nothing raised or warned)."""
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                self.result()
+            except Exception:
+                pass
+
+
+def _lose_pending() -> None:
+    """The recordings sent to the current writer and not replied for are written here (their result())."""
+    for p in _pending:
+        p._writer = None
+    _pending.clear()
+
+
+def _read_replies(until: PendingRecording) -> None:
+    """Read the writer's replies, in the order the recordings were sent, up to ``until``'s (under ``_lock``)."""
     global _writer, _written
+    while _pending and until._reply is None and until._writer is not None:
+        head = _pending[0]
+        try:
+            reply = _receive(head._writer.stdout)
+        except (OSError, EOFError, ValueError):  # it died (or its pipe was closed): the rest are written here
+            if _writer is head._writer:
+                _writer = None
+            _lose_pending()
+            return
+        _pending.pop(0)
+        head._reply = reply
+        _written += 1
+
+
+def begin_recording(path: str | os.PathLike[str], traces: Trace | Mapping[str, Trace], *,
+                    application_id: str | None = None, scenarios=None, focus: str | None = None
+                    ) -> PendingRecording:
+    """Send a recording to the writer and return at once (the arguments of :func:`write_recording`); the caller
+    must call :meth:`PendingRecording.result` (or ``wait``) before it uses, moves or deletes the directory of
+    ``path``. The traces must not change until then."""
+    global _writer, _sent
+    if not isinstance(traces, Trace) and (not isinstance(traces, Mapping) or not traces
+                                          or not all(isinstance(t, Trace) for t in traces.values())):
+        raise TypeError("traces must be a Trace or a non-empty Mapping prefix -> Trace")
+    contexts = _contexts(traces, scenarios)
+    target = str(Path(path).absolute())
+    job = (target, traces, contexts, application_id, focus)
     with _lock:
         try:
             start_writer()
             w = _writer
             _send(w.stdin, job)
-            reply = _receive(w.stdout)
         except (OSError, EOFError):
             _writer = None
-            return False, None
-        _written += 1
-        if _written >= WRITER_RECORDINGS:  # a fresh writer (it loads Rerun meanwhile)
-            stop_writer()
-            start_writer()
-        return True, reply
+            return PendingRecording(target, job, None)
+        _sent += 1
+        pending = PendingRecording(target, job, w)
+        _pending.append(pending)
+        return pending
 
 
 def write_recording(path: str | os.PathLike[str], traces: Trace | Mapping[str, Trace], *,
@@ -147,24 +242,10 @@ def write_recording(path: str | os.PathLike[str], traces: Trace | Mapping[str, T
     file. The file is written to a temporary file in the same directory, finalised, then moved onto ``path``
     with ``os.replace``; on any error the temporary file is removed and ``path`` is untouched. (No fsync, which
     cost ~9 ms a file: a run can be repeated from its scenario.toml.) Written by the writer process (see the
-    module docstring), else here if it cannot run.
+    module docstring), else here if it cannot run. :func:`begin_recording` is the same without the wait.
     """
-    if not isinstance(traces, Trace) and (not isinstance(traces, Mapping) or not traces
-                                          or not all(isinstance(t, Trace) for t in traces.values())):
-        raise TypeError("traces must be a Trace or a non-empty Mapping prefix -> Trace")
-    contexts = _contexts(traces, scenarios)
-    job = (str(Path(path).absolute()), traces, contexts, application_id, focus)
-    sent, reply = _write_in_writer(job)
-    if sent:
-        ok, value, caught = reply
-        for message, category in caught:
-            warnings.warn(message, category, stacklevel=2)
-        if not ok:
-            raise value
-        return value
-    from hydrosim.outputs.recording.writing import write_here
-
-    return write_here(path, traces, application_id=application_id, scenarios=contexts, focus=focus)
+    return begin_recording(path, traces, application_id=application_id, scenarios=scenarios,
+                           focus=focus).result()
 
 
 def serve() -> None:
@@ -180,8 +261,9 @@ def serve() -> None:
     while True:
         try:
             path, traces, contexts, application_id, focus = _receive(stdin)
-        except EOFError:
-            return
+        except EOFError:  # every recording replied for (complete and in place): no teardown to wait for
+            sys.stderr.flush()
+            os._exit(0)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             try:
