@@ -84,7 +84,9 @@ class _Hook(importlib.abc.MetaPathFinder):
             run(module)
             for name in WRAP[fullname]:
                 owner, _, attr = name.rpartition(".")
-                _wrap(getattr(module, owner) if owner else module, attr, attr)
+                owner = getattr(module, owner, None) if owner else module
+                if hasattr(owner, attr):  # (an older tree may lack it: its phase is then 0)
+                    _wrap(owner, attr, attr)
 
         spec.loader.exec_module = exec_module
         return spec
