@@ -210,7 +210,9 @@ def cli_cost(path: str, repeats: int) -> dict:
     times: dict[str, list[float]] = {k: [] for k in kinds}
     cpu: dict[str, list[float]] = {k: [] for k in kinds}
     phases: dict[str, dict[str, list[float]]] = {k: {name: [] for name, _, _ in PHASES} for k in kinds}
+    loads = []
     for _ in range(repeats):
+        loads.append(os.getloadavg()[0])
         for kind, extra in kinds.items():
             wall, used, _ = _command_cpu([*exe, tempfile.mkdtemp() + "/r", *extra])
             times[kind].append(wall)
@@ -226,6 +228,7 @@ def cli_cost(path: str, repeats: int) -> dict:
     return {"scenario": path, "repeats": repeats, "median_s": med,
             "cpu_s": {k: statistics.median(v) for k, v in cpu.items()},
             "overhead_pct": 100.0 * (med["rec"] - med["no_rec"]) / med["no_rec"],
+            "load_avg_1m": {"min": min(loads), "median": statistics.median(loads), "max": max(loads)},
             "phases_s": {k: {name: statistics.median(v) for name, v in ph.items()} for k, ph in phases.items()}}
 
 

@@ -111,10 +111,12 @@ def render(results: dict) -> str:
         lines += ["## Writing the recording", "",
                   f"`{out['command']}` (load average {out['machine'].get('load_avg_1m', float('nan')):.1f} on "
                   f"{out['machine']['cpus']} cores; {out['repeats']} interleaved repeats, medians).", "",
+                  *_cli_load(c),
                   "| | with the recording | without | overhead | target |", "|---|---:|---:|---:|---|",
                   f"| `hydrosim run {c['scenario'].removeprefix('scenarios/').removesuffix('.toml')}`, whole "
                   f"command | {c['median_s']['rec']:.2f} s | {c['median_s']['no_rec']:.2f} s | "
-                  f"{c['overhead_pct']:+.1f} % | <= +15 %: {'met' if c['overhead_pct'] <= 15 else 'NOT met'} |", "",
+                  f"{c['overhead_pct']:+.1f} % | <= +15 %: {'met' if c['overhead_pct'] <= 15 else 'NOT met'} |",
+                  *_cli_cpu(c), "", *_cli_phases(c),
                   f"Per logged value ({pv['values']['whole']:,} values of `{pv['scenario']}`, the slope between the "
                   "whole trace and its first quarter):",
                   f"{pv['ns_per_value']['ours']:.0f} ns writing the recording in process against "
@@ -124,6 +126,39 @@ def render(results: dict) -> str:
                   f"{pv['fixed_s']['rerun'] * 1e3:.0f} ms.",
                   f"Largest recording.rrd / trace.parquet over the bundled scenarios: {out['max_size_ratio']:.2f}.", ""]
     return "\n".join(lines)
+
+
+def _cli_load(c: dict) -> list[str]:
+    load = c.get("load_avg_1m")
+    if not load:
+        return []
+    return [f"The command's repeats ran at a load average of {load['min']:.1f} to {load['max']:.1f} (median "
+            f"{load['median']:.1f}) on a 2-core machine shared with other work: what the recording's writer adds in "
+            "CPU time (below) shows in the wall time as far as no core is free for it.", ""]
+
+
+def _cli_cpu(c: dict) -> list[str]:
+    """The CPU row of the recording's table (the command and the children it waited for: the writer)."""
+    if "cpu_s" not in c:
+        return []
+    rec, no = c["cpu_s"]["rec"], c["cpu_s"]["no_rec"]
+    return [f"| same, CPU time of the command and its children | {rec:.2f} s | {no:.2f} s | "
+            f"{100 * (rec - no) / no:+.1f} % | |"]
+
+
+def _cli_phases(c: dict) -> list[str]:
+    """Where the command's time goes (benchmarks/cli_phases.py), with and without the recording."""
+    ph = c.get("phases_s")
+    if not ph:
+        return []
+    rec, no = ph["rec"], ph["no_rec"]
+    lines = [f"Where the time goes (`benchmarks/cli_phases.py`, {c['repeats']} more interleaved repeats, medians of "
+             "each phase; the recording's writer process starts after the scenario is loaded and imports Rerun "
+             "while this process imports the simulation and runs it):", "",
+             "| phase | with the recording (s) | without (s) | difference (s) |", "|---|---:|---:|---:|"]
+    for name in rec:
+        lines.append(f"| {name} | {rec[name]:.3f} | {no.get(name, 0.0):.3f} | {rec[name] - no.get(name, 0.0):+.3f} |")
+    return [*lines, ""]
 
 
 def _startup(st: dict | None) -> list[str]:
