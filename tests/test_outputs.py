@@ -119,10 +119,14 @@ def test_failed_write_leaves_previous_run_untouched(tmp_path, monkeypatch):
     assert [p.name for p in tmp_path.iterdir()] == ["run"]  # no temporary directory left behind
 
 
-def test_a_failed_write_waits_for_the_recording_before_the_directory_goes(tmp_path, monkeypatch):
+@pytest.mark.parametrize("room", ["ample", "short"])
+def test_a_failed_write_waits_for_the_recording_before_the_directory_goes(tmp_path, monkeypatch, room):
     """The recording is written by its writer process while trace.parquet is written here: when the parquet
     fails, the recording is complete (under its name, no temporary file) before the directory is removed, in its
-    place and in the system's temporary directory tried next; nothing is left."""
+    place and in the system's temporary directory tried next; nothing is left. On a file system short of room the
+    recording comes after the other files (Rerun can hang on a full disk): a failed parquet stops it first."""
+    if room == "short":
+        monkeypatch.setattr(rundir, "ROOM_FLOOR", 2**62)
     sc = hydrosim.load(ELBOW_STEP, {"duration": 0.2})
     trace = hydrosim.run(sc)
     seen = []
@@ -141,7 +145,7 @@ def test_a_failed_write_waits_for_the_recording_before_the_directory_goes(tmp_pa
     monkeypatch.setattr(rundir, "write_parquet", broken)
     with pytest.raises(rundir.OutputWriteError, match="disk full.*could not be kept elsewhere either"):
         write_run(tmp_path / "run", sc, trace, run_metrics(sc, trace, 0.0))
-    assert seen == [["recording.rrd", "scenario.toml"]] * 2
+    assert seen == [["recording.rrd", "scenario.toml"] if room == "ample" else ["scenario.toml"]] * 2
     assert list(tmp_path.iterdir()) == []
 
 
