@@ -492,7 +492,7 @@ def test_recordings_in_flight_are_matched_to_their_replies(tmp_path, trace):
     assert pending[0].result() == a and a != c  # asked again: the same
     assert sorted(os.listdir(tmp_path)) == ["a.rrd", "c.rrd"]
     for name, rid, tr in (("a.rrd", a, trace), ("c.rrd", c, other)):
-        (entry,) = _reader(tmp_path / name).recordings()
+        (entry,) = rrd_reader(tmp_path / name).recordings()
         assert entry.recording_id == rid
         assert properties(tmp_path / name)["scenario"]["samples"] == [len(tr)]
 
@@ -508,5 +508,5 @@ def test_stopping_the_writer_keeps_the_replies_in_flight(tmp_path, trace, monkey
     assert recording.writer_pid() is None
     monkeypatch.setattr(recording.writing, "write_here", not_here)
     rid = pending.result()
-    assert _reader(tmp_path / "a.rrd").recordings()[0].recording_id == rid
+    assert rrd_reader(tmp_path / "a.rrd").recordings()[0].recording_id == rid
     assert recording.writer_pid() is None and os.listdir(tmp_path) == ["a.rrd"]
