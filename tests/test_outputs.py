@@ -126,7 +126,9 @@ def test_a_failed_write_waits_for_the_recording_before_the_directory_goes(tmp_pa
     place and in the system's temporary directory tried next; nothing is left. On a file system short of room the
     recording comes after the other files (Rerun can hang on a full disk): a failed parquet stops it first."""
     if room == "short":
-        monkeypatch.setattr(rundir, "ROOM_FLOOR", 2**62)
+        from hydrosim.outputs.recording import sinks
+
+        monkeypatch.setattr(sinks, "ROOM_FLOOR", 2**62)
     sc = hydrosim.load(ELBOW_STEP, {"duration": 0.2})
     trace = hydrosim.run(sc)
     seen = []

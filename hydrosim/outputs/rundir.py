@@ -149,11 +149,12 @@ def write_run_files(directory: Path, scenario: Scenario, trace: Trace, metrics: 
     is sent to its writer process first and written there while this process writes the other files (unless the
     file system is short of room: then after them); it is waited for before this returns (or raises), so the
     directory is complete (or left to be removed) then."""
-    pending = None
-    if record and _room_for_both(directory, trace):
-        from hydrosim.outputs.recording import begin_recording  # the writer process (Rerun is not imported here)
-
-        pending = begin_recording(directory / "recording.rrd", trace, scenarios=scenario)
+    sinks = None
+    if record:  # the writer process (Rerun is not imported here)
+        from hydrosim.outputs.recording import sinks
+    path = directory / "recording.rrd"
+    early = sinks is not None and sinks.room_to_write_beside(directory, trace)
+    pending = sinks.begin_recording(path, trace, scenarios=scenario) if early else None
     try:
         (directory / "scenario.toml").write_text(scenario.document, encoding="utf-8")
         write_parquet(trace, directory / "trace.parquet")
@@ -161,30 +162,10 @@ def write_run_files(directory: Path, scenario: Scenario, trace: Trace, metrics: 
         if pending is not None:
             pending.wait()  # the writer is done in the directory before it is removed; this error is the one raised
         raise
-    if record and pending is None:
-        from hydrosim.outputs.recording import begin_recording
-
-        pending = begin_recording(directory / "recording.rrd", trace, scenarios=scenario)
-    if pending is not None:
+    if sinks is not None:
+        pending = pending or sinks.begin_recording(path, trace, scenarios=scenario)
         metrics = dict(metrics, recording_id=pending.result())
     write_json(directory / "metrics.json", metrics)
-
-
-#: free space (bytes per byte of the trace's arrays, and a floor) under which a run's recording is written after its
-#: other files rather than beside them: Rerun 0.46 can hang for ever in ``disconnect`` when its file sink meets a
-#: full disk (docs/recordings.md, "Writing, threads and cost"); written after, a full disk stops the parquet first
-ROOM_PER_TRACE_BYTE, ROOM_FLOOR = 8, 256 * 2**20
-
-
-def _room_for_both(directory: Path, trace: Trace) -> bool:
-    """Whether the file system of ``directory`` has room for the recording and trace.parquet many times over."""
-    size = trace.t.nbytes + sum(c.nbytes for c in trace.columns.values()) + trace.body_pos.nbytes \
-        + trace.body_quat.nbytes
-    try:
-        st = os.statvfs(directory)
-    except OSError:
-        return False
-    return st.f_bavail * st.f_frsize >= max(ROOM_FLOOR, ROOM_PER_TRACE_BYTE * size)
 
 
 def write_run(run_dir: str | Path, scenario: Scenario, trace: Trace, metrics: dict, *, record: bool = True) -> Path:

@@ -41,8 +41,8 @@ from pathlib import Path
 from hydrosim.core.trace import Trace
 from hydrosim.outputs.recording.context import RunContext, run_context
 
-__all__ = ["LiveViewer", "PendingRecording", "begin_recording", "serve", "start_writer", "stop_writer",
-           "write_recording", "writer_pid"]
+__all__ = ["LiveViewer", "PendingRecording", "begin_recording", "room_to_write_beside", "serve", "start_writer",
+           "stop_writer", "write_recording", "writer_pid"]
 
 _HEADER = struct.Struct("<Q")
 _lock = threading.RLock()
@@ -202,6 +202,23 @@ def _read_replies(until: PendingRecording) -> None:
         _pending.pop(0)
         head._reply = reply
         _written += 1
+
+
+#: free space (bytes per byte of the trace's arrays, and a floor) under which a run directory's recording is written
+#: after its other files, not beside them: Rerun 0.46 can hang for ever in ``disconnect`` when its file sink meets a
+#: full disk (docs/recordings.md); written after, a full disk stops trace.parquet first
+ROOM_PER_TRACE_BYTE, ROOM_FLOOR = 8, 256 * 2**20
+
+
+def room_to_write_beside(directory: str | os.PathLike[str], trace: Trace) -> bool:
+    """Whether the file system of ``directory`` has room for ``trace``'s recording and its other files many times
+    over (:data:`ROOM_PER_TRACE_BYTE`, :data:`ROOM_FLOOR`), so that the recording may be written while they are."""
+    size = sum(a.nbytes for a in (trace.t, trace.body_pos, trace.body_quat, *trace.columns.values()))
+    try:
+        st = os.statvfs(directory)
+    except OSError:
+        return False
+    return st.f_bavail * st.f_frsize >= max(ROOM_FLOOR, ROOM_PER_TRACE_BYTE * size)
 
 
 def begin_recording(path: str | os.PathLike[str], traces: Trace | Mapping[str, Trace], *,
