@@ -19,9 +19,10 @@ come back in the order the recordings were sent). It runs in a session of its ow
 not reach it: this process decides), with the stop signals ignored, and ends when this process closes its pipe
 (at exit, or :func:`stop_writer`): it has then replied for every recording (each file complete and in place), so
 it leaves with ``os._exit`` (no interpreter teardown, ~0.1 s with Rerun loaded, which this process would wait
-for); a writer never sent a recording (the command stopped on bad input) is killed. If it cannot start or has
-died, the recording is written here instead. This module does not import Rerun until a recording is written here
-or a live view starts.
+for); a writer never sent a recording (the command stopped before its outputs) is killed. A run directory's
+recording is written beside its other files only with room to spare (:func:`room_to_write_beside`). If the writer
+cannot start or has died, the recording is written here instead. This module does not import Rerun until a
+recording is written here or a live view starts.
 """
 
 from __future__ import annotations
