@@ -165,6 +165,8 @@ def _main(argv: list[str] | None) -> int:
     except SystemExit as exc:  # --help, or a usage error already printed as one line
         return int(exc.code or 0)
     try:
+        if args.command in ("run", "compare") and not args.no_record:
+            _start_recording_writer()  # first: its process imports Rerun while this one loads the scenario and runs
         if getattr(args, "scenario", None) is not None:  # run, compare, identify --scenario
             args.scenario = str(resolve(args.scenario, SCENARIO))
         if args.command == "sweep":
@@ -224,8 +226,6 @@ def _run(args) -> int:
     scenario = load(args.scenario, overrides, swaps, allow_code=args.allow_code)
     out = Path(args.out) if args.out else Path("runs") / scenario.name
     _check_out(out, args.force)
-    if not args.no_record:
-        _start_recording_writer()  # its process imports Rerun while this one compiles or runs
     from hydrosim.api import run_scenario  # the simulation, once the input is known to be good
     from hydrosim.outputs.rundir import write_run
 
@@ -292,7 +292,8 @@ class _Progress:
 
 
 def _start_recording_writer() -> None:
-    """The recording's writer process imports Rerun while the run simulates (hydrosim.outputs.recording.sinks)."""
+    """The recording's writer process imports Rerun while the scenario loads and the run simulates
+    (hydrosim.outputs.recording.sinks); one never sent a recording (bad input) is killed at exit."""
     from hydrosim.outputs.recording.sinks import start_writer
 
     start_writer()
@@ -308,8 +309,6 @@ def _compare(args) -> int:
     names = [n.strip() for n in args.controllers.split(",") if n.strip()]
     out = Path(args.out) if args.out else Path("runs") / f"{scenario.name}_compare"
     _check_out(out, args.force)
-    if not args.no_record:
-        _start_recording_writer()
     _prepare()
     show = sys.stderr.isatty() if args.progress is None else args.progress
     progress = _Progress(scenario.duration, sys.stderr.isatty()) if show else None
