@@ -153,8 +153,8 @@ def _cli_phases(c: dict) -> list[str]:
         return []
     rec, no = ph["rec"], ph["no_rec"]
     lines = [f"Where the time goes (`benchmarks/cli_phases.py`, {c['repeats']} more interleaved repeats, medians of "
-             "each phase; the recording's writer process starts after the scenario is loaded and imports Rerun "
-             "while this process imports the simulation and runs it):", "",
+             "each phase; the recording's writer process starts first thing and imports Rerun while this process "
+             "loads the scenario, which imports the simulation, and runs it):", "",
              "| phase | with the recording (s) | without (s) | difference (s) |", "|---|---:|---:|---:|"]
     for name in rec:
         lines.append(f"| {name} | {rec[name]:.3f} | {no.get(name, 0.0):.3f} | {rec[name] - no.get(name, 0.0):+.3f} |")
