@@ -223,3 +223,11 @@ def child_signal_defaults() -> None:
     signal.pthread_sigmask(signal.SIG_UNBLOCK, SIGNALS)
     for s in (signal.SIGTERM, signal.SIGHUP):
         signal.signal(s, signal.SIG_DFL)
+
+
+def deferring() -> bool:
+    """Whether a :func:`deferred_signals` block is open: only then must a loop that may be stopped run inside
+    :func:`interruptible` (outside one, stop signals reach the main thread as they are; the step API's compiled
+    boundary, :mod:`hydrosim.session`, skips the mask round trip then)."""
+    w = _WATCHER
+    return (w.holds > 0) if w is not None else _LIBRARY.holds > 0

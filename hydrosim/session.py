@@ -16,6 +16,13 @@ external joint is due (with several control periods, the due joints of each samp
 joint, the equivalent torque u of its linearisation: spool command x0 + u/g); ``command="spool"``: a
 ``servo_valve`` joint takes its normalised spool command (-1..1) instead, other joints stay in N m.
 
+``step(commands, k=n)`` runs n samples in one call with the commands held (or an array of shape (n, joints),
+row s at the s-th sample) and returns the observation at the last; a numpy array's columns are
+:attr:`Session.columns`. Such a call runs in one compiled loop (:mod:`hydrosim.core.stepping`): the commands
+are checked once and written straight into the pipeline's arrays, no dictionary or Observation per sample,
+the traces bit for bit those of n single steps (tests/test_session.py). A run whose scenario has a Python law
+on another joint steps one sample at a time in Python (its law runs at its samples).
+
 Bad arguments are one line naming the argument (:class:`hydrosim.errors.InputError`): ``external`` that is
 a string, empty, repeats a joint or names one the scenario lacks; ``command`` other than torque or spool;
 a ``seed`` that is not an integer >= 0 (``True`` and ``1.5`` included). Bad commands (not finite, out of
@@ -30,15 +37,22 @@ from __future__ import annotations
 
 import math
 import threading
+import time
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
+from hydrosim.core import pipeline as pl
+from hydrosim.core import stepping
 from hydrosim.core.scenario import Scenario
 from hydrosim.core.simulation import Run, Simulation
+from hydrosim.core.timer import timer_off
 from hydrosim.core.trace import Trace
 from hydrosim.errors import InputError
+from hydrosim.interrupts import deferring, interruptible
 
 COMMANDS = ("torque", "spool")
 
@@ -120,11 +134,19 @@ class Session:
         self.scenario, self.command_kind, self.out, self.record = scenario, command, out, record
         self._sim: Simulation | None = None
         self._run: Run | None = None
-        self._applied: int | None = None
+        self.applied_row: int | None = None
         self.trace: Trace | None = None
         # one call at a time: a step is measured, commanded and advanced whole (threads wait their turn)
         self._lock = threading.RLock()
         self._ranges = {name: self._range(name) for name in self.external}
+        self._columns = tuple(j.name for j in scenario.joints if j.name in self.external)
+        self._lo = np.array([self._ranges[c][0] for c in self._columns])
+        self._hi = np.array([self._ranges[c][1] for c in self._columns])
+        self._lo_list, self._hi_list = self._lo.tolist(), self._hi.tolist()
+        self._spool: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._worlds: tuple | None = None  # (the run, the compiled boundary's world list of it)
+        self._buffers = stepping.buffers(1, len(self._columns))
+        self._counts = (np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64))
 
     # -- the loop ------------------------------------------------------------------------------------
     def reset(self, seed: int | None = None) -> Observation:
@@ -138,26 +160,138 @@ class Session:
             if self._sim is None:
                 self._sim = Simulation(self.scenario)
             self.trace = None
-            self._applied = None
+            self.applied_row = None
             self._run = self._sim.start(external=self.external)
             self._run.advance()
+            self._spool = self._spool_arrays()
             return self._observe()
 
-    def step(self, commands: Mapping[str, float] | Iterable[float]) -> Observation:
-        """Apply the due external joints' commands at this sample and run to the next one."""
+    def step(self, commands: Mapping[str, float] | Iterable[float] | np.ndarray, k: int | None = None) -> Observation:
+        """Apply the due external joints' commands at this sample and run to the next one; ``k`` samples: the
+        commands held over k samples of the external joints (a mapping then names every external joint), or an
+        array of shape (k, len(columns)), row s for the s-th sample. A numpy array's columns are
+        :attr:`columns`; an array goes straight into the pipeline (no dictionaries per sample). Returns the
+        observation at the last of the k samples (earlier if the run ends)."""
         with self._lock:
             run = self._require()
-            run.command(self._commands(run, commands))
-            self._applied = run.k
-            run.advance()
-            return self._observe()
+            if run.ended:
+                raise RuntimeError(f"the run has ended ({run.status}); reset() starts a new one")
+            U, n = self.command_array(run, commands, k)
+            if not run.holdable:  # Python code runs at its samples: one sample at a time through Run.advance
+                for s in range(n):
+                    row = U[0 if U.shape[0] == 1 else s]
+                    due = set(run.prog.due_external(run.k))
+                    run.command({c: float(v) for c, v in zip(self.columns, row, strict=True) if c in due})
+                    self.applied_row = run.k
+                    run.advance()
+                    if run.ended:
+                        break
+                return self._observe()
+            return self._hold(run, U, n)
 
-    def check(self, commands: Mapping[str, float] | Iterable[float]) -> None:
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """The external joints in the order of a command array's columns (and of the batch's observation
+        arrays): the scenario's joint order."""
+        return self._columns
+
+    def command_array(self, run: Run, commands: Any, k: int | None = None) -> tuple[np.ndarray, int]:
+        """``commands`` as an array of torques (N m) of shape (1 or k, len(columns)) and the sample count k,
+        checked as :meth:`step` checks them (nothing is changed)."""
+        if k is not None and (isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1):
+            raise ValueError(f"k: expected a whole number of samples >= 1, got {k!r}")
+        if isinstance(commands, np.ndarray) and commands.ndim in (1, 2) and commands.shape[-1] == len(self._columns):
+            if commands.dtype.kind not in "fiu":
+                raise TypeError(f"commands: expected an array of numbers, got dtype {commands.dtype}")
+            U = np.array(commands, dtype=np.float64, ndmin=2)
+            if commands.ndim == 2:
+                if k is not None and k != U.shape[0]:
+                    raise ValueError(f"commands: expected {k} rows (k), got {U.shape[0]}")
+                if U.shape[0] < 1:
+                    raise ValueError("commands: expected at least one row")
+            n = U.shape[0] if commands.ndim == 2 else int(k or 1)
+            self._check_array(U)
+            return self._torque_array(U), n
+        n = int(k or 1)
+        torques = self._commands(run, commands)
+        run.prog.set_external(run.k, torques)  # unknown, missing, non-numbers: raises, sets nothing unless valid
+        if n > 1:
+            missing = [c for c in self._columns if c not in torques]
+            if missing:
+                raise KeyError(f"k = {n}: expected a command for every external joint, none for {', '.join(missing)}")
+        row = [float(torques[c]) if c in torques else 0.0 for c in self._columns]
+        return np.array([row]), n
+
+    def _check_array(self, U: np.ndarray) -> None:
+        unit = {"spool": "spool command"}.get(self.command_kind, "command")
+        if U.size <= 16:  # a few numbers: Python's scalar checks cost less than numpy's calls on tiny arrays
+            cols, lo, hi = len(self._columns), self._lo_list, self._hi_list
+            for n, x in enumerate(U.ravel().tolist()):
+                e = n % cols
+                if not math.isfinite(x):
+                    raise ValueError(f"{self._columns[e]}: expected a finite {unit}, got {x}")
+                if not lo[e] <= x <= hi[e]:
+                    raise ValueError(f"{self._columns[e]}: expected a {unit} in [{lo[e]:g}, {hi[e]:g}] "
+                                     f"(the spool's range), got {x:g}")
+            return
+        finite = np.isfinite(U)
+        if not finite.all():
+            s, e = np.argwhere(~finite)[0]
+            raise ValueError(f"{self._columns[e]}: expected a finite {unit}, got {U[s, e]}")
+        bad = (U < self._lo) | (U > self._hi)
+        if bad.any():
+            s, e = np.argwhere(bad)[0]
+            raise ValueError(f"{self._columns[e]}: expected a {unit} in [{self._lo[e]:g}, {self._hi[e]:g}] "
+                             f"(the spool's range), got {U[s, e]:g}")
+
+    def _torque_array(self, U: np.ndarray) -> np.ndarray:
+        if self._spool is None:
+            return U
+        x0, g, valve = self._spool
+        return np.where(valve, (U - x0) * g, U)  # as _to_torque: u such that x0 + u/g is the spool command
+
+    def _hold(self, run: Run, U: np.ndarray, n: int) -> Observation:
+        """k samples in the compiled boundary (:func:`hydrosim.core.stepping.hold`), in chunks of about a
+        segment's rows (a stop signal is seen between chunks)."""
+        if self._worlds is None or self._worlds[0] is not run:
+            chunk = max(1, run.segment_rows // max(1, min(run.prog.every[i] for i, _ in run.prog.external_joints)))
+            self._worlds = (run, stepping.world_list([run.world(self._columns)]), chunk)
+        _, lst, chunk = self._worlds
+        obs, due, t, out = self._buffers
+        start, count = self._counts
+        s, code = 0, pl.NEED_PYTHON
+        while s < n and run.waiting:
+            start[0], count[0] = s, min(n - s, chunk)
+            t0 = time.perf_counter()
+            try:
+                if deferring():
+                    with interruptible(), timer_off():
+                        stepping.hold(lst, U[None], start, count, obs, due, t, out)
+                else:
+                    with timer_off():
+                        stepping.hold(lst, U[None], start, count, obs, due, t, out)
+            except KeyboardInterrupt as exc:
+                run.spent(time.perf_counter() - t0)
+                run.interrupted(exc)
+                return self._observe()
+            run.spent(time.perf_counter() - t0)
+            code, done, self.applied_row = (int(v) for v in out[0])
+            s += done
+            run.settle(code)
+        if code != pl.NEED_PYTHON or not run.waiting:
+            return self._observe()
+        names = self._columns
+        joints = {names[e]: JointObservation(*obs[0, e].tolist()) for e in range(len(names)) if due[0, e]}
+        return Observation(float(t[0]), joints, tuple(joints), False, "running")
+
+    def check(self, commands: Mapping[str, float] | Iterable[float] | np.ndarray, k: int | None = None) -> None:
         """Raise what :meth:`step` would raise for these commands; nothing changes (a batch of worlds checks
         every world's commands before it steps any)."""
         with self._lock:
             run = self._require()
-            run.prog.set_external(run.k, self._commands(run, commands))  # sets nothing unless valid; step sets it again
+            if run.ended:
+                raise RuntimeError(f"the run has ended ({run.status}); reset() starts a new one")
+            self.command_array(run, commands, k)  # sets nothing unless valid; step sets it again
 
     def _commands(self, run: Run, commands: Mapping[str, float] | Iterable[float]) -> dict[str, Any]:
         if run.ended:
@@ -199,7 +333,7 @@ class Session:
         the trace holds at that row: ``u`` the command, ``applied`` the actuator's torque at the joint, N m;
         a ``servo_valve`` joint's ``p1``, ``p2`` chamber pressures, Pa, ``spool``, ...); {} before a step."""
         with self._lock:
-            run, k = self._run, self._applied
+            run, k = self._run, self.applied_row
             if run is None or k is None or k >= run.prog.n_rows:
                 return {}
             prog = run.prog
@@ -243,6 +377,27 @@ class Session:
     def simulation(self) -> Simulation | None:
         return self._sim
 
+    @property
+    def run(self) -> Run | None:
+        """The run in progress (None before ``reset``; :mod:`hydrosim.batch_session` steps it compiled)."""
+        return self._run
+
+    def observe(self) -> Observation:
+        """The observation at the run's current sample (what the last ``step`` or ``reset`` returned)."""
+        with self._lock:
+            self._require()
+            return self._observe()
+
+    def spool_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """Per :attr:`columns`, the run's (x0, g, is a servo_valve) that turn a spool command into the
+        pipeline's torque u = (x - x0) g (``command="spool"``; None for torques)."""
+        return self._spool
+
+    @property
+    def command_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per :attr:`columns`, :meth:`command_range` as two arrays (low, high)."""
+        return self._lo, self._hi
+
     def _require(self) -> Run:
         if self._run is None:
             raise RuntimeError("reset() first")
@@ -254,6 +409,15 @@ class Session:
             lim = float(act.params["hydraulics"].spool_limit)
             return -lim, lim
         return -math.inf, math.inf
+
+    def _spool_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """Per column (x0, g, is a servo_valve) of this run's actuators, for ``command="spool"``."""
+        if self.command_kind != "spool":
+            return None
+        acts = [self._sim.actuators[c] for c in self._columns]
+        valve = np.array([a.kind == "servo_valve" for a in acts])
+        return (np.array([a.x0 if v else 0.0 for a, v in zip(acts, valve, strict=True)]),
+                np.array([a.g if v else 1.0 for a, v in zip(acts, valve, strict=True)]), valve)
 
     def _to_torque(self, commands: Mapping[str, Any]) -> dict[str, Any]:
         if self.command_kind == "torque":

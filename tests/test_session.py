@@ -12,6 +12,7 @@ import pytest
 from tests_support import ROOT
 
 import hydrosim
+from controllers.base import Controller
 from controllers.smc import SMCSPO
 
 HYDRAULIC = ROOT / "scenarios" / "elbow_hydraulic_sine.toml"
@@ -172,3 +173,114 @@ def test_a_session_stepped_from_four_threads_is_serialised():
     assert len(applied) == samples  # one successful step per sample, no more
     u = s.trace.col("elbow", "u")[::2]  # the command of each sample (2 physics steps a sample)
     assert sorted(u) == sorted(applied)  # every successful step's command was applied, once
+
+
+# -- the thin boundary: k samples per call, commands as arrays (hydrosim.core.stepping) -----------------------------
+class _Schedule(Controller):
+    """A Python law (run by Run.advance one sample at a time, not by the compiled boundary): at sample s it
+    returns ``law(s, y, ref)`` recomputed every ``k``-th sample and held in between."""
+
+    name = "schedule"
+    signal_names = ()
+
+    def __init__(self, law, k, dt):
+        super().__init__()
+        self.law, self.k, self.dt, self.s, self.u = law, k, dt, 0, 0.0
+
+    def reset(self, t0, y0, y_dot0=0.0):
+        self.s, self.u = 0, 0.0
+
+    def update(self, t, y, xd, xd_dot, xd_ddot, y_dot=0.0):
+        if self.s % self.k == 0:
+            self.u = self.law(self.s, y, xd)
+        self.s += 1
+        return self.u
+
+
+def _faulty_elbow(duration=0.4):
+    """The hydraulic elbow with fault windows (their edges stop the compiled boundary: Python switches them)."""
+    return hydrosim.load(HYDRAULIC, {"duration": duration, "joints.elbow.faults": [
+        {"kind": "payload", "start": 0.1, "end": 0.25, "value": 30.0},
+        {"kind": "sensor_bias", "start": 0.05, "end": 0.3, "value": 0.01}]})
+
+
+def _same_columns(session_trace, reference):
+    assert session_trace.status == reference.status
+    np.testing.assert_array_equal(session_trace.t, reference.t)
+    for name, values in session_trace.columns.items():
+        np.testing.assert_array_equal(values, reference.columns[name], err_msg=name)
+    np.testing.assert_array_equal(session_trace.body_pos, reference.body_pos)
+
+
+@pytest.mark.parametrize("k", [1, 7, 1000])
+def test_k_held_samples_per_call_are_bit_identical_to_a_law_holding_its_command(k):
+    sc = _faulty_elbow()
+    dt = sc.joint("elbow").control_dt
+
+    def law(s, y, ref):
+        return 4e4 * (ref - y)
+
+    reference = hydrosim.Simulation(sc, {"elbow": _Schedule(law, k, dt)}).run()
+    calls = 0
+    with hydrosim.open(sc, external=["elbow"]) as s:
+        obs = s.reset()
+        while not obs.done:
+            o = obs.joints["elbow"]
+            obs = s.step(np.array([law(0, o.y, o.ref)]), k=k)
+            calls += 1
+    _same_columns(s.trace, reference)
+    assert calls == -(-round(sc.duration / dt) // k)  # k samples per call, the last call cut at the end
+
+
+def test_an_array_of_k_commands_gives_row_s_at_the_s_th_sample_and_a_mapping_can_be_held():
+    sc = _faulty_elbow(0.2)
+    dt = sc.joint("elbow").control_dt
+    n = round(sc.duration / dt)
+    u = 2e3 * np.sin(np.arange(n) * 0.05)
+    reference = hydrosim.Simulation(sc, {"elbow": _Schedule(lambda s, y, ref: float(u[s]), 1, dt)}).run()
+    with hydrosim.open(sc, external=["elbow"]) as s:
+        s.reset()
+        for i in range(0, n, 30):
+            obs = s.step(u[i: i + 30, None])  # (k, joints): k from the rows
+    assert obs.done
+    _same_columns(s.trace, reference)
+    held = hydrosim.Simulation(sc, {"elbow": _Schedule(lambda s, y, ref: 150.0, 1, dt)}).run()
+    with hydrosim.open(sc, external=["elbow"]) as s:
+        s.reset()
+        while not s.step({"elbow": 150.0}, k=50).done:
+            pass
+    _same_columns(s.trace, held)
+
+
+def test_spool_commands_as_an_array_equal_them_as_a_mapping():
+    sc = _smcspo_scenario(0.1)
+    traces = []
+    for form in (lambda x: {"elbow": x}, lambda x: np.array([x])):
+        with hydrosim.open(sc, external=["elbow"], command="spool") as s:
+            obs = s.reset()
+            while not obs.done:
+                o = obs.joints["elbow"]
+                obs = s.step(form(float(np.clip(3.0 * (o.ref - o.y), -1, 1))))
+        traces.append(s.trace)
+    _same_columns(*traces)
+
+
+def test_bad_k_and_bad_arrays_are_clear_errors_and_change_nothing():
+    sc = _smcspo_scenario(0.05)
+    with hydrosim.open(sc, external=["elbow"], command="spool") as s:
+        obs = s.reset()
+        for bad, k, err, says in (
+                (np.array([0.1]), 0, ValueError, "k: expected a whole number of samples >= 1, got 0"),
+                (np.array([0.1]), True, ValueError, "k: expected a whole number"),
+                (np.array([0.1]), 2.0, ValueError, "k: expected a whole number"),
+                (np.array([[0.1], [0.2]]), 3, ValueError, r"commands: expected 3 rows \(k\), got 2"),
+                (np.array([math.inf]), None, ValueError, "elbow: expected a finite spool command, got inf"),
+                (np.array([[0.1], [math.nan]]), None, ValueError, "elbow: expected a finite spool command, got nan"),
+                (np.array([1.5]), None, ValueError, r"elbow: expected a spool command in \[-1, 1\]"),
+                (np.array(["a"]), None, TypeError, "commands: expected an array of numbers"),
+                ({"elbow": 0.1, "wrist": 0.0}, 2, KeyError, "not external joints: wrist")):
+            with pytest.raises(err, match=says):
+                s.step(bad, k=k)
+        assert s.run.k == 0 and s.signals() == {}  # nothing was applied
+        after = s.step(np.array([0.1]), k=3)
+        assert after.t == pytest.approx(obs.t + 3 * sc.joint("elbow").control_dt)

@@ -289,15 +289,90 @@ class Run:
         per_row = prog.base * sum(counts)
         self.segment_rows = max(1, min(_SEGMENT_ROWS, _SEGMENT_SUBSTEPS // max(1, per_row)))
         self.progress_k = 0  # the row of the last progress report
-        self.k, self.resume, self.chunk_start = 0, 0, 0
+        self.k, self.resume, self.chunk_start = 0, 0, 0  # k: the pipeline's row (prog.result, see below)
         self.status, self.message, self.done_rows = "running", "", 0
         self.waiting = False
         self._t0 = time.perf_counter()
         self._wall = 0.0
 
     @property
+    def k(self) -> int:
+        """The current row: the pipeline's own (``prog.result`` row, written by every call of the compiled loop,
+        so that :func:`hydrosim.core.stepping.hold` moves the run on without Python)."""
+        return int(self.prog.result[pl.R_ROW])
+
+    @k.setter
+    def k(self, value: int) -> None:
+        self.prog.result[pl.R_ROW] = value
+
+    @property
     def ended(self) -> bool:
         return self.status != "running"
+
+    # -- the compiled step boundary (hydrosim.core.stepping) ------------------------------------------
+    @property
+    def holdable(self) -> bool:
+        """Whether :func:`hydrosim.core.stepping.hold` may run this run: it waits at an external sample and no
+        Python code runs at its samples (no Python law besides the external joints, no chunk or progress
+        callback)."""
+        return (self.waiting and not self.ended and not self.prog.python_joints and self.on_chunk is None
+                and self.progress is None)
+
+    def world(self, external: tuple[str, ...]) -> tuple:
+        """This run as a world of :func:`hydrosim.core.stepping.hold`, its external joints in the order of
+        ``external`` (built once per run; the arrays are the pipeline's own)."""
+        if getattr(self, "_world", None) is None or self._world_order != external:
+            from hydrosim.core import stepping
+
+            prog, sim = self.prog, self.sim
+            index = {j.name: i for i, j in prog.external_joints}
+            ext = np.array([[index[name], prog.every[index[name]], sim._dof[name]] for name in external],
+                           dtype=np.int64).reshape(len(external), 3)
+            self._ctl = np.zeros(len(stepping.CTL), dtype=np.int64)
+            self._ctl[stepping.C_BASE] = prog.base
+            self._ctl[stepping.C_RK4] = int(prog.rk4)
+            self._world = (self._ctl, ext, float(sim.scenario.physics_dt), *prog.bundles)
+            self._world_order = external
+            self._arm()
+        return self._world
+
+    def _arm(self) -> None:
+        """The row the compiled boundary may run to at most: the next fault edge, or the end."""
+        if getattr(self, "_world", None) is not None:
+            from hydrosim.core import stepping
+
+            self._ctl[stepping.C_LIMIT] = self.edges[0] if self.edges else self.prog.n_rows
+
+    def settle(self, code: int) -> None:
+        """After :func:`hydrosim.core.stepping.hold` ran this run and stopped with ``code``: at an external
+        sample (NEED_PYTHON) nothing is left to do; at its row limit (DONE: a fault edge or the end) the run goes
+        on as :meth:`advance` would to the next external sample; a failure ends the run as :meth:`advance` does."""
+        if code == pl.NEED_PYTHON:
+            return
+        self.waiting, self.resume = False, 0
+        if code == pl.DONE:
+            self.advance()
+            return
+        self._failed(self.prog.failure(code))
+
+    def interrupted(self, exc: KeyboardInterrupt) -> None:
+        """A stop signal arrived while the compiled boundary ran: the run ends "partial" here, as in :meth:`advance`."""
+        self.waiting = False
+        self.done_rows = self.k
+        self.status = "partial"
+        t = self.k * self.prog.base * self.sim.scenario.physics_dt
+        self.message = f"interrupted by {signal_name(exc)} at t = {t:.6g} s"
+        self.sim.interrupt = exc
+
+    def spent(self, seconds: float) -> None:
+        """Wall time spent running this run outside :meth:`advance` (the compiled boundary), s."""
+        self._wall += seconds
+        self.sim.wall_time_s = self._wall
+
+    def _failed(self, exc: RunError) -> None:
+        self.status, self.message = exc.status, str(exc)
+        # the failing sample's row is incomplete: keep the rows before it
+        self.done_rows = min(self.k, int(np.searchsorted(self.prog.t, exc.time - 1e-12)))
 
     @property
     def time(self) -> float:
@@ -346,17 +421,13 @@ class Run:
                         self.progress(k * prog.base * sc.physics_dt)
             self.status, self.done_rows = "complete", n_rows
         except RunError as exc:
-            self.status, self.message = exc.status, str(exc)
-            # the failing sample's row is incomplete: keep the rows before it
-            self.done_rows = min(self.k, int(np.searchsorted(t, exc.time - 1e-12)))
+            self._failed(exc)
         except KeyboardInterrupt as exc:  # Ctrl-C, SIGTERM or SIGHUP (hydrosim.interrupts)
-            self.done_rows = self.k
-            self.status = "partial"
-            self.message = f"interrupted by {signal_name(exc)} at t = {self.k * prog.base * sc.physics_dt:.6g} s"
-            sim.interrupt = exc
+            self.interrupted(exc)
         finally:
             self._wall += time.perf_counter() - t0
             sim.wall_time_s = self._wall
+            self._arm()
 
     def command(self, commands: Mapping[str, float]) -> None:
         """The external joints' commands (N m) for the current sample; then :meth:`advance` goes on."""

@@ -14,12 +14,10 @@ first entry saves and clears the pointer, the last exit restores it.
 
 from __future__ import annotations
 
-import contextlib
 import ctypes
 import os
 import sys
 import threading
-from collections.abc import Iterator
 from pathlib import Path
 
 import mujoco
@@ -57,23 +55,32 @@ def timer_callback() -> int | None:
     return None if _SLOT is None else _SLOT.value
 
 
-@contextlib.contextmanager
-def timer_off() -> Iterator[None]:
+class _TimerOff:
+    """The context of :func:`timer_off` (a class, not a generator: the step API enters it once per call, and a
+    generator's context costs a few microseconds there)."""
+
+    __slots__ = ("cleared",)
+
+    def __enter__(self) -> None:
+        global _depth, _saved
+        self.cleared = _SLOT is not None and not os.environ.get(KEEP_ENV)
+        if self.cleared:
+            with _LOCK:
+                if _depth == 0:
+                    _saved = _SLOT.value
+                    _SLOT.value = None
+                _depth += 1
+
+    def __exit__(self, *exc) -> None:
+        global _depth, _saved
+        if self.cleared:
+            with _LOCK:
+                _depth -= 1
+                if _depth == 0:
+                    _SLOT.value = _saved
+                    _saved = None
+
+
+def timer_off() -> _TimerOff:
     """``mjcb_time`` is NULL inside (unless $HYDROSIM_MUJOCO_TIMER is set), restored on the way out."""
-    global _depth, _saved
-    if _SLOT is None or os.environ.get(KEEP_ENV):
-        yield
-        return
-    with _LOCK:
-        if _depth == 0:
-            _saved = _SLOT.value
-            _SLOT.value = None
-        _depth += 1
-    try:
-        yield
-    finally:
-        with _LOCK:
-            _depth -= 1
-            if _depth == 0:
-                _SLOT.value = _saved
-                _saved = None
+    return _TimerOff()

@@ -1,0 +1,108 @@
+"""The step API's compiled boundary: k samples of one or many worlds' external joints in one compiled call.
+
+A *world* is a :class:`hydrosim.core.simulation.Run` waiting at a sample of its external joints (the step API,
+:mod:`hydrosim.session`, :mod:`hydrosim.batch_session`). :func:`hold` writes each world's commands for its due
+external joints into the pipeline's ``u_ext`` slot (JOINT_STATE) and runs :func:`hydrosim.core.pipeline.advance`
+to the next sample of an external joint, ``n`` times per world, without returning to Python in between; then
+it writes every world's observation (the due external joints' y, y_dot, ref, ref_d, ref_dd) into arrays.
+It is exactly the sequence of calls :meth:`Run.advance` makes one sample at a time (same rows, same resumes), so
+the traces are bit for bit the same (tests/test_session.py, tests/test_batch.py); what it saves is Python:
+numba's dispatch of the pipeline's bundles, the command dictionaries and the Observation objects of every
+sample.
+
+A world stops early (its code is not NEED_PYTHON) at the end of the run, at its ``limit`` row (the next fault
+edge: Python switches faults there and goes on, :meth:`Run.settle`), or at a failure. Worlds whose runs have a
+Python law besides the external joints are never given to :func:`hold` (Python must run at their samples).
+
+Per world the compiled loop takes a tuple ``(ctl, ext, dt, bundles...)``: ``ctl`` (int64: :data:`CTL`) the
+world's row limit, physics steps per row, rk4 flag; ``ext`` (int64, one row per external joint in the caller's
+column order: joint index, its period in rows, its dof); ``dt`` the physics step; then the pipeline's bundles.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from controllers.jit import JIT
+from hydrosim.core import pipeline as pl
+from hydrosim.core.threads import jit_nogil
+
+#: a world's control integers: the row it may run to at most (an edge or the end), physics steps per row, rk4
+CTL = ("limit", "base", "rk4")
+C_LIMIT, C_BASE, C_RK4 = range(len(CTL))
+#: the observation of an external joint (OBS's last axis)
+OBS = ("y", "y_dot", "ref", "ref_d", "ref_dd")
+#: what a world's call did (OUT's columns): the pipeline's last code, the samples it commanded, the row of the last
+#: command
+D_CODE, D_SAMPLES, D_APPLIED = 0, 1, 2
+_NEED_PYTHON = pl.NEED_PYTHON
+_S_Y, _S_UEXT, _R_ROW = pl.S_Y, pl.S_UEXT, pl.R_ROW
+
+
+@jit_nogil
+def hold(worlds, U, START, COUNT, OBS_OUT, DUE, T, OUT):
+    """Advance each world w by ``COUNT[w]`` samples of its external joints (none when 0).
+
+    ``U`` (worlds, m, externals): commands (N m) per sample; m == 1 holds them, else world w's s-th sample takes
+    row ``START[w] + s``. Writes per world: ``OUT[w]`` = (code, samples commanded, row of the last
+    command), and at the row it stopped at: ``T[w]`` its time, ``OBS_OUT[w, e]`` = (y, y_dot, ref, ref_d,
+    ref_dd) of external e, ``DUE[w, e]`` whether e has a sample there (only then are y and y_dot new)."""
+    held = U.shape[1] == 1
+    for w in range(len(worlds)):
+        n = COUNT[w]
+        if n <= 0:
+            continue
+        ctl, ext, dt, mj, joints, laws, inputs, faults, circuit, records = worlds[w]
+        ST = joints[1]
+        result = records[4]
+        limit, base, rk4 = ctl[C_LIMIT], ctl[C_BASE], ctl[C_RK4] != 0
+        k = result[_R_ROW]
+        code = _NEED_PYTHON
+        done = 0
+        applied = k
+        while done < n:
+            s = 0 if held else START[w] + done
+            for e in range(ext.shape[0]):
+                if k % ext[e, 1] == 0:
+                    ST[ext[e, 0], _S_UEXT] = U[w, s, e]
+            stop = limit if limit > k else k + 1
+            applied = k
+            code = pl.advance(k, stop, 1, rk4, base, dt, mj, joints, laws, inputs, faults, circuit, records)
+            k = result[_R_ROW]
+            done += 1
+            if code != _NEED_PYTHON:
+                break
+        OUT[w, D_CODE] = code
+        OUT[w, D_SAMPLES] = done
+        OUT[w, D_APPLIED] = applied
+        t_rows, REF = inputs[0], inputs[1]
+        row = k if k < t_rows.shape[0] else t_rows.shape[0] - 1
+        T[w] = t_rows[row]
+        if code == _NEED_PYTHON:
+            qvel = mj[3]
+            for e in range(ext.shape[0]):
+                i = ext[e, 0]
+                DUE[w, e] = k % ext[e, 1] == 0
+                OBS_OUT[w, e, 0] = ST[i, _S_Y]
+                OBS_OUT[w, e, 1] = qvel[ext[e, 2]]
+                OBS_OUT[w, e, 2] = REF[i, 0, k]
+                OBS_OUT[w, e, 3] = REF[i, 1, k]
+                OBS_OUT[w, e, 4] = REF[i, 2, k]
+
+
+def world_list(items: list) -> object:
+    """The container :func:`hold` takes for these world tuples (a numba typed List when compiled)."""
+    if not JIT:
+        return list(items)
+    from numba.typed import List
+
+    out = List()
+    for item in items:
+        out.append(item)
+    return out
+
+
+def buffers(n_worlds: int, n_external: int) -> tuple[np.ndarray, ...]:
+    """The output arrays of :func:`hold` for ``n_worlds`` worlds: OBS_OUT, DUE, T, OUT."""
+    return (np.zeros((n_worlds, n_external, len(OBS))), np.zeros((n_worlds, n_external), dtype=np.bool_),
+            np.zeros(n_worlds), np.zeros((n_worlds, 3), dtype=np.int64))
