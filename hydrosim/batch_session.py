@@ -15,20 +15,48 @@ external joint is due. A world whose run has ended is left as it is (its last ob
 commands are ignored) until ``reset(world=i)`` restarts it. Every world's trace is the one its Session alone
 would give (tests/test_batch.py). Bad commands raise before any world is stepped.
 
-This is the Python-level form of the batch: one world after the other, each through its Session's step
-boundary (about what one Session costs per sample, times N: docs/performance.md); the scenario runs of
-:class:`hydrosim.core.batch.Batch` are the form that uses every core.
+The list form steps one world after the other, each through its Session's step boundary. The array form
+(``step(U)`` with U of shape (N, joints), or (N, k, joints) for k samples; ``skip=`` worlds that stay;
+``arrays=True`` for a :class:`BatchObservation` of arrays) checks every world's commands at once, writes them
+straight into the worlds' pipeline arrays and advances every world in one compiled loop over the worlds
+(:func:`hydrosim.core.stepping.hold`), with no per-world Python object; a world's fault edge, end or failure
+is then handled by its Run in Python. Measured (benchmarks/bench_step_api.py, docs/performance.md), one
+loop over the worlds on the calling thread beat splitting them over two threads here: see docs/serving.md.
+A world whose scenario has a Python law on another joint steps through its Session (Python runs at its
+samples). Every world's trace is its lone Session's, bit for bit (tests/test_batch.py).
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
+from hydrosim.core import pipeline as pl
+from hydrosim.core import stepping
 from hydrosim.core.scenario import Scenario
+from hydrosim.core.timer import timer_off
 from hydrosim.core.trace import Trace
+from hydrosim.interrupts import deferring, interruptible
 from hydrosim.session import Observation, Session
+
+
+@dataclass(frozen=True)
+class BatchObservation:
+    """Every world's observation as arrays (``BatchSession.step(..., arrays=True)``): ``t`` (N,) s; ``obs``
+    (N, externals, 5): per external joint (in ``BatchSession.columns`` order) y, y_dot, ref, ref_d, ref_dd (rad,
+    rad/s, rad, rad/s, rad/s^2, as :class:`hydrosim.session.JointObservation`); ``due`` (N, externals): the joint
+    has a sample there (else its y, y_dot are from its last sample); ``done`` (N,): the world's run has ended;
+    ``status`` (N,) its status ("running", "complete", "diverged", "failed", "partial")."""
+
+    t: np.ndarray
+    obs: np.ndarray
+    due: np.ndarray
+    done: np.ndarray
+    status: np.ndarray
 
 
 class BatchSession:
@@ -40,7 +68,17 @@ class BatchSession:
             raise ValueError("worlds: expected at least one")
         external = tuple(external)
         self.sessions = [Session(sc, external, command=command, record=False) for sc in scenarios]
-        self._last: list[Observation | None] = [None] * len(scenarios)
+        if len({s.columns for s in self.sessions}) > 1:
+            raise ValueError("worlds: expected scenarios whose external joints come in the same order")
+        n = len(scenarios)
+        self._last: list[Observation | None] = [None] * n
+        self._buffers = stepping.buffers(n, len(self.sessions[0].columns))
+        self._ended = np.zeros(n, dtype=bool)  # world i's run has ended
+        self._observed = np.zeros(n, dtype=bool)  # the arrays hold world i's current observation
+        self._fresh = np.zeros(n, dtype=bool)  # world i moved in the compiled boundary: _last[i] is stale
+        self._list: tuple | None = None  # (the runs, their world list) of the compiled boundary
+        self._lohi = self._spools = None
+        self._slow, self._chunk = False, 1
 
     def __len__(self) -> int:
         return len(self.sessions)
@@ -61,6 +99,7 @@ class BatchSession:
                 self.sessions[world] = Session(scenario, old.external, command=old.command_kind, record=False)
                 old.close()
             self._last[world] = self.sessions[world].reset(seed)
+            self._changed(world)
             return self._last[world]
         if scenario is not None:
             raise ValueError("scenario: only with world= (one world's scenario)")
@@ -68,14 +107,37 @@ class BatchSession:
         if len(seeds) != n:
             raise ValueError(f"seed: expected one per world ({n}), got {len(seeds)}")
         self._last = [s.reset(sd) for s, sd in zip(self.sessions, seeds, strict=True)]
+        self._changed(None)
         return list(self._last)
 
-    def step(self, commands: Sequence[Mapping[str, float] | Iterable[float] | None]) -> list[Observation]:
+    def _changed(self, world: int | None) -> None:
+        """World ``world`` (None: every world) was reset: its observation and its bounds are new."""
+        sel = slice(None) if world is None else world
+        self._observed[sel] = False
+        self._fresh[sel] = False
+        self._ended[sel] = [o.done for o in self._last] if world is None else self._last[world].done
+        self._lohi = self._spools = None
+
+    def step(self, commands: Sequence[Mapping[str, float] | Iterable[float] | None] | np.ndarray,
+             k: int | None = None, *, skip: Sequence[bool] | np.ndarray | None = None,
+             arrays: bool = False) -> list[Observation] | BatchObservation:
         """One command set per world; every running world goes to its next external sample (a world given
-        None instead of commands stays where it is)."""
+        None instead of commands stays where it is).
+
+        ``commands`` may instead be an array of torques (or spool commands) of shape (N, len(columns)), or
+        (N, k, len(columns)) for k samples: then every world runs ``k`` samples (held, or row s at the s-th)
+        in one compiled call (:func:`hydrosim.core.stepping.hold`); ``skip`` (N booleans) names worlds that
+        stay where they are; ``arrays=True`` returns a :class:`BatchObservation` (arrays over the worlds, no
+        per-world objects) instead of the list of Observations."""
         if any(o is None for o in self._last):
             raise RuntimeError("reset() first")
+        if isinstance(commands, np.ndarray):
+            return self._step_array(commands, k, skip, arrays)
+        if skip is not None or k not in (None, 1):
+            raise ValueError("k and skip: only with an array of commands")
         commands = list(commands)
+        if self._fresh.any():
+            self.observations()  # worlds the array form moved: their Observations
         if len(commands) != len(self.sessions):
             raise ValueError(f"commands: expected one entry per world ({len(self.sessions)}), got {len(commands)}")
         for i, (s, c) in enumerate(zip(self.sessions, commands, strict=True)):  # every world's commands valid
@@ -84,7 +146,151 @@ class BatchSession:
         for i, (s, c) in enumerate(zip(self.sessions, commands, strict=True)):
             if c is not None and not self._last[i].done:
                 self._last[i] = s.step(c)
+                self._ended[i], self._observed[i] = self._last[i].done, False
+        return self.arrays() if arrays else list(self._last)
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """The external joints in the order of a command array's last axis (the scenario's joint order)."""
+        return self.sessions[0].columns
+
+    def _step_array(self, commands: np.ndarray, k: int | None, skip, arrays: bool):
+        n_w, n_e = len(self.sessions), len(self.columns)
+        if commands.dtype.kind not in "fiu":
+            raise TypeError(f"commands: expected an array of numbers, got dtype {commands.dtype}")
+        if commands.ndim == 2 and commands.shape == (n_w, n_e):
+            U = np.array(commands, dtype=np.float64)[:, None, :]
+            n = 1 if k is None else k
+        elif commands.ndim == 3 and commands.shape[0] == n_w and commands.shape[2] == n_e and commands.shape[1] >= 1:
+            U = np.array(commands, dtype=np.float64)
+            n = U.shape[1] if k is None else k
+            if n != U.shape[1]:
+                raise ValueError(f"commands: expected {n} samples (k) on axis 1, got {U.shape[1]}")
+        else:
+            raise ValueError(f"commands: expected shape ({n_w}, {n_e}) or ({n_w}, k, {n_e}) (worlds, [samples,] "
+                             f"external joints {', '.join(self.columns)}), got {commands.shape}")
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+            raise ValueError(f"k: expected a whole number of samples >= 1, got {k!r}")
+        if skip is None:
+            stay = np.zeros(n_w, dtype=bool)
+        else:
+            stay = np.asarray(skip)
+            if stay.shape != (n_w,) or stay.dtype != np.bool_:
+                raise ValueError(f"skip: expected {n_w} booleans, one per world")
+        lo, hi = self._bounds()
+        unit = "spool command" if self.sessions[0].command_kind == "spool" else "command"
+        use = ~stay & ~self._done_mask()
+        bad = ~np.isfinite(U) & use[:, None, None]
+        if bad.any():
+            w, s, e = np.argwhere(bad)[0]
+            raise ValueError(f"world {w}: {self.columns[e]}: expected a finite {unit}, got {U[w, s, e]}")
+        bad = ((U < lo[:, None, :]) | (U > hi[:, None, :])) & use[:, None, None]
+        if bad.any():
+            w, s, e = np.argwhere(bad)[0]
+            raise ValueError(f"world {w}: {self.columns[e]}: expected a {unit} in [{lo[w, e]:g}, {hi[w, e]:g}] "
+                             f"(the spool's range), got {U[w, s, e]:g}")
+        raw = U
+        spool = self._spool()
+        if spool is not None:
+            x0, g, valve = spool
+            U = np.where(valve[:, None, :], (U - x0[:, None, :]) * g[:, None, :], U)
+        runs = [s.run for s in self.sessions]
+        fast = np.array([use[i] and r.holdable for i, r in enumerate(runs)]) if self._slow else use
+        lst = self._world_list(runs)
+        obs, due, t, out = self._buffers
+        start = np.zeros(n_w, dtype=np.int64)
+        chunk = self._chunk
+        todo = np.where(fast, n, 0).astype(np.int64)
+        while todo.any():
+            count = np.minimum(todo, chunk)
+            try:
+                if deferring():
+                    with interruptible(), timer_off():
+                        stepping.hold(lst, U, start, count, obs, due, t, out)
+                else:
+                    with timer_off():
+                        stepping.hold(lst, U, start, count, obs, due, t, out)
+            except KeyboardInterrupt as exc:  # between two chunks: every world stops where it is
+                for i in np.flatnonzero(todo):
+                    runs[i].interrupted(exc)
+                    self._last[i] = self.sessions[i].observe()
+                    self._ended[i], self._fresh[i], self._observed[i] = True, False, False
+                break
+            done = np.where(count > 0, out[:, stepping.D_SAMPLES], 0)
+            start += done
+            todo -= done
+            odd = np.flatnonzero((count > 0) & (out[:, stepping.D_CODE] != pl.NEED_PYTHON))
+            for i in odd:  # a fault edge, the end or a failure: the run goes on (or ends) in Python
+                runs[i].settle(int(out[i, stepping.D_CODE]))
+                if not runs[i].waiting:
+                    todo[i] = 0
+                self._ended[i] = runs[i].ended
+                self._observed[i] = False
+            for i, a in zip(np.flatnonzero(count > 0).tolist(), out[count > 0, stepping.D_APPLIED].tolist(),
+                            strict=True):
+                self.sessions[i].applied_row = a
+        moved = fast & (out[:, stepping.D_CODE] == pl.NEED_PYTHON)
+        self._observed[fast] = False
+        self._observed[moved] = True  # their observation is in the arrays
+        self._fresh[fast] = True
+        for i in np.flatnonzero(use & ~fast):  # Python code at these worlds' samples: their Sessions step them
+            self._last[i] = self.sessions[i].step(raw[i, 0] if raw.shape[1] == 1 else raw[i], k=n)
+            self._ended[i] = self._last[i].done
+        if arrays:
+            return self.arrays()
+        return self.observations()
+
+    def observations(self) -> list[Observation]:
+        """Every world's observation at its current sample (as ``step`` returns them)."""
+        for i in np.flatnonzero(self._fresh):
+            s = self.sessions[i]
+            self._last[i] = s.observe()
+        self._fresh[:] = False
         return list(self._last)
+
+    def arrays(self) -> BatchObservation:
+        """Every world's observation at its current sample as arrays over the worlds (:class:`BatchObservation`)."""
+        obs, due, t, _ = self._buffers
+        for i in np.flatnonzero(~self._observed):  # observed in Python (reset, an edge, the end, a Python law)
+            o = self._last[i] if not self._fresh[i] else self.sessions[i].observe()
+            self._last[i], self._fresh[i] = o, False
+            t[i] = o.t
+            for e, c in enumerate(self.columns):
+                due[i, e] = c in o.joints
+                if c in o.joints:
+                    obs[i, e] = tuple(getattr(o.joints[c], f) for f in stepping.OBS)
+            self._observed[i] = True
+        done = self._done_mask()
+        status = np.full(len(self.sessions), "running", dtype=object)
+        for i in np.flatnonzero(done):
+            status[i] = self._last[i].status
+        return BatchObservation(t.copy(), obs.copy(), due.copy(), done, status)
+
+    def _done_mask(self) -> np.ndarray:
+        return self._ended.copy()
+
+    def _bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._lohi is None:
+            pairs = [s.command_bounds for s in self.sessions]
+            self._lohi = (np.stack([p[0] for p in pairs]), np.stack([p[1] for p in pairs]))
+        return self._lohi
+
+    def _spool(self):
+        if self.sessions[0].command_kind != "spool":
+            return None
+        if self._spools is None:
+            arrs = [s.spool_arrays() for s in self.sessions]
+            self._spools = tuple(np.stack([a[c] for a in arrs]) for c in range(3))
+        return self._spools
+
+    def _world_list(self, runs: list) -> object:
+        if self._list is None or any(a is not b for a, b in zip(self._list[0], runs, strict=True)):
+            cols = self.columns
+            self._list = (runs, stepping.world_list([r.world(cols) for r in runs]))
+            self._slow = any(r.prog.python_joints or r.on_chunk is not None or r.progress is not None for r in runs)
+            self._chunk = min(max(1, r.segment_rows // max(1, min(r.prog.every[i] for i, _ in r.prog.external_joints)))
+                              for r in runs)
+        return self._list[1]
 
     def close(self) -> list[Trace | None]:
         """End every world where it is; their traces."""

@@ -248,3 +248,73 @@ def test_the_step_api_over_worlds_gives_each_world_its_own_sessions_trace():
         assert_same_trace(tr, ref)
     with pytest.raises(ValueError, match="worlds"):
         hydrosim.open(sc, ["elbow"], worlds=0)
+
+
+def _array_worlds():
+    """Four hydraulic-elbow worlds for the array form: seeds, gains, a world with fault windows (edges stop the
+    compiled boundary) and a shorter one (it ends first, the others go on)."""
+    sc = hydrosim.load("elbow_hydraulic_sine", {"duration": 0.25})
+    return [sc.replace({"seed": 0}), sc.replace({"seed": 1, "joints.elbow.gains.lam": 22.0}),
+            sc.replace({"seed": 2, "joints.elbow.faults": [
+                {"kind": "payload", "start": 0.05, "end": 0.15, "value": 30.0},
+                {"kind": "sensor_bias", "start": 0.02, "end": 0.2, "value": 0.01}]}),
+            sc.replace({"seed": 3, "duration": 0.1})]
+
+
+@pytest.mark.parametrize("k", [1, 9])
+def test_the_array_form_steps_every_world_in_one_call_as_its_lone_session(k):
+    worlds = _array_worlds()
+
+    def gain(ref, y):
+        return 4e4 * (ref - y)
+
+    alone = []
+    for i, sc in enumerate(worlds):  # world 1 stays where it is every third call (skip)
+        with hydrosim.open(sc, ["elbow"]) as s:
+            o, call = s.reset(), 0
+            while not o.done:
+                if not (i == 1 and call % 3 == 0):
+                    j = o.joints["elbow"]
+                    o = s.step({"elbow": gain(j.ref, j.y)}, k=k)
+                call += 1
+        alone.append(s.trace)
+    with hydrosim.open(worlds, ["elbow"]) as b:
+        b.reset()
+        obs, call = b.arrays(), 0
+        while not obs.done.all():
+            before = b.observations()  # the per-world objects say what the arrays say
+            for i, o in enumerate(before):
+                assert o.done == obs.done[i]
+                if not o.done:
+                    assert o.t == obs.t[i]
+                    assert tuple(obs.obs[i, 0]) == tuple(getattr(o.joints["elbow"], f) for f in
+                                                         ("y", "y_dot", "ref", "ref_d", "ref_dd"))
+            skip = np.array([False, call % 3 == 0, False, False])
+            obs = b.step(gain(obs.obs[:, :, 2], obs.obs[:, :, 0]), k=k, skip=skip, arrays=True)
+            call += 1
+        assert list(obs.status) == ["complete"] * 4
+        traces = b.close()
+    for i, (tr, ref) in enumerate(zip(traces, alone, strict=True)):
+        assert_same_trace(tr, ref, f"world {i}")
+
+
+def test_the_array_form_checks_every_world_before_it_steps_any():
+    worlds = _array_worlds()[:3]
+    with hydrosim.open(worlds, ["elbow"], command="spool") as b:
+        b.reset()
+        t0 = b.arrays().t.copy()
+        for bad, kw, err, says in (
+                (np.zeros((2, 1)), {}, ValueError, r"commands: expected shape \(3, 1\) or \(3, k, 1\)"),
+                (np.array([[0.1], [np.nan], [0.0]]), {}, ValueError, "world 1: elbow: expected a finite spool command"),
+                (np.array([[0.1], [0.0], [2.0]]), {}, ValueError,
+                 r"world 2: elbow: expected a spool command in \[-1, 1\]"),
+                (np.zeros((3, 2, 1)), {"k": 3}, ValueError, r"expected 3 samples \(k\) on axis 1, got 2"),
+                (np.zeros((3, 1)), {"k": 0}, ValueError, "k: expected a whole number of samples >= 1"),
+                (np.zeros((3, 1)), {"skip": [True]}, ValueError, "skip: expected 3 booleans"),
+                (np.zeros((3, 1), dtype=object), {}, TypeError, "commands: expected an array of numbers")):
+            with pytest.raises(err, match=says):
+                b.step(bad, **kw)
+        np.testing.assert_array_equal(b.arrays().t, t0)  # no world moved
+        # a bad value in a skipped world is not looked at; the others move one sample
+        after = b.step(np.array([[0.1], [np.nan], [0.0]]), skip=np.array([False, True, False]), arrays=True)
+        np.testing.assert_allclose(after.t - t0, [1e-3, 0.0, 1e-3], rtol=0, atol=1e-12)

@@ -1,5 +1,6 @@
 """The native vector environment: N worlds of a task stepped by one :class:`hydrosim.batch_session.BatchSession`
-call per step (``gymnasium.make_vec(id, N, vectorization_mode="vector_entry_point")``; docs/envs.md).
+call per step, its array form: one compiled loop over the worlds (``gymnasium.make_vec(id, N,
+vectorization_mode="vector_entry_point")``; docs/envs.md).
 
 World i is what a single :class:`hydrosim.envs.HydrosimEnv` with world i's seed gives, bit for bit
 (tests/test_envs_vector.py): ``reset(seed=s)`` seeds world i with s + i (as Gymnasium's SyncVectorEnv does), a
@@ -128,6 +129,7 @@ class HydrosimVectorEnv(VectorEnv):
         if self.batch is None:
             scenarios = [self.task.scenario(g) for g in self.generators]
             self.batch = BatchSession(scenarios, self.external, command=self.task.command)
+            self._columns = [list(self.external).index(c) for c in self.batch.columns]  # the batch's column order
             obs = self.batch.reset()
             infos = []
             for i in range(n):
@@ -154,8 +156,10 @@ class HydrosimVectorEnv(VectorEnv):
         truncated = np.zeros(n, dtype=bool)
         infos: list[dict[str, Any]] = [{} for _ in range(n)]
         resetting = self._autoreset.copy() if self.autoreset_mode == AutoresetMode.NEXT_STEP else np.zeros(n, bool)
-        commands = [None if resetting[i] else self.worlds[i].commands(clipped[i]) for i in range(n)]
-        obs = self.batch.step(commands)  # one call: every world not being reset goes to its next sample
+        # one compiled call: every world not being reset goes to its next sample, its commands (N m, or spool)
+        # written straight into its pipeline (WorldState.commands' x * scale, as an array over the worlds)
+        commands = (clipped * self.action_scale)[:, self._columns]
+        obs = self.batch.step(commands, skip=resetting)
         for i in range(n):
             if resetting[i]:
                 infos[i] = self._reset_world(i)
