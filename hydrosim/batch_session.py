@@ -177,15 +177,13 @@ class BatchSession:
             stay = np.asarray(skip)
             if stay.shape != (n_w,) or stay.dtype != np.bool_:
                 raise ValueError(f"skip: expected {n_w} booleans, one per world")
-        lo, hi = self._bounds()
+        lo, hi, bounded = self._bounds()
         unit = "spool command" if self.sessions[0].command_kind == "spool" else "command"
-        use = ~stay & ~self._done_mask()
-        bad = ~np.isfinite(U) & use[:, None, None]
-        if bad.any():
+        use = ~(stay | self._ended)
+        if not np.isfinite(U).all() and (bad := ~np.isfinite(U) & use[:, None, None]).any():
             w, s, e = np.argwhere(bad)[0]
             raise ValueError(f"world {w}: {self.columns[e]}: expected a finite {unit}, got {U[w, s, e]}")
-        bad = ((U < lo[:, None, :]) | (U > hi[:, None, :])) & use[:, None, None]
-        if bad.any():
+        if bounded and (bad := ((U < lo[:, None, :]) | (U > hi[:, None, :])) & use[:, None, None]).any():
             w, s, e = np.argwhere(bad)[0]
             raise ValueError(f"world {w}: {self.columns[e]}: expected a {unit} in [{lo[w, e]:g}, {hi[w, e]:g}] "
                              f"(the spool's range), got {U[w, s, e]:g}")
@@ -216,24 +214,29 @@ class BatchSession:
                     self._last[i] = self.sessions[i].observe()
                     self._ended[i], self._fresh[i], self._observed[i] = True, False, False
                 break
-            done = np.where(count > 0, out[:, stepping.D_SAMPLES], 0)
+            ran = count > 0
+            done = np.where(ran, out[:, stepping.D_SAMPLES], 0)
             start += done
             todo -= done
-            odd = np.flatnonzero((count > 0) & (out[:, stepping.D_CODE] != pl.NEED_PYTHON))
+            odd = np.flatnonzero(ran & (out[:, stepping.D_CODE] != pl.NEED_PYTHON))
             for i in odd:  # a fault edge, the end or a failure: the run goes on (or ends) in Python
                 runs[i].settle(int(out[i, stepping.D_CODE]))
                 if not runs[i].waiting:
                     todo[i] = 0
                 self._ended[i] = runs[i].ended
                 self._observed[i] = False
-            for i, a in zip(np.flatnonzero(count > 0).tolist(), out[count > 0, stepping.D_APPLIED].tolist(),
-                            strict=True):
-                self.sessions[i].applied_row = a
+            if ran.all():
+                for session, a in zip(self.sessions, out[:, stepping.D_APPLIED].tolist(), strict=True):
+                    session.applied_row = a
+            else:
+                for i, a in zip(np.flatnonzero(ran).tolist(), out[ran, stepping.D_APPLIED].tolist(), strict=True):
+                    self.sessions[i].applied_row = a
         moved = fast & (out[:, stepping.D_CODE] == pl.NEED_PYTHON)
         self._observed[fast] = False
         self._observed[moved] = True  # their observation is in the arrays
         self._fresh[fast] = True
-        for i in np.flatnonzero(use & ~fast):  # Python code at these worlds' samples: their Sessions step them
+        for i in np.flatnonzero(use & ~fast) if self._slow else ():  # Python code at these worlds' samples:
+            # their Sessions step them
             self._last[i] = self.sessions[i].step(raw[i, 0] if raw.shape[1] == 1 else raw[i], k=n)
             self._ended[i] = self._last[i].done
         if arrays:
@@ -251,7 +254,8 @@ class BatchSession:
     def arrays(self) -> BatchObservation:
         """Every world's observation at its current sample as arrays over the worlds (:class:`BatchObservation`)."""
         obs, due, t, _ = self._buffers
-        for i in np.flatnonzero(~self._observed):  # observed in Python (reset, an edge, the end, a Python law)
+        # observed in Python (reset, an edge, the end, a Python law)
+        for i in np.flatnonzero(~self._observed) if not self._observed.all() else ():
             o = self._last[i] if not self._fresh[i] else self.sessions[i].observe()
             self._last[i], self._fresh[i] = o, False
             t[i] = o.t
@@ -260,19 +264,17 @@ class BatchSession:
                 if c in o.joints:
                     obs[i, e] = tuple(getattr(o.joints[c], f) for f in stepping.OBS)
             self._observed[i] = True
-        done = self._done_mask()
+        done = self._ended.copy()
         status = np.full(len(self.sessions), "running", dtype=object)
-        for i in np.flatnonzero(done):
+        for i in np.flatnonzero(done) if done.any() else ():
             status[i] = self._last[i].status
         return BatchObservation(t.copy(), obs.copy(), due.copy(), done, status)
 
-    def _done_mask(self) -> np.ndarray:
-        return self._ended.copy()
-
-    def _bounds(self) -> tuple[np.ndarray, np.ndarray]:
+    def _bounds(self) -> tuple[np.ndarray, np.ndarray, bool]:
         if self._lohi is None:
             pairs = [s.command_bounds for s in self.sessions]
-            self._lohi = (np.stack([p[0] for p in pairs]), np.stack([p[1] for p in pairs]))
+            lo, hi = np.stack([p[0] for p in pairs]), np.stack([p[1] for p in pairs])
+            self._lohi = (lo, hi, bool(np.isfinite(lo).any() or np.isfinite(hi).any()))
         return self._lohi
 
     def _spool(self):
