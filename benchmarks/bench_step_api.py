@@ -5,14 +5,17 @@
 On the hydraulic elbow (``elbow_hydraulic_sine``, elbow at 1 kHz, 4 s): samples per second of the elbow in a
 plain scenario run (the compiled law), in a Session stepped from Python with zero commands, and in the
 ``hydrosim/ElbowTracking-v0`` environment with zero actions, and 64 worlds of ``hydrosim.open(..., worlds=64)``
-(0.5 s each; per world-sample); medians of interleaved repeats. The Python step boundary's cost is the
-difference per sample.
+(0.5 s each; per world-sample); the step forms of the thin boundary too (an array per call, ``k=100``
+samples per call, the batch's (64, 1) array with array observations); medians of interleaved repeats, the
+1-minute load next to them. The Python step boundary's cost is the difference per sample. Last, the 64
+worlds' compiled boundary as one loop against two threads (why the batch uses one loop).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import sys
 import time
@@ -43,6 +46,33 @@ def session_run() -> float:
         while not obs.done:
             obs = s.step({"elbow": 0.0})
             n += 1
+        return n / (time.perf_counter() - t0)
+
+
+def session_array_run() -> float:
+    """As :func:`session_run`, the command given as an array (straight into the pipeline's arrays)."""
+    with hydrosim.open("elbow_hydraulic_sine", ["elbow"], overrides=OVER) as s:
+        obs = s.reset()
+        zero = np.zeros(1)
+        n, t0 = 0, time.perf_counter()
+        while not obs.done:
+            obs = s.step(zero)
+            n += 1
+        return n / (time.perf_counter() - t0)
+
+
+K = 100
+
+
+def session_k_run() -> float:
+    """As :func:`session_array_run`, ``step(zero, k=100)``: the command held over 100 samples per call."""
+    with hydrosim.open("elbow_hydraulic_sine", ["elbow"], overrides=OVER) as s:
+        obs = s.reset()
+        zero = np.zeros(1)
+        n, t0 = 0, time.perf_counter()
+        while not obs.done:
+            obs = s.step(zero, k=K)
+            n += K
         return n / (time.perf_counter() - t0)
 
 
@@ -77,23 +107,80 @@ def batch_session_run() -> float:
         return n / (time.perf_counter() - t0)
 
 
+def batch_session_array_run() -> float:
+    """As :func:`batch_session_run`, one (64, 1) array of commands per step and the observations as arrays."""
+    with hydrosim.open("elbow_hydraulic_sine", ["elbow"], overrides=OVER_WORLDS, worlds=N_WORLDS) as b:
+        b.reset(seed=range(N_WORLDS))
+        obs = b.arrays()
+        zero = np.zeros((N_WORLDS, 1))
+        n, t0 = 0, time.perf_counter()
+        while not obs.done.all():
+            obs = b.step(zero, arrays=True)
+            n += N_WORLDS
+        return n / (time.perf_counter() - t0)
+
+
+def loop_or_threads(k: int, repeats: int = 30) -> dict[str, float]:
+    """The compiled boundary over 64 worlds, ``k`` samples per call: one loop over the worlds on the calling
+    thread against the worlds split over two threads (32 each, nogil); world-samples per second, medians of
+    interleaved calls, and their ratio (two threads / one loop)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from hydrosim.core import stepping
+
+    with hydrosim.open("elbow_hydraulic_sine", ["elbow"], overrides={"duration": 60.0}, worlds=N_WORLDS) as b:
+        b.reset(seed=range(N_WORLDS))
+        worlds = [s.run.world(b.columns) for s in b.sessions]
+        half = N_WORLDS // 2
+        one = (stepping.world_list(worlds), stepping.buffers(N_WORLDS, 1))
+        two = [(stepping.world_list(worlds[:half]), stepping.buffers(half, 1)),
+               (stepping.world_list(worlds[half:]), stepping.buffers(half, 1))]
+
+        def call(lst, bufs, n):
+            stepping.hold(lst, np.zeros((n, 1, 1)), np.zeros(n, np.int64), np.full(n, k, np.int64), *bufs)
+
+        with ThreadPoolExecutor(2) as pool:
+            a, c = [], []
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                call(*one, N_WORLDS)
+                a.append(time.perf_counter() - t0)
+                t0 = time.perf_counter()
+                for f in [pool.submit(call, lst, bufs, half) for lst, bufs in two]:
+                    f.result()
+                c.append(time.perf_counter() - t0)
+    ra, rc = N_WORLDS * k / statistics.median(a), N_WORLDS * k / statistics.median(c)
+    return {"k": k, "one_loop": round(ra), "two_threads": round(rc), "ratio": round(rc / ra, 2), "load_1min": load()}
+
+
+def load() -> float:
+    return round(os.getloadavg()[0], 2)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--out")
     args = p.parse_args(argv)
-    runs = {"scenario_run": scenario_run, "session": session_run, "gym_env": env_run,
-            "batch_session_64": batch_session_run}
+    runs = {"scenario_run": scenario_run, "session": session_run, "session_array": session_array_run,
+            "session_k100": session_k_run, "gym_env": env_run, "batch_session_64": batch_session_run,
+            "batch_session_64_array": batch_session_array_run}
     for f in runs.values():
         f()  # warm
     rates = {k: [] for k in runs}
+    loads = [load()]
     for _ in range(args.repeats):
         for k, f in runs.items():
             rates[k].append(f())
+        loads.append(load())
     med = {k: statistics.median(v) for k, v in rates.items()}
+    # boundary: the time per (world-)sample over the compiled scenario run's
+    ref = {k: "scenario_run" for k in ("session", "session_array", "session_k100", "gym_env", "batch_session_64",
+                                       "batch_session_64_array")}
     res = {"samples_per_s": {k: round(v) for k, v in med.items()},
-           "step_boundary_us": {k: round(1e6 / med[k] - 1e6 / med["scenario_run"], 2)
-                                for k in ("session", "gym_env", "batch_session_64")}}
+           "step_boundary_us": {k: round(1e6 / med[k] - 1e6 / med[r], 2) for k, r in ref.items()},
+           "repeats": args.repeats, "load_1min": loads, "cpus": os.cpu_count(),
+           "loop_or_threads": [loop_or_threads(k) for k in (1, 10)]}
     print(json.dumps(res, indent=2))
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)

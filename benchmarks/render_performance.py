@@ -77,11 +77,35 @@ def render(results: dict) -> str:
                   f"| scenario run (compiled law) | {r['scenario_run']:,} | |",
                   f"| `Session.step` from Python | {r['session']:,} | {b['session']:.1f} |",
                   f"| `ElbowTracking-v0` `env.step` | {r['gym_env']:,} | {b['gym_env']:.1f} |"]
+        if "session_array" in r:
+            lines += [f"| `Session.step(array)`: the command straight into the pipeline | {r['session_array']:,} | "
+                      f"{b['session_array']:.1f} |",
+                      f"| `Session.step(array, k=100)`: 100 held samples per call | {r['session_k100']:,} | "
+                      f"{b['session_k100']:.1f} |"]
         if "batch_session_64" in r:
+            lines += [f"| `hydrosim.open(..., worlds=64)`, a list of mappings, per world-sample | "
+                      f"{r['batch_session_64']:,} | {b['batch_session_64']:.1f} |"]
+        if "batch_session_64_array" in r:
+            one, per_world = b["session_array"], b["batch_session_64_array"]
+            lines += [f"| the same 64 worlds, one (64, 1) array per step, `arrays=True`, per world-sample | "
+                      f"{r['batch_session_64_array']:,} | {per_world:.1f} |", "",
+                      f"Load average (1 min) over the repeats: {min(sa['load_1min']):.2f}-{max(sa['load_1min']):.2f} "
+                      f"on {sa['cpus']} cores. A negative boundary is noise: the compiled runs differ by more.", "",
+                      f"Targets: one world at most 5 us per sample: {'met' if one <= 5 else 'NOT met'} one sample per "
+                      f"call ({one:.1f} us), {'met' if b['session_k100'] <= 5 else 'NOT met'} with `k=100` "
+                      f"({b['session_k100']:.1f} us); at most 1 us per world-sample at N = 64: "
+                      f"{'met' if per_world <= 1 else 'NOT met'} ({per_world:.1f} us, one call per sample).", ""]
+            lt = sa.get("loop_or_threads", [])
+            if lt:
+                lines += ["The 64 worlds' compiled boundary (`hydrosim.core.stepping.hold`) as one loop over the "
+                          "worlds against two threads of 32 (world-samples/s, medians of 30 interleaved calls):", "",
+                          "| samples per call | one loop | two threads | two / one | load (1 min) |",
+                          "|---:|---:|---:|---:|---:|"]
+                lines += [f"| {x['k']} | {x['one_loop']:,} | {x['two_threads']:,} | {x['ratio']:.2f} | "
+                          f"{x['load_1min']:.2f} |" for x in lt]
+        elif "batch_session_64" in r:
             ok = b["batch_session_64"] <= 1.0
-            lines += [f"| `hydrosim.open(..., worlds=64)`, per world-sample | {r['batch_session_64']:,} | "
-                      f"{b['batch_session_64']:.1f} |", "",
-                      f"Targets: one world at most 5 us per sample ({'met' if b['session'] <= 5 else 'NOT met'}); "
+            lines += ["", f"Targets: one world at most 5 us per sample ({'met' if b['session'] <= 5 else 'NOT met'}); "
                       f"at most 1 us per world-sample at N = 64 ({'met' if ok else 'NOT met'}: the worlds are",
                       "stepped one after the other through their sessions' Python boundary; see docs/design.md)."]
         lines.append("")
@@ -212,9 +236,9 @@ def _envs_section(ev: dict) -> list[str]:
     lines += ["", f"The native vector env at N = 64 runs {ev['vector_64_over_single']:.2f}x one single env per "
               f"world-step; target >= {target:,} world-steps/s: {'met' if r['vector_64'] >= target else 'NOT met'}"
               + ("" if r["vector_64"] >= target else f" ({short:.0f}x short)") + ". Its step is one",
-              "`BatchSession.step`, which today steps the worlds one after the other through each world's",
-              "Python step boundary (docs/envs.md, \"Speed\"); the thin compiled boundary of issue 23 is what would",
-              "meet the target.", "",
+              "`BatchSession.step` of a (N, joints) array (all worlds in one compiled loop); what is left per",
+              "world is the env's own Python: each world's observation, reward and info (its trace row's",
+              "signals) are built per world (docs/envs.md, \"Speed\").", "",
               f"`reset` of a built env: {rs['default']:.2f} ms with the default variations (an episode scenario "
               f"drawn, parsed and built), {rs['deterministic']:.2f} ms for the -Deterministic- env (the built run "
               f"started again); target <= {reset_target:g} ms: "
