@@ -137,7 +137,8 @@ def loop_or_threads(k: int, repeats: int = 30) -> dict[str, float]:
                (stepping.world_list(worlds[half:]), stepping.buffers(half, 1))]
 
         def call(lst, bufs, n):
-            stepping.hold(lst, np.zeros((n, 1, 1)), np.zeros(n, np.int64), np.full(n, k, np.int64), *bufs)
+            stepping.hold(lst, np.zeros((n, 1, 1)), np.zeros(n, np.int64), np.full(n, k, np.int64), *bufs,
+                          stepping.NO_POLICY)
 
         with ThreadPoolExecutor(2) as pool:
             a, c = [], []

@@ -41,7 +41,7 @@ from hydrosim.core.scenario import Scenario
 from hydrosim.core.timer import timer_off
 from hydrosim.core.trace import Trace
 from hydrosim.interrupts import deferring, interruptible
-from hydrosim.session import Observation, Session
+from hydrosim.session import Observation, Session, policy_array
 
 
 @dataclass(frozen=True)
@@ -154,7 +154,29 @@ class BatchSession:
         """The external joints in the order of a command array's last axis (the scenario's joint order)."""
         return self.sessions[0].columns
 
-    def _step_array(self, commands: np.ndarray, k: int | None, skip, arrays: bool):
+    def step_policy(self, gain: Any, k: int, offset: Any = None, *, skip: Sequence[bool] | np.ndarray | None = None,
+                    arrays: bool = False) -> list[Observation] | BatchObservation:
+        """Every world runs ``k`` samples under the linear law of :meth:`hydrosim.session.Session.step_policy`,
+        computed in the compiled loop; ``gain`` of shape (joints, 5 joints) for all worlds or (N, joints,
+        5 joints) one per world, ``offset`` (joints,) or (N, joints). Torques only."""
+        if self.sessions[0].command_kind != "torque":
+            raise ValueError("step_policy: only with command='torque' (the law's output is a torque, N m)")
+        n_w, n_e = len(self.sessions), len(self.columns)
+        g = np.asarray(gain, dtype=np.float64)
+        o = np.zeros(n_e) if offset is None else np.asarray(offset, dtype=np.float64)
+        g = np.broadcast_to(g, (n_w, *g.shape)) if g.ndim == 2 else g
+        o = np.broadcast_to(o, (n_w, *o.shape)) if o.ndim == 1 else o
+        if g.shape[:1] != (n_w,) or o.shape[:1] != (n_w,):
+            raise ValueError(f"gain, offset: expected one for all worlds or one per world ({n_w})")
+        policy = np.stack([policy_array(g[i], o[i], n_e) for i in range(n_w)])
+        if self._slow and any(not s.run.holdable for s in self.sessions if not s.run.ended):
+            raise RuntimeError("step_policy: a Python law runs at some world's samples; step it with step()")
+        if any(o is None for o in self._last):
+            raise RuntimeError("reset() first")
+        return self._step_array(np.zeros((n_w, n_e)), k, skip, arrays, policy)
+
+    def _step_array(self, commands: np.ndarray, k: int | None, skip, arrays: bool,
+                    policy: np.ndarray = stepping.NO_POLICY):
         n_w, n_e = len(self.sessions), len(self.columns)
         if commands.dtype.kind not in "fiu":
             raise TypeError(f"commands: expected an array of numbers, got dtype {commands.dtype}")
@@ -204,10 +226,10 @@ class BatchSession:
             try:
                 if deferring():
                     with interruptible(), timer_off():
-                        stepping.hold(lst, U, start, count, obs, due, t, out)
+                        stepping.hold(lst, U, start, count, obs, due, t, out, policy)
                 else:
                     with timer_off():
-                        stepping.hold(lst, U, start, count, obs, due, t, out)
+                        stepping.hold(lst, U, start, count, obs, due, t, out, policy)
             except KeyboardInterrupt as exc:  # between two chunks: every world stops where it is
                 for i in np.flatnonzero(todo):
                     runs[i].interrupted(exc)

@@ -250,7 +250,26 @@ class Session:
         x0, g, valve = self._spool
         return np.where(valve, (U - x0) * g, U)  # as _to_torque: u such that x0 + u/g is the spool command
 
-    def _hold(self, run: Run, U: np.ndarray, n: int) -> Observation:
+    def step_policy(self, gain: Any, k: int, offset: Any = None) -> Observation:
+        """Run ``k`` samples under a linear law computed in the compiled loop at each sample (no Python between
+        them): external joint e's torque u_e = offset_e + sum_j gain[e, j] z_j, z the observation of every
+        external joint in :attr:`columns` order, five numbers each (y, y_dot, ref, ref_d, ref_dd; rad, rad/s,
+        rad, rad/s, rad/s^2). ``gain``: shape (joints, 5 joints), N m per unit of z; ``offset``: (joints,) N m
+        (default 0). ``command="torque"`` only. Returns the observation after the k samples."""
+        with self._lock:
+            run = self._require()
+            if run.ended:
+                raise RuntimeError(f"the run has ended ({run.status}); reset() starts a new one")
+            if self.command_kind != "torque":
+                raise ValueError("step_policy: only with command='torque' (the law's output is a torque, N m)")
+            _, n = self.command_array(run, np.zeros(len(self._columns)), k)
+            policy = policy_array(gain, offset, len(self._columns))[None]
+            if not run.holdable:
+                raise RuntimeError("step_policy: a Python law runs at this run's samples (another joint's); "
+                                   "step it with step()")
+            return self._hold(run, np.zeros((1, len(self._columns))), n, policy)
+
+    def _hold(self, run: Run, U: np.ndarray, n: int, policy: np.ndarray = stepping.NO_POLICY) -> Observation:
         """k samples in the compiled boundary (:func:`hydrosim.core.stepping.hold`), in chunks of about a
         segment's rows (a stop signal is seen between chunks)."""
         if self._worlds is None or self._worlds[0] is not run:
@@ -266,10 +285,10 @@ class Session:
             try:
                 if deferring():
                     with interruptible(), timer_off():
-                        stepping.hold(lst, U[None], start, count, obs, due, t, out)
+                        stepping.hold(lst, U[None], start, count, obs, due, t, out, policy)
                 else:
                     with timer_off():
-                        stepping.hold(lst, U[None], start, count, obs, due, t, out)
+                        stepping.hold(lst, U[None], start, count, obs, due, t, out, policy)
             except KeyboardInterrupt as exc:
                 run.spent(time.perf_counter() - t0)
                 run.interrupted(exc)
@@ -436,6 +455,24 @@ class Session:
         meas = run.prog.measurement(run.k)
         joints = {name: JointObservation(*v) for name, v in meas.items()}
         return Observation(run.time, joints, tuple(joints), False, "running")
+
+
+def policy_array(gain: Any, offset: Any, n: int) -> np.ndarray:
+    """A linear law's (gain, offset) for ``n`` external joints as the compiled loop's array (n, 1 + 5 n):
+    column 0 the offset, then the gain; checked (shapes, finite numbers), else ValueError naming the argument."""
+    try:
+        g = np.array(gain, dtype=np.float64)
+        o = np.zeros(n) if offset is None else np.array(offset, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"gain, offset: expected arrays of numbers of shapes ({n}, {5 * n}) and ({n},)") from None
+    if g.shape != (n, 5 * n):
+        raise ValueError(f"gain: expected shape ({n}, {5 * n}) (joints, 5 per joint: y, y_dot, ref, ref_d, ref_dd), "
+                         f"got {g.shape}")
+    if o.shape != (n,):
+        raise ValueError(f"offset: expected shape ({n},), got {o.shape}")
+    if not (np.isfinite(g).all() and np.isfinite(o).all()):
+        raise ValueError("gain, offset: expected finite numbers")
+    return np.concatenate([o[:, None], g], axis=1)
 
 
 def _is_np_number(v: Any) -> bool:

@@ -318,3 +318,25 @@ def test_the_array_form_checks_every_world_before_it_steps_any():
         # a bad value in a skipped world is not looked at; the others move one sample
         after = b.step(np.array([[0.1], [np.nan], [0.0]]), skip=np.array([False, True, False]), arrays=True)
         np.testing.assert_allclose(after.t - t0, [1e-3, 0.0, 1e-3], rtol=0, atol=1e-12)
+
+
+def test_a_linear_policy_over_worlds_equals_each_lone_sessions_policy():
+    worlds = _array_worlds()
+    gains = np.array([[[-g, -300.0, g, 300.0, 0.0]] for g in (3e4, 4e4, 5e4, 4e4)])
+    alone = []
+    for sc, g in zip(worlds, gains, strict=True):
+        with hydrosim.open(sc, ["elbow"]) as s:
+            o = s.reset()
+            while not o.done:
+                o = s.step_policy(g, k=20)
+        alone.append(s.trace)
+    with hydrosim.open(worlds, ["elbow"]) as b:
+        b.reset()
+        obs = b.arrays()
+        while not obs.done.all():
+            obs = b.step_policy(gains, k=20, arrays=True)
+        with pytest.raises(ValueError, match="one for all worlds or one per world"):
+            b.step_policy(gains[:2], k=1)
+        traces = b.close()
+    for i, (tr, ref) in enumerate(zip(traces, alone, strict=True)):
+        assert_same_trace(tr, ref, f"world {i}")

@@ -284,3 +284,39 @@ def test_bad_k_and_bad_arrays_are_clear_errors_and_change_nothing():
         assert s.run.k == 0 and s.signals() == {}  # nothing was applied
         after = s.step(np.array([0.1]), k=3)
         assert after.t == pytest.approx(obs.t + 3 * sc.joint("elbow").control_dt)
+
+
+def test_a_linear_policy_run_in_the_compiled_loop_equals_the_same_law_in_python():
+    sc = _faulty_elbow(0.3)
+    dt = sc.joint("elbow").control_dt
+    gain = np.array([[-4e4, -300.0, 4e4, 300.0, 0.0]])  # u = 40 + 4e4 (ref - y) + 300 (ref_d - y_dot), N m
+    offset = np.array([40.0])
+
+    class Linear(_Schedule):
+        def update(self, t, y, xd, xd_dot, xd_ddot, y_dot=0.0):
+            u = offset[0]  # the compiled loop's order: offset, then z's five terms one after the other
+            for g, z in zip(gain[0].tolist(), (y, y_dot, xd, xd_dot, xd_ddot), strict=True):
+                u += g * z
+            return u
+
+    reference = hydrosim.Simulation(sc, {"elbow": Linear(None, 1, dt)}).run()
+    with hydrosim.open(sc, external=["elbow"]) as s:
+        s.reset()
+        obs = s.step_policy(gain, k=25, offset=offset)
+        assert obs.t == pytest.approx(25 * dt) and not obs.done
+        while not obs.done:
+            obs = s.step_policy(gain, k=100, offset=offset)
+        with pytest.raises(RuntimeError, match="the run has ended"):
+            s.step_policy(gain, k=1)
+    _same_columns(s.trace, reference)
+    with hydrosim.open(sc, external=["elbow"]) as s:
+        s.reset()
+        for bad, says in ((np.zeros((1, 4)), r"gain: expected shape \(1, 5\)"),
+                          (np.full((1, 5), np.nan), "gain, offset: expected finite numbers")):
+            with pytest.raises(ValueError, match=says):
+                s.step_policy(bad, k=3)
+        assert s.run.k == 0
+    with hydrosim.open(sc, external=["elbow"], command="spool") as s:
+        s.reset()
+        with pytest.raises(ValueError, match="only with command='torque'"):
+            s.step_policy(gain, k=3)

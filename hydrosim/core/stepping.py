@@ -40,14 +40,20 @@ _S_Y, _S_UEXT, _R_ROW = pl.S_Y, pl.S_UEXT, pl.R_ROW
 
 
 @jit_nogil
-def hold(worlds, U, START, COUNT, OBS_OUT, DUE, T, OUT):
+def hold(worlds, U, START, COUNT, OBS_OUT, DUE, T, OUT, POLICY):
     """Advance each world w by ``COUNT[w]`` samples of its external joints (none when 0).
 
     ``U`` (worlds, m, externals): commands (N m) per sample; m == 1 holds them, else world w's s-th sample takes
-    row ``START[w] + s``. Writes per world: ``OUT[w]`` = (code, samples commanded, row of the last
-    command), and at the row it stopped at: ``T[w]`` its time, ``OBS_OUT[w, e]`` = (y, y_dot, ref, ref_d,
-    ref_dd) of external e, ``DUE[w, e]`` whether e has a sample there (only then are y and y_dot new)."""
+    row ``START[w] + s``. ``POLICY`` of shape (worlds, externals, 1 + 5 externals) instead (when its last axis
+    is longer than 1): a linear law computed at each sample, external e's command ``POLICY[w, e, 0] + sum_j
+    POLICY[w, e, 1 + j] z_j`` (summed in j's order), z the observation (:data:`OBS`, external by external: y,
+    y_dot, ref, ref_d, ref_dd of the first, then of the second, ...) at that sample.
+
+    Writes per world: ``OUT[w]`` = (code, samples commanded, row of the last command), and at the row it
+    stopped at: ``T[w]`` its time, ``OBS_OUT[w, e]`` = (y, y_dot, ref, ref_d, ref_dd) of external e,
+    ``DUE[w, e]`` whether e has a sample there (only then are y and y_dot new)."""
     held = U.shape[1] == 1
+    policy = POLICY.shape[2] > 1
     for w in range(len(worlds)):
         n = COUNT[w]
         if n <= 0:
@@ -60,11 +66,23 @@ def hold(worlds, U, START, COUNT, OBS_OUT, DUE, T, OUT):
         code = _NEED_PYTHON
         done = 0
         applied = k
+        qvel, REF = mj[3], inputs[1]
         while done < n:
             s = 0 if held else START[w] + done
             for e in range(ext.shape[0]):
                 if k % ext[e, 1] == 0:
-                    ST[ext[e, 0], _S_UEXT] = U[w, s, e]
+                    if policy:
+                        u = POLICY[w, e, 0]
+                        for f in range(ext.shape[0]):
+                            i = ext[f, 0]
+                            u += POLICY[w, e, 1 + 5 * f] * ST[i, _S_Y]
+                            u += POLICY[w, e, 2 + 5 * f] * qvel[ext[f, 2]]
+                            u += POLICY[w, e, 3 + 5 * f] * REF[i, 0, k]
+                            u += POLICY[w, e, 4 + 5 * f] * REF[i, 1, k]
+                            u += POLICY[w, e, 5 + 5 * f] * REF[i, 2, k]
+                        ST[ext[e, 0], _S_UEXT] = u
+                    else:
+                        ST[ext[e, 0], _S_UEXT] = U[w, s, e]
             stop = limit if limit > k else k + 1
             applied = k
             code = pl.advance(k, stop, 1, rk4, base, dt, mj, joints, laws, inputs, faults, circuit, records)
@@ -75,11 +93,10 @@ def hold(worlds, U, START, COUNT, OBS_OUT, DUE, T, OUT):
         OUT[w, D_CODE] = code
         OUT[w, D_SAMPLES] = done
         OUT[w, D_APPLIED] = applied
-        t_rows, REF = inputs[0], inputs[1]
+        t_rows = inputs[0]
         row = k if k < t_rows.shape[0] else t_rows.shape[0] - 1
         T[w] = t_rows[row]
         if code == _NEED_PYTHON:
-            qvel = mj[3]
             for e in range(ext.shape[0]):
                 i = ext[e, 0]
                 DUE[w, e] = k % ext[e, 1] == 0
@@ -88,6 +105,10 @@ def hold(worlds, U, START, COUNT, OBS_OUT, DUE, T, OUT):
                 OBS_OUT[w, e, 2] = REF[i, 0, k]
                 OBS_OUT[w, e, 3] = REF[i, 1, k]
                 OBS_OUT[w, e, 4] = REF[i, 2, k]
+
+
+#: the POLICY argument of :func:`hold` when the commands come from U
+NO_POLICY = np.zeros((1, 1, 1))
 
 
 def world_list(items: list) -> object:
