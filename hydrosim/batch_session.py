@@ -24,6 +24,8 @@ is then handled by its Run in Python. Measured (benchmarks/bench_step_api.py, do
 loop over the worlds on the calling thread beat splitting them over two threads here: see docs/serving.md.
 A world whose scenario has a Python law on another joint steps through its Session (Python runs at its
 samples). Every world's trace is its lone Session's, bit for bit (tests/test_batch.py).
+A BatchSession is driven from one thread at a time (the array form steps the worlds' runs itself, not
+through each Session's lock).
 """
 
 from __future__ import annotations
