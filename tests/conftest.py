@@ -14,3 +14,16 @@ def _compiled_pipeline():
     from hydrosim.precompile import prepare
 
     prepare()
+
+
+@pytest.fixture
+def python_sigint():
+    """SIGINT raising KeyboardInterrupt (Python's default handler) for the test, whatever the process was started
+    with: a shell's background job starts with SIGINT ignored, and Python then installs no handler."""
+    import signal
+
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)

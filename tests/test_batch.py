@@ -195,7 +195,7 @@ class _SignalAt(Controller):
         return 0.0
 
 
-def test_ctrl_c_stops_every_world_of_a_batch_and_keeps_their_rows():
+def test_ctrl_c_stops_every_world_of_a_batch_and_keeps_their_rows(python_sigint):
     long = hydrosim.from_dict({**UNIT, "duration": 30.0})
     worlds = [long.replace({"duration": 0.2})] + [long.replace({"seed": i}) for i in range(1, 6)]
     batch = Batch(worlds, [{"link": _SignalAt(0.05)}] + [None] * 5, threads=2)

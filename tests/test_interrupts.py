@@ -154,7 +154,7 @@ def test_report_stops_on_a_signal_and_writes_nothing_half(tmp_path):
     assert list(tmp_path.iterdir()) == []  # written whole or not at all: nothing, no temporary directory, no lock
 
 
-def test_a_signal_a_thread_not_ours_takes_is_held_in_a_library_callers_deferred_block():
+def test_a_signal_a_thread_not_ours_takes_is_held_in_a_library_callers_deferred_block(python_sigint):
     """Without the command line's watcher, a thread started before the block (a BLAS pool's, say) has the stop
     signals unblocked; when it takes SIGINT, Python runs the handler in the main thread wherever it is. Inside
     a deferred block (here: starting and joining threads, where a KeyboardInterrupt corrupts the bookkeeping)
