@@ -745,3 +745,18 @@ def test_code_named_by_a_file_is_not_imported_without_the_opt_in(tmp_path, user_
     s = load_text(tmp_path, BASE + f"[joints.elbow]\ncontroller = '{user_module}:Spring'\n", allow_code=True)
     assert user_module in sys.modules and s.allow_code
     assert s.replace({"duration": 0.5}).joint("elbow").controller_cls.__name__ == "Spring"  # replace keeps it
+
+
+def test_loading_a_scenario_imports_no_compiler():
+    # loading reads the components' declarations; their compiled code (numba) is built when the pipeline is
+    # composed, so a bad file is refused without paying for the compiler's import (hydrosim.precompile)
+    import subprocess
+    import sys
+
+    from tests_support import ROOT
+
+    code = ("import sys, hydrosim; sc = hydrosim.load('elbow_hydraulic_sine_power_unit'); "
+            "print(any(j.actuator.kind == 'servo_valve' for j in sc.joints), 'numba' in sys.modules, "
+            "'hydrosim.core.pipeline' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)
+    assert out.stdout.split() == ["True", "False", "False"]

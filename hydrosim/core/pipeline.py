@@ -109,6 +109,9 @@ N_PHYS_BASE = len(PHYS_BASE)
 
 # actuators: the kinds' compiled functions, dispatched by code (hydrosim.core.actuators.base); then closed
 ACTUATOR_KINDS = actuator_base.kinds()
+for _kind in ACTUATOR_KINDS:
+    if _kind.prepare is not None:
+        _kind.prepare()
 actuator_command = chain([(k.code, k.command) for k in ACTUATOR_KINDS], 5, default=None)
 actuator_step = chain([(k.code, k.step) for k in ACTUATOR_KINDS], 10, default=None)
 actuator_after = chain([(k.code, k.after) for k in ACTUATOR_KINDS], 3, default=None)

@@ -122,6 +122,9 @@ class ActuatorKind:
     record: Callable
     signals: Layout | None = None
     coupled: bool = False
+    #: builds what the kind's compiled functions call (a compiled kernel), run by the pipeline before it composes
+    #: its dispatch, so that loading a scenario (which reads the declarations) imports no numba
+    prepare: Callable | None = None
 
 
 @jitable

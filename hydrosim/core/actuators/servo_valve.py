@@ -43,7 +43,14 @@ SIGNALS = Layout("servo_valve.signals", ("spool", "spool_cmd", "p1", "p2", "Q_A"
 # the valve-cylinder's state slots read here (hydrosim.core.hydraulics.kernel.STATE_SLOTS)
 V_SPOOL, V_P1, V_P2, V_QA, V_QB, V_DIVERGED = (STATE_SLOTS[n] for n in ("spool", "p1", "p2", "Q_A", "Q_B",
                                                                           "diverged"))
-valve_step = hydraulics.step_function()
+#: the valve-cylinder step (the compiled kernel, or its Python function), set by :func:`prepare` when the
+#: pipeline composes its dispatch (not at import: loading a scenario reads this module and needs no numba)
+valve_step = None
+
+
+def prepare() -> None:
+    global valve_step
+    valve_step = hydraulics.step_function()
 
 
 class ServoValveActuator(Actuator):
@@ -298,4 +305,4 @@ def record(i, AP, AS, PHYS, k, first):
 
 
 DECLARATION = register(ActuatorKind("servo_valve", 3, ServoValveActuator, PARAMS, STATE, command, step, no_after,
-                                    record, signals=SIGNALS, coupled=True))
+                                    record, signals=SIGNALS, coupled=True, prepare=prepare))
