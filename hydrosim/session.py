@@ -121,6 +121,32 @@ class Observation:
     message: str = ""
 
 
+_STEP_PATH_WARM = False
+
+
+def warm_step_path() -> None:
+    """Load the compiled step boundary in this process (:func:`hydrosim.core.stepping.hold` and numba's typed
+    List that carries its worlds): about 1.5 s on the first call in a process even from the on-disk cache. A
+    Session does it when it is made, so its first step costs what the next ones do (a served client's first
+    measurement is answered within its window). By a few samples of the unit plant with an external joint;
+    nothing is written. A failure here only loses the warm-up."""
+    global _STEP_PATH_WARM
+    from controllers.jit import JIT
+
+    if _STEP_PATH_WARM or not JIT:
+        return
+    _STEP_PATH_WARM = True
+    from hydrosim.core.scenario import from_dict
+    from hydrosim.warmup import SCENARIO
+
+    try:
+        with Session(from_dict({**SCENARIO, "name": "warmup_step"}), ["link"], record=False) as s:
+            s.reset()
+            s.step(np.zeros(1), k=2)
+    except Exception:  # noqa: BLE001, S110 - an optimisation: never a reason to fail the caller's session
+        pass
+
+
 class Session:
     """A scenario run driven step by step (see the module docstring); made by :func:`hydrosim.open`."""
 
@@ -147,6 +173,7 @@ class Session:
         self._worlds: tuple | None = None  # (the run, the compiled boundary's world list of it)
         self._buffers = stepping.buffers(1, len(self._columns))
         self._counts = (np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64))
+        warm_step_path()
 
     # -- the loop ------------------------------------------------------------------------------------
     def reset(self, seed: int | None = None) -> Observation:

@@ -13,7 +13,8 @@ from controllers.jit import JIT
 from hydrosim.core.scenario import from_dict
 from hydrosim.core.simulation import Simulation
 
-_SCENARIO = {
+#: the warm-up's scenario (also the step API's: hydrosim.session.warm_step_path)
+SCENARIO = {
     "name": "warmup",
     "duration": 0.005,
     "physics_dt": 0.001,
@@ -28,7 +29,7 @@ def warm() -> bool:
     """Run the warm-up; whether the compiled pipeline ran (False without numba)."""
     if not JIT:
         return False
-    sim = Simulation(from_dict(_SCENARIO))
+    sim = Simulation(from_dict(SCENARIO))
     sim.run()
     return sim.compiled
 
