@@ -177,8 +177,9 @@ def _cli_phases(c: dict) -> list[str]:
         return []
     rec, no = ph["rec"], ph["no_rec"]
     lines = [f"Where the time goes (`benchmarks/cli_phases.py`, {c['repeats']} more interleaved repeats, medians of "
-             "each phase; the recording's writer process starts first thing and imports Rerun while this process "
-             "loads the scenario, which imports the simulation, and runs it):", "",
+             "each phase; in this measurement the recording's writer process started first thing and imported Rerun "
+             "while this process loaded the scenario and ran it; it now starts once the input is validated, before "
+             "the pipeline is prepared, so that bad input starts no writer):", "",
              "| phase | with the recording (s) | without (s) | difference (s) |", "|---|---:|---:|---:|"]
     for name in rec:
         lines.append(f"| {name} | {rec[name]:.3f} | {no.get(name, 0.0):.3f} | {rec[name] - no.get(name, 0.0):+.3f} |")

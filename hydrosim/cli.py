@@ -165,8 +165,6 @@ def _main(argv: list[str] | None) -> int:
     except SystemExit as exc:  # --help, or a usage error already printed as one line
         return int(exc.code or 0)
     try:
-        if args.command in ("run", "compare") and not args.no_record:
-            _start_recording_writer()  # first: its process imports Rerun while this one loads the scenario and runs
         if getattr(args, "scenario", None) is not None:  # run, compare, identify --scenario
             args.scenario = str(resolve(args.scenario, SCENARIO))
         if args.command == "sweep":
@@ -226,6 +224,8 @@ def _run(args) -> int:
     scenario = load(args.scenario, overrides, swaps, allow_code=args.allow_code)
     out = Path(args.out) if args.out else Path("runs") / scenario.name
     _check_out(out, args.force)
+    if not args.no_record:  # the input is good: the writer imports Rerun while this process prepares and runs
+        _start_recording_writer()
     from hydrosim.api import run_scenario  # the simulation, once the input is known to be good
     from hydrosim.outputs.rundir import write_run
 
@@ -292,8 +292,9 @@ class _Progress:
 
 
 def _start_recording_writer() -> None:
-    """The recording's writer process imports Rerun while the scenario loads and the run simulates
-    (hydrosim.outputs.recording.sinks); one never sent a recording (bad input) is killed at exit."""
+    """The recording's writer process imports Rerun while the pipeline is prepared and the run simulates
+    (hydrosim.outputs.recording.sinks), started once the input is known good; one never sent a recording (a
+    failure before the outputs) is killed at exit."""
     from hydrosim.outputs.recording.sinks import start_writer
 
     start_writer()
@@ -309,6 +310,8 @@ def _compare(args) -> int:
     names = [n.strip() for n in args.controllers.split(",") if n.strip()]
     out = Path(args.out) if args.out else Path("runs") / f"{scenario.name}_compare"
     _check_out(out, args.force)
+    if not args.no_record:  # the input is good: the writer imports Rerun while this process prepares and runs
+        _start_recording_writer()
     _prepare()
     show = sys.stderr.isatty() if args.progress is None else args.progress
     progress = _Progress(scenario.duration, sys.stderr.isatty()) if show else None
