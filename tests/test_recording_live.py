@@ -4,7 +4,6 @@ prebuilt batches."""
 from __future__ import annotations
 
 import shutil
-import time
 import uuid
 
 import numpy as np
@@ -12,7 +11,7 @@ import pyarrow.compute as pc
 import pytest
 import rerun as rr
 from recording_support import RERUN_CLI, make_trace, read_temporal, rrd_batches, rrd_reader
-from tests_support import rerun_server
+from tests_support import rerun_server, wait_until
 
 from hydrosim.core.trace import Trace
 from hydrosim.outputs import recording
@@ -60,20 +59,21 @@ def test_live_viewer_to_a_real_grpc_server(tmp_path, trace):
         for start in range(0, len(trace), 50):
             lv.send(trace.rows(start, start + 50))
         lv.close()
-        q = None
-        deadline = time.monotonic() + 15.0
-        while time.monotonic() < deadline:
+        got: dict = {}
+
+        def written_whole() -> bool:
             try:
                 reader = rrd_reader(out)
                 rec = next(e for e in reader.recordings() if e.recording_id == lv.recording_id)
                 chunks = [ch.to_record_batch() for ch in reader.stream(store=rec).filter(
                     content=entity, components="Scalars:scalars", is_static=False)]
-                q = np.concatenate([pc.list_flatten(b.column("Scalars:scalars")).to_numpy() for b in chunks])
-                if len(q) == len(trace):
-                    break
+                got["q"] = np.concatenate([pc.list_flatten(b.column("Scalars:scalars")).to_numpy() for b in chunks])
             except Exception:  # the file is still being written
-                pass
-            time.sleep(0.1)
+                return False
+            return len(got["q"]) == len(trace)
+
+        wait_until(written_whole, 15.0, "the server writing every row")
+        q = got["q"]
         assert q is not None and len(q) == len(trace)
         np.testing.assert_array_equal(np.sort(q), np.sort(trace.col("elbow", "error")))
 

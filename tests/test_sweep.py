@@ -10,7 +10,6 @@ import signal
 import subprocess
 import sys
 import threading
-import time
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from pathlib import Path
 
@@ -289,14 +288,18 @@ def test_a_signal_keeps_the_finished_cases_and_exits_128_plus_it(signum, group, 
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
     err: list[str] = []
-    reader = threading.Thread(target=lambda: err.extend(iter(lambda: proc.stderr.read(1), "")), daemon=True)
+    four_done = threading.Event()
+
+    def read_stderr() -> None:  # sets four_done when the progress bar shows 4 cases finished
+        for ch in iter(lambda: proc.stderr.read(1), ""):
+            err.append(ch)
+            if ch == "/" and any(int(m) >= 4 for m in re.findall(r"\| *(\d+)/$", "".join(err[-40:]))):
+                four_done.set()
+        four_done.set()  # the stream ended: the process is gone, the assertions below say how
+
+    reader = threading.Thread(target=read_stderr, daemon=True)
     reader.start()
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and proc.poll() is None:
-        done = [int(m) for m in re.findall(r"\| *(\d+)/40 ", "".join(err))]
-        if done and max(done) >= 4:
-            break
-        time.sleep(0.05)
+    assert four_done.wait(timeout=60), "the sweep did not finish 4 cases within 60 s"
     if group:
         os.killpg(proc.pid, signum)  # what a terminal's Ctrl-C does: the whole process group
     else:

@@ -87,16 +87,13 @@ def rerun_server(out: Path, timeout: float = 15.0):
     proc = subprocess.Popen([rerun_cli(), "--save", str(out), "--bind", "127.0.0.1", "--port", str(port)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
-        deadline = time.monotonic() + timeout
-        while True:
+        def listening() -> bool:
             if proc.poll() is not None:
                 raise RuntimeError(f"rerun server exited: {proc.stderr.read()}")
             with socket.socket() as s:
-                if s.connect_ex(("127.0.0.1", port)) == 0:
-                    break
-            if time.monotonic() > deadline:
-                raise RuntimeError("rerun server did not listen")
-            time.sleep(0.05)
+                return s.connect_ex(("127.0.0.1", port)) == 0
+
+        wait_until(listening, timeout, "the rerun server listening")
         yield f"127.0.0.1:{port}"
     finally:
         os.killpg(proc.pid, signal.SIGTERM)
