@@ -11,8 +11,10 @@ wall times (s) of :func:`hydrosim.run_scenario`:
 
 Sizes (deterministic): recording.rrd and trace.parquet of the run directory and their ratio. With ``--cli``,
 also the whole command line in a fresh process (``hydrosim run``, with and without ``--no-record``) for every
-scenario; always for the README's demo (``cli`` in the JSON file: target <= +15 %), with the CPU time of the command
-and its children and the medians of its phases (benchmarks/cli_phases.py, interleaved repeats of their own).
+scenario (``cli_overhead_pct`` from the medians, ``cli_pair_overhead_pct`` the median of the repeats' ratios, the
+CPU time with the writer's, the load; target <= +15 % each); always for the README's demo (``cli`` in the JSON
+file: target <= +15 %), with the CPU time of the command and its children and the medians of its phases
+(benchmarks/cli_phases.py, interleaved repeats of their own).
 
 ``per_value`` (the demo's trace): the in-process cost per logged value of
 :func:`hydrosim.outputs.recording.writing.write_here` against Rerun's own ``send_columns`` of the same arrays
@@ -50,6 +52,8 @@ import hydrosim  # noqa: E402
 from hydrosim.outputs.recording import write_recording  # noqa: E402
 
 DEMO = "scenarios/three_joint_demo.toml"
+#: the whole command with a recording at most this much over ``--no-record`` (issue 27)
+CLI_TARGET_PCT = 15.0
 
 DEFAULT = sorted(str(p.relative_to(ROOT)) for p in (ROOT / "scenarios").glob("*.toml")) + sorted(
     str(p.relative_to(ROOT)) for p in (ROOT / "scenarios" / "faults").glob("*.toml"))
@@ -76,19 +80,29 @@ def _process(args: list[str]) -> float:
 
 
 def measure(path: str, repeats: int, cli: bool) -> dict:
+    """One scenario in process (and with ``cli``, its whole command: ``cli_*``; the two kinds of command run one
+    after the other in each repeat, in alternating order, so that both meet the same regimes of the machine)."""
     sc = hydrosim.load(ROOT / path)
     warm = Path(tempfile.mkdtemp()) / "warm"
     trace = hydrosim.run_scenario(sc, out=warm).trace  # imports, JIT caches
     times: dict[str, list[float]] = {k: [] for k in ("no_rec", "rec", "rrd", "cli", "cli_no_rec")}
+    cpu: dict[str, list[float]] = {"cli": [], "cli_no_rec": []}
+    loads = []
     exe = [sys.executable, "-m", "hydrosim.cli", "run", str(ROOT / path), "--out"]
-    for _ in range(repeats):
+    if cli:
+        _process([*exe, tempfile.mkdtemp() + "/r"])  # warm caches (this scenario's compiled dispatch)
+    for i in range(repeats):
         times["no_rec"].append(_timed(lambda: hydrosim.run_scenario(sc, out=tempfile.mkdtemp() + "/r",
                                                                      record=False)))
         times["rec"].append(_timed(lambda: hydrosim.run_scenario(sc, out=tempfile.mkdtemp() + "/r")))
         times["rrd"].append(_timed(lambda: write_recording(tempfile.mkdtemp() + "/recording.rrd", trace)))
         if cli:
-            times["cli"].append(_process([*exe, tempfile.mkdtemp() + "/r"]))
-            times["cli_no_rec"].append(_process([*exe, tempfile.mkdtemp() + "/r", "--no-record"]))
+            loads.append(os.getloadavg()[0])
+            for kind in (("cli", "cli_no_rec") if i % 2 == 0 else ("cli_no_rec", "cli")):
+                extra = ["--no-record"] if kind == "cli_no_rec" else []
+                wall, used, _ = _command_cpu([*exe, tempfile.mkdtemp() + "/r", *extra])
+                times[kind].append(wall)
+                cpu[kind].append(used)
     med = {k: statistics.median(v) for k, v in times.items() if v}
     rrd, parquet = (warm / "recording.rrd").stat().st_size, (warm / "trace.parquet").stat().st_size
     out = {"scenario": path, "rows": len(trace), "median_s": med,
@@ -96,6 +110,11 @@ def measure(path: str, repeats: int, cli: bool) -> dict:
            "recording_bytes": rrd, "parquet_bytes": parquet, "size_ratio": rrd / parquet}
     if cli:
         out["cli_overhead_pct"] = 100.0 * (med["cli"] - med["cli_no_rec"]) / med["cli_no_rec"]
+        # the median of the repeats' own ratios: robust to the machine changing speed between repeats
+        out["cli_pair_overhead_pct"] = 100.0 * (statistics.median(
+            a / b for a, b in zip(times["cli"], times["cli_no_rec"], strict=True)) - 1.0)
+        out["cli_cpu_s"] = {"rec": statistics.median(cpu["cli"]), "no_rec": statistics.median(cpu["cli_no_rec"])}
+        out["cli_load_avg_1m"] = {"min": min(loads), "median": statistics.median(loads), "max": max(loads)}
     return out
 
 
@@ -248,7 +267,9 @@ def main(argv=None) -> int:
         line = (f"{path:42s} {r['rows']:6d} {m['no_rec']:7.3f} {m['rec']:7.3f} {m['rrd']:7.3f} "
                 f"{r['overhead_pct']:+7.0f}% {r['size_ratio']:11.2f}")
         if args.cli:
-            line += f"  cli {m['cli']:.2f} s vs {m['cli_no_rec']:.2f} s ({r['cli_overhead_pct']:+.0f}%)"
+            line += (f"  cli {m['cli']:.2f} s vs {m['cli_no_rec']:.2f} s ({r['cli_overhead_pct']:+.0f}%, per pair "
+                     f"{r['cli_pair_overhead_pct']:+.0f}%; CPU {r['cli_cpu_s']['rec']:.2f} vs "
+                     f"{r['cli_cpu_s']['no_rec']:.2f} s; load {r['cli_load_avg_1m']['median']:.1f})")
         print(line, flush=True)
         rows.append(r)
     cli = cli_cost(DEMO, args.repeats)
@@ -265,10 +286,13 @@ def main(argv=None) -> int:
     load = os.getloadavg()
     doc = {"command": "python benchmarks/bench_outputs.py " + " ".join(argv if argv is not None else sys.argv[1:]),
            "repeats": args.repeats, "machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
-                                                "load_avg_1m": load[0]},
+                                                "load_avg_1m": load[0], "niceness": os.nice(0)},
            "scenarios": rows, "cli": cli, "per_value": pv,
            "max_overhead_pct": max(r["overhead_pct"] for r in rows),
            "max_size_ratio": max(r["size_ratio"] for r in rows)}
+    if args.cli:
+        doc["cli_max_overhead_pct"] = max(r["cli_overhead_pct"] for r in rows)
+        doc["cli_scenarios_met"] = sum(r["cli_overhead_pct"] <= CLI_TARGET_PCT for r in rows)
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     Path(args.json).write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
     print(f"max overhead {doc['max_overhead_pct']:+.0f}%, max rrd/parquet {doc['max_size_ratio']:.2f}; "

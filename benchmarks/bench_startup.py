@@ -11,7 +11,8 @@ shared machine says more about the neighbours than about hydrosim. Measured:
   writing of its run directory (timed apart, in a fresh process) and the rest of the command;
 - the first compile: ``python -m hydrosim.precompile`` on an empty cache directory (once);
 - an edit of a comment in ``hydrosim/cli.py`` (in a copy of the package), then the same run: nothing recompiles;
-- with ``--suite``: ``pytest -q -m "not slow"`` (``make check``) and ``pytest -q`` (``make test``), once each.
+- with ``--suite``: ``pytest -q -m "not slow"`` (``make check``) and ``pytest -q`` (``make test``), once each;
+  without it, the suite's figures already in ``--out`` are kept (``suite_command`` says which run measured them).
 """
 
 from __future__ import annotations
@@ -114,6 +115,12 @@ def main() -> None:
             result[name] = {"wall_s": round(wall, 1), "cpu_s": round(cpu, 1),
                             "load_average": round(os.getloadavg()[0], 2),
                             "tests": sum(v for k, v in counts.items() if k != "skipped"), **counts}
+    elif args.out is not None and args.out.exists():  # the suite's figures of an earlier --suite run are kept
+        before = json.loads(args.out.read_text())
+        kept = {k: before[k] for k in ("make_check", "make_test") if k in before}
+        if kept:
+            result.update(kept)
+            result["suite_command"] = before.get("suite_command", before.get("command", ""))
     shutil.rmtree(out_dir, ignore_errors=True)
     text = json.dumps(result, indent=2) + "\n"
     if args.out:

@@ -134,13 +134,15 @@ def render(results: dict) -> str:
         c, pv = out["cli"], out["per_value"]
         lines += ["## Writing the recording", "",
                   f"`{out['command']}` (load average {out['machine'].get('load_avg_1m', float('nan')):.1f} on "
-                  f"{out['machine']['cpus']} cores; {out['repeats']} interleaved repeats, medians).", "",
+                  f"{out['machine']['cpus']} cores; {out['repeats']} interleaved repeats, medians"
+                  + (f"; run at niceness {out['machine']['niceness']}" if out["machine"].get("niceness") else "")
+                  + ").", "",
                   *_cli_load(c),
                   "| | with the recording | without | overhead | target |", "|---|---:|---:|---:|---|",
                   f"| `hydrosim run {c['scenario'].removeprefix('scenarios/').removesuffix('.toml')}`, whole "
                   f"command | {c['median_s']['rec']:.2f} s | {c['median_s']['no_rec']:.2f} s | "
                   f"{c['overhead_pct']:+.1f} % | <= +15 %: {'met' if c['overhead_pct'] <= 15 else 'NOT met'} |",
-                  *_cli_cpu(c), "", *_cli_phases(c),
+                  *_cli_cpu(c), "", *_cli_scenarios(out), *_cli_phases(c),
                   f"Per logged value ({pv['values']['whole']:,} values of `{pv['scenario']}`, the slope between the "
                   "whole trace and its first quarter):",
                   f"{pv['ns_per_value']['ours']:.0f} ns writing the recording in process against "
@@ -161,6 +163,26 @@ def _cli_load(c: dict) -> list[str]:
             "CPU time (below) shows in the wall time as far as no core is free for it.", ""]
 
 
+def _cli_scenarios(out: dict) -> list[str]:
+    """Every bundled scenario's whole command with and without the recording (``--cli``)."""
+    rows = [r for r in out["scenarios"] if "cli_pair_overhead_pct" in r]
+    if not rows:
+        return []
+    met = sum(r["cli_overhead_pct"] <= 15 for r in rows)
+    lines = [f"Every bundled scenario's whole `hydrosim run` (the same run of the benchmark; {out['repeats']} repeats, "
+             "the two commands one after the other in alternating order; overhead from the medians, and the median "
+             f"of the repeats' own ratios): the target <= +15 % is met by {met} of {len(rows)}.", "",
+             "| scenario | rows | with the recording (s) | without (s) | overhead | per pair | CPU with / without (s) "
+             "| load (1 min) | <= +15 % |", "|---|---:|---:|---:|---:|---:|---:|---:|---|"]
+    for r in rows:
+        m, cpu, load = r["median_s"], r["cli_cpu_s"], r["cli_load_avg_1m"]
+        lines.append(f"| `{r['scenario'].removeprefix('scenarios/').removesuffix('.toml')}` | {r['rows']} | "
+                     f"{m['cli']:.2f} | {m['cli_no_rec']:.2f} | {r['cli_overhead_pct']:+.1f} % | "
+                     f"{r['cli_pair_overhead_pct']:+.1f} % | {cpu['rec']:.2f} / {cpu['no_rec']:.2f} | "
+                     f"{load['min']:.1f}-{load['max']:.1f} | {'met' if r['cli_overhead_pct'] <= 15 else 'NOT met'} |")
+    return [*lines, ""]
+
+
 def _cli_cpu(c: dict) -> list[str]:
     """The CPU row of the recording's table (the command and the children it waited for: the writer)."""
     if "cpu_s" not in c:
@@ -177,9 +199,8 @@ def _cli_phases(c: dict) -> list[str]:
         return []
     rec, no = ph["rec"], ph["no_rec"]
     lines = [f"Where the time goes (`benchmarks/cli_phases.py`, {c['repeats']} more interleaved repeats, medians of "
-             "each phase; in this measurement the recording's writer process started first thing and imported Rerun "
-             "while this process loaded the scenario and ran it; it now starts once the input is validated, before "
-             "the pipeline is prepared, so that bad input starts no writer):", "",
+             "each phase; the recording's writer process starts once the input is validated, before the simulation is "
+             "imported, and imports Rerun while this process imports, prepares and runs):", "",
              "| phase | with the recording (s) | without (s) | difference (s) |", "|---|---:|---:|---:|"]
     for name in rec:
         lines.append(f"| {name} | {rec[name]:.3f} | {no.get(name, 0.0):.3f} | {rec[name] - no.get(name, 0.0):+.3f} |")
@@ -211,6 +232,8 @@ def _startup(st: dict | None) -> list[str]:
               f"{f['wall_s']:.0f} s wall, {f['cpu_s']:.0f} s CPU. After an edit of a comment in `hydrosim/cli.py`, "
               f"the demo run took {e['wall_s']:.1f} s wall ({e['cpu_s']:.1f} s CPU) and "
               f"{'compiled' if e['compiled'] else 'compiled nothing'}.", ""]
+    if "suite_command" in st and any(k in st for k in ("make_check", "make_test")):
+        lines += [f"The suites (measured by `{st['suite_command']}`):", ""]
     for key, what in (("make_check", "`make check` (the quick subset)"), ("make_test", "`make test` (the suite)")):
         if key in st:
             r = st[key]

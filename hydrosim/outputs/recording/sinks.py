@@ -274,7 +274,9 @@ def serve() -> None:
     out = os.fdopen(os.dup(1), "wb")
     os.dup2(2, 1)  # anything printed goes to stderr, never into the replies
     stdin = os.fdopen(os.dup(0), "rb")
-    from hydrosim.outputs.recording.writing import write_here  # imports Rerun while the run simulates
+    from hydrosim.outputs.recording.writing import warm_up, write_here  # imports Rerun while the run simulates
+
+    warm_up()  # the first file's one-time costs, before the trace arrives
 
     while True:
         try:

@@ -20,6 +20,7 @@ from pathlib import Path
 from uuid import uuid4
 
 import numpy as np
+import pyarrow as pa
 import rerun as rr
 import rerun_bindings
 
@@ -39,7 +40,7 @@ from hydrosim.outputs.recording.paths import SINGLE_LABEL, entity_root, run_labe
 from hydrosim.outputs.recording.series import as_mapping, log_trace, plan, shared_inputs
 from hydrosim.outputs.recording.views import blueprint, layout_application_id, recording_name
 
-__all__ = ["contexts_of", "release_streams", "write_here"]
+__all__ = ["contexts_of", "release_streams", "warm_up", "write_here"]
 
 
 def contexts_of(mapping: Mapping[str, Trace], scenarios) -> dict[str, RunContext]:
@@ -53,6 +54,14 @@ def contexts_of(mapping: Mapping[str, Trace], scenarios) -> dict[str, RunContext
 def release_streams() -> None:
     """End the threads and free the buffers of the recording streams no longer referenced (rerun-io/rerun#2116)."""
     rerun_bindings.flush_and_cleanup_orphaned_recordings()
+
+
+def warm_up() -> None:
+    """What the first recording of a process would otherwise pay for on its way (pyarrow's first conversion of a
+    numpy array imports ``numpy.ma``, its first scalar ``dateutil``: ~30 ms of the first file, docs/recordings.md),
+    done ahead: the writer process calls it once Rerun is imported, while the run it writes for simulates."""
+    pa.array(np.zeros(1, dtype=bool))
+    pa.scalar(0.0)
 
 
 def _facts(mapping: dict[str, Trace], focus: str | None, contexts: Mapping[str, RunContext]) -> dict:
