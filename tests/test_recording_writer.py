@@ -46,3 +46,16 @@ def test_the_writers_warm_up_takes_every_import_of_the_first_file_ahead(tmp_path
     assert cold["first_file"], "a cold first file imports nothing: warm_up has become pointless"
     assert warmed["first_file"] == []  # after the warm-up the first file imports nothing more
     assert set(cold["first_file"]) <= set(warmed["warm_up"])  # what it imported, the warm-up did
+
+
+def test_a_bad_input_starts_no_writer(tmp_path, capsys):
+    """The writer starts once the input is validated (hydrosim/cli.py): a bad gain starts none (docs/recordings.md)."""
+    from hydrosim import cli
+    from hydrosim.outputs.recording import sinks
+
+    sinks.stop_writer()  # one an earlier test of this process started
+    out = tmp_path / "r"
+    assert cli.main(["run", "elbow_step", "--set", "joints.elbow.gains.kpp=4", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error:") and "kpp" in err[0]
+    assert sinks.writer_pid() is None and not out.exists()
