@@ -39,8 +39,9 @@ import numpy as np
 
 from hydrosim.core import pipeline as pl
 from hydrosim.core import stepping
+from hydrosim.core.batch import shared_model
 from hydrosim.core.scenario import Scenario
-from hydrosim.core.timer import timer_off
+from hydrosim.core.timer import keep_timer, timer_off
 from hydrosim.core.trace import Trace
 from hydrosim.interrupts import deferring, interruptible
 from hydrosim.session import Observation, Session, policy_array
@@ -69,7 +70,9 @@ class BatchSession:
         if not scenarios:
             raise ValueError("worlds: expected at least one")
         external = tuple(external)
-        self.sessions = [Session(sc, external, command=command, record=False) for sc in scenarios]
+        self._models: dict[tuple, object] = {}  # the worlds' shared compiled models, one per model key
+        self.sessions = [Session(sc, external, command=command, record=False,
+                                 model=shared_model(sc, self._models)) for sc in scenarios]
         if len({s.columns for s in self.sessions}) > 1:
             raise ValueError("worlds: expected scenarios whose external joints come in the same order")
         n = len(scenarios)
@@ -81,6 +84,8 @@ class BatchSession:
         self._list: tuple | None = None  # (the runs, their world list) of the compiled boundary
         self._lohi = self._spools = None
         self._slow, self._chunk = False, 1
+        self._ready = False
+        self._status = np.full(n, "running", dtype=object)
 
     def __len__(self) -> int:
         return len(self.sessions)
@@ -98,7 +103,8 @@ class BatchSession:
                 raise TypeError("seed: one world takes one int seed")
             if scenario is not None:
                 old = self.sessions[world]
-                self.sessions[world] = Session(scenario, old.external, command=old.command_kind, record=False)
+                self.sessions[world] = Session(scenario, old.external, command=old.command_kind, record=False,
+                                               model=shared_model(scenario, self._models))
                 old.close()
             self._last[world] = self.sessions[world].reset(seed)
             self._changed(world)
@@ -118,7 +124,8 @@ class BatchSession:
         self._observed[sel] = False
         self._fresh[sel] = False
         self._ended[sel] = [o.done for o in self._last] if world is None else self._last[world].done
-        self._lohi = self._spools = None
+        self._lohi = self._spools = self._list = None
+        self._ready = all(o is not None for o in self._last)  # every world was reset
 
     def step(self, commands: Sequence[Mapping[str, float] | Iterable[float] | None] | np.ndarray,
              k: int | None = None, *, skip: Sequence[bool] | np.ndarray | None = None,
@@ -131,7 +138,7 @@ class BatchSession:
         in one compiled call (:func:`hydrosim.core.stepping.hold`); ``skip`` (N booleans) names worlds that
         stay where they are; ``arrays=True`` returns a :class:`BatchObservation` (arrays over the worlds, no
         per-world objects) instead of the list of Observations."""
-        if any(o is None for o in self._last):
+        if not self._ready:
             raise RuntimeError("reset() first")
         if isinstance(commands, np.ndarray):
             return self._step_array(commands, k, skip, arrays)
@@ -173,7 +180,7 @@ class BatchSession:
         policy = np.stack([policy_array(g[i], o[i], n_e) for i in range(n_w)])
         if self._slow and any(not s.run.holdable for s in self.sessions if not s.run.ended):
             raise RuntimeError("step_policy: a Python law runs at some world's samples; step it with step()")
-        if any(o is None for o in self._last):
+        if not self._ready:
             raise RuntimeError("reset() first")
         return self._step_array(np.zeros((n_w, n_e)), k, skip, arrays, policy)
 
@@ -196,14 +203,14 @@ class BatchSession:
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
             raise ValueError(f"k: expected a whole number of samples >= 1, got {k!r}")
         if skip is None:
-            stay = np.zeros(n_w, dtype=bool)
+            use = ~self._ended
         else:
             stay = np.asarray(skip)
             if stay.shape != (n_w,) or stay.dtype != np.bool_:
                 raise ValueError(f"skip: expected {n_w} booleans, one per world")
+            use = ~(stay | self._ended)
         lo, hi, bounded = self._bounds()
         unit = "spool command" if self.sessions[0].command_kind == "spool" else "command"
-        use = ~(stay | self._ended)
         if not np.isfinite(U).all() and (bad := ~np.isfinite(U) & use[:, None, None]).any():
             w, s, e = np.argwhere(bad)[0]
             raise ValueError(f"world {w}: {self.columns[e]}: expected a finite {unit}, got {U[w, s, e]}")
@@ -216,22 +223,21 @@ class BatchSession:
         if spool is not None:
             x0, g, valve = spool
             U = np.where(valve[:, None, :], (U - x0[:, None, :]) * g[:, None, :], U)
-        runs = [s.run for s in self.sessions]
+        runs, lst, hold, timer = self._world_list()
         fast = np.array([use[i] and r.holdable for i, r in enumerate(runs)]) if self._slow else use
-        lst = self._world_list(runs)
         obs, due, t, out = self._buffers
         start = np.zeros(n_w, dtype=np.int64)
         chunk = self._chunk
-        todo = np.where(fast, n, 0).astype(np.int64)
+        todo = fast * np.int64(n)
         while todo.any():
-            count = np.minimum(todo, chunk)
+            count = todo if n <= chunk else np.minimum(todo, chunk)
             try:
                 if deferring():
-                    with interruptible(), timer_off():
-                        stepping.hold(lst, U, start, count, obs, due, t, out, policy)
+                    with interruptible(), timer:
+                        hold(lst, U, start, count, obs, due, t, out, policy)
                 else:
-                    with timer_off():
-                        stepping.hold(lst, U, start, count, obs, due, t, out, policy)
+                    with timer:
+                        hold(lst, U, start, count, obs, due, t, out, policy)
             except KeyboardInterrupt as exc:  # between two chunks: every world stops where it is
                 for i in np.flatnonzero(todo):
                     runs[i].interrupted(exc)
@@ -239,10 +245,11 @@ class BatchSession:
                     self._ended[i], self._fresh[i], self._observed[i] = True, False, False
                 break
             ran = count > 0
-            done = np.where(ran, out[:, stepping.D_SAMPLES], 0)
+            done = out[:, stepping.D_SAMPLES] * ran
             start += done
-            todo -= done
-            odd = np.flatnonzero(ran & (out[:, stepping.D_CODE] != pl.NEED_PYTHON))
+            todo = todo - done
+            codes = out[:, stepping.D_CODE]
+            odd = np.flatnonzero(ran & (codes != pl.NEED_PYTHON)) if (codes != pl.NEED_PYTHON).any() else ()
             for i in odd:  # a fault edge, the end or a failure: the run goes on (or ends) in Python
                 runs[i].settle(int(out[i, stepping.D_CODE]))
                 if not runs[i].waiting:
@@ -256,9 +263,8 @@ class BatchSession:
                 for i, a in zip(np.flatnonzero(ran).tolist(), out[ran, stepping.D_APPLIED].tolist(), strict=True):
                     self.sessions[i].applied_row = a
         moved = fast & (out[:, stepping.D_CODE] == pl.NEED_PYTHON)
-        self._observed[fast] = False
-        self._observed[moved] = True  # their observation is in the arrays
-        self._fresh[fast] = True
+        np.copyto(self._observed, moved, where=fast)  # the moved worlds' observation is in the arrays
+        self._fresh |= fast
         for i in np.flatnonzero(use & ~fast) if self._slow else ():  # Python code at these worlds' samples:
             # their Sessions step them
             self._last[i] = self.sessions[i].step(raw[i, 0] if raw.shape[1] == 1 else raw[i], k=n)
@@ -289,7 +295,7 @@ class BatchSession:
                     obs[i, e] = tuple(getattr(o.joints[c], f) for f in stepping.OBS)
             self._observed[i] = True
         done = self._ended.copy()
-        status = np.full(len(self.sessions), "running", dtype=object)
+        status = self._status.copy()
         for i in np.flatnonzero(done) if done.any() else ():
             status[i] = self._last[i].status
         return BatchObservation(t.copy(), obs.copy(), due.copy(), done, status)
@@ -309,14 +315,24 @@ class BatchSession:
             self._spools = tuple(np.stack([a[c] for a in arrs]) for c in range(3))
         return self._spools
 
-    def _world_list(self, runs: list) -> object:
-        if self._list is None or any(a is not b for a, b in zip(self._list[0], runs, strict=True)):
+    def _world_list(self) -> tuple:
+        """The worlds' runs, their world list, the compiled boundary's entry for it and the timer context; built
+        again after a reset (:meth:`_changed`: a world's run is new)."""
+        if self._list is None:
+            runs = [s.run for s in self.sessions]
             cols = self.columns
-            self._list = (runs, stepping.world_list([r.world(cols) for r in runs]))
+            lst = stepping.world_list([r.world(cols) for r in runs])
+            n_w, n_e = len(runs), len(cols)
+            # numba's dispatch types every argument per call; the arrays _step_array passes are float64 / int64
+            # C arrays of these ranks (made by np.array, np.stack, np.where, np.zeros), so the entry is typed once
+            hold = stepping.entry(lst, np.zeros((n_w, 1, n_e)), np.zeros(n_w, dtype=np.int64),
+                                  np.zeros(n_w, dtype=np.int64), *self._buffers, stepping.NO_POLICY)
+            # $HYDROSIM_MUJOCO_TIMER is read here, once per reset (the environment costs microseconds a step)
+            self._list = (runs, lst, hold, timer_off(keep_timer()))
             self._slow = any(r.prog.python_joints or r.on_chunk is not None or r.progress is not None for r in runs)
             self._chunk = min(max(1, r.segment_rows // max(1, min(r.prog.every[i] for i, _ in r.prog.external_joints)))
                               for r in runs)
-        return self._list[1]
+        return self._list
 
     def close(self) -> list[Trace | None]:
         """End every world where it is; their traces."""

@@ -45,11 +45,11 @@ from typing import Any
 
 import numpy as np
 
+from hydrosim.core import model_cache, stepping
 from hydrosim.core import pipeline as pl
-from hydrosim.core import stepping
 from hydrosim.core.scenario import Scenario
 from hydrosim.core.simulation import Run, Simulation
-from hydrosim.core.timer import timer_off
+from hydrosim.core.timer import keep_timer, timer_off
 from hydrosim.core.trace import Trace
 from hydrosim.errors import InputError
 from hydrosim.interrupts import deferring, interruptible
@@ -121,6 +121,26 @@ class Observation:
     message: str = ""
 
 
+_new = object.__new__
+
+
+def _joint(z: list[float]) -> JointObservation:
+    """``JointObservation(*z)``, made as its frozen dataclass makes it but without its five ``object.__setattr__``
+    calls (the thin step path builds one per sample: 0.8 against 1.8 us here); equal to it, field for field."""
+    o = _new(JointObservation)
+    d = o.__dict__
+    d["y"], d["y_dot"], d["ref"], d["ref_d"], d["ref_dd"] = z
+    return o
+
+
+def _running(t: float, joints: dict[str, JointObservation]) -> Observation:
+    """``Observation(t, joints, tuple(joints), False, "running")``, made as :func:`_joint` makes its object."""
+    o = _new(Observation)
+    d = o.__dict__
+    d["t"], d["joints"], d["due"], d["done"], d["status"], d["message"] = t, joints, tuple(joints), False, "running", ""
+    return o
+
+
 _STEP_PATH_WARM = False
 
 
@@ -151,13 +171,16 @@ class Session:
     """A scenario run driven step by step (see the module docstring); made by :func:`hydrosim.open`."""
 
     def __init__(self, scenario: Scenario, external: Iterable[str], *, command: str = "torque",
-                 out: str | Path | None = None, record: bool = True):
+                 out: str | Path | None = None, record: bool = True, model: Any = None):
         if not isinstance(scenario, Scenario):
             raise InputError("scenario", repr(scenario), "expected a Scenario (hydrosim.open takes a file or a name)")
         self.external = external_joints(scenario, external)
         if not isinstance(command, str) or command not in COMMANDS:
             raise InputError("command", repr(command), "expected 'torque' or 'spool'")
         self.scenario, self.command_kind, self.out, self.record = scenario, command, out, record
+        # a compiled model to run on, read only (``model``: a BatchSession's worlds share one, see
+        # hydrosim.core.batch.shared_model), for the scenarios of its model key
+        self._model = None if model is None else (model_cache.model_key(scenario), model)
         self._sim: Simulation | None = None
         self._run: Run | None = None
         self.applied_row: int | None = None
@@ -173,6 +196,8 @@ class Session:
         self._worlds: tuple | None = None  # (the run, the compiled boundary's world list of it)
         self._buffers = stepping.buffers(1, len(self._columns))
         self._counts = (np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64))
+        self._shape1 = (len(self._columns),)
+        self._one: tuple | None = None  # (the run, what _step1 calls for it)
         warm_step_path()
 
     # -- the loop ------------------------------------------------------------------------------------
@@ -185,7 +210,9 @@ class Session:
                 self.scenario = self.scenario.replace({"seed": seed})
                 self._sim = None
             if self._sim is None:
-                self._sim = Simulation(self.scenario)
+                shared = self._model
+                model = shared[1] if shared is not None and model_cache.model_key(self.scenario) == shared[0] else None
+                self._sim = Simulation(self.scenario, model=model)
             self.trace = None
             self.applied_row = None
             self._run = self._sim.start(external=self.external)
@@ -199,6 +226,9 @@ class Session:
         array of shape (k, len(columns)), row s for the s-th sample. A numpy array's columns are
         :attr:`columns`; an array goes straight into the pipeline (no dictionaries per sample). Returns the
         observation at the last of the k samples (earlier if the run ends)."""
+        if k is None and type(commands) is np.ndarray and commands.shape == self._shape1 and \
+                commands.dtype == np.float64 and (obs := self._step1(commands)) is not None:
+            return obs
         with self._lock:
             run = self._require()
             if run.ended:
@@ -296,13 +326,78 @@ class Session:
                                    "step it with step()")
             return self._hold(run, np.zeros((1, len(self._columns))), n, policy)
 
-    def _hold(self, run: Run, U: np.ndarray, n: int, policy: np.ndarray = stepping.NO_POLICY) -> Observation:
-        """k samples in the compiled boundary (:func:`hydrosim.core.stepping.hold`), in chunks of about a
-        segment's rows (a stop signal is seen between chunks)."""
+    def _step1(self, u: np.ndarray) -> Observation | None:
+        """``step(u)`` of one sample, ``u`` a float64 array of (joints,): the thin path (docs/performance.md, "The
+        step boundary"): the commands checked as Python floats, written into this session's own buffer, and
+        :func:`hydrosim.core.stepping.hold`'s compiled code called without numba's type dispatch. None (nothing
+        changed) when it does not apply: no run, an ended run or one with Python code at its samples, or a bad
+        command (then :meth:`step`'s checks raise as they always do)."""
+        with self._lock:
+            run = self._run
+            one = self._one
+            if one is None or one[0] is not run:
+                one = self._one = (run, self._thin(run))
+            thin = one[1]
+            if thin is None or not run.waiting:
+                return None
+            ep, args, flat, spool, timer = thin
+            values = u.tolist()
+            for x, lo, hi in zip(values, self._lo_list, self._hi_list, strict=True):
+                if not (x - x == 0.0 and lo <= x <= hi):  # not finite (nan, inf) or out of range: step raises
+                    return None
+            if spool is None:
+                for e, x in enumerate(values):
+                    flat[e] = x
+            else:  # as _torque_array, float by float (the same two IEEE operations)
+                for e, (x, x0, g, valve) in enumerate(zip(values, *spool, strict=True)):
+                    flat[e] = (x - x0) * g if valve else x
+            t0 = time.perf_counter()
+            try:
+                if deferring():
+                    with interruptible(), timer:
+                        ep(*args)
+                else:
+                    with timer:
+                        ep(*args)
+            except KeyboardInterrupt as exc:
+                run.spent(time.perf_counter() - t0)
+                run.interrupted(exc)
+                return self._observe()
+            run.spent(time.perf_counter() - t0)
+            out, obs, due, t = args[7], args[4], args[5], args[6]
+            code, _, self.applied_row = out[0].tolist()
+            if code != pl.NEED_PYTHON:
+                run.settle(code)
+                return self._observe()
+            names = self._columns
+            z = obs[0].tolist()
+            joints = {names[e]: _joint(z[e]) for e, d in enumerate(due[0].tolist()) if d}
+            return _running(t[0].item(), joints)
+
+    def _thin(self, run: Run | None) -> tuple | None:
+        """What :meth:`_step1` calls for ``run``: the compiled entry, its arguments (this session's buffers), the
+        command buffer, the spool conversion as lists; None when the run may not be held."""
+        if run is None or not run.holdable:
+            return None
+        lst, _ = self._world_list(run)
+        obs, due, t, out = self._buffers
+        U = np.zeros((1, 1, len(self._columns)))
+        args = (lst, U, np.zeros(1, dtype=np.int64), np.ones(1, dtype=np.int64), obs, due, t, out, stepping.NO_POLICY)
+        spool = None if self._spool is None else tuple(a.tolist() for a in self._spool)
+        # $HYDROSIM_MUJOCO_TIMER is read here, once per run (the environment costs microseconds a step)
+        return stepping.entry(*args), args, U.reshape(-1), spool, timer_off(keep_timer())
+
+    def _world_list(self, run: Run) -> tuple[object, int]:
+        """The compiled boundary's world list of ``run`` (built once per run) and its chunk of samples."""
         if self._worlds is None or self._worlds[0] is not run:
             chunk = max(1, run.segment_rows // max(1, min(run.prog.every[i] for i, _ in run.prog.external_joints)))
             self._worlds = (run, stepping.world_list([run.world(self._columns)]), chunk)
-        _, lst, chunk = self._worlds
+        return self._worlds[1], self._worlds[2]
+
+    def _hold(self, run: Run, U: np.ndarray, n: int, policy: np.ndarray = stepping.NO_POLICY) -> Observation:
+        """k samples in the compiled boundary (:func:`hydrosim.core.stepping.hold`), in chunks of about a
+        segment's rows (a stop signal is seen between chunks)."""
+        lst, chunk = self._world_list(run)
         obs, due, t, out = self._buffers
         start, count = self._counts
         s, code = 0, pl.NEED_PYTHON

@@ -50,6 +50,21 @@ def _needs_own_model(scenario: Scenario) -> bool:
     return any(changes_model(j.faults, j.actuator.kind) for j in scenario.joints)
 
 
+def shared_model(scenario: Scenario, shared: dict[tuple, object]):
+    """The compiled model a world of ``scenario`` runs on, read only, shared with the other worlds of its model
+    key (built once per key into ``shared``); None when a fault of the world writes its model (it takes a copy
+    of its own). The batch of whole runs and the step API's worlds (:mod:`hydrosim.batch_session`) share so:
+    one model's arrays in the cache for all worlds, not one copy per world (the hydraulic elbow's is 4.9 MB;
+    docs/performance.md, "Batched worlds")."""
+    if _needs_own_model(scenario):
+        return None
+    key = model_cache.model_key(scenario)
+    model = shared.get(key)
+    if model is None:
+        model = shared[key] = model_cache.build_model(scenario)
+    return model
+
+
 class Batch:
     """N worlds (one scenario each), run together by :meth:`run` (see the module docstring).
 
@@ -74,13 +89,7 @@ class Batch:
         shared: dict[tuple, object] = {}
         self.simulations: list[Simulation] = []
         for sc, ctrl in zip(scenarios, given, strict=True):
-            model = None
-            if not _needs_own_model(sc):
-                key = model_cache.model_key(sc)
-                model = shared.get(key)
-                if model is None:
-                    model = shared[key] = model_cache.build_model(sc)
-            self.simulations.append(Simulation(sc, ctrl, model=model))
+            self.simulations.append(Simulation(sc, ctrl, model=shared_model(sc, shared)))
         self.interrupt: BaseException | None = None
         self._stop: BaseException | None = None
 

@@ -123,6 +123,23 @@ def world_list(items: list) -> object:
     return out
 
 
+_ENTRIES: dict = {}
+
+
+def entry(worlds, U, START, COUNT, OBS_OUT, DUE, T, OUT, POLICY):
+    """:func:`hold`'s compiled code for arguments of exactly these types, callable without numba's dispatch
+    (which types all nine arguments per call: a typed List's type is long, ~2-5 us a call here,
+    docs/performance.md "The step boundary"); :func:`hold` itself without numba. The caller passes arguments of
+    these types every call (its own buffers and world list: a different type would be read as this one)."""
+    if not JIT:
+        return hold
+    sig = tuple(hold.typeof_pyval(a) for a in (worlds, U, START, COUNT, OBS_OUT, DUE, T, OUT, POLICY))
+    found = _ENTRIES.get(sig)
+    if found is None:
+        found = _ENTRIES[sig] = hold.compile(sig)
+    return found
+
+
 def buffers(n_worlds: int, n_external: int) -> tuple[np.ndarray, ...]:
     """The output arrays of :func:`hold` for ``n_worlds`` worlds: OBS_OUT, DUE, T, OUT."""
     return (np.zeros((n_worlds, n_external, len(OBS))), np.zeros((n_worlds, n_external), dtype=np.bool_),

@@ -59,11 +59,15 @@ class _TimerOff:
     """The context of :func:`timer_off` (a class, not a generator: the step API enters it once per call, and a
     generator's context costs a few microseconds there)."""
 
-    __slots__ = ("cleared",)
+    __slots__ = ("cleared", "keep")
+
+    def __init__(self, keep: bool | None = None):
+        self.keep = keep
 
     def __enter__(self) -> None:
         global _depth, _saved
-        self.cleared = _SLOT is not None and not os.environ.get(KEEP_ENV)
+        keep = self.keep
+        self.cleared = _SLOT is not None and not (os.environ.get(KEEP_ENV) if keep is None else keep)
         if self.cleared:
             with _LOCK:
                 if _depth == 0:
@@ -81,6 +85,14 @@ class _TimerOff:
                     _saved = None
 
 
-def timer_off() -> _TimerOff:
-    """``mjcb_time`` is NULL inside (unless $HYDROSIM_MUJOCO_TIMER is set), restored on the way out."""
-    return _TimerOff()
+def timer_off(keep: bool | None = None) -> _TimerOff:
+    """``mjcb_time`` is NULL inside (unless $HYDROSIM_MUJOCO_TIMER is set), restored on the way out. ``keep``:
+    the caller read $HYDROSIM_MUJOCO_TIMER already (:func:`keep_timer`; the step API at ``reset``, as reading the
+    environment costs a few microseconds a step); the context may then be entered again and again, never
+    nested in itself."""
+    return _TimerOff(keep)
+
+
+def keep_timer() -> bool:
+    """Whether $HYDROSIM_MUJOCO_TIMER asks to leave MuJoCo's timer callback alone."""
+    return bool(os.environ.get(KEEP_ENV))
