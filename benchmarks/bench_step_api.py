@@ -7,8 +7,10 @@ plain scenario run (the compiled law), in a Session stepped from Python with zer
 ``hydrosim/ElbowTracking-v0`` environment with zero actions, and 64 worlds of ``hydrosim.open(..., worlds=64)``
 (0.5 s each; per world-sample); the step forms of the thin boundary too (an array per call, ``k=100``
 samples per call, the batch's (64, 1) array with array observations); medians of interleaved repeats, the
-1-minute load next to them. The Python step boundary's cost is the difference per sample. Last, the 64
-worlds' compiled boundary as one loop against two threads (why the batch uses one loop).
+1-minute load next to them. The Python step boundary's cost is the difference per sample. Then the 64
+worlds' compiled boundary as one loop against two threads (why the batch uses one loop). Last (``paired``), the
+boundary at k = 1 against k = 100 of the same session, in alternating short chunks (the figure the issue's
+targets are read against: 5 us one world, 1 us per world-sample at 64).
 """
 
 from __future__ import annotations
@@ -154,6 +156,60 @@ def loop_or_threads(k: int, repeats: int = 30) -> dict[str, float]:
     return {"k": k, "one_loop": round(ra), "two_threads": round(rc), "ratio": round(rc / ra, 2), "load_1min": load()}
 
 
+def _chunk(f, n: int) -> tuple[float, float]:
+    """Wall time and this thread's CPU time of n calls, s (the CPU time leaves out the time the loaded machine
+    ran other processes instead)."""
+    t0, c0 = time.perf_counter(), time.thread_time()
+    for _ in range(n):
+        f()
+    return time.perf_counter() - t0, time.thread_time() - c0
+
+
+def _pair_figures(a: list[tuple[float, float]], b: list[tuple[float, float]]) -> dict:
+    """Per (world-)sample, us: the medians of k = 1 and k = 100, and of the pairs' difference (the boundary), in
+    wall time and in CPU time (``cpu_``)."""
+    out = {}
+    for col, tag in ((0, ""), (1, "cpu_")):
+        x, y = [p[col] for p in a], [p[col] for p in b]
+        out.update({f"{tag}k1_us": round(1e6 * statistics.median(x), 2),
+                    f"{tag}k100_us": round(1e6 * statistics.median(y), 2),
+                    f"{tag}boundary_us": round(1e6 * statistics.median([p - q for p, q in zip(x, y, strict=True)]), 2)})
+    return out
+
+
+def paired_boundary(pairs: int = 40) -> dict:
+    """The boundary per (world-)sample measured in pairs (the machine's two speed regimes, benchmarks/README):
+    one world's ``step(u)`` (one sample a call, the thin path) against ``step(u, k=100)`` (the compiled
+    per-sample cost), and 64 worlds' ``step(U, arrays=True)`` against ``step(U100, arrays=True)`` (k = 100),
+    alternating chunks of about 20-40 ms; the boundary is the median over the pairs of the difference per
+    (world-)sample, us. Runs long enough that no chunk reaches an end (one world 600 s; the 64 worlds 5 s each,
+    an episode's length: a world's trace arrays, and so the rows' spread in memory, grow with its duration)."""
+    out = {}
+    with hydrosim.open("elbow_hydraulic_sine", ["elbow"], overrides={"duration": 600.0}) as s:
+        s.reset()
+        u = np.zeros(1)
+        for _ in range(500):
+            s.step(u)
+        a, b = [], []
+        for _ in range(pairs):
+            a.append(tuple(v / 2000 for v in _chunk(lambda: s.step(u), 2000)))
+            b.append(tuple(v / (20 * K) for v in _chunk(lambda: s.step(u, k=K), 20)))
+        out["one_world"] = _pair_figures(a, b)
+    with hydrosim.open("elbow_hydraulic_sine", ["elbow"], overrides={"duration": 5.0}, worlds=N_WORLDS) as bs:
+        bs.reset(seed=range(N_WORLDS))
+        u1, u100 = np.zeros((N_WORLDS, 1)), np.zeros((N_WORLDS, K, 1))
+        for _ in range(20):
+            bs.step(u1, arrays=True)
+        a, b = [], []
+        for _ in range(pairs // 2):
+            a.append(tuple(v / (40 * N_WORLDS) for v in _chunk(lambda: bs.step(u1, arrays=True), 40)))
+            b.append(tuple(v / (K * N_WORLDS) for v in _chunk(lambda: bs.step(u100, arrays=True), 1)))
+        rate = round(1 / statistics.median(p[0] for p in a))
+        out["worlds_64"] = {**_pair_figures(a, b), "world_samples_per_s_k1": rate}
+    out["load_1min"] = load()
+    return out
+
+
 def load() -> float:
     return round(os.getloadavg()[0], 2)
 
@@ -181,7 +237,7 @@ def main(argv=None) -> int:
     res = {"samples_per_s": {k: round(v) for k, v in med.items()},
            "step_boundary_us": {k: round(1e6 / med[k] - 1e6 / med[r], 2) for k, r in ref.items()},
            "repeats": args.repeats, "load_1min": loads, "cpus": os.cpu_count(),
-           "loop_or_threads": [loop_or_threads(k) for k in (1, 10)]}
+           "loop_or_threads": [loop_or_threads(k) for k in (1, 10)], "paired": paired_boundary()}
     print(json.dumps(res, indent=2))
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)

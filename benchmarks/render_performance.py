@@ -103,6 +103,9 @@ def render(results: dict) -> str:
                           "|---:|---:|---:|---:|---:|"]
                 lines += [f"| {x['k']} | {x['one_loop']:,} | {x['two_threads']:,} | {x['ratio']:.2f} | "
                           f"{x['load_1min']:.2f} |" for x in lt]
+            pb = sa.get("paired")
+            if pb:
+                lines += _paired_boundary(pb)
         elif "batch_session_64" in r:
             ok = b["batch_session_64"] <= 1.0
             lines += ["", f"Targets: one world at most 5 us per sample ({'met' if b['session'] <= 5 else 'NOT met'}); "
@@ -220,6 +223,28 @@ def _startup(st: dict | None) -> list[str]:
                          + (" The failures are the two tests that compare this page and the README with startup.json, "
                             "which the benchmark is writing while it runs the suite." if r.get("failed") == 2 else ""))
     return lines + [""]
+def _paired_boundary(pb: dict) -> list[str]:
+    """The step boundary at k = 1 against k = 100 of the same session, in pairs (bench_step_api.paired_boundary)."""
+    one, many = pb["one_world"], pb["worlds_64"]
+    rows = [("one world, `Session.step(u)` (the thin path)", one, 5.0),
+            ("64 worlds, `step(U, arrays=True)`, per world-sample", many, 1.0)]
+    lines = ["", "The boundary read against the targets (\"The step boundary\" in docs/serving.md): one sample per "
+             "call against",
+             "100 per call of the same session, in alternating chunks of 20-40 ms, the median of the pairs' "
+             f"difference (load {pb['load_1min']:.2f};",
+             "CPU: this thread's CPU time, which leaves out the time the loaded machine ran others):", "",
+             "| us per (world-)sample | k = 1 | k = 100 | boundary | CPU k = 1 | CPU k = 100 | CPU boundary | target |",
+             "|---|---:|---:|---:|---:|---:|---:|---|"]
+    for name, r, bound in rows:
+        lines.append(f"| {name} | {r['k1_us']:.2f} | {r['k100_us']:.2f} | {r['boundary_us']:.2f} | "
+                     f"{r['cpu_k1_us']:.2f} | {r['cpu_k100_us']:.2f} | {r['cpu_boundary_us']:.2f} | "
+                     f"{_met(min(r['boundary_us'], r['cpu_boundary_us']), '<=', bound)} |")
+    rate = many["world_samples_per_s_k1"]
+    lines += ["", f"64 worlds at one sample per call: {rate:,} world-samples/s (target >= 100,000: "
+              f"{'met' if rate >= 1e5 else 'NOT met'})."]
+    return lines
+
+
 def _batch_section(bt: dict) -> list[str]:
     tm, sm, cs, b = bt["timer"], bt["simulation"], bt["cases"], bt["batch"]
     w, sp = cs["wall_s"], cs["speedup_over_main"]

@@ -23,7 +23,8 @@ straight into the worlds' pipeline arrays and advances every world in one compil
 is then handled by its Run in Python. Measured (benchmarks/bench_step_api.py, docs/performance.md), one
 loop over the worlds on the calling thread beat splitting them over two threads here: see docs/serving.md.
 A world whose scenario has a Python law on another joint steps through its Session (Python runs at its
-samples). Every world's trace is its lone Session's, bit for bit (tests/test_batch.py).
+samples). The worlds of one model key run on one compiled model, read only (:func:`hydrosim.core.batch.shared_model`;
+docs/serving.md, "The step boundary"). Every world's trace is its lone Session's, bit for bit (tests/test_batch.py).
 A BatchSession is driven from one thread at a time (the array form steps the worlds' runs itself, not
 through each Session's lock).
 """

@@ -21,7 +21,9 @@ row s at the s-th sample) and returns the observation at the last; a numpy array
 :attr:`Session.columns`. Such a call runs in one compiled loop (:mod:`hydrosim.core.stepping`): the commands
 are checked once and written straight into the pipeline's arrays, no dictionary or Observation per sample,
 the traces bit for bit those of n single steps (tests/test_session.py). A run whose scenario has a Python law
-on another joint steps one sample at a time in Python (its law runs at its samples).
+on another joint steps one sample at a time in Python (its law runs at its samples). ``step(u)`` of one
+float64 array of (joints,) takes the thinnest path: checked as floats, into the session's own buffer, the
+compiled boundary called through its typed entry (docs/serving.md, "The step boundary").
 
 Bad arguments are one line naming the argument (:class:`hydrosim.errors.InputError`): ``external`` that is
 a string, empty, repeats a joint or names one the scenario lacks; ``command`` other than torque or spool;

@@ -293,6 +293,9 @@ def test_the_array_form_steps_every_world_in_one_call_as_its_lone_session(k):
             obs = b.step(gain(obs.obs[:, :, 2], obs.obs[:, :, 0]), k=k, skip=skip, arrays=True)
             call += 1
         assert list(obs.status) == ["complete"] * 4
+        models = [s.run.sim.model for s in b.sessions]
+        # one compiled model read by the worlds of its key; the payload fault's world writes its own copy
+        assert models[0] is models[1] is models[3] and models[2] is not models[0]
         traces = b.close()
     for i, (tr, ref) in enumerate(zip(traces, alone, strict=True)):
         assert_same_trace(tr, ref, f"world {i}")

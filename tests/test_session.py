@@ -232,6 +232,45 @@ def test_k_held_samples_per_call_are_bit_identical_to_a_law_holding_its_command(
     assert calls == -(-round(sc.duration / dt) // k)  # k samples per call, the last call cut at the end
 
 
+def test_the_thin_one_sample_path_is_bit_identical_and_observes_what_the_run_holds():
+    """``step(u)`` with a float64 array of (joints,) and no k runs the thin path (typed entry, no dispatch):
+    across fault edges its trace is the Python law's, and every Observation it builds equals the one the
+    run's own measurement gives (``observe()``), field for field."""
+    sc = _faulty_elbow(0.35)
+    dt = sc.joint("elbow").control_dt
+
+    def law(s, y, ref):
+        return 4e4 * (ref - y)
+
+    reference = hydrosim.Simulation(sc, {"elbow": _Schedule(law, 1, dt)}).run()
+    steps = 0
+    with hydrosim.open(sc, external=["elbow"]) as s:
+        obs = s.reset()
+        while not obs.done:
+            o = obs.joints["elbow"]
+            obs = s.step(np.array([law(0, o.y, o.ref)]))
+            steps += 1
+            if not obs.done:
+                assert obs == s.observe() and type(obs.joints["elbow"]) is hydrosim.session.JointObservation
+                assert s.applied_row == steps - 1
+    _same_columns(s.trace, reference)
+    assert steps == round(sc.duration / dt)
+
+
+def test_bad_arrays_on_the_thin_path_raise_as_always_and_change_nothing():
+    sc = _smcspo_scenario(0.05)
+    with hydrosim.open(sc, external=["elbow"], command="spool") as s:
+        obs = s.reset()
+        for bad, says in ((np.array([math.nan]), "elbow: expected a finite spool command, got nan"),
+                          (np.array([-math.inf]), "elbow: expected a finite spool command, got -inf"),
+                          (np.array([1.0000001]), r"elbow: expected a spool command in \[-1, 1\]")):
+            with pytest.raises(ValueError, match=says):
+                s.step(bad)
+        assert s.run.k == 0 and s.signals() == {}
+        after = s.step(np.array([1.0]))  # the range's end is a valid command
+        assert after.t == pytest.approx(obs.t + sc.joint("elbow").control_dt)
+
+
 def test_an_array_of_k_commands_gives_row_s_at_the_s_th_sample_and_a_mapping_can_be_held():
     sc = _faulty_elbow(0.2)
     dt = sc.joint("elbow").control_dt
