@@ -123,22 +123,17 @@ class Observation:
     message: str = ""
 
 
-_new = object.__new__
-
-
 def _joint(z: list[float]) -> JointObservation:
     """``JointObservation(*z)``, made as its frozen dataclass makes it but without its five ``object.__setattr__``
     calls (the thin step path builds one per sample: 0.8 against 1.8 us here); equal to it, field for field."""
-    o = _new(JointObservation)
-    d = o.__dict__
+    d = (o := object.__new__(JointObservation)).__dict__
     d["y"], d["y_dot"], d["ref"], d["ref_d"], d["ref_dd"] = z
     return o
 
 
 def _running(t: float, joints: dict[str, JointObservation]) -> Observation:
     """``Observation(t, joints, tuple(joints), False, "running")``, made as :func:`_joint` makes its object."""
-    o = _new(Observation)
-    d = o.__dict__
+    d = (o := object.__new__(Observation)).__dict__
     d["t"], d["joints"], d["due"], d["done"], d["status"], d["message"] = t, joints, tuple(joints), False, "running", ""
     return o
 
@@ -366,7 +361,7 @@ class Session:
                 run.interrupted(exc)
                 return self._observe()
             run.spent(time.perf_counter() - t0)
-            out, obs, due, t = args[7], args[4], args[5], args[6]
+            obs, due, t, out = args[4:8]
             code, _, self.applied_row = out[0].tolist()
             if code != pl.NEED_PYTHON:
                 run.settle(code)
@@ -381,10 +376,9 @@ class Session:
         command buffer, the spool conversion as lists; None when the run may not be held."""
         if run is None or not run.holdable:
             return None
-        lst, _ = self._world_list(run)
-        obs, due, t, out = self._buffers
         U = np.zeros((1, 1, len(self._columns)))
-        args = (lst, U, np.zeros(1, dtype=np.int64), np.ones(1, dtype=np.int64), obs, due, t, out, stepping.NO_POLICY)
+        args = (self._world_list(run)[0], U, np.zeros(1, dtype=np.int64), np.ones(1, dtype=np.int64), *self._buffers,
+                stepping.NO_POLICY)
         spool = None if self._spool is None else tuple(a.tolist() for a in self._spool)
         # $HYDROSIM_MUJOCO_TIMER is read here, once per run (the environment costs microseconds a step)
         return stepping.entry(*args), args, U.reshape(-1), spool, timer_off(keep_timer())
