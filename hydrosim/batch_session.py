@@ -191,10 +191,10 @@ class BatchSession:
         if commands.dtype.kind not in "fiu":
             raise TypeError(f"commands: expected an array of numbers, got dtype {commands.dtype}")
         if commands.ndim == 2 and commands.shape == (n_w, n_e):
-            U = np.array(commands, dtype=np.float64)[:, None, :]
+            U = np.array(commands, dtype=np.float64, order="C")[:, None, :]  # C: the typed entry reads C arrays
             n = 1 if k is None else k
         elif commands.ndim == 3 and commands.shape[0] == n_w and commands.shape[2] == n_e and commands.shape[1] >= 1:
-            U = np.array(commands, dtype=np.float64)
+            U = np.array(commands, dtype=np.float64, order="C")
             n = U.shape[1] if k is None else k
             if n != U.shape[1]:
                 raise ValueError(f"commands: expected {n} samples (k) on axis 1, got {U.shape[1]}")
@@ -224,6 +224,9 @@ class BatchSession:
         if spool is not None:
             x0, g, valve = spool
             U = np.where(valve[:, None, :], (U - x0[:, None, :]) * g[:, None, :], U)
+        if not U.flags.c_contiguous:  # the typed entry (_world_list) reads C arrays
+            U = np.ascontiguousarray(U)
+        policy = policy if policy.flags.c_contiguous else np.ascontiguousarray(policy)
         runs, lst, hold, timer = self._world_list()
         fast = np.array([use[i] and r.holdable for i, r in enumerate(runs)]) if self._slow else use
         obs, due, t, out = self._buffers
@@ -325,7 +328,8 @@ class BatchSession:
             lst = stepping.world_list([r.world(cols) for r in runs])
             n_w, n_e = len(runs), len(cols)
             # numba's dispatch types every argument per call; the arrays _step_array passes are float64 / int64
-            # C arrays of these ranks (made by np.array, np.stack, np.where, np.zeros), so the entry is typed once
+            # C arrays of these ranks (np.array(order="C"), np.stack, np.where of C arrays, np.zeros; made so
+            # before each call if not), so the entry is typed once
             hold = stepping.entry(lst, np.zeros((n_w, 1, n_e)), np.zeros(n_w, dtype=np.int64),
                                   np.zeros(n_w, dtype=np.int64), *self._buffers, stepping.NO_POLICY)
             # $HYDROSIM_MUJOCO_TIMER is read here, once per reset (the environment costs microseconds a step)

@@ -301,6 +301,27 @@ def test_the_array_form_steps_every_world_in_one_call_as_its_lone_session(k):
         assert_same_trace(tr, ref, f"world {i}")
 
 
+def test_commands_in_any_memory_order_give_the_same_worlds():
+    """The array form calls the compiled boundary's typed entry (C arrays): commands in Fortran order, or a
+    strided view, as a vector env's column reordering makes them, must step the worlds exactly as C arrays do."""
+    sc = hydrosim.load("three_joint_demo", {"duration": 0.05})
+    external = ["base", "shoulder", "elbow"]
+    traces = []
+    for form in (np.ascontiguousarray, np.asfortranarray, lambda a: np.repeat(a, 2, axis=1)[:, ::2]):
+        with hydrosim.open([sc.replace({"seed": s}) for s in range(3)], external) as b:
+            b.reset()
+            obs, step = b.arrays(), 0
+            while not obs.done.all():
+                u = np.outer([1.0, -2.0, 3.0], [300.0, -200.0, 100.0]) * np.sin(0.1 * step) + 1e3 * obs.obs[:, :, 2]
+                commands = form(u)
+                obs, step = b.step(commands, arrays=True), step + 1
+            traces.append(b.close())
+    assert not np.asfortranarray(np.ones((3, 3)))[:, None, :].flags.c_contiguous  # the case is what it says
+    for other in traces[1:]:
+        for a, ref in zip(other, traces[0], strict=True):
+            assert_same_trace(a, ref)
+
+
 def test_the_array_form_checks_every_world_before_it_steps_any():
     worlds = _array_worlds()[:3]
     with hydrosim.open(worlds, ["elbow"], command="spool") as b:
