@@ -45,20 +45,20 @@ import warnings
 from typing import Any
 
 from controllers.layout import Layout
-from hydrosim.core.hydraulics.physics import ValveConsts as _Consts
-from hydrosim.core.hydraulics.physics import chamber_flows as _valve_flows
 from hydrosim.core.hydraulics.physics import (
+    ValveConsts,
+    chamber_flows,
     compressibility_potential,
     edge_openings,
+    friction_force_at,
+    net_flows,
     orifice_flow,
     orifice_flow_and_slope,
     orifice_flow_slope,
+    psi_invert,
+    rates_and_jacobian,
+    stop_force_at,
 )
-from hydrosim.core.hydraulics.physics import friction_force_at as _friction
-from hydrosim.core.hydraulics.physics import net_flows as _net_flows
-from hydrosim.core.hydraulics.physics import psi_invert as _psi_invert
-from hydrosim.core.hydraulics.physics import rates_and_jacobian as _rates
-from hydrosim.core.hydraulics.physics import stop_force_at as _stop
 
 #: Floor of the absolute chamber pressure in the discrete scheme, Pa (a safeguard, normally inactive).
 P_ABS_FLOOR = 1e-3
@@ -85,17 +85,17 @@ VALVE_STATE = Layout("valve.state", (
  VS_XP) = VALVE_STATE.indices
 VS_SIZE = len(VALVE_STATE)
 
-#: the constants after the _Consts fields (a tuple on the plain path, in the jitted path's array): friction
-#: (_friction_consts), end stops (_stop), the pressure floor, the slow-chamber bound, the cavitation pressure, the
-#: sub-step tolerance, the transition pressure, the dead band and half the hysteresis width
+#: the constants after the ValveConsts fields (a tuple on the plain path, in the jitted path's array): friction
+#: (physics.friction_consts), end stops (stop_force_at), the pressure floor, the slow-chamber bound, the cavitation
+#: pressure, the sub-step tolerance, the transition pressure, the dead band and half the hysteresis width
 VALVE_CONSTANTS = Layout("valve.constants", (
     "friction_amp", "friction_inv_vst", "friction_fc", "friction_inv_vco", "friction_fv", "stroke", "stop_k",
     "stop_d", "stop_delta", "p_floor", "slow", "p_cav", "tolerance", "p_cr", "dead_band", "half_hysteresis"))
 (VC_AMP, VC_INV_VST, VC_FC, VC_INV_VCO, VC_FV, VC_STROKE, VC_K, VC_D, VC_DELTA, VC_PFLOOR, VC_SLOW, VC_PCAV, VC_TOL,
  VC_PCR, VC_DB, VC_HYST) = VALVE_CONSTANTS.indices
 VC_SIZE = len(VALVE_CONSTANTS)
-#: the chamber constants (the _Consts fields) at the head of a cylinder's constants vector, before the VC_* ones
-CHAMBER_CONSTANTS = Layout("valve.chamber_constants", _Consts._fields)
+#: the chamber constants (the ValveConsts fields) at the head of a cylinder's constants vector, before the VC_* ones
+CHAMBER_CONSTANTS = Layout("valve.chamber_constants", ValveConsts._fields)
 (KC_KV, KC_PCR2, KC_PS, KC_PT, KC_U, KC_EL, KC_LIM, KC_CI, KC_CE, KC_A1, KC_A2, KC_V01, KC_V02S, KC_VMIN, KC_PA, KC_E,
  KC_C1, KC_C2) = CHAMBER_CONSTANTS.indices
 N_CONSTS = len(CHAMBER_CONSTANTS)
@@ -127,7 +127,7 @@ def open_position(s, c, x: float) -> float:
     return x
 
 
-def step_begin(s, k: _Consts, c, dt: float, y: float, v: float, x_cmd: float) -> tuple[float, float, float]:
+def step_begin(s, k: ValveConsts, c, dt: float, y: float, v: float, x_cmd: float) -> tuple[float, float, float]:
     """The start of a step: the clamped command u (and the saturation counter), the flow velocity vf with the
     displacement bookkeeping, the piston position at the first sub-step's midpoint. Returns (u, vf, ym)."""
     lim = k.lim
@@ -153,7 +153,7 @@ def step_begin(s, k: _Consts, c, dt: float, y: float, v: float, x_cmd: float) ->
     return u, vf, y + v * (0.5 * s[VS_H])
 
 
-def substep(s, k: _Consts, c, u: float, vf: float, ym: float, x: float, w: float, p1: float, p2: float):
+def substep(s, k: ValveConsts, c, u: float, vf: float, ym: float, x: float, w: float, p1: float, p2: float):
     """One hydraulic sub-step (h = s[VS_H]) of the spool and the chamber pressures at the supply and tank
     pressures of ``k``; the piston at ym (the sub-step's midpoint), flow velocity vf.
 
@@ -169,7 +169,7 @@ def substep(s, k: _Consts, c, u: float, vf: float, ym: float, x: float, w: float
     xn = u + s[VS_F11] * dx + s[VS_F12] * w
     w = s[VS_F21] * dx + s[VS_F22] * w
     xo = open_position(s, c, 0.5 * (x + xn))
-    f1, f2, j11, j12, j21, j22, b1, b2, d1, d2 = _rates(k, xo, p1, p2, ym, vf)
+    f1, f2, j11, j12, j21, j22, b1, b2, d1, d2 = rates_and_jacobian(k, xo, p1, p2, ym, vf)
     x = xn
     if j11 > 0.0:
         j11 = 0.0
@@ -188,13 +188,13 @@ def substep(s, k: _Consts, c, u: float, vf: float, ym: float, x: float, w: float
     sa = p1 + pa
     if sa < slow or q1 + pa < 0.5 * sa:
         beta = e * sa * (sa + c1) / (sa * sa + c2)
-        q1 = _psi_invert(compressibility_potential(sa, e, c1) + h * (f1 / beta) / (1.0 - hh * d1),
+        q1 = psi_invert(compressibility_potential(sa, e, c1) + h * (f1 / beta) / (1.0 - hh * d1),
                          sa, e, c1, c2) - pa
         psi1 = 1.0
     sa = p2 + pa
     if sa < slow or q2 + pa < 0.5 * sa:
         beta = e * sa * (sa + c1) / (sa * sa + c2)
-        q2 = _psi_invert(compressibility_potential(sa, e, c1) + h * (f2 / beta) / (1.0 - hh * d2),
+        q2 = psi_invert(compressibility_potential(sa, e, c1) + h * (f2 / beta) / (1.0 - hh * d2),
                          sa, e, c1, c2) - pa
         psi2 = 1.0
     p1 = q1 if q1 > pfloor else pfloor
@@ -202,7 +202,7 @@ def substep(s, k: _Consts, c, u: float, vf: float, ym: float, x: float, w: float
     return x, w, p1, p2, xo, a11, a12, a21, a22, det, b1, b2, psi1, psi2
 
 
-def step_end(s, k: _Consts, c, y: float, v: float, x_cmd: float, x: float, w: float, p1: float, p2: float
+def step_end(s, k: ValveConsts, c, y: float, v: float, x_cmd: float, x: float, w: float, p1: float, p2: float
               ) -> tuple[float, float, float, float, float, float, float]:
     """The end of a step: commit the state (or flag a divergence), the counters, the flows and the force;
     returns what :func:`step_core` returns."""
@@ -231,7 +231,7 @@ def step_end(s, k: _Consts, c, y: float, v: float, x_cmd: float, x: float, w: fl
     s[VS_CONTACT] = 1.0 if contact else 0.0
     # outputs: the valve flows at the new state, the force to apply over this step
     xo = edge_position(s, c, x)
-    qa, qb = _valve_flows(k.kv, c[VC_PCR], k.ps, k.pt, k.u, k.el, k.lim, xo, p1, p2)
+    qa, qb = chamber_flows(k.kv, c[VC_PCR], k.ps, k.pt, k.u, k.el, k.lim, xo, p1, p2)
     s[VS_QA] = qa
     s[VS_QB] = qb
     f = _applied_force(c, fh, y, v)
@@ -242,11 +242,11 @@ def step_end(s, k: _Consts, c, y: float, v: float, x_cmd: float, x: float, w: fl
 def _applied_force(c, fh: float, y: float, v: float) -> float:
     """The force a step applies: the held hydraulic force fh (A1 p1 - A2 p2 at the step's start) minus the
     friction at v plus the end stop at y, v (``c`` the VC_* constants)."""
-    return (fh - _friction(v, c[VC_AMP], c[VC_INV_VST], c[VC_FC], c[VC_INV_VCO], c[VC_FV])
-            + _stop(y, v, c[VC_STROKE], c[VC_K], c[VC_D], c[VC_DELTA]))
+    return (fh - friction_force_at(v, c[VC_AMP], c[VC_INV_VST], c[VC_FC], c[VC_INV_VCO], c[VC_FV])
+            + stop_force_at(y, v, c[VC_STROKE], c[VC_K], c[VC_D], c[VC_DELTA]))
 
 
-def step_core(s, k: _Consts, c, dt: float, y: float, v: float, x_cmd: float
+def step_core(s, k: ValveConsts, c, dt: float, y: float, v: float, x_cmd: float
                ) -> tuple[float, float, float, float, float, float, float]:
     """One :meth:`ValveCylinder.step` on the state vector ``s`` (slots VS_*).
 
@@ -268,10 +268,10 @@ def step_core(s, k: _Consts, c, dt: float, y: float, v: float, x_cmd: float
     return step_end(s, k, c, y, v, x_cmd, x, w, p1, p2)
 
 
-def consts_at(c, ps: float, pt: float) -> _Consts:
+def consts_at(c, ps: float, pt: float) -> ValveConsts:
     """The chamber constants of the constants vector ``c`` with the supply and tank pressures ps, pt (Pa)."""
-    return _Consts(c[KC_KV], c[KC_PCR2], ps, pt, c[KC_U], c[KC_EL], c[KC_LIM], c[KC_CI], c[KC_CE], c[KC_A1],
-                   c[KC_A2], c[KC_V01], c[KC_V02S], c[KC_VMIN], c[KC_PA], c[KC_E], c[KC_C1], c[KC_C2])
+    return ValveConsts(c[KC_KV], c[KC_PCR2], ps, pt, c[KC_U], c[KC_EL], c[KC_LIM], c[KC_CI], c[KC_CE], c[KC_A1],
+                       c[KC_A2], c[KC_V01], c[KC_V02S], c[KC_VMIN], c[KC_PA], c[KC_E], c[KC_C1], c[KC_C2])
 
 
 def edge_position(s, c, x: float) -> float:
@@ -286,7 +286,8 @@ def edge_position(s, c, x: float) -> float:
     return xo
 
 
-def port_slopes(k: _Consts, c, xo: float, p1: float, p2: float) -> tuple[float, float, float, float, float, float]:
+def port_slopes(k: ValveConsts, c, xo: float, p1: float, p2: float
+                ) -> tuple[float, float, float, float, float, float]:
     """At opening position xo (after play and dead band) and chamber pressures p1, p2: the P-port flow, the
     T-port flow and the four edges' orifice slopes (s_PA, s_AT, s_PB, s_BT), m^3/(s Pa)."""
     o_pa, o_at, o_pb, o_bt = edge_openings(xo, k.u, k.el, k.lim)
@@ -300,7 +301,7 @@ def port_slopes(k: _Consts, c, xo: float, p1: float, p2: float) -> tuple[float, 
 
 def step_entry(s, c, dt: float, y: float, v: float, x_cmd: float
                 ) -> tuple[float, float, float, float, float, float, float]:
-    """The jitted entry: ``c`` is the _Consts fields followed by the VC_* constants (one float64 array)."""
+    """The jitted entry: ``c`` is the ValveConsts fields followed by the VC_* constants (one float64 array)."""
     k = consts_at(c, c[KC_PS], c[KC_PT])
     return step_core(s, k, c[N_CONSTS:], dt, y, v, x_cmd)
 
@@ -308,7 +309,7 @@ def step_entry(s, c, dt: float, y: float, v: float, x_cmd: float
 def force_entry(s, c, y: float, v: float) -> float:
     """The force the next step from state ``s`` applies at piston y (m), v (m/s), N, without stepping: what
     :func:`step_entry` returns as its force for the same s, c, y, v (the same operations, so the same bits).
-    ``s`` and ``c`` as for :func:`step_entry` (state slots, then the _Consts fields and the VC_* constants).
+    ``s`` and ``c`` as for :func:`step_entry` (state slots, then the ValveConsts fields and the VC_* constants).
     For hosts that apply the force and advance the state in two calls (the MuJoCo plugin, docs/plugin.md)."""
     fh = c[KC_A1] * s[VS_P1] - c[KC_A2] * s[VS_P2]
     return _applied_force(c[N_CONSTS:], fh, y, v)
@@ -322,9 +323,9 @@ STATE_SLOTS = {"spool": VS_X, "spool_velocity": VS_W, "p1": VS_P1, "p2": VS_P2, 
 STATE_SIZE = VS_SIZE
 
 #: the functions the kernel calls (compiled by numba as they are)
-KERNEL_CALLEES = (edge_openings, orifice_flow, _valve_flows, _friction, _stop, _net_flows, _rates,
-                   compressibility_potential, _psi_invert, open_position, edge_position, step_begin, substep,
-                   step_end, step_core, orifice_flow_slope, consts_at, orifice_flow_and_slope, port_slopes,
+KERNEL_CALLEES = (edge_openings, orifice_flow, chamber_flows, friction_force_at, stop_force_at, net_flows,
+                   rates_and_jacobian, compressibility_potential, psi_invert, open_position, edge_position, step_begin,
+                   substep, step_end, step_core, orifice_flow_slope, consts_at, orifice_flow_and_slope, port_slopes,
                    _applied_force)
 _SIG = "UniTuple(float64, 7)(float64[::1], float64[::1], float64, float64, float64, float64)"
 _jit_kernel: Any = None          # the compiled step_entry, once built
