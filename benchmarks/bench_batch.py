@@ -8,7 +8,8 @@ load printed beside them):
 - ``timer``: bare ``mj_step`` of the hydraulic elbow's model (``elbow_hydraulic_sine``), MuJoCo's ``mjcb_time``
   left installed against switched off (:mod:`hydrosim.core.timer`), and a whole 8 s run of the scenario
   (``Simulation.run``) with the timer left on (``HYDROSIM_MUJOCO_TIMER=1``) against off (the default now);
-  the run against bare ``mj_step`` with the timer off (the target: at most 1.8x).
+  the run against bare ``mj_step`` with the timer off (the target: at most 1.8x), measured in alternating pairs
+  from the same initial state (benchmarks/paired.py: the median per-pair ratio, its quartiles, the load).
 - ``simulation``: ``Simulation(scenario)`` of a scenario built before (the cached model copied) against
   ``MjSpec.compile`` of its model, ms of wall time (and of this process's CPU time, which a loaded machine
   inflates less).
@@ -39,6 +40,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from bench_sweep import machine_busy_s, process_cpu_s  # noqa: E402
+from paired import paired_run_over_bare  # noqa: E402
 
 import hydrosim  # noqa: E402
 from hydrosim.core import model_cache, timer  # noqa: E402
@@ -98,12 +100,15 @@ def timer_figures(repeats: int) -> dict:
         run_off.append(n / _run(sc))
     m = {k: statistics.median(v) for k, v in (("bare_on", on), ("bare_off", off), ("run_on", run_on),
                                                ("run_off", run_off))}
+    # the run against bare: alternating pairs, the median per-pair ratio (benchmarks/paired.py)
+    pair = paired_run_over_bare(sc, max(21, 4 * repeats))
     return {"scenario": SCENARIO, "bare_timer_on_steps_per_s": round(m["bare_on"]),
             "bare_timer_off_steps_per_s": round(m["bare_off"]), "bare_speedup": round(m["bare_off"] / m["bare_on"], 3),
             "run_timer_on_steps_per_s": round(m["run_on"]), "run_timer_off_steps_per_s": round(m["run_off"]),
             "run_speedup": round(m["run_off"] / m["run_on"], 3),
-            "run_over_bare_timer_off": round(m["bare_off"] / m["run_off"], 3),
-            "real_time_factor": round(m["run_off"] * sc.physics_dt, 1)}
+            "run_over_bare_timer_off": pair["ratio"], "run_over_bare_quartiles": pair["ratio_quartiles"],
+            "run_over_bare_pairs": pair["pairs"], "run_over_bare_load": pair["load"],
+            "real_time_factor": pair["real_time_factor"]}
 
 
 def simulation_figures(repeats: int) -> dict:

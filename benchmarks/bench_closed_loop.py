@@ -4,18 +4,18 @@
 
 What is measured (medians of interleaved repeats; the machine is shared and noisy: read ratios):
 
-- ``ratios``: for each scenario, physics steps per second of the whole closed loop (``Simulation.run``:
-  the sample pipeline with its laws, sensors, actuators and trace rows, building the trace; no recording,
-  no files) against bare ``mj_step`` on the same compiled model and physics step with constant controls
-  (MuJoCo's timer callback off, as it is in the loop: :mod:`hydrosim.core.timer`);
-  their ratio and the loop's real-time factor (simulated s per wall s).
+- ``ratios``: for each scenario, the whole closed loop (``Simulation.run``: the sample pipeline with its laws,
+  sensors, actuators and trace rows, building the trace; no recording, no files) against bare ``mj_step`` of the
+  same steps on the same compiled model from the same initial state (benchmarks/paired.py), measured in
+  alternating pairs: the median of the per-pair ratios, their quartiles, the load; and the loop's real-time
+  factor (simulated s per wall s).
 - ``faults``: a fault scenario against the same scenario with its faults removed.
 - ``python_controller``: a user's Python controller class on one joint (the elbow of elbow_step, every 2 ms)
   against the bundled PID there: the added wall time per sample of that joint.
 - ``split``: where a physics step of the hydraulic elbow goes: MuJoCo (``mj_step1`` + ``mj_step2`` in a
   compiled loop), the valve-cylinder steps (the compiled step on the run's own inputs, shoulder and elbow),
   the laws (the compiled law calls on the run's own measurements) and the rest (sensors, actuator mapping,
-  trace rows, the trace's assembly).
+  trace rows, the trace's assembly: the run less the three, within each round, then the median).
 
 With ``--out`` the figures are written as JSON (docs/performance.md is generated from it by
 ``benchmarks/write_docs.py``).
@@ -44,23 +44,16 @@ from controllers.jit import JIT, jit  # noqa: E402
 from hydrosim.core import pipeline  # noqa: E402
 from hydrosim.core.actuators import servo_valve  # noqa: E402
 from hydrosim.core.hydraulics.kernel import O_FORCE  # noqa: E402
-from hydrosim.core.simulation import Simulation, build_model  # noqa: E402
+from hydrosim.core.simulation import Simulation  # noqa: E402
 from hydrosim.core.timer import timer_off  # noqa: E402
+
+sys.path.insert(0, str(ROOT / "benchmarks"))
+from paired import initial_data, paired_run_over_bare  # noqa: E402
 
 RATIO_SCENARIOS = {"spo_torque": "benchmarks/spo_torque.toml", "three_joint_demo": "scenarios/three_joint_demo.toml",
                    "elbow_hydraulic_sine": "scenarios/elbow_hydraulic_sine.toml",
                    "elbow_hydraulic_sine_power_unit": "scenarios/circuit/elbow_hydraulic_sine_power_unit.toml"}
 FAULT_SCENARIO = "scenarios/faults/sensor_faults.toml"
-
-
-def bare_steps_per_s(scenario, n_steps: int) -> float:
-    model = build_model(scenario)
-    data = mujoco.MjData(model)
-    mujoco.mj_forward(model, data)
-    with timer_off():  # as in the loop: MuJoCo's stage timers off (hydrosim.core.timer)
-        t0 = time.perf_counter()
-        mujoco.mj_step(model, data, n_steps)
-        return n_steps / (time.perf_counter() - t0)
 
 
 def run_wall(scenario, controllers=None) -> float:
@@ -124,18 +117,18 @@ def cost_split(path: str, repeats: int) -> dict:
     """Per physics step, microseconds: total, MuJoCo, hydraulics, laws, rest (medians)."""
     sc = hydrosim.load(ROOT / path)
     n = round(sc.duration / sc.physics_dt)
-    totals, mj, hy, laws = [], [], [], []
+    totals, mj, hy, laws, rest = [], [], [], [], []
     sim = Simulation(sc)
     trace = sim.run()
-    for _ in range(repeats):
+    for rep in range(repeats + 1):  # the first round warms (compiles) the timed functions and is dropped
         sim = Simulation(sc)
         t0 = time.perf_counter()
         trace = sim.run()
         totals.append((time.perf_counter() - t0) / n)
-        sim._reset()
+        start = initial_data(sim)  # the run's initial state (benchmarks/paired.py)
         t0 = time.perf_counter()
         with timer_off():
-            _mujoco_only(sim.model._address, sim.data._address, n)
+            _mujoco_only(sim.model._address, start._address, n)
         mj.append((time.perf_counter() - t0) / n)
         t_h = t_l = 0.0
         for j in sc.joints:
@@ -159,11 +152,14 @@ def cost_split(path: str, repeats: int) -> dict:
             t0 = time.perf_counter()
             _laws_only(law, p, xs, sig, *cols)
             t_l += time.perf_counter() - t0
+        if rep == 0:
+            totals.pop(), mj.pop()
+            continue
         hy.append(t_h / n)
         laws.append(t_l / n)
+        rest.append(totals[-1] - mj[-1] - hy[-1] - laws[-1])  # within the round (the parts back to back)
     med = {k: statistics.median(v) * 1e6 for k, v in (("total", totals), ("mujoco", mj), ("hydraulics", hy),
-                                                       ("laws", laws))}
-    med["rest"] = med["total"] - med["mujoco"] - med["hydraulics"] - med["laws"]
+                                                       ("laws", laws), ("rest", rest))}
     med["real_time_factor"] = 1e6 * sc.physics_dt / med["total"]
     return {k: round(v, 3) for k, v in med.items()}
 
@@ -171,25 +167,22 @@ def cost_split(path: str, repeats: int) -> dict:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--repeats", type=int, default=7)
+    p.add_argument("--pairs", type=int, default=21, help="run/bare pairs per scenario for the ratios")
     p.add_argument("--out", help="write the figures to this JSON file")
     args = p.parse_args(argv)
     out: dict = {"machine": f"{platform.machine()}, {platform.python_version()}, mujoco {mujoco.__version__}",
-                 "compiled": JIT, "repeats": args.repeats, "ratios": {}}
-    print(f"mujoco {mujoco.__version__}; compiled pipeline: {JIT}; {args.repeats} interleaved repeats; medians")
+                 "compiled": JIT, "repeats": args.repeats, "pairs": args.pairs, "ratios": {}}
+    print(f"mujoco {mujoco.__version__}; compiled pipeline: {JIT}; ratios: medians of {args.pairs} run/bare pairs; "
+          f"the rest: {args.repeats} interleaved repeats, medians")
     print(f"{'scenario':24s} {'loop steps/s':>13s} {'bare steps/s':>13s} {'ratio':>7s} {'real-time x':>12s}")
     for name, path in RATIO_SCENARIOS.items():
         sc = hydrosim.load(ROOT / path)
-        n = round(sc.duration / sc.physics_dt)
-        run_wall(sc)  # warm
-        loop, bare = [], []
-        for _ in range(args.repeats):
-            loop.append(n / run_wall(sc))
-            bare.append(bare_steps_per_s(sc, n))
-        ml, mb = statistics.median(loop), statistics.median(bare)
-        rtf = ml * sc.physics_dt
-        out["ratios"][name] = {"loop_steps_per_s": round(ml), "bare_steps_per_s": round(mb),
-                               "ratio": round(mb / ml, 3), "real_time_factor": round(rtf, 1)}
-        print(f"{name:24s} {ml:13.0f} {mb:13.0f} {mb / ml:6.2f}x {rtf:11.1f}x")
+        r = paired_run_over_bare(sc, args.pairs)
+        out["ratios"][name] = {"loop_steps_per_s": r["loop_steps_per_s"],
+                               "bare_steps_per_s": round(1e6 / r["bare_us_per_step"]), **r}
+        print(f"{name:24s} {r['loop_steps_per_s']:13.0f} {1e6 / r['bare_us_per_step']:13.0f} {r['ratio']:6.2f}x "
+              f"{r['real_time_factor']:11.1f}x  (quartiles {r['ratio_quartiles'][0]:.2f}-{r['ratio_quartiles'][1]:.2f},"
+              f" load {r['load'][0]:.2f}-{r['load'][1]:.2f})")
 
     sc = hydrosim.load(ROOT / FAULT_SCENARIO)
     clean = sc.replace({f"joints.{j.name}.faults": [] for j in sc.joints if j.faults})

@@ -16,9 +16,9 @@ ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "docs" / "performance"
 PAGE = ROOT / "docs" / "performance.md"
 
-TARGETS = {"spo_torque": ("ratio", "<=", 1.6), "three_joint_demo": ("ratio", "<=", 2.0),
-           "elbow_hydraulic_sine": ("real_time_factor", ">=", 150.0),
-           "elbow_hydraulic_sine_power_unit": ("real_time_factor", ">=", 100.0)}
+TARGETS = {"spo_torque": [("ratio", "<=", 1.6)], "three_joint_demo": [("ratio", "<=", 2.0)],
+           "elbow_hydraulic_sine": [("real_time_factor", ">=", 150.0), ("ratio", "<=", 1.8)],  # issue 23: 1.8x
+           "elbow_hydraulic_sine_power_unit": [("real_time_factor", ">=", 100.0)]}
 
 
 def _met(value: float, op: str, bound: float) -> str:
@@ -38,16 +38,27 @@ def render(results: dict) -> str:
                   f"({cl['machine']}; compiled pipeline: {cl['compiled']}; {cl['repeats']} repeats).", "",
                   "The loop is a whole `Simulation.run` (the sample pipeline, the trace's assembly; no files); bare",
                   "is `mj_step` on the same compiled model with constant controls, MuJoCo's timer callback off in",
-                  "both (`hydrosim.core.timer`).", "",
-                  "| scenario | loop steps/s | bare steps/s | loop / bare | real-time factor | target |",
+                  "both (`hydrosim.core.timer`)."]
+        if "pairs" in cl:
+            lines += ["Bare starts from the run's own initial state (the scenario's keyframe and joints' initial q,",
+                      "qd; `ctrl` 0), restored before each chunk, and does the run's number of steps in one `mj_step`",
+                      "call: the same model from the same start, without anything hydrosim adds. The two alternate",
+                      "(one whole run, then the bare steps, the order swapped every pair: tens of ms each, as this",
+                      "machine's cores switch between two speed regimes) and the ratio is the median of the",
+                      f"{cl['pairs']} per-pair ratios, with their quartiles and the 1-minute load before and after",
+                      "(`benchmarks/paired.py`)."]
+        lines += ["", "| scenario | loop steps/s | bare steps/s | loop / bare | real-time factor | target |",
                   "|---|---:|---:|---:|---:|---|"]
         for name, r in cl["ratios"].items():
-            key, op, bound = TARGETS.get(name, (None, None, None))
-            target = _met(r[key], op, bound) if key else ""
-            if key == "real_time_factor":
-                target = "real time " + target
-            lines.append(f"| {name} | {r['loop_steps_per_s']:,} | {r['bare_steps_per_s']:,} | {r['ratio']:.2f}x | "
-                         f"{r['real_time_factor']:.0f}x | {target} |")
+            targets = []
+            for key, op, bound in TARGETS.get(name, []):
+                targets.append(("real time " if key == "real_time_factor" else "ratio ") + _met(r[key], op, bound))
+            ratio = f"{r['ratio']:.2f}x"
+            if "ratio_quartiles" in r:
+                q, load = r["ratio_quartiles"], r["load"]
+                ratio += f" ({q[0]:.2f}-{q[1]:.2f}; load {load[0]:.1f}-{load[1]:.1f})"
+            lines.append(f"| {name} | {r['loop_steps_per_s']:,} | {r['bare_steps_per_s']:,} | {ratio} | "
+                         f"{r['real_time_factor']:.0f}x | {'; '.join(targets)} |")
         f = cl["faults"]
         lines += ["", f"A fault scenario (`{f['scenario']}`) takes {f['ratio']:.2f}x the time of the same scenario",
                   f"without its faults ({f['with_faults_s'] * 1e3:.1f} ms against {f['without_s'] * 1e3:.1f} ms; "
@@ -234,7 +245,11 @@ def _batch_section(bt: dict) -> list[str]:
             f"({tm['bare_speedup']:.2f}x);",
             f"the whole run {tm['run_timer_on_steps_per_s']:,} against {tm['run_timer_off_steps_per_s']:,} steps/s "
             f"({tm['run_speedup']:.2f}x, traces bit-identical). The run is {tm['run_over_bare_timer_off']:.2f}x bare "
-            f"`mj_step` with the timer off",
+            f"`mj_step` with the timer off" + (
+                f" (median of {tm['run_over_bare_pairs']} alternating run/bare pairs, quartiles "
+                f"{tm['run_over_bare_quartiles'][0]:.2f}-{tm['run_over_bare_quartiles'][1]:.2f}, load "
+                f"{tm['run_over_bare_load'][0]:.2f}-{tm['run_over_bare_load'][1]:.2f})"
+                if "run_over_bare_pairs" in tm else ""),
             f"(target <= 1.8x: {'met' if ratio_ok else 'NOT met'}), {tm['real_time_factor']:.0f}x real time.", "",
             f"`Simulation()` of a scenario built before: {sm['simulation_ms']:.2f} ms of wall time, "
             f"{sm['simulation_cpu_ms']:.2f} ms of CPU (the cached model copied; target <= 3 ms: "
