@@ -275,7 +275,7 @@ def sample_laws(k, t, JS, ST, AP, AS, P, X, SIG, PO, XO, SIGO, REF, FS, FST, LAN
     return -1
 
 
-@jit_nogil  # releases the GIL: a batch runs worlds in threads (hydrosim.core.threads)
+@jit_nogil(refcounts=False)  # releases the GIL (a batch runs worlds in threads); no refcounts (threads.jit_nogil)
 def advance(k, k_end, resume, rk4, base, dt, mj, joints, laws, inputs, faults, circuit, records):
     """Run rows k .. k_end - 1; ``resume`` continues row k after the caller supplied its Python laws.
 

@@ -15,11 +15,18 @@ import os
 from controllers import jit as project_jit
 
 
-def jit_nogil(fn):
-    """``numba.njit(nogil=True)`` of ``fn`` (cached), or ``fn`` itself without numba."""
+def jit_nogil(fn=None, *, refcounts: bool = True):
+    """``numba.njit(nogil=True)`` of ``fn`` (cached), or ``fn`` itself without numba.
+
+    ``refcounts=False`` (as ``@jit_nogil(refcounts=False)``): compiled without numba's reference counting of
+    arrays (its ``_nrt=False``), for a loop that only indexes arrays its caller holds and allocates none
+    (docs/design.md, "The loop's cost")."""
+    if fn is None:
+        return lambda f: jit_nogil(f, refcounts=refcounts)
     if not project_jit.JIT:
         return fn
-    return project_jit.njit(fn, nogil=True)  # cached in the directory of fn's compiled unit
+    options = {} if refcounts else {"_nrt": False}
+    return project_jit.njit(fn, nogil=True, **options)  # cached in the directory of fn's compiled unit
 
 
 def cores() -> int:
