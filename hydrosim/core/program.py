@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from functools import reduce
+from functools import lru_cache, reduce
 
 import mujoco
 import numpy as np
@@ -51,6 +51,30 @@ def compiled_law(controller: Controller) -> int | None:
 
 
 
+def reference_rows(signal, n_rows: int, row_dt: float) -> np.ndarray:
+    """(x, x', x'') of the signal (a reference, a disturbance) at the times k * row_dt, k < n_rows: (3, n_rows),
+    read-only.
+
+    The same evaluation (``signal.value`` on the same times) as in every run, kept for the next run with an
+    equal reference and the same rows (the signal kinds are frozen dataclasses: equal signals, equal values;
+    an unhashable one is evaluated each time): a run of ``elbow_hydraulic_sine`` spent ~4 % of its time
+    evaluating its references' powers and sines."""
+    try:
+        hash(signal)
+    except TypeError:
+        return _evaluate_rows(signal, n_rows, row_dt)
+    return _cached_rows(signal, n_rows, row_dt)
+
+
+def _evaluate_rows(signal, n_rows: int, row_dt: float) -> np.ndarray:
+    out = np.array(signal.value(np.arange(n_rows) * row_dt), dtype=float)
+    out.flags.writeable = False
+    return out
+
+
+_cached_rows = lru_cache(maxsize=32)(_evaluate_rows)
+
+
 class Program:
     """The pipeline's arrays for one run of a Simulation, and the trace read back from them."""
 
@@ -66,8 +90,7 @@ class Program:
         self.base = base = reduce(math.gcd, (j.steps_per_sample for j in joints))
         self.n_rows = n_rows = max(1, int(round(sc.duration / (base * dt))))
         n_steps = n_rows * base
-        self.t = t = np.arange(n_rows) * (base * dt)
-        t_steps = np.arange(n_steps) * dt
+        self.t = np.arange(n_rows) * (base * dt)
         self.every = every = [j.steps_per_sample // base for j in joints]
         ctrls = [sim.controllers[j.name] for j in joints]
         observers = [sim.observers.get(j.name) for j in joints]
@@ -79,15 +102,15 @@ class Program:
         except InputError as exc:  # a start the actuator cannot hold (bad input): name the scenario's file
             raise InputError(exc.source or sc.source, exc.key, exc.expected) from None
 
-        # references per row, disturbances per physics step (constant ones set once)
-        self.REF = np.zeros((nj, len(pl.REF_ROWS), n_rows))
+        # references per row (every element written), disturbances per physics step (constant ones set once)
+        self.REF = np.empty((nj, len(pl.REF_ROWS), n_rows))
         for i, j in enumerate(joints):
-            self.REF[i] = np.array(j.reference.value(t), dtype=float)
+            self.REF[i] = reference_rows(j.reference, n_rows, base * dt)
         varying = [j.disturbance.kind != "constant" for j in joints]
         self.DIST = np.zeros((nj, n_steps if any(varying) else 1))
         for i, j in enumerate(joints):
             if varying[i]:
-                self.DIST[i] = j.disturbance.value(t_steps)[0]
+                self.DIST[i] = reference_rows(j.disturbance, n_steps, dt)[0]
             else:
                 d.qfrc_applied[sim._dof[j.name]] = j.disturbance.value(0.0)[0]
         n_noise = max(n_rows // e + 1 for e in every)
@@ -153,8 +176,9 @@ class Program:
         # column-major per joint (joint, signal, row): the trace's columns are contiguous slices
         self.LANE = np.zeros((nj, width, n_rows))
         self.PHYS = np.zeros((nj, max(len(n) for n in self.phys_names), n_rows))
-        self.BPOS = np.zeros((n_rows, m.nbody - 1, 3))
-        self.BQUAT = np.zeros((n_rows, m.nbody - 1, 4))
+        # the body poses: every element of a row written at its start (begin_row), so not zeroed first
+        self.BPOS = np.empty((n_rows, m.nbody - 1, 3))
+        self.BQUAT = np.empty((n_rows, m.nbody - 1, 4))
 
         # per-joint spec and state; each actuator's parameters and state, laid out by its kind's declaration
         self.JS = np.zeros((nj, len(pl.JOINT_SPEC)))
