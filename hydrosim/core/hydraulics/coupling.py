@@ -78,6 +78,14 @@ def record_circuit(k, CS, CC, CREC):
 
 
 @jitable
+def valve_rows(i, VS, VC, ps, pt):
+    """Coupled joint i's valve: its state row, its chamber constants at the supply and return pressures ps, pt
+    (Pa) and the rest of its constants (the VC_* slots)."""
+    c = VC[i]
+    return VS[i], consts_at(c, ps, pt), c[N_CONSTS:]
+
+
+@jitable
 def circuit_step(JS, coupled, AP, AS, VS, VC, CS, CC, CW, W, dt, ctrl, ten_length, ten_velocity, ten_J):
     """Every valve-driven joint and the circuit over one physics step, coupled at each sub-step: each valve
     takes its sub-step at the supply and return pressures of the sub-step's start, hands its P- and T-port
@@ -91,10 +99,9 @@ def circuit_step(JS, coupled, AP, AS, VS, VC, CS, CC, CW, W, dt, ctrl, ten_lengt
     for i in range(nj):
         if JS[i, coupled] == 0.0:
             continue
-        vs = VS[i]
-        c = VC[i]
+        vs, k, ct = valve_rows(i, VS, VC, ps, pt)
         y, v, x_cmd = valve_start(i, AP, AS, VS, ten_length, ten_velocity, ten_J)
-        u, vf, ym = step_begin(vs, consts_at(c, ps, pt), c[N_CONSTS:], dt, y, v, x_cmd)
+        u, vf, ym = step_begin(vs, k, ct, dt, y, v, x_cmd)
         w = CW[i]
         w[CW_U] = u
         w[CW_VF] = vf
@@ -114,11 +121,8 @@ def circuit_step(JS, coupled, AP, AS, VS, VC, CS, CC, CW, W, dt, ctrl, ten_lengt
         for i in range(nj):
             if JS[i, coupled] == 0.0:
                 continue
-            vs = VS[i]
-            c = VC[i]
+            vs, k, ct = valve_rows(i, VS, VC, ps, pt)
             w = CW[i]
-            k = consts_at(c, ps, pt)
-            ct = c[N_CONSTS:]
             p1n, p2n = w[CW_P1], w[CW_P2]
             x, xd, q1, q2, xo, a11, a12, a21, a22, det, b1, b2, psi1, psi2 = substep(
                 vs, k, ct, w[CW_U], w[CW_VF], w[CW_YM], w[CW_X], w[CW_XD], p1n, p2n)
@@ -169,11 +173,8 @@ def circuit_step(JS, coupled, AP, AS, VS, VC, CS, CC, CW, W, dt, ctrl, ten_lengt
     for i in range(nj):
         if JS[i, coupled] == 0.0:
             continue
-        vs = VS[i]
-        c = VC[i]
+        vs, k, ct = valve_rows(i, VS, VC, ps, pt)
         w = CW[i]
-        k = consts_at(c, ps, pt)
-        ct = c[N_CONSTS:]
         out = step_end(vs, k, ct, w[CW_Y], w[CW_V], w[CW_XCMD], w[CW_X], w[CW_XD], w[CW_P1], w[CW_P2])
         force = out[O_FORCE]
         if force != force and vs[VS_DIVERGED] != 0.0:
