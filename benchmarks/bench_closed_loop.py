@@ -9,7 +9,8 @@ What is measured (medians of interleaved repeats; the machine is shared and nois
   same steps on the same compiled model from the same initial state (benchmarks/paired.py), measured in
   alternating pairs: the median of the per-pair ratios, their quartiles, the load; and the loop's real-time
   factor (simulated s per wall s).
-- ``faults``: a fault scenario against the same scenario with its faults removed.
+- ``faults``: a fault scenario against the same scenario with its faults removed (alternating pairs, the median
+  of the per-pair ratios).
 - ``python_controller``: a user's Python controller class on one joint (the elbow of elbow_step, every 2 ms)
   against the bundled PID there: the added wall time per sample of that joint.
 - ``split``: where a physics step of the hydraulic elbow goes: MuJoCo (``mj_step1`` + ``mj_step2`` in a
@@ -187,11 +188,12 @@ def main(argv=None) -> int:
     sc = hydrosim.load(ROOT / FAULT_SCENARIO)
     clean = sc.replace({f"joints.{j.name}.faults": [] for j in sc.joints if j.faults})
     run_wall(sc), run_wall(clean)
-    with_f, without = [], []
-    for _ in range(args.repeats):
+    with_f, without, pair_ratios = [], [], []
+    for _ in range(max(args.repeats, args.pairs)):  # alternating pairs: the median of the per-pair ratios
         with_f.append(run_wall(sc))
         without.append(run_wall(clean))
-    ratio = statistics.median(with_f) / statistics.median(without)
+        pair_ratios.append(with_f[-1] / without[-1])
+    ratio = statistics.median(pair_ratios)
     out["faults"] = {"scenario": FAULT_SCENARIO, "with_faults_s": round(statistics.median(with_f), 4),
                      "without_s": round(statistics.median(without), 4), "ratio": round(ratio, 3)}
     print(f"faults: {FAULT_SCENARIO} {ratio:.2f}x the same scenario without its faults")

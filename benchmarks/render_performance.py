@@ -46,7 +46,9 @@ def render(results: dict) -> str:
                       "(one whole run, then the bare steps, the order swapped every pair: tens of ms each, as this",
                       "machine's cores switch between two speed regimes) and the ratio is the median of the",
                       f"{cl['pairs']} per-pair ratios, with their quartiles and the 1-minute load before and after",
-                      "(`benchmarks/paired.py`)."]
+                      "(`benchmarks/paired.py`). Bare follows its own trajectory (`ctrl` 0): where that meets joint",
+                      "limits the loop's steps can cost MuJoCo less than bare's (the torque scenarios here); the",
+                      "hydraulic arm has its limits off (the cylinders' end stops are the limits)."]
         lines += ["", "| scenario | loop steps/s | bare steps/s | loop / bare | real-time factor | target |",
                   "|---|---:|---:|---:|---:|---|"]
         for name, r in cl["ratios"].items():
