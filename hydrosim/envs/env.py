@@ -10,7 +10,7 @@ import numpy as np
 from gymnasium import spaces
 
 from hydrosim.core.scenario import Scenario
-from hydrosim.envs.task import Task, WorldState
+from hydrosim.envs.task import Task, Worlds, observation_arrays, world_info
 from hydrosim.errors import InputError
 from hydrosim.session import Session, check_seed
 
@@ -46,7 +46,8 @@ class HydrosimEnv(gymnasium.Env):
         self.observation_space = spaces.Box(-self.task.high, self.task.high, dtype=np.float64)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(self.task.n,), dtype=np.float32)
         self.session: Session | None = None
-        self.world = WorldState(self.task)
+        self.world = Worlds(self.task, 1)  # the vector env's arrays with N = 1: one implementation
+        self._moved = np.ones(1, dtype=bool)
         self._renderer = None
 
     @property
@@ -67,27 +68,31 @@ class HydrosimEnv(gymnasium.Env):
     @property
     def action_scale(self) -> np.ndarray:
         """Per external joint, the command (N m, or spool) that an action of 1 stands for (after a reset)."""
-        return self.world.scale.copy()
+        return self.world.scale[0].copy()
 
     def reset(self, *, seed: int | None = None, options: Mapping[str, Any] | None = None):
         super().reset(seed=check_seed(seed))
-        if self.session is not None and not self.task.varies:
-            return self.world.start(self.session, self.session.reset())  # the same scenario: its built run
-        scenario = self.task.scenario(self.np_random)
-        if self.session is not None:
-            self.session.close()
-        self.session = self.task.session(scenario)
-        return self.world.start(self.session, self.session.reset())
+        if self.session is None or self.task.varies:
+            scenario = self.task.scenario(self.np_random)
+            if self.session is not None:
+                self.session.close()
+            self.session = self.task.session(scenario)
+        # else the same scenario: its built run started again
+        o = self.session.reset()
+        return self.world.start(0, self.session, o), self.world.start_info(0, o)
 
     def step(self, action):
         a = self.task.check_action(action)
         if self.session is None:
             raise RuntimeError("reset() first")
-        o = self.session.step(self.world.commands(a))
-        obs = self.world.observe(o)
-        terminated = o.done and o.status in ("diverged", "failed")
-        truncated = o.done and not terminated
-        return obs, self.world.reward(a), terminated, truncated, self.world.info(o, self.session.signals())
+        w, moved, a = self.world, self._moved, a[None]
+        o = self.session.step(w.commands(a)[0])  # every joint's command; a joint not due there ignores it
+        obs, due = observation_arrays(o, self.external)
+        status = np.array([o.status], dtype=object)
+        obs = w.observe(obs, due, moved)[0]
+        terminated, truncated = w.ends(np.array([o.done]), status)
+        info = world_info(w.info(np.array([o.t]), status, [self.session], moved), 0)
+        return obs, float(w.reward(a)[0]), bool(terminated[0]), bool(truncated[0]), info
 
     def render(self):
         if self.render_mode is None:

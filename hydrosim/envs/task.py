@@ -1,15 +1,18 @@
-"""One tracking task on a scenario, world by world: what the single and the vector environment share.
+"""One tracking task on a scenario, over arrays of worlds: what the single and the vector environment share.
 
 A :class:`Task` knows the scenario, the external joints, the spaces' layout and bounds, the variations and the
-reward; :class:`WorldState` is one world's episode (its observation hold, action scale, due joints). The single
-environment (:mod:`hydrosim.envs.env`) holds one WorldState, the vector environment (:mod:`hydrosim.envs.vector`)
-one per world, so a world of the vector environment computes exactly what a single environment computes.
+reward; :class:`Worlds` is the episode state of N worlds as (N, ...) arrays (observation hold, action scale,
+errors) with the task's observation, reward, termination and ``info`` as numpy operations over the worlds. The
+vector environment (:mod:`hydrosim.envs.vector`) holds Worlds(N), the single environment
+(:mod:`hydrosim.envs.env`) Worlds(1): one implementation, so a world of the vector environment computes exactly
+what a single environment computes.
 The conventions (spaces, bounds, reward timing, ``info``) are in docs/envs.md.
 """
 
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Mapping
 from typing import Any
 
@@ -17,9 +20,13 @@ import numpy as np
 
 from hydrosim.core.scenario import Scenario, load
 from hydrosim.core.validate import check_number
+from hydrosim.envs.kernels import array_list, gather, observe
 from hydrosim.envs.variations import Variations
 from hydrosim.errors import InputError
 from hydrosim.session import COMMANDS, Observation, Session, external_joints
+
+#: a step's statuses that end an episode as terminated (the others that end it truncate it)
+FAILED = ("diverged", "failed")
 
 #: observation bounds per joint, [e, e_dot, ref, ref_d] (rad, rad/s, rad, rad/s); values beyond are clipped
 ANGLE_BOUND = 2.0 * math.pi
@@ -110,50 +117,166 @@ class Task:
         return np.clip(a, -1.0, 1.0)  # a finite action beyond the space is clipped to it
 
 
-class WorldState:
-    """One world's episode of a :class:`Task`: the observation it holds and the reward and info of a step."""
+class Worlds:
+    """The episode state of ``n`` worlds of a :class:`Task` as arrays over the worlds, and the task's observation,
+    reward, termination and ``info`` computed on them (docs/envs.md: the conventions; "Speed": why arrays).
 
-    def __init__(self, task: Task):
-        self.task = task
-        self.error = np.zeros(task.n)  # the unclipped e of each joint at the last sample (rad)
-        self.last = np.zeros(4 * task.n)
-        self.due: tuple[str, ...] = ()
-        self.scale = np.ones(task.n)
+    Per world and external joint (in :attr:`Task.external` order): ``error`` (N, joints) the unclipped e at the
+    joint's last sample (rad), ``last`` (N, 4 joints) the observation held ([e, e_dot, ref, ref_d] per joint, a
+    joint not due keeps its values: zero-order hold), ``scale`` (N, joints) what an action of 1 stands for.
+    The info's trace signals (command, torque, chamber pressures at the row the action was applied at) are read
+    by :meth:`signals` from each world's pipeline arrays, a few index reads per world and no dictionary."""
 
-    def start(self, session: Session, o: Observation) -> tuple[np.ndarray, dict[str, Any]]:
-        self.error = np.zeros(self.task.n)
-        self.last = np.zeros(4 * self.task.n)
-        self.scale = self.task.action_scale(session)
-        return self.observe(o), self.info(o, {})
+    def __init__(self, task: Task, n: int):
+        self.task, self.n = task, n
+        m = task.n
+        self.error = np.zeros((n, m))
+        self.last = np.zeros((n, 4 * m))
+        self.scale = np.ones((n, m))
+        self._low = -task.high
+        # joints with chamber pressures (servo_valve), by name; per world, where its trace signals are
+        self.valves: tuple[str, ...] | None = None
+        self._runs: list[Any] = [None] * n  # each world's run whose pipeline arrays the gather reads
+        self._rows = np.zeros(n, dtype=np.int64)  # and their rows
+        self._lanes, self._physes = array_list(n), array_list(n)
+        self._lj = self._lc = self._pj = self._pc = None
 
-    def commands(self, a: np.ndarray) -> dict[str, float]:
-        return {name: float(x * s) for name, x, s in zip(self.task.external, a, self.scale, strict=True)
-                if name in self.due}
+    # -- one world starts -----------------------------------------------------------------------------------
+    def start(self, i: int, session: Session, o: Observation) -> np.ndarray:
+        """World ``i`` starts an episode on ``session`` at its first observation ``o``; its observation row."""
+        self.error[i] = 0.0
+        self.last[i] = 0.0
+        self.scale[i] = self.task.action_scale(session)
+        self._locate(i, session.run)
+        obs, due = observation_arrays(o, self.task.external)
+        mask = np.zeros(self.n, dtype=bool)
+        mask[i] = True
+        full_obs = np.zeros((self.n, *obs.shape[1:]))
+        full_due = np.zeros((self.n, due.shape[1]), dtype=bool)
+        full_obs[i], full_due[i] = obs[0], due[0]
+        return self.observe(full_obs, full_due, mask)[i]
 
-    def observe(self, o: Observation) -> np.ndarray:
-        """The observation vector; a joint not due at this sample keeps its last values (zero-order hold)."""
-        self.due = o.due
-        for i, name in enumerate(self.task.external):
-            j = o.joints.get(name)
-            if j is not None:
-                self.error[i] = j.y - j.ref
-                self.last[4 * i: 4 * i + 4] = (j.y - j.ref, j.y_dot - j.ref_d, j.ref, j.ref_d)
-        return np.clip(self.last, -self.task.high, self.task.high)
+    def start_info(self, i: int, o: Observation) -> dict[str, Any]:
+        """World ``i``'s ``info`` at a reset: ``t``, ``status``, ``error`` (no step yet: no trace signals)."""
+        return {"t": o.t, "status": o.status, "error": self.error[i].copy()}
 
-    def reward(self, a: np.ndarray) -> float:
-        """-(w_e sum(e^2) + w_a sum(a^2)): e the errors at the sample the step arrived at (after the action)."""
+    # -- a step of every world over arrays ----------------------------------------------------------------
+    def commands(self, actions: np.ndarray) -> np.ndarray:
+        """The (N, joints) commands (N m, or spool) of clipped actions: x * scale."""
+        return actions * self.scale
+
+    def observe(self, obs: np.ndarray, due: np.ndarray, moved: np.ndarray) -> np.ndarray:
+        """The (N, 4 joints) observation after the worlds ``moved`` (N booleans) arrived at ``obs`` (N, joints,
+        [y, y_dot, ref, ref_d, ...]), ``due`` (N, joints): a due joint's row is new, the others are held; the
+        result clipped to the bounds."""
+        out = np.empty_like(self.last)
+        observe(obs, due, moved, self.error, self.last, self._low, self.task.high, out)  # compiled
+        return out
+
+    def reward(self, actions: np.ndarray) -> np.ndarray:
+        """Per world -(w_e sum(e^2) + w_a sum(a^2)): e the errors at the sample the step arrived at (after the
+        action), a the clipped actions (N, joints)."""
         e = self.error
-        return -(self.task.error_weight * float(np.sum(e * e)) + self.task.effort_weight * float(np.sum(a * a)))
+        return -(self.task.error_weight * np.sum(e * e, axis=1)
+                 + self.task.effort_weight * np.sum(actions * actions, axis=1))
 
-    def info(self, o: Observation, signals: Mapping[str, Mapping[str, float]]) -> dict[str, Any]:
-        """``t`` (s), ``status``, ``error`` (rad, per joint, at ``t``); after a step, of the sample the action was
-        applied at (the trace's row there): ``torque`` (N m per joint, the actuator's torque at the joint),
-        ``command`` (N m per joint, what was sent), ``pressures`` (Pa: servo_valve joint -> [p_A, p_B])."""
-        info: dict[str, Any] = {"t": o.t, "status": o.status, "error": self.error.copy()}
-        if signals:
-            rows = [signals[name] for name in self.task.external]
-            info["torque"] = np.array([row["applied"] for row in rows])
-            info["command"] = np.array([row["u"] for row in rows])
-            info["pressures"] = {name: np.array([row["p1"], row["p2"]])
-                                 for name, row in zip(self.task.external, rows, strict=True) if "p1" in row}
-        return info
+    @staticmethod
+    def ends(done: np.ndarray, status: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(terminated, truncated) per world: a run that diverged or failed terminates, another end truncates."""
+        if not done.any():
+            return done.copy(), done.copy()
+        terminated = done & np.array([s in FAILED for s in status.tolist()], dtype=bool)
+        return terminated, done & ~terminated
+
+    def signals(self, sessions, moved: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                             dict[str, np.ndarray]]:
+        """For the worlds ``moved``, the trace row at the sample the last step applied its commands (what
+        :meth:`hydrosim.session.Session.signals` gives, read in place from the pipeline arrays by one compiled
+        gather, :func:`hydrosim.envs.gather.gather`): (have (N,): the world has that row, command (N, joints)
+        ``u``, torque (N, joints) ``applied``, N m; pressures {servo_valve joint: (N, 2) [p_A, p_B], Pa})."""
+        n, m = self.n, self.task.n
+        runs = [s.run for s in sessions]
+        if any(map(operator.is_not, runs, self._runs)):  # a world's run is not the one located (a reset)
+            for i, run in enumerate(runs):
+                if run is not None and run is not self._runs[i]:
+                    self._locate(i, run)
+        ks = [s.applied_row for s in sessions]
+        rows = np.array([-1 if k is None else k for k in ks] if None in ks else ks, dtype=np.int64)
+        rows[~moved | (rows >= self._rows)] = -1  # no step, or no row: no signals (as Session.signals' {})
+        vals = np.zeros((n, self._lc.shape[1] + self._pc.shape[1]))
+        gather(self._lanes, self._physes, rows, self._lj, self._lc, self._pj, self._pc, vals)
+        pressures = {name: vals[:, 2 * m + 2 * v: 2 * m + 2 * v + 2] for v, name in enumerate(self.valves)}
+        return rows >= 0, vals[:, :m], vals[:, m: 2 * m], pressures
+
+    def _locate(self, i: int, run) -> None:
+        """Where world ``i``'s trace signals are in its ``run``'s pipeline arrays (Session.signals' row): ``u``
+        in LANE; ``applied``, ``p1``, ``p2`` in PHYS."""
+        prog = run.prog
+        index = {j.name: i for i, j in prog.external_joints}
+        valves = tuple(name for name in self.task.external if "p1" in prog.phys_names[index[name]])
+        if self.valves is None:
+            self.valves = valves
+            m, p = self.task.n, self.task.n + 2 * len(valves)
+            self._lj, self._lc = np.zeros((self.n, m), dtype=np.int64), np.zeros((self.n, m), dtype=np.int64)
+            self._pj, self._pc = np.zeros((self.n, p), dtype=np.int64), np.zeros((self.n, p), dtype=np.int64)
+        elif valves != self.valves:
+            raise ValueError(f"worlds: expected the same servo_valve joints in every world ({self.valves}), "
+                             f"got {valves}")
+        joints = [index[name] for name in self.task.external]
+        self._lj[i] = joints
+        self._lc[i] = [prog.lane_names[j].index("u") for j in joints]
+        self._pj[i] = joints + [index[name] for name in valves for _ in (0, 1)]
+        self._pc[i] = ([prog.phys_names[j].index("applied") for j in joints]
+                       + [prog.phys_names[index[name]].index(col) for name in valves for col in ("p1", "p2")])
+        self._lanes[i], self._physes[i], self._runs[i], self._rows[i] = prog.LANE, prog.PHYS, run, prog.n_rows
+
+    def info(self, t: np.ndarray, status: np.ndarray, sessions, moved: np.ndarray) -> dict[str, Any]:
+        """The step's ``info`` of every world in Gymnasium's vector form (an array per key, its ``_key`` mask):
+        ``t`` (s), ``status``, ``error`` (rad, per joint, at ``t``) for the worlds ``moved``; of the sample the
+        action was applied at (the trace's row there): ``torque`` (N m per joint, the actuator's torque at the
+        joint), ``command`` (N m per joint, what was sent), ``pressures`` (Pa: servo_valve joint -> [p_A, p_B])."""
+        have, command, torque, pressures = self.signals(sessions, moved)  # zeros where not have
+        every = moved.all()
+        moved = moved.copy()  # one mask array for the keys every moved world has, one for the trace's
+        out: dict[str, Any] = {
+            "t": t if every else np.where(moved, t, 0.0), "_t": moved,
+            "status": status if every else np.where(moved, status, None), "_status": moved,
+            "error": self.error.copy() if every else np.where(moved[:, None], self.error, 0.0), "_error": moved,
+        }
+        if have.any():
+            out["torque"], out["_torque"] = torque, have
+            out["command"], out["_command"] = command, have
+            p: dict[str, np.ndarray] = {}
+            for name, arr in pressures.items():
+                p[name], p[f"_{name}"] = arr, have
+            out["pressures"], out["_pressures"] = p, have
+        return out
+
+
+def observation_arrays(o: Observation, columns: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """One Observation as the arrays of a batch's (1, joints, 5) observation and (1, joints) due mask."""
+    obs = np.zeros((1, len(columns), 5))
+    due = np.zeros((1, len(columns)), dtype=bool)
+    for e, c in enumerate(columns):
+        j = o.joints.get(c)
+        if j is not None:
+            obs[0, e] = (j.y, j.y_dot, j.ref, j.ref_d, j.ref_dd)
+            due[0, e] = True
+    return obs, due
+
+
+def world_info(info: Mapping[str, Any], i: int) -> dict[str, Any]:
+    """World ``i``'s ``info`` as a single environment's dict, from the vector form (its masks read, dropped)."""
+    out: dict[str, Any] = {}
+    for key, value in info.items():
+        if key.startswith("_") or not info.get(f"_{key}", np.zeros(i + 1, bool))[i]:
+            continue
+        if isinstance(value, dict):
+            out[key] = world_info(value, i)
+        elif key == "t":
+            out[key] = float(value[i])
+        elif key == "status":
+            out[key] = value[i]
+        else:
+            out[key] = value[i].copy()
+    return out

@@ -23,7 +23,7 @@ from gymnasium.vector.utils import batch_space
 
 from hydrosim.batch_session import BatchSession
 from hydrosim.core.scenario import Scenario
-from hydrosim.envs.task import Task, WorldState
+from hydrosim.envs.task import Task, Worlds, world_info
 from hydrosim.errors import InputError
 from hydrosim.session import check_seed
 
@@ -95,24 +95,25 @@ class HydrosimVectorEnv(VectorEnv):
         self.single_action_space = spaces.Box(-1.0, 1.0, shape=(self.task.n,), dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
-        self.worlds = [WorldState(self.task) for _ in range(num_envs)]
+        self.worlds = Worlds(self.task, num_envs)
         self.generators = [seeding.np_random(None)[0] for _ in range(num_envs)]
         self.batch: BatchSession | None = None
         self._steps = np.zeros(num_envs, dtype=np.int64)
         self._autoreset = np.zeros(num_envs, dtype=bool)
         self._obs = np.zeros((num_envs, 4 * self.task.n))
+        self._all = np.ones(num_envs, dtype=bool)  # every world moves (none is reset in the step)
 
     @property
     def action_scale(self) -> np.ndarray:
         """Per world and external joint, the command (N m, or spool) that an action of 1 stands for."""
-        return np.stack([w.scale for w in self.worlds])
+        return self.worlds.scale.copy()
 
     def _reset_world(self, i: int) -> dict[str, Any]:
         scenario = self.task.scenario(self.generators[i]) if self.task.varies else None  # None: the world's own
         o = self.batch.reset(world=i, scenario=scenario)
-        self._obs[i], info = self.worlds[i].start(self.batch.sessions[i], o)
+        self._obs[i] = self.worlds.start(i, self.batch.sessions[i], o)
         self._steps[i] = 0
-        return info
+        return self.worlds.start_info(i, o)
 
     def reset(self, *, seed: int | Sequence[int] | None = None, options: Mapping[str, Any] | None = None):
         """Every world again: ``seed`` an int (world i: seed + i), one per world, or None (fresh entropy)."""
@@ -130,11 +131,13 @@ class HydrosimVectorEnv(VectorEnv):
             scenarios = [self.task.scenario(g) for g in self.generators]
             self.batch = BatchSession(scenarios, self.external, command=self.task.command)
             self._columns = [list(self.external).index(c) for c in self.batch.columns]  # the batch's column order
+            self._order = [list(self.batch.columns).index(c) for c in self.external]  # and back
+            self._same_order = self._order == list(range(len(self._order)))
             obs = self.batch.reset()
             infos = []
             for i in range(n):
-                self._obs[i], info = self.worlds[i].start(self.batch.sessions[i], obs[i])
-                infos.append(info)
+                self._obs[i] = self.worlds.start(i, self.batch.sessions[i], obs[i])
+                infos.append(self.worlds.start_info(i, obs[i]))
             self._steps[:] = 0
         else:
             infos = [self._reset_world(i) for i in range(n)]
@@ -151,31 +154,45 @@ class HydrosimVectorEnv(VectorEnv):
         if not np.all(np.isfinite(actions)):
             raise ValueError(f"actions: expected finite numbers, got {actions!r}")
         clipped = np.clip(actions, -1.0, 1.0)  # as the single env clips each (Task.check_action)
-        rewards = np.zeros(n)
-        terminated = np.zeros(n, dtype=bool)
-        truncated = np.zeros(n, dtype=bool)
-        infos: list[dict[str, Any]] = [{} for _ in range(n)]
-        resetting = self._autoreset.copy() if self.autoreset_mode == AutoresetMode.NEXT_STEP else np.zeros(n, bool)
+        w = self.worlds
+        next_step = self.autoreset_mode == AutoresetMode.NEXT_STEP
+        resetting = self._autoreset if next_step and self._autoreset.any() else None
+        moved = self._all if resetting is None else ~resetting
         # one compiled call: every world not being reset goes to its next sample, its commands (N m, or spool)
-        # written straight into its pipeline (WorldState.commands' x * scale, as an array over the worlds)
-        commands = (clipped * self.action_scale)[:, self._columns]
-        obs = self.batch.step(commands, skip=resetting)
-        for i in range(n):
-            if resetting[i]:
-                infos[i] = self._reset_world(i)
-                continue
-            w, o = self.worlds[i], obs[i]
-            self._obs[i] = w.observe(o)
-            self._steps[i] += 1
-            rewards[i] = w.reward(clipped[i])
-            terminated[i] = o.done and o.status in ("diverged", "failed")
-            truncated[i] = not terminated[i] and (o.done or self._steps[i] >= self.max_episode_steps)
-            infos[i] = w.info(o, self.batch.sessions[i].signals())
-            if self.autoreset_mode == AutoresetMode.SAME_STEP and (terminated[i] or truncated[i]):
-                final_obs, final_info = self._obs[i].copy(), infos[i]
-                infos[i] = {**self._reset_world(i), "final_obs": final_obs, "final_info": final_info}
-        self._autoreset = terminated | truncated
-        return self._obs.copy(), rewards, terminated, truncated, stack_infos(infos, n)
+        # written straight into its pipeline; then the task over the (N, ...) arrays (Worlds)
+        commands = w.commands(clipped)
+        b = self.batch.step(commands if self._same_order else commands[:, self._columns], skip=resetting,
+                            arrays=True)
+        obs, due = (b.obs, b.due) if self._same_order else (b.obs[:, self._order], b.due[:, self._order])
+        self._obs = w.observe(obs, due, moved)
+        if resetting is None:
+            self._steps += 1
+            rewards = w.reward(clipped)
+            terminated, truncated = w.ends(b.done, b.status)
+        else:
+            self._steps[moved] += 1
+            rewards = np.where(moved, w.reward(clipped), 0.0)
+            terminated, truncated = w.ends(b.done & moved, b.status)
+        truncated |= moved & ~terminated & (self._steps >= self.max_episode_steps)
+        infos = w.info(b.t, b.status, self.batch.sessions, moved)
+        over = terminated | truncated
+        ended = np.flatnonzero(over) if not next_step and over.any() else ()
+        if resetting is not None or len(ended):
+            infos = self._reset_in_step(infos, () if resetting is None else np.flatnonzero(resetting), ended)
+        self._autoreset = over
+        return self._obs.copy(), rewards, terminated, truncated, infos
+
+    def _reset_in_step(self, infos: dict[str, Any], resetting, ended) -> dict[str, Any]:
+        """The step's infos with the worlds reset in it: NEXT_STEP's ``resetting`` (their reset info) and
+        SAME_STEP's ``ended`` (their reset info, ``final_obs`` and ``final_info`` what they ended with)."""
+        n = self.num_envs
+        per = [world_info(infos, i) for i in range(n)]
+        for i in resetting:
+            per[i] = self._reset_world(int(i))
+        for i in ended:
+            final_obs, final_info = self._obs[i].copy(), per[i]
+            per[i] = {**self._reset_world(int(i)), "final_obs": final_obs, "final_info": final_info}
+        return stack_infos(per, n)
 
     def close_extras(self, **kwargs: Any) -> None:
         if self.batch is not None:
