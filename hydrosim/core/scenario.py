@@ -40,6 +40,7 @@ TOML string, written next to every run as ``scenario.toml``; re-loading that fil
 from __future__ import annotations
 
 import copy
+import functools
 import math
 import re
 import tomllib
@@ -161,6 +162,12 @@ class Scenario:
 
     def given(self) -> dict:
         """The document as it was given (a fresh, mutable dict): what :meth:`replace` starts from."""
+        return copy.deepcopy(self._given)
+
+    @functools.cached_property
+    def _given(self) -> dict:
+        """The given document parsed once (an environment's reset replaces a few values of it every episode);
+        :meth:`given` hands out copies."""
         return tomllib.loads(self.origin) if self.origin else self.data()
 
     def replace(self, overrides: Mapping[str, Any] | None = None,
@@ -425,7 +432,25 @@ def _hydraulics(doc, source: str):
 def _check_signal(sig: Signal, path: str, source: str, duration: float, dt: float, bound: float, unit: str) -> None:
     """A signal must stay finite (value and derivatives) and within ``bound`` over the run: checked on the
     physics-step grid, where the run evaluates it (on 2e6 evenly spaced steps of it, ends included, for
-    longer runs)."""
+    longer runs). A signal equal to one checked before on the same grid is not evaluated again (signals are
+    frozen values: an environment's episodes replace a few of a scenario's values and keep the others)."""
+    try:
+        hash(sig)
+    except TypeError:
+        fault = _signal_fault.__wrapped__(sig, duration, dt, bound)
+    else:
+        fault = _signal_fault(sig, duration, dt, bound)
+    if fault is None:
+        return
+    what, v, t = fault
+    if what == "bound":
+        raise InputError(source, path, f"expected values within +-{bound:g} {unit}, got {v:g} at t = {t:g} s")
+    raise InputError(source, path, f"expected a finite signal, but its {what} is {v} at t = {t:g} s")
+
+
+@functools.lru_cache(maxsize=256)
+def _signal_fault(sig: Signal, duration: float, dt: float, bound: float) -> tuple[str, float, float] | None:
+    """The first fault of :func:`_check_signal`'s check, (what, value, t), or None."""
     n = int(round(duration / dt)) + 1
     t = (np.arange(n) if n <= 2_000_000 else np.unique(np.linspace(0, n - 1, 2_000_000).round())) * dt
     with np.errstate(all="ignore"):
@@ -433,10 +458,11 @@ def _check_signal(sig: Signal, path: str, source: str, duration: float, dt: floa
     for what, v in (("value", x), ("first derivative", xd), ("second derivative", xdd)):
         if not np.all(np.isfinite(v)):
             k = int(np.argmax(~np.isfinite(v)))
-            raise InputError(source, path, f"expected a finite signal, but its {what} is {v[k]} at t = {t[k]:g} s")
+            return what, v[k], float(t[k])
     if np.max(np.abs(x)) > bound:
         k = int(np.argmax(np.abs(x)))
-        raise InputError(source, path, f"expected values within +-{bound:g} {unit}, got {x[k]:g} at t = {t[k]:g} s")
+        return "bound", x[k], float(t[k])
+    return None
 
 
 def _dumps_origin(doc: Mapping[str, Any]) -> str:

@@ -15,6 +15,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from controllers.jit import jitable
 from hydrosim.core.hydraulics.params import ValveCylinderParams
 from hydrosim.core.hydraulics.physics import (
     ValveConsts,
@@ -31,11 +32,27 @@ def steady_pressures(params: ValveCylinderParams, k: ValveConsts, x: float, v: f
                       guess: tuple[float, float] | None = None) -> tuple[float, float]:
     """Pressures with zero net chamber flows (p1' = p2' = 0) at spool x and piston velocity v.
 
-    2-D Newton on the net flows with backtracking; pressures kept above vacuum.
+    2-D Newton on the net flows with backtracking; pressures kept above vacuum (:func:`settle`, compiled
+    with numba where it is on: the same operations, so the same numbers).
     """
     ps, pt = params.supply_pressure, params.tank_pressure
     p1, p2 = guess if guess is not None else (0.5 * (ps + pt), 0.5 * (ps + pt))
-    floor = -params.atmospheric_pressure + 1.0
+    p1, p2, ok = _solvers()[0](_consts(k), float(x), float(v), float(p1), float(p2),
+                               -params.atmospheric_pressure + 1.0, _tolerance(k, v))
+    if not ok:
+        raise ArithmeticError(f"steady-state pressures did not converge (x_v = {x!r}, v = {v!r})")
+    return p1, p2
+
+
+def _tolerance(k: ValveConsts, v: float) -> float:
+    """The residual norm (m^3/s) below which the settled pressures are converged."""
+    return 1e-8 * (k.kv * math.sqrt(k.ps - k.pt) + (k.a1 + k.a2) * abs(v))
+
+
+@jitable
+def settle(k, x, v, p1, p2, floor, tol):
+    """Newton on the net chamber flows from (p1, p2) at spool x, velocity v; pressures floored at ``floor``;
+    returns (p1, p2, the residual norm <= tol)."""
     ci = k.ci
     f = net_flows(k, x, p1, p2, v)
     norm = math.hypot(f[0], f[1])
@@ -46,8 +63,12 @@ def steady_pressures(params: ValveCylinderParams, k: ValveConsts, x: float, v: f
         d2 = (n2 * g1 + ci * n1) / det
         step = 1.0
         while True:
-            q1 = max(p1 + step * d1, floor)
-            q2 = max(p2 + step * d2, floor)
+            q1 = p1 + step * d1
+            if floor > q1:  # max(q1, floor), NaN kept
+                q1 = floor
+            q2 = p2 + step * d2
+            if floor > q2:
+                q2 = floor
             fn = net_flows(k, x, q1, q2, v)
             nn = math.hypot(fn[0], fn[1])
             if nn < norm or step < 1e-6:
@@ -57,10 +78,71 @@ def steady_pressures(params: ValveCylinderParams, k: ValveConsts, x: float, v: f
         p1, p2, f, norm = q1, q2, fn, nn
         if done or norm == 0.0:
             break
-    scale = k.kv * math.sqrt(ps - pt) + (k.a1 + k.a2) * abs(v)
-    if not norm <= 1e-8 * scale:
-        raise ArithmeticError(f"steady-state pressures did not converge (x_v = {x!r}, v = {v!r})")
-    return p1, p2
+    return p1, p2, norm <= tol
+
+
+@jitable
+def holding(k, v, target, lim, floor, tol, p0, a1, a2):
+    """The bisection of :func:`holding_equilibrium` over [-lim, lim] (``p0`` the pressures a first Newton
+    starts from). Returns (code, x0, p1, p2, f_lo, f_hi, x): code 0 found; 1 the force is out of [f_lo, f_hi];
+    2 no steady state at spool x (at rest, or at the end)."""
+    lo, hi = -lim, lim
+    p1, p2, ok = settle(k, lo, v, p0, p0, floor, tol)
+    if not ok and v == 0.0:
+        return 2, 0.0, 0.0, 0.0, 0.0, 0.0, lo
+    # no steady state: the expanding chamber would need less than vacuum (force beyond any value)
+    flo = a1 * p1 - a2 * p2 - target if ok else (-math.inf if v > 0 else math.inf)
+    p1, p2, ok = settle(k, hi, v, p0, p0, floor, tol)
+    if not ok and v == 0.0:
+        return 2, 0.0, 0.0, 0.0, 0.0, 0.0, hi
+    fhi = a1 * p1 - a2 * p2 - target if ok else (-math.inf if v > 0 else math.inf)
+    if not (flo <= 0.0 and 0.0 <= fhi):
+        return 1, 0.0, 0.0, 0.0, flo, fhi, 0.0
+    g1, g2 = p0, p0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        p1, p2, ok = settle(k, mid, v, g1, g2, floor, tol)
+        if ok:
+            fm = a1 * p1 - a2 * p2 - target
+            g1, g2 = p1, p2
+        elif v == 0.0:
+            return 2, 0.0, 0.0, 0.0, flo, fhi, mid
+        else:
+            fm = -math.inf if v > 0 else math.inf
+        if fm > 0.0:
+            hi = mid
+        else:
+            lo = mid
+        if hi - lo < 1e-14:
+            break
+    x0 = 0.5 * (lo + hi)
+    p1, p2, ok = settle(k, x0, v, g1, g2, floor, tol)
+    if not ok:
+        return 2, 0.0, 0.0, 0.0, flo, fhi, x0
+    return 0, x0, p1, p2, flo, fhi, x0
+
+
+_compiled: tuple | None = None
+
+
+def _solvers() -> tuple:
+    """(settle, holding): numba-compiled entries where numba is on (built or loaded from the cache on first
+    use), else the plain functions."""
+    global _compiled
+    if _compiled is None:
+        from controllers import jit as project_jit
+        from hydrosim.core.hydraulics import kernel
+
+        if not project_jit.JIT or kernel.jit_kernel() is None:  # the kernel registers the physics callees
+            _compiled = (settle, holding)
+        else:
+            _compiled = (project_jit.njit(settle, module=__name__), project_jit.njit(holding, module=__name__))
+    return _compiled
+
+
+def _consts(k: ValveConsts) -> ValveConsts:
+    """The constants as floats (one compiled signature)."""
+    return ValveConsts(*(float(c) for c in k))
 
 
 class Equilibrium(NamedTuple):
@@ -83,38 +165,16 @@ def holding_equilibrium(params: ValveCylinderParams, y: float, load_force: float
     Raises ValueError if the force is outside the range reachable with the spool in its range.
     """
     k = valve_consts(params)
-    a1, a2 = params.bore_area, params.rod_side_area
     target = load_force + friction_force(params, v)
-
-    def force_at(x: float, guess=None):
-        try:
-            p1, p2 = steady_pressures(params, k, x, v, y, guess)
-        except ArithmeticError:
-            if v == 0.0:
-                raise
-            # no steady state: the expanding chamber would need less than vacuum (force beyond any value)
-            return (-math.inf if v > 0 else math.inf), guess
-        return a1 * p1 - a2 * p2 - target, (p1, p2)
-
-    lo, hi = -params.spool_limit, params.spool_limit
-    flo, _ = force_at(lo)
-    fhi, _ = force_at(hi)
-    if not flo <= 0.0 <= fhi:
+    p0 = 0.5 * (params.supply_pressure + params.tank_pressure)
+    code, x0, p1, p2, flo, fhi, x = _solvers()[1](
+        _consts(k), float(v), float(target), float(params.spool_limit), -params.atmospheric_pressure + 1.0,
+        _tolerance(k, v), p0, params.bore_area, params.rod_side_area)
+    if code == 2:
+        raise ArithmeticError(f"steady-state pressures did not converge (x_v = {x!r}, v = {v!r})")
+    if code == 1:
         raise ValueError(f"load_force: expected within [{flo + load_force:.6g}, {fhi + load_force:.6g}] N "
                          f"(reachable with |x_v| <= {params.spool_limit}), got {load_force!r}")
-    guess = None
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        fm, pm = force_at(mid, guess)
-        guess = pm
-        if fm > 0.0:
-            hi = mid
-        else:
-            lo = mid
-        if hi - lo < 1e-14:
-            break
-    x0 = 0.5 * (lo + hi)
-    p1, p2 = steady_pressures(params, k, x0, v, y, guess)
     return Equilibrium(x0, p1, p2)
 
 
