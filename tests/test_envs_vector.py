@@ -124,3 +124,81 @@ def test_the_sb3_adapter_is_a_vec_env_for_sb3_itself():
         if dones.any():
             assert "episode" in infos[0]
     venv.close()
+
+
+def _same(a, b, path="info"):
+    """Equal, bit for bit, with the same keys, types and shapes (arrays, dicts, numbers, strings)."""
+    if isinstance(a, dict):
+        assert isinstance(b, dict) and list(a) == list(b), (path, list(a), b)
+        for k in a:
+            _same(a[k], b[k], f"{path}.{k}")
+    elif isinstance(a, np.ndarray):
+        assert isinstance(b, np.ndarray) and a.dtype == b.dtype and a.shape == b.shape, (path, a, b)
+        np.testing.assert_array_equal(a, b, err_msg=path)
+    else:
+        assert type(a) is type(b) and a == b, (path, a, b)
+
+
+@pytest.mark.parametrize("env_id", [envs.ELBOW_TRACKING, envs.THREE_JOINT])
+def test_each_worlds_info_is_a_single_envs_info_bit_for_bit(env_id):
+    """The info too (time, status, error, command, torque, chamber pressures) across an autoreset: the vector
+    env's arrays read world by world give what a single env with that world's seed gives."""
+    from hydrosim.envs.task import world_info
+
+    n, steps = 3, 30
+    venv = gymnasium.make_vec(env_id, n, vectorization_mode="vector_entry_point", overrides=SHORT)
+    actions = np.random.default_rng(3).uniform(-1, 1, (steps, *venv.action_space.shape)).astype(np.float32)
+    _, vinfo = venv.reset(seed=20)
+    infos = [vinfo]
+    for k in range(steps):
+        infos.append(venv.step(actions[k])[4])
+    venv.close()
+    for i in range(n):
+        env = gymnasium.make(env_id, overrides=SHORT)
+        _, info = env.reset(seed=20 + i)
+        want, done = [info], False
+        for k in range(steps):
+            if done:  # NEXT_STEP: this step resets the world
+                _, info = env.reset()
+                want.append(info)
+                done = False
+                continue
+            _, _, term, trunc, info = env.step(actions[k, i])
+            want.append(info)
+            done = term or trunc
+        env.close()
+        assert sum(1 for w in want if "torque" not in w) == 2  # the first reset and one autoreset crossed
+        for k, (got, w) in enumerate(zip(infos, want, strict=True)):
+            _same(world_info(got, i), w, f"world {i} step {k}")
+            assert set(w) >= {"t", "status", "error"}
+    if env_id == envs.ELBOW_TRACKING:
+        assert set(want[1]["pressures"]) == {"elbow"} and 0 < want[1]["pressures"]["elbow"][0] < 250e5
+
+
+def test_the_compiled_observation_is_numpys_on_held_joints_and_non_finite_values():
+    """Worlds.observe (a compiled loop) against numpy written out here: e = y - ref, [e, y_dot - ref_d, ref,
+    ref_d] per due joint of a moved world, the rest held, clipped to the bounds with NaN kept."""
+    from hydrosim.envs.task import Task, Worlds
+
+    task = Task("elbow_hydraulic_sine", ("shoulder", "elbow"), variations={})
+    w = Worlds(task, 4)
+    rng = np.random.default_rng(0)
+    held = rng.uniform(-1, 1, w.last.shape)
+    w.last[:] = held
+    w.error[:] = held[:, 0::4]
+    obs = rng.uniform(-10, 10, (4, 2, 5)) * np.array([1, 30, 1, 30, 1])
+    obs[1, 0, 0] = np.nan
+    obs[2, 1, 1] = 1e9  # beyond the rate bound: clipped
+    due = np.array([[True, True], [True, False], [False, True], [True, True]])
+    moved = np.array([True, True, True, False])
+    got = w.observe(obs, due, moved)
+    want = held.copy()
+    for i in range(4):
+        for j in range(2):
+            if moved[i] and due[i, j]:
+                y, yd, ref, ref_d = obs[i, j, :4]
+                want[i, 4 * j: 4 * j + 4] = (y - ref, yd - ref_d, ref, ref_d)
+    np.testing.assert_array_equal(w.last, want)
+    np.testing.assert_array_equal(w.error, want[:, 0::4])
+    np.testing.assert_array_equal(got, np.clip(want, -task.high, task.high))
+    assert np.isnan(got[1, 0]) and got[2, 5] == task.high[5]

@@ -37,14 +37,14 @@ def steady_pressures(params: ValveCylinderParams, k: ValveConsts, x: float, v: f
     """
     ps, pt = params.supply_pressure, params.tank_pressure
     p1, p2 = guess if guess is not None else (0.5 * (ps + pt), 0.5 * (ps + pt))
-    p1, p2, ok = _solvers()[0](_consts(k), float(x), float(v), float(p1), float(p2),
-                               -params.atmospheric_pressure + 1.0, _tolerance(k, v))
+    p1, p2, ok = solvers()[0](float_consts(k), float(x), float(v), float(p1), float(p2),
+                               -params.atmospheric_pressure + 1.0, tolerance(k, v))
     if not ok:
         raise ArithmeticError(f"steady-state pressures did not converge (x_v = {x!r}, v = {v!r})")
     return p1, p2
 
 
-def _tolerance(k: ValveConsts, v: float) -> float:
+def tolerance(k: ValveConsts, v: float) -> float:
     """The residual norm (m^3/s) below which the settled pressures are converged."""
     return 1e-8 * (k.kv * math.sqrt(k.ps - k.pt) + (k.a1 + k.a2) * abs(v))
 
@@ -125,7 +125,7 @@ def holding(k, v, target, lim, floor, tol, p0, a1, a2):
 _compiled: tuple | None = None
 
 
-def _solvers() -> tuple:
+def solvers() -> tuple:
     """(settle, holding): numba-compiled entries where numba is on (built or loaded from the cache on first
     use), else the plain functions."""
     global _compiled
@@ -140,7 +140,7 @@ def _solvers() -> tuple:
     return _compiled
 
 
-def _consts(k: ValveConsts) -> ValveConsts:
+def float_consts(k: ValveConsts) -> ValveConsts:
     """The constants as floats (one compiled signature)."""
     return ValveConsts(*(float(c) for c in k))
 
@@ -167,9 +167,9 @@ def holding_equilibrium(params: ValveCylinderParams, y: float, load_force: float
     k = valve_consts(params)
     target = load_force + friction_force(params, v)
     p0 = 0.5 * (params.supply_pressure + params.tank_pressure)
-    code, x0, p1, p2, flo, fhi, x = _solvers()[1](
-        _consts(k), float(v), float(target), float(params.spool_limit), -params.atmospheric_pressure + 1.0,
-        _tolerance(k, v), p0, params.bore_area, params.rod_side_area)
+    code, x0, p1, p2, flo, fhi, x = solvers()[1](
+        float_consts(k), float(v), float(target), float(params.spool_limit), -params.atmospheric_pressure + 1.0,
+        tolerance(k, v), p0, params.bore_area, params.rod_side_area)
     if code == 2:
         raise ArithmeticError(f"steady-state pressures did not converge (x_v = {x!r}, v = {v!r})")
     if code == 1:
