@@ -7,8 +7,13 @@ single env (``env.step`` of a ``gym.make`` env, wrappers included), of the nativ
 (``gym.make_vec(..., vectorization_mode="vector_entry_point")``) at N = 8 and N = 64, and of Gymnasium's
 ``SyncVectorEnv`` of 8 single envs; actions drawn uniformly in [-0.2, 0.2] beforehand. Each repeat measures
 every loop once (interleaved), the figures are medians, and the 1-minute load average is read next to each
-loop's figure. ``reset`` of a built env: the median of 30 seeded resets, of the default env (a new episode
-scenario drawn: parsed, a new Simulation) and of the -Deterministic- env (the built run started again).
+loop's figure. For the vector env, the same loop also splits each step into its one ``BatchSession.step``
+and the env's own Python around it (observation, reward, ends, info), per world-step. ``reset`` of a built
+env: the median of 30 seeded resets, of the default env (a new episode scenario drawn: validated, a new
+Simulation) and of the -Deterministic- env (the built run started again); and the default reset's phases
+(medians of 30, in the same process): the draw and the episode's validated scenario (``Scenario.replace``),
+the new Session's Simulation (model copy, actuators bound), the run started (``Simulation.start``: the
+pipeline's arrays, the references over the episode, the valves' equilibria).
 """
 
 from __future__ import annotations
@@ -48,16 +53,34 @@ def single() -> float:
     return rate
 
 
+OWN: dict[int, list[float]] = {}  # N -> per measurement, the env's own seconds per world-step (step - batch step)
+BATCH: dict[int, list[float]] = {}  # N -> per measurement, BatchSession.step's seconds per world-step
+
+
 def vector(n: int, steps: int = STEPS // 4) -> float:
+    """World-steps per second of the native vector env of n worlds; beside it, in the same loop, the time in its
+    one ``BatchSession.step`` per step and the env's own (the rest: observation, reward, ends, info)."""
     venv = gym.make_vec(envs.ELBOW_TRACKING, n, vectorization_mode="vector_entry_point")
     venv.reset(seed=0)
+    batch = venv.unwrapped.batch
+    step, spent = batch.step, [0.0]
+
+    def timed(*args, **kwargs):
+        t = time.perf_counter()
+        out = step(*args, **kwargs)
+        spent[0] += time.perf_counter() - t
+        return out
+
+    batch.step = timed  # an instance attribute: this env's batch only
     acts = _actions((n, 1))[:steps]
     t0 = time.perf_counter()
     for a in acts:
         venv.step(a)
-    rate = n * steps / (time.perf_counter() - t0)
+    whole = time.perf_counter() - t0
+    OWN.setdefault(n, []).append((whole - spent[0]) / (n * steps))
+    BATCH.setdefault(n, []).append(spent[0] / (n * steps))
     venv.close()
-    return rate
+    return n * steps / whole
 
 
 def sync(n: int, steps: int = STEPS // 4) -> float:
@@ -84,6 +107,28 @@ def reset_ms(env_id: str, n: int = 30) -> float:
     return statistics.median(times) * 1e3
 
 
+def reset_phases(n: int = 30) -> dict[str, float]:
+    """The default env's reset in its phases, ms (medians of n seeded episodes), through the env's task."""
+    from hydrosim.core.simulation import Simulation
+
+    env = gym.make(envs.ELBOW_TRACKING)
+    env.reset(seed=0)
+    task = env.unwrapped.task
+    times: dict[str, list[float]] = {"scenario": [], "simulation": [], "start": []}
+    for seed in range(1, n + 1):
+        t0 = time.perf_counter()
+        scenario = task.scenario(np.random.default_rng(seed))
+        t1 = time.perf_counter()
+        sim = Simulation(scenario)
+        t2 = time.perf_counter()
+        sim.start(external=task.external)
+        t3 = time.perf_counter()
+        for k, v in zip(times, (t1 - t0, t2 - t1, t3 - t2), strict=True):
+            times[k].append(v)
+    env.close()
+    return {k: statistics.median(v) * 1e3 for k, v in times.items()}
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--repeats", type=int, default=5)
@@ -93,23 +138,33 @@ def main(argv=None) -> int:
              "sync_vector_8": lambda: sync(8)}
     for f in loops.values():  # warm: the compiled pipeline, the model cache
         f()
+    OWN.clear()
+    BATCH.clear()
     rates: dict[str, list[float]] = {k: [] for k in loops}
     loads: dict[str, list[float]] = {k: [] for k in loops}
     resets: dict[str, list[float]] = {"default": [], "deterministic": []}
+    phases: dict[str, list[float]] = {}
     for _ in range(args.repeats):
         for k, f in loops.items():
             rates[k].append(f())
             loads[k].append(os.getloadavg()[0])
         resets["default"].append(reset_ms(envs.ELBOW_TRACKING))
         resets["deterministic"].append(reset_ms(envs.ELBOW_TRACKING_DETERMINISTIC))
+        for k, v in reset_phases().items():
+            phases.setdefault(k, []).append(v)
     med = {k: statistics.median(v) for k, v in rates.items()}
     res = {
         "env": envs.ELBOW_TRACKING, "repeats": args.repeats, "cpus": os.cpu_count(),
         "world_steps_per_s": {k: round(v) for k, v in med.items()},
         "load_avg_1m": {k: round(statistics.median(v), 2) for k, v in loads.items()},
         "vector_64_over_single": round(med["vector_64"] / med["single_env"], 2),
+        # the vector env's step split (same loop): its one BatchSession.step, and the env's own Python around it
+        "us_per_world_step": {f"vector_{n}": {"batch_step": round(statistics.median(BATCH[n]) * 1e6, 2),
+                                              "env_own": round(statistics.median(OWN[n]) * 1e6, 2)}
+                              for n in sorted(OWN)},
         "target_world_steps_per_s": 100_000,
         "reset_ms": {k: round(statistics.median(v), 2) for k, v in resets.items()},
+        "reset_phases_ms": {k: round(statistics.median(v), 2) for k, v in phases.items()},
         "target_reset_ms": 2.0,
     }
     print(json.dumps(res, indent=2))

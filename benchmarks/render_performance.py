@@ -271,15 +271,31 @@ def _envs_section(ev: dict) -> list[str]:
     lines += [f"| {names[k]} | {v:,} | {ld[k]:.2f} |" for k, v in r.items()]
     lines += ["", f"The native vector env at N = 64 runs {ev['vector_64_over_single']:.2f}x one single env per "
               f"world-step; target >= {target:,} world-steps/s: {'met' if r['vector_64'] >= target else 'NOT met'}"
-              + ("" if r["vector_64"] >= target else f" ({short:.0f}x short)") + ". Its step is one",
-              "`BatchSession.step` of a (N, joints) array (all worlds in one compiled loop); what is left per",
-              "world is the env's own Python: each world's observation, reward and info (its trace row's",
-              "signals) are built per world (docs/envs.md, \"Speed\").", "",
-              f"`reset` of a built env: {rs['default']:.2f} ms with the default variations (an episode scenario "
-              f"drawn, parsed and built), {rs['deterministic']:.2f} ms for the -Deterministic- env (the built run "
+              + ("" if r["vector_64"] >= target else f" ({short:.1f}x short)") + ". Its step is one",
+              "`BatchSession.step` of a (N, joints) array (all worlds in one compiled loop), then the task over",
+              "the (N, ...) arrays: observation, reward, ends and info (the trace rows' signals read by one",
+              "compiled gather) with no Python per world (docs/envs.md, \"Speed\"). The step split, in the same",
+              "loop (medians, us per world-step):", "",
+              "| | `BatchSession.step` | the env's own | its share |", "|---|---:|---:|---:|"]
+    for k, v in ev.get("us_per_world_step", {}).items():
+        share = v["env_own"] / (v["env_own"] + v["batch_step"])
+        lines.append(f"| {names[k]} | {v['batch_step']:.2f} | {v['env_own']:.2f} | {share:.0%} |")
+    own = ev.get("us_per_world_step", {}).get("vector_64")
+    if own:
+        lines += ["", f"At N = 64 the env's own part would allow {1e6 / own['env_own']:,.0f} world-steps/s alone: "
+                  f"100,000 needs the batch step at most {1e6 / target - own['env_own']:.2f} us per world-step "
+                  f"(today {own['batch_step']:.2f})."]
+    lines += ["", f"`reset` of a built env: {rs['default']:.2f} ms with the default variations (an episode scenario "
+              f"drawn, validated and built), {rs['deterministic']:.2f} ms for the -Deterministic- env (the built run "
               f"started again); target <= {reset_target:g} ms: "
-              f"{'met' if max(rs.values()) <= reset_target else 'NOT met'}.", ""]
-    return lines
+              f"{'met' if max(rs.values()) <= reset_target else 'NOT met'}."]
+    ph = ev.get("reset_phases_ms")
+    if ph:
+        lines += [f"The default reset's phases (ms, medians): the episode's scenario drawn and validated "
+                  f"(`Scenario.replace`) {ph['scenario']:.2f}, its Simulation built (model copy, actuators bound) "
+                  f"{ph['simulation']:.2f}, the run started (`Simulation.start`: the pipeline's arrays, the references "
+                  f"over the episode, the valves' equilibria) {ph['start']:.2f}."]
+    return lines + [""]
 
 
 def load_results() -> dict:

@@ -4,7 +4,10 @@ point (:func:`linearise`, :class:`Linearisation`) and its hydraulic mode.
 
 Pure functions of the parameters (:mod:`hydrosim.core.hydraulics.params`) and the physics pieces
 (:mod:`hydrosim.core.hydraulics.physics`); the equilibrium and the linearisation are cached (every run of a
-scenario asks the same).
+scenario asks the same). The Newton on the settled pressures and the bisection for the holding spool
+(:func:`settle`, :func:`holding`) are written in the subset numba compiles and run compiled where numba is on
+(an environment's reset solves them for each episode's drawn valve): the same operations, so the same numbers
+(tests/test_envs_reset.py).
 """
 
 from __future__ import annotations
