@@ -15,6 +15,11 @@ import numpy as np
 
 from controllers.jit import JIT, jit
 
+#: a batch observation's fields per joint (BatchObservation.obs: y, y_dot, ref, ref_d, ref_dd)
+Y, Y_DOT, REF, REF_D = 0, 1, 2, 3
+#: the environment's observation per joint, 4 numbers from 4 j: e, e_dot, ref, ref_d (docs/envs.md)
+O_E, O_E_DOT, O_REF, O_REF_D = 0, 1, 2, 3
+
 
 @jit
 def observe(obs, due, moved, error, last, low, high, out):  # pragma: no cover - compiled
@@ -26,12 +31,12 @@ def observe(obs, due, moved, error, last, low, high, out):  # pragma: no cover -
         if moved[w]:
             for j in range(m):
                 if due[w, j]:
-                    e = obs[w, j, 0] - obs[w, j, 2]
+                    e = obs[w, j, Y] - obs[w, j, REF]
                     error[w, j] = e
-                    last[w, 4 * j] = e
-                    last[w, 4 * j + 1] = obs[w, j, 1] - obs[w, j, 3]
-                    last[w, 4 * j + 2] = obs[w, j, 2]
-                    last[w, 4 * j + 3] = obs[w, j, 3]
+                    last[w, 4 * j + O_E] = e
+                    last[w, 4 * j + O_E_DOT] = obs[w, j, Y_DOT] - obs[w, j, REF_D]
+                    last[w, 4 * j + O_REF] = obs[w, j, REF]
+                    last[w, 4 * j + O_REF_D] = obs[w, j, REF_D]
         for c in range(last.shape[1]):
             x = last[w, c]
             if x < low[c]:

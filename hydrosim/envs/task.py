@@ -192,7 +192,7 @@ class Worlds:
                                                              dict[str, np.ndarray]]:
         """For the worlds ``moved``, the trace row at the sample the last step applied its commands (what
         :meth:`hydrosim.session.Session.signals` gives, read in place from the pipeline arrays by one compiled
-        gather, :func:`hydrosim.envs.gather.gather`): (have (N,): the world has that row, command (N, joints)
+        gather, :func:`hydrosim.envs.kernels.gather`): (have (N,): the world has that row, command (N, joints)
         ``u``, torque (N, joints) ``applied``, N m; pressures {servo_valve joint: (N, 2) [p_A, p_B], Pa})."""
         n, m = self.n, self.task.n
         runs = [s.run for s in sessions]
@@ -212,7 +212,7 @@ class Worlds:
         """Where world ``i``'s trace signals are in its ``run``'s pipeline arrays (Session.signals' row): ``u``
         in LANE; ``applied``, ``p1``, ``p2`` in PHYS."""
         prog = run.prog
-        index = {j.name: i for i, j in prog.external_joints}
+        index = {j.name: k for k, j in prog.external_joints}
         valves = tuple(name for name in self.task.external if "p1" in prog.phys_names[index[name]])
         if self.valves is None:
             self.valves = valves
@@ -237,18 +237,19 @@ class Worlds:
         joint), ``command`` (N m per joint, what was sent), ``pressures`` (Pa: servo_valve joint -> [p_A, p_B])."""
         have, command, torque, pressures = self.signals(sessions, moved)  # zeros where not have
         every = moved.all()
-        moved = moved.copy()  # one mask array for the keys every moved world has, one for the trace's
+        # every key's mask its own array (Gymnasium's vector form: a wrapper's _add_info writes into them)
         out: dict[str, Any] = {
-            "t": t if every else np.where(moved, t, 0.0), "_t": moved,
-            "status": status if every else np.where(moved, status, None), "_status": moved,
-            "error": self.error.copy() if every else np.where(moved[:, None], self.error, 0.0), "_error": moved,
+            "t": t if every else np.where(moved, t, 0.0), "_t": moved.copy(),
+            "status": status if every else np.where(moved, status, None), "_status": moved.copy(),
+            "error": self.error.copy() if every else np.where(moved[:, None], self.error, 0.0),
+            "_error": moved.copy(),
         }
         if have.any():
-            out["torque"], out["_torque"] = torque, have
-            out["command"], out["_command"] = command, have
+            out["torque"], out["_torque"] = torque, have.copy()
+            out["command"], out["_command"] = command, have.copy()
             p: dict[str, np.ndarray] = {}
             for name, arr in pressures.items():
-                p[name], p[f"_{name}"] = arr, have
+                p[name], p[f"_{name}"] = arr, have.copy()
             out["pressures"], out["_pressures"] = p, have
         return out
 

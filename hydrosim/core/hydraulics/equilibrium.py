@@ -58,7 +58,8 @@ def settle(k, x, v, p1, p2, floor, tol):
     returns (p1, p2, the residual norm <= tol)."""
     ci = k.ci
     f = net_flows(k, x, p1, p2, v)
-    norm = math.hypot(f[0], f[1])
+    n1, n2, _, _ = f
+    norm = math.hypot(n1, n2)
     for _ in range(200):
         n1, n2, g1, g2 = f
         det = g1 * g2 - ci * ci
@@ -73,7 +74,8 @@ def settle(k, x, v, p1, p2, floor, tol):
             if floor > q2:
                 q2 = floor
             fn = net_flows(k, x, q1, q2, v)
-            nn = math.hypot(fn[0], fn[1])
+            m1, m2, _, _ = fn
+            nn = math.hypot(m1, m2)
             if nn < norm or step < 1e-6:
                 break
             step *= 0.5
