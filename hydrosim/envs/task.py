@@ -137,7 +137,7 @@ class Worlds:
         # joints with chamber pressures (servo_valve), by name; per world, where its trace signals are
         self.valves: tuple[str, ...] | None = None
         self._runs: list[Any] = [None] * n  # each world's run whose pipeline arrays the gather reads
-        self._rows = np.zeros(n, dtype=np.int64)  # and their rows
+        self._rows = [0] * n  # and their rows
         self._lanes, self._physes = array_list(n), array_list(n)
         self._lj = self._lc = self._pj = self._pc = None
 
@@ -200,9 +200,10 @@ class Worlds:
             for i, run in enumerate(runs):
                 if run is not None and run is not self._runs[i]:
                     self._locate(i, run)
-        ks = [s.applied_row for s in sessions]
-        rows = np.array([-1 if k is None else k for k in ks] if None in ks else ks, dtype=np.int64)
-        rows[~moved | (rows >= self._rows)] = -1  # no step, or no row: no signals (as Session.signals' {})
+        # no step, or no row: no signals (as Session.signals' {})
+        rows = np.array([k if go and k is not None and k < end else -1 for k, go, end in
+                         zip([s.applied_row for s in sessions], moved.tolist(), self._rows, strict=True)],
+                        dtype=np.int64)
         vals = np.zeros((n, self._lc.shape[1] + self._pc.shape[1]))
         gather(self._lanes, self._physes, rows, self._lj, self._lc, self._pj, self._pc, vals)
         pressures = {name: vals[:, 2 * m + 2 * v: 2 * m + 2 * v + 2] for v, name in enumerate(self.valves)}
@@ -270,7 +271,8 @@ def world_info(info: Mapping[str, Any], i: int) -> dict[str, Any]:
     """World ``i``'s ``info`` as a single environment's dict, from the vector form (its masks read, dropped)."""
     out: dict[str, Any] = {}
     for key, value in info.items():
-        if key.startswith("_") or not info.get(f"_{key}", np.zeros(i + 1, bool))[i]:
+        mask = info.get(f"_{key}")
+        if key.startswith("_") or mask is None or not mask[i]:
             continue
         if isinstance(value, dict):
             out[key] = world_info(value, i)
