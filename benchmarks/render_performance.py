@@ -274,8 +274,8 @@ def _envs_section(ev: dict) -> list[str]:
               + ("" if r["vector_64"] >= target else f" ({short:.1f}x short)") + ". Its step is one",
               "`BatchSession.step` of a (N, joints) array (all worlds in one compiled loop), then the task over",
               "the (N, ...) arrays: observation, reward, ends and info (the trace rows' signals read by one",
-              "compiled gather) with no Python per world (docs/envs.md, \"Speed\"). The step split, in the same",
-              "loop (medians, us per world-step):", "",
+              "compiled gather); the Python left per world reads its applied row (docs/envs.md, \"Speed\").",
+              "The step split, in the same loop (medians, us per world-step):", "",
               "| | `BatchSession.step` | the env's own | its share |", "|---|---:|---:|---:|"]
     for k, v in ev.get("us_per_world_step", {}).items():
         share = v["env_own"] / (v["env_own"] + v["batch_step"])
