@@ -54,13 +54,16 @@ class BatchObservation:
     (N, externals, 5): per external joint (in ``BatchSession.columns`` order) y, y_dot, ref, ref_d, ref_dd (rad,
     rad/s, rad, rad/s, rad/s^2, as :class:`hydrosim.session.JointObservation`); ``due`` (N, externals): the joint
     has a sample there (else its y, y_dot are from its last sample); ``done`` (N,): the world's run has ended;
-    ``status`` (N,) its status ("running", "complete", "diverged", "failed", "partial")."""
+    ``status`` (N,) its status ("running", "complete", "diverged", "failed", "partial"); ``applied`` (N,) int64:
+    the trace row at which the world's last step applied its commands (its Session's ``applied_row``), -1 when
+    it has none (no step since its reset)."""
 
     t: np.ndarray
     obs: np.ndarray
     due: np.ndarray
     done: np.ndarray
     status: np.ndarray
+    applied: np.ndarray
 
 
 class BatchSession:
@@ -87,6 +90,7 @@ class BatchSession:
         self._slow, self._chunk = False, 1
         self._ready = False
         self._status = np.full(n, "running", dtype=object)
+        self._applied = np.full(n, -1, dtype=np.int64)  # world i's Session.applied_row (-1: None)
 
     def __len__(self) -> int:
         return len(self.sessions)
@@ -125,6 +129,8 @@ class BatchSession:
         self._observed[sel] = False
         self._fresh[sel] = False
         self._ended[sel] = [o.done for o in self._last] if world is None else self._last[world].done
+        for i in range(len(self.sessions)) if world is None else (world,):
+            self._applied_of(i)
         self._lohi = self._spools = self._list = None
         self._ready = all(o is not None for o in self._last)  # every world was reset
 
@@ -157,6 +163,7 @@ class BatchSession:
             if c is not None and not self._last[i].done:
                 self._last[i] = s.step(c)
                 self._ended[i], self._observed[i] = self._last[i].done, False
+                self._applied_of(i)
         return self.arrays() if arrays else list(self._last)
 
     @property
@@ -260,6 +267,7 @@ class BatchSession:
                     todo[i] = 0
                 self._ended[i] = runs[i].ended
                 self._observed[i] = False
+            np.copyto(self._applied, out[:, stepping.D_APPLIED], where=ran)
             if ran.all():
                 for session, a in zip(self.sessions, out[:, stepping.D_APPLIED].tolist(), strict=True):
                     session.applied_row = a
@@ -272,7 +280,8 @@ class BatchSession:
         for i in np.flatnonzero(use & ~fast) if self._slow else ():  # Python code at these worlds' samples:
             # their Sessions step them
             self._last[i] = self.sessions[i].step(raw[i, 0] if raw.shape[1] == 1 else raw[i], k=n)
-            self._ended[i] = self._last[i].done
+            self._ended[i], self._observed[i] = self._last[i].done, False
+            self._applied_of(i)
         if arrays:
             return self.arrays()
         return self.observations()
@@ -302,7 +311,12 @@ class BatchSession:
         status = self._status.copy()
         for i in np.flatnonzero(done) if done.any() else ():
             status[i] = self._last[i].status
-        return BatchObservation(t.copy(), obs.copy(), due.copy(), done, status)
+        return BatchObservation(t.copy(), obs.copy(), due.copy(), done, status, self._applied.copy())
+
+    def _applied_of(self, i: int) -> None:
+        """World ``i`` was reset or stepped by its Session: its applied row into the array."""
+        row = self.sessions[i].applied_row
+        self._applied[i] = -1 if row is None else row
 
     def _bounds(self) -> tuple[np.ndarray, np.ndarray, bool]:
         if self._lohi is None:

@@ -268,19 +268,25 @@ def test_the_array_form_steps_every_world_in_one_call_as_its_lone_session(k):
     def gain(ref, y):
         return 4e4 * (ref - y)
 
-    alone = []
+    alone, rows_alone = [], []  # rows: each world's applied row after each of its calls (-1: none yet)
     for i, sc in enumerate(worlds):  # world 1 stays where it is every third call (skip)
         with hydrosim.open(sc, ["elbow"]) as s:
-            o, call = s.reset(), 0
+            o, call, rows = s.reset(), 0, [-1]
             while not o.done:
                 if not (i == 1 and call % 3 == 0):
                     j = o.joints["elbow"]
                     o = s.step({"elbow": gain(j.ref, j.y)}, k=k)
+                    rows.append(s.applied_row)
                 call += 1
         alone.append(s.trace)
+        rows_alone.append(rows)
+    rows_batch = [[] for _ in worlds]
     with hydrosim.open(worlds, ["elbow"]) as b:
         b.reset()
         obs, call = b.arrays(), 0
+        assert obs.applied.dtype == np.int64 and obs.applied.shape == (4,)
+        for i in range(4):
+            rows_batch[i].append(int(obs.applied[i]))
         while not obs.done.all():
             before = b.observations()  # the per-world objects say what the arrays say
             for i, o in enumerate(before):
@@ -290,8 +296,12 @@ def test_the_array_form_steps_every_world_in_one_call_as_its_lone_session(k):
                     assert tuple(obs.obs[i, 0]) == tuple(getattr(o.joints["elbow"], f) for f in
                                                          ("y", "y_dot", "ref", "ref_d", "ref_dd"))
             skip = np.array([False, call % 3 == 0, False, False])
+            went = ~(skip | obs.done)
             obs = b.step(gain(obs.obs[:, :, 2], obs.obs[:, :, 0]), k=k, skip=skip, arrays=True)
+            for i in np.flatnonzero(went):  # the row each world applied its commands at, as its lone session's
+                rows_batch[i].append(int(obs.applied[i]))
             call += 1
+        assert rows_batch == rows_alone
         assert list(obs.status) == ["complete"] * 4
         models = [s.run.sim.model for s in b.sessions]
         # one compiled model read by the worlds of its key; the payload fault's world writes its own copy

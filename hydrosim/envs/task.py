@@ -137,7 +137,7 @@ class Worlds:
         # joints with chamber pressures (servo_valve), by name; per world, where its trace signals are
         self.valves: tuple[str, ...] | None = None
         self._runs: list[Any] = [None] * n  # each world's run whose pipeline arrays the gather reads
-        self._rows = [0] * n  # and their rows
+        self._rows = np.zeros(n, dtype=np.int64)  # and their rows
         self._lanes, self._physes = array_list(n), array_list(n)
         self._lj = self._lc = self._pj = self._pc = None
 
@@ -188,12 +188,14 @@ class Worlds:
         terminated = done & np.array([s in FAILED for s in status.tolist()], dtype=bool)
         return terminated, done & ~terminated
 
-    def signals(self, sessions, moved: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray,
-                                                             dict[str, np.ndarray]]:
+    def signals(self, sessions, moved: np.ndarray, applied: np.ndarray | None = None
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:
         """For the worlds ``moved``, the trace row at the sample the last step applied its commands (what
         :meth:`hydrosim.session.Session.signals` gives, read in place from the pipeline arrays by one compiled
         gather, :func:`hydrosim.envs.kernels.gather`): (have (N,): the world has that row, command (N, joints)
-        ``u``, torque (N, joints) ``applied``, N m; pressures {servo_valve joint: (N, 2) [p_A, p_B], Pa})."""
+        ``u``, torque (N, joints) ``applied``, N m; pressures {servo_valve joint: (N, 2) [p_A, p_B], Pa}).
+        ``applied`` (N,): the worlds' applied rows (-1: none) when the caller has them as an array
+        (:class:`hydrosim.batch_session.BatchObservation`), else read from each Session's ``applied_row``."""
         n, m = self.n, self.task.n
         runs = [s.run for s in sessions]
         if any(map(operator.is_not, runs, self._runs)):  # a world's run is not the one located (a reset)
@@ -201,9 +203,12 @@ class Worlds:
                 if run is not None and run is not self._runs[i]:
                     self._locate(i, run)
         # no step, or no row: no signals (as Session.signals' {})
-        rows = np.array([k if go and k is not None and k < end else -1 for k, go, end in
-                         zip([s.applied_row for s in sessions], moved.tolist(), self._rows, strict=True)],
-                        dtype=np.int64)
+        if applied is None:
+            rows = np.array([k if go and k is not None and k < end else -1 for k, go, end in
+                             zip([s.applied_row for s in sessions], moved.tolist(), self._rows, strict=True)],
+                            dtype=np.int64)
+        else:
+            rows = np.where(moved & (applied < self._rows), applied, -1)
         vals = np.zeros((n, self._lc.shape[1] + self._pc.shape[1]))
         gather(self._lanes, self._physes, rows, self._lj, self._lc, self._pj, self._pc, vals)
         pressures = {name: vals[:, 2 * m + 2 * v: 2 * m + 2 * v + 2] for v, name in enumerate(self.valves)}
@@ -231,12 +236,13 @@ class Worlds:
                        + [prog.phys_names[index[name]].index(col) for name in valves for col in ("p1", "p2")])
         self._lanes[i], self._physes[i], self._runs[i], self._rows[i] = prog.LANE, prog.PHYS, run, prog.n_rows
 
-    def info(self, t: np.ndarray, status: np.ndarray, sessions, moved: np.ndarray) -> dict[str, Any]:
+    def info(self, t: np.ndarray, status: np.ndarray, sessions, moved: np.ndarray,
+             applied: np.ndarray | None = None) -> dict[str, Any]:
         """The step's ``info`` of every world in Gymnasium's vector form (an array per key, its ``_key`` mask):
         ``t`` (s), ``status``, ``error`` (rad, per joint, at ``t``) for the worlds ``moved``; of the sample the
         action was applied at (the trace's row there): ``torque`` (N m per joint, the actuator's torque at the
         joint), ``command`` (N m per joint, what was sent), ``pressures`` (Pa: servo_valve joint -> [p_A, p_B])."""
-        have, command, torque, pressures = self.signals(sessions, moved)  # zeros where not have
+        have, command, torque, pressures = self.signals(sessions, moved, applied)  # zeros where not have
         every = moved.all()
         # every key's mask its own array (Gymnasium's vector form: a wrapper's _add_info writes into them)
         out: dict[str, Any] = {

@@ -174,7 +174,7 @@ class HydrosimVectorEnv(VectorEnv):
             rewards = np.where(moved, w.reward(clipped), 0.0)
             terminated, truncated = w.ends(b.done & moved, b.status)
         truncated |= moved & ~terminated & (self._steps >= self.max_episode_steps)
-        infos = w.info(b.t, b.status, self.batch.sessions, moved)
+        infos = w.info(b.t, b.status, self.batch.sessions, moved, b.applied)
         over = terminated | truncated
         ended = np.flatnonzero(over) if not next_step and over.any() else ()
         if resetting is not None or len(ended):
