@@ -113,6 +113,50 @@ def test_a_repeated_simulation_copies_the_cached_model_and_runs_like_a_fresh_com
     assert_same_trace(Simulation(sc).run(), fresh.run())
 
 
+def test_the_model_files_hash_sees_every_change_of_the_folder(tmp_path, monkeypatch):
+    """The model key's hash of the MJCF files is kept per process (the folder listed again only when its stat
+    changes): an edit, a new file and a removed one each change it; a non-MJCF file and an unchanged folder do
+    not; a folder changed just now is listed every call (its stamp may lag a change in the same clock tick)."""
+    import hashlib
+
+    def by_content():  # the hash computed from scratch, as the folder is now
+        h = hashlib.sha256()
+        for p in sorted(tmp_path.glob("*.xml")):
+            h.update(p.name.encode())
+            h.update(hashlib.sha256(p.read_bytes()).hexdigest().encode())
+        return h.hexdigest()
+
+    def settle():  # the folder's and files' stamps 10 s in the past (as a model folder not touched lately)
+        for p in [*tmp_path.iterdir(), tmp_path]:
+            st = p.stat()
+            os.utime(p, ns=(st.st_atime_ns, st.st_mtime_ns - 10_000_000_000))
+
+    xml = tmp_path / "scene.xml"
+    xml.write_text("<mujoco/>")
+    (tmp_path / "arm.xml").write_text("<mujoco><worldbody/></mujoco>")
+    settle()
+    first = model_cache._files_hash(xml)
+    assert first == by_content() == model_cache._files_hash(xml)
+    seen = {first}
+    for change in (lambda: (tmp_path / "arm.xml").write_text("<mujoco><worldbody><body/></worldbody></mujoco>"),
+                   lambda: (tmp_path / "extra.xml").write_text("<mujoco/>"),
+                   lambda: (tmp_path / "arm.xml").unlink()):
+        change()
+        now = model_cache._files_hash(xml)  # the folder changed just now: listed again
+        assert now == by_content() and now not in seen
+        settle()
+        assert model_cache._files_hash(xml) == now == model_cache._files_hash(xml)  # settled: kept
+        seen.add(now)
+    (tmp_path / "notes.txt").write_text("not a model")
+    settle()
+    assert model_cache._files_hash(xml) == by_content()
+    scans = []
+    real = os.scandir
+    monkeypatch.setattr(model_cache.os, "scandir", lambda *a: scans.append(a) or real(*a))
+    model_cache._files_hash(xml)
+    assert scans == []  # an unchanged, settled folder is not listed again
+
+
 def test_the_model_key_is_what_determines_the_model():
     sc = hydrosim.load("elbow_hydraulic_sine")
     key = model_cache.model_key(sc)

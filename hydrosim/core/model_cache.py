@@ -10,7 +10,8 @@ A copy and a compile give the same model bit for bit (tests/test_batch.py checks
 
 What is computed from a compiled model alone (the geometry a trace carries) is kept beside it
 (:func:`derived`). The cache holds the last :data:`SIZE` keys; :func:`clear` empties it. A model file's
-contents are hashed once per (path, modification time, size).
+contents are hashed once per (path, modification time, size); its folder is listed again only when the folder's
+stat changes (:func:`_files_hash`).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import copy
 import hashlib
 import os
 import threading
+import time
 from collections import OrderedDict
 from collections.abc import Callable
 from pathlib import Path
@@ -38,25 +40,65 @@ _INTEGRATORS = {
 }
 _LOCK = threading.Lock()
 _models: OrderedDict[tuple, mujoco.MjModel] = OrderedDict()
-_file_hashes: dict[tuple, str] = {}
+_file_hashes: dict[tuple, str] = {}  # (path, mtime_ns, size) -> the file's sha256
+_folders: dict[str, tuple] = {}  # folder -> (its stat stamp, its MJCF files' (name, path), sorted)
+_combined: dict[tuple, str] = {}  # the files' stamps -> _files_hash
 _derived: dict[tuple, Any] = {}
 _MISSING = object()
+_SETTLED_NS = 2_000_000_000  # a folder's listing is kept once the folder is this old (its stamp is then exact)
 stats = {"compiled": 0, "copied": 0}
 
 
+def _stamps(names: tuple) -> tuple:
+    """(path, modification time, size) of each listed file (FileNotFoundError if one is gone)."""
+    out = []
+    for _name, path in names:
+        fst = os.stat(path)
+        out.append((path, fst.st_mtime_ns, fst.st_size))
+    return tuple(out)
+
+
 def _files_hash(xml: Path) -> str:
-    """sha256 of the model file and the other MJCF files of its folder (what it may include), by content."""
+    """sha256 of the model file and the other MJCF files of its folder (what it may include), by content.
+
+    Kept per process without rereading: the folder's list of MJCF files is scanned again only when the folder's
+    own stat changes (its modification time or inode: a file added, removed or renamed there, an editor's save
+    by rename; a folder changed less than 2 s before is listed every call, as its stamp may not show a change
+    made in the same tick of the file system's clock), each file is stat'ed every call and rehashed only when
+    its (modification time, size) changes, and the combined digest is kept per tuple of those stamps. So an edit
+    in place, a new include and a removed file are all seen, at the cost of one stat per file and one of the
+    folder (docs/performance.md, "Batched worlds")."""
+    folder = os.path.dirname(os.fspath(xml))
+    st = os.stat(folder)
+    stamp = (st.st_mtime_ns, st.st_ino, st.st_dev)
+    listing = _folders.get(folder)
+    try:
+        if listing is None or listing[0] != stamp:
+            raise FileNotFoundError
+        stamps = _stamps(listing[1])
+    except FileNotFoundError:  # not listed yet, changed, or a listed file is gone (its folder changed)
+        with os.scandir(folder) as entries:
+            names = tuple(sorted((e.name, e.path) for e in entries if e.name.endswith(".xml") and e.is_file()))
+        stamps = _stamps(names)
+        # a listing is trusted again only if the folder had not changed for _SETTLED_NS when it was made: a file
+        # added in the same tick of the file system's clock as the listing leaves the folder's stamp unchanged
+        if time.time_ns() - st.st_mtime_ns > _SETTLED_NS:
+            _folders[folder] = listing = (stamp, names)
+        else:
+            _folders.pop(folder, None)
+            listing = (stamp, names)
+    combined = _combined.get(stamps)
+    if combined is not None:
+        return combined
     h = hashlib.sha256()
-    with os.scandir(Path(xml).parent) as entries:
-        files = sorted((e.name, e.path, e.stat()) for e in entries if e.name.endswith(".xml") and e.is_file())
-    for name, path, st in files:
-        stamp = (path, st.st_mtime_ns, st.st_size)
-        digest = _file_hashes.get(stamp)
+    for (name, path), file_stamp in zip(listing[1], stamps, strict=True):
+        digest = _file_hashes.get(file_stamp)
         if digest is None:
-            digest = _file_hashes[stamp] = hashlib.sha256(Path(path).read_bytes()).hexdigest()
+            digest = _file_hashes[file_stamp] = hashlib.sha256(Path(path).read_bytes()).hexdigest()
         h.update(name.encode())
         h.update(digest.encode())
-    return h.hexdigest()
+    combined = _combined[stamps] = h.hexdigest()
+    return combined
 
 
 def model_key(scenario: Scenario) -> tuple:
@@ -121,4 +163,6 @@ def clear() -> None:
     with _LOCK:
         _models.clear()
         _file_hashes.clear()
+        _folders.clear()
+        _combined.clear()
         _derived.clear()
