@@ -9,7 +9,7 @@ import signal
 
 import numpy as np
 import pytest
-from tests_support import ConstantTorque, RaisingController
+from tests_support import ConstantTorque, NoGains, RaisingController
 
 import hydrosim
 from controllers.base import Controller
@@ -418,3 +418,42 @@ def test_a_linear_policy_over_worlds_equals_each_lone_sessions_policy():
         traces = b.close()
     for i, (tr, ref) in enumerate(zip(traces, alone, strict=True)):
         assert_same_trace(tr, ref, f"world {i}")
+
+
+class ZeroLaw(Controller):
+    """A Python law (not compiled: the pipeline calls it from Python at its samples), 0 N m."""
+
+    name = "zero_law"
+    Gains = NoGains
+
+    def __init__(self, gains=None, dt=0.0):
+        super().__init__()
+
+    def reset(self, t0, y0, y_dot0=0.0):
+        pass
+
+    def update(self, t, y, xd, xd_dot, xd_ddot, y_dot=0.0):
+        return 0.0
+
+
+def test_a_world_with_a_python_law_gives_fresh_arrays_every_step():
+    """A world whose other joint runs a Python law is stepped by its Session (Python runs at its samples), not
+    by the compiled boundary: its arrays must still be its current observation after every call (not the one
+    of an earlier arrays() call), and its applied row its Session's."""
+    base = hydrosim.load("three_joint_demo", {"duration": 0.03})
+    slow = hydrosim.load("three_joint_demo", {"duration": 0.03, "joints.shoulder.controller":
+                                              "test_batch:ZeroLaw", "joints.shoulder.gains": {}},
+                         allow_code=True)
+    with hydrosim.open([slow, base], ["elbow"]) as b:
+        b.reset()
+        obs, step = b.arrays(), 0
+        while not obs.done.all():
+            u = np.array([[200.0 * np.sin(0.3 * step)], [-100.0]])
+            obs, step = b.step(u, arrays=True), step + 1
+            for i, o in enumerate(b.observations()):
+                assert obs.done[i] == o.done
+                if not o.done:
+                    assert obs.t[i] == o.t and obs.applied[i] == b.sessions[i].applied_row
+                    assert tuple(obs.obs[i, 0]) == tuple(getattr(o.joints["elbow"], f) for f in
+                                                         ("y", "y_dot", "ref", "ref_d", "ref_dd"))
+        assert step >= 20 and b.sessions[0].run.prog.python_joints and not b.sessions[1].run.prog.python_joints

@@ -67,7 +67,7 @@ def _files_hash(xml: Path) -> str:
     made in the same tick of the file system's clock), each file is stat'ed every call and rehashed only when
     its (modification time, size) changes, and the combined digest is kept per tuple of those stamps. So an edit
     in place, a new include and a removed file are all seen, at the cost of one stat per file and one of the
-    folder (docs/performance.md, "Batched worlds")."""
+    folder (docs/design.md, "The compiled-model cache")."""
     folder = os.path.dirname(os.fspath(xml))
     st = os.stat(folder)
     stamp = (st.st_mtime_ns, st.st_ino, st.st_dev)
