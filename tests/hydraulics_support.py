@@ -1,12 +1,15 @@
-"""What the hydraulics tests share: the default parameters and the 1-DOF elbow link of docs/hydraulics.md."""
+"""What the hydraulics tests share: the default parameters, the 1-DOF elbow link of docs/hydraulics.md, its
+open-loop command scenarios and their Radau reference (tests/test_hydraulics_scheme.py, test_actuators.py)."""
 
 from __future__ import annotations
 
 import math
 
-from hydrosim.core.hydraulics import (
-    ValveCylinderParams,
-)
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from hydrosim.core import hydraulics as hy
+from hydrosim.core.hydraulics import ValveCylinderParams, cylinder_force, hydraulic_rhs
 
 P = ValveCylinderParams()
 
@@ -46,3 +49,28 @@ def command(spec, x0):
         return spec[-1][1]
 
     return spec, cmd
+
+
+def reference(spec, z0, ts):
+    """Radau on [theta, omega, x_v, x_v', p1, p2], segment by segment between command switches."""
+    k = hy.valve_consts(P)
+
+    def rhs(t, z, u):
+        th, om, x, w, p1, p2 = z
+        y, r = geometry(th)
+        v = r * om
+        dx, dw, dp1, dp2 = hydraulic_rhs(P, (x, w, p1, p2), y, v, u, k)
+        f = cylinder_force(P, p1, p2, y, v)
+        return [om, (r * f - MGL * math.sin(th)) / J, dx, dw, dp1, dp2]
+
+    out = np.empty((len(ts), 6))
+    out[0] = z0
+    z, t0 = np.asarray(z0, float), 0.0
+    for t1, u in spec:
+        idx = np.nonzero((ts > t0 + 1e-12) & (ts <= t1 + 1e-12))[0]
+        sol = solve_ivp(rhs, (t0, t1), z, method="Radau", rtol=1e-8, t_eval=ts[idx], args=(u,),
+                        atol=[1e-9, 1e-8, 1e-9, 1e-6, 1e-1, 1e-1])
+        assert sol.success, sol.message
+        out[idx] = sol.y.T
+        z, t0 = sol.y[:, -1], t1
+    return out

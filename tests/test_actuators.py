@@ -111,12 +111,12 @@ class SpoolProfile(ConstantTorque):
 
 @pytest.mark.slow  # a scipy Radau reference: seconds of CPU each (make test runs it, make check does not)
 @pytest.mark.parametrize("case", ["extend", "retract"])
-def test_servo_valve_in_mujoco_matches_a_radau_reference(case):
+def test_servo_valve_in_mujoco_matches_a_radaureference(case):
     # The elbow alone (base and shoulder locked, link three hanging at 0) on the valve-controlled cylinder,
     # driven open loop into an end stop and reversed until a chamber cavitates, for 3 s at the default
     # 1 ms physics step: the testbed (MuJoCo + the sub-stepped hydraulics, coupled once per step) against
-    # scipy's Radau on the continuous equations (tests/test_hydraulics.py builds that reference).
-    from test_hydraulics import SCENARIOS, T_END, Y_MID, _command, _reference
+    # scipy's Radau on the continuous equations (tests/hydraulics_support.py builds that reference).
+    from hydraulics_support import SCENARIOS, T_END, Y_MID, command, reference
 
     from hydrosim.core.hydraulics import linearise
 
@@ -134,7 +134,7 @@ def test_servo_valve_in_mujoco_matches_a_radau_reference(case):
     sim.controllers["elbow"] = SpoolProfile(valve, cmd)
     # the actuator linearises at the run's initial piston position (mid-stroke, zero load): the same x0
     x0 = linearise(valve.params["hydraulics"], Y_MID).x0
-    spec, holder["cmd"] = _command(SCENARIOS[case], x0)
+    spec, holder["cmd"] = command(SCENARIOS[case], x0)
     trace = sim.run()
     assert trace.status == "complete"
     events = trace.events["elbow"]
@@ -142,7 +142,7 @@ def test_servo_valve_in_mujoco_matches_a_radau_reference(case):
 
     ts = trace.t
     eq_p1, eq_p2 = trace.col("elbow", "p1")[0], trace.col("elbow", "p2")[0]
-    ref = _reference(spec, [0.0, 0.0, x0, 0.0, eq_p1, eq_p2], ts)
+    ref = reference(spec, [0.0, 0.0, x0, 0.0, eq_p1, eq_p2], ts)
     angle_err = np.max(np.abs(trace.col("elbow", "q") - ref[:, 0]))
     p_err = max(np.max(np.abs(trace.col("elbow", "p1") - ref[:, 4])),
                 np.max(np.abs(trace.col("elbow", "p2") - ref[:, 5])))

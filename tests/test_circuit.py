@@ -202,8 +202,8 @@ def test_elbow_on_the_power_unit_matches_a_radau_reference(gamma, monkeypatch):
     # pump's surplus over the relief, full reversal, hold. The testbed (MuJoCo at 1 ms, valves and circuit
     # coupled at every sub-step) against Radau on the continuous equations of valve, chambers, nodes, line,
     # accumulator, relief and the 1-DOF link (tests/test_hydraulics.py's geometry).
+    from hydraulics_support import MGL, J, geometry
     from test_actuators import SpoolProfile
-    from test_hydraulics import MGL, J, geometry
 
     monkeypatch.setitem(EXTRA, "implicitness", gamma)
     sc = _radau_scenario()

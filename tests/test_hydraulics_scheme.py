@@ -7,45 +7,16 @@ import math
 
 import numpy as np
 import pytest
-from hydraulics_support import MGL, SCENARIOS, T_END, Y_MID, J, P, command, geometry
-from scipy.integrate import solve_ivp
+from hydraulics_support import MGL, SCENARIOS, T_END, Y_MID, J, P, command, geometry, reference
 
-from hydrosim.core import hydraulics as hy
 from hydrosim.core.hydraulics import (
     BAR,
     ValveCylinder,
-    cylinder_force,
-    hydraulic_rhs,
 )
 
 # ---------------------------------------------------------------------------------------------------
 # the discrete scheme against a Radau reference (1-DOF elbow, MuJoCo-like coupling)
 # ---------------------------------------------------------------------------------------------------
-
-def _reference(spec, z0, ts):
-    """Radau on [theta, omega, x_v, x_v', p1, p2], segment by segment between command switches."""
-    k = hy.valve_consts(P)
-
-    def rhs(t, z, u):
-        th, om, x, w, p1, p2 = z
-        y, r = geometry(th)
-        v = r * om
-        dx, dw, dp1, dp2 = hydraulic_rhs(P, (x, w, p1, p2), y, v, u, k)
-        f = cylinder_force(P, p1, p2, y, v)
-        return [om, (r * f - MGL * math.sin(th)) / J, dx, dw, dp1, dp2]
-
-    out = np.empty((len(ts), 6))
-    out[0] = z0
-    z, t0 = np.asarray(z0, float), 0.0
-    for t1, u in spec:
-        idx = np.nonzero((ts > t0 + 1e-12) & (ts <= t1 + 1e-12))[0]
-        sol = solve_ivp(rhs, (t0, t1), z, method="Radau", rtol=1e-8, t_eval=ts[idx], args=(u,),
-                        atol=[1e-9, 1e-8, 1e-9, 1e-6, 1e-1, 1e-1])
-        assert sol.success, sol.message
-        out[idx] = sol.y.T
-        z, t0 = sol.y[:, -1], t1
-    return out
-
 
 def _discrete(cyl, cmd, dt, n):
     """MuJoCo-like loop: hydraulics step(dt, y, v, x_cmd), then force(y, v), then semi-implicit Euler."""
@@ -65,14 +36,14 @@ def _discrete(cyl, cmd, dt, n):
 
 @pytest.mark.slow  # a scipy Radau reference: seconds of CPU each (make test runs it, make check does not)
 @pytest.mark.parametrize("scenario", sorted(SCENARIOS))
-def test_discrete_scheme_matches_radau_reference(scenario):
+def test_discrete_scheme_matches_radaureference(scenario):
     dt = 1e-3
     n = int(round(T_END / dt))
     ts = np.arange(n + 1) * dt
     cyl = ValveCylinder(P, Y_MID)
     eq = cyl.reset(Y_MID)
     spec, cmd = command(SCENARIOS[scenario], eq.x0)
-    ref = _reference(spec, [0.0, 0.0, eq.x0, 0.0, eq.p1, eq.p2], ts)
+    ref = reference(spec, [0.0, 0.0, eq.x0, 0.0, eq.p1, eq.p2], ts)
     got = _discrete(cyl, cmd, dt, n)
 
     # the scenario does what it claims: stop contact, cavitation (both runs), saturation where asked
