@@ -10,10 +10,11 @@ every loop once (interleaved), the figures are medians, and the 1-minute load av
 loop's figure. For the vector env, the same loop also splits each step into its one ``BatchSession.step``
 and the env's own Python around it (observation, reward, ends, info), per world-step. ``reset`` of a built
 env: the median of 30 seeded resets, of the default env (a new episode scenario drawn: validated, a new
-Simulation) and of the -Deterministic- env (the built run started again); and the default reset's phases
-(medians of 30, in the same process): the draw and the episode's validated scenario (``Scenario.replace``),
-the new Session's Simulation (model copy, actuators bound), the run started (``Simulation.start``: the
-pipeline's arrays, the references over the episode, the valves' equilibria).
+Session on the task's shared model) and of the -Deterministic- env (the built run started again), for
+ElbowTracking-v0 and ThreeJoint-v0; and the default elbow reset's phases (medians of 30, in the same process):
+the draw and the episode's validated scenario (``Scenario.replace``), the new Session (its Simulation on the
+shared model, actuators bound), the run started (``Session.reset``: the pipeline's arrays, the references over
+the episode, the valves' equilibria).
 """
 
 from __future__ import annotations
@@ -108,21 +109,21 @@ def reset_ms(env_id: str, n: int = 30) -> float:
 
 
 def reset_phases(n: int = 30) -> dict[str, float]:
-    """The default env's reset in its phases, ms (medians of n seeded episodes), through the env's task."""
-    from hydrosim.core.simulation import Simulation
-
+    """The default env's reset in its phases, ms (medians of n seeded episodes), through the env's own path: the
+    episode's scenario drawn, its Session (on the task's shared model), the run started (Session.reset)."""
     env = gym.make(envs.ELBOW_TRACKING)
     env.reset(seed=0)
     task = env.unwrapped.task
-    times: dict[str, list[float]] = {"scenario": [], "simulation": [], "start": []}
+    times: dict[str, list[float]] = {"scenario": [], "session": [], "start": []}
     for seed in range(1, n + 1):
         t0 = time.perf_counter()
         scenario = task.scenario(np.random.default_rng(seed))
         t1 = time.perf_counter()
-        sim = Simulation(scenario)
+        session = task.session(scenario)
         t2 = time.perf_counter()
-        sim.start(external=task.external)
+        session.reset()
         t3 = time.perf_counter()
+        session.discard()
         for k, v in zip(times, (t1 - t0, t2 - t1, t3 - t2), strict=True):
             times[k].append(v)
     env.close()
@@ -142,7 +143,8 @@ def main(argv=None) -> int:
     BATCH.clear()
     rates: dict[str, list[float]] = {k: [] for k in loops}
     loads: dict[str, list[float]] = {k: [] for k in loops}
-    resets: dict[str, list[float]] = {"default": [], "deterministic": []}
+    resets: dict[str, list[float]] = {"default": [], "deterministic": [], "three_joint": [],
+                                      "three_joint_deterministic": []}
     phases: dict[str, list[float]] = {}
     for _ in range(args.repeats):
         for k, f in loops.items():
@@ -150,6 +152,8 @@ def main(argv=None) -> int:
             loads[k].append(os.getloadavg()[0])
         resets["default"].append(reset_ms(envs.ELBOW_TRACKING))
         resets["deterministic"].append(reset_ms(envs.ELBOW_TRACKING_DETERMINISTIC))
+        resets["three_joint"].append(reset_ms(envs.THREE_JOINT))
+        resets["three_joint_deterministic"].append(reset_ms(envs.THREE_JOINT_DETERMINISTIC))
         for k, v in reset_phases().items():
             phases.setdefault(k, []).append(v)
     med = {k: statistics.median(v) for k, v in rates.items()}

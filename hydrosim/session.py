@@ -177,7 +177,7 @@ class Session:
         self.scenario, self.command_kind, self.out, self.record = scenario, command, out, record
         # a compiled model to run on, read only (``model``: a BatchSession's worlds share one, see
         # hydrosim.core.batch.shared_model), for the scenarios of its model key
-        self._model = None if model is None else (model_cache.model_key(scenario), model)
+        self._model = None if model is None else (model_cache.model_key(scenario), model, scenario)
         self._sim: Simulation | None = None
         self._run: Run | None = None
         self.applied_row: int | None = None
@@ -208,7 +208,9 @@ class Session:
                 self._sim = None
             if self._sim is None:
                 shared = self._model
-                model = shared[1] if shared is not None and model_cache.model_key(self.scenario) == shared[0] else None
+                # the model's key is known for the scenario the Session was made with (read once, not per reset)
+                model = None if shared is None else shared[1] if self.scenario is shared[2] or \
+                    model_cache.model_key(self.scenario) == shared[0] else None
                 self._sim = Simulation(self.scenario, model=model)
             self.trace = None
             self.applied_row = None
@@ -502,6 +504,14 @@ class Session:
                     write_run(self.out, self.scenario, self.trace,
                               run_metrics(self.scenario, self.trace, self._sim.wall_time_s), record=self.record)
             return self.trace
+
+    def discard(self) -> None:
+        """End the run where it is without reading its trace back (:meth:`close` without the trace, for a run
+        nobody reads: an environment's episode that the next reset replaces). Nothing is written."""
+        with self._lock:
+            if self.out is not None:
+                raise RuntimeError("discard: this Session writes its run directory; close() it")
+            self._run = None
 
     def __enter__(self) -> Session:
         return self

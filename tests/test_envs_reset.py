@@ -77,3 +77,104 @@ def test_an_episode_scenario_is_the_file_loaded_with_the_drawn_values():
     with pytest.raises(InputError, match=r"joints\.elbow\.reference.*expected values within"):
         base.replace({"joints.elbow.reference.amplitude": 1e6})  # a fault found before is found again
     assert base.given() is not base.given() and base.given() == base.given()
+
+
+# -- the reset keeps what does not change, and changes no number ---------------------------------------------------
+SHORT = {"duration": 0.1}
+
+
+def _episode(env, seed, actions):
+    """(observations, rewards, infos' errors and torques) of an episode under a fixed action sequence."""
+    obs, info = env.reset(seed=seed)
+    out, rewards, infos = [obs], [], []
+    for a in actions:
+        obs, r, term, trunc, info = env.step(a)
+        out.append(obs)
+        rewards.append(r)
+        infos.append((info["error"], info["torque"]))
+        if term or trunc:
+            break
+    return np.array(out), np.array(rewards), np.array(infos)
+
+
+@pytest.mark.parametrize("env_id", ["hydrosim/ElbowTracking-v0", "hydrosim/ThreeJoint-v0"])
+def test_a_reset_after_resets_is_a_fresh_envs_first_episode_bit_for_bit(env_id):
+    """The episode a reset gives (the model shared, the scenario's text not made, the last run discarded) is the
+    one a fresh env gives first with that seed, whatever ran before it."""
+    import gymnasium
+
+    import hydrosim.envs  # noqa: F401
+
+    n = gymnasium.make(env_id, overrides=SHORT).action_space.shape[0]
+    actions = np.random.default_rng(3).uniform(-0.3, 0.3, (60, n)).astype(np.float32)
+    used = gymnasium.make(env_id, overrides=SHORT)
+    for seed in (11, 12):  # episodes run before (one whole, one started only)
+        _episode(used, seed, actions if seed == 11 else actions[:2])
+    got = _episode(used, 5, actions)
+    fresh = gymnasium.make(env_id, overrides=SHORT)
+    want = _episode(fresh, 5, actions)
+    for x, y in zip(got, want, strict=True):
+        np.testing.assert_array_equal(x, y)
+    assert len(got[1]) == len(actions)
+    used.close()
+    fresh.close()
+
+
+def test_the_episodes_share_one_compiled_model_read_only():
+    """The variations change no model key: every episode runs on one compiled model (not a copy per reset), and
+    the model's arrays are what a fresh copy of the compiled model holds after episodes ran on it."""
+    import gymnasium
+
+    import hydrosim.envs  # noqa: F401
+    from hydrosim.core import model_cache
+
+    env = gymnasium.make("hydrosim/ElbowTracking-v0", overrides=SHORT)
+    env.reset(seed=0)
+    model = env.unwrapped.session.simulation.model
+    copies = model_cache.stats["copied"]
+    for seed in range(1, 4):
+        env.reset(seed=seed)
+        for _ in range(20):
+            env.step(np.full(1, 0.2, dtype=np.float32))
+        assert env.unwrapped.session.simulation.model is model
+    assert model_cache.stats["copied"] == copies  # no model copy at a reset
+    fresh = model_cache.build_model(env.unwrapped.scenario)
+    for name in ("body_mass", "dof_damping", "actuator_gainprm", "tendon_lengthspring", "opt.timestep"):
+        obj_a, obj_b = model, fresh
+        for part in name.split("."):
+            obj_a, obj_b = getattr(obj_a, part), getattr(obj_b, part)
+        np.testing.assert_array_equal(obj_a, obj_b)  # nothing of the shared model written
+    env.close()
+
+
+def test_an_episode_scenarios_text_is_made_when_read_and_is_the_loaded_files():
+    """Scenario.document and .origin are made lazily (an episode's scenario is never written): when read, they are
+    the text loading the file with the drawn values gives."""
+    import tomllib
+
+    base = hydrosim.load("elbow_hydraulic_sine")
+    ov = {"joints.elbow.initial.q": 0.03, "joints.elbow.actuator.rated_flow": 38 * LPM, "seed": 9}
+    sc = base.replace(ov)
+    assert "document" not in vars(sc) and "origin" not in vars(sc)  # not made at the replace
+    loaded = hydrosim.load("elbow_hydraulic_sine", ov)
+    assert sc.document == loaded.document and sc.origin == loaded.origin
+    assert tomllib.loads(sc.origin)["joints"]["elbow"]["initial"]["q"] == 0.03
+    assert sc == loaded
+
+
+def test_discard_ends_the_run_without_its_trace_and_refuses_a_session_that_writes(tmp_path):
+    from hydrosim.session import Session
+
+    sc = hydrosim.load("elbow_hydraulic_sine", {"duration": 0.05})
+    s = Session(sc, ["elbow"], record=False)
+    s.reset()
+    s.step(np.zeros(1))
+    s.discard()
+    assert s.run is None and s.trace is None and s.close() is None
+    with pytest.raises(RuntimeError, match="reset"):
+        s.step(np.zeros(1))
+    w = Session(sc, ["elbow"], out=tmp_path / "run", record=False)
+    w.reset()
+    with pytest.raises(RuntimeError, match="close"):
+        w.discard()
+    assert w.close() is not None and (tmp_path / "run" / "scenario.toml").is_file()

@@ -137,14 +137,27 @@ class Scenario:
     plant_params: MappingProxyType
     joints: tuple[JointSpec, ...]
     source: str
-    document: str = field(repr=False)
-    #: the document as given (overrides applied, defaults not filled in): what :meth:`replace` starts from
-    origin: str = field(repr=False, default="")
+    #: the resolved document (overrides applied, defaults filled in) as plain data: :attr:`document` is its TOML
+    _resolved: Mapping = field(repr=False)
+    #: the document as given (overrides applied, defaults not filled in): :attr:`origin` is its TOML
+    _as_given: Mapping | None = field(repr=False, default=None)
     #: the opt-in to import code the document names (``module:Class`` controllers); kept by :meth:`replace`
     allow_code: bool = False
     #: the ``[hydraulics]`` table (:class:`hydrosim.core.hydraulics.circuit.CircuitParams`): the supply the
     #: valve-driven joints share (default: each valve's ideal constant supply) and the oil temperature
     hydraulics: Any = None
+
+    @functools.cached_property
+    def document(self) -> str:
+        """The resolved document as TOML text (written next to every run as ``scenario.toml``). Made when first
+        read: an environment's episode scenario, drawn at every reset, is never written (docs/envs.md, "Speed")."""
+        return tomli_w.dumps(self._resolved)
+
+    @functools.cached_property
+    def origin(self) -> str:
+        """The document as given as TOML text ("" when it cannot be written as TOML): what :meth:`replace`
+        starts from. Made when first read, as :attr:`document`."""
+        return "" if self._as_given is None else _dumps_origin(self._as_given)
 
     def joint(self, name: str) -> JointSpec:
         for j in self.joints:
@@ -414,7 +427,7 @@ def from_dict(doc: Mapping[str, Any], source: str = "<scenario>", *, allow_code:
                                  "([hydraulics] supply = \"power_unit\") the valves see the circuit's supply node")
     check_footprint(joint_specs, duration, physics_dt, plant, source, circuit)
     return Scenario(name, duration, physics_dt, int(seed), integrator, plant, MappingProxyType(params),
-                    tuple(joint_specs), source, tomli_w.dumps(resolved), _dumps_origin(doc), allow_code, circuit)
+                    tuple(joint_specs), source, resolved, doc, allow_code, circuit)
 
 
 def _hydraulics(doc, source: str):

@@ -75,7 +75,7 @@ class HydrosimEnv(gymnasium.Env):
         if self.session is None or self.task.varies:
             scenario = self.task.scenario(self.np_random)
             if self.session is not None:
-                self.session.close()
+                self.session.discard()  # its trace is nobody's (a recorder has read it already)
             self.session = self.task.session(scenario)
         # else the same scenario: its built run started again
         o = self.session.reset()

@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from hydrosim.core.batch import shared_model
 from hydrosim.core.scenario import Scenario, load
 from hydrosim.core.validate import check_number
 from hydrosim.envs.kernels import array_list, gather, observe
@@ -59,6 +60,7 @@ class Task:
         self.base.replace({k: (v.central if hasattr(v, "central") else v)  # a bad key fails here, not at reset
                            for k, v in self.variations.entries})
         self.scale_given = self._check_scale(action_scale)
+        self._models: dict[tuple, Any] = {}  # model key -> the compiled model the episodes run on (read only)
         n = len(self.external)
         self.high = np.tile(PER_JOINT_BOUND, n)
 
@@ -89,7 +91,11 @@ class Task:
         return self.base.replace(self.variations.draw(rng)) if self.varies else self.base
 
     def session(self, scenario: Scenario) -> Session:
-        return Session(scenario, self.external, command=self.command, record=False)
+        """A Session of an episode's scenario, on the compiled model the task's episodes share read only (one per
+        model key, as a batch's worlds share one: the variations change no model key; a fault that writes its
+        model takes a copy of its own)."""
+        return Session(scenario, self.external, command=self.command, record=False,
+                       model=shared_model(scenario, self._models))
 
     def action_scale(self, session: Session) -> np.ndarray:
         """Per external joint, the command (N m, or spool) an action of 1 stands for in this episode."""
