@@ -10,11 +10,11 @@ every loop once (interleaved), the figures are medians, and the 1-minute load av
 loop's figure. For the vector env, the same loop also splits each step into its one ``BatchSession.step``
 and the env's own Python around it (observation, reward, ends, info), per world-step. ``reset`` of a built
 env: the median of 30 seeded resets, of the default env (a new episode scenario drawn: validated, a new
-Session on the task's shared model) and of the -Deterministic- env (the built run started again), for
+Simulation on the task's shared model) and of the -Deterministic- env (the built run started again), for
 ElbowTracking-v0 and ThreeJoint-v0; and the default elbow reset's phases (medians of 30, in the same process):
-the draw and the episode's validated scenario (``Scenario.replace``), the new Session (its Simulation on the
-shared model, actuators bound), the run started (``Session.reset``: the pipeline's arrays, the references over
-the episode, the valves' equilibria).
+the draw and the episode's validated scenario (``Scenario.replace``), then the built Session reset onto it
+(``Session.reset(scenario=)``: the Simulation on the shared model in the kept MuJoCo data, actuators bound,
+the pipeline's arrays, the references over the episode, the valves' equilibria).
 """
 
 from __future__ import annotations
@@ -109,23 +109,21 @@ def reset_ms(env_id: str, n: int = 30) -> float:
 
 
 def reset_phases(n: int = 30) -> dict[str, float]:
-    """The default env's reset in its phases, ms (medians of n seeded episodes), through the env's own path: the
-    episode's scenario drawn, its Session (on the task's shared model), the run started (Session.reset)."""
+    """The default env's reset in its two phases, ms (medians of n seeded episodes), through the env's own path:
+    the episode's scenario drawn and validated, then the built Session reset onto it (``Session.reset(scenario=)``:
+    the Simulation on the shared model and the kept MuJoCo data, the run started)."""
     env = gym.make(envs.ELBOW_TRACKING)
     env.reset(seed=0)
-    task = env.unwrapped.task
-    times: dict[str, list[float]] = {"scenario": [], "session": [], "start": []}
+    task, session = env.unwrapped.task, env.unwrapped.session
+    times: dict[str, list[float]] = {"scenario": [], "start": []}
     for seed in range(1, n + 1):
         t0 = time.perf_counter()
         scenario = task.scenario(np.random.default_rng(seed))
         t1 = time.perf_counter()
-        session = task.session(scenario)
+        session.reset(scenario=scenario)
         t2 = time.perf_counter()
-        session.reset()
-        t3 = time.perf_counter()
-        session.discard()
-        for k, v in zip(times, (t1 - t0, t2 - t1, t3 - t2), strict=True):
-            times[k].append(v)
+        times["scenario"].append(t1 - t0)
+        times["start"].append(t2 - t1)
     env.close()
     return {k: statistics.median(v) * 1e3 for k, v in times.items()}
 

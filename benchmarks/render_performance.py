@@ -351,18 +351,18 @@ def _envs_section(ev: dict) -> list[str]:
                   f"100,000 needs the batch step at most {1e6 / target - own['env_own']:.2f} us per world-step "
                   f"(today {own['batch_step']:.2f})."]
     lines += ["", f"`reset` of a built env: {rs['default']:.2f} ms with the default variations (an episode scenario "
-              f"drawn and validated, a new Session on the task's shared compiled model), {rs['deterministic']:.2f} ms "
+              f"drawn and validated, the built Session reset onto it: the shared compiled model and its MuJoCo data "
+              f"kept), {rs['deterministic']:.2f} ms "
               f"for the -Deterministic- env (the built run started again); target <= {reset_target:g} ms for the "
               f"default: {'met' if rs['default'] <= reset_target else 'NOT met'}"
               + (f". `hydrosim/ThreeJoint-v0`: {rs['three_joint']:.2f} ms, deterministic "
                  f"{rs['three_joint_deterministic']:.2f} ms." if "three_joint" in rs else ".")]
     ph = ev.get("reset_phases_ms")
     if ph:
-        built = ph.get("session", ph.get("simulation"))
         lines += [f"The default reset's phases (ms, medians): the episode's scenario drawn and validated "
-                  f"(`Scenario.replace`) {ph['scenario']:.2f}, its Session built (the Simulation on the shared model, "
-                  f"actuators bound) {built:.2f}, the run started (`Session.reset`: the pipeline's arrays, the "
-                  f"references over the episode, the valves' equilibria) {ph['start']:.2f}."]
+                  f"(`Scenario.replace`) {ph['scenario']:.2f}, then the built Session reset onto it "
+                  f"(`Session.reset(scenario=)`: the Simulation on the shared model in the kept MuJoCo data, the "
+                  f"pipeline's arrays, the references over the episode, the valves' equilibria) {ph['start']:.2f}."]
     return lines + [""]
 
 

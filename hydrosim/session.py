@@ -184,11 +184,9 @@ class Session:
         self.trace: Trace | None = None
         # one call at a time: a step is measured, commanded and advanced whole (threads wait their turn)
         self._lock = threading.RLock()
-        self._ranges = {name: self._range(name) for name in self.external}
         self._columns = tuple(j.name for j in scenario.joints if j.name in self.external)
-        self._lo = np.array([self._ranges[c][0] for c in self._columns])
-        self._hi = np.array([self._ranges[c][1] for c in self._columns])
-        self._lo_list, self._hi_list = self._lo.tolist(), self._hi.tolist()
+        self._command_ranges()
+        self._data = None  # the MuJoCo data of a run no longer used, for the next Simulation on its model
         self._spool: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._worlds: tuple | None = None  # (the run, the compiled boundary's world list of it)
         self._buffers = stepping.buffers(1, len(self._columns))
@@ -198,11 +196,24 @@ class Session:
         warm_step_path()
 
     # -- the loop ------------------------------------------------------------------------------------
-    def reset(self, seed: int | None = None) -> Observation:
+    def _command_ranges(self) -> None:
+        """The external joints' command ranges of this scenario (the spool's limits for ``command="spool"``)."""
+        self._ranges = {name: self._range(name) for name in self.external}
+        self._lo = np.array([self._ranges[c][0] for c in self._columns])
+        self._hi = np.array([self._ranges[c][1] for c in self._columns])
+        self._lo_list, self._hi_list = self._lo.tolist(), self._hi.tolist()
+
+    def reset(self, seed: int | None = None, scenario: Scenario | None = None) -> Observation:
         """Start a new run (``seed``: an integer >= 0, the scenario's seed for every random draw; None: the
-        scenario's own)."""
+        scenario's own). ``scenario``: run this scenario from now on, with the same external joints (an
+        environment's next episode: other parameters drawn); the run in progress is dropped without its trace.
+        The Session's shared model is kept when the scenario's model key is its, and the last run's MuJoCo data
+        is reused on the same model (reset in full at the start, so the run is the one a new Session gives, bit
+        for bit: docs/envs.md, "Speed")."""
         seed = check_seed(seed)
         with self._lock:
+            if scenario is not None:
+                self._renew(scenario)
             if seed is not None and seed != self.scenario.seed:
                 self.scenario = self.scenario.replace({"seed": seed})
                 self._sim = None
@@ -211,13 +222,30 @@ class Session:
                 # the model's key is known for the scenario the Session was made with (read once, not per reset)
                 model = None if shared is None else shared[1] if self.scenario is shared[2] or \
                     model_cache.model_key(self.scenario) == shared[0] else None
-                self._sim = Simulation(self.scenario, model=model)
+                old, self._data = self._data, None
+                self._sim = Simulation(self.scenario, model=model,
+                                       data=old[1] if old is not None and model is old[0] else None)
             self.trace = None
             self.applied_row = None
             self._run = self._sim.start(external=self.external)
             self._run.advance()
             self._spool = self._spool_arrays()
             return self._observe()
+
+    def _renew(self, scenario: Scenario) -> None:
+        """Take ``scenario`` for the next run (see :meth:`reset`); the run in progress is dropped."""
+        if not isinstance(scenario, Scenario):
+            raise InputError("scenario", repr(scenario), "expected a Scenario")
+        if self.out is not None:
+            raise InputError("scenario", scenario.name, "expected a Session that writes no run directory (close it "
+                                                        "and open another)")
+        columns = tuple(j.name for j in scenario.joints if j.name in self.external)
+        if columns != self._columns:
+            raise InputError("scenario", scenario.name, f"expected the external joints {', '.join(self._columns)}")
+        if self._sim is not None:
+            self._data = (self._sim.model, self._sim.data)
+        self._run, self._sim, self.scenario = None, None, scenario
+        self._command_ranges()
 
     def step(self, commands: Mapping[str, float] | Iterable[float] | np.ndarray, k: int | None = None) -> Observation:
         """Apply the due external joints' commands at this sample and run to the next one; ``k`` samples: the
@@ -504,14 +532,6 @@ class Session:
                     write_run(self.out, self.scenario, self.trace,
                               run_metrics(self.scenario, self.trace, self._sim.wall_time_s), record=self.record)
             return self.trace
-
-    def discard(self) -> None:
-        """End the run where it is without reading its trace back (:meth:`close` without the trace, for a run
-        nobody reads: an environment's episode that the next reset replaces). Nothing is written."""
-        with self._lock:
-            if self.out is not None:
-                raise RuntimeError("discard: this Session writes its run directory; close() it")
-            self._run = None
 
     def __enter__(self) -> Session:
         return self

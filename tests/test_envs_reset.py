@@ -99,8 +99,8 @@ def _episode(env, seed, actions):
 
 @pytest.mark.parametrize("env_id", ["hydrosim/ElbowTracking-v0", "hydrosim/ThreeJoint-v0"])
 def test_a_reset_after_resets_is_a_fresh_envs_first_episode_bit_for_bit(env_id):
-    """The episode a reset gives (the model shared, the scenario's text not made, the last run discarded) is the
-    one a fresh env gives first with that seed, whatever ran before it."""
+    """The episode a reset gives (the model and MuJoCo data kept, the scenario's text not made, the last run dropped)
+    is the one a fresh env gives first with that seed, whatever ran before it."""
     import gymnasium
 
     import hydrosim.envs  # noqa: F401
@@ -130,13 +130,13 @@ def test_the_episodes_share_one_compiled_model_read_only():
 
     env = gymnasium.make("hydrosim/ElbowTracking-v0", overrides=SHORT)
     env.reset(seed=0)
-    model = env.unwrapped.session.simulation.model
+    model, data = env.unwrapped.session.simulation.model, env.unwrapped.session.simulation.data
     copies = model_cache.stats["copied"]
     for seed in range(1, 4):
         env.reset(seed=seed)
         for _ in range(20):
             env.step(np.full(1, 0.2, dtype=np.float32))
-        assert env.unwrapped.session.simulation.model is model
+        assert env.unwrapped.session.simulation.model is model and env.unwrapped.session.simulation.data is data
     assert model_cache.stats["copied"] == copies  # no model copy at a reset
     fresh = model_cache.build_model(env.unwrapped.scenario)
     for name in ("body_mass", "dof_damping", "actuator_gainprm", "tendon_lengthspring", "opt.timestep"):
@@ -162,19 +162,38 @@ def test_an_episode_scenarios_text_is_made_when_read_and_is_the_loaded_files():
     assert sc == loaded
 
 
-def test_discard_ends_the_run_without_its_trace_and_refuses_a_session_that_writes(tmp_path):
+def test_a_session_reset_onto_another_scenario_keeps_its_model_and_data_and_refuses_other_joints(tmp_path):
+    """Session.reset(scenario=) (an env's next episode): the shared model and the MuJoCo data kept, the run the one a
+    new Session of that scenario gives; a scenario of other external joints, or a Session that writes, refused."""
+    from hydrosim.core.batch import shared_model
+    from hydrosim.errors import InputError
     from hydrosim.session import Session
 
-    sc = hydrosim.load("elbow_hydraulic_sine", {"duration": 0.05})
-    s = Session(sc, ["elbow"], record=False)
+    base = hydrosim.load("elbow_hydraulic_sine", {"duration": 0.05})
+    other = base.replace({"joints.elbow.actuator.bulk_modulus": 1.0e9, "joints.elbow.initial.q": 0.02, "seed": 4})
+    models: dict = {}
+    s = Session(base, ["elbow"], record=False, model=shared_model(base, models))
     s.reset()
-    s.step(np.zeros(1))
-    s.discard()
-    assert s.run is None and s.trace is None and s.close() is None
-    with pytest.raises(RuntimeError, match="reset"):
-        s.step(np.zeros(1))
-    w = Session(sc, ["elbow"], out=tmp_path / "run", record=False)
+    s.step(np.full(1, 30.0), k=10)
+    model, data = s.simulation.model, s.simulation.data
+    s.reset(scenario=other)
+    assert s.scenario is other and s.simulation.model is model and s.simulation.data is data
+    got = s.step(np.full(1, 30.0), k=20)
+    got_trace = s.close()
+    new = Session(other, ["elbow"], record=False)  # its own model copy and data
+    new.reset()
+    want = new.step(np.full(1, 30.0), k=20)
+    want_trace = new.close()
+    assert got == want
+    for name, col in want_trace.columns.items():
+        np.testing.assert_array_equal(got_trace.columns[name], col)
+    from hydrosim.core.scenario import from_dict
+    from hydrosim.warmup import SCENARIO
+
+    with pytest.raises(InputError, match="external joints elbow"):
+        s.reset(scenario=from_dict({**SCENARIO, "name": "unit"}))  # its one joint is "link"
+    w = Session(base, ["elbow"], out=tmp_path / "run", record=False)
     w.reset()
-    with pytest.raises(RuntimeError, match="close"):
-        w.discard()
+    with pytest.raises(InputError, match="writes no run directory"):
+        w.reset(scenario=other)
     assert w.close() is not None and (tmp_path / "run" / "scenario.toml").is_file()

@@ -128,10 +128,12 @@ class Simulation:
     """One run of a scenario. ``controllers`` may replace a joint's controller by an object.
 
     ``model``: a compiled model of this scenario to run on instead of a copy of its own (read, never written:
-    :mod:`hydrosim.core.batch` shares one between worlds whose faults leave the model alone)."""
+    :mod:`hydrosim.core.batch` shares one between worlds whose faults leave the model alone). ``data``: an
+    MjData of ``model`` that no run uses any more, to run in instead of a new one (every run starts with
+    ``mj_resetData``, so the run is the same; a Session's next episode: :meth:`hydrosim.session.Session.reset`)."""
 
     def __init__(self, scenario: Scenario, controllers: Mapping[str, Controller] | None = None, *,
-                 model: mujoco.MjModel | None = None):
+                 model: mujoco.MjModel | None = None, data: mujoco.MjData | None = None):
         self.scenario = scenario
         given = dict(controllers or {})
         for name, obj in given.items():
@@ -141,7 +143,9 @@ class Simulation:
                 raise InputError("controllers", f"controllers.{name}.dt",
                                  f"expected the joint's control_dt ({joint.control_dt:g} s), got {float(dt):g} s")
         self.model = build_model(scenario) if model is None else model
-        self.data = mujoco.MjData(self.model)
+        if data is not None and model is None:
+            raise ValueError("data: only with the model it belongs to")
+        self.data = mujoco.MjData(self.model) if data is None else data
         # static: computed once per compiled model (hydrosim.core.model_cache), shared by every trace chunk
         self.geometry = model_cache.derived(scenario, "geometry", model_geometry)
         self.controllers: dict[str, Controller] = {

@@ -72,13 +72,13 @@ class HydrosimEnv(gymnasium.Env):
 
     def reset(self, *, seed: int | None = None, options: Mapping[str, Any] | None = None):
         super().reset(seed=check_seed(seed))
-        if self.session is None or self.task.varies:
-            scenario = self.task.scenario(self.np_random)
-            if self.session is not None:
-                self.session.discard()  # its trace is nobody's (a recorder has read it already)
-            self.session = self.task.session(scenario)
-        # else the same scenario: its built run started again
-        o = self.session.reset()
+        if self.session is None:
+            self.session = self.task.session(self.task.scenario(self.np_random))
+            o = self.session.reset()
+        elif self.task.varies:  # the episode's scenario in the built Session: its model and MuJoCo data kept
+            o = self.session.reset(scenario=self.task.scenario(self.np_random))
+        else:  # the same scenario: its built run started again
+            o = self.session.reset()
         return self.world.start(0, self.session, o), self.world.start_info(0, o)
 
     def step(self, action):
