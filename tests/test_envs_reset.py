@@ -197,3 +197,37 @@ def test_a_session_reset_onto_another_scenario_keeps_its_model_and_data_and_refu
     with pytest.raises(InputError, match="writes no run directory"):
         w.reset(scenario=other)
     assert w.close() is not None and (tmp_path / "run" / "scenario.toml").is_file()
+
+
+def test_a_signal_shown_within_its_bound_passes_the_grid_check_and_faults_are_still_found():
+    """signal_within (no grid evaluation for a constant or a sine proven bounded) against the grid check computed
+    here (the values and derivatives on the physics-step grid: finite, within the bound), on random sines and
+    constants near the bound and beyond it; a fault is still found and named."""
+    import math
+
+    from hydrosim.core.scenario import signal_within
+    from hydrosim.core.signals import Constant, Sine
+
+    def grid_ok(sig, duration, dt, bound):
+        with np.errstate(all="ignore"):
+            x, xd, xdd = sig.value(np.arange(int(round(duration / dt)) + 1) * dt)
+        return bool(np.all(np.isfinite(x)) and np.all(np.isfinite(xd)) and np.all(np.isfinite(xdd))
+                    and np.max(np.abs(x)) <= bound)
+
+    rng = np.random.default_rng(5)
+    shown = 0
+    for _ in range(400):
+        a, o = rng.uniform(-2, 2), rng.choice([0.0, rng.uniform(-1, 1)])
+        s = Sine(a, float(rng.choice([rng.uniform(0.1, 50), 1e160])), rng.uniform(-4, 4), o)
+        for sig in (s, Constant(float(rng.uniform(-3, 3)))):
+            ok = grid_ok(sig, 0.3, 1e-3, 2.0)
+            if signal_within(sig, 0.3, 2.0):
+                shown += 1
+                assert ok
+            elif type(sig) is Constant:
+                assert not ok  # for a constant, signal_within is exact
+    assert shown > 300
+    assert not signal_within(Sine(1.0, math.inf), 1.0, 2.0) and not signal_within(Constant(math.nan), 1.0, 2.0)
+    with pytest.raises(hydrosim.InputError, match=r"joints\.elbow\.reference.*within \+-1000 rad"):
+        hydrosim.load("elbow_hydraulic_sine").replace({"joints.elbow.reference.amplitude": 999.9,
+                                                       "joints.elbow.reference.offset": 0.2})

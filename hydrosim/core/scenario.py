@@ -62,7 +62,7 @@ from hydrosim.core.delay import MAX_COMPUTATION_DELAY
 from hydrosim.core.faults import parse_faults
 from hydrosim.core.overrides import apply_controller_swaps, set_path
 from hydrosim.core.plants import PLANTS, PlantModel
-from hydrosim.core.signals import Constant, Signal, parse_signal, signal_to_dict
+from hydrosim.core.signals import Constant, Signal, Sine, parse_signal, signal_to_dict
 from hydrosim.core.validate import boolean, check_choice, check_keys, check_number, number, read_toml, string, table
 from hydrosim.errors import InputError
 
@@ -194,7 +194,9 @@ class Scenario:
         apply_controller_swaps(doc, controllers or {}, self.source, self.plant.joints)
         for key, value in (overrides or {}).items():
             set_path(doc, key, value, self.source)
-        return from_dict(doc, self.source, allow_code=self.allow_code)
+        # doc is this call's own copy; with plain values set into it, nobody else holds a part of it
+        owned = all(isinstance(v, (str, int, float, bool)) for v in (overrides or {}).values())
+        return from_dict(doc, self.source, allow_code=self.allow_code, _owned=owned)
 
 
 def load(path: str | Path, overrides: Mapping[str, Any] | None = None,
@@ -249,12 +251,14 @@ def _model_tendons(plant: PlantModel) -> tuple[str, ...]:
     return tuple(plant.info().tendons)
 
 
-def from_dict(doc: Mapping[str, Any], source: str = "<scenario>", *, allow_code: bool = False) -> Scenario:
+def from_dict(doc: Mapping[str, Any], source: str = "<scenario>", *, allow_code: bool = False,
+              _owned: bool = False) -> Scenario:
     """Validate a scenario document (a dict as read from TOML) into a :class:`Scenario`.
 
     ``allow_code``: a controller named ``"package.module:Class"`` (also as a ``gains_for`` key) is imported;
-    without it such a name is an InputError and nothing is imported (a scenario file is data)."""
-    doc = copy.deepcopy(dict(doc))
+    without it such a name is an InputError and nothing is imported (a scenario file is data). The document is
+    copied first (the Scenario keeps it) unless ``_owned`` (:meth:`Scenario.replace`'s own fresh copy)."""
+    doc = dict(doc) if _owned else copy.deepcopy(dict(doc))
     check_keys(doc, TOP_KEYS, "", source)
     name = string(doc, "name", "", source)
     if not re.fullmatch(r"[A-Za-z0-9_\-][A-Za-z0-9_.\-]*", name):  # not '.', '..' or hidden: it names runs/<name>
@@ -446,7 +450,10 @@ def _check_signal(sig: Signal, path: str, source: str, duration: float, dt: floa
     """A signal must stay finite (value and derivatives) and within ``bound`` over the run: checked on the
     physics-step grid, where the run evaluates it (on 2e6 evenly spaced steps of it, ends included, for
     longer runs). A signal equal to one checked before on the same grid is not evaluated again (signals are
-    frozen values: an environment's episodes replace a few of a scenario's values and keep the others)."""
+    frozen values: an environment's episodes replace a few of a scenario's values and keep the others), nor one
+    that :func:`signal_within` shows cannot fault on any grid (a constant, a sine: an episode's drawn reference)."""
+    if signal_within(sig, duration, bound):
+        return
     try:
         hash(sig)
     except TypeError:
@@ -459,6 +466,23 @@ def _check_signal(sig: Signal, path: str, source: str, duration: float, dt: floa
     if what == "bound":
         raise InputError(source, path, f"expected values within +-{bound:g} {unit}, got {v:g} at t = {t:g} s")
     raise InputError(source, path, f"expected a finite signal, but its {what} is {v} at t = {t:g} s")
+
+
+def signal_within(sig: Signal, duration: float, bound: float) -> bool:
+    """True when the signal provably stays finite (value and derivatives) and within ``bound`` at every time in
+    [0, duration] as :meth:`Signal.value` computes it, so that the grid check finds no fault (False: not shown,
+    the grid decides). A constant: its value. A sine ``offset + a sin(w t + phase)``, its derivatives
+    ``a w cos``, ``-a w w sin``: with every parameter finite and ``|w| (2 duration + 1) + |phase| + 2`` finite
+    (the grid's last time is about the duration), |sin|, |cos| <= 1 and rounding being monotone give
+    ``|x| <= fl(|offset| + |a|)`` and finite ``a w``, ``a w w``."""
+    if type(sig) is Constant:
+        v = sig.value_
+        return math.isfinite(v) and abs(v) <= bound
+    if type(sig) is Sine:
+        a, w, o = abs(sig.amplitude), abs(sig.omega), abs(sig.offset)
+        return (all(math.isfinite(x) for x in (a, w, o, w * (2.0 * duration + 1.0) + abs(sig.phase) + 2.0, a * w * w))
+                and o + a <= bound)
+    return False
 
 
 @functools.lru_cache(maxsize=256)
