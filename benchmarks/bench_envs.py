@@ -96,15 +96,22 @@ def sync(n: int, steps: int = STEPS // 4) -> float:
     return rate
 
 
+CPU_MS: dict[str, list[float]] = {}  # env id -> per measurement, the median reset's CPU time (thread_time), ms
+
+
 def reset_ms(env_id: str, n: int = 30) -> float:
+    """The median wall time of n seeded resets of a built env, ms; beside it (CPU_MS) the median CPU time of this
+    thread in them (what a neighbour on the shared cores does not add)."""
     env = gym.make(env_id)
     env.reset(seed=0)  # built
-    times = []
+    times, cpu = [], []
     for seed in range(1, n + 1):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         env.reset(seed=seed)
         times.append(time.perf_counter() - t0)
+        cpu.append(time.thread_time() - c0)
     env.close()
+    CPU_MS.setdefault(env_id, []).append(statistics.median(cpu) * 1e3)
     return statistics.median(times) * 1e3
 
 
@@ -139,6 +146,7 @@ def main(argv=None) -> int:
         f()
     OWN.clear()
     BATCH.clear()
+    CPU_MS.clear()
     rates: dict[str, list[float]] = {k: [] for k in loops}
     loads: dict[str, list[float]] = {k: [] for k in loops}
     resets: dict[str, list[float]] = {"default": [], "deterministic": [], "three_joint": [],
@@ -166,6 +174,9 @@ def main(argv=None) -> int:
                               for n in sorted(OWN)},
         "target_world_steps_per_s": 100_000,
         "reset_ms": {k: round(statistics.median(v), 2) for k, v in resets.items()},
+        "reset_cpu_ms": {k: round(statistics.median(CPU_MS[i]), 2) for k, i in (
+            ("default", envs.ELBOW_TRACKING), ("deterministic", envs.ELBOW_TRACKING_DETERMINISTIC),
+            ("three_joint", envs.THREE_JOINT), ("three_joint_deterministic", envs.THREE_JOINT_DETERMINISTIC))},
         "reset_phases_ms": {k: round(statistics.median(v), 2) for k, v in phases.items()},
         "target_reset_ms": 2.0,
     }

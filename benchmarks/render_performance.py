@@ -357,6 +357,12 @@ def _envs_section(ev: dict) -> list[str]:
               f"default: {'met' if rs['default'] <= reset_target else 'NOT met'}"
               + (f". `hydrosim/ThreeJoint-v0`: {rs['three_joint']:.2f} ms, deterministic "
                  f"{rs['three_joint_deterministic']:.2f} ms." if "three_joint" in rs else ".")]
+    cpu = ev.get("reset_cpu_ms")
+    if cpu:
+        lines += [f"The same resets' CPU time (this thread's, medians; the wall time above adds what the shared "
+                  f"cores' neighbours take): default {cpu['default']:.2f} ms, deterministic "
+                  f"{cpu['deterministic']:.2f} ms; `hydrosim/ThreeJoint-v0` {cpu['three_joint']:.2f} ms, "
+                  f"deterministic {cpu['three_joint_deterministic']:.2f} ms."]
     ph = ev.get("reset_phases_ms")
     if ph:
         lines += [f"The default reset's phases (ms, medians): the episode's scenario drawn and validated "
