@@ -55,6 +55,7 @@ from hydrosim.core.timer import keep_timer, timer_off
 from hydrosim.core.trace import Trace
 from hydrosim.errors import InputError
 from hydrosim.interrupts import deferring, interruptible
+from hydrosim.step_warmup import warm_step_path
 
 COMMANDS = ("torque", "spool")
 
@@ -138,32 +139,6 @@ def _running(t: float, joints: dict[str, JointObservation]) -> Observation:
     return o
 
 
-_STEP_PATH_WARM = False
-
-
-def warm_step_path() -> None:
-    """Load the compiled step boundary in this process (:func:`hydrosim.core.stepping.hold` and numba's typed
-    List that carries its worlds): about 1.5 s on the first call in a process even from the on-disk cache. A
-    Session does it when it is made, so its first step costs what the next ones do (a served client's first
-    measurement is answered within its window). By a few samples of the unit plant with an external joint;
-    nothing is written. A failure here only loses the warm-up."""
-    global _STEP_PATH_WARM
-    from controllers.jit import JIT
-
-    if _STEP_PATH_WARM or not JIT:
-        return
-    _STEP_PATH_WARM = True
-    from hydrosim.core.scenario import from_dict
-    from hydrosim.warmup import SCENARIO
-
-    try:
-        with Session(from_dict({**SCENARIO, "name": "warmup_step"}), ["link"], record=False) as s:
-            s.reset()
-            s.step(np.zeros(1), k=2)
-    except Exception:  # noqa: BLE001, S110 - an optimisation: never a reason to fail the caller's session
-        pass
-
-
 class Session:
     """A scenario run driven step by step (see the module docstring); made by :func:`hydrosim.open`."""
 
@@ -193,7 +168,7 @@ class Session:
         self._counts = (np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64))
         self._shape1 = (len(self._columns),)
         self._one: tuple | None = None  # (the run, what _step1 calls for it)
-        warm_step_path()
+        warm_step_path(Session)
 
     # -- the loop ------------------------------------------------------------------------------------
     def _command_ranges(self) -> None:
@@ -205,11 +180,8 @@ class Session:
 
     def reset(self, seed: int | None = None, scenario: Scenario | None = None) -> Observation:
         """Start a new run (``seed``: an integer >= 0, the scenario's seed for every random draw; None: the
-        scenario's own). ``scenario``: run this scenario from now on, with the same external joints (an
-        environment's next episode: other parameters drawn); the run in progress is dropped without its trace.
-        The Session's shared model is kept when the scenario's model key is its, and the last run's MuJoCo data
-        is reused on the same model (reset in full at the start, so the run is the one a new Session gives, bit
-        for bit: docs/envs.md, "Speed")."""
+        scenario's own). ``scenario``: run it from now on (same external joints; an environment's next episode),
+        the run in progress dropped untraced, the shared model and the MuJoCo data kept (docs/envs.md, "Speed")."""
         seed = check_seed(seed)
         with self._lock:
             if scenario is not None:
@@ -234,14 +206,10 @@ class Session:
 
     def _renew(self, scenario: Scenario) -> None:
         """Take ``scenario`` for the next run (see :meth:`reset`); the run in progress is dropped."""
-        if not isinstance(scenario, Scenario):
-            raise InputError("scenario", repr(scenario), "expected a Scenario")
-        if self.out is not None:
-            raise InputError("scenario", scenario.name, "expected a Session that writes no run directory (close it "
-                                                        "and open another)")
-        columns = tuple(j.name for j in scenario.joints if j.name in self.external)
-        if columns != self._columns:
-            raise InputError("scenario", scenario.name, f"expected the external joints {', '.join(self._columns)}")
+        if not isinstance(scenario, Scenario) or self.out is not None or \
+                tuple(j.name for j in scenario.joints if j.name in self.external) != self._columns:
+            raise InputError("scenario", getattr(scenario, "name", repr(scenario)), "expected a Scenario with the "
+                             f"external joints {', '.join(self._columns)}, in a Session writing no run directory")
         if self._sim is not None:
             self._data = (self._sim.model, self._sim.data)
         self._run, self._sim, self.scenario = None, None, scenario

@@ -13,7 +13,7 @@ from controllers.jit import JIT
 from hydrosim.core.scenario import from_dict
 from hydrosim.core.simulation import Simulation
 
-#: the warm-up's scenario (also the step API's: hydrosim.session.warm_step_path)
+#: the warm-up's scenario (also the step API's: hydrosim.step_warmup.warm_step_path)
 SCENARIO = {
     "name": "warmup",
     "duration": 0.005,

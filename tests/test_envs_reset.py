@@ -194,7 +194,7 @@ def test_a_session_reset_onto_another_scenario_keeps_its_model_and_data_and_refu
         s.reset(scenario=from_dict({**SCENARIO, "name": "unit"}))  # its one joint is "link"
     w = Session(base, ["elbow"], out=tmp_path / "run", record=False)
     w.reset()
-    with pytest.raises(InputError, match="writes no run directory"):
+    with pytest.raises(InputError, match="writing no run directory"):
         w.reset(scenario=other)
     assert w.close() is not None and (tmp_path / "run" / "scenario.toml").is_file()
 
