@@ -10,10 +10,11 @@ every loop once (interleaved), the figures are medians, and the 1-minute load av
 loop's figure. For the vector env, the same loop also splits each step into its one ``BatchSession.step``
 and the env's own Python around it (observation, reward, ends, info), per world-step. ``reset`` of a built
 env: the median of 30 seeded resets, of the default env (a new episode scenario drawn: validated, a new
-Simulation) and of the -Deterministic- env (the built run started again); and the default reset's phases
-(medians of 30, in the same process): the draw and the episode's validated scenario (``Scenario.replace``),
-the new Session's Simulation (model copy, actuators bound), the run started (``Simulation.start``: the
-pipeline's arrays, the references over the episode, the valves' equilibria).
+Simulation on the task's shared model) and of the -Deterministic- env (the built run started again), for
+ElbowTracking-v0 and ThreeJoint-v0; and the default elbow reset's phases (medians of 30, in the same process):
+the draw and the episode's validated scenario (``Scenario.replace``), then the built Session reset onto it
+(``Session.reset(scenario=)``: the Simulation on the shared model in the kept MuJoCo data, actuators bound,
+the pipeline's arrays, the references over the episode, the valves' equilibria).
 """
 
 from __future__ import annotations
@@ -95,36 +96,41 @@ def sync(n: int, steps: int = STEPS // 4) -> float:
     return rate
 
 
+CPU_MS: dict[str, list[float]] = {}  # env id -> per measurement, the median reset's CPU time (thread_time), ms
+
+
 def reset_ms(env_id: str, n: int = 30) -> float:
+    """The median wall time of n seeded resets of a built env, ms; beside it (CPU_MS) the median CPU time of this
+    thread in them (what a neighbour on the shared cores does not add)."""
     env = gym.make(env_id)
     env.reset(seed=0)  # built
-    times = []
+    times, cpu = [], []
     for seed in range(1, n + 1):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         env.reset(seed=seed)
         times.append(time.perf_counter() - t0)
+        cpu.append(time.thread_time() - c0)
     env.close()
+    CPU_MS.setdefault(env_id, []).append(statistics.median(cpu) * 1e3)
     return statistics.median(times) * 1e3
 
 
 def reset_phases(n: int = 30) -> dict[str, float]:
-    """The default env's reset in its phases, ms (medians of n seeded episodes), through the env's task."""
-    from hydrosim.core.simulation import Simulation
-
+    """The default env's reset in its two phases, ms (medians of n seeded episodes), through the env's own path:
+    the episode's scenario drawn and validated, then the built Session reset onto it (``Session.reset(scenario=)``:
+    the Simulation on the shared model and the kept MuJoCo data, the run started)."""
     env = gym.make(envs.ELBOW_TRACKING)
     env.reset(seed=0)
-    task = env.unwrapped.task
-    times: dict[str, list[float]] = {"scenario": [], "simulation": [], "start": []}
+    task, session = env.unwrapped.task, env.unwrapped.session
+    times: dict[str, list[float]] = {"scenario": [], "start": []}
     for seed in range(1, n + 1):
         t0 = time.perf_counter()
         scenario = task.scenario(np.random.default_rng(seed))
         t1 = time.perf_counter()
-        sim = Simulation(scenario)
+        session.reset(scenario=scenario)
         t2 = time.perf_counter()
-        sim.start(external=task.external)
-        t3 = time.perf_counter()
-        for k, v in zip(times, (t1 - t0, t2 - t1, t3 - t2), strict=True):
-            times[k].append(v)
+        times["scenario"].append(t1 - t0)
+        times["start"].append(t2 - t1)
     env.close()
     return {k: statistics.median(v) * 1e3 for k, v in times.items()}
 
@@ -140,9 +146,11 @@ def main(argv=None) -> int:
         f()
     OWN.clear()
     BATCH.clear()
+    CPU_MS.clear()
     rates: dict[str, list[float]] = {k: [] for k in loops}
     loads: dict[str, list[float]] = {k: [] for k in loops}
-    resets: dict[str, list[float]] = {"default": [], "deterministic": []}
+    resets: dict[str, list[float]] = {"default": [], "deterministic": [], "three_joint": [],
+                                      "three_joint_deterministic": []}
     phases: dict[str, list[float]] = {}
     for _ in range(args.repeats):
         for k, f in loops.items():
@@ -150,6 +158,8 @@ def main(argv=None) -> int:
             loads[k].append(os.getloadavg()[0])
         resets["default"].append(reset_ms(envs.ELBOW_TRACKING))
         resets["deterministic"].append(reset_ms(envs.ELBOW_TRACKING_DETERMINISTIC))
+        resets["three_joint"].append(reset_ms(envs.THREE_JOINT))
+        resets["three_joint_deterministic"].append(reset_ms(envs.THREE_JOINT_DETERMINISTIC))
         for k, v in reset_phases().items():
             phases.setdefault(k, []).append(v)
     med = {k: statistics.median(v) for k, v in rates.items()}
@@ -164,6 +174,9 @@ def main(argv=None) -> int:
                               for n in sorted(OWN)},
         "target_world_steps_per_s": 100_000,
         "reset_ms": {k: round(statistics.median(v), 2) for k, v in resets.items()},
+        "reset_cpu_ms": {k: round(statistics.median(CPU_MS[i]), 2) for k, i in (
+            ("default", envs.ELBOW_TRACKING), ("deterministic", envs.ELBOW_TRACKING_DETERMINISTIC),
+            ("three_joint", envs.THREE_JOINT), ("three_joint_deterministic", envs.THREE_JOINT_DETERMINISTIC))},
         "reset_phases_ms": {k: round(statistics.median(v), 2) for k, v in phases.items()},
         "target_reset_ms": 2.0,
     }

@@ -55,6 +55,7 @@ from hydrosim.core.timer import keep_timer, timer_off
 from hydrosim.core.trace import Trace
 from hydrosim.errors import InputError
 from hydrosim.interrupts import deferring, interruptible
+from hydrosim.step_warmup import warm_step_path
 
 COMMANDS = ("torque", "spool")
 
@@ -138,32 +139,6 @@ def _running(t: float, joints: dict[str, JointObservation]) -> Observation:
     return o
 
 
-_STEP_PATH_WARM = False
-
-
-def warm_step_path() -> None:
-    """Load the compiled step boundary in this process (:func:`hydrosim.core.stepping.hold` and numba's typed
-    List that carries its worlds): about 1.5 s on the first call in a process even from the on-disk cache. A
-    Session does it when it is made, so its first step costs what the next ones do (a served client's first
-    measurement is answered within its window). By a few samples of the unit plant with an external joint;
-    nothing is written. A failure here only loses the warm-up."""
-    global _STEP_PATH_WARM
-    from controllers.jit import JIT
-
-    if _STEP_PATH_WARM or not JIT:
-        return
-    _STEP_PATH_WARM = True
-    from hydrosim.core.scenario import from_dict
-    from hydrosim.warmup import SCENARIO
-
-    try:
-        with Session(from_dict({**SCENARIO, "name": "warmup_step"}), ["link"], record=False) as s:
-            s.reset()
-            s.step(np.zeros(1), k=2)
-    except Exception:  # noqa: BLE001, S110 - an optimisation: never a reason to fail the caller's session
-        pass
-
-
 class Session:
     """A scenario run driven step by step (see the module docstring); made by :func:`hydrosim.open`."""
 
@@ -177,45 +152,68 @@ class Session:
         self.scenario, self.command_kind, self.out, self.record = scenario, command, out, record
         # a compiled model to run on, read only (``model``: a BatchSession's worlds share one, see
         # hydrosim.core.batch.shared_model), for the scenarios of its model key
-        self._model = None if model is None else (model_cache.model_key(scenario), model)
+        self._model = None if model is None else (model_cache.model_key(scenario), model, scenario)
         self._sim: Simulation | None = None
         self._run: Run | None = None
         self.applied_row: int | None = None
         self.trace: Trace | None = None
         # one call at a time: a step is measured, commanded and advanced whole (threads wait their turn)
         self._lock = threading.RLock()
-        self._ranges = {name: self._range(name) for name in self.external}
         self._columns = tuple(j.name for j in scenario.joints if j.name in self.external)
-        self._lo = np.array([self._ranges[c][0] for c in self._columns])
-        self._hi = np.array([self._ranges[c][1] for c in self._columns])
-        self._lo_list, self._hi_list = self._lo.tolist(), self._hi.tolist()
+        self._command_ranges()
+        self._data = None  # the MuJoCo data of a run no longer used, for the next Simulation on its model
         self._spool: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._worlds: tuple | None = None  # (the run, the compiled boundary's world list of it)
         self._buffers = stepping.buffers(1, len(self._columns))
         self._counts = (np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64))
         self._shape1 = (len(self._columns),)
         self._one: tuple | None = None  # (the run, what _step1 calls for it)
-        warm_step_path()
+        warm_step_path(Session)
 
     # -- the loop ------------------------------------------------------------------------------------
-    def reset(self, seed: int | None = None) -> Observation:
+    def _command_ranges(self) -> None:
+        """The external joints' command ranges of this scenario (the spool's limits for ``command="spool"``)."""
+        self._ranges = {name: self._range(name) for name in self.external}
+        self._lo = np.array([self._ranges[c][0] for c in self._columns])
+        self._hi = np.array([self._ranges[c][1] for c in self._columns])
+        self._lo_list, self._hi_list = self._lo.tolist(), self._hi.tolist()
+
+    def reset(self, seed: int | None = None, scenario: Scenario | None = None) -> Observation:
         """Start a new run (``seed``: an integer >= 0, the scenario's seed for every random draw; None: the
-        scenario's own)."""
+        scenario's own). ``scenario``: run it from now on (same external joints; an environment's next episode),
+        the run in progress dropped untraced, the shared model and the MuJoCo data kept (docs/envs.md, "Speed")."""
         seed = check_seed(seed)
         with self._lock:
+            if scenario is not None:
+                self._renew(scenario)
             if seed is not None and seed != self.scenario.seed:
                 self.scenario = self.scenario.replace({"seed": seed})
                 self._sim = None
             if self._sim is None:
                 shared = self._model
-                model = shared[1] if shared is not None and model_cache.model_key(self.scenario) == shared[0] else None
-                self._sim = Simulation(self.scenario, model=model)
+                # the model's key is known for the scenario the Session was made with (read once, not per reset)
+                model = None if shared is None else shared[1] if self.scenario is shared[2] or \
+                    model_cache.model_key(self.scenario) == shared[0] else None
+                old, self._data = self._data, None
+                self._sim = Simulation(self.scenario, model=model,
+                                       data=old[1] if old is not None and model is old[0] else None)
             self.trace = None
             self.applied_row = None
             self._run = self._sim.start(external=self.external)
             self._run.advance()
             self._spool = self._spool_arrays()
             return self._observe()
+
+    def _renew(self, scenario: Scenario) -> None:
+        """Take ``scenario`` for the next run (see :meth:`reset`); the run in progress is dropped."""
+        if not isinstance(scenario, Scenario) or self.out is not None or \
+                tuple(j.name for j in scenario.joints if j.name in self.external) != self._columns:
+            raise InputError("scenario", getattr(scenario, "name", repr(scenario)), "expected a Scenario with the "
+                             f"external joints {', '.join(self._columns)}, in a Session writing no run directory")
+        if self._sim is not None:
+            self._data = (self._sim.model, self._sim.data)
+        self._run, self._sim, self.scenario = None, None, scenario
+        self._command_ranges()
 
     def step(self, commands: Mapping[str, float] | Iterable[float] | np.ndarray, k: int | None = None) -> Observation:
         """Apply the due external joints' commands at this sample and run to the next one; ``k`` samples: the

@@ -77,3 +77,157 @@ def test_an_episode_scenario_is_the_file_loaded_with_the_drawn_values():
     with pytest.raises(InputError, match=r"joints\.elbow\.reference.*expected values within"):
         base.replace({"joints.elbow.reference.amplitude": 1e6})  # a fault found before is found again
     assert base.given() is not base.given() and base.given() == base.given()
+
+
+# -- the reset keeps what does not change, and changes no number ---------------------------------------------------
+SHORT = {"duration": 0.1}
+
+
+def _episode(env, seed, actions):
+    """(observations, rewards, infos' errors and torques) of an episode under a fixed action sequence."""
+    obs, info = env.reset(seed=seed)
+    out, rewards, infos = [obs], [], []
+    for a in actions:
+        obs, r, term, trunc, info = env.step(a)
+        out.append(obs)
+        rewards.append(r)
+        infos.append((info["error"], info["torque"]))
+        if term or trunc:
+            break
+    return np.array(out), np.array(rewards), np.array(infos)
+
+
+@pytest.mark.parametrize("env_id", ["hydrosim/ElbowTracking-v0", "hydrosim/ThreeJoint-v0"])
+def test_a_reset_after_resets_is_a_fresh_envs_first_episode_bit_for_bit(env_id):
+    """The episode a reset gives (the model and MuJoCo data kept, the scenario's text not made, the last run dropped)
+    is the one a fresh env gives first with that seed, whatever ran before it."""
+    import gymnasium
+
+    import hydrosim.envs  # noqa: F401
+
+    n = gymnasium.make(env_id, overrides=SHORT).action_space.shape[0]
+    actions = np.random.default_rng(3).uniform(-0.3, 0.3, (60, n)).astype(np.float32)
+    used = gymnasium.make(env_id, overrides=SHORT)
+    for seed in (11, 12):  # episodes run before (one whole, one started only)
+        _episode(used, seed, actions if seed == 11 else actions[:2])
+    got = _episode(used, 5, actions)
+    fresh = gymnasium.make(env_id, overrides=SHORT)
+    want = _episode(fresh, 5, actions)
+    for x, y in zip(got, want, strict=True):
+        np.testing.assert_array_equal(x, y)
+    assert len(got[1]) == len(actions)
+    used.close()
+    fresh.close()
+
+
+def test_the_episodes_share_one_compiled_model_read_only():
+    """The variations change no model key: every episode runs on one compiled model (not a copy per reset), and
+    the model's arrays are what a fresh copy of the compiled model holds after episodes ran on it."""
+    import gymnasium
+
+    import hydrosim.envs  # noqa: F401
+    from hydrosim.core import model_cache
+
+    env = gymnasium.make("hydrosim/ElbowTracking-v0", overrides=SHORT)
+    env.reset(seed=0)
+    model, data = env.unwrapped.session.simulation.model, env.unwrapped.session.simulation.data
+    copies = model_cache.stats["copied"]
+    for seed in range(1, 4):
+        env.reset(seed=seed)
+        for _ in range(20):
+            env.step(np.full(1, 0.2, dtype=np.float32))
+        assert env.unwrapped.session.simulation.model is model and env.unwrapped.session.simulation.data is data
+    assert model_cache.stats["copied"] == copies  # no model copy at a reset
+    fresh = model_cache.build_model(env.unwrapped.scenario)
+    for name in ("body_mass", "dof_damping", "actuator_gainprm", "tendon_lengthspring", "opt.timestep"):
+        obj_a, obj_b = model, fresh
+        for part in name.split("."):
+            obj_a, obj_b = getattr(obj_a, part), getattr(obj_b, part)
+        np.testing.assert_array_equal(obj_a, obj_b)  # nothing of the shared model written
+    env.close()
+
+
+def test_an_episode_scenarios_text_is_made_when_read_and_is_the_loaded_files():
+    """Scenario.document and .origin are made lazily (an episode's scenario is never written): when read, they are
+    the text loading the file with the drawn values gives."""
+    import tomllib
+
+    base = hydrosim.load("elbow_hydraulic_sine")
+    ov = {"joints.elbow.initial.q": 0.03, "joints.elbow.actuator.rated_flow": 38 * LPM, "seed": 9}
+    sc = base.replace(ov)
+    assert "document" not in vars(sc) and "origin" not in vars(sc)  # not made at the replace
+    loaded = hydrosim.load("elbow_hydraulic_sine", ov)
+    assert sc.document == loaded.document and sc.origin == loaded.origin
+    assert tomllib.loads(sc.origin)["joints"]["elbow"]["initial"]["q"] == 0.03
+    assert sc == loaded
+
+
+def test_a_session_reset_onto_another_scenario_keeps_its_model_and_data_and_refuses_other_joints(tmp_path):
+    """Session.reset(scenario=) (an env's next episode): the shared model and the MuJoCo data kept, the run the one a
+    new Session of that scenario gives; a scenario of other external joints, or a Session that writes, refused."""
+    from hydrosim.core.batch import shared_model
+    from hydrosim.errors import InputError
+    from hydrosim.session import Session
+
+    base = hydrosim.load("elbow_hydraulic_sine", {"duration": 0.05})
+    other = base.replace({"joints.elbow.actuator.bulk_modulus": 1.0e9, "joints.elbow.initial.q": 0.02, "seed": 4})
+    models: dict = {}
+    s = Session(base, ["elbow"], record=False, model=shared_model(base, models))
+    s.reset()
+    s.step(np.full(1, 30.0), k=10)
+    model, data = s.simulation.model, s.simulation.data
+    s.reset(scenario=other)
+    assert s.scenario is other and s.simulation.model is model and s.simulation.data is data
+    got = s.step(np.full(1, 30.0), k=20)
+    got_trace = s.close()
+    new = Session(other, ["elbow"], record=False)  # its own model copy and data
+    new.reset()
+    want = new.step(np.full(1, 30.0), k=20)
+    want_trace = new.close()
+    assert got == want
+    for name, col in want_trace.columns.items():
+        np.testing.assert_array_equal(got_trace.columns[name], col)
+    from hydrosim.core.scenario import from_dict
+    from hydrosim.warmup import SCENARIO
+
+    with pytest.raises(InputError, match="external joints elbow"):
+        s.reset(scenario=from_dict({**SCENARIO, "name": "unit"}))  # its one joint is "link"
+    w = Session(base, ["elbow"], out=tmp_path / "run", record=False)
+    w.reset()
+    with pytest.raises(InputError, match="writing no run directory"):
+        w.reset(scenario=other)
+    assert w.close() is not None and (tmp_path / "run" / "scenario.toml").is_file()
+
+
+def test_a_signal_shown_within_its_bound_passes_the_grid_check_and_faults_are_still_found():
+    """signal_within (no grid evaluation for a constant or a sine proven bounded) against the grid check computed
+    here (the values and derivatives on the physics-step grid: finite, within the bound), on random sines and
+    constants near the bound and beyond it; a fault is still found and named."""
+    import math
+
+    from hydrosim.core.scenario import signal_within
+    from hydrosim.core.signals import Constant, Sine
+
+    def grid_ok(sig, duration, dt, bound):
+        with np.errstate(all="ignore"):
+            x, xd, xdd = sig.value(np.arange(int(round(duration / dt)) + 1) * dt)
+        return bool(np.all(np.isfinite(x)) and np.all(np.isfinite(xd)) and np.all(np.isfinite(xdd))
+                    and np.max(np.abs(x)) <= bound)
+
+    rng = np.random.default_rng(5)
+    shown = 0
+    for _ in range(400):
+        a, o = rng.uniform(-2, 2), rng.choice([0.0, rng.uniform(-1, 1)])
+        s = Sine(a, float(rng.choice([rng.uniform(0.1, 50), 1e160])), rng.uniform(-4, 4), o)
+        for sig in (s, Constant(float(rng.uniform(-3, 3)))):
+            ok = grid_ok(sig, 0.3, 1e-3, 2.0)
+            if signal_within(sig, 0.3, 2.0):
+                shown += 1
+                assert ok
+            elif type(sig) is Constant:
+                assert not ok  # for a constant, signal_within is exact
+    assert shown > 300
+    assert not signal_within(Sine(1.0, math.inf), 1.0, 2.0) and not signal_within(Constant(math.nan), 1.0, 2.0)
+    with pytest.raises(hydrosim.InputError, match=r"joints\.elbow\.reference.*within \+-1000 rad"):
+        hydrosim.load("elbow_hydraulic_sine").replace({"joints.elbow.reference.amplitude": 999.9,
+                                                       "joints.elbow.reference.offset": 0.2})

@@ -62,7 +62,7 @@ from hydrosim.core.delay import MAX_COMPUTATION_DELAY
 from hydrosim.core.faults import parse_faults
 from hydrosim.core.overrides import apply_controller_swaps, set_path
 from hydrosim.core.plants import PLANTS, PlantModel
-from hydrosim.core.signals import Constant, Signal, parse_signal, signal_to_dict
+from hydrosim.core.signals import Constant, Signal, Sine, parse_signal, signal_to_dict
 from hydrosim.core.validate import boolean, check_choice, check_keys, check_number, number, read_toml, string, table
 from hydrosim.errors import InputError
 
@@ -137,14 +137,27 @@ class Scenario:
     plant_params: MappingProxyType
     joints: tuple[JointSpec, ...]
     source: str
-    document: str = field(repr=False)
-    #: the document as given (overrides applied, defaults not filled in): what :meth:`replace` starts from
-    origin: str = field(repr=False, default="")
+    #: the resolved document (overrides applied, defaults filled in) as plain data: :attr:`document` is its TOML
+    _resolved: Mapping = field(repr=False)
+    #: the document as given (overrides applied, defaults not filled in): :attr:`origin` is its TOML
+    _as_given: Mapping | None = field(repr=False, default=None)
     #: the opt-in to import code the document names (``module:Class`` controllers); kept by :meth:`replace`
     allow_code: bool = False
     #: the ``[hydraulics]`` table (:class:`hydrosim.core.hydraulics.circuit.CircuitParams`): the supply the
     #: valve-driven joints share (default: each valve's ideal constant supply) and the oil temperature
     hydraulics: Any = None
+
+    @functools.cached_property
+    def document(self) -> str:
+        """The resolved document as TOML text (written next to every run as ``scenario.toml``). Made when first
+        read: an environment's episode scenario, drawn at every reset, is never written (docs/envs.md, "Speed")."""
+        return tomli_w.dumps(self._resolved)
+
+    @functools.cached_property
+    def origin(self) -> str:
+        """The document as given as TOML text ("" when it cannot be written as TOML): what :meth:`replace`
+        starts from. Made when first read, as :attr:`document`."""
+        return "" if self._as_given is None else _dumps_origin(self._as_given)
 
     def joint(self, name: str) -> JointSpec:
         for j in self.joints:
@@ -181,7 +194,9 @@ class Scenario:
         apply_controller_swaps(doc, controllers or {}, self.source, self.plant.joints)
         for key, value in (overrides or {}).items():
             set_path(doc, key, value, self.source)
-        return from_dict(doc, self.source, allow_code=self.allow_code)
+        # doc is this call's own copy; with plain values set into it, nobody else holds a part of it
+        owned = all(isinstance(v, (str, int, float, bool)) for v in (overrides or {}).values())
+        return from_dict(doc, self.source, allow_code=self.allow_code, _owned=owned)
 
 
 def load(path: str | Path, overrides: Mapping[str, Any] | None = None,
@@ -236,12 +251,14 @@ def _model_tendons(plant: PlantModel) -> tuple[str, ...]:
     return tuple(plant.info().tendons)
 
 
-def from_dict(doc: Mapping[str, Any], source: str = "<scenario>", *, allow_code: bool = False) -> Scenario:
+def from_dict(doc: Mapping[str, Any], source: str = "<scenario>", *, allow_code: bool = False,
+              _owned: bool = False) -> Scenario:
     """Validate a scenario document (a dict as read from TOML) into a :class:`Scenario`.
 
     ``allow_code``: a controller named ``"package.module:Class"`` (also as a ``gains_for`` key) is imported;
-    without it such a name is an InputError and nothing is imported (a scenario file is data)."""
-    doc = copy.deepcopy(dict(doc))
+    without it such a name is an InputError and nothing is imported (a scenario file is data). The document is
+    copied first (the Scenario keeps it) unless ``_owned`` (:meth:`Scenario.replace`'s own fresh copy)."""
+    doc = dict(doc) if _owned else copy.deepcopy(dict(doc))
     check_keys(doc, TOP_KEYS, "", source)
     name = string(doc, "name", "", source)
     if not re.fullmatch(r"[A-Za-z0-9_\-][A-Za-z0-9_.\-]*", name):  # not '.', '..' or hidden: it names runs/<name>
@@ -414,7 +431,7 @@ def from_dict(doc: Mapping[str, Any], source: str = "<scenario>", *, allow_code:
                                  "([hydraulics] supply = \"power_unit\") the valves see the circuit's supply node")
     check_footprint(joint_specs, duration, physics_dt, plant, source, circuit)
     return Scenario(name, duration, physics_dt, int(seed), integrator, plant, MappingProxyType(params),
-                    tuple(joint_specs), source, tomli_w.dumps(resolved), _dumps_origin(doc), allow_code, circuit)
+                    tuple(joint_specs), source, resolved, doc, allow_code, circuit)
 
 
 def _hydraulics(doc, source: str):
@@ -433,7 +450,10 @@ def _check_signal(sig: Signal, path: str, source: str, duration: float, dt: floa
     """A signal must stay finite (value and derivatives) and within ``bound`` over the run: checked on the
     physics-step grid, where the run evaluates it (on 2e6 evenly spaced steps of it, ends included, for
     longer runs). A signal equal to one checked before on the same grid is not evaluated again (signals are
-    frozen values: an environment's episodes replace a few of a scenario's values and keep the others)."""
+    frozen values: an environment's episodes replace a few of a scenario's values and keep the others), nor one
+    that :func:`signal_within` shows cannot fault on any grid (a constant, a sine: an episode's drawn reference)."""
+    if signal_within(sig, duration, bound):
+        return
     try:
         hash(sig)
     except TypeError:
@@ -446,6 +466,23 @@ def _check_signal(sig: Signal, path: str, source: str, duration: float, dt: floa
     if what == "bound":
         raise InputError(source, path, f"expected values within +-{bound:g} {unit}, got {v:g} at t = {t:g} s")
     raise InputError(source, path, f"expected a finite signal, but its {what} is {v} at t = {t:g} s")
+
+
+def signal_within(sig: Signal, duration: float, bound: float) -> bool:
+    """True when the signal provably stays finite (value and derivatives) and within ``bound`` at every time in
+    [0, duration] as :meth:`Signal.value` computes it, so that the grid check finds no fault (False: not shown,
+    the grid decides). A constant: its value. A sine ``offset + a sin(w t + phase)``, its derivatives
+    ``a w cos``, ``-a w w sin``: with every parameter finite and ``|w| (2 duration + 1) + |phase| + 2`` finite
+    (the grid's last time is about the duration), |sin|, |cos| <= 1 and rounding being monotone give
+    ``|x| <= fl(|offset| + |a|)`` and finite ``a w``, ``a w w``."""
+    if type(sig) is Constant:
+        v = sig.value_
+        return math.isfinite(v) and abs(v) <= bound
+    if type(sig) is Sine:
+        a, w, o = abs(sig.amplitude), abs(sig.omega), abs(sig.offset)
+        return (all(math.isfinite(x) for x in (a, w, o, w * (2.0 * duration + 1.0) + abs(sig.phase) + 2.0, a * w * w))
+                and o + a <= bound)
+    return False
 
 
 @functools.lru_cache(maxsize=256)
