@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from tests_support import env_episode
 
 gymnasium = pytest.importorskip("gymnasium")
 from gymnasium.utils.env_checker import check_env  # noqa: E402
@@ -100,31 +101,17 @@ def test_non_integer_seeds_and_infinite_actions_are_refused():
 SHORT = {"duration": 0.1}
 
 
-def _episode(env, seed, actions):
-    """(observations, rewards, infos' errors) of an episode under a fixed action sequence."""
-    obs, _ = env.reset(seed=seed)
-    out, rewards, errors = [obs], [], []
-    for a in actions:
-        obs, r, term, trunc, info = env.step(a)
-        out.append(obs)
-        rewards.append(r)
-        errors.append(info["error"])
-        if term or trunc:
-            break
-    return np.array(out), np.array(rewards), np.array(errors)
-
-
 @pytest.mark.parametrize("env_id", [envs.ELBOW_TRACKING, envs.THREE_JOINT])
 def test_the_same_seed_gives_the_same_episode_and_other_seeds_differ(env_id):
     env = gymnasium.make(env_id, overrides=SHORT)
     n = env.action_space.shape[0]
     actions = np.random.default_rng(0).uniform(-0.3, 0.3, (100, n)).astype(np.float32)
-    a = _episode(env, 7, actions)
-    b = _episode(env, 7, actions)
+    a = env_episode(env, 7, actions)
+    b = env_episode(env, 7, actions)
     for x, y in zip(a, b, strict=True):
         np.testing.assert_array_equal(x, y)  # bit for bit
-    returns = {float(np.sum(_episode(env, s, actions)[1])) for s in range(5)}
-    firsts = {tuple(_episode(env, s, actions[:1])[0][0]) for s in range(5)}
+    returns = {float(np.sum(env_episode(env, s, actions)[1])) for s in range(5)}
+    firsts = {tuple(env_episode(env, s, actions[:1])[0][0]) for s in range(5)}
     assert len(returns) == 5 and len(firsts) == 5  # five seeds, five episodes
     env.close()
 
@@ -133,9 +120,9 @@ def test_the_same_seed_gives_the_same_episode_and_other_seeds_differ(env_id):
 def test_a_deterministic_variant_gives_one_episode_for_every_seed(env_id):
     env = gymnasium.make(env_id, overrides=SHORT)
     actions = np.zeros((100, env.action_space.shape[0]), dtype=np.float32)
-    first = _episode(env, 0, actions)
+    first = env_episode(env, 0, actions)
     for seed in (1, 2**31):
-        for x, y in zip(first, _episode(env, seed, actions), strict=True):
+        for x, y in zip(first, env_episode(env, seed, actions), strict=True):
             np.testing.assert_array_equal(x, y)
     env.close()
 

@@ -8,6 +8,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from tests_support import env_episode
 
 import hydrosim
 from hydrosim.core.hydraulics import equilibrium as eq
@@ -83,20 +84,6 @@ def test_an_episode_scenario_is_the_file_loaded_with_the_drawn_values():
 SHORT = {"duration": 0.1}
 
 
-def _episode(env, seed, actions):
-    """(observations, rewards, infos' errors and torques) of an episode under a fixed action sequence."""
-    obs, info = env.reset(seed=seed)
-    out, rewards, infos = [obs], [], []
-    for a in actions:
-        obs, r, term, trunc, info = env.step(a)
-        out.append(obs)
-        rewards.append(r)
-        infos.append((info["error"], info["torque"]))
-        if term or trunc:
-            break
-    return np.array(out), np.array(rewards), np.array(infos)
-
-
 @pytest.mark.parametrize("env_id", ["hydrosim/ElbowTracking-v0", "hydrosim/ThreeJoint-v0"])
 def test_a_reset_after_resets_is_a_fresh_envs_first_episode_bit_for_bit(env_id):
     """The episode a reset gives (the model and MuJoCo data kept, the scenario's text not made, the last run dropped)
@@ -109,10 +96,10 @@ def test_a_reset_after_resets_is_a_fresh_envs_first_episode_bit_for_bit(env_id):
     actions = np.random.default_rng(3).uniform(-0.3, 0.3, (60, n)).astype(np.float32)
     used = gymnasium.make(env_id, overrides=SHORT)
     for seed in (11, 12):  # episodes run before (one whole, one started only)
-        _episode(used, seed, actions if seed == 11 else actions[:2])
-    got = _episode(used, 5, actions)
+        env_episode(used, seed, actions if seed == 11 else actions[:2], ("error", "torque"))
+    got = env_episode(used, 5, actions, ("error", "torque"))
     fresh = gymnasium.make(env_id, overrides=SHORT)
-    want = _episode(fresh, 5, actions)
+    want = env_episode(fresh, 5, actions, ("error", "torque"))
     for x, y in zip(got, want, strict=True):
         np.testing.assert_array_equal(x, y)
     assert len(got[1]) == len(actions)

@@ -62,6 +62,23 @@ class ConstantTorque(Controller):
         return self.u
 
 
+def env_episode(env, seed, actions, info_keys=("error",)):
+    """(observations, rewards, the infos' ``info_keys`` per step) of a Gymnasium episode from ``reset(seed=)``
+    under a fixed action sequence (until it ends or the actions do)."""
+    import numpy as np
+
+    obs, _ = env.reset(seed=seed)
+    out, rewards, infos = [obs], [], []
+    for a in actions:
+        obs, r, term, trunc, info = env.step(a)
+        out.append(obs)
+        rewards.append(r)
+        infos.append(tuple(info[k] for k in info_keys) if len(info_keys) > 1 else info[info_keys[0]])
+        if term or trunc:
+            break
+    return np.array(out), np.array(rewards), np.array(infos)
+
+
 RERUN_CLI = Path(sys.executable).with_name("rerun")
 
 
