@@ -94,7 +94,8 @@ class Sine(Signal):
     def value(self, t):
         arg = self.omega * np.asarray(t, dtype=float) + self.phase + (math.pi / 2 if self.cosine else 0.0)
         a, w = self.amplitude, self.omega
-        return _broadcast(t, self.offset + a * np.sin(arg), a * w * np.cos(arg), -a * w * w * np.sin(arg))
+        sin = np.sin(arg)  # once for x and x'' (the same values, so the same bits as computing it twice)
+        return _broadcast(t, self.offset + a * sin, a * w * np.cos(arg), -a * w * w * sin)
 
 
 @dataclass(frozen=True)
@@ -150,9 +151,10 @@ class SmoothStep(Signal):
         d = self.duration
         r = np.clip((np.asarray(t, dtype=float) - self.time) / d, 0.0, 1.0)
         a = self.amplitude
-        x = self.offset + a * (10 * r**3 - 15 * r**4 + 6 * r**5)
-        xd = a * (30 * r**2 - 60 * r**3 + 30 * r**4) / d
-        xdd = a * (60 * r - 180 * r**2 + 120 * r**3) / (d * d)
+        r2, r3, r4 = r**2, r**3, r**4  # each power once (the same operations as writing them out each time)
+        x = self.offset + a * (10 * r3 - 15 * r4 + 6 * r**5)
+        xd = a * (30 * r2 - 60 * r3 + 30 * r4) / d
+        xdd = a * (60 * r - 180 * r2 + 120 * r3) / (d * d)
         return _broadcast(t, x, xd, xdd)
 
     def step_info(self):
