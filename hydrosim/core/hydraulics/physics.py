@@ -48,20 +48,22 @@ from hydrosim.core.hydraulics.params import ValveCylinderParams
 
 
 def orifice_flow(kv: float, opening: float, dp: float, p_cr: float) -> float:
-    """Regularised turbulent orifice: Q = K_v o dp / (dp^2 + p_cr^2)^(1/4), m^3/s (odd, C^1 in dp)."""
-    return kv * opening * dp * (dp * dp + p_cr * p_cr) ** -0.25
+    """Regularised turbulent orifice: Q = K_v o dp / (dp^2 + p_cr^2)^(1/4), m^3/s (odd, C^1 in dp).
+
+    The fourth root is two square roots, not a power (docs/design.md, "The valve arithmetic")."""
+    return kv * opening * dp / math.sqrt(math.sqrt(dp * dp + p_cr * p_cr))
 
 
 def orifice_flow_slope(kv: float, opening: float, dp: float, p_cr: float) -> float:
     """dQ/d(dp) of :func:`orifice_flow`, m^3/(s Pa): K_v o (dp^2/2 + p_cr^2) / (dp^2 + p_cr^2)^(5/4) > 0."""
     r = dp * dp + p_cr * p_cr
-    return kv * opening * (0.5 * dp * dp + p_cr * p_cr) * r ** -1.25
+    return kv * opening / math.sqrt(math.sqrt(r)) * (0.5 * dp * dp + p_cr * p_cr) / r
 
 
 def orifice_flow_and_slope(kv: float, opening: float, dp: float, pcr2: float) -> tuple[float, float]:
-    """:func:`orifice_flow` and :func:`orifice_flow_slope` together (one power), pcr2 = p_cr^2."""
+    """:func:`orifice_flow` and :func:`orifice_flow_slope` together (one fourth root), pcr2 = p_cr^2."""
     r = dp * dp + pcr2
-    c = kv * opening * r ** -0.25
+    c = kv * opening / math.sqrt(math.sqrt(r))
     return c * dp, c * (0.5 * dp * dp + pcr2) / r
 
 
