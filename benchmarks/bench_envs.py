@@ -58,10 +58,11 @@ OWN: dict[int, list[float]] = {}  # N -> per measurement, the env's own seconds 
 BATCH: dict[int, list[float]] = {}  # N -> per measurement, BatchSession.step's seconds per world-step
 
 
-def vector(n: int, steps: int = STEPS // 4) -> float:
-    """World-steps per second of the native vector env of n worlds; beside it, in the same loop, the time in its
-    one ``BatchSession.step`` per step and the env's own (the rest: observation, reward, ends, info)."""
-    venv = gym.make_vec(envs.ELBOW_TRACKING, n, vectorization_mode="vector_entry_point")
+def vector(n: int, steps: int = STEPS // 4, threads: int = 1) -> float:
+    """World-steps per second of the native vector env of n worlds (its worlds' shares stepped on ``threads``
+    threads); beside it, with one thread, in the same loop, the time in its one ``BatchSession.step`` per step and
+    the env's own (the rest: observation, reward, ends, info)."""
+    venv = gym.make_vec(envs.ELBOW_TRACKING, n, vectorization_mode="vector_entry_point", threads=threads)
     venv.reset(seed=0)
     batch = venv.unwrapped.batch
     step, spent = batch.step, [0.0]
@@ -78,8 +79,9 @@ def vector(n: int, steps: int = STEPS // 4) -> float:
     for a in acts:
         venv.step(a)
     whole = time.perf_counter() - t0
-    OWN.setdefault(n, []).append((whole - spent[0]) / (n * steps))
-    BATCH.setdefault(n, []).append(spent[0] / (n * steps))
+    if threads == 1:
+        OWN.setdefault(n, []).append((whole - spent[0]) / (n * steps))
+        BATCH.setdefault(n, []).append(spent[0] / (n * steps))
     venv.close()
     return n * steps / whole
 
@@ -141,7 +143,7 @@ def main(argv=None) -> int:
     p.add_argument("--out")
     args = p.parse_args(argv)
     loops = {"single_env": single, "vector_8": lambda: vector(8), "vector_64": lambda: vector(64),
-             "sync_vector_8": lambda: sync(8)}
+             "vector_64_threads_2": lambda: vector(64, threads=2), "sync_vector_8": lambda: sync(8)}
     for f in loops.values():  # warm: the compiled pipeline, the model cache
         f()
     OWN.clear()

@@ -326,17 +326,23 @@ def _batch_section(bt: dict) -> list[str]:
 def _envs_section(ev: dict) -> list[str]:
     r, ld, rs = ev["world_steps_per_s"], ev["load_avg_1m"], ev["reset_ms"]
     target, reset_target = ev["target_world_steps_per_s"], ev["target_reset_ms"]
-    short = target / r["vector_64"]
+    best = max(("vector_64", "vector_64_threads_2"), key=lambda k: r.get(k, 0))
+    short = target / r[best]
     names = {"single_env": "one `gym.make` env", "vector_8": "native vector env, N = 8",
-             "vector_64": "native vector env, N = 64", "sync_vector_8": "Gymnasium's `SyncVectorEnv`, N = 8"}
+             "vector_64": "native vector env, N = 64",
+             "vector_64_threads_2": "native vector env, N = 64, `threads=2` (its worlds' two halves at once)",
+             "sync_vector_8": "Gymnasium's `SyncVectorEnv`, N = 8"}
     lines = ["## Gymnasium environments: the native vector env, `reset`", "",
              f"`python benchmarks/bench_envs.py --out docs/performance/envs.json`: `{ev['env']}` (its default "
              f"variations), in one process, {ev['repeats']} interleaved repeats, {ev['cpus']} cores.", "",
              "| loop | world-steps/s | load average (1 min) |", "|---|---:|---:|"]
     lines += [f"| {names[k]} | {v:,} | {ld[k]:.2f} |" for k, v in r.items()]
     lines += ["", f"The native vector env at N = 64 runs {ev['vector_64_over_single']:.2f}x one single env per "
-              f"world-step; target >= {target:,} world-steps/s: {'met' if r['vector_64'] >= target else 'NOT met'}"
-              + ("" if r["vector_64"] >= target else f" ({short:.1f}x short)") + ". Its step is one",
+              f"world-step; target >= {target:,} world-steps/s: {'met' if r[best] >= target else 'NOT met'}"
+              + ("" if r[best] >= target else f" ({short:.1f}x short)")
+              + (f"; two threads gave {r['vector_64_threads_2'] / r['vector_64']:.2f}x one (they gain only where "
+                 "the second core is free: read the load)" if "vector_64_threads_2" in r else "")
+              + ". Its step is one",
               "`BatchSession.step` of a (N, joints) array (all worlds in one compiled loop), then the task over",
               "the (N, ...) arrays: observation, reward, ends and info (the trace rows' signals read by one",
               "compiled gather); the Python left per world reads its applied row (docs/envs.md, \"Speed\").",

@@ -82,16 +82,20 @@ def run_scenario(scenario: Scenario | str | Path, *, overrides: Mapping[str, Any
 
 def open(scenario: Scenario | str | Path, external: Iterable[str], *, overrides: Mapping[str, Any] | None = None,
          command: str = "torque", out: str | Path | None = None, record: bool = True,
-         allow_code: bool = False, worlds: int | None = None) -> Session:
+         allow_code: bool = False, worlds: int | None = None, threads: int = 1) -> Session:
     """A :class:`~hydrosim.session.Session` (the step API) on a scenario (a Scenario, a file or a bundled name)
     with ``external`` joints. ``worlds=N`` (or a list of scenarios): a
-    :class:`hydrosim.batch_session.BatchSession` of N worlds."""
+    :class:`hydrosim.batch_session.BatchSession` of N worlds (``threads``: how many threads step its worlds'
+    shares at once; only with worlds)."""
     if worlds is not None or isinstance(scenario, (list, tuple)):
         from hydrosim.batch_session import open_worlds
 
         if out is not None:
             raise ValueError("out: a batch of worlds writes no run directory (close() returns the traces)")
-        return open_worlds(scenario, external, worlds, overrides=overrides, command=command, allow_code=allow_code)
+        return open_worlds(scenario, external, worlds, overrides=overrides, command=command, allow_code=allow_code,
+                           threads=threads)
+    if threads != 1:
+        raise ValueError(f"threads: only a batch of worlds (worlds=N) splits over threads, got threads={threads!r}")
     if not isinstance(scenario, Scenario):
         scenario = load(scenario, overrides, allow_code=allow_code)
     elif overrides:

@@ -40,6 +40,7 @@ import numpy as np
 
 from hydrosim.core import pipeline as pl
 from hydrosim.core import stepping
+from hydrosim.core import threads as threads_mod
 from hydrosim.core.batch import shared_model
 from hydrosim.core.scenario import Scenario
 from hydrosim.core.timer import keep_timer, timer_off
@@ -69,10 +70,18 @@ class BatchObservation:
 class BatchSession:
     """N worlds driven step by step together (see the module docstring)."""
 
-    def __init__(self, scenarios: Sequence[Scenario], external: Iterable[str], *, command: str = "torque"):
+    def __init__(self, scenarios: Sequence[Scenario], external: Iterable[str], *, command: str = "torque",
+                 threads: int = 1):
         scenarios = list(scenarios)
         if not scenarios:
             raise ValueError("worlds: expected at least one")
+        if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
+            raise ValueError(f"threads: expected a whole number >= 1, got {threads!r}")
+        # the array form's worlds split into this many contiguous shares, each stepped by one thread (the calling
+        # one and persistent helpers): faster only where the cores are free (docs/serving.md, "Threads")
+        self.threads = min(threads, len(scenarios))
+        self._helpers: list[threads_mod.Helper] = []
+        self._groups: list[tuple[int, int, object]] | None = None
         external = tuple(external)
         self._models: dict[tuple, object] = {}  # the worlds' shared compiled models, one per model key
         self.sessions = [Session(sc, external, command=command, record=False,
@@ -245,10 +254,10 @@ class BatchSession:
             try:
                 if deferring():
                     with interruptible(), timer:
-                        hold(lst, U, start, count, obs, due, t, out, policy)
+                        self._hold(hold, lst, U, start, count, policy)
                 else:
                     with timer:
-                        hold(lst, U, start, count, obs, due, t, out, policy)
+                        self._hold(hold, lst, U, start, count, policy)
             except KeyboardInterrupt as exc:  # between two chunks: every world stops where it is
                 for i in np.flatnonzero(todo):
                     runs[i].interrupted(exc)
@@ -348,13 +357,42 @@ class BatchSession:
                                   np.zeros(n_w, dtype=np.int64), *self._buffers, stepping.NO_POLICY)
             # $HYDROSIM_MUJOCO_TIMER is read here, once per reset (the environment costs microseconds a step)
             self._list = (runs, lst, hold, timer_off(keep_timer()))
+            self._groups = None
+            if self.threads > 1:  # contiguous shares of the worlds, one per thread (the first on the caller's)
+                edges = np.linspace(0, n_w, self.threads + 1).round().astype(int).tolist()
+                self._groups = [(lo, hi, stepping.world_list([r.world(cols) for r in runs[lo:hi]]))
+                                for lo, hi in zip(edges[:-1], edges[1:], strict=True)]
+                while len(self._helpers) < self.threads - 1:
+                    self._helpers.append(threads_mod.Helper(f"hydrosim-worlds-{len(self._helpers) + 1}"))
             self._slow = any(r.prog.python_joints or r.on_chunk is not None or r.progress is not None for r in runs)
             self._chunk = min(max(1, r.segment_rows // max(1, min(r.prog.every[i] for i, _ in r.prog.external_joints)))
                               for r in runs)
         return self._list
 
+    def _hold(self, hold, lst, U, start, count, policy) -> None:
+        """One compiled call over every world: on this thread, or each share of the worlds on its own thread
+        (``threads``; every world's arrays are its own, so the shares run at once and each world's result is
+        the one a single loop gives)."""
+        obs, due, t, out = self._buffers
+        if self._groups is None:
+            hold(lst, U, start, count, obs, due, t, out, policy)
+            return
+        per_world = policy.shape[0] > 1
+        calls = [(g, U[lo:hi], start[lo:hi], count[lo:hi], obs[lo:hi], due[lo:hi], t[lo:hi], out[lo:hi],
+                  policy[lo:hi] if per_world else policy) for lo, hi, g in self._groups]
+        for helper, args in zip(self._helpers, calls[1:], strict=False):
+            helper.start(lambda args=args: hold(*args))
+        try:
+            hold(*calls[0])
+        finally:  # every share has finished before this call returns (or raises)
+            for helper in self._helpers[:len(calls) - 1]:
+                helper.join()
+
     def close(self) -> list[Trace | None]:
         """End every world where it is; their traces."""
+        for helper in self._helpers:
+            helper.close()
+        self._helpers = []
         return [s.close() for s in self.sessions]
 
     def __enter__(self) -> BatchSession:
@@ -366,9 +404,9 @@ class BatchSession:
 
 def open_worlds(scenario: Scenario | str | Path | Sequence[Scenario], external: Iterable[str], worlds: int | None,
                 *, overrides: Mapping[str, Any] | None = None, command: str = "torque",
-                allow_code: bool = False) -> BatchSession:
+                allow_code: bool = False, threads: int = 1) -> BatchSession:
     """A :class:`BatchSession` of ``worlds`` copies of a scenario (a Scenario, a file or a bundled name), or of
-    the given list of scenarios (``worlds`` None or their number)."""
+    the given list of scenarios (``worlds`` None or their number); ``threads`` as BatchSession's."""
     from hydrosim.core.scenario import load
 
     if isinstance(scenario, (list, tuple)):
@@ -385,4 +423,4 @@ def open_worlds(scenario: Scenario | str | Path | Sequence[Scenario], external: 
         elif overrides:
             scenario = scenario.replace(overrides)
         scenarios = [scenario] * worlds
-    return BatchSession(scenarios, external, command=command)
+    return BatchSession(scenarios, external, command=command, threads=threads)

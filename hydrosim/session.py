@@ -49,6 +49,7 @@ import numpy as np
 
 from hydrosim.core import model_cache, stepping
 from hydrosim.core import pipeline as pl
+from hydrosim.core.batch import shared_model
 from hydrosim.core.scenario import Scenario
 from hydrosim.core.simulation import Run, Simulation
 from hydrosim.core.timer import keep_timer, timer_off
@@ -191,9 +192,10 @@ class Session:
                 self._sim = None
             if self._sim is None:
                 shared = self._model
-                # the model's key is known for the scenario the Session was made with (read once, not per reset)
-                model = None if shared is None else shared[1] if self.scenario is shared[2] or \
-                    model_cache.model_key(self.scenario) == shared[0] else None
+                # the model's key is known for the scenario the Session was made with (read once, not per reset);
+                # another scenario shares it only if its key is the same and no fault of it writes the model
+                model = None if shared is None else shared[1] if self.scenario is shared[2] else \
+                    shared_model(self.scenario, {shared[0]: shared[1]})
                 old, self._data = self._data, None
                 self._sim = Simulation(self.scenario, model=model,
                                        data=old[1] if old is not None and model is old[0] else None)

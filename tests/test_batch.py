@@ -305,8 +305,10 @@ def _array_worlds():
             sc.replace({"seed": 3, "duration": 0.1})]
 
 
-@pytest.mark.parametrize("k", [1, 9])
-def test_the_array_form_steps_every_world_in_one_call_as_its_lone_session(k):
+@pytest.mark.parametrize("k, threads", [(1, 1), (9, 1), (1, 2), (9, 3)])
+def test_the_array_form_steps_every_world_in_one_call_as_its_lone_session(k, threads):
+    # threads > 1: the worlds' shares (here 2+2, and 1+2+1) stepped at once on helper threads give each world
+    # exactly its lone session's run, fault edges, a skipped world and an early end included
     worlds = _array_worlds()
 
     def gain(ref, y):
@@ -325,10 +327,10 @@ def test_the_array_form_steps_every_world_in_one_call_as_its_lone_session(k):
         alone.append(s.trace)
         rows_alone.append(rows)
     rows_batch = [[] for _ in worlds]
-    with hydrosim.open(worlds, ["elbow"]) as b:
+    with hydrosim.open(worlds, ["elbow"], threads=threads) as b:
         b.reset()
         obs, call = b.arrays(), 0
-        assert obs.applied.dtype == np.int64 and obs.applied.shape == (4,)
+        assert b.threads == threads and obs.applied.dtype == np.int64 and obs.applied.shape == (4,)
         for i in range(4):
             rows_batch[i].append(int(obs.applied[i]))
         while not obs.done.all():
@@ -353,6 +355,54 @@ def test_the_array_form_steps_every_world_in_one_call_as_its_lone_session(k):
         traces = b.close()
     for i, (tr, ref) in enumerate(zip(traces, alone, strict=True)):
         assert_same_trace(tr, ref, f"world {i}")
+
+
+def test_threads_are_checked_and_their_helpers_end_with_the_batch():
+    import threading
+
+    sc = hydrosim.load("elbow_hydraulic_sine", {"duration": 0.02})
+    for bad in (0, -1, 1.5, True, "2"):
+        with pytest.raises(ValueError, match="threads: expected a whole number >= 1"):
+            hydrosim.open(sc, ["elbow"], worlds=2, threads=bad)
+    with pytest.raises(ValueError, match="threads: only a batch of worlds"):
+        hydrosim.open(sc, ["elbow"], threads=2)
+    before = threading.active_count()
+    b = hydrosim.open(sc, ["elbow"], worlds=3, threads=8)
+    assert b.threads == 3  # at most one thread per world
+    b.reset()
+    b.step(np.zeros((3, 1)), arrays=True)
+    helpers = [t for t in threading.enumerate() if t.name.startswith("hydrosim-worlds-")]
+    assert len(helpers) == 2 and threading.active_count() == before + 2
+    b.close()
+    for t in helpers:
+        t.join(timeout=10)
+        assert not t.is_alive()
+
+
+def test_a_helper_raises_an_interrupt_only_once_its_call_has_finished(python_sigint):
+    # a Ctrl-C reaching the caller while a helper thread steps its share of the worlds: join() waits for the
+    # share to finish (no world left half-stepped), then raises it; the helper's own errors reach the caller
+    import threading
+
+    from hydrosim.core.threads import Helper
+
+    main, finished = threading.main_thread().ident, []
+    helper = Helper("hydrosim-test-helper")
+    helper.start(lambda: (signal.pthread_kill(main, signal.SIGINT), finished.append(True)))
+    with pytest.raises(KeyboardInterrupt):
+        try:
+            helper.join()
+        except KeyboardInterrupt:
+            assert finished == [True]
+            raise
+
+    def fails():
+        raise RuntimeError("in the helper")
+
+    helper.start(fails)
+    with pytest.raises(RuntimeError, match="in the helper"):
+        helper.join()
+    helper.close()
 
 
 def test_commands_in_any_memory_order_give_the_same_worlds():

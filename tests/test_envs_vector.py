@@ -41,15 +41,18 @@ def _singles(env_id, seeds, steps, actions, mode):
     return out
 
 
-@pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])
+@pytest.mark.parametrize("mode, threads", [(AutoresetMode.NEXT_STEP, 1), (AutoresetMode.SAME_STEP, 1),
+                                           (AutoresetMode.NEXT_STEP, 2)])
 @pytest.mark.parametrize("env_id", [envs.ELBOW_TRACKING, envs.THREE_JOINT])
-def test_each_world_is_a_single_env_with_its_seed_bit_for_bit(env_id, mode):
+def test_each_world_is_a_single_env_with_its_seed_bit_for_bit(env_id, mode, threads):
+    # threads = 2: the worlds' shares stepped at once on two threads, each world still its single env
     n, steps = 3, 50
     venv = gymnasium.make_vec(env_id, n, vectorization_mode="vector_entry_point", overrides=SHORT,
-                              autoreset_mode=mode)
+                              autoreset_mode=mode, threads=threads)
     assert venv.metadata["autoreset_mode"] == mode
     actions = np.random.default_rng(2).uniform(-1, 1, (steps, *venv.action_space.shape)).astype(np.float32)
     obs, _ = venv.reset(seed=10)
+    assert venv.unwrapped.batch.threads == threads
     got = [[(obs[i], 0.0, False, False)] for i in range(n)]
     finals = 0
     for k in range(steps):

@@ -35,3 +35,66 @@ def cores() -> int:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # pragma: no cover - not Linux
         return os.cpu_count() or 1
+
+
+class Helper:
+    """One persistent worker thread that runs a call handed to it while the caller runs another (both compiled
+    code that releases the GIL: :mod:`hydrosim.batch_session` steps a share of its worlds on it). ``start(fn)``
+    hands the call over; ``join()`` waits for it (a KeyboardInterrupt arriving meanwhile is raised only once
+    the call has finished, so no world is left half-stepped) and re-raises what the call raised. The thread
+    starts with the stop signals blocked: only the caller's thread is interrupted."""
+
+    def __init__(self, name: str = "hydrosim-helper"):
+        import threading
+
+        self._go, self._done = threading.Event(), threading.Event()
+        self._call = None
+        self._error: BaseException | None = None
+        import signal
+
+        from hydrosim.interrupts import SIGNALS
+
+        self._thread = threading.Thread(target=self._loop, name=name, daemon=True)
+        old = signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)  # the thread starts with the stop signals blocked
+        try:
+            self._thread.start()
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+    def _loop(self) -> None:
+        while True:
+            self._go.wait()
+            self._go.clear()
+            call = self._call
+            if call is None:
+                return
+            try:
+                call()
+            except BaseException as exc:  # handed to join() in the caller's thread
+                self._error = exc
+            finally:
+                self._done.set()
+
+    def start(self, call) -> None:
+        self._error = None
+        self._done.clear()
+        self._call = call
+        self._go.set()
+
+    def join(self) -> None:
+        interrupted = None
+        while True:
+            try:
+                self._done.wait()
+                break
+            except KeyboardInterrupt as exc:  # the call still runs: wait for it, then raise
+                interrupted = exc
+        if self._error is not None:
+            raise self._error
+        if interrupted is not None:
+            raise interrupted
+
+    def close(self) -> None:
+        """End the thread (after the call it runs, if any)."""
+        self._call = None
+        self._go.set()

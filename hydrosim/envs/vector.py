@@ -65,11 +65,12 @@ def stack_infos(infos: Sequence[Mapping[str, Any]], n: int) -> dict[str, Any]:
 class HydrosimVectorEnv(VectorEnv):
     """``num_envs`` worlds of one task (the arguments of :class:`hydrosim.envs.HydrosimEnv`, without
     rendering), plus ``max_episode_steps`` (a world is truncated after that many steps, at most the scenario's
-    duration) and ``autoreset_mode``."""
+    duration), ``autoreset_mode`` and ``threads`` (the worlds stepped in that many shares at once, one per
+    thread: :class:`hydrosim.batch_session.BatchSession`; faster only where cores are free)."""
 
     def __init__(self, num_envs: int = 1, scenario: Scenario | str = "elbow_hydraulic_sine", external=("elbow",), *,
                  max_episode_steps: int | None = None, autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
-                 render_mode: str | None = None, **task: Any):
+                 render_mode: str | None = None, threads: int = 1, **task: Any):
         if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
             raise InputError("num_envs", repr(num_envs), "expected a whole number >= 1")
         if render_mode is not None:
@@ -81,6 +82,9 @@ class HydrosimVectorEnv(VectorEnv):
             raise InputError("autoreset_mode", repr(autoreset_mode), "expected NextStep or SameStep") from None
         if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
             raise InputError("autoreset_mode", repr(autoreset_mode), "expected NextStep or SameStep")
+        if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
+            raise InputError("threads", repr(threads), "expected a whole number >= 1")
+        self.threads = threads  # the batch's worlds split over this many threads (BatchSession's threads)
         self.task = Task(scenario, external, **task)
         if max_episode_steps is not None and (isinstance(max_episode_steps, bool) or
                                               not isinstance(max_episode_steps, int) or max_episode_steps < 1):
@@ -129,7 +133,7 @@ class HydrosimVectorEnv(VectorEnv):
                 self.generators[i], _ = seeding.np_random(s)
         if self.batch is None:
             scenarios = [self.task.scenario(g) for g in self.generators]
-            self.batch = BatchSession(scenarios, self.external, command=self.task.command)
+            self.batch = BatchSession(scenarios, self.external, command=self.task.command, threads=self.threads)
             self._columns = [list(self.external).index(c) for c in self.batch.columns]  # the batch's column order
             self._order = [list(self.batch.columns).index(c) for c in self.external]  # and back
             self._same_order = self._order == list(range(len(self._order)))
