@@ -20,8 +20,8 @@ The list form steps one world after the other, each through its Session's step b
 ``arrays=True`` for a :class:`BatchObservation` of arrays) checks every world's commands at once, writes them
 straight into the worlds' pipeline arrays and advances every world in one compiled loop over the worlds
 (:func:`hydrosim.core.stepping.hold`), with no per-world Python object; a world's fault edge, end or failure
-is then handled by its Run in Python. Measured (benchmarks/bench_step_api.py, docs/performance.md), one
-loop over the worlds on the calling thread beat splitting them over two threads here: see docs/serving.md.
+is then handled by its Run in Python. ``threads=N`` splits the worlds into N shares stepped at once (the
+calling thread and helper threads; it gains only where cores are free: docs/serving.md, docs/performance.md).
 A world whose scenario has a Python law on another joint steps through its Session (Python runs at its
 samples). The worlds of one model key run on one compiled model, read only (:func:`hydrosim.core.batch.shared_model`;
 docs/serving.md, "The step boundary"). Every world's trace is its lone Session's, bit for bit (tests/test_batch.py).
