@@ -268,8 +268,8 @@ class BatchSession:
             done = out[:, stepping.D_SAMPLES] * ran
             start += done
             todo = todo - done
-            codes = out[:, stepping.D_CODE]
-            odd = np.flatnonzero(ran & (codes != pl.NEED_PYTHON)) if (codes != pl.NEED_PYTHON).any() else ()
+            other = out[:, stepping.D_CODE] != pl.NEED_PYTHON  # compared once per chunk
+            odd = np.flatnonzero(ran & other) if other.any() else ()
             for i in odd:  # a fault edge, the end or a failure: the run goes on (or ends) in Python
                 runs[i].settle(int(out[i, stepping.D_CODE]))
                 if not runs[i].waiting:

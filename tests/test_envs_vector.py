@@ -205,3 +205,28 @@ def test_the_compiled_observation_is_numpys_on_held_joints_and_non_finite_values
     np.testing.assert_array_equal(w.error, want[:, 0::4])
     np.testing.assert_array_equal(got, np.clip(want, -task.high, task.high))
     assert np.isnan(got[1, 0]) and got[2, 5] == task.high[5]
+
+
+def test_actions_beyond_the_space_are_clipped_as_the_single_env_clips_them():
+    """The vector env clips with np.minimum / np.maximum (no np.clip wrapper per call): on actions beyond
+    [-1, 1], exactly -1, 1, -0.0, each world's episode is still its single env's (which uses np.clip)."""
+    n, steps = 2, 30
+    venv = gymnasium.make_vec(envs.ELBOW_TRACKING, n, vectorization_mode="vector_entry_point", overrides=SHORT)
+    actions = np.random.default_rng(5).uniform(-3, 3, (steps, n, 1)).astype(np.float32)
+    actions[0, 0, 0], actions[1, 0, 0], actions[2, 0, 0], actions[3, 1, 0] = 1.0, -1.0, -0.0, 1e30
+    assert np.sum(np.abs(actions) > 1) > steps / 2  # most of them beyond the space
+    obs, _ = venv.reset(seed=7)
+    got = [[(obs[i], 0.0, False, False)] for i in range(n)]
+    for k in range(steps):
+        obs, r, term, trunc, _ = venv.step(actions[k])
+        for i in range(n):
+            got[i].append((obs[i], r[i], term[i], trunc[i]))
+    want = _singles(envs.ELBOW_TRACKING, [7, 8], steps, actions, AutoresetMode.NEXT_STEP)
+    for i in range(n):
+        for (o, r, te, tr), (o1, r1, te1, tr1) in zip(got[i], want[i], strict=True):
+            np.testing.assert_array_equal(o, o1)
+            assert (r, te, tr) == (r1, te1, tr1)
+    a = actions.astype(np.float64)
+    clipped = np.minimum(np.maximum(a, -1.0), 1.0)
+    assert clipped.tobytes() == np.clip(a, -1.0, 1.0).tobytes()  # bit for bit, the sign of -0.0 too
+    venv.close()

@@ -182,9 +182,9 @@ class Worlds:
     def reward(self, actions: np.ndarray) -> np.ndarray:
         """Per world -(w_e sum(e^2) + w_a sum(a^2)): e the errors at the sample the step arrived at (after the
         action), a the clipped actions (N, joints)."""
-        e = self.error
-        return -(self.task.error_weight * np.sum(e * e, axis=1)
-                 + self.task.effort_weight * np.sum(actions * actions, axis=1))
+        e = self.error  # ndarray.sum: np.sum's add.reduce without its wrapper (the same numbers)
+        return -(self.task.error_weight * (e * e).sum(axis=1)
+                 + self.task.effort_weight * (actions * actions).sum(axis=1))
 
     @staticmethod
     def ends(done: np.ndarray, status: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -194,17 +194,19 @@ class Worlds:
         terminated = done & np.array([s in FAILED for s in status.tolist()], dtype=bool)
         return terminated, done & ~terminated
 
-    def signals(self, sessions, moved: np.ndarray, applied: np.ndarray | None = None
+    def signals(self, sessions, moved: np.ndarray, applied: np.ndarray | None = None, located: bool = False
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:
         """For the worlds ``moved``, the trace row at the sample the last step applied its commands (what
         :meth:`hydrosim.session.Session.signals` gives, read in place from the pipeline arrays by one compiled
         gather, :func:`hydrosim.envs.kernels.gather`): (have (N,): the world has that row, command (N, joints)
         ``u``, torque (N, joints) ``applied``, N m; pressures {servo_valve joint: (N, 2) [p_A, p_B], Pa}).
         ``applied`` (N,): the worlds' applied rows (-1: none) when the caller has them as an array
-        (:class:`hydrosim.batch_session.BatchObservation`), else read from each Session's ``applied_row``."""
+        (:class:`hydrosim.batch_session.BatchObservation`), else read from each Session's ``applied_row``.
+        ``located``: the caller located every world's run at its reset (:meth:`start`), so no world is looked at
+        in Python for a new run (the vector environment, whose every reset goes through :meth:`start`)."""
         n, m = self.n, self.task.n
-        runs = [s.run for s in sessions]
-        if any(map(operator.is_not, runs, self._runs)):  # a world's run is not the one located (a reset)
+        runs = () if located else [s.run for s in sessions]
+        if not located and any(map(operator.is_not, runs, self._runs)):  # a world's run is not the one located
             for i, run in enumerate(runs):
                 if run is not None and run is not self._runs[i]:
                     self._locate(i, run)
@@ -243,12 +245,12 @@ class Worlds:
         self._lanes[i], self._physes[i], self._runs[i], self._rows[i] = prog.LANE, prog.PHYS, run, prog.n_rows
 
     def info(self, t: np.ndarray, status: np.ndarray, sessions, moved: np.ndarray,
-             applied: np.ndarray | None = None) -> dict[str, Any]:
+             applied: np.ndarray | None = None, located: bool = False) -> dict[str, Any]:
         """The step's ``info`` of every world in Gymnasium's vector form (an array per key, its ``_key`` mask):
         ``t`` (s), ``status``, ``error`` (rad, per joint, at ``t``) for the worlds ``moved``; of the sample the
         action was applied at (the trace's row there): ``torque`` (N m per joint, the actuator's torque at the
         joint), ``command`` (N m per joint, what was sent), ``pressures`` (Pa: servo_valve joint -> [p_A, p_B])."""
-        have, command, torque, pressures = self.signals(sessions, moved, applied)  # zeros where not have
+        have, command, torque, pressures = self.signals(sessions, moved, applied, located)  # zeros where not have
         every = moved.all()
         # every key's mask its own array (Gymnasium's vector form: a wrapper's _add_info writes into them)
         out: dict[str, Any] = {

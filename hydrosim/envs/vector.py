@@ -155,9 +155,10 @@ class HydrosimVectorEnv(VectorEnv):
         actions = np.asarray(actions, dtype=np.float64)
         if actions.shape != (n, self.task.n):
             raise ValueError(f"actions: expected shape {(n, self.task.n)}, got {actions.shape}")
-        if not np.all(np.isfinite(actions)):
+        if not np.isfinite(actions).all():
             raise ValueError(f"actions: expected finite numbers, got {actions!r}")
-        clipped = np.clip(actions, -1.0, 1.0)  # as the single env clips each (Task.check_action)
+        # as the single env clips each (Task.check_action): on finite numbers np.clip's result, without its wrapper
+        clipped = np.minimum(np.maximum(actions, -1.0), 1.0)
         w = self.worlds
         next_step = self.autoreset_mode == AutoresetMode.NEXT_STEP
         resetting = self._autoreset if next_step and self._autoreset.any() else None
@@ -178,7 +179,8 @@ class HydrosimVectorEnv(VectorEnv):
             rewards = np.where(moved, w.reward(clipped), 0.0)
             terminated, truncated = w.ends(b.done & moved, b.status)
         truncated |= moved & ~terminated & (self._steps >= self.max_episode_steps)
-        infos = w.info(b.t, b.status, self.batch.sessions, moved, b.applied)
+        # every world's run was located at its reset (_reset_world, reset: Worlds.start)
+        infos = w.info(b.t, b.status, self.batch.sessions, moved, b.applied, located=True)
         over = terminated | truncated
         ended = np.flatnonzero(over) if not next_step and over.any() else ()
         if resetting is not None or len(ended):
