@@ -81,7 +81,6 @@ class BatchSession:
         # one and persistent helpers): faster only where the cores are free (docs/serving.md, "Threads")
         self.threads = min(threads, len(scenarios))
         self._helpers: list[threads_mod.Helper] = []
-        self._groups: list[tuple[int, int, object]] | None = None
         external = tuple(external)
         self._models: dict[tuple, object] = {}  # the worlds' shared compiled models, one per model key
         self.sessions = [Session(sc, external, command=command, record=False,
@@ -94,7 +93,7 @@ class BatchSession:
         self._ended = np.zeros(n, dtype=bool)  # world i's run has ended
         self._observed = np.zeros(n, dtype=bool)  # the arrays hold world i's current observation
         self._fresh = np.zeros(n, dtype=bool)  # world i moved in the compiled boundary: _last[i] is stale
-        self._list: tuple | None = None  # (the runs, their world list) of the compiled boundary
+        self._list: tuple | None = None  # (the runs, their shares' world lists, the entry, the timer)
         self._lohi = self._spools = None
         self._slow, self._chunk = False, 1
         self._ready = False
@@ -243,7 +242,7 @@ class BatchSession:
         if not U.flags.c_contiguous:  # the typed entry (_world_list) reads C arrays
             U = np.ascontiguousarray(U)
         policy = policy if policy.flags.c_contiguous else np.ascontiguousarray(policy)
-        runs, lst, hold, timer = self._world_list()
+        runs, groups, hold, timer = self._world_list()
         fast = np.array([use[i] and r.holdable for i, r in enumerate(runs)]) if self._slow else use
         obs, due, t, out = self._buffers
         start = np.zeros(n_w, dtype=np.int64)
@@ -254,10 +253,10 @@ class BatchSession:
             try:
                 if deferring():
                     with interruptible(), timer:
-                        self._hold(hold, lst, U, start, count, policy)
+                        self._hold(hold, groups, U, start, count, policy)
                 else:
                     with timer:
-                        self._hold(hold, lst, U, start, count, policy)
+                        self._hold(hold, groups, U, start, count, policy)
             except KeyboardInterrupt as exc:  # between two chunks: every world stops where it is
                 for i in np.flatnonzero(todo):
                     runs[i].interrupted(exc)
@@ -348,38 +347,36 @@ class BatchSession:
         if self._list is None:
             runs = [s.run for s in self.sessions]
             cols = self.columns
-            lst = stepping.world_list([r.world(cols) for r in runs])
             n_w, n_e = len(runs), len(cols)
+            # the worlds in contiguous shares, one per thread (the first on the caller's; one share: every world)
+            edges = np.linspace(0, n_w, self.threads + 1).round().astype(int).tolist()
+            groups = [(lo, hi, stepping.world_list([r.world(cols) for r in runs[lo:hi]]))
+                      for lo, hi in zip(edges[:-1], edges[1:], strict=True)]
+            while len(self._helpers) < self.threads - 1:
+                self._helpers.append(threads_mod.Helper(f"hydrosim-worlds-{len(self._helpers) + 1}"))
             # numba's dispatch types every argument per call; the arrays _step_array passes are float64 / int64
             # C arrays of these ranks (np.array(order="C"), np.stack, np.where of C arrays, np.zeros; made so
-            # before each call if not), so the entry is typed once
-            hold = stepping.entry(lst, np.zeros((n_w, 1, n_e)), np.zeros(n_w, dtype=np.int64),
+            # before each call if not), so the entry is typed once (every share's world list has one type)
+            hold = stepping.entry(groups[0][2], np.zeros((n_w, 1, n_e)), np.zeros(n_w, dtype=np.int64),
                                   np.zeros(n_w, dtype=np.int64), *self._buffers, stepping.NO_POLICY)
             # $HYDROSIM_MUJOCO_TIMER is read here, once per reset (the environment costs microseconds a step)
-            self._list = (runs, lst, hold, timer_off(keep_timer()))
-            self._groups = None
-            if self.threads > 1:  # contiguous shares of the worlds, one per thread (the first on the caller's)
-                edges = np.linspace(0, n_w, self.threads + 1).round().astype(int).tolist()
-                self._groups = [(lo, hi, stepping.world_list([r.world(cols) for r in runs[lo:hi]]))
-                                for lo, hi in zip(edges[:-1], edges[1:], strict=True)]
-                while len(self._helpers) < self.threads - 1:
-                    self._helpers.append(threads_mod.Helper(f"hydrosim-worlds-{len(self._helpers) + 1}"))
+            self._list = (runs, groups, hold, timer_off(keep_timer()))
             self._slow = any(r.prog.python_joints or r.on_chunk is not None or r.progress is not None for r in runs)
             self._chunk = min(max(1, r.segment_rows // max(1, min(r.prog.every[i] for i, _ in r.prog.external_joints)))
                               for r in runs)
         return self._list
 
-    def _hold(self, hold, lst, U, start, count, policy) -> None:
+    def _hold(self, hold, groups, U, start, count, policy) -> None:
         """One compiled call over every world: on this thread, or each share of the worlds on its own thread
         (``threads``; every world's arrays are its own, so the shares run at once and each world's result is
         the one a single loop gives)."""
         obs, due, t, out = self._buffers
-        if self._groups is None:
-            hold(lst, U, start, count, obs, due, t, out, policy)
+        if len(groups) == 1:
+            hold(groups[0][2], U, start, count, obs, due, t, out, policy)
             return
         per_world = policy.shape[0] > 1
         calls = [(g, U[lo:hi], start[lo:hi], count[lo:hi], obs[lo:hi], due[lo:hi], t[lo:hi], out[lo:hi],
-                  policy[lo:hi] if per_world else policy) for lo, hi, g in self._groups]
+                  policy[lo:hi] if per_world else policy) for lo, hi, g in groups]
         for helper, args in zip(self._helpers, calls[1:], strict=False):
             helper.start(lambda args=args: hold(*args))
         try:

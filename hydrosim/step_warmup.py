@@ -5,6 +5,18 @@ from __future__ import annotations
 
 import numpy as np
 
+#: the warm-up's scenario: a few samples of the unit plant under SMCSPO (this step path's warm-up, and the
+#: sweep's forkserver, :mod:`hydrosim.warmup`)
+SCENARIO = {
+    "name": "warmup",
+    "duration": 0.005,
+    "physics_dt": 0.001,
+    "plant": {"model": "mass_damper", "J": 1.0, "B": 0.0},
+    "joints": {"link": {"controller": "smcspo", "control_dt": 0.001,
+                        "gains": {"lam": 30.0, "eps0": 1.0, "eps_c": 1.0, "J": 1.0, "B": 0.0},
+                        "reference": {"kind": "sine", "amplitude": 1.0, "omega": 1.0}}},
+}
+
 _STEP_PATH_WARM = False
 
 
@@ -22,7 +34,6 @@ def warm_step_path(session_cls) -> None:
         return
     _STEP_PATH_WARM = True
     from hydrosim.core.scenario import from_dict
-    from hydrosim.warmup import SCENARIO
 
     try:
         with session_cls(from_dict({**SCENARIO, "name": "warmup_step"}), ["link"], record=False) as s:

@@ -12,17 +12,7 @@ from __future__ import annotations
 from controllers.jit import JIT
 from hydrosim.core.scenario import from_dict
 from hydrosim.core.simulation import Simulation
-
-#: the warm-up's scenario (also the step API's: hydrosim.step_warmup.warm_step_path)
-SCENARIO = {
-    "name": "warmup",
-    "duration": 0.005,
-    "physics_dt": 0.001,
-    "plant": {"model": "mass_damper", "J": 1.0, "B": 0.0},
-    "joints": {"link": {"controller": "smcspo", "control_dt": 0.001,
-                        "gains": {"lam": 30.0, "eps0": 1.0, "eps_c": 1.0, "J": 1.0, "B": 0.0},
-                        "reference": {"kind": "sine", "amplitude": 1.0, "omega": 1.0}}},
-}
+from hydrosim.step_warmup import SCENARIO  # the warm-up's scenario (the step API's warm-up runs it too)
 
 
 def warm() -> bool:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from functools import lru_cache, reduce
+from functools import reduce
 
 import mujoco
 import numpy as np
@@ -23,6 +23,7 @@ from hydrosim.core.faults import column_names, pipeline_rows
 from hydrosim.core.hydraulics import circuit as hc
 from hydrosim.core.hydraulics import coupling
 from hydrosim.core.hydraulics.kernel import N_CONSTS, VALVE_CONSTANTS, VALVE_STATE
+from hydrosim.core.signals import kept_per_signal
 from hydrosim.core.trace import Trace
 from hydrosim.errors import InputError, RunError
 
@@ -51,28 +52,17 @@ def compiled_law(controller: Controller) -> int | None:
 
 
 
+@kept_per_signal(maxsize=32)
 def reference_rows(signal, n_rows: int, row_dt: float) -> np.ndarray:
     """(x, x', x'') of the signal (a reference, a disturbance) at the times k * row_dt, k < n_rows: (3, n_rows),
     read-only.
 
     The same evaluation (``signal.value`` on the same times) as in every run, kept for the next run with an
-    equal reference and the same rows (the signal kinds are frozen dataclasses: equal signals, equal values;
-    an unhashable one is evaluated each time): a run of ``elbow_hydraulic_sine`` spent ~4 % of its time
-    evaluating its references' powers and sines."""
-    try:
-        hash(signal)
-    except TypeError:
-        return _evaluate_rows(signal, n_rows, row_dt)
-    return _cached_rows(signal, n_rows, row_dt)
-
-
-def _evaluate_rows(signal, n_rows: int, row_dt: float) -> np.ndarray:
+    equal reference and the same rows (:func:`hydrosim.core.signals.kept_per_signal`): a run of
+    ``elbow_hydraulic_sine`` spent ~4 % of its time evaluating its references' powers and sines."""
     out = np.array(signal.value(np.arange(n_rows) * row_dt), dtype=float)
     out.flags.writeable = False
     return out
-
-
-_cached_rows = lru_cache(maxsize=32)(_evaluate_rows)
 
 
 class Program:

@@ -62,7 +62,7 @@ from hydrosim.core.delay import MAX_COMPUTATION_DELAY
 from hydrosim.core.faults import parse_faults
 from hydrosim.core.overrides import apply_controller_swaps, set_path
 from hydrosim.core.plants import PLANTS, PlantModel
-from hydrosim.core.signals import Constant, Signal, Sine, parse_signal, signal_to_dict
+from hydrosim.core.signals import Constant, Signal, Sine, kept_per_signal, parse_signal, signal_to_dict
 from hydrosim.core.validate import boolean, check_choice, check_keys, check_number, number, read_toml, string, table
 from hydrosim.errors import InputError
 
@@ -454,12 +454,7 @@ def _check_signal(sig: Signal, path: str, source: str, duration: float, dt: floa
     that :func:`signal_within` shows cannot fault on any grid (a constant, a sine: an episode's drawn reference)."""
     if signal_within(sig, duration, bound):
         return
-    try:
-        hash(sig)
-    except TypeError:
-        fault = _signal_fault.__wrapped__(sig, duration, dt, bound)
-    else:
-        fault = _signal_fault(sig, duration, dt, bound)
+    fault = _signal_fault(sig, duration, dt, bound)
     if fault is None:
         return
     what, v, t = fault
@@ -485,7 +480,7 @@ def signal_within(sig: Signal, duration: float, bound: float) -> bool:
     return False
 
 
-@functools.lru_cache(maxsize=256)
+@kept_per_signal(maxsize=256)
 def _signal_fault(sig: Signal, duration: float, dt: float, bound: float) -> tuple[str, float, float] | None:
     """The first fault of :func:`_check_signal`'s check, (what, value, t), or None."""
     n = int(round(duration / dt)) + 1

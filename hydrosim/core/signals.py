@@ -25,8 +25,9 @@ Kinds (scenario ``kind`` and their keys):
 
 from __future__ import annotations
 
+import functools
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -47,6 +48,27 @@ class Signal:
     def step_info(self) -> tuple[float, float, float] | None:
         """(t_start, x_from, x_to) if this signal is a step-like change (step, smooth_step), else None."""
         return None
+
+
+def kept_per_signal(maxsize: int) -> Callable:
+    """Decorator: ``fn(signal, *args)`` kept for equal calls (an LRU cache of ``maxsize``): the signal kinds are
+    frozen dataclasses, so equal signals give equal values; a signal that cannot be hashed (a user's kind
+    without ``frozen``) is evaluated each time. For what is computed from a signal over a whole run (its rows,
+    the scenario's check of it): an environment's episodes and a sweep's cases repeat most signals."""
+    def decorate(fn: Callable) -> Callable:
+        cached = functools.lru_cache(maxsize=maxsize)(fn)
+
+        @functools.wraps(fn)
+        def call(signal, *args):
+            try:
+                hash(signal)
+            except TypeError:
+                return fn(signal, *args)
+            return cached(signal, *args)
+
+        return call
+
+    return decorate
 
 
 def _broadcast(t, *arrays):

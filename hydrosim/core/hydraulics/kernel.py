@@ -189,13 +189,13 @@ def substep(s, k: ValveConsts, c, u: float, vf: float, ym: float, x: float, w: f
     if sa < slow or q1 + pa < 0.5 * sa:
         beta = e * sa * (sa + c1) / (sa * sa + c2)
         q1 = psi_invert(compressibility_potential(sa, e, c1) + h * (f1 / beta) / (1.0 - hh * d1),
-                         sa, e, c1, c2) - pa
+                        sa, e, c1, c2) - pa
         psi1 = 1.0
     sa = p2 + pa
     if sa < slow or q2 + pa < 0.5 * sa:
         beta = e * sa * (sa + c1) / (sa * sa + c2)
         q2 = psi_invert(compressibility_potential(sa, e, c1) + h * (f2 / beta) / (1.0 - hh * d2),
-                         sa, e, c1, c2) - pa
+                        sa, e, c1, c2) - pa
         psi2 = 1.0
     p1 = q1 if q1 > pfloor else pfloor
     p2 = q2 if q2 > pfloor else pfloor
