@@ -165,47 +165,86 @@ def _chunk(f, n: int) -> tuple[float, float]:
     return time.perf_counter() - t0, time.thread_time() - c0
 
 
-def _pair_figures(a: list[tuple[float, float]], b: list[tuple[float, float]]) -> dict:
-    """Per (world-)sample, us: the medians of k = 1 and k = 100, and of the pairs' difference (the boundary), in
-    wall time and in CPU time (``cpu_``)."""
+def _raw_entry(runs, columns):
+    """The compiled boundary called straight, as the step API calls it, on these runs (their own session's worlds,
+    not the ones measured through the API): ``call(count)`` advances every world ``count`` samples (0: the call
+    alone), MuJoCo's timer off as the API has it."""
+    from hydrosim.core import stepping
+    from hydrosim.core.timer import timer_off
+
+    n_w, n_e = len(runs), len(columns)
+    fixed = (stepping.world_list([r.world(columns) for r in runs]), np.zeros((n_w, 1, n_e)),
+             np.zeros(n_w, dtype=np.int64))
+    bufs, counts = stepping.buffers(n_w, n_e), {c: np.full(n_w, c, dtype=np.int64) for c in (0, 1)}
+    ep = stepping.entry(*fixed, counts[1], *bufs, stepping.NO_POLICY)
+    timer = timer_off()
+
+    def call(count: int) -> None:
+        with timer:
+            ep(*fixed, counts[count], *bufs, stepping.NO_POLICY)
+
+    return call
+
+
+def _pair_figures(api1: list, comp1: list, call0: list, api100: list) -> dict:
+    """Per (world-)sample, us, medians over the pairs (wall time; ``cpu_``: this thread's CPU time): the API's
+    call at k = 1 and at k = 100; the compiled work of one sample done one sample per call (the raw entry's call
+    of one sample less its call of none); the boundary: the API's k = 1 less that compiled work, pair by pair
+    (what the API adds in Python and in the call: the issue's "Python boundary"); and the k = 1 less k = 100
+    difference (the boundary plus what one sample per call costs the compiled loop itself in caches)."""
     out = {}
     for col, tag in ((0, ""), (1, "cpu_")):
-        x, y = [p[col] for p in a], [p[col] for p in b]
-        out.update({f"{tag}k1_us": round(1e6 * statistics.median(x), 2),
-                    f"{tag}k100_us": round(1e6 * statistics.median(y), 2),
-                    f"{tag}boundary_us": round(1e6 * statistics.median([p - q for p, q in zip(x, y, strict=True)]), 2)})
+        a, c, z, b = ([p[col] for p in x] for x in (api1, comp1, call0, api100))
+        med = statistics.median
+        out.update({f"{tag}k1_us": round(1e6 * med(a), 2), f"{tag}k100_us": round(1e6 * med(b), 2),
+                    f"{tag}compiled_k1_us": round(1e6 * med([x - y for x, y in zip(c, z, strict=True)]), 2),
+                    f"{tag}call_us": round(1e6 * med(z), 2),
+                    f"{tag}boundary_us": round(1e6 * med([x - (y - w) for x, y, w in zip(a, c, z, strict=True)]), 2),
+                    f"{tag}k1_less_k100_us": round(1e6 * med([x - y for x, y in zip(a, b, strict=True)]), 2)})
     return out
 
 
 def paired_boundary(pairs: int = 40) -> dict:
-    """The boundary per (world-)sample measured in pairs (the machine's two speed regimes, benchmarks/README):
-    one world's ``step(u)`` (one sample a call, the thin path) against ``step(u, k=100)`` (the compiled
-    per-sample cost), and 64 worlds' ``step(U, arrays=True)`` against ``step(U100, arrays=True)`` (k = 100),
-    alternating chunks of about 20-40 ms; the boundary is the median over the pairs of the difference per
-    (world-)sample, us. Runs long enough that no chunk reaches an end (one world 600 s; the 64 worlds 5 s each,
-    an episode's length: a world's trace arrays, and so the rows' spread in memory, grow with its duration)."""
+    """The boundary per (world-)sample measured in rounds (the machine's two speed regimes, benchmarks/README):
+    one world's ``step(u)`` (one sample a call, the thin path) and 64 worlds' ``step(U, arrays=True)``, each
+    beside the compiled boundary called straight on a twin session's worlds (one sample a call, and no sample:
+    the call alone) and beside the API at k = 100; alternating chunks of about 20-40 ms. Runs long enough that no
+    chunk reaches an end (one world 600 s; the 64 worlds 5 s each, an episode's length: a world's trace arrays,
+    and so the rows' spread in memory, grow with its duration)."""
     out = {}
-    with hydrosim.open("elbow_hydraulic_sine", ["elbow"], overrides={"duration": 600.0}) as s:
+    with hydrosim.open("elbow_hydraulic_sine", ["elbow"], overrides={"duration": 600.0}) as s, \
+            hydrosim.open("elbow_hydraulic_sine", ["elbow"], overrides={"duration": 600.0}) as twin:
         s.reset()
+        twin.reset()
+        raw = _raw_entry([twin.run], twin.columns)
         u = np.zeros(1)
         for _ in range(500):
             s.step(u)
-        a, b = [], []
+            raw(1)
+        a, c, z, b = [], [], [], []
         for _ in range(pairs):
             a.append(tuple(v / 2000 for v in _chunk(lambda: s.step(u), 2000)))
+            c.append(tuple(v / 2000 for v in _chunk(lambda: raw(1), 2000)))
+            z.append(tuple(v / 2000 for v in _chunk(lambda: raw(0), 2000)))
             b.append(tuple(v / (20 * K) for v in _chunk(lambda: s.step(u, k=K), 20)))
-        out["one_world"] = _pair_figures(a, b)
-    with hydrosim.open("elbow_hydraulic_sine", ["elbow"], overrides={"duration": 5.0}, worlds=N_WORLDS) as bs:
+        out["one_world"] = _pair_figures(a, c, z, b)
+    with hydrosim.open("elbow_hydraulic_sine", ["elbow"], overrides={"duration": 5.0}, worlds=N_WORLDS) as bs, \
+            hydrosim.open("elbow_hydraulic_sine", ["elbow"], overrides={"duration": 5.0}, worlds=N_WORLDS) as tw:
         bs.reset(seed=range(N_WORLDS))
+        tw.reset(seed=range(N_WORLDS))
+        raw = _raw_entry([x.run for x in tw.sessions], tw.columns)
         u1, u100 = np.zeros((N_WORLDS, 1)), np.zeros((N_WORLDS, K, 1))
         for _ in range(20):
             bs.step(u1, arrays=True)
-        a, b = [], []
-        for _ in range(pairs // 2):
+            raw(1)
+        a, c, z, b = [], [], [], []
+        for _ in range(pairs // 2):  # 40 + 40 + 1 calls: 20 + 40 + 1 + 100 samples of 5 s (no world ends)
             a.append(tuple(v / (40 * N_WORLDS) for v in _chunk(lambda: bs.step(u1, arrays=True), 40)))
+            c.append(tuple(v / (40 * N_WORLDS) for v in _chunk(lambda: raw(1), 40)))
+            z.append(tuple(v / (40 * N_WORLDS) for v in _chunk(lambda: raw(0), 40)))
             b.append(tuple(v / (K * N_WORLDS) for v in _chunk(lambda: bs.step(u100, arrays=True), 1)))
         rate = round(1 / statistics.median(p[0] for p in a))
-        out["worlds_64"] = {**_pair_figures(a, b), "world_samples_per_s_k1": rate}
+        out["worlds_64"] = {**_pair_figures(a, c, z, b), "world_samples_per_s_k1": rate}
     out["load_1min"] = load()
     return out
 

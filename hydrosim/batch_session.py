@@ -67,6 +67,13 @@ class BatchObservation:
     applied: np.ndarray
 
 
+def _stay(skip, ended: np.ndarray) -> np.ndarray | None:
+    """The worlds a step leaves where they are: ``skip`` (N booleans, as step checks them) or ended; None when
+    ``skip`` is not N booleans (step's checks then raise)."""
+    stay = np.asarray(skip)
+    return stay | ended if stay.shape == ended.shape and stay.dtype == np.bool_ else None
+
+
 class BatchSession:
     """N worlds driven step by step together (see the module docstring)."""
 
@@ -95,6 +102,7 @@ class BatchSession:
         self._fresh = np.zeros(n, dtype=bool)  # world i moved in the compiled boundary: _last[i] is stale
         self._list: tuple | None = None  # (the runs, their shares' world lists, the entry, the timer)
         self._lohi = self._spools = None
+        self._start0 = np.zeros(n, dtype=np.int64)
         self._slow, self._chunk = False, 1
         self._ready = False
         self._status = np.full(n, "running", dtype=object)
@@ -202,6 +210,16 @@ class BatchSession:
 
     def _step_array(self, commands: np.ndarray, k: int | None, skip, arrays: bool,
                     policy: np.ndarray = stepping.NO_POLICY):
+        one = k is None or type(k) is int and k == 1
+        if one and policy is stepping.NO_POLICY and commands.dtype == np.float64 and \
+                commands.shape == self._buffers[0].shape[:2] and commands.flags.c_contiguous:
+            runs, groups, hold, timer = self._world_list()
+            if len(groups) == 1 and not self._slow:  # the common call: one sample, one loop over the worlds
+                stay = self._ended if skip is None else _stay(skip, self._ended)
+                prepare, lo, hi, x0, g, valve, U, count = self._prepared
+                if stay is not None and prepare(commands, lo, hi, stay, x0, g, valve, U, count) < 0:  # else the
+                    use = ~stay  # checks below raise
+                    return self._run_held(runs, groups, hold, timer, U, 1, use, use, arrays, policy, commands, count)
         n_w, n_e = len(self.sessions), len(self.columns)
         if commands.dtype.kind not in "fiu":
             raise TypeError(f"commands: expected an array of numbers, got dtype {commands.dtype}")
@@ -244,28 +262,40 @@ class BatchSession:
         policy = policy if policy.flags.c_contiguous else np.ascontiguousarray(policy)
         runs, groups, hold, timer = self._world_list()
         fast = np.array([use[i] and r.holdable for i, r in enumerate(runs)]) if self._slow else use
+        return self._run_held(runs, groups, hold, timer, U, n, use, fast, arrays, policy, raw, fast * np.int64(n))
+
+    def _run_held(self, runs, groups, hold, timer, U, n, use, fast, arrays, policy, raw, todo):
+        """The worlds ``fast`` through the compiled boundary, ``todo`` samples each (in chunks of at most
+        ``self._chunk``), then the worlds ``use & ~fast`` through their Sessions; the observations."""
         obs, due, t, out = self._buffers
-        start = np.zeros(n_w, dtype=np.int64)
+        start = self._start0  # read by the compiled loop only for k commands per world (U of k rows)
         chunk = self._chunk
-        todo = fast * np.int64(n)
-        while todo.any():
+        while True:
             count = todo if n <= chunk else np.minimum(todo, chunk)
             try:
                 if deferring():
                     with interruptible(), timer:
-                        self._hold(hold, groups, U, start, count, policy)
+                        stopped = self._hold(hold, groups, U, start, count, policy)
                 else:
                     with timer:
-                        self._hold(hold, groups, U, start, count, policy)
+                        stopped = self._hold(hold, groups, U, start, count, policy)
             except KeyboardInterrupt as exc:  # between two chunks: every world stops where it is
                 for i in np.flatnonzero(todo):
                     runs[i].interrupted(exc)
                     self._last[i] = self.sessions[i].observe()
                     self._ended[i], self._fresh[i], self._observed[i] = True, False, False
                 break
+            if not stopped and n <= chunk and not self._slow:  # every world given samples ran them all and
+                # waits at its next one, its observation in the arrays
+                np.copyto(self._applied, out[:, stepping.D_APPLIED], where=fast)
+                for session, a in zip(self.sessions, self._applied.tolist(), strict=True):
+                    session.applied_row = None if a < 0 else a
+                self._observed |= fast
+                self._fresh |= fast
+                return self.arrays() if arrays else self.observations()
             ran = count > 0
             done = out[:, stepping.D_SAMPLES] * ran
-            start += done
+            start = start + done
             todo = todo - done
             other = out[:, stepping.D_CODE] != pl.NEED_PYTHON  # compared once per chunk
             odd = np.flatnonzero(ran & other) if other.any() else ()
@@ -282,6 +312,8 @@ class BatchSession:
             else:
                 for i, a in zip(np.flatnonzero(ran).tolist(), out[ran, stepping.D_APPLIED].tolist(), strict=True):
                     self.sessions[i].applied_row = a
+            if not todo.any():
+                break
         moved = fast & (out[:, stepping.D_CODE] == pl.NEED_PYTHON)
         np.copyto(self._observed, moved, where=fast)  # the moved worlds' observation is in the arrays
         self._fresh |= fast
@@ -359,6 +391,15 @@ class BatchSession:
             # before each call if not), so the entry is typed once (every share's world list has one type)
             hold = stepping.entry(groups[0][2], np.zeros((n_w, 1, n_e)), np.zeros(n_w, dtype=np.int64),
                                   np.zeros(n_w, dtype=np.int64), *self._buffers, stepping.NO_POLICY)
+            # the one-sample call's checks and conversion in one compiled pass (stepping.prepare), on buffers
+            # of these types every call: the commands of a call are C float64 (n_w, n_e), as step checks
+            lo, hi, _ = self._bounds()
+            spool = self._spool()
+            x0, g, valve = spool if spool is not None else (np.zeros((n_w, n_e)), np.ones((n_w, n_e)),
+                                                            np.zeros((n_w, n_e), dtype=bool))
+            U1, count = np.zeros((n_w, 1, n_e)), np.zeros(n_w, dtype=np.int64)
+            prepare = stepping.prepare_entry(np.zeros((n_w, n_e)), lo, hi, self._ended, x0, g, valve, U1, count)
+            self._prepared = (prepare, lo, hi, x0, g, valve, U1, count)
             # $HYDROSIM_MUJOCO_TIMER is read here, once per reset (the environment costs microseconds a step)
             self._list = (runs, groups, hold, timer_off(keep_timer()))
             self._slow = any(r.prog.python_joints or r.on_chunk is not None or r.progress is not None for r in runs)
@@ -366,24 +407,25 @@ class BatchSession:
                               for r in runs)
         return self._list
 
-    def _hold(self, hold, groups, U, start, count, policy) -> None:
+    def _hold(self, hold, groups, U, start, count, policy) -> int:
         """One compiled call over every world: on this thread, or each share of the worlds on its own thread
         (``threads``; every world's arrays are its own, so the shares run at once and each world's result is
-        the one a single loop gives)."""
+        the one a single loop gives). Returns how many worlds stopped short (:func:`hydrosim.core.stepping.hold`)."""
         obs, due, t, out = self._buffers
         if len(groups) == 1:
-            hold(groups[0][2], U, start, count, obs, due, t, out, policy)
-            return
+            return hold(groups[0][2], U, start, count, obs, due, t, out, policy)
         per_world = policy.shape[0] > 1
         calls = [(g, U[lo:hi], start[lo:hi], count[lo:hi], obs[lo:hi], due[lo:hi], t[lo:hi], out[lo:hi],
                   policy[lo:hi] if per_world else policy) for lo, hi, g in groups]
         for helper, args in zip(self._helpers, calls[1:], strict=False):
             helper.start(lambda args=args: hold(*args))
+        stopped = 0
         try:
-            hold(*calls[0])
+            stopped += hold(*calls[0])
         finally:  # every share has finished before this call returns (or raises)
             for helper in self._helpers[:len(calls) - 1]:
-                helper.join()
+                stopped += helper.join()
+        return stopped
 
     def close(self) -> list[Trace | None]:
         """End every world where it is; their traces."""

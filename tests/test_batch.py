@@ -426,6 +426,32 @@ def test_commands_in_any_memory_order_give_the_same_worlds():
             assert_same_trace(a, ref)
 
 
+def test_spool_commands_over_worlds_in_one_call_are_each_lone_sessions():
+    """The one-sample array call checks and converts every world's spool commands in one compiled pass
+    (stepping.prepare): each world's trace is its lone session's, stepped with a mapping of floats."""
+    worlds = _array_worlds()
+
+    def spool(ref, y):
+        return np.clip(40.0 * (ref - y), -1.0, 1.0)
+
+    alone = []
+    for sc in worlds:
+        with hydrosim.open(sc, ["elbow"], command="spool") as s:
+            o = s.reset()
+            while not o.done:
+                j = o.joints["elbow"]
+                o = s.step({"elbow": float(spool(j.ref, j.y))})
+        alone.append(s.trace)
+    with hydrosim.open(worlds, ["elbow"], command="spool") as b:
+        b.reset()
+        obs = b.arrays()
+        while not obs.done.all():
+            obs = b.step(spool(obs.obs[:, :, 2], obs.obs[:, :, 0]), arrays=True)
+        traces = b.close()
+    for i, (tr, ref) in enumerate(zip(traces, alone, strict=True)):
+        assert_same_trace(tr, ref, f"world {i}")
+
+
 def test_the_array_form_checks_every_world_before_it_steps_any():
     worlds = _array_worlds()[:3]
     with hydrosim.open(worlds, ["elbow"], command="spool") as b:

@@ -49,11 +49,14 @@ def hold(worlds, U, START, COUNT, OBS_OUT, DUE, T, OUT, POLICY):
     POLICY[w, e, 1 + j] z_j`` (summed in j's order), z the observation (:data:`OBS`, external by external: y,
     y_dot, ref, ref_d, ref_dd of the first, then of the second, ...) at that sample.
 
-    Writes per world: ``OUT[w]`` = (code, samples commanded, row of the last command), and at the row it
-    stopped at: ``T[w]`` its time, ``OBS_OUT[w, e]`` = (y, y_dot, ref, ref_d, ref_dd) of external e,
-    ``DUE[w, e]`` whether e has a sample there (only then are y and y_dot new)."""
+    Writes per world it ran (``COUNT[w] > 0``; the others' rows are left as they are): ``OUT[w]`` = (code,
+    samples commanded, row of the last command), and at the row it stopped at: ``T[w]`` its time,
+    ``OBS_OUT[w, e]`` = (y, y_dot, ref, ref_d, ref_dd) of external e, ``DUE[w, e]`` whether e has a sample there
+    (only then are y and y_dot new). Returns how many worlds it ran stopped with a code other than NEED_PYTHON
+    (a fault edge, the end, a failure: their Runs go on in Python)."""
     held = U.shape[1] == 1
     policy = POLICY.shape[2] > 1
+    stopped = 0
     for w in range(len(worlds)):
         n = COUNT[w]
         if n <= 0:
@@ -91,6 +94,8 @@ def hold(worlds, U, START, COUNT, OBS_OUT, DUE, T, OUT, POLICY):
             if code != _NEED_PYTHON:
                 break
         OUT[w, D_CODE] = code
+        if code != _NEED_PYTHON:
+            stopped += 1
         OUT[w, D_SAMPLES] = done
         OUT[w, D_APPLIED] = applied
         t_rows = inputs[0]
@@ -105,6 +110,34 @@ def hold(worlds, U, START, COUNT, OBS_OUT, DUE, T, OUT, POLICY):
                 OBS_OUT[w, e, 2] = REF[i, 0, k]
                 OBS_OUT[w, e, 3] = REF[i, 1, k]
                 OBS_OUT[w, e, 4] = REF[i, 2, k]
+    return stopped
+
+
+@jit_nogil(refcounts=False)
+def prepare(C, LO, HI, STAY, X0, G, VALVE, U, COUNT):
+    """One sample's commands of every world checked and converted in one compiled pass (the array form's common
+    call, :meth:`hydrosim.batch_session.BatchSession.step`: no numpy call per check on small arrays).
+
+    ``C`` (worlds, externals): the caller's commands; ``LO``, ``HI`` (worlds, externals): each command's range
+    (-inf, inf for a torque); ``STAY`` (worlds,): the world stays where it is (its run ended, or the caller
+    skips it: its commands are not read);
+    ``X0``, ``G``, ``VALVE`` (worlds, externals): a spool command's conversion ``(c - x0) * g`` where VALVE
+    (the two IEEE operations numpy does, so the same bits; VALVE all False for torques). Writes ``U`` (worlds,
+    1, externals) the commands :func:`hold` takes and ``COUNT`` (worlds,) 1 for a world that runs, 0 for one
+    that ended. Returns -1, or ``w * externals + e`` of the first bad command of a running world (not finite,
+    or outside [LO, HI]; world by world, joint by joint): then nothing may be stepped."""
+    n_w, n_e = C.shape
+    for w in range(n_w):
+        if STAY[w]:
+            COUNT[w] = 0
+            continue
+        COUNT[w] = 1
+        for e in range(n_e):
+            c = C[w, e]
+            if not (c - c == 0.0 and LO[w, e] <= c <= HI[w, e]):  # not finite (nan, inf) or out of range
+                return w * n_e + e
+            U[w, 0, e] = (c - X0[w, e]) * G[w, e] if VALVE[w, e] else c
+    return -1
 
 
 #: the POLICY argument of :func:`hold` when the commands come from U
@@ -126,18 +159,29 @@ def world_list(items: list) -> object:
 _ENTRIES: dict = {}
 
 
+def _typed(fn, args):
+    """``fn``'s compiled code for arguments of exactly the types of ``args``, callable without numba's dispatch;
+    ``fn`` itself without numba."""
+    if not JIT:
+        return fn
+    sig = (fn.py_func, *(fn.typeof_pyval(a) for a in args))
+    found = _ENTRIES.get(sig)
+    if found is None:
+        found = _ENTRIES[sig] = fn.compile(sig[1:])
+    return found
+
+
 def entry(worlds, U, START, COUNT, OBS_OUT, DUE, T, OUT, POLICY):
     """:func:`hold`'s compiled code for arguments of exactly these types, callable without numba's dispatch
     (which types all nine arguments per call: a typed List's type is long, ~2-5 us a call here,
     docs/performance.md "The step boundary"); :func:`hold` itself without numba. The caller passes arguments of
     these types every call (its own buffers and world list: a different type would be read as this one)."""
-    if not JIT:
-        return hold
-    sig = tuple(hold.typeof_pyval(a) for a in (worlds, U, START, COUNT, OBS_OUT, DUE, T, OUT, POLICY))
-    found = _ENTRIES.get(sig)
-    if found is None:
-        found = _ENTRIES[sig] = hold.compile(sig)
-    return found
+    return _typed(hold, (worlds, U, START, COUNT, OBS_OUT, DUE, T, OUT, POLICY))
+
+
+def prepare_entry(C, LO, HI, STAY, X0, G, VALVE, U, COUNT):
+    """:func:`prepare`'s compiled code for arguments of exactly these types (as :func:`entry`)."""
+    return _typed(prepare, (C, LO, HI, STAY, X0, G, VALVE, U, COUNT))
 
 
 def buffers(n_worlds: int, n_external: int) -> tuple[np.ndarray, ...]:

@@ -40,9 +40,9 @@ def cores() -> int:
 class Helper:
     """One persistent worker thread that runs a call handed to it while the caller runs another (both compiled
     code that releases the GIL: :mod:`hydrosim.batch_session` steps a share of its worlds on it). ``start(fn)``
-    hands the call over; ``join()`` waits for it (a KeyboardInterrupt arriving meanwhile is raised only once
-    the call has finished, so no world is left half-stepped) and re-raises what the call raised. The thread
-    starts with the stop signals blocked: only the caller's thread is interrupted."""
+    hands the call over; ``join()`` waits for it and returns its result (a KeyboardInterrupt arriving meanwhile
+    is raised only once the call has finished, so no world is left half-stepped) or re-raises what the call
+    raised. The thread starts with the stop signals blocked: only the caller's thread is interrupted."""
 
     def __init__(self, name: str = "hydrosim-helper"):
         import threading
@@ -69,19 +69,20 @@ class Helper:
             if call is None:
                 return
             try:
-                call()
+                self._result = call()
             except BaseException as exc:  # handed to join() in the caller's thread
                 self._error = exc
             finally:
                 self._done.set()
 
     def start(self, call) -> None:
-        self._error = None
+        self._error = self._result = None
         self._done.clear()
         self._call = call
         self._go.set()
 
-    def join(self) -> None:
+    def join(self):
+        """Wait for the call; its result (or raise what it raised)."""
         interrupted = None
         while True:
             try:
@@ -93,6 +94,7 @@ class Helper:
             raise self._error
         if interrupted is not None:
             raise interrupted
+        return self._result
 
     def close(self) -> None:
         """End the thread (after the call it runs, if any)."""
