@@ -337,7 +337,7 @@ class Session:
             thin = one[1]
             if thin is None or not run.waiting:
                 return None
-            ep, args, flat, spool, timer = thin
+            ep, box, args, flat, spool, timer = thin
             values = u.tolist()
             for x, lo, hi in zip(values, self._lo_list, self._hi_list, strict=True):
                 if not (x - x == 0.0 and lo <= x <= hi):  # not finite (nan, inf) or out of range: step raises
@@ -352,10 +352,10 @@ class Session:
             try:
                 if deferring():
                     with interruptible(), timer:
-                        ep(*args)
+                        ep(box)
                 else:
                     with timer:
-                        ep(*args)
+                        ep(box)
             except KeyboardInterrupt as exc:
                 run.spent(time.perf_counter() - t0)
                 run.interrupted(exc)
@@ -372,7 +372,8 @@ class Session:
             return _running(t[0].item(), joints)
 
     def _thin(self, run: Run | None) -> tuple | None:
-        """What :meth:`_step1` calls for ``run``: the compiled entry, its arguments (this session's buffers), the
+        """What :meth:`_step1` calls for ``run``: the compiled entry and its box of arguments (one argument to
+        unbox: :func:`hydrosim.core.stepping.packed`), the arguments (this session's buffers), the
         command buffer, the spool conversion as lists; None when the run may not be held."""
         if run is None or not run.holdable:
             return None
@@ -381,7 +382,7 @@ class Session:
                 stepping.NO_POLICY)
         spool = None if self._spool is None else tuple(a.tolist() for a in self._spool)
         # $HYDROSIM_MUJOCO_TIMER is read here, once per run (the environment costs microseconds a step)
-        return stepping.entry(*args), args, U.reshape(-1), spool, timer_off(keep_timer())
+        return (*stepping.packed(args), args, U.reshape(-1), spool, timer_off(keep_timer()))
 
     def _world_list(self, run: Run) -> tuple[object, int]:
         """The compiled boundary's world list of ``run`` (built once per run) and its chunk of samples."""

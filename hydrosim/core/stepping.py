@@ -179,6 +179,28 @@ def entry(worlds, U, START, COUNT, OBS_OUT, DUE, T, OUT, POLICY):
     return _typed(hold, (worlds, U, START, COUNT, OBS_OUT, DUE, T, OUT, POLICY))
 
 
+@jit_nogil
+def hold_packed(box):
+    """:func:`hold` of the arguments packed as ``box[0]`` (a typed List of one tuple: the world list, then
+    :func:`hold`'s other eight arguments): one argument to unbox per call instead of nine (numba unboxes a typed
+    List in ~1.4 us and each array in ~0.2 us here; the one-world step path calls this)."""
+    a = box[0]
+    return hold(a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8])
+
+
+def packed(args: tuple) -> tuple:
+    """(the compiled code of :func:`hold_packed` for these arguments, their box): call ``fn(box)``; the arrays
+    stay the caller's (writing into them between calls is what the call reads). Without numba: (a function of
+    the box calling :func:`hold`, the tuple itself)."""
+    if not JIT:
+        return (lambda box: hold(*box)), args
+    from numba.typed import List
+
+    box = List()
+    box.append(args)
+    return _typed(hold_packed, (box,)), box
+
+
 def prepare_entry(C, LO, HI, STAY, X0, G, VALVE, U, COUNT):
     """:func:`prepare`'s compiled code for arguments of exactly these types (as :func:`entry`)."""
     return _typed(prepare, (C, LO, HI, STAY, X0, G, VALVE, U, COUNT))
