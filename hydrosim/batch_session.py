@@ -214,7 +214,7 @@ class BatchSession:
         if one and policy is stepping.NO_POLICY and commands.dtype == np.float64 and \
                 commands.shape == self._buffers[0].shape[:2] and commands.flags.c_contiguous:
             runs, groups, hold, timer = self._world_list()
-            if len(groups) == 1 and not self._slow:  # the common call: one sample, one loop over the worlds
+            if not self._slow:  # the common call: one sample per world, every world holdable
                 stay = self._ended if skip is None else _stay(skip, self._ended)
                 prepare, lo, hi, x0, g, valve, U, count = self._prepared
                 if stay is not None and prepare(commands, lo, hi, stay, x0, g, valve, U, count) < 0:  # else the
