@@ -67,6 +67,15 @@ class BatchObservation:
     applied: np.ndarray
 
 
+def _batch_observation(t, obs, due, done, status, applied) -> BatchObservation:
+    """``BatchObservation(t, obs, due, done, status, applied)``, made without the frozen dataclass's six
+    ``object.__setattr__`` calls (as :func:`hydrosim.session._joint` makes its object; one per array step);
+    equal to it, field for field (tests/test_batch.py)."""
+    d = (o := object.__new__(BatchObservation)).__dict__
+    d["t"], d["obs"], d["due"], d["done"], d["status"], d["applied"] = t, obs, due, done, status, applied
+    return o
+
+
 def _stay(skip, ended: np.ndarray) -> np.ndarray | None:
     """The worlds a step leaves where they are: ``skip`` (N booleans, as step checks them) or ended; None when
     ``skip`` is not N booleans (step's checks then raise)."""
@@ -351,7 +360,7 @@ class BatchSession:
         status = self._status.copy()
         for i in np.flatnonzero(done) if done.any() else ():
             status[i] = self._last[i].status
-        return BatchObservation(t.copy(), obs.copy(), due.copy(), done, status, self._applied.copy())
+        return _batch_observation(t.copy(), obs.copy(), due.copy(), done, status, self._applied.copy())
 
     def _applied_of(self, i: int) -> None:
         """World ``i`` was reset or stepped by its Session: its applied row into the array."""

@@ -426,6 +426,23 @@ def test_commands_in_any_memory_order_give_the_same_worlds():
             assert_same_trace(a, ref)
 
 
+def test_the_array_steps_observation_equals_the_dataclass_made_the_ordinary_way():
+    import dataclasses
+
+    from hydrosim.batch_session import BatchObservation
+
+    with hydrosim.open(_array_worlds()[:2], ["elbow"]) as b:
+        b.reset()
+        got = b.step(np.zeros((2, 1)), arrays=True)
+    fields = {f.name: getattr(got, f.name) for f in dataclasses.fields(BatchObservation)}
+    again = BatchObservation(**fields)
+    assert type(got) is BatchObservation and dataclasses.asdict(got).keys() == dataclasses.asdict(again).keys()
+    for name, value in fields.items():
+        np.testing.assert_array_equal(getattr(again, name), value)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        got.t = None
+
+
 def test_spool_commands_over_worlds_in_one_call_are_each_lone_sessions():
     """The one-sample array call checks and converts every world's spool commands in one compiled pass
     (stepping.prepare): each world's trace is its lone session's, stepped with a mapping of floats."""
