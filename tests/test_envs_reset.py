@@ -192,7 +192,7 @@ def test_a_signal_shown_within_its_bound_passes_the_grid_check_and_faults_are_st
     constants near the bound and beyond it; a fault is still found and named."""
     import math
 
-    from hydrosim.core.scenario import signal_within
+    from hydrosim.core.signal_check import signal_within
     from hydrosim.core.signals import Constant, Sine
 
     def grid_ok(sig, duration, dt, bound):

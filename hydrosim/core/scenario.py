@@ -40,6 +40,7 @@ TOML string, written next to every run as ``scenario.toml``; re-loading that fil
 from __future__ import annotations
 
 import copy
+import dataclasses
 import functools
 import math
 import re
@@ -50,7 +51,6 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
-import numpy as np
 import tomli_w
 
 import controllers as controller_pkg
@@ -62,7 +62,8 @@ from hydrosim.core.delay import MAX_COMPUTATION_DELAY
 from hydrosim.core.faults import parse_faults
 from hydrosim.core.overrides import apply_controller_swaps, set_path
 from hydrosim.core.plants import PLANTS, PlantModel
-from hydrosim.core.signals import Constant, Signal, Sine, kept_per_signal, parse_signal, signal_to_dict
+from hydrosim.core.signal_check import check_signal
+from hydrosim.core.signals import Constant, Signal, parse_signal, signal_to_dict
 from hydrosim.core.validate import boolean, check_choice, check_keys, check_number, number, read_toml, string, table
 from hydrosim.errors import InputError
 
@@ -72,6 +73,8 @@ TOP_KEYS = ("name", "description", "duration", "physics_dt", "seed", "integrator
 JOINT_KEYS = ("controller", "control_dt", "initial", "gains", "gains_for", "observer", "reference", "disturbance",
               "actuator", "sensor", "faults", "computation_delay")
 DEFAULT_KEYS = ("controller", "control_dt", "gains")
+#: the tables of a joint an environment's variations change: Scenario.replace validates only these again
+DERIVED_TABLES = ("initial", "reference", "disturbance", "actuator", "sensor")
 #: relative tolerance when checking that a control period is a whole multiple of the physics step
 _MULTIPLE_RTOL = 1e-9
 #: bounds of what a run may be asked, decided at load (the reliability page, docs/reliability.md, says why;
@@ -188,7 +191,9 @@ class Scenario:
         """A new Scenario with ``key.path -> value`` overrides and ``joint -> controller`` swaps applied.
 
         They apply to the document as it was given (not to the resolved one), so ``replace`` is the same as
-        loading the file with these overrides added: defaults that depend on other values follow them.
+        loading the file with these overrides added: defaults that depend on other values follow them. Overrides of
+        only the seed and a named joint's :data:`DERIVED_TABLES` (an environment's variations) validate only the
+        tables they change (:func:`_derive`: the same checks, the same Scenario; docs/envs.md, "Speed").
         """
         doc = self.given()
         apply_controller_swaps(doc, controllers or {}, self.source, self.plant.joints)
@@ -196,7 +201,15 @@ class Scenario:
             set_path(doc, key, value, self.source)
         # doc is this call's own copy; with plain values set into it, nobody else holds a part of it
         owned = all(isinstance(v, (str, int, float, bool)) for v in (overrides or {}).values())
-        return from_dict(doc, self.source, allow_code=self.allow_code, _owned=owned)
+        derived = _derive(self, doc, overrides) if owned and overrides and not controllers else None
+        return derived if derived is not None else from_dict(doc, self.source, allow_code=self.allow_code,
+                                                             _owned=owned)
+
+    @functools.cached_property
+    def _plant_facts(self) -> tuple[dict[str, float], tuple[str, ...]]:
+        """(home angles, tendons) of the plant's model file, read once for this scenario: what a Scenario derived
+        from it by :meth:`replace` is validated against (the model file is the base's)."""
+        return _keyframe_qpos(self.plant), _model_tendons(self.plant)
 
 
 def load(path: str | Path, overrides: Mapping[str, Any] | None = None,
@@ -355,34 +368,11 @@ def from_dict(doc: Mapping[str, Any], source: str = "<scenario>", *, allow_code:
             raise InputError(source, dt_path, f"expected a whole multiple of physics_dt = {physics_dt:g} s, "
                                               f"got {control_dt:g} s ({ratio:.6g} steps)")
 
-        init = table(jt, "initial", path, source, {})
-        check_keys(init, ("q", "qd"), f"{path}.initial", source)
-        q0 = number(init, "q", f"{path}.initial", source, home.get(jname, 0.0), minimum=-MAX_ANGLE, maximum=MAX_ANGLE)
-        qd0 = number(init, "qd", f"{path}.initial", source, 0.0, minimum=-MAX_RATE, maximum=MAX_RATE)
-
-        reference = (parse_signal(jt["reference"], f"{path}.reference", source)
-                     if "reference" in jt else Constant(q0))
-        disturbance = (parse_signal(jt["disturbance"], f"{path}.disturbance", source)
-                       if "disturbance" in jt else Constant(0.0))
-        _check_signal(reference, f"{path}.reference", source, duration, physics_dt, MAX_ANGLE, "rad")
-        _check_signal(disturbance, f"{path}.disturbance", source, duration, physics_dt, math.inf, "N m")
-
-        act_table = table(jt, "actuator", path, source, dict(jdef.actuator))
-        if "kind" not in act_table:  # parameters of the joint's default actuator
-            act_table = {**jdef.actuator, **act_table}
-        kind = string(act_table, "kind", f"{path}.actuator", source, choices=tuple(ACTUATORS))
-        actuator = ACTUATORS[kind].parse(jname, act_table, f"{path}.actuator", source,
-                                         tendons=tendons, default_tendon=jdef.cylinder_tendon,
-                                         viscosity_ratio=circuit.viscosity_ratio)
-
-        sensor_table = table(jt, "sensor", path, source, {})
-        check_keys(sensor_table, ("noise_sd", "quantization"), f"{path}.sensor", source)
-        sensor = SensorSpec(number(sensor_table, "noise_sd", f"{path}.sensor", source, 0.0, minimum=0.0,
-                                   maximum=MAX_ANGLE),
-                            number(sensor_table, "quantization", f"{path}.sensor", source, 0.0, minimum=0.0))
-        if 0.0 < sensor.quantization < MIN_QUANTUM:
-            raise InputError(source, f"{path}.sensor.quantization",
-                             f"expected 0 (none) or at least {MIN_QUANTUM:g} rad, got {sensor.quantization:g}")
+        q0, qd0 = _initial(jt, path, source, home.get(jname, 0.0))
+        reference, disturbance = _signals(jt, path, source, q0, duration, physics_dt)
+        actuator = _actuator(jt, path, source, jname, jdef, tendons, circuit)
+        kind = actuator.kind
+        sensor = _sensor(jt, path, source)
 
         faults = (parse_faults(jt["faults"], f"{path}.faults", source, joint=jname, actuator_kind=kind,
                                controller_cls=ctrl_cls, plant=model_name,
@@ -421,6 +411,60 @@ def from_dict(doc: Mapping[str, Any], source: str = "<scenario>", *, allow_code:
                      "joints": resolved_joints})
     if "hydraulics" in doc:
         resolved["hydraulics"] = circuit.to_dict()
+    _check_joints(joint_specs, duration, physics_dt, plant, source, circuit)
+    return Scenario(name, duration, physics_dt, int(seed), integrator, plant, MappingProxyType(params),
+                    tuple(joint_specs), source, resolved, doc, allow_code, circuit)
+
+
+
+# -- a joint's tables, each validated on its own: from_dict runs them on every joint, and Scenario.replace on
+# -- the tables an override touches (_derive)
+def _initial(jt: Mapping, path: str, source: str, home_q: float) -> tuple[float, float]:
+    """``[joints.<j>.initial]``: (q0 rad, its default the home keyframe's ``home_q``; qd0 rad/s)."""
+    init = table(jt, "initial", path, source, {})
+    check_keys(init, ("q", "qd"), f"{path}.initial", source)
+    q0 = number(init, "q", f"{path}.initial", source, home_q, minimum=-MAX_ANGLE, maximum=MAX_ANGLE)
+    qd0 = number(init, "qd", f"{path}.initial", source, 0.0, minimum=-MAX_RATE, maximum=MAX_RATE)
+    return q0, qd0
+
+
+def _signals(jt: Mapping, path: str, source: str, q0: float, duration: float, physics_dt: float):
+    """``reference`` (default: held at q0) and ``disturbance`` (default: none) as checked signals."""
+    reference = (parse_signal(jt["reference"], f"{path}.reference", source)
+                 if "reference" in jt else Constant(q0))
+    disturbance = (parse_signal(jt["disturbance"], f"{path}.disturbance", source)
+                   if "disturbance" in jt else Constant(0.0))
+    check_signal(reference, f"{path}.reference", source, duration, physics_dt, MAX_ANGLE, "rad")
+    check_signal(disturbance, f"{path}.disturbance", source, duration, physics_dt, math.inf, "N m")
+    return reference, disturbance
+
+
+def _actuator(jt: Mapping, path: str, source: str, jname: str, jdef, tendons, circuit) -> Actuator:
+    """``[joints.<j>.actuator]`` (default: the plant's actuator of the joint, its parameters filled in)."""
+    act_table = table(jt, "actuator", path, source, dict(jdef.actuator))
+    if "kind" not in act_table:  # parameters of the joint's default actuator
+        act_table = {**jdef.actuator, **act_table}
+    kind = string(act_table, "kind", f"{path}.actuator", source, choices=tuple(ACTUATORS))
+    return ACTUATORS[kind].parse(jname, act_table, f"{path}.actuator", source, tendons=tendons,
+                                 default_tendon=jdef.cylinder_tendon, viscosity_ratio=circuit.viscosity_ratio)
+
+
+def _sensor(jt: Mapping, path: str, source: str) -> SensorSpec:
+    """``[joints.<j>.sensor]``: noise sd and quantization step, rad."""
+    sensor_table = table(jt, "sensor", path, source, {})
+    check_keys(sensor_table, ("noise_sd", "quantization"), f"{path}.sensor", source)
+    sensor = SensorSpec(number(sensor_table, "noise_sd", f"{path}.sensor", source, 0.0, minimum=0.0,
+                               maximum=MAX_ANGLE),
+                        number(sensor_table, "quantization", f"{path}.sensor", source, 0.0, minimum=0.0))
+    if 0.0 < sensor.quantization < MIN_QUANTUM:
+        raise InputError(source, f"{path}.sensor.quantization",
+                         f"expected 0 (none) or at least {MIN_QUANTUM:g} rad, got {sensor.quantization:g}")
+    return sensor
+
+
+def _check_joints(joint_specs, duration: float, physics_dt: float, plant: PlantModel, source: str, circuit) -> None:
+    """What the joints must satisfy together: a power unit drives a servo_valve joint, no supply_drop fault on a
+    power unit, the run's footprint (:func:`hydrosim.core.budget.check_footprint`)."""
     if not circuit.ideal and not any(j.actuator.kind == "servo_valve" for j in joint_specs):
         raise InputError(source, "hydraulics.supply", "a power unit needs at least one servo_valve joint")
     for j in joint_specs:
@@ -430,8 +474,50 @@ def from_dict(doc: Mapping[str, Any], source: str = "<scenario>", *, allow_code:
                                  "supply_drop scales a valve's own (ideal) supply; on a power unit "
                                  "([hydraulics] supply = \"power_unit\") the valves see the circuit's supply node")
     check_footprint(joint_specs, duration, physics_dt, plant, source, circuit)
-    return Scenario(name, duration, physics_dt, int(seed), integrator, plant, MappingProxyType(params),
-                    tuple(joint_specs), source, resolved, doc, allow_code, circuit)
+
+
+def _derive(base: Scenario, doc: dict, overrides: Mapping[str, Any]) -> Scenario | None:
+    """The Scenario ``from_dict(doc)`` gives, where ``doc`` is ``base``'s given document with ``overrides`` set
+    into it and they change only the seed and :data:`DERIVED_TABLES` of joints ``base`` names and gives no
+    faults (an environment's variations): only the changed tables are validated again, by the functions
+    from_dict runs on them, then the checks of the joints together; the rest is ``base``'s (its plant's home
+    angles and tendons as they were read for ``base``). None: not such overrides (from_dict decides)."""
+    touched: dict[str, set[str]] = {}
+    for key in overrides:
+        parts = key.split(".")
+        if parts == ["seed"]:
+            continue
+        if len(parts) < 3 or parts[0] != "joints" or parts[2] not in DERIVED_TABLES:
+            return None
+        touched.setdefault(parts[1], set()).add(parts[2])
+    specs = list(base.joints)
+    index = {j.name: i for i, j in enumerate(specs)}
+    if any(n not in index or not specs[index[n]].named or specs[index[n]].faults for n in touched):
+        return None
+    source, plant, joints_doc = base.source, base.plant, doc["joints"] if touched else {}
+    seed = number(doc, "seed", "", source, 0, minimum=0, integer=True)
+    resolved_joints = dict(base._resolved["joints"])
+    for name in [j.name for j in base.joints if j.name in touched]:  # from_dict's order: its first error first
+        tables, spec, path = touched[name], specs[index[name]], f"joints.{name}"
+        jt = table(joints_doc, name, "joints", source, {})
+        q0, qd0 = (_initial(jt, path, source, base._plant_facts[0].get(name, 0.0)) if "initial" in tables
+                   else (spec.initial_q, spec.initial_qd))
+        reference, disturbance = (_signals(jt, path, source, q0, base.duration, base.physics_dt)
+                                  if tables & {"initial", "reference", "disturbance"}
+                                  else (spec.reference, spec.disturbance))
+        actuator = (_actuator(jt, path, source, name, plant.defaults[name], base._plant_facts[1], base.hydraulics)
+                    if "actuator" in tables else spec.actuator)
+        sensor = _sensor(jt, path, source) if "sensor" in tables else spec.sensor
+        specs[index[name]] = dataclasses.replace(spec, initial_q=q0, initial_qd=qd0, reference=reference,
+                                                 disturbance=disturbance, actuator=actuator, sensor=sensor)
+        resolved_joints[name] = {**resolved_joints[name], "initial": {"q": q0, "qd": qd0},
+                                 "reference": signal_to_dict(reference), "disturbance": signal_to_dict(disturbance),
+                                 "actuator": actuator.to_dict(),
+                                 "sensor": {"noise_sd": sensor.noise_sd, "quantization": sensor.quantization}}
+    _check_joints(specs, base.duration, base.physics_dt, plant, source, base.hydraulics)
+    resolved = {**base._resolved, "seed": seed, "joints": resolved_joints}
+    return Scenario(base.name, base.duration, base.physics_dt, int(seed), base.integrator, plant, base.plant_params,
+                    tuple(specs), source, resolved, doc, base.allow_code, base.hydraulics)
 
 
 def _hydraulics(doc, source: str):
@@ -444,57 +530,6 @@ def _hydraulics(doc, source: str):
         return CircuitParams.from_mapping(values)
     except ParamError as exc:
         raise InputError(source, f"hydraulics.{exc.key}", exc.expected) from None
-
-
-def _check_signal(sig: Signal, path: str, source: str, duration: float, dt: float, bound: float, unit: str) -> None:
-    """A signal must stay finite (value and derivatives) and within ``bound`` over the run: checked on the
-    physics-step grid, where the run evaluates it (on 2e6 evenly spaced steps of it, ends included, for
-    longer runs). A signal equal to one checked before on the same grid is not evaluated again (signals are
-    frozen values: an environment's episodes replace a few of a scenario's values and keep the others), nor one
-    that :func:`signal_within` shows cannot fault on any grid (a constant, a sine: an episode's drawn reference)."""
-    if signal_within(sig, duration, bound):
-        return
-    fault = _signal_fault(sig, duration, dt, bound)
-    if fault is None:
-        return
-    what, v, t = fault
-    if what == "bound":
-        raise InputError(source, path, f"expected values within +-{bound:g} {unit}, got {v:g} at t = {t:g} s")
-    raise InputError(source, path, f"expected a finite signal, but its {what} is {v} at t = {t:g} s")
-
-
-def signal_within(sig: Signal, duration: float, bound: float) -> bool:
-    """True when the signal provably stays finite (value and derivatives) and within ``bound`` at every time in
-    [0, duration] as :meth:`Signal.value` computes it, so that the grid check finds no fault (False: not shown,
-    the grid decides). A constant: its value. A sine ``offset + a sin(w t + phase)``, its derivatives
-    ``a w cos``, ``-a w w sin``: with every parameter finite and ``|w| (2 duration + 1) + |phase| + 2`` finite
-    (the grid's last time is about the duration), |sin|, |cos| <= 1 and rounding being monotone give
-    ``|x| <= fl(|offset| + |a|)`` and finite ``a w``, ``a w w``."""
-    if type(sig) is Constant:
-        v = sig.value_
-        return math.isfinite(v) and abs(v) <= bound
-    if type(sig) is Sine:
-        a, w, o = abs(sig.amplitude), abs(sig.omega), abs(sig.offset)
-        return (all(math.isfinite(x) for x in (a, w, o, w * (2.0 * duration + 1.0) + abs(sig.phase) + 2.0, a * w * w))
-                and o + a <= bound)
-    return False
-
-
-@kept_per_signal(maxsize=256)
-def _signal_fault(sig: Signal, duration: float, dt: float, bound: float) -> tuple[str, float, float] | None:
-    """The first fault of :func:`_check_signal`'s check, (what, value, t), or None."""
-    n = int(round(duration / dt)) + 1
-    t = (np.arange(n) if n <= 2_000_000 else np.unique(np.linspace(0, n - 1, 2_000_000).round())) * dt
-    with np.errstate(all="ignore"):
-        x, xd, xdd = (np.asarray(v, dtype=float) for v in sig.value(t))
-    for what, v in (("value", x), ("first derivative", xd), ("second derivative", xdd)):
-        if not np.all(np.isfinite(v)):
-            k = int(np.argmax(~np.isfinite(v)))
-            return what, v[k], float(t[k])
-    if np.max(np.abs(x)) > bound:
-        k = int(np.argmax(np.abs(x)))
-        return "bound", x[k], float(t[k])
-    return None
 
 
 def _dumps_origin(doc: Mapping[str, Any]) -> str:
