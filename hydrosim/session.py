@@ -197,11 +197,12 @@ class Session:
                 model = None if shared is None else shared[1] if self.scenario is shared[2] else \
                     shared_model(self.scenario, {shared[0]: shared[1]})
                 old, self._data = self._data, None
-                self._sim = Simulation(self.scenario, model=model,
-                                       data=old[1] if old is not None and model is old[0] else None)
+                keep = old is not None and model is old[0]  # the last run's data (and arrays) on the same model
+                self._sim = Simulation(self.scenario, model=model, data=old[1] if keep else None,
+                                       spare=old[2] if keep else None)
             self.trace = None
             self.applied_row = None
-            self._run = self._sim.start(external=self.external)
+            self._run = self._sim.start(external=self.external, reuse=True)  # the run before it is dropped
             self._run.advance()
             self._spool = self._spool_arrays()
             return self._observe()
@@ -213,7 +214,7 @@ class Session:
             raise InputError("scenario", getattr(scenario, "name", repr(scenario)), "expected a Scenario with the "
                              f"external joints {', '.join(self._columns)}, in a Session writing no run directory")
         if self._sim is not None:
-            self._data = (self._sim.model, self._sim.data)
+            self._data = (self._sim.model, self._sim.data, self._sim.program)
         self._run, self._sim, self.scenario = None, None, scenario
         self._command_ranges()
 

@@ -218,3 +218,36 @@ def test_a_signal_shown_within_its_bound_passes_the_grid_check_and_faults_are_st
     with pytest.raises(hydrosim.InputError, match=r"joints\.elbow\.reference.*within \+-1000 rad"):
         hydrosim.load("elbow_hydraulic_sine").replace({"joints.elbow.reference.amplitude": 999.9,
                                                        "joints.elbow.reference.offset": 0.2})
+
+
+def test_a_reset_refills_the_dropped_runs_arrays_and_never_a_traced_ones():
+    """A Session's next run takes the arrays of the run it drops (the same objects, re-filled: the run is a new
+    Session's bit for bit), on the same scenario and onto another; a run whose trace was made (its columns are
+    views of those arrays) is never reused: the trace keeps its values after the next runs."""
+    from hydrosim.core.batch import shared_model
+    from hydrosim.session import Session
+
+    base = hydrosim.load("elbow_hydraulic_sine", {"duration": 0.05})
+    other = base.replace({"joints.elbow.initial.q": 0.02, "joints.elbow.sensor.noise_sd": 1e-4, "seed": 4})
+    s = Session(base, ["elbow"], record=False, model=shared_model(base, {}))
+    s.reset()
+    s.step(np.full(1, 30.0), k=30)
+    arrays = [getattr(s.run.prog, n) for n in ("LANE", "PHYS", "REF", "NOISE", "BPOS", "BQUAT")]
+    for scenario in (None, other):
+        s.reset(scenario=scenario)
+        assert all(a is b for a, b in zip(arrays, [getattr(s.run.prog, n) for n in ("LANE", "PHYS", "REF", "NOISE",
+                                                                                    "BPOS", "BQUAT")], strict=True))
+    s.step(np.full(1, 30.0), k=20)
+    got = s.close()
+    new = Session(other, ["elbow"], record=False)
+    new.reset()
+    new.step(np.full(1, 30.0), k=20)
+    want = new.close()
+    kept = {name: col.copy() for name, col in got.columns.items()}
+    for name, col in want.columns.items():
+        np.testing.assert_array_equal(got.columns[name], col)
+    s.reset()  # after close: the traced run's arrays are not taken
+    assert s.run.prog.LANE is not arrays[0]
+    s.step(np.full(1, -50.0), k=40)
+    for name, col in kept.items():
+        np.testing.assert_array_equal(got.columns[name], col)

@@ -138,3 +138,19 @@ def test_a_joint_with_faults_is_validated_whole(whole_validations):
     ov = {"joints.elbow.initial.q": 0.2}
     _assert_same(base.replace(ov), _validated(base, ov))
     assert whole_validations == [1, 1]
+
+
+def test_replace_leaves_the_scenarios_given_document_as_it_was():
+    """replace copies only the tables along its override paths (the rest shared with the base, read only): the
+    base's given document and text are unchanged by any replace, an array index included."""
+    base = hydrosim.load("elbow_hydraulic_sine")
+    before, text = base.given(), base.origin
+    ov = {"joints.shoulder.reference.terms.1.amplitude": -0.1, "joints.elbow.initial.q": 0.02,
+          "joints.elbow.actuator.bulk_modulus": 1.3e9, "joints.elbow.gains.lam": 25.0, "seed": 3}
+    for keys in (list(ov), ["joints.shoulder.reference.terms.1.amplitude"], ["joints.elbow.gains.lam"]):
+        part = {k: ov[k] for k in keys}
+        _assert_same(base.replace(part), _validated(base, part))
+    with pytest.raises(InputError, match="not a table"):
+        base.replace({"joints.elbow.controller.x": 1.0})
+    assert base.given() == before and base.origin == text
+    assert base.replace(ov).joint("shoulder").reference.terms[1].amplitude == -0.1

@@ -21,6 +21,7 @@ import hashlib
 import os
 import threading
 import time
+import weakref
 from collections import OrderedDict
 from collections.abc import Callable
 from pathlib import Path
@@ -44,6 +45,7 @@ _file_hashes: dict[tuple, str] = {}  # (path, mtime_ns, size) -> the file's sha2
 _folders: dict[str, tuple] = {}  # folder -> (its stat stamp, its MJCF files' (name, path), sorted)
 _combined: dict[tuple, str] = {}  # the files' stamps -> _files_hash
 _derived: dict[tuple, Any] = {}
+_of_model: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # a shared model -> {name: derived}
 _MISSING = object()
 _SETTLED_NS = 2_000_000_000  # a folder's listing is kept once the folder is this old (its stamp is then exact)
 stats = {"compiled": 0, "copied": 0}
@@ -158,6 +160,20 @@ def derived(scenario: Scenario, name: str, compute: Callable[[mujoco.MjModel], A
     return value
 
 
+def derived_of(model: mujoco.MjModel, scenario: Scenario, name: str, compute: Callable[[mujoco.MjModel], Any]) -> Any:
+    """:func:`derived` for a run on ``model``, a compiled model of ``scenario`` shared read only (never written,
+    :func:`hydrosim.core.batch.shared_model`): kept per model object, so that the model key (a stat of every
+    model file) is not computed again for every run on it (an environment's episodes)."""
+    with _LOCK:
+        hit = _of_model.get(model, {}).get(name, _MISSING)
+    if hit is not _MISSING:
+        return hit
+    value = derived(scenario, name, compute)
+    with _LOCK:
+        _of_model.setdefault(model, {})[name] = value
+    return value
+
+
 def clear() -> None:
     """Forget every compiled model."""
     with _LOCK:
@@ -166,3 +182,4 @@ def clear() -> None:
         _folders.clear()
         _combined.clear()
         _derived.clear()
+        _of_model.clear()

@@ -65,10 +65,29 @@ def reference_rows(signal, n_rows: int, row_dt: float) -> np.ndarray:
     return out
 
 
-class Program:
-    """The pipeline's arrays for one run of a Simulation, and the trace read back from them."""
+def _array(previous: Program | None, name: str, shape: tuple, zero: bool = True) -> np.ndarray:
+    """A run's float array ``name``: ``previous``'s if it has this shape (zeroed if ``zero``, else as np.empty
+    gives it: the run writes it whole), else a new one (np.zeros, np.empty)."""
+    old = getattr(previous, name, None)
+    if old is not None and old.shape == shape:
+        if zero:
+            old.fill(0.0)
+        return old
+    return np.zeros(shape) if zero else np.empty(shape)
 
-    def __init__(self, sim, external: tuple[str, ...] = ()):  # sim: a hydrosim.core.simulation.Simulation
+
+class Program:
+    """The pipeline's arrays for one run of a Simulation, and the trace read back from them.
+
+    ``previous``: the Program of a run that is over and never read again, its trace never made: its per-row arrays
+    (references, noise, the trace's lanes, the body poses) are this run's where they have the same shapes,
+    re-filled as new ones are (zeroed, or written whole), not allocated again (an environment's episodes)."""
+
+    #: whether a trace of the run was made (its columns are views of the arrays: they are then never reused)
+    traced = False
+
+    def __init__(self, sim, external: tuple[str, ...] = (), previous: Program | None = None):
+        # sim: a hydrosim.core.simulation.Simulation
         sc, m, d = sim.scenario, sim.model, sim.data
         for name in external:
             sc.joint(name)  # KeyError for an unknown joint
@@ -93,7 +112,7 @@ class Program:
             raise InputError(exc.source or sc.source, exc.key, exc.expected) from None
 
         # references per row (every element written), disturbances per physics step (constant ones set once)
-        self.REF = np.empty((nj, len(pl.REF_ROWS), n_rows))
+        self.REF = _array(previous, "REF", (nj, len(pl.REF_ROWS), n_rows), zero=False)
         for i, j in enumerate(joints):
             self.REF[i] = reference_rows(j.reference, n_rows, base * dt)
         varying = [j.disturbance.kind != "constant" for j in joints]
@@ -104,7 +123,7 @@ class Program:
             else:
                 d.qfrc_applied[sim._dof[j.name]] = j.disturbance.value(0.0)[0]
         n_noise = max(n_rows // e + 1 for e in every)
-        self.NOISE = np.zeros((nj, n_noise))
+        self.NOISE = _array(previous, "NOISE", (nj, n_noise))
         for i, j in enumerate(joints):
             if j.sensor.noise_sd > 0:
                 draws = np.random.default_rng([sc.seed, i]).normal(0.0, j.sensor.noise_sd, n_rows // every[i] + 1)
@@ -164,11 +183,11 @@ class Program:
             self.phys_names.append(pl.PHYS_BASE.names + tuple(acts[i].signal_names))
         width = max(len(n) for n in self.lane_names)
         # column-major per joint (joint, signal, row): the trace's columns are contiguous slices
-        self.LANE = np.zeros((nj, width, n_rows))
-        self.PHYS = np.zeros((nj, max(len(n) for n in self.phys_names), n_rows))
+        self.LANE = _array(previous, "LANE", (nj, width, n_rows))
+        self.PHYS = _array(previous, "PHYS", (nj, max(len(n) for n in self.phys_names), n_rows))
         # the body poses: every element of a row written at its start (begin_row), so not zeroed first
-        self.BPOS = np.empty((n_rows, m.nbody - 1, 3))
-        self.BQUAT = np.empty((n_rows, m.nbody - 1, 4))
+        self.BPOS = _array(previous, "BPOS", (n_rows, m.nbody - 1, 3), zero=False)
+        self.BQUAT = _array(previous, "BQUAT", (n_rows, m.nbody - 1, 4), zero=False)
 
         # per-joint spec and state; each actuator's parameters and state, laid out by its kind's declaration
         self.JS = np.zeros((nj, len(pl.JOINT_SPEC)))
@@ -335,6 +354,7 @@ class Program:
 
     def trace(self, start: int, stop: int, status: str, message: str) -> Trace:
         """The rows [start, stop) as a Trace; columns in the order of BASE_SIGNALS then each joint's own."""
+        self.traced = True
         sim = self.sim
         sc, m = sim.scenario, sim.model
         t = self.t

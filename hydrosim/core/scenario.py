@@ -195,7 +195,8 @@ class Scenario:
         only the seed and a named joint's :data:`DERIVED_TABLES` (an environment's variations) validate only the
         tables they change (:func:`_derive`: the same checks, the same Scenario; docs/envs.md, "Speed").
         """
-        doc = self.given()
+        # without swaps, only the tables along the override paths are copied (set_path writes nothing else)
+        doc = _paths_copied(self._given, overrides or {}) if not controllers else self.given()
         apply_controller_swaps(doc, controllers or {}, self.source, self.plant.joints)
         for key, value in (overrides or {}).items():
             set_path(doc, key, value, self.source)
@@ -460,6 +461,28 @@ def _sensor(jt: Mapping, path: str, source: str) -> SensorSpec:
         raise InputError(source, f"{path}.sensor.quantization",
                          f"expected 0 (none) or at least {MIN_QUANTUM:g} rad, got {sensor.quantization:g}")
     return sensor
+
+
+def _paths_copied(given: dict, keys) -> dict:
+    """``given`` with the tables and arrays along each ``key.path`` copied and the rest shared: what
+    :func:`hydrosim.core.overrides.set_path` writes into (it writes only along the paths) at the cost of a few
+    copies instead of a deep copy of the document; the shared parts are read only (a Scenario's given document is
+    never written, :meth:`Scenario.given` hands out deep copies)."""
+    doc = dict(given)
+    fresh = {id(doc)}
+    for key in keys:
+        node = doc
+        for part in key.split(".")[:-1]:
+            at = part if isinstance(node, dict) else int(part) if part.isdigit() and int(part) < len(node) else None
+            child = node.get(at) if isinstance(node, dict) else None if at is None else node[at]
+            if not isinstance(child, (dict, list)):
+                break  # a new table (set_path makes it in a copied one) or not a table (set_path refuses it)
+            if id(child) not in fresh:
+                child = dict(child) if isinstance(child, dict) else list(child)
+                fresh.add(id(child))
+                node[at] = child
+            node = child
+    return doc
 
 
 def _check_joints(joint_specs, duration: float, physics_dt: float, plant: PlantModel, source: str, circuit) -> None:

@@ -130,11 +130,15 @@ class Simulation:
     ``model``: a compiled model of this scenario to run on instead of a copy of its own (read, never written:
     :mod:`hydrosim.core.batch` shares one between worlds whose faults leave the model alone). ``data``: an
     MjData of ``model`` that no run uses any more, to run in instead of a new one (every run starts with
-    ``mj_resetData``, so the run is the same; a Session's next episode: :meth:`hydrosim.session.Session.reset`)."""
+    ``mj_resetData``, so the run is the same; a Session's next episode: :meth:`hydrosim.session.Session.reset`).
+    ``spare``: the Program of that data's last run, dropped untraced, whose arrays a run started with ``reuse``
+    may take (:class:`hydrosim.core.program.Program`'s ``previous``)."""
 
     def __init__(self, scenario: Scenario, controllers: Mapping[str, Controller] | None = None, *,
-                 model: mujoco.MjModel | None = None, data: mujoco.MjData | None = None):
+                 model: mujoco.MjModel | None = None, data: mujoco.MjData | None = None, spare: Program | None = None):
         self.scenario = scenario
+        self.program: Program | None = None  # the last run's
+        self._spare = spare
         given = dict(controllers or {})
         for name, obj in given.items():
             joint = scenario.joint(name)  # KeyError for an unknown joint
@@ -147,7 +151,8 @@ class Simulation:
             raise ValueError("data: only with the model it belongs to")
         self.data = mujoco.MjData(self.model) if data is None else data
         # static: computed once per compiled model (hydrosim.core.model_cache), shared by every trace chunk
-        self.geometry = model_cache.derived(scenario, "geometry", model_geometry)
+        self.geometry = (model_cache.derived(scenario, "geometry", model_geometry) if model is None
+                         else model_cache.derived_of(model, scenario, "geometry", model_geometry))
         self.controllers: dict[str, Controller] = {
             j.name: given[j.name] if j.name in given else _build_controller(j, scenario.source)
             for j in scenario.joints}
@@ -223,11 +228,13 @@ class Simulation:
             return run.finish()
 
     def start(self, *, external: tuple[str, ...] = (), on_chunk: Callable[[Trace], None] | None = None,
-              chunk_s: float = 0.5, progress: Callable[[float], None] | None = None) -> Run:
+              chunk_s: float = 0.5, progress: Callable[[float], None] | None = None, reuse: bool = False) -> Run:
         """Reset and start a run, to be advanced by :meth:`Run.advance` (what :meth:`run` does in one go).
 
         ``external``: joints whose command comes from outside (:mod:`hydrosim.session`): the run stops at
-        each of their samples, measured, until :meth:`Run.command` gives their commands.
+        each of their samples, measured, until :meth:`Run.command` gives their commands. ``reuse``: the last run
+        (or the ``spare``'s) is dropped, never read again: its arrays are re-filled for this one where they have
+        the same shapes, unless its trace was made (the trace's columns are views of them).
         """
         if mujoco.get_mjcb_control() is not None:
             raise RuntimeError("a MuJoCo control callback is installed: hydrosim runs its own control step "
@@ -236,8 +243,9 @@ class Simulation:
         for f in self.faults.values():
             f.reset()  # revert what an earlier run left switched on
         self._reset()
-        prog = Program(self, external=tuple(external))
-        self.program = prog
+        spare = (self.program or self._spare) if reuse else None
+        prog = Program(self, external=tuple(external), previous=None if spare is None or spare.traced else spare)
+        self.program, self._spare = prog, None
         run = Run(self, prog, on_chunk, chunk_s, progress)
         if self.reset_error is not None:  # no row can be run: the run is "failed" at t = 0 with no rows
             run.stop(self.reset_error.status, str(self.reset_error))
