@@ -9,12 +9,12 @@ single env (``env.step`` of a ``gym.make`` env, wrappers included), of the nativ
 every loop once (interleaved), the figures are medians, and the 1-minute load average is read next to each
 loop's figure. For the vector env, the same loop also splits each step into its one ``BatchSession.step``
 and the env's own Python around it (observation, reward, ends, info), per world-step. ``reset`` of a built
-env: the median of 30 seeded resets, of the default env (a new episode scenario drawn: validated, a new
-Simulation on the task's shared model) and of the -Deterministic- env (the built run started again), for
-ElbowTracking-v0 and ThreeJoint-v0; and the default elbow reset's phases (medians of 30, in the same process):
-the draw and the episode's validated scenario (``Scenario.replace``), then the built Session reset onto it
-(``Session.reset(scenario=)``: the Simulation on the shared model in the kept MuJoCo data, actuators bound,
-the pipeline's arrays, the references over the episode, the valves' equilibria).
+env: the median of 30 seeded resets, of the default env (a new episode scenario drawn: its changed tables
+validated, a new Simulation on the task's shared model) and of the -Deterministic- env (the built run started
+again), for ElbowTracking-v0 and ThreeJoint-v0; and the default elbow reset's phases (medians of 30, in the same
+process): the draw and the episode's scenario derived from the task's (``Scenario.replace``), then the built
+Session reset onto it (``Session.reset(scenario=)``: the Simulation on the shared model in the kept MuJoCo data,
+actuators bound, the pipeline's arrays re-filled, the references over the episode, the valves' equilibria).
 """
 
 from __future__ import annotations

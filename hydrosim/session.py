@@ -197,9 +197,8 @@ class Session:
                 model = None if shared is None else shared[1] if self.scenario is shared[2] else \
                     shared_model(self.scenario, {shared[0]: shared[1]})
                 old, self._data = self._data, None
-                keep = old is not None and model is old[0]  # the last run's data (and arrays) on the same model
-                self._sim = Simulation(self.scenario, model=model, data=old[1] if keep else None,
-                                       spare=old[2] if keep else None)
+                data, spare = old[1:] if old is not None and model is old[0] else (None, None)  # the last run's
+                self._sim = Simulation(self.scenario, model=model, data=data, spare=spare)  # on the same model
             self.trace = None
             self.applied_row = None
             self._run = self._sim.start(external=self.external, reuse=True)  # the run before it is dropped
