@@ -187,13 +187,13 @@ def test_a_session_reset_onto_another_scenario_keeps_its_model_and_data_and_refu
 
 
 def test_a_signal_shown_within_its_bound_passes_the_grid_check_and_faults_are_still_found():
-    """signal_within (no grid evaluation for a constant or a sine proven bounded) against the grid check computed
-    here (the values and derivatives on the physics-step grid: finite, within the bound), on random sines and
-    constants near the bound and beyond it; a fault is still found and named."""
+    """signal_within (no grid evaluation for a constant, a sine or a smooth step proven bounded) against the grid
+    check computed here (the values and derivatives on the physics-step grid: finite, within the bound), on random
+    sines, constants and smooth steps near the bound and beyond it; a fault is still found and named."""
     import math
 
     from hydrosim.core.signal_check import signal_within
-    from hydrosim.core.signals import Constant, Sine
+    from hydrosim.core.signals import Constant, Sine, SmoothStep
 
     def grid_ok(sig, duration, dt, bound):
         with np.errstate(all="ignore"):
@@ -214,6 +214,18 @@ def test_a_signal_shown_within_its_bound_passes_the_grid_check_and_faults_are_st
             elif type(sig) is Constant:
                 assert not ok  # for a constant, signal_within is exact
     assert shown > 300
+    shown = 0
+    for _ in range(400):  # smooth steps: short and long, d * d underflowing, near the bound and beyond it
+        d = float(rng.choice([rng.uniform(1e-3, 1.0), 1e-170, 1e-300, rng.uniform(0.05, 0.2)]))
+        a, o = float(rng.uniform(-2.5, 2.5)), float(rng.choice([0.0, rng.uniform(-1, 1)]))
+        sig = SmoothStep(a, d, float(rng.uniform(0.0, 0.3)), o)
+        ok = grid_ok(sig, 0.3, 1e-3, 2.0)
+        if signal_within(sig, 0.3, 2.0):
+            shown += 1
+            assert ok
+    assert shown > 80
+    assert not signal_within(SmoothStep(1.0, 1e-300), 1.0, 2.0) and not signal_within(SmoothStep(1.0, 1.0, math.inf),
+                                                                                        1.0, 2.0)
     assert not signal_within(Sine(1.0, math.inf), 1.0, 2.0) and not signal_within(Constant(math.nan), 1.0, 2.0)
     with pytest.raises(hydrosim.InputError, match=r"joints\.elbow\.reference.*within \+-1000 rad"):
         hydrosim.load("elbow_hydraulic_sine").replace({"joints.elbow.reference.amplitude": 999.9,

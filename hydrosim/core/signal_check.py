@@ -1,6 +1,6 @@
 """A signal (a reference, a disturbance) checked over a run at load: finite, value and derivatives, and within its
 bound (:func:`check_signal`, which :func:`hydrosim.core.scenario.from_dict` runs on every joint's signals);
-:func:`signal_within` proves it without the grid for a constant or a sine (docs/envs.md, "Speed")."""
+:func:`signal_within` proves it without the grid for a constant, a sine or a smooth step (docs/envs.md, "Speed")."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 
-from hydrosim.core.signals import Constant, Signal, Sine, kept_per_signal
+from hydrosim.core.signals import Constant, Signal, Sine, SmoothStep, kept_per_signal
 from hydrosim.errors import InputError
 
 
@@ -35,7 +35,11 @@ def signal_within(sig: Signal, duration: float, bound: float) -> bool:
     the grid decides). A constant: its value. A sine ``offset + a sin(w t + phase)``, its derivatives
     ``a w cos``, ``-a w w sin``: with every parameter finite and ``|w| (2 duration + 1) + |phase| + 2`` finite
     (the grid's last time is about the duration), |sin|, |cos| <= 1 and rounding being monotone give
-    ``|x| <= fl(|offset| + |a|)`` and finite ``a w``, ``a w w``."""
+    ``|x| <= fl(|offset| + |a|)`` and finite ``a w``, ``a w w``. A smooth step (an episode's drawn step): with
+    ``time``, ``duration`` d > 0, ``offset`` and a finite, r = clip((t - time) / d, 0, 1) is in [0, 1], so the
+    blend 10 r^3 - 15 r^4 + 6 r^5 is in [0, 1] (within 50 ulp as evaluated), |30 r^2 - 60 r^3 + 30 r^4| <= 30 and
+    |60 r - 180 r^2 + 120 r^3| <= 360: ``|x| <= (|offset| + |a|) (1 + 1e-9)``, and ``x'``, ``x''`` are finite when
+    ``30 |a| / d`` and ``360 |a| / (d d)`` are."""
     if type(sig) is Constant:
         v = sig.value_
         return math.isfinite(v) and abs(v) <= bound
@@ -43,6 +47,11 @@ def signal_within(sig: Signal, duration: float, bound: float) -> bool:
         a, w, o = abs(sig.amplitude), abs(sig.omega), abs(sig.offset)
         return (all(math.isfinite(x) for x in (a, w, o, w * (2.0 * duration + 1.0) + abs(sig.phase) + 2.0, a * w * w))
                 and o + a <= bound)
+    if type(sig) is SmoothStep:
+        a, d, o = abs(sig.amplitude), sig.duration, abs(sig.offset)
+        return (all(math.isfinite(x) for x in (a, d, o, sig.time)) and d * d > 0.0  # d * d not underflowing to 0
+                and all(math.isfinite(x) for x in (30.0 * a / d, 360.0 * a / (d * d)))
+                and (o + a) * (1.0 + 1e-9) <= bound)
     return False
 
 
