@@ -187,13 +187,13 @@ def test_a_session_reset_onto_another_scenario_keeps_its_model_and_data_and_refu
 
 
 def test_a_signal_shown_within_its_bound_passes_the_grid_check_and_faults_are_still_found():
-    """signal_within (no grid evaluation for a constant or a sine proven bounded) against the grid check computed
-    here (the values and derivatives on the physics-step grid: finite, within the bound), on random sines and
-    constants near the bound and beyond it; a fault is still found and named."""
+    """signal_within (no grid evaluation for a constant, a sine or a smooth step proven bounded) against the grid
+    check computed here (the values and derivatives on the physics-step grid: finite, within the bound), on random
+    sines, constants and smooth steps near the bound and beyond it; a fault is still found and named."""
     import math
 
-    from hydrosim.core.scenario import signal_within
-    from hydrosim.core.signals import Constant, Sine
+    from hydrosim.core.signal_check import signal_within
+    from hydrosim.core.signals import Constant, Sine, SmoothStep
 
     def grid_ok(sig, duration, dt, bound):
         with np.errstate(all="ignore"):
@@ -214,7 +214,52 @@ def test_a_signal_shown_within_its_bound_passes_the_grid_check_and_faults_are_st
             elif type(sig) is Constant:
                 assert not ok  # for a constant, signal_within is exact
     assert shown > 300
+    shown = 0
+    for _ in range(400):  # smooth steps: short and long, d * d underflowing, near the bound and beyond it
+        d = float(rng.choice([rng.uniform(1e-3, 1.0), 1e-170, 1e-300, rng.uniform(0.05, 0.2)]))
+        a, o = float(rng.uniform(-2.5, 2.5)), float(rng.choice([0.0, rng.uniform(-1, 1)]))
+        sig = SmoothStep(a, d, float(rng.uniform(0.0, 0.3)), o)
+        ok = grid_ok(sig, 0.3, 1e-3, 2.0)
+        if signal_within(sig, 0.3, 2.0):
+            shown += 1
+            assert ok
+    assert shown > 80
+    assert not signal_within(SmoothStep(1.0, 1e-300), 1.0, 2.0) and not signal_within(SmoothStep(1.0, 1.0, math.inf),
+                                                                                        1.0, 2.0)
     assert not signal_within(Sine(1.0, math.inf), 1.0, 2.0) and not signal_within(Constant(math.nan), 1.0, 2.0)
     with pytest.raises(hydrosim.InputError, match=r"joints\.elbow\.reference.*within \+-1000 rad"):
         hydrosim.load("elbow_hydraulic_sine").replace({"joints.elbow.reference.amplitude": 999.9,
                                                        "joints.elbow.reference.offset": 0.2})
+
+
+def test_a_reset_refills_the_dropped_runs_arrays_and_never_a_traced_ones():
+    """A Session's next run takes the arrays of the run it drops (the same objects, re-filled: the run is a new
+    Session's bit for bit), on the same scenario and onto another; a run whose trace was made (its columns are
+    views of those arrays) is never reused: the trace keeps its values after the next runs."""
+    from hydrosim.core.batch import shared_model
+    from hydrosim.session import Session
+
+    base = hydrosim.load("elbow_hydraulic_sine", {"duration": 0.05})
+    other = base.replace({"joints.elbow.initial.q": 0.02, "joints.elbow.sensor.noise_sd": 1e-4, "seed": 4})
+    s = Session(base, ["elbow"], record=False, model=shared_model(base, {}))
+    s.reset()
+    s.step(np.full(1, 30.0), k=30)
+    arrays = [getattr(s.run.prog, n) for n in ("LANE", "PHYS", "REF", "NOISE", "BPOS", "BQUAT")]
+    for scenario in (None, other):
+        s.reset(scenario=scenario)
+        assert all(a is b for a, b in zip(arrays, [getattr(s.run.prog, n) for n in ("LANE", "PHYS", "REF", "NOISE",
+                                                                                    "BPOS", "BQUAT")], strict=True))
+    s.step(np.full(1, 30.0), k=20)
+    got = s.close()
+    new = Session(other, ["elbow"], record=False)
+    new.reset()
+    new.step(np.full(1, 30.0), k=20)
+    want = new.close()
+    kept = {name: col.copy() for name, col in got.columns.items()}
+    for name, col in want.columns.items():
+        np.testing.assert_array_equal(got.columns[name], col)
+    s.reset()  # after close: the traced run's arrays are not taken
+    assert s.run.prog.LANE is not arrays[0]
+    s.step(np.full(1, -50.0), k=40)
+    for name, col in kept.items():
+        np.testing.assert_array_equal(got.columns[name], col)
