@@ -191,6 +191,17 @@ def record_phys(i, k, JS, AP, AS, PHYS, qfrc_actuator, qacc):
 
 
 @jitable
+def clear_row(k, JS, LANE, PHYS):
+    """Zero row k of each joint's own lanes and physics signals before the row writes them (the arrays are not
+    zeroed up front: hydrosim.core.program), so that a row the run stops in holds zeros where it was not written."""
+    for i in range(JS.shape[0]):
+        for c in range(int(JS[i, J_WIDTH])):
+            LANE[i, c, k] = 0.0
+        for c in range(int(JS[i, J_NPHYS])):
+            PHYS[i, c, k] = 0.0
+
+
+@jitable
 def begin_row(k, t, JS, ST, NOISE, FS, FST, RING, DRAW, LANE, BPOS, BQUAT, qpos, qvel, xpos, xquat):
     """Log q, qd and the body poses of row k; measure the due joints. True if a due joint's law is Python."""
     need = False
@@ -301,6 +312,7 @@ def advance(k, k_end, resume, rk4, base, dt, mj, joints, laws, inputs, faults, c
         t = t_rows[k]
         if resume == 0:
             mj_step1(m_ptr, d_ptr)
+            clear_row(k, JS, LANE, PHYS)
             if begin_row(k, t, JS, ST, NOISE, FS, FST, RING, DRAW, LANE, BPOS, BQUAT, qpos, qvel, xpos, xquat):
                 result[R_CODE] = NEED_PYTHON
                 result[R_ROW] = k

@@ -281,8 +281,8 @@ class Run:
         self.sim, self.prog = sim, prog
         self.on_chunk, self.progress = on_chunk, progress
         t = prog.t
-        self.edges = sorted({int(np.searchsorted(t, e, side="left")) for f in sim.faults.values()
-                             for e in f.edge_times()} & set(range(prog.n_rows)))
+        self.edges = sorted({k for k in (int(np.searchsorted(t, e, side="left")) for f in sim.faults.values()
+                                         for e in f.edge_times()) if k < prog.n_rows})  # rows of the run
         self.chunk_rows = max(1, int(round(chunk_s / (prog.base * sim.scenario.physics_dt))))
         dt = sim.scenario.physics_dt
         counts = [substep_count(j.actuator.params["hydraulics"], dt) for j in sim.scenario.joints
