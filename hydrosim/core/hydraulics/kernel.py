@@ -327,6 +327,11 @@ KERNEL_CALLEES = (edge_openings, orifice_flow, chamber_flows, friction_force_at,
                    rates_and_jacobian, compressibility_potential, psi_invert, open_position, edge_position, step_begin,
                    substep, step_end, step_core, orifice_flow_slope, consts_at, orifice_flow_and_slope, port_slopes,
                    _applied_force)
+#: the callees compiled as functions of their own; every other one is inlined into its callers by numba
+#: (``inline="always"``: the same operations in the same order, so the same bits; what a call cost, the
+#: arguments (the 18 chamber constants among them) passed on the stack and the status checked, goes):
+#: the Newton inversion of the compressibility potential, off the hot path (near vacuum only)
+NOT_INLINED = (compressibility_potential, psi_invert)
 _SIG = "UniTuple(float64, 7)(float64[::1], float64[::1], float64, float64, float64, float64)"
 _jit_kernel: Any = None          # the compiled step_entry, once built
 _jit_error: str | None = None    # why the jitted path is unavailable (None: not tried yet or available)
@@ -366,7 +371,10 @@ def jit_kernel():
         from numba.extending import register_jitable
 
         for f in KERNEL_CALLEES:
-            register_jitable(f)
+            if f in NOT_INLINED:
+                register_jitable(f)
+            else:
+                register_jitable(inline="always")(f)
         try:
             kernel = project_jit.njit(step_entry, _SIG, module=__name__)
         except RuntimeError:  # no writable cache location
