@@ -180,7 +180,7 @@ def torque_limits(t, u, first, n, FS, FST):
     return u
 
 
-@jitable
+@jitable(inline=True)
 def record_phys(i, k, JS, AP, AS, PHYS, qfrc_actuator, qacc):
     """applied, qdd and the actuator's signals of joint i in the first physics step of row k."""
     dof = int(JS[i, J_DOF])
@@ -190,18 +190,7 @@ def record_phys(i, k, JS, AP, AS, PHYS, qfrc_actuator, qacc):
         actuator_record(JS[i, J_ACT], i, AP, AS, PHYS, k, N_PHYS_BASE)
 
 
-@jitable
-def clear_row(k, JS, LANE, PHYS):
-    """Zero row k of each joint's own lanes and physics signals before the row writes them (the arrays are not
-    zeroed up front: hydrosim.core.program), so that a row the run stops in holds zeros where it was not written."""
-    for i in range(JS.shape[0]):
-        for c in range(int(JS[i, J_WIDTH])):
-            LANE[i, c, k] = 0.0
-        for c in range(int(JS[i, J_NPHYS])):
-            PHYS[i, c, k] = 0.0
-
-
-@jitable
+@jitable(inline=True)
 def begin_row(k, t, JS, ST, NOISE, FS, FST, RING, DRAW, LANE, BPOS, BQUAT, qpos, qvel, xpos, xquat):
     """Log q, qd and the body poses of row k; measure the due joints. True if a due joint's law is Python."""
     need = False
@@ -235,7 +224,7 @@ def begin_row(k, t, JS, ST, NOISE, FS, FST, RING, DRAW, LANE, BPOS, BQUAT, qpos,
     return need
 
 
-@jitable
+@jitable(inline=True)
 def sample_laws(k, t, JS, ST, AP, AS, P, X, SIG, PO, XO, SIGO, REF, FS, FST, LANE, qvel, ctrl):
     """The due joints' laws, observers, fault values and commands at row k; -1, or the joint with a
     non-finite command."""
@@ -312,7 +301,6 @@ def advance(k, k_end, resume, rk4, base, dt, mj, joints, laws, inputs, faults, c
         t = t_rows[k]
         if resume == 0:
             mj_step1(m_ptr, d_ptr)
-            clear_row(k, JS, LANE, PHYS)
             if begin_row(k, t, JS, ST, NOISE, FS, FST, RING, DRAW, LANE, BPOS, BQUAT, qpos, qvel, xpos, xquat):
                 result[R_CODE] = NEED_PYTHON
                 result[R_ROW] = k

@@ -163,15 +163,9 @@ class Program:
                                    + column_names(j.faults))
             self.phys_names.append(pl.PHYS_BASE.names + tuple(acts[i].signal_names))
         width = max(len(n) for n in self.lane_names)
-        # column-major per joint (joint, signal, row): the trace's columns are contiguous slices. A joint's own
-        # columns are zeroed row by row as the pipeline starts each row (pipeline.clear_row: a row holds what it
-        # held when the whole array was zeroed up front, also a part-written one), so only the padding beyond
-        # them (a joint with fewer columns than the widest) is zeroed here
-        self.LANE = np.empty((nj, width, n_rows))
-        self.PHYS = np.empty((nj, max(len(n) for n in self.phys_names), n_rows))
-        for i in range(nj):
-            self.LANE[i, len(self.lane_names[i]):] = 0.0
-            self.PHYS[i, len(self.phys_names[i]):] = 0.0
+        # column-major per joint (joint, signal, row): the trace's columns are contiguous slices
+        self.LANE = np.zeros((nj, width, n_rows))
+        self.PHYS = np.zeros((nj, max(len(n) for n in self.phys_names), n_rows))
         # the body poses: every element of a row written at its start (begin_row), so not zeroed first
         self.BPOS = np.empty((n_rows, m.nbody - 1, 3))
         self.BQUAT = np.empty((n_rows, m.nbody - 1, 4))

@@ -127,19 +127,19 @@ class ActuatorKind:
     prepare: Callable | None = None
 
 
-@jitable
+@jitable(inline=True)
 def no_step(i, AP, AS, VS, VC, dt, ctrl, ten_length, ten_velocity, ten_J):
     """No per-step work."""
     return True
 
 
-@jitable
+@jitable(inline=True)
 def no_after(i, AP, AS):
     """Nothing after a physics step."""
     return True
 
 
-@jitable
+@jitable(inline=True)
 def no_record(i, AP, AS, PHYS, k, first):
     """No signals."""
     return True

@@ -232,7 +232,7 @@ class ServoValveActuator(Actuator):
                 "end_stop_hits": c.stop_hits}
 
 
-@jitable
+@jitable(inline=True)
 def command(i, AP, AS, u, ctrl):
     """The equivalent torque becomes a spool command about the linearisation, within the cap."""
     x_cmd = AP[i, P_X0] + u / AP[i, P_G]
@@ -245,7 +245,7 @@ def command(i, AP, AS, u, ctrl):
     return True
 
 
-@jitable
+@jitable(inline=True)
 def valve_start(i, AP, AS, VS, ten_length, ten_velocity, ten_J):
     """Joint i's valve at the start of a physics step: its piston state (y, v) and the spool command it takes,
     with the state the row logs (piston, moment arm, spool, pressures and flows before the step)."""
@@ -266,7 +266,7 @@ def valve_start(i, AP, AS, VS, ten_length, ten_velocity, ten_J):
     return y, v, x_cmd
 
 
-@jitable
+@jitable(inline=True)
 def step(i, AP, AS, VS, VC, dt, ctrl, ten_length, ten_velocity, ten_J):
     """One valve-cylinder step at its own supply; its force along the tendon. False if it diverged."""
     S = AS[i]
@@ -281,7 +281,7 @@ def step(i, AP, AS, VS, VC, dt, ctrl, ten_length, ten_velocity, ten_J):
     return True
 
 
-@jitable
+@jitable(inline=True)
 def record(i, AP, AS, PHYS, k, first):
     """Row k's signals (SIGNALS, from PHYS[i, first]): the state before the row's first step, the clipped spool
     command."""

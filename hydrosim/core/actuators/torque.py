@@ -48,7 +48,7 @@ class TorqueActuator(Actuator):
         return {"ctrl": self._id}, {}
 
 
-@jitable
+@jitable(inline=True)
 def command(i, AP, AS, u, ctrl):
     """ctrl = u: MuJoCo's ctrlrange implements the optional limit."""
     ctrl[int(AP[i, P_CTRL])] = u
