@@ -71,3 +71,28 @@ def test_a_run_fills_the_arrays_it_did_not_zero():
         d.qpos[sim.model.joint(j.name).qposadr[0]] = trace.col(j.name, "q")[-1]
     mujoco.mj_kinematics(sim.model, d)
     assert np.array_equal(trace.body_pos[-1], d.xpos[1:])
+
+
+def test_the_traces_disturbance_column_is_the_signal_at_the_rows_times():
+    # the trace reads its disturbance column from the run's kept rows (program.reference_rows) instead of
+    # evaluating the signal again: the same values, bit for bit, in the whole trace and in every streamed chunk,
+    # and each trace's column its own array
+    import numpy as np
+    from tests_support import ELBOW_STEP
+
+    import hydrosim
+    from hydrosim.core.simulation import Simulation
+
+    sc = hydrosim.load(ELBOW_STEP, {"duration": 0.3, "joints.elbow.disturbance":
+                                    {"kind": "sine", "amplitude": 4.0, "omega": 6.0}})
+    signal = sc.joint("elbow").disturbance
+    chunks = []
+    trace = Simulation(sc).run(on_chunk=chunks.append, chunk_s=0.1)
+    col = trace.col("elbow", "disturbance")
+    assert np.array_equal(col, signal.value(trace.t)[0]) and np.ptp(col) > 1.0
+    assert len(chunks) == 3 and sum(len(c) for c in chunks) == len(trace)
+    for c in chunks:
+        assert np.array_equal(c.col("elbow", "disturbance"), signal.value(c.t)[0])
+    col[:] = 0.0  # writable, and not the kept rows: the next run's trace is unchanged
+    again = Simulation(sc).run()
+    assert np.array_equal(again.col("elbow", "disturbance"), signal.value(again.t)[0])
