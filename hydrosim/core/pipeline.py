@@ -180,7 +180,7 @@ def torque_limits(t, u, first, n, FS, FST):
     return u
 
 
-@jitable
+@jitable(inline=True)
 def record_phys(i, k, JS, AP, AS, PHYS, qfrc_actuator, qacc):
     """applied, qdd and the actuator's signals of joint i in the first physics step of row k."""
     dof = int(JS[i, J_DOF])
@@ -190,7 +190,7 @@ def record_phys(i, k, JS, AP, AS, PHYS, qfrc_actuator, qacc):
         actuator_record(JS[i, J_ACT], i, AP, AS, PHYS, k, N_PHYS_BASE)
 
 
-@jitable
+@jitable(inline=True)
 def begin_row(k, t, JS, ST, NOISE, FS, FST, RING, DRAW, LANE, BPOS, BQUAT, qpos, qvel, xpos, xquat):
     """Log q, qd and the body poses of row k; measure the due joints. True if a due joint's law is Python."""
     need = False
@@ -224,7 +224,7 @@ def begin_row(k, t, JS, ST, NOISE, FS, FST, RING, DRAW, LANE, BPOS, BQUAT, qpos,
     return need
 
 
-@jitable
+@jitable(inline=True)
 def sample_laws(k, t, JS, ST, AP, AS, P, X, SIG, PO, XO, SIGO, REF, FS, FST, LANE, qvel, ctrl):
     """The due joints' laws, observers, fault values and commands at row k; -1, or the joint with a
     non-finite command."""

@@ -365,7 +365,8 @@ class Program:
             given.update({name: ph[c] for c, name in enumerate(self.phys_names[i])})
             x, xd, xdd = (self.REF[i, r, start:stop] for r in pl.REF_ROWS.indices)
             given.update(ref=x, ref_d=xd, ref_dd=xdd, error=given["q"] - x,
-                         disturbance=j.disturbance.value(t[start:stop])[0])
+                         disturbance=reference_rows(j.disturbance, self.n_rows, self.base * sim.scenario.physics_dt)
+                         [0, start:stop].copy())
             for name in BASE_SIGNALS:
                 out[f"{j.name}/{name}"] = np.ascontiguousarray(given.pop(name))
             for name in self.lane_names[i][4:] + self.phys_names[i][2:]:
