@@ -251,6 +251,57 @@ def cli_cost(path: str, repeats: int) -> dict:
             "phases_s": {k: {name: statistics.median(v) for name, v in ph.items()} for k, ph in phases.items()}}
 
 
+# a fresh process with what the command has imported when it starts its writer (hydrosim/cli.py: the command's
+# modules and the scenario loaded), which then writes the demo's recording ``repeats`` times with a forked writer
+# and with a fresh interpreter, alternating; prints [kind, the writer's CPU s] for each (RUSAGE_CHILDREN: the
+# writer is this process's child, waited for by stop_writer)
+_WRITER_CPU = """
+import json, pickle, resource, sys, tempfile
+sys.path.insert(0, {root!r})
+import hydrosim.cli
+from hydrosim.core.scenario import load
+load({scenario!r})
+from hydrosim.outputs.recording import forking, sinks
+trace = pickle.load(open({trace!r}, "rb"))
+real, out = forking.fork_writer, []
+def fresh(serve):
+    return None
+def forked(serve):
+    writer = real(serve)
+    assert writer is not None, forking.fork_refusal()
+    return writer
+for i in range({repeats}):
+    for kind in (("forked", "fresh") if i % 2 == 0 else ("fresh", "forked")):
+        forking.fork_writer = forked if kind == "forked" else fresh
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        sinks.write_recording(tempfile.mkdtemp() + "/recording.rrd", trace, scenarios=load({scenario!r}))
+        sinks.stop_writer()
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        out.append([kind, after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime])
+print(json.dumps(out))
+"""
+
+
+def writer_cpu(repeats: int) -> dict:
+    """The recording writer's CPU for the demo's recording: forked from the command (what it does where a fork is
+    safe, hydrosim/outputs/recording/forking.py) against a fresh interpreter (otherwise), interleaved in one fresh
+    process that holds what the command holds when it starts its writer; medians and the median per-pair ratio."""
+    import pickle
+
+    trace = hydrosim.run_scenario(hydrosim.load(ROOT / DEMO)).trace
+    job = Path(tempfile.mkdtemp()) / "trace.pkl"
+    job.write_bytes(pickle.dumps(trace))
+    code = _WRITER_CPU.format(root=str(ROOT), scenario=str(ROOT / DEMO), trace=str(job), repeats=repeats)
+    load = os.getloadavg()[0]
+    proc = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True, cwd=ROOT,
+                          env={**os.environ, "PYTHONSAFEPATH": "1"})
+    got = json.loads(proc.stdout.splitlines()[-1])
+    cpu = {k: [c for kind, c in got if kind == k] for k in ("forked", "fresh")}
+    return {"scenario": DEMO, "repeats": repeats, "cpu_s": {k: statistics.median(v) for k, v in cpu.items()},
+            "pair_ratio": statistics.median(a / b for a, b in zip(cpu["forked"], cpu["fresh"], strict=True)),
+            "load_avg_1m": {"start": load, "end": os.getloadavg()[0]}}
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--repeats", type=int, default=7)
@@ -279,6 +330,10 @@ def main(argv=None) -> int:
     print(f"  {'phase (medians, s)':40s} {'rec':>7s} {'no_rec':>7s}")
     for name, value in cli["phases_s"]["rec"].items():
         print(f"  {name:40s} {value:7.3f} {cli['phases_s']['no_rec'][name]:7.3f}")
+    wc = writer_cpu(args.repeats)
+    print(f"the recording's writer, CPU for the demo's recording: {wc['cpu_s']['forked']:.2f} s forked from the "
+          f"command, {wc['cpu_s']['fresh']:.2f} s as a fresh interpreter (per pair {wc['pair_ratio']:.2f}x)",
+          flush=True)
     pv = per_value(args.repeats)
     print(f"per logged value ({pv['values']['whole']:,} values): {pv['ns_per_value']['ours']:.1f} ns (write_here) vs "
           f"{pv['ns_per_value']['rerun']:.1f} ns (Rerun's send_columns), ratio {pv['ratio']:.2f} (target <= 1.5); "
@@ -287,7 +342,7 @@ def main(argv=None) -> int:
     doc = {"command": "python benchmarks/bench_outputs.py " + " ".join(argv if argv is not None else sys.argv[1:]),
            "repeats": args.repeats, "machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
                                                 "load_avg_1m": load[0], "niceness": os.nice(0)},
-           "scenarios": rows, "cli": cli, "per_value": pv,
+           "scenarios": rows, "cli": cli, "writer_cpu": wc, "per_value": pv,
            "max_overhead_pct": max(r["overhead_pct"] for r in rows),
            "max_size_ratio": max(r["size_ratio"] for r in rows)}
     if args.cli:

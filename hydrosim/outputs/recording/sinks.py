@@ -47,7 +47,7 @@ __all__ = ["LiveViewer", "PendingRecording", "begin_recording", "room_to_write_b
 
 _HEADER = struct.Struct("<Q")
 _lock = threading.RLock()
-_writer: subprocess.Popen | None = None
+_writer = None  # a subprocess.Popen or a forking.ForkedWriter
 _written = 0  # recordings written by the current writer
 _sent = 0  # recordings sent to the current writer
 _pending: list[PendingRecording] = []  # sent to the current writer, no reply read yet (in the order sent)
@@ -83,13 +83,19 @@ def _receive(stream):
 
 
 def start_writer() -> None:
-    """Start the writer process (it imports Rerun at once), unless it runs. Idempotent."""
+    """Start the writer process (it imports Rerun at once), unless it runs: a fork of this process where that is
+    safe (:mod:`hydrosim.outputs.recording.forking`), else a fresh interpreter. Idempotent."""
     global _writer, _written, _sent, _owner
     with _lock:
         if _writer is not None and _owner == os.getpid() and _writer.poll() is None:
             return
         _lose_pending()  # a dead writer's (a forked child's are its parent's)
         _written, _sent, _owner = 0, 0, os.getpid()
+        from hydrosim.outputs.recording.forking import fork_writer
+
+        _writer = fork_writer(serve)  # inherits this process's imports, where a fork is safe
+        if _writer is not None:
+            return
         root = str(Path(__file__).resolve().parents[3])  # the directory holding the hydrosim package
         code = f"import sys; sys.path.insert(0, {root!r}); from hydrosim.outputs.recording.sinks import serve; serve()"
         from hydrosim.children import child_environ  # PYTHONSAFEPATH: `-c` puts no current directory on sys.path
@@ -139,7 +145,7 @@ atexit.register(stop_writer)
 class PendingRecording:
     """A recording sent to the writer (or to be written here): :meth:`result` waits for it."""
 
-    def __init__(self, path: str, job: tuple, writer: subprocess.Popen | None) -> None:
+    def __init__(self, path: str, job: tuple, writer) -> None:
         self._path, self._job, self._writer = path, job, writer
         self._reply: tuple | None = None  # (ok, recording id or exception, [(warning, category)])
         self._done: str | None = None
