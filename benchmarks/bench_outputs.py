@@ -1,6 +1,7 @@
 """What writing recording.rrd adds to a run, measured side by side (not a test).
 
     python benchmarks/bench_outputs.py [--repeats 7] [--scenario PATH ...] [--cli] [--json FILE]
+    python benchmarks/bench_outputs.py --writers [--repeats 7] [--scenario PATH ...]   # forked vs fresh writer
 
 Per scenario, in one warm process (imports and JIT caches done), interleaved ``--repeats`` times, medians of
 wall times (s) of :func:`hydrosim.run_scenario`:
@@ -26,6 +27,11 @@ is the slope between the whole trace and its first quarter: what each further lo
 parts (the stored layout, properties, events, opening the file) cancelling; those are reported too
 (``fixed_s``), and the ratio of the whole files (``whole_ratio``). Target: slope ratio <= 1.5.
 The JSON file holds every number printed (docs cite it, never by hand).
+
+``--writers``: only, per scenario (default :data:`WRITERS_DEFAULT`), the whole ``hydrosim run`` without the
+recording, with it as it is written (the writer forked from the command, hydrosim/outputs/recording/forking.py)
+and with the writer a fresh interpreter (the command with ``fork_writer`` made to refuse), interleaved, written
+to docs/performance/writers.json.
 """
 
 from __future__ import annotations
@@ -302,13 +308,69 @@ def writer_cpu(repeats: int) -> dict:
             "load_avg_1m": {"start": load, "end": os.getloadavg()[0]}}
 
 
+#: the scenarios of ``--writers`` by default (short and long runs, one joint and three)
+WRITERS_DEFAULT = ["scenarios/elbow_step.toml", "scenarios/three_joint_demo.toml",
+                   "scenarios/paper_spo_sine_lam20.toml", "scenarios/faults/actuator_faults.toml"]
+# the real command with its writer started as a fresh interpreter (what it did before the fork, and does where a
+# fork is refused): hydrosim.outputs.recording.forking.fork_writer made to refuse
+_FRESH_WRITER = ("import sys; sys.path.insert(0, {root!r}); from hydrosim.outputs.recording import forking; "
+                 "forking.fork_writer = lambda serve: None; from hydrosim.cli import main; "
+                 "sys.exit(main(sys.argv[1:]))")
+
+
+def writers(paths: list[str], repeats: int) -> dict:
+    """Per scenario, the whole ``hydrosim run`` without the recording, with it (the writer forked) and with it
+    written by a fresh interpreter, interleaved (the order rotated each repeat): medians, the medians of the
+    repeats' own ratios to ``--no-record``, the CPU of the command with its children, the load."""
+    fresh = [sys.executable, "-c", _FRESH_WRITER.format(root=str(ROOT))]
+    module = [sys.executable, "-m", "hydrosim.cli"]
+    arms = {"no_rec": (module, ["--no-record"]), "forked": (module, []), "fresh": (fresh, [])}
+    rows = []
+    for path in paths:
+        _process([*module, "run", str(ROOT / path), "--out", tempfile.mkdtemp() + "/r"])  # warm caches
+        wall: dict[str, list[float]] = {k: [] for k in arms}
+        cpu: dict[str, list[float]] = {k: [] for k in arms}
+        loads = []
+        names = list(arms)
+        for i in range(repeats):
+            loads.append(os.getloadavg()[0])
+            for kind in names[i % 3:] + names[:i % 3]:
+                exe, extra = arms[kind]
+                w, c, _ = _command_cpu([*exe, "run", str(ROOT / path), "--out", tempfile.mkdtemp() + "/r", *extra])
+                wall[kind].append(w)
+                cpu[kind].append(c)
+        med = {k: statistics.median(v) for k, v in wall.items()}
+        pair = {k: 100.0 * (statistics.median(a / b for a, b in zip(wall[k], wall["no_rec"], strict=True)) - 1.0)
+                for k in ("forked", "fresh")}
+        rows.append({"scenario": path, "median_s": med, "cpu_s": {k: statistics.median(v) for k, v in cpu.items()},
+                     "overhead_pct": {k: 100.0 * (med[k] - med["no_rec"]) / med["no_rec"] for k in ("forked", "fresh")},
+                     "pair_overhead_pct": pair,
+                     "load_avg_1m": {"min": min(loads), "median": statistics.median(loads), "max": max(loads)}})
+        r = rows[-1]
+        print(f"{path:42s} no_rec {med['no_rec']:.2f} s; forked {med['forked']:.2f} s "
+              f"({r['overhead_pct']['forked']:+.0f}%, per pair {pair['forked']:+.0f}%); fresh {med['fresh']:.2f} s "
+              f"({r['overhead_pct']['fresh']:+.0f}%, per pair {pair['fresh']:+.0f}%); CPU {r['cpu_s']['no_rec']:.2f} / "
+              f"{r['cpu_s']['forked']:.2f} / {r['cpu_s']['fresh']:.2f} s; load {r['load_avg_1m']['median']:.1f}",
+              flush=True)
+    return {"repeats": repeats, "machine": {"cpus": os.cpu_count(), "niceness": os.nice(0)}, "scenarios": rows}
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--repeats", type=int, default=7)
     p.add_argument("--scenario", action="append")
     p.add_argument("--cli", action="store_true", help="also the command line, a fresh process each time")
     p.add_argument("--json", default=str(ROOT / "docs" / "performance" / "outputs.json"))
+    p.add_argument("--writers", action="store_true",
+                   help="only the whole command with the writer forked against a fresh interpreter (--writers-json)")
+    p.add_argument("--writers-json", default=str(ROOT / "docs" / "performance" / "writers.json"))
     args = p.parse_args(argv)
+    if args.writers:
+        doc = writers(args.scenario or WRITERS_DEFAULT, args.repeats)
+        doc["command"] = "python benchmarks/bench_outputs.py " + " ".join(argv if argv is not None else sys.argv[1:])
+        Path(args.writers_json).write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+        print(f"written {args.writers_json}")
+        return 0
     print(f"{args.repeats} interleaved repeats; medians (s); overhead = (rec - no_rec) / no_rec")
     print(f"{'scenario':42s} {'rows':>6s} {'no_rec':>7s} {'rec':>7s} {'rrd':>7s} {'overhead':>8s} {'rrd/parquet':>11s}")
     rows = []

@@ -158,7 +158,7 @@ def render(results: dict) -> str:
                   f"| `hydrosim run {c['scenario'].removeprefix('scenarios/').removesuffix('.toml')}`, whole "
                   f"command | {c['median_s']['rec']:.2f} s | {c['median_s']['no_rec']:.2f} s | "
                   f"{c['overhead_pct']:+.1f} % | <= +15 %: {'met' if c['overhead_pct'] <= 15 else 'NOT met'} |",
-                  *_cli_cpu(c), "", *_cli_scenarios(out), *_cli_phases(c),
+                  *_cli_cpu(c), "", *_cli_scenarios(out), *_cli_phases(c), *_writer_cpu(out.get("writer_cpu")),
                   f"Per logged value ({pv['values']['whole']:,} values of `{pv['scenario']}`, the slope between the "
                   "whole trace and its first quarter):",
                   f"{pv['ns_per_value']['ours']:.0f} ns writing the recording in process against "
@@ -167,6 +167,7 @@ def render(results: dict) -> str:
                   f"part (the stored layout, properties, events) {pv['fixed_s']['ours'] * 1e3:.0f} ms against "
                   f"{pv['fixed_s']['rerun'] * 1e3:.0f} ms.",
                   f"Largest recording.rrd / trace.parquet over the bundled scenarios: {out['max_size_ratio']:.2f}.", ""]
+    lines += _writers(results.get("writers"))
     return "\n".join(lines)
 
 
@@ -208,6 +209,38 @@ def _cli_cpu(c: dict) -> list[str]:
             f"{100 * (rec - no) / no:+.1f} % | |"]
 
 
+def _writer_cpu(wc: dict | None) -> list[str]:
+    """The recording writer's CPU, forked from the command against a fresh interpreter (bench_outputs.writer_cpu)."""
+    if not wc:
+        return []
+    f, n = wc["cpu_s"]["forked"], wc["cpu_s"]["fresh"]
+    load = wc["load_avg_1m"]
+    return [f"The recording's writer, CPU time for `{wc['scenario']}`'s recording ({wc['repeats']} interleaved pairs "
+            f"in one process holding what the command holds when it starts its writer; load {load['start']:.1f} to "
+            f"{load['end']:.1f}): {f:.2f} s forked from the command (hydrosim/outputs/recording/forking.py: it "
+            f"imports Rerun and hydrosim's writing modules) against {n:.2f} s as a fresh interpreter (Python, numpy, "
+            f"pyarrow, hydrosim's modules and Rerun); per pair {wc['pair_ratio']:.2f}x.", ""]
+
+
+def _writers(w: dict | None) -> list[str]:
+    """The whole command with the writer forked against a fresh interpreter (bench_outputs.py --writers)."""
+    if not w:
+        return []
+    lines = [f"The writer forked against a fresh interpreter, whole `hydrosim run` (`{w['command']}`; "
+             f"{w['repeats']} repeats of the three commands, interleaved, the order rotated; niceness "
+             f"{w['machine']['niceness']}; overhead over `--no-record` from the medians, and per pair):", "",
+             "| scenario | without (s) | forked (s) | overhead | per pair | fresh (s) | overhead | per pair "
+             "| CPU without / forked / fresh (s) | load (1 min) |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for r in w["scenarios"]:
+        m, o, pp, c, ld = r["median_s"], r["overhead_pct"], r["pair_overhead_pct"], r["cpu_s"], r["load_avg_1m"]
+        lines.append(f"| `{r['scenario'].removeprefix('scenarios/').removesuffix('.toml')}` | {m['no_rec']:.2f} | "
+                     f"{m['forked']:.2f} | {o['forked']:+.1f} % | {pp['forked']:+.1f} % | {m['fresh']:.2f} | "
+                     f"{o['fresh']:+.1f} % | {pp['fresh']:+.1f} % | {c['no_rec']:.2f} / {c['forked']:.2f} / "
+                     f"{c['fresh']:.2f} | {ld['min']:.1f}-{ld['max']:.1f} |")
+    return [*lines, ""]
+
+
 def _cli_phases(c: dict) -> list[str]:
     """Where the command's time goes (benchmarks/cli_phases.py), with and without the recording."""
     ph = c.get("phases_s")
@@ -215,8 +248,8 @@ def _cli_phases(c: dict) -> list[str]:
         return []
     rec, no = ph["rec"], ph["no_rec"]
     lines = [f"Where the time goes (`benchmarks/cli_phases.py`, {c['repeats']} more interleaved repeats, medians of "
-             "each phase; the recording's writer process starts once the input is validated, before the simulation is "
-             "imported, and imports Rerun while this process imports, prepares and runs):", "",
+             "each phase; the recording's writer process starts (forked) once the input is validated, before the "
+             "simulation is imported, and imports Rerun while this process imports, prepares and runs):", "",
              "| phase | with the recording (s) | without (s) | difference (s) |", "|---|---:|---:|---:|"]
     for name in rec:
         lines.append(f"| {name} | {rec[name]:.3f} | {no.get(name, 0.0):.3f} | {rec[name] - no.get(name, 0.0):+.3f} |")

@@ -9,7 +9,9 @@ it), and no public API reaches it. So recordings are written in a writer process
 Rerun for them and its thread count and memory stay bounded however many it writes; the writer is replaced by a
 fresh one after :data:`WRITER_RECORDINGS` recordings, which bounds its own. It also takes ``import rerun``
 (0.5-0.9 s, more than writing a run's recording) off the command's path: ``hydrosim run`` starts it
-(:func:`start_writer`) before the run, so Rerun loads while the run simulates.
+(:func:`start_writer`) before the run, so Rerun loads while the run simulates. Where that is safe it is a fork of
+this process (:mod:`hydrosim.outputs.recording.forking`: it inherits numpy, MuJoCo and hydrosim's modules, and
+imports only Rerun), else a fresh interpreter; both serve the same pipe protocol.
 
 The writer receives the traces and their :class:`RunContext` (pickled over a pipe) and writes with
 :func:`hydrosim.outputs.recording.writing.write_here`, the same code as in process; errors and warnings come back
