@@ -1,6 +1,7 @@
 """What writing recording.rrd adds to a run, measured side by side (not a test).
 
     python benchmarks/bench_outputs.py [--repeats 7] [--scenario PATH ...] [--cli] [--json FILE]
+    python benchmarks/bench_outputs.py --writers [--repeats 7] [--scenario PATH ...]   # forked vs fresh writer
 
 Per scenario, in one warm process (imports and JIT caches done), interleaved ``--repeats`` times, medians of
 wall times (s) of :func:`hydrosim.run_scenario`:
@@ -26,6 +27,11 @@ is the slope between the whole trace and its first quarter: what each further lo
 parts (the stored layout, properties, events, opening the file) cancelling; those are reported too
 (``fixed_s``), and the ratio of the whole files (``whole_ratio``). Target: slope ratio <= 1.5.
 The JSON file holds every number printed (docs cite it, never by hand).
+
+``--writers``: only, per scenario (default :data:`WRITERS_DEFAULT`), the whole ``hydrosim run`` without the
+recording, with it as it is written (the writer forked from the command, hydrosim/outputs/recording/forking.py)
+and with the writer a fresh interpreter (the command with ``fork_writer`` made to refuse), interleaved, written
+to docs/performance/writers.json.
 """
 
 from __future__ import annotations
@@ -251,13 +257,120 @@ def cli_cost(path: str, repeats: int) -> dict:
             "phases_s": {k: {name: statistics.median(v) for name, v in ph.items()} for k, ph in phases.items()}}
 
 
+# a fresh process with what the command has imported when it starts its writer (hydrosim/cli.py: the command's
+# modules and the scenario loaded), which then writes the demo's recording ``repeats`` times with a forked writer
+# and with a fresh interpreter, alternating; prints [kind, the writer's CPU s] for each (RUSAGE_CHILDREN: the
+# writer is this process's child, waited for by stop_writer)
+_WRITER_CPU = """
+import json, pickle, resource, sys, tempfile
+sys.path.insert(0, {root!r})
+import hydrosim.cli
+from hydrosim.core.scenario import load
+load({scenario!r})
+from hydrosim.outputs.recording import forking, sinks
+trace = pickle.load(open({trace!r}, "rb"))
+real, out = forking.fork_writer, []
+def fresh(serve):
+    return None
+def forked(serve):
+    writer = real(serve)
+    assert writer is not None, forking.fork_refusal()
+    return writer
+for i in range({repeats}):
+    for kind in (("forked", "fresh") if i % 2 == 0 else ("fresh", "forked")):
+        forking.fork_writer = forked if kind == "forked" else fresh
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        sinks.write_recording(tempfile.mkdtemp() + "/recording.rrd", trace, scenarios=load({scenario!r}))
+        sinks.stop_writer()
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        out.append([kind, after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime])
+print(json.dumps(out))
+"""
+
+
+def writer_cpu(repeats: int) -> dict:
+    """The recording writer's CPU for the demo's recording: forked from the command (what it does where a fork is
+    safe, hydrosim/outputs/recording/forking.py) against a fresh interpreter (otherwise), interleaved in one fresh
+    process that holds what the command holds when it starts its writer; medians and the median per-pair ratio."""
+    import pickle
+
+    trace = hydrosim.run_scenario(hydrosim.load(ROOT / DEMO)).trace
+    job = Path(tempfile.mkdtemp()) / "trace.pkl"
+    job.write_bytes(pickle.dumps(trace))
+    code = _WRITER_CPU.format(root=str(ROOT), scenario=str(ROOT / DEMO), trace=str(job), repeats=repeats)
+    load = os.getloadavg()[0]
+    proc = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True, cwd=ROOT,
+                          env={**os.environ, "PYTHONSAFEPATH": "1"})
+    got = json.loads(proc.stdout.splitlines()[-1])
+    cpu = {k: [c for kind, c in got if kind == k] for k in ("forked", "fresh")}
+    return {"scenario": DEMO, "repeats": repeats, "cpu_s": {k: statistics.median(v) for k, v in cpu.items()},
+            "pair_ratio": statistics.median(a / b for a, b in zip(cpu["forked"], cpu["fresh"], strict=True)),
+            "load_avg_1m": {"start": load, "end": os.getloadavg()[0]}}
+
+
+#: the scenarios of ``--writers`` by default (short and long runs, one joint and three)
+WRITERS_DEFAULT = ["scenarios/elbow_step.toml", "scenarios/three_joint_demo.toml",
+                   "scenarios/paper_spo_sine_lam20.toml", "scenarios/faults/actuator_faults.toml"]
+# the real command with its writer started as a fresh interpreter (what it did before the fork, and does where a
+# fork is refused): hydrosim.outputs.recording.forking.fork_writer made to refuse
+_FRESH_WRITER = ("import sys; sys.path.insert(0, {root!r}); from hydrosim.outputs.recording import forking; "
+                 "forking.fork_writer = lambda serve: None; from hydrosim.cli import main; "
+                 "sys.exit(main(sys.argv[1:]))")
+
+
+def writers(paths: list[str], repeats: int) -> dict:
+    """Per scenario, the whole ``hydrosim run`` without the recording, with it (the writer forked) and with it
+    written by a fresh interpreter, interleaved (the order rotated each repeat): medians, the medians of the
+    repeats' own ratios to ``--no-record``, the CPU of the command with its children, the load."""
+    fresh = [sys.executable, "-c", _FRESH_WRITER.format(root=str(ROOT))]
+    module = [sys.executable, "-m", "hydrosim.cli"]
+    arms = {"no_rec": (module, ["--no-record"]), "forked": (module, []), "fresh": (fresh, [])}
+    rows = []
+    for path in paths:
+        _process([*module, "run", str(ROOT / path), "--out", tempfile.mkdtemp() + "/r"])  # warm caches
+        wall: dict[str, list[float]] = {k: [] for k in arms}
+        cpu: dict[str, list[float]] = {k: [] for k in arms}
+        loads = []
+        names = list(arms)
+        for i in range(repeats):
+            loads.append(os.getloadavg()[0])
+            for kind in names[i % 3:] + names[:i % 3]:
+                exe, extra = arms[kind]
+                w, c, _ = _command_cpu([*exe, "run", str(ROOT / path), "--out", tempfile.mkdtemp() + "/r", *extra])
+                wall[kind].append(w)
+                cpu[kind].append(c)
+        med = {k: statistics.median(v) for k, v in wall.items()}
+        pair = {k: 100.0 * (statistics.median(a / b for a, b in zip(wall[k], wall["no_rec"], strict=True)) - 1.0)
+                for k in ("forked", "fresh")}
+        rows.append({"scenario": path, "median_s": med, "cpu_s": {k: statistics.median(v) for k, v in cpu.items()},
+                     "overhead_pct": {k: 100.0 * (med[k] - med["no_rec"]) / med["no_rec"] for k in ("forked", "fresh")},
+                     "pair_overhead_pct": pair,
+                     "load_avg_1m": {"min": min(loads), "median": statistics.median(loads), "max": max(loads)}})
+        r = rows[-1]
+        print(f"{path:42s} no_rec {med['no_rec']:.2f} s; forked {med['forked']:.2f} s "
+              f"({r['overhead_pct']['forked']:+.0f}%, per pair {pair['forked']:+.0f}%); fresh {med['fresh']:.2f} s "
+              f"({r['overhead_pct']['fresh']:+.0f}%, per pair {pair['fresh']:+.0f}%); CPU {r['cpu_s']['no_rec']:.2f} / "
+              f"{r['cpu_s']['forked']:.2f} / {r['cpu_s']['fresh']:.2f} s; load {r['load_avg_1m']['median']:.1f}",
+              flush=True)
+    return {"repeats": repeats, "machine": {"cpus": os.cpu_count(), "niceness": os.nice(0)}, "scenarios": rows}
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--repeats", type=int, default=7)
     p.add_argument("--scenario", action="append")
     p.add_argument("--cli", action="store_true", help="also the command line, a fresh process each time")
     p.add_argument("--json", default=str(ROOT / "docs" / "performance" / "outputs.json"))
+    p.add_argument("--writers", action="store_true",
+                   help="only the whole command with the writer forked against a fresh interpreter (--writers-json)")
+    p.add_argument("--writers-json", default=str(ROOT / "docs" / "performance" / "writers.json"))
     args = p.parse_args(argv)
+    if args.writers:
+        doc = writers(args.scenario or WRITERS_DEFAULT, args.repeats)
+        doc["command"] = "python benchmarks/bench_outputs.py " + " ".join(argv if argv is not None else sys.argv[1:])
+        Path(args.writers_json).write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+        print(f"written {args.writers_json}")
+        return 0
     print(f"{args.repeats} interleaved repeats; medians (s); overhead = (rec - no_rec) / no_rec")
     print(f"{'scenario':42s} {'rows':>6s} {'no_rec':>7s} {'rec':>7s} {'rrd':>7s} {'overhead':>8s} {'rrd/parquet':>11s}")
     rows = []
@@ -279,6 +392,10 @@ def main(argv=None) -> int:
     print(f"  {'phase (medians, s)':40s} {'rec':>7s} {'no_rec':>7s}")
     for name, value in cli["phases_s"]["rec"].items():
         print(f"  {name:40s} {value:7.3f} {cli['phases_s']['no_rec'][name]:7.3f}")
+    wc = writer_cpu(args.repeats)
+    print(f"the recording's writer, CPU for the demo's recording: {wc['cpu_s']['forked']:.2f} s forked from the "
+          f"command, {wc['cpu_s']['fresh']:.2f} s as a fresh interpreter (per pair {wc['pair_ratio']:.2f}x)",
+          flush=True)
     pv = per_value(args.repeats)
     print(f"per logged value ({pv['values']['whole']:,} values): {pv['ns_per_value']['ours']:.1f} ns (write_here) vs "
           f"{pv['ns_per_value']['rerun']:.1f} ns (Rerun's send_columns), ratio {pv['ratio']:.2f} (target <= 1.5); "
@@ -287,7 +404,7 @@ def main(argv=None) -> int:
     doc = {"command": "python benchmarks/bench_outputs.py " + " ".join(argv if argv is not None else sys.argv[1:]),
            "repeats": args.repeats, "machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
                                                 "load_avg_1m": load[0], "niceness": os.nice(0)},
-           "scenarios": rows, "cli": cli, "per_value": pv,
+           "scenarios": rows, "cli": cli, "writer_cpu": wc, "per_value": pv,
            "max_overhead_pct": max(r["overhead_pct"] for r in rows),
            "max_size_ratio": max(r["size_ratio"] for r in rows)}
     if args.cli:
