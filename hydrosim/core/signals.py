@@ -72,9 +72,14 @@ def kept_per_signal(maxsize: int) -> Callable:
 
 
 def _broadcast(t, *arrays):
-    scalar = np.ndim(t) == 0
-    out = [np.broadcast_to(np.asarray(a, dtype=float), np.shape(t)).copy() for a in arrays]
-    return tuple(float(a) for a in out) if scalar else tuple(out)
+    """The signal's (x, xd, xdd) at ``t``: floats for a scalar ``t``, else new float arrays of t's shape (an
+    input of that shape copied, a scalar repeated; the same values as broadcasting each)."""
+    if np.ndim(t) == 0:
+        return tuple(float(np.broadcast_to(np.asarray(a, dtype=float), ())) if np.ndim(a) else float(a)
+                     for a in arrays)
+    shape = np.shape(t)
+    return tuple(np.array(a, dtype=float, order="C") if np.shape(a) == shape else
+                 np.broadcast_to(np.asarray(a, dtype=float), shape).copy() for a in arrays)
 
 
 @dataclass(frozen=True)

@@ -147,7 +147,7 @@ def solvers() -> tuple:
 
 def float_consts(k: ValveConsts) -> ValveConsts:
     """The constants as floats (one compiled signature)."""
-    return ValveConsts(*(float(c) for c in k))
+    return ValveConsts._make(map(float, k))
 
 
 class Equilibrium(NamedTuple):
