@@ -125,6 +125,11 @@ class Observation:
     message: str = ""
 
 
+#: numpy's float64 dtype (the builtin dtypes are singletons: ``is`` costs less than ``==`` on the step path;
+#: another float64, as one of the other byte order, takes the ordinary path)
+_F64 = np.dtype(np.float64)
+
+
 def _joint(z: list[float]) -> JointObservation:
     """``JointObservation(*z)``, made as its frozen dataclass makes it but without its five ``object.__setattr__``
     calls (the thin step path builds one per sample: 0.8 against 1.8 us here); equal to it, field for field."""
@@ -168,6 +173,8 @@ class Session:
         self._buffers = stepping.buffers(1, len(self._columns))
         self._counts = (np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64))
         self._shape1 = (len(self._columns),)
+        # where each external joint's numbers start in the one-sample path's flat record (stepping.IO_JOINT)
+        self._io_joints = tuple((c, stepping.IO_JOINT + stepping.IO_PER_JOINT * e) for e, c in enumerate(self._columns))
         self._one: tuple | None = None  # (the run, what _step1 calls for it)
         warm_step_path(Session)
 
@@ -224,7 +231,7 @@ class Session:
         :attr:`columns`; an array goes straight into the pipeline (no dictionaries per sample). Returns the
         observation at the last of the k samples (earlier if the run ends)."""
         if k is None and type(commands) is np.ndarray and commands.shape == self._shape1 and \
-                commands.dtype == np.float64 and (obs := self._step1(commands)) is not None:
+                commands.dtype is _F64 and (obs := self._step1(commands)) is not None:
             return obs
         with self._lock:
             run = self._require()
@@ -324,65 +331,59 @@ class Session:
             return self._hold(run, np.zeros((1, len(self._columns))), n, policy)
 
     def _step1(self, u: np.ndarray) -> Observation | None:
-        """``step(u)`` of one sample, ``u`` a float64 array of (joints,): the thin path (docs/performance.md, "The
-        step boundary"): the commands checked as Python floats, written into this session's own buffer, and
-        :func:`hydrosim.core.stepping.hold`'s compiled code called without numba's type dispatch. None (nothing
-        changed) when it does not apply: no run, an ended run or one with Python code at its samples, or a bad
-        command (then :meth:`step`'s checks raise as they always do)."""
+        """``step(u)`` of one sample, ``u`` a float64 array of (joints,): the thin path (docs/serving.md, "The
+        step boundary"): one compiled call (:func:`hydrosim.core.stepping.step_one`, without numba's type
+        dispatch) checks the commands, writes them into the pipeline, runs the sample and leaves what the
+        observation needs in one flat array. None (nothing changed) when it does not apply: no run, an ended run
+        or one with Python code at its samples, an array not C-contiguous, or a bad command (then :meth:`step`'s
+        checks raise as they always do)."""
         with self._lock:
             run = self._run
             one = self._one
             if one is None or one[0] is not run:
                 one = self._one = (run, self._thin(run))
             thin = one[1]
-            if thin is None or not run.waiting:
+            if thin is None or not run.waiting or not u.flags.c_contiguous:
                 return None
-            ep, box, args, flat, spool, timer = thin
-            values = u.tolist()
-            for x, lo, hi in zip(values, self._lo_list, self._hi_list, strict=True):
-                if not (x - x == 0.0 and lo <= x <= hi):  # not finite (nan, inf) or out of range: step raises
-                    return None
-            if spool is None:
-                for e, x in enumerate(values):
-                    flat[e] = x
-            else:  # as _torque_array, float by float (the same two IEEE operations)
-                for e, (x, x0, g, valve) in enumerate(zip(values, *spool, strict=True)):
-                    flat[e] = (x - x0) * g if valve else x
+            ep, box, io, timer = thin
             t0 = time.perf_counter()
             try:
                 if deferring():
                     with interruptible(), timer:
-                        ep(box)
+                        code = ep(box, u)
                 else:
                     with timer:
-                        ep(box)
+                        code = ep(box, u)
             except KeyboardInterrupt as exc:
                 run.spent(time.perf_counter() - t0)
                 run.interrupted(exc)
                 return self._observe()
             run.spent(time.perf_counter() - t0)
-            obs, due, t, out = args[4:8]
-            code, _, self.applied_row = out[0].tolist()
+            if code == stepping.BAD_COMMAND:
+                return None
+            v = io.tolist()
+            self.applied_row = int(v[stepping.IO_APPLIED])
             if code != pl.NEED_PYTHON:
                 run.settle(code)
                 return self._observe()
-            names = self._columns
-            z = obs[0].tolist()
-            joints = {names[e]: _joint(z[e]) for e, d in enumerate(due[0].tolist()) if d}
-            return _running(t[0].item(), joints)
+            joints = {}
+            for name, j in self._io_joints:  # a loop, not a comprehension (its own frame costs ~0.3 us)
+                if v[j]:
+                    joints[name] = _joint(v[j + 1: j + stepping.IO_PER_JOINT])
+            return _running(v[stepping.IO_T], joints)
 
     def _thin(self, run: Run | None) -> tuple | None:
-        """What :meth:`_step1` calls for ``run``: the compiled entry and its box of arguments (one argument to
-        unbox: :func:`hydrosim.core.stepping.packed`), the arguments (this session's buffers), the
-        command buffer, the spool conversion as lists; None when the run may not be held."""
+        """What :meth:`_step1` calls for ``run``: the compiled entry, its box of arguments (one argument to unbox:
+        :func:`hydrosim.core.stepping.one_world`: this session's buffers, the command ranges, the spool
+        conversion), the flat array it writes, MuJoCo's timer switch; None when the run may not be held."""
         if run is None or not run.holdable:
             return None
-        U = np.zeros((1, 1, len(self._columns)))
-        args = (self._world_list(run)[0], U, np.zeros(1, dtype=np.int64), np.ones(1, dtype=np.int64), *self._buffers,
-                stepping.NO_POLICY)
-        spool = None if self._spool is None else tuple(a.tolist() for a in self._spool)
+        n = len(self._columns)
+        args = (self._world_list(run)[0], np.zeros((1, 1, n)), np.zeros(1, dtype=np.int64),
+                np.ones(1, dtype=np.int64), *self._buffers, stepping.NO_POLICY)
+        x0, g, valve = self._spool if self._spool is not None else (np.zeros(n), np.ones(n), np.zeros(n, dtype=bool))
         # $HYDROSIM_MUJOCO_TIMER is read here, once per run (the environment costs microseconds a step)
-        return (*stepping.packed(args), args, U.reshape(-1), spool, timer_off(keep_timer()))
+        return (*stepping.one_world(args, self._lo, self._hi, x0, g, valve), timer_off(keep_timer()))
 
     def _world_list(self, run: Run) -> tuple[object, int]:
         """The compiled boundary's world list of ``run`` (built once per run) and its chunk of samples."""

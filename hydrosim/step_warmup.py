@@ -39,6 +39,6 @@ def warm_step_path(session_cls) -> None:
         with session_cls(from_dict({**SCENARIO, "name": "warmup_step"}), ["link"], record=False) as s:
             s.reset()
             s.step(np.zeros(1), k=2)
-            s.step(np.zeros(1))  # the one-sample thin path (its packed entry: stepping.packed)
+            s.step(np.zeros(1))  # the one-sample thin path (its compiled entry: stepping.one_world)
     except Exception:  # noqa: BLE001, S110 - an optimisation: never a reason to fail the caller's session
         pass

@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import math
 
+import mujoco
 import numpy as np
 import pytest
 from tests_support import ROOT
@@ -14,6 +15,7 @@ from tests_support import ROOT
 import hydrosim
 from controllers.base import Controller
 from controllers.smc import SMCSPO
+from hydrosim.core import timer
 
 HYDRAULIC = ROOT / "scenarios" / "elbow_hydraulic_sine.toml"
 
@@ -269,6 +271,48 @@ def test_bad_arrays_on_the_thin_path_raise_as_always_and_change_nothing():
         assert s.run.k == 0 and s.signals() == {}
         after = s.step(np.array([1.0]))  # the range's end is a valid command
         assert after.t == pytest.approx(obs.t + sc.joint("elbow").control_dt)
+
+
+def test_a_command_array_that_is_not_contiguous_steps_as_its_copy_does():
+    """The thin path's compiled call reads a C-contiguous array; a strided view (here a column of a (2, 2)
+    array: its second element sits two places on) takes the ordinary path and commands the same as its copy."""
+    sc = hydrosim.load("three_joint_demo", {"duration": 0.1})
+    traces = []
+    for contiguous in (True, False):
+        with hydrosim.open(sc, external=["shoulder", "elbow"]) as s:
+            obs = s.reset()
+            assert s.run.holdable  # no Python law: a contiguous float64 array of (joints,) takes the thin path
+            while not obs.done:
+                m = np.array([[150.0 + obs.t, -7.0], [40.0 * obs.t - 3.0, 11.0]])  # rows: the joints' commands
+                u = m[:, 0]
+                assert u.flags.c_contiguous is False
+                obs = s.step(u.copy() if contiguous else u)
+        traces.append(s.trace)
+    _same_columns(traces[1], traces[0])
+    for name, commands in (("shoulder", (150.0, 150.1)), ("elbow", (-3.0, 1.0))):  # the first column's values
+        u = traces[0].columns[f"{name}/u"]
+        assert commands[0] <= u.min() and u.max() <= commands[1]
+
+
+def test_the_thin_path_runs_with_mujocos_timer_off_and_puts_it_back(monkeypatch):
+    """MuJoCo's stage timers add up only while its timer callback is installed: through thin steps the
+    session's MjData.timer gains no duration, the callback is back after every step, and with
+    $HYDROSIM_MUJOCO_TIMER set (read at the run's first step) it stays on."""
+    installed = timer.timer_callback()
+    if installed is None:
+        pytest.skip("these MuJoCo bindings install no mjcb_time")
+    sc = _smcspo_scenario(0.05)
+    for keep in (False, True):
+        if keep:
+            monkeypatch.setenv(timer.KEEP_ENV, "1")
+        with hydrosim.open(sc, external=["elbow"]) as s:
+            s.reset()
+            step_timer = s.simulation.data.timer[mujoco.mjtTimer.mjTIMER_STEP]
+            before = float(step_timer.duration)
+            for _ in range(10):
+                s.step(np.zeros(1))
+                assert timer.timer_callback() == installed
+            assert (float(step_timer.duration) > before) is keep
 
 
 def test_an_array_of_k_commands_gives_row_s_at_the_s_th_sample_and_a_mapping_can_be_held():

@@ -1,5 +1,6 @@
 """The sine's and the smooth step's values computed once per term (issue 23): the same bits as the forms written
-out term by term (np.sin twice, each power where it appears), for arrays and scalars."""
+out term by term (sin twice, each power where it appears), for arrays and scalars; the terms by the C library
+value by value (math.sin, math.pow: hydrosim.core.libm, the same bits on every CPU)."""
 
 from __future__ import annotations
 
@@ -13,18 +14,29 @@ from hydrosim.core.signals import Sine, SmoothStep
 T = np.linspace(-0.5, 6.0, 6501)
 
 
+def _each(fn, x, *args):
+    """``fn`` (a function of :mod:`math`) value by value over x (an array, or a 0-d one)."""
+    x = np.asarray(x, dtype=float)
+    return np.array([fn(v, *args) for v in x.ravel().tolist()]).reshape(x.shape)
+
+
 def sine_written_out(s: Sine, t):
     arg = s.omega * np.asarray(t, dtype=float) + s.phase + (math.pi / 2 if s.cosine else 0.0)
     a, w = s.amplitude, s.omega
-    return s.offset + a * np.sin(arg), a * w * np.cos(arg), -a * w * w * np.sin(arg)
+    return (s.offset + a * _each(math.sin, arg), a * w * _each(math.cos, arg),
+            -a * w * w * _each(math.sin, arg))
 
 
 def smooth_step_written_out(s: SmoothStep, t):
     d = s.duration
     r = np.clip((np.asarray(t, dtype=float) - s.time) / d, 0.0, 1.0)
     a = s.amplitude
-    return (s.offset + a * (10 * r**3 - 15 * r**4 + 6 * r**5), a * (30 * r**2 - 60 * r**3 + 30 * r**4) / d,
-            a * (60 * r - 180 * r**2 + 120 * r**3) / (d * d))
+
+    def p(n):
+        return _each(math.pow, r, float(n))
+
+    return (s.offset + a * (10 * p(3) - 15 * p(4) + 6 * p(5)), a * (30 * r**2 - 60 * p(3) + 30 * p(4)) / d,
+            a * (60 * r - 180 * r**2 + 120 * p(3)) / (d * d))
 
 
 @pytest.mark.parametrize("sig, ref", [

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from hydrosim.core import libm
 from hydrosim.core.validate import check_choice, check_keys, describe
 from hydrosim.errors import InputError
 
@@ -37,7 +38,7 @@ class Distribution:
         elif self.dist == "normal":
             x = rng.normal(self.a, self.b, n)
         else:
-            x = np.exp(rng.uniform(math.log(self.a), math.log(self.b), n))
+            x = libm.exp(rng.uniform(math.log(self.a), math.log(self.b), n))  # the same bits on every CPU
         return [float(v) for v in x]
 
     @property

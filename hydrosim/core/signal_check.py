@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 
+from hydrosim.core import libm
 from hydrosim.core.signals import Constant, Signal, Sine, SmoothStep, kept_per_signal
 from hydrosim.errors import InputError
 
@@ -60,7 +61,7 @@ def signal_fault(sig: Signal, duration: float, dt: float, bound: float) -> tuple
     """The first fault of :func:`check_signal`'s check, (what, value, t), or None."""
     n = int(round(duration / dt)) + 1
     t = (np.arange(n) if n <= 2_000_000 else np.unique(np.linspace(0, n - 1, 2_000_000).round())) * dt
-    with np.errstate(all="ignore"):
+    with np.errstate(all="ignore"), libm.checking():  # numpy's own functions: a check needs no compiler
         x, xd, xdd = (np.asarray(v, dtype=float) for v in sig.value(t))
     for what, v in (("value", x), ("first derivative", xd), ("second derivative", xdd)):
         if not np.all(np.isfinite(v)):

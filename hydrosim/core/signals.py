@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from hydrosim.core import libm
 from hydrosim.core.validate import check_keys, join, number, string
 from hydrosim.errors import InputError
 
@@ -121,8 +122,8 @@ class Sine(Signal):
     def value(self, t):
         arg = self.omega * np.asarray(t, dtype=float) + self.phase + (math.pi / 2 if self.cosine else 0.0)
         a, w = self.amplitude, self.omega
-        sin = np.sin(arg)  # once for x and x'' (the same values, so the same bits as computing it twice)
-        return _broadcast(t, self.offset + a * sin, a * w * np.cos(arg), -a * w * w * sin)
+        sin = libm.sin(arg)  # once for x and x'' (the same values, so the same bits as computing it twice)
+        return _broadcast(t, self.offset + a * sin, a * w * libm.cos(arg), -a * w * w * sin)
 
 
 @dataclass(frozen=True)
@@ -145,9 +146,10 @@ class Chirp(Signal):
         ddphase = np.where(in_sweep, rate, 0.0)
         active = tau >= 0.0
         a = self.amplitude
-        x = self.offset + np.where(active, a * np.sin(phase), 0.0)
-        xd = np.where(active, a * np.cos(phase) * dphase, 0.0)
-        xdd = np.where(active, -a * np.sin(phase) * dphase**2 + a * np.cos(phase) * ddphase, 0.0)
+        sin, cos = libm.sin(phase), libm.cos(phase)  # each once (the same values as computing them twice)
+        x = self.offset + np.where(active, a * sin, 0.0)
+        xd = np.where(active, a * cos * dphase, 0.0)
+        xdd = np.where(active, -a * sin * dphase**2 + a * cos * ddphase, 0.0)
         return _broadcast(t, x, xd, xdd)
 
 
@@ -178,8 +180,9 @@ class SmoothStep(Signal):
         d = self.duration
         r = np.clip((np.asarray(t, dtype=float) - self.time) / d, 0.0, 1.0)
         a = self.amplitude
-        r2, r3, r4 = r**2, r**3, r**4  # each power once (the same operations as writing them out each time)
-        x = self.offset + a * (10 * r3 - 15 * r4 + 6 * r**5)
+        # each power once (the same operations as writing them out each time); r**2 is numpy's r * r
+        r2, r3, r4, r5 = r**2, libm.power(r, 3.0), libm.power(r, 4.0), libm.power(r, 5.0)
+        x = self.offset + a * (10 * r3 - 15 * r4 + 6 * r5)
         xd = a * (30 * r2 - 60 * r3 + 30 * r4) / d
         xdd = a * (60 * r - 180 * r2 + 120 * r3) / (d * d)
         return _broadcast(t, x, xd, xdd)

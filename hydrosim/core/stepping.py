@@ -21,6 +21,8 @@ column order: joint index, its period in rows, its dof); ``dt`` the physics step
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 
 from controllers.jit import JIT
@@ -179,26 +181,65 @@ def entry(worlds, U, START, COUNT, OBS_OUT, DUE, T, OUT, POLICY):
     return _typed(hold, (worlds, U, START, COUNT, OBS_OUT, DUE, T, OUT, POLICY))
 
 
+#: :func:`step_one`'s flat record of its sample (its ``IO`` array): the pipeline's code, the row of the command,
+#: the time at the row it stopped at; then per external joint e, from ``IO_JOINT + IO_PER_JOINT * e``: whether e
+#: is due there (1.0 or 0.0), then its observation (:data:`OBS`)
+IO_CODE, IO_APPLIED, IO_T, IO_JOINT = 0, 1, 2, 3
+IO_PER_JOINT = 1 + len(OBS)
+#: :func:`step_one`'s code for a command it refused (not finite or out of range): nothing was changed
+BAD_COMMAND = -1
+
+
 @jit_nogil
-def hold_packed(box):
-    """:func:`hold` of the arguments packed as ``box[0]`` (a typed List of one tuple: the world list, then
-    :func:`hold`'s other eight arguments): one argument to unbox per call instead of nine (numba unboxes a typed
-    List in ~1.4 us and each array in ~0.2 us here; the one-world step path calls this)."""
-    a = box[0]
-    return hold(a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8])
+def step_one(box, C):
+    """One sample of one world (the one-world step path, :meth:`hydrosim.session.Session.step` of an array):
+    check ``C`` (externals,), the caller's commands, as :func:`prepare` checks one world's (finite, within
+    [LO, HI]), convert them (``(c - x0) * g`` where VALVE), run :func:`hold` one sample and copy what it wrote into
+    the flat ``IO`` (float64: :data:`IO_CODE` ...), which Python reads with one ``tolist()``.
+
+    ``box.items`` (a :class:`hydrosim.core.box.Box`: one argument to unbox per call, the cheapest numba has):
+    :func:`hold`'s nine arguments of this one world, then LO, HI, X0, G, VALVE (externals,) and IO. Returns
+    :data:`BAD_COMMAND` (nothing written, nothing run) or the pipeline's code (:func:`hold`'s ``OUT[0, D_CODE]``)."""
+    a = box.items
+    U, OBS_OUT, DUE, T, OUT = a[1], a[4], a[5], a[6], a[7]
+    LO, HI, X0, G, VALVE, IO = a[9], a[10], a[11], a[12], a[13], a[14]
+    n_e = C.shape[0]
+    for e in range(n_e):
+        c = C[e]
+        if not (c - c == 0.0 and LO[e] <= c <= HI[e]):  # not finite (nan, inf) or out of range
+            return BAD_COMMAND
+    for e in range(n_e):
+        c = C[e]
+        U[0, 0, e] = (c - X0[e]) * G[e] if VALVE[e] else c
+    hold(a[0], U, a[2], a[3], OBS_OUT, DUE, T, OUT, a[8])
+    code = OUT[0, D_CODE]
+    IO[IO_CODE] = code
+    IO[IO_APPLIED] = OUT[0, D_APPLIED]
+    IO[IO_T] = T[0]
+    for e in range(n_e):
+        j = IO_JOINT + IO_PER_JOINT * e
+        IO[j] = 1.0 if DUE[0, e] else 0.0
+        for f in range(OBS_OUT.shape[2]):
+            IO[j + 1 + f] = OBS_OUT[0, e, f]
+    return code
 
 
-def packed(args: tuple) -> tuple:
-    """(the compiled code of :func:`hold_packed` for these arguments, their box): call ``fn(box)``; the arrays
-    stay the caller's (writing into them between calls is what the call reads). Without numba: (a function of
-    the box calling :func:`hold`, the tuple itself)."""
+def one_world(args: tuple, lo, hi, x0, g, valve) -> tuple:
+    """(the compiled code of :func:`step_one` for these arguments, its box, its IO array): call ``fn(box, C)``
+    with ``C`` a C-contiguous float64 array of (externals,). ``args``: :func:`hold`'s nine arguments of one world
+    (the caller's arrays: writing into them between calls is what the call reads); ``lo``, ``hi``: the commands'
+    ranges; ``x0``, ``g``, ``valve``: the spool conversion (0, 1, False: none). Without numba: a plain function
+    of the same box."""
+    n_e = args[1].shape[2]
+    io = np.zeros(IO_JOINT + IO_PER_JOINT * n_e)
+    floats = [np.ascontiguousarray(v, dtype=np.float64) for v in (lo, hi, x0, g)]
+    items = (*args, *floats, np.ascontiguousarray(valve, dtype=np.bool_), io)
     if not JIT:
-        return (lambda box: hold(*box)), args
-    from numba.typed import List
+        return step_one, SimpleNamespace(items=items), io
+    from hydrosim.core.box import box
 
-    box = List()
-    box.append(args)
-    return _typed(hold_packed, (box,)), box
+    b = box(items)
+    return _typed(step_one, (b, np.zeros(n_e))), b, io
 
 
 def prepare_entry(C, LO, HI, STAY, X0, G, VALVE, U, COUNT):

@@ -57,17 +57,19 @@ def timer_callback() -> int | None:
 
 class _TimerOff:
     """The context of :func:`timer_off` (a class, not a generator: the step API enters it once per call, and a
-    generator's context costs a few microseconds there)."""
+    generator's context costs a few microseconds there; with ``keep`` given, whether it clears the pointer is
+    decided once, here)."""
 
     __slots__ = ("cleared", "keep")
 
     def __init__(self, keep: bool | None = None):
         self.keep = keep
+        self.cleared = None if keep is None else _SLOT is not None and not keep
 
     def __enter__(self) -> None:
         global _depth, _saved
-        keep = self.keep
-        self.cleared = _SLOT is not None and not (os.environ.get(KEEP_ENV) if keep is None else keep)
+        if self.keep is None:
+            self.cleared = _SLOT is not None and not os.environ.get(KEEP_ENV)
         if self.cleared:
             with _LOCK:
                 if _depth == 0:
@@ -75,7 +77,7 @@ class _TimerOff:
                     _SLOT.value = None
                 _depth += 1
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, kind, value, tb) -> None:
         global _depth, _saved
         if self.cleared:
             with _LOCK:

@@ -240,6 +240,36 @@ def fd_jacobian(rhs: Callable[[np.ndarray], np.ndarray], y: np.ndarray, f0: np.n
     return jac
 
 
+def solve(m: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """x with m x = b, for the integrators' small systems (a few states): Gaussian elimination with partial
+    pivoting in Python floats, the algorithm of LAPACK's ``gesv`` without its BLAS. ``np.linalg.solve`` goes
+    through OpenBLAS, which picks its kernels by CPU (others on a CPU with AVX-512): a validation case gave
+    other bits there, 1e-6 apart in its worst error after a run's amplification (docs/design.md, "The same
+    bits on every machine"); this gives the same bits on every machine. A singular ``m`` raises numpy's
+    ``LinAlgError``, as ``np.linalg.solve`` does."""
+    n = len(b)
+    rows = [[*r, v] for r, v in zip(np.asarray(m, dtype=float).tolist(), np.asarray(b, dtype=float).tolist(),
+                                     strict=True)]
+    for c in range(n):
+        p = max(range(c, n), key=lambda r: abs(rows[r][c]))  # the first largest pivot, as LAPACK's idamax
+        if rows[p][c] == 0.0:
+            raise np.linalg.LinAlgError("Singular matrix")
+        rows[c], rows[p] = rows[p], rows[c]
+        top = rows[c]
+        for r in range(c + 1, n):
+            row = rows[r]
+            f = row[c] / top[c]
+            for k in range(c, n + 1):
+                row[k] -= f * top[k]
+    x = [0.0] * n
+    for r in range(n - 1, -1, -1):
+        acc = rows[r][n]
+        for k in range(r + 1, n):
+            acc -= rows[r][k] * x[k]
+        x[r] = acc / rows[r][r]
+    return np.array(x)
+
+
 def ros2_step(rhs: Callable[[np.ndarray], np.ndarray], y: np.ndarray, h: float,
               jac: np.ndarray | None = None) -> np.ndarray:
     """One step of the 2-stage Rosenbrock method ROS2 (Verwer et al. 1999; L-stable, 2nd order) for
@@ -252,8 +282,8 @@ def ros2_step(rhs: Callable[[np.ndarray], np.ndarray], y: np.ndarray, h: float,
         jac = fd_jacobian(rhs, y, f0)
     g = 1.0 + 1.0 / math.sqrt(2.0)
     m = np.eye(y.size) - g * h * jac
-    k1 = np.linalg.solve(m, f0)
-    k2 = np.linalg.solve(m, rhs(y + h * k1) - 2.0 * k1)
+    k1 = solve(m, f0)
+    k2 = solve(m, rhs(y + h * k1) - 2.0 * k1)
     return y + h * (1.5 * k1 + 0.5 * k2)
 
 
