@@ -40,7 +40,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from bench_sweep import machine_busy_s, process_cpu_s  # noqa: E402
-from paired import paired_run_over_bare  # noqa: E402
+from paired import cpu, paired_run_over_bare  # noqa: E402
 
 import hydrosim  # noqa: E402
 from hydrosim.core import model_cache, timer  # noqa: E402
@@ -203,7 +203,7 @@ def main(argv=None) -> int:
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--out")
     args = p.parse_args(argv)
-    res = {"machine": f"{platform.machine()}, {platform.python_version()}, mujoco {mujoco.__version__}, "
+    res = {"machine": f"{platform.machine()} ({cpu()}), {platform.python_version()}, mujoco {mujoco.__version__}, "
                       f"{os.cpu_count()} CPUs", "repeats": args.repeats}
     res["timer"] = timer_figures(args.repeats)
     print(json.dumps(res["timer"]))

@@ -49,7 +49,7 @@ from hydrosim.core.simulation import Simulation  # noqa: E402
 from hydrosim.core.timer import timer_off  # noqa: E402
 
 sys.path.insert(0, str(ROOT / "benchmarks"))
-from paired import initial_data, paired_run_over_bare  # noqa: E402
+from paired import cpu, initial_data, paired_run_over_bare  # noqa: E402
 
 RATIO_SCENARIOS = {"spo_torque": "benchmarks/spo_torque.toml", "three_joint_demo": "scenarios/three_joint_demo.toml",
                    "elbow_hydraulic_sine": "scenarios/elbow_hydraulic_sine.toml",
@@ -171,7 +171,7 @@ def main(argv=None) -> int:
     p.add_argument("--pairs", type=int, default=21, help="run/bare pairs per scenario for the ratios")
     p.add_argument("--out", help="write the figures to this JSON file")
     args = p.parse_args(argv)
-    out: dict = {"machine": f"{platform.machine()}, {platform.python_version()}, mujoco {mujoco.__version__}",
+    out: dict = {"machine": f"{platform.machine()} ({cpu()}), {platform.python_version()}, mujoco {mujoco.__version__}",
                  "compiled": JIT, "repeats": args.repeats, "pairs": args.pairs, "ratios": {}}
     print(f"mujoco {mujoco.__version__}; compiled pipeline: {JIT}; ratios: medians of {args.pairs} run/bare pairs; "
           f"the rest: {args.repeats} interleaved repeats, medians")

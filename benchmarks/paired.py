@@ -15,13 +15,31 @@ same number of steps from the same start, without anything hydrosim adds.
 from __future__ import annotations
 
 import os
+import platform
 import statistics
 import time
+from pathlib import Path
 
 import mujoco
 
 from hydrosim.core.simulation import Simulation
 from hydrosim.core.timer import timer_off
+
+
+def cpu() -> str:
+    """The CPU's model name (Linux: /proc/cpuinfo) and whether it has AVX-512: the benchmarks' figures are of
+    one machine, and the ratio to bare MuJoCo moves with the CPU (MuJoCo's share of a step is not the valves')."""
+    name = platform.processor() or platform.machine()
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return name
+    for line in text.splitlines():
+        if line.startswith("model name"):
+            name = line.split(":", 1)[1].strip()
+            break
+    flags = next((line for line in text.splitlines() if line.startswith("flags")), "")
+    return f"{name}, {'with' if ' avx512f' in flags else 'without'} AVX-512"
 
 
 def initial_data(sim: Simulation) -> mujoco.MjData:
