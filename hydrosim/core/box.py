@@ -1,9 +1,10 @@
 """A reference to a tuple of arrays for compiled code: the one argument of the one-world step's compiled call.
 
-numba unboxes each argument of a compiled call from its Python object. A tuple of arrays costs about 0.05-0.2 us
-per array (a world's tuple holds some fifty), a typed List of one tuple about 0.4-0.8 us (its type check calls
-back into Python), a StructRef about 0.1 us (one attribute read): measured beside each other on the step path's
-own arguments (docs/serving.md, "The step boundary"). :class:`Box` is numba's StructRef with one field,
+numba unboxes each argument of a compiled call from its Python object: a tuple of arrays array by array (a
+world's tuple holds some fifty), a typed List through a type check that calls back into Python, a StructRef by
+one attribute read. Measured beside each other on the step path's own arguments when this was built, the
+StructRef's call took about half the typed List's (docs/serving.md, "The step boundary"). :class:`Box` is
+numba's StructRef with one field,
 ``items``: compiled code reads ``box.items``; the arrays in it stay the caller's (writing into them between
 calls is what the next call reads).
 
