@@ -224,6 +224,7 @@ def _run(args) -> int:
     scenario = load(args.scenario, overrides, swaps, allow_code=args.allow_code)
     out = Path(args.out) if args.out else Path("runs") / scenario.name
     _check_out(out, args.force)
+    _freeze_heap()
     if not args.no_record:  # the input is good: the writer imports Rerun while this process prepares and runs
         _start_recording_writer()
     from hydrosim.api import run_scenario  # the simulation, once the input is known to be good
@@ -291,6 +292,19 @@ class _Progress:
             sys.stderr.write("\n")
 
 
+def _freeze_heap() -> None:
+    """The command's objects so far (its modules, the scenario) out of the cyclic collector's reach
+    (``gc.freeze``), with or without a recording: they live until the command ends anyway. The collector then
+    no longer walks them at each full collection (the imports of numba and the pipeline that follow trigger
+    several), and a writer forked next (hydrosim.outputs.recording.forking) shares their memory pages without
+    this process copying them (a collection writes into every object it walks, and each write to a shared page
+    copies it). Measured: docs/recordings.md, "Writing, threads and cost". A command only: a library caller's
+    objects are never frozen."""
+    import gc
+
+    gc.freeze()
+
+
 def _start_recording_writer() -> None:
     """The recording's writer process imports Rerun while the pipeline is prepared and the run simulates
     (hydrosim.outputs.recording.sinks), started once the input is known good; one never sent a recording (a
@@ -310,6 +324,7 @@ def _compare(args) -> int:
     names = [n.strip() for n in args.controllers.split(",") if n.strip()]
     out = Path(args.out) if args.out else Path("runs") / f"{scenario.name}_compare"
     _check_out(out, args.force)
+    _freeze_heap()
     if not args.no_record:  # the input is good: the writer imports Rerun while this process prepares and runs
         _start_recording_writer()
     _prepare()

@@ -298,3 +298,29 @@ def test_durations_and_times_in_metrics_are_on_the_sample_grid(tmp_path):
         for key, value in joint.items():
             if key.endswith("_s") and isinstance(value, float):
                 assert value == float(f"{value:.12g}"), (key, value)
+
+
+_FREEZE_PROBE = """
+import gc, sys
+import hydrosim
+from hydrosim.cli import main
+scenario, out = sys.argv[1], sys.argv[2]
+before = gc.get_freeze_count()
+code = main(["run", scenario, "--out", out + "/cli", "--set", "duration=0.05", "--no-record"])
+frozen = gc.get_freeze_count()
+gc.unfreeze()
+hydrosim.run_scenario(hydrosim.load(scenario, {"duration": 0.05}), out=out + "/api", record=False)
+print(code, before, frozen, gc.get_freeze_count())
+"""
+
+
+def test_a_command_freezes_its_heap_once_its_input_is_good_and_a_library_call_never_does(tmp_path):
+    """``hydrosim run`` moves its objects out of the collector's reach after validating its input (the
+    collector then never walks them again, and a forked writer shares their pages); ``run_scenario`` from a
+    user's process leaves the user's objects to the collector."""
+    proc = subprocess.run([sys.executable, "-c", _FREEZE_PROBE, ELBOW_STEP, str(tmp_path)], capture_output=True,
+                          text=True, timeout=600, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    code, before, frozen, after_library = (int(v) for v in proc.stdout.split()[-4:])
+    assert (code, before, after_library) == (0, 0, 0)
+    assert frozen > 10_000  # the modules, the scenario: every object tracked at that point
