@@ -32,7 +32,6 @@ through each Session's lock).
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -46,34 +45,8 @@ from hydrosim.core.scenario import Scenario
 from hydrosim.core.timer import keep_timer, timer_off
 from hydrosim.core.trace import Trace
 from hydrosim.interrupts import deferring, interruptible
-from hydrosim.session import Observation, Session, policy_array
-
-
-@dataclass(frozen=True)
-class BatchObservation:
-    """Every world's observation as arrays (``BatchSession.step(..., arrays=True)``): ``t`` (N,) s; ``obs``
-    (N, externals, 5): per external joint (in ``BatchSession.columns`` order) y, y_dot, ref, ref_d, ref_dd (rad,
-    rad/s, rad, rad/s, rad/s^2, as :class:`hydrosim.session.JointObservation`); ``due`` (N, externals): the joint
-    has a sample there (else its y, y_dot are from its last sample); ``done`` (N,): the world's run has ended;
-    ``status`` (N,) its status ("running", "complete", "diverged", "failed", "partial"); ``applied`` (N,) int64:
-    the trace row at which the world's last step applied its commands (its Session's ``applied_row``), -1 when
-    it has none (no step since its reset)."""
-
-    t: np.ndarray
-    obs: np.ndarray
-    due: np.ndarray
-    done: np.ndarray
-    status: np.ndarray
-    applied: np.ndarray
-
-
-def _batch_observation(t, obs, due, done, status, applied) -> BatchObservation:
-    """``BatchObservation(t, obs, due, done, status, applied)``, made without the frozen dataclass's six
-    ``object.__setattr__`` calls (as :func:`hydrosim.session._joint` makes its object; one per array step);
-    equal to it, field for field (tests/test_batch.py)."""
-    d = (o := object.__new__(BatchObservation)).__dict__
-    d["t"], d["obs"], d["due"], d["done"], d["status"], d["applied"] = t, obs, due, done, status, applied
-    return o
+from hydrosim.observations import BatchObservation, Observation, batch_observation
+from hydrosim.session import Session, policy_array
 
 
 def _stay(skip, ended: np.ndarray) -> np.ndarray | None:
@@ -360,7 +333,7 @@ class BatchSession:
         status = self._status.copy()
         for i in np.flatnonzero(done) if done.any() else ():
             status[i] = self._last[i].status
-        return _batch_observation(t.copy(), obs.copy(), due.copy(), done, status, self._applied.copy())
+        return batch_observation(t.copy(), obs.copy(), due.copy(), done, status, self._applied.copy())
 
     def _applied_of(self, i: int) -> None:
         """World ``i`` was reset or stepped by its Session: its applied row into the array."""

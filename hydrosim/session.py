@@ -22,8 +22,9 @@ row s at the s-th sample) and returns the observation at the last; a numpy array
 are checked once and written straight into the pipeline's arrays, no dictionary or Observation per sample,
 the traces bit for bit those of n single steps (tests/test_session.py). A run whose scenario has a Python law
 on another joint steps one sample at a time in Python (its law runs at its samples). ``step(u)`` of one
-float64 array of (joints,) takes the thinnest path: checked as floats, into the session's own buffer, the
-compiled boundary called through its typed entry (docs/serving.md, "The step boundary").
+float64 array of (joints,) takes the thinnest path: one compiled call checks the commands, runs the sample and
+leaves the observation's numbers in one flat array (docs/serving.md, "The step boundary"). What a step returns
+is in :mod:`hydrosim.observations`.
 
 Bad arguments are one line naming the argument (:class:`hydrosim.errors.InputError`): ``external`` that is
 a string, empty, repeats a joint or names one the scenario lacks; ``command`` other than torque or spool;
@@ -41,7 +42,6 @@ import math
 import threading
 import time
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -56,6 +56,7 @@ from hydrosim.core.timer import keep_timer, timer_off
 from hydrosim.core.trace import Trace
 from hydrosim.errors import InputError
 from hydrosim.interrupts import deferring, interruptible
+from hydrosim.observations import JointObservation, Observation, joint_observation, running
 from hydrosim.step_warmup import warm_step_path
 
 COMMANDS = ("torque", "spool")
@@ -97,52 +98,9 @@ def check_seed(seed: Any, key: str = "seed") -> int | None:
     return int(seed)
 
 
-@dataclass(frozen=True)
-class JointObservation:
-    """What one external joint's sensors give at a sample, and its reference.
-
-    ``y``: the measured position (rad; noise, quantization and sensor faults applied); ``y_dot``: the
-    measured velocity (rad/s; the joint velocity: the velocity sensor is ideal, as for the bundled laws);
-    ``ref``, ``ref_d``, ``ref_dd``: the reference (rad, rad/s, rad/s^2)."""
-
-    y: float
-    y_dot: float
-    ref: float
-    ref_d: float
-    ref_dd: float
-
-
-@dataclass(frozen=True)
-class Observation:
-    """A sample of the run: its time (s), the due external joints' observations, and whether the run ended
-    (``status``: running, complete, diverged, failed, partial; ``message`` says why)."""
-
-    t: float
-    joints: Mapping[str, JointObservation]
-    due: tuple[str, ...]
-    done: bool
-    status: str
-    message: str = ""
-
-
 #: numpy's float64 dtype (the builtin dtypes are singletons: ``is`` costs less than ``==`` on the step path;
 #: another float64, as one of the other byte order, takes the ordinary path)
 _F64 = np.dtype(np.float64)
-
-
-def _joint(z: list[float]) -> JointObservation:
-    """``JointObservation(*z)``, made as its frozen dataclass makes it but without its five ``object.__setattr__``
-    calls (the thin step path builds one per sample: 0.8 against 1.8 us here); equal to it, field for field."""
-    d = (o := object.__new__(JointObservation)).__dict__
-    d["y"], d["y_dot"], d["ref"], d["ref_d"], d["ref_dd"] = z
-    return o
-
-
-def _running(t: float, joints: dict[str, JointObservation]) -> Observation:
-    """``Observation(t, joints, tuple(joints), False, "running")``, made as :func:`_joint` makes its object."""
-    d = (o := object.__new__(Observation)).__dict__
-    d["t"], d["joints"], d["due"], d["done"], d["status"], d["message"] = t, joints, tuple(joints), False, "running", ""
-    return o
 
 
 class Session:
@@ -369,8 +327,8 @@ class Session:
             joints = {}
             for name, j in self._io_joints:  # a loop, not a comprehension (its own frame costs ~0.3 us)
                 if v[j]:
-                    joints[name] = _joint(v[j + 1: j + stepping.IO_PER_JOINT])
-            return _running(v[stepping.IO_T], joints)
+                    joints[name] = joint_observation(v[j + 1: j + stepping.IO_PER_JOINT])
+            return running(v[stepping.IO_T], joints)
 
     def _thin(self, run: Run | None) -> tuple | None:
         """What :meth:`_step1` calls for ``run``: the compiled entry, its box of arguments (one argument to unbox:

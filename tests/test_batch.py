@@ -429,7 +429,7 @@ def test_commands_in_any_memory_order_give_the_same_worlds():
 def test_the_array_steps_observation_equals_the_dataclass_made_the_ordinary_way():
     import dataclasses
 
-    from hydrosim.batch_session import BatchObservation
+    from hydrosim.observations import BatchObservation
 
     with hydrosim.open(_array_worlds()[:2], ["elbow"]) as b:
         b.reset()

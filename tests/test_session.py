@@ -253,7 +253,7 @@ def test_the_thin_one_sample_path_is_bit_identical_and_observes_what_the_run_hol
             obs = s.step(np.array([law(0, o.y, o.ref)]))
             steps += 1
             if not obs.done:
-                assert obs == s.observe() and type(obs.joints["elbow"]) is hydrosim.session.JointObservation
+                assert obs == s.observe() and type(obs.joints["elbow"]) is hydrosim.observations.JointObservation
                 assert s.applied_row == steps - 1
     _same_columns(s.trace, reference)
     assert steps == round(sc.duration / dt)

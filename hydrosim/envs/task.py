@@ -201,7 +201,7 @@ class Worlds:
         gather, :func:`hydrosim.envs.kernels.gather`): (have (N,): the world has that row, command (N, joints)
         ``u``, torque (N, joints) ``applied``, N m; pressures {servo_valve joint: (N, 2) [p_A, p_B], Pa}).
         ``applied`` (N,): the worlds' applied rows (-1: none) when the caller has them as an array
-        (:class:`hydrosim.batch_session.BatchObservation`), else read from each Session's ``applied_row``.
+        (:class:`hydrosim.observations.BatchObservation`), else read from each Session's ``applied_row``.
         ``located``: the caller located every world's run at its reset (:meth:`start`), so no world is looked at
         in Python for a new run (the vector environment, whose every reset goes through :meth:`start`)."""
         n, m = self.n, self.task.n
